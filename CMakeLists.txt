@@ -1,0 +1,52 @@
+cmake_minimum_required(VERSION 3.22)
+project(gcslam VERSION 0.1.0 LANGUAGES C CXX)
+
+option(GCSLAM_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(GCSLAM_BUILD_BENCH "Build the benchmark programs under bench/" ON)
+option(GCSLAM_WERROR "Treat compiler warnings as errors" OFF)
+
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_SOURCE_DIR}/cmake)
+include(GcslamOptions)
+include(GcslamLcm)
+
+find_package(Threads REQUIRED)
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(CLI11 REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(mrpt-maps REQUIRED)
+find_package(mrpt-obs REQUIRED)
+find_package(mrpt-poses REQUIRED)
+find_package(mrpt-io REQUIRED)
+find_package(mrpt-serialization REQUIRED)
+find_package(mrpt-containers REQUIRED)
+find_package(mrpt-topography REQUIRED)
+find_package(mrpt-system REQUIRED)
+find_package(LibLZMA REQUIRED)
+include(GcslamRosbag)
+
+if(GCSLAM_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  include(GoogleTest)
+endif()
+
+# Real recordings used by tests and benchmarks: never copied into the tree (see README).
+set(GCSLAM_DATA_DIR_DEFAULT "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH
+    "Default location of the shared real data; GCSLAM_DATA_DIR overrides it at run time")
+
+add_subdirectory(lcmtypes)
+add_subdirectory(common)
+add_subdirectory(modules/io)
+add_subdirectory(modules/runtime)
+
+if(GCSLAM_BUILD_TESTS)
+  add_subdirectory(tests)
+endif()
+if(GCSLAM_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

@@ -1,0 +1,129 @@
+#pragma once
+// Base of every module's node: typed subscriptions that validate sizes before decoding, no
+// exception escaping an LCM callback, counted drops and errors, per-message latency statistics
+// and a periodic GCSLAM_STATUS report.
+#include <lcm/lcm-cpp.hpp>
+
+#include <chrono>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "gcslam/common/lcm_wire.hpp"
+#include "gcslam/common/log.hpp"
+#include "gcslam/status_t.hpp"
+
+namespace gcslam {
+
+struct NodeOptions {
+  std::string status_channel = "GCSLAM_STATUS";
+  double status_period_s = 1.0;  ///< [s] wall-clock period of status reports; <= 0 disables
+};
+
+/// Per-message processing time statistics (all samples kept: a run has at most millions).
+class LatencyStats {
+ public:
+  void add(double ms) { samples_.push_back(ms); }
+  size_t count() const { return samples_.size(); }
+  double mean() const;
+  double percentile(double p) const;  ///< p in [0, 100]; 0 if empty
+  double max() const;
+
+ private:
+  std::vector<double> samples_;
+};
+
+class Node {
+ public:
+  Node(lcm::LCM& lcm, std::string module, NodeOptions options = {});
+  virtual ~Node();
+  Node(const Node&) = delete;
+  Node& operator=(const Node&) = delete;
+
+  /// Subscribes `handler` to `channel` (a literal name, never containing '.', see STYLE.md).
+  /// Messages that fail the size check or decode are dropped and counted; an exception thrown
+  /// by the handler is caught, counted as an error and logged (throttled).
+  template <class Msg>
+  void subscribe(const std::string& channel, std::function<void(const Msg&)> handler);
+
+  /// Encodes and publishes; counts it.
+  template <class Msg>
+  void publish(const std::string& channel, const Msg& msg);
+
+  /// Records a rejected input with a reason (throttled warning).
+  void drop(const std::string& why);
+  /// Records a warning (throttled) that becomes the status message.
+  void warn(const std::string& text);
+
+  gcslam::status_t status() const;
+  void publishStatus();
+  const std::string& module() const { return module_; }
+  int64_t messagesIn() const { return in_; }
+  int64_t messagesOut() const { return out_; }
+  int64_t drops() const { return drops_; }
+  int64_t errors() const { return errors_; }
+  const LatencyStats& latency() const { return latency_; }
+
+ protected:
+  lcm::LCM& lcm() { return lcm_; }
+
+ private:
+  struct RawHandler {
+    Node* node;
+    std::string channel;
+    std::function<void(const lcm::ReceiveBuffer*)> fn;
+  };
+  static void dispatch(const lcm::ReceiveBuffer* rbuf, const std::string& channel,
+                       RawHandler* h);
+  void publishRaw(const std::string& channel, const void* data, int size);
+  void maybePublishStatus();
+
+  lcm::LCM& lcm_;
+  std::string module_;
+  NodeOptions options_;
+  std::vector<std::unique_ptr<RawHandler>> handlers_;
+  std::vector<lcm::Subscription*> subscriptions_;
+  int64_t in_ = 0, out_ = 0, drops_ = 0, errors_ = 0;
+  LatencyStats latency_;
+  std::string last_message_;
+  int8_t health_ = gcslam::status_t::HEALTH_OK;
+  log::Throttle warn_throttle_{5.0};
+  std::chrono::steady_clock::time_point last_status_{};
+};
+
+template <class Msg>
+void Node::subscribe(const std::string& channel, std::function<void(const Msg&)> handler) {
+  auto h = std::make_unique<RawHandler>();
+  h->node = this;
+  h->channel = channel;
+  h->fn = [this, channel, handler](const lcm::ReceiveBuffer* rbuf) {
+    const auto check = lcmwire::check<Msg>(rbuf->data, rbuf->data_size);
+    if (!check.ok) {
+      drop("message on " + channel + " rejected: " + check.error);
+      return;
+    }
+    Msg msg;
+    if (msg.decode(rbuf->data, 0, static_cast<int>(rbuf->data_size)) < 0) {
+      drop("message on " + channel + " failed to decode");
+      return;
+    }
+    ++in_;
+    const auto t0 = std::chrono::steady_clock::now();
+    handler(msg);
+    latency_.add(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
+                     .count());
+  };
+  subscriptions_.push_back(lcm_.subscribeFunction(channel, &Node::dispatch, h.get()));
+  handlers_.push_back(std::move(h));
+}
+
+template <class Msg>
+void Node::publish(const std::string& channel, const Msg& msg) {
+  const int size = msg.getEncodedSize();
+  std::vector<uint8_t> buf(static_cast<size_t>(size));
+  msg.encode(buf.data(), 0, size);
+  publishRaw(channel, buf.data(), size);
+}
+
+}  // namespace gcslam

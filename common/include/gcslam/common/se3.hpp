@@ -1,0 +1,31 @@
+#pragma once
+// SE(3) conversions between mrpt::poses::CPose3D, Eigen and the `position[3]` + `q_wxyz[4]`
+// layout of our LCM messages.
+#include <Eigen/Geometry>
+
+namespace mrpt::poses {
+class CPose3D;
+}
+
+namespace gcslam {
+
+Eigen::Isometry3d toEigen(const mrpt::poses::CPose3D& p);
+mrpt::poses::CPose3D toMrpt(const Eigen::Isometry3d& T);
+
+/// Pose from a translation and a w-x-y-z quaternion (normalised on the way in).
+Eigen::Isometry3d fromPositionQwxyz(const double position[3], const double q_wxyz[4]);
+void toPositionQwxyz(const Eigen::Isometry3d& T, double position[3], double q_wxyz[4]);
+
+Eigen::Quaterniond fromQwxyz(const double q_wxyz[4]);
+void toQwxyz(const Eigen::Quaterniond& q, double q_wxyz[4]);
+
+/// Rotation from yaw, pitch, roll [rad], applied as R = Rz(yaw) Ry(pitch) Rx(roll).
+Eigen::Matrix3d rotationYpr(double yaw, double pitch, double roll);
+
+/// Rotation angle [rad] of R in [0, pi].
+double rotationAngle(const Eigen::Matrix3d& R);
+
+/// True if every coefficient is finite.
+bool isFinite(const Eigen::Isometry3d& T);
+
+}  // namespace gcslam

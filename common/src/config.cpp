@@ -1,0 +1,298 @@
+#include "gcslam/common/config.hpp"
+
+#include <cerrno>
+#include <cmath>
+#include <cstdlib>
+#include <limits>
+#include <sstream>
+
+namespace gcslam::config {
+namespace {
+
+using node_t = mrpt::containers::yaml::node_t;
+
+std::string scalarText(const node_t& n, const std::string& where) {
+  if (!n.isScalar()) throw ConfigError(where + ": expected a value, found a " + n.typeName());
+  try {
+    return n.as<std::string>();
+  } catch (const std::exception&) {
+    throw ConfigError(where + ": value is not convertible to text");
+  }
+}
+
+std::string lineOf(const node_t& n) {
+  return n.marks.line > 0 || n.marks.column > 0 ? " (line " + std::to_string(n.marks.line + 1) + ")"
+                                                : "";
+}
+
+template <class T>
+T parseScalar(const node_t& n, const std::string& where);
+
+template <>
+bool parseScalar<bool>(const node_t& n, const std::string& where) {
+  return parseBool(scalarText(n, where), where);
+}
+template <>
+double parseScalar<double>(const node_t& n, const std::string& where) {
+  return parseDouble(scalarText(n, where), where);
+}
+template <>
+float parseScalar<float>(const node_t& n, const std::string& where) {
+  const double d = parseDouble(scalarText(n, where), where);
+  if (std::abs(d) > std::numeric_limits<float>::max())
+    throw ConfigError(where + ": value out of range");
+  return static_cast<float>(d);
+}
+template <>
+int64_t parseScalar<int64_t>(const node_t& n, const std::string& where) {
+  return parseInt(scalarText(n, where), where);
+}
+template <>
+int parseScalar<int>(const node_t& n, const std::string& where) {
+  const int64_t v = parseInt(scalarText(n, where), where);
+  if (v < std::numeric_limits<int>::min() || v > std::numeric_limits<int>::max())
+    throw ConfigError(where + ": integer out of range");
+  return static_cast<int>(v);
+}
+template <>
+std::string parseScalar<std::string>(const node_t& n, const std::string& where) {
+  return scalarText(n, where);
+}
+
+template <class E>
+std::vector<E> parseSequence(const node_t& n, const std::string& where) {
+  if (!n.isSequence()) throw ConfigError(where + ": expected a list [a, b, ...], found a " +
+                                         n.typeName());
+  std::vector<E> out;
+  size_t i = 0;
+  for (const auto& e : n.asSequence())
+    out.push_back(parseScalar<E>(e, where + "[" + std::to_string(i++) + "]"));
+  return out;
+}
+
+template <class T>
+std::string show(const T& v) {
+  std::ostringstream ss;
+  ss << v;
+  return ss.str();
+}
+std::string show(bool v) { return v ? "true" : "false"; }
+template <class E>
+std::string show(const std::vector<E>& v) {
+  std::string s = "[";
+  for (size_t i = 0; i < v.size(); ++i) s += (i ? ", " : "") + show(v[i]);
+  return s + "]";
+}
+
+template <class T>
+T parseAny(const node_t& n, const std::string& where) {
+  if constexpr (std::is_same_v<T, std::vector<double>>) {
+    return parseSequence<double>(n, where);
+  } else if constexpr (std::is_same_v<T, std::vector<std::string>>) {
+    return parseSequence<std::string>(n, where);
+  } else {
+    return parseScalar<T>(n, where);
+  }
+}
+
+}  // namespace
+
+bool parseBool(const std::string& t, const std::string& where) {
+  if (t == "true" || t == "True" || t == "TRUE") return true;
+  if (t == "false" || t == "False" || t == "FALSE") return false;
+  throw ConfigError(where + ": expected true or false, got '" + t + "'");
+}
+
+double parseDouble(const std::string& t, const std::string& where) {
+  errno = 0;
+  char* end = nullptr;
+  const double d = std::strtod(t.c_str(), &end);
+  if (t.empty() || end != t.c_str() + t.size() || errno == ERANGE || !std::isfinite(d))
+    throw ConfigError(where + ": expected a number, got '" + t + "'");
+  return d;
+}
+
+int64_t parseInt(const std::string& t, const std::string& where) {
+  errno = 0;
+  char* end = nullptr;
+  const long long v = std::strtoll(t.c_str(), &end, 10);
+  if (t.empty() || end != t.c_str() + t.size() || errno == ERANGE)
+    throw ConfigError(where + ": expected an integer, got '" + t + "'");
+  return v;
+}
+
+Config::Config() : root_(mrpt::containers::yaml::Map()), source_("<defaults>") {}
+
+Config Config::fromFile(const std::filesystem::path& path) {
+  if (!std::filesystem::exists(path))
+    throw ConfigError("config file " + path.string() + " does not exist");
+  Config c;
+  c.source_ = path.string();
+  try {
+    c.root_ = mrpt::containers::yaml::FromFile(path.string());
+  } catch (const std::exception& e) {
+    throw ConfigError(path.string() + ": YAML parse error: " + e.what());
+  }
+  if (c.root_.isNullNode()) c.root_ = mrpt::containers::yaml::Map();
+  if (!c.root_.isMap()) throw ConfigError(path.string() + ": top level must be a map of sections");
+  return c;
+}
+
+Config Config::fromText(const std::string& text, const std::string& source_name) {
+  Config c;
+  c.source_ = source_name;
+  try {
+    c.root_ = mrpt::containers::yaml::FromText(text);
+  } catch (const std::exception& e) {
+    throw ConfigError(source_name + ": YAML parse error: " + e.what());
+  }
+  if (c.root_.isNullNode()) c.root_ = mrpt::containers::yaml::Map();
+  if (!c.root_.isMap()) throw ConfigError(source_name + ": top level must be a map of sections");
+  return c;
+}
+
+void Config::applyOverride(const std::string& kv) {
+  const auto eq = kv.find('=');
+  if (eq == std::string::npos || eq == 0)
+    throw ConfigError("--set '" + kv + "': expected key=value, e.g. odometry.voxel_size=0.5");
+  const std::string key = kv.substr(0, eq), value = kv.substr(eq + 1);
+  std::vector<std::string> parts;
+  std::stringstream ss(key);
+  for (std::string p; std::getline(ss, p, '.');) {
+    if (p.empty()) throw ConfigError("--set '" + kv + "': empty key component");
+    parts.push_back(p);
+  }
+  node_t* n = &root_.node();
+  for (size_t i = 0; i + 1 < parts.size(); ++i) {
+    auto& m = n->asMap();
+    auto it = m.find(node_t(parts[i]));
+    if (it == m.end()) it = m.emplace(node_t(parts[i]), mrpt::containers::yaml::Map()).first;
+    if (!it->second.isMap())
+      throw ConfigError("--set '" + kv + "': '" + parts[i] + "' is a value, not a section");
+    n = &it->second;
+  }
+  node_t v;
+  if (!value.empty() && value.front() == '[') {
+    try {
+      v = mrpt::containers::yaml::FromText("v: " + value)["v"].node();
+    } catch (const std::exception& e) {
+      throw ConfigError("--set '" + kv + "': cannot parse list: " + e.what());
+    }
+  } else {
+    v = node_t(value);
+  }
+  n->asMap()[node_t(parts.back())] = v;
+}
+
+Section Config::section(const std::string& name) const {
+  const auto& m = root_.asMap();
+  auto it = m.find(node_t(name));
+  const node_t* n = nullptr;
+  if (it != m.end()) {
+    if (it->second.isNullNode()) {
+      n = nullptr;
+    } else if (!it->second.isMap()) {
+      throw ConfigError(source_ + ": section '" + name + "'" + lineOf(it->second) +
+                        " must be a map of key: value");
+    } else {
+      n = &it->second;
+    }
+  }
+  return Section(n, name, source_);
+}
+
+bool Config::has(const std::string& name) const {
+  return root_.asMap().count(node_t(name)) > 0;
+}
+
+std::vector<std::string> Config::topLevelKeys() const {
+  std::vector<std::string> keys;
+  for (const auto& kv : root_.asMap()) keys.emplace_back(kv.first.internalAsStr());
+  return keys;
+}
+
+void Config::checkTopLevelKeys(const std::set<std::string>& known) const {
+  for (const auto& k : topLevelKeys()) {
+    if (known.count(k)) continue;
+    std::string list;
+    for (const auto& s : known) list += (list.empty() ? "" : ", ") + s;
+    throw ConfigError(source_ + ": unknown section '" + k + "' (known: " + list + ")");
+  }
+}
+
+std::string Config::toYaml() const {
+  std::ostringstream ss;
+  root_.printAsYAML(ss);
+  return ss.str();
+}
+
+Section::Section(const node_t* node, std::string path, std::string source)
+    : node_(node),
+      path_(std::move(path)),
+      source_(std::move(source)),
+      used_(std::make_shared<std::set<std::string>>()),
+      effective_(std::make_shared<std::vector<std::string>>()) {}
+
+const node_t* Section::child(const std::string& key) const {
+  if (!node_) return nullptr;
+  const auto& m = node_->asMap();
+  auto it = m.find(node_t(key));
+  if (it == m.end()) return nullptr;
+  return &it->second;
+}
+
+std::string Section::where(const std::string& key) const {
+  const node_t* c = child(key);
+  return source_ + ": key '" + path_ + "." + key + "'" + (c ? lineOf(*c) : "");
+}
+
+bool Section::has(const std::string& key) const { return child(key) != nullptr; }
+
+template <class T>
+const Section& Section::get(const std::string& key, T& value) const {
+  used_->insert(key);
+  if (const node_t* c = child(key); c && !c->isNullNode()) value = parseAny<T>(*c, where(key));
+  effective_->push_back(path_ + "." + key + " = " + show(value));
+  return *this;
+}
+
+template <class T>
+const Section& Section::require(const std::string& key, T& value) const {
+  if (!has(key)) throw ConfigError(source_ + ": required key '" + path_ + "." + key + "' missing");
+  return get(key, value);
+}
+
+Section Section::sub(const std::string& key) const {
+  used_->insert(key);
+  const node_t* c = child(key);
+  if (c && !c->isNullNode() && !c->isMap())
+    throw ConfigError(where(key) + ": expected a map of key: value");
+  return Section(c && c->isMap() ? c : nullptr, path_ + "." + key, source_);
+}
+
+void Section::checkNoUnknownKeys() const {
+  if (!node_) return;
+  for (const auto& kv : node_->asMap()) {
+    const std::string k(kv.first.internalAsStr());
+    if (used_->count(k)) continue;
+    std::string known;
+    for (const auto& s : *used_) known += (known.empty() ? "" : ", ") + s;
+    throw ConfigError(source_ + ": unknown key '" + path_ + "." + k + "'" + lineOf(kv.second) +
+                      " (known: " + known + ")");
+  }
+}
+
+#define GCSLAM_INSTANTIATE(T)                                                  \
+  template const Section& Section::get<T>(const std::string&, T&) const;     \
+  template const Section& Section::require<T>(const std::string&, T&) const;
+GCSLAM_INSTANTIATE(bool)
+GCSLAM_INSTANTIATE(int)
+GCSLAM_INSTANTIATE(int64_t)
+GCSLAM_INSTANTIATE(double)
+GCSLAM_INSTANTIATE(float)
+GCSLAM_INSTANTIATE(std::string)
+GCSLAM_INSTANTIATE(std::vector<double>)
+GCSLAM_INSTANTIATE(std::vector<std::string>)
+#undef GCSLAM_INSTANTIATE
+
+}  // namespace gcslam::config

@@ -1,0 +1,52 @@
+#include "gcslam/common/log.hpp"
+
+#include <atomic>
+#include <cstdio>
+#include <mutex>
+#include <stdexcept>
+
+namespace gcslam::log {
+namespace {
+std::atomic<int> g_level{static_cast<int>(Level::Info)};
+std::mutex g_mutex;
+const char* name(Level l) {
+  switch (l) {
+    case Level::Debug: return "debug";
+    case Level::Info: return "info";
+    case Level::Warn: return "WARN";
+    case Level::Error: return "ERROR";
+  }
+  return "?";
+}
+}  // namespace
+
+void setLevel(Level l) { g_level = static_cast<int>(l); }
+Level level() { return static_cast<Level>(g_level.load()); }
+
+Level parseLevel(const std::string& t) {
+  if (t == "debug") return Level::Debug;
+  if (t == "info") return Level::Info;
+  if (t == "warn") return Level::Warn;
+  if (t == "error") return Level::Error;
+  throw std::invalid_argument("unknown log level '" + t + "' (debug, info, warn, error)");
+}
+
+void write(Level l, const std::string& module, const std::string& text) {
+  std::lock_guard<std::mutex> lock(g_mutex);
+  std::fprintf(stderr, "[%s] %s: %s\n", name(l), module.c_str(), text.c_str());
+}
+
+bool Throttle::ready(int64_t* suppressed) {
+  const auto now = std::chrono::steady_clock::now();
+  if (first_ || std::chrono::duration<double>(now - last_).count() >= period_) {
+    first_ = false;
+    last_ = now;
+    if (suppressed) *suppressed = held_;
+    held_ = 0;
+    return true;
+  }
+  ++held_;
+  return false;
+}
+
+}  // namespace gcslam::log

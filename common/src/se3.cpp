@@ -1,0 +1,67 @@
+#include "gcslam/common/se3.hpp"
+
+#include <mrpt/math/CMatrixFixed.h>
+#include <mrpt/poses/CPose3D.h>
+
+#include <algorithm>
+#include <cmath>
+
+namespace gcslam {
+
+Eigen::Isometry3d toEigen(const mrpt::poses::CPose3D& p) {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  const auto H = p.getHomogeneousMatrixVal<mrpt::math::CMatrixDouble44>();
+  T.matrix() = H.asEigen();
+  return T;
+}
+
+mrpt::poses::CPose3D toMrpt(const Eigen::Isometry3d& T) {
+  mrpt::math::CMatrixDouble44 H;
+  H.asEigen() = T.matrix();
+  return mrpt::poses::CPose3D{H};
+}
+
+Eigen::Quaterniond fromQwxyz(const double q_wxyz[4]) {
+  Eigen::Quaterniond q(q_wxyz[0], q_wxyz[1], q_wxyz[2], q_wxyz[3]);
+  const double n = q.norm();
+  if (n > 0 && std::isfinite(n)) q.coeffs() /= n;
+  return q;
+}
+
+void toQwxyz(const Eigen::Quaterniond& q_in, double q_wxyz[4]) {
+  Eigen::Quaterniond q = q_in.normalized();
+  // One sign convention (w >= 0) so that equal rotations serialise identically.
+  if (q.w() < 0) q.coeffs() = -q.coeffs();
+  q_wxyz[0] = q.w();
+  q_wxyz[1] = q.x();
+  q_wxyz[2] = q.y();
+  q_wxyz[3] = q.z();
+}
+
+Eigen::Isometry3d fromPositionQwxyz(const double position[3], const double q_wxyz[4]) {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = fromQwxyz(q_wxyz).toRotationMatrix();
+  T.translation() = Eigen::Vector3d(position[0], position[1], position[2]);
+  return T;
+}
+
+void toPositionQwxyz(const Eigen::Isometry3d& T, double position[3], double q_wxyz[4]) {
+  for (int i = 0; i < 3; ++i) position[i] = T.translation()[i];
+  toQwxyz(Eigen::Quaterniond(T.linear()), q_wxyz);
+}
+
+Eigen::Matrix3d rotationYpr(double yaw, double pitch, double roll) {
+  return (Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) *
+          Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitY()) *
+          Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitX()))
+      .toRotationMatrix();
+}
+
+double rotationAngle(const Eigen::Matrix3d& R) {
+  const double c = std::clamp((R.trace() - 1.0) / 2.0, -1.0, 1.0);
+  return std::acos(c);
+}
+
+bool isFinite(const Eigen::Isometry3d& T) { return T.matrix().allFinite(); }
+
+}  // namespace gcslam

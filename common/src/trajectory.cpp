@@ -1,0 +1,122 @@
+#include "gcslam/common/trajectory.hpp"
+
+#include <cinttypes>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+#include "gcslam/common/fs.hpp"
+#include "gcslam/common/time.hpp"
+
+namespace gcslam {
+namespace {
+
+template <class LineFn>
+void forEachDataLine(const std::filesystem::path& path, LineFn fn) {
+  std::ifstream in(path);
+  if (!in) throw std::runtime_error("cannot open trajectory file " + path.string());
+  std::string line;
+  int line_no = 0;
+  while (std::getline(in, line)) {
+    ++line_no;
+    const auto first = line.find_first_not_of(" \t\r");
+    if (first == std::string::npos || line[first] == '#') continue;
+    std::istringstream ss(line);
+    std::vector<double> v;
+    double d;
+    while (ss >> d) v.push_back(d);
+    if (!ss.eof()) {
+      throw std::runtime_error(path.string() + ":" + std::to_string(line_no) +
+                               ": not a number in '" + line + "'");
+    }
+    for (double x : v)
+      if (!std::isfinite(x))
+        throw std::runtime_error(path.string() + ":" + std::to_string(line_no) +
+                                 ": non-finite value");
+    fn(v, line_no);
+  }
+}
+
+}  // namespace
+
+std::vector<StampedPose> readTum(const std::filesystem::path& path) {
+  std::vector<StampedPose> out;
+  forEachDataLine(path, [&](const std::vector<double>& v, int line_no) {
+    if (v.size() != 8)
+      throw std::runtime_error(path.string() + ":" + std::to_string(line_no) + ": expected 8 " +
+                               "numbers (t x y z qx qy qz qw), found " + std::to_string(v.size()));
+    StampedPose p;
+    p.utime = secondsToUtime(v[0]);
+    Eigen::Quaterniond q(v[7], v[4], v[5], v[6]);
+    if (q.norm() < 1e-9)
+      throw std::runtime_error(path.string() + ":" + std::to_string(line_no) +
+                               ": zero quaternion");
+    p.T.linear() = q.normalized().toRotationMatrix();
+    p.T.translation() = Eigen::Vector3d(v[1], v[2], v[3]);
+    out.push_back(p);
+  });
+  return out;
+}
+
+std::vector<StampedPose> readKitti(const std::filesystem::path& path) {
+  std::vector<StampedPose> out;
+  forEachDataLine(path, [&](const std::vector<double>& v, int line_no) {
+    if (v.size() != 12)
+      throw std::runtime_error(path.string() + ":" + std::to_string(line_no) +
+                               ": expected 12 numbers (3x4 row-major), found " +
+                               std::to_string(v.size()));
+    StampedPose p;
+    p.utime = static_cast<int64_t>(out.size()) * 100000;
+    Eigen::Matrix3d R;
+    R << v[0], v[1], v[2], v[4], v[5], v[6], v[8], v[9], v[10];
+    // Re-orthonormalise: KITTI files carry 6-9 significant digits.
+    p.T.linear() = Eigen::Quaterniond(R).normalized().toRotationMatrix();
+    p.T.translation() = Eigen::Vector3d(v[3], v[7], v[11]);
+    out.push_back(p);
+  });
+  return out;
+}
+
+void writeTum(const std::filesystem::path& path, const std::vector<StampedPose>& poses) {
+  AtomicFile f(path);
+  auto& os = f.stream();
+  char buf[256];
+  for (const auto& p : poses) {
+    const Eigen::Quaterniond q(p.T.linear());
+    const auto& t = p.T.translation();
+    // Seconds with microsecond resolution, printed from the integer so it is exact.
+    const bool negative = p.utime < 0;
+    const int64_t a = negative ? -p.utime : p.utime;
+    std::snprintf(buf, sizeof buf,
+                  "%s%" PRId64 ".%06" PRId64 " %.6f %.6f %.6f %.9f %.9f %.9f %.9f\n",
+                  negative ? "-" : "", a / kUsPerSecond, a % kUsPerSecond, t.x(), t.y(), t.z(),
+                  q.x(), q.y(), q.z(), q.w());
+    os << buf;
+  }
+  f.commit();
+}
+
+void writeKitti(const std::filesystem::path& path, const std::vector<StampedPose>& poses) {
+  AtomicFile f(path);
+  auto& os = f.stream();
+  char buf[512];
+  for (const auto& p : poses) {
+    const Eigen::Matrix<double, 3, 4> M = p.T.matrix().topRows<3>();
+    std::snprintf(buf, sizeof buf, "%.9e %.9e %.9e %.9e %.9e %.9e %.9e %.9e %.9e %.9e %.9e %.9e\n",
+                  M(0, 0), M(0, 1), M(0, 2), M(0, 3), M(1, 0), M(1, 1), M(1, 2), M(1, 3),
+                  M(2, 0), M(2, 1), M(2, 2), M(2, 3));
+    os << buf;
+  }
+  f.commit();
+}
+
+double pathLength(const std::vector<StampedPose>& poses) {
+  double len = 0;
+  for (size_t i = 1; i < poses.size(); ++i)
+    len += (poses[i].T.translation() - poses[i - 1].T.translation()).norm();
+  return len;
+}
+
+}  // namespace gcslam

@@ -1,0 +1,29 @@
+# KITTI raw: Velodyne HDL-64E (10 Hz) with the OXTS RT3003 GPS/INS (synced at 10 Hz).
+# Sections: modules (which run), channels (LCM channel names), runtime; one section per module
+# as modules land. Unknown or mistyped keys are an error.
+
+# Modules of this build that run, in pipeline order; `--modules a,b` overrides the list.
+# None of the SLAM modules exists yet in this version.
+modules: []
+
+channels:
+  lidar: GCSLAM_LIDAR        # gcslam/lidar_scan_t
+  imu: GCSLAM_IMU            # gcslam/imu_t
+  wheel: GCSLAM_WHEEL        # gcslam/wheel_odom_t
+  gps: GCSLAM_GPS            # gcslam/gps_fix_t
+  odometry: GCSLAM_ODOMETRY  # gcslam/odometry_t
+  keyframe: GCSLAM_KEYFRAME  # gcslam/keyframe_t
+  gravity: GCSLAM_GRAVITY    # gcslam/gravity_t
+  loop: GCSLAM_LOOP          # gcslam/loop_t
+  path: GCSLAM_PATH          # gcslam/path_t
+  pose: GCSLAM_POSE          # gcslam/pose_t
+  octomap: GCSLAM_OCTOMAP    # gcslam/octomap_t
+  status: GCSLAM_STATUS      # gcslam/status_t
+
+runtime:
+  # Multi-process mode. ttl=0: multicast never leaves the host; recv_buf_size holds a whole
+  # HDL-64E cloud (~2.6 MB encoded).
+  lcm_url: "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=8388608"
+  log_level: info
+  status_period_s: 1.0       # [s]
+  max_input_gap_s: 0.5       # [s] a larger step between two samples of one sensor is a gap

@@ -1,0 +1,50 @@
+// gcslam-player: publishes a rawlog, LCM log or KITTI drive on the input channels.
+#include <CLI/CLI.hpp>
+#include <signal.h>
+
+#include <cstdio>
+
+#include "gcslam/common/config.hpp"
+#include "gcslam/runtime/modules.hpp"
+#include "gcslam/runtime/player.hpp"
+
+namespace {
+volatile bool g_stop = false;
+void onSignal(int) { g_stop = true; }
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"Publish a rawlog, LCM log or KITTI drive on GC-SLAM's input channels"};
+  gcslam::runtime::PlayerOptions o;
+  std::string config_path, url;
+  std::vector<std::string> overrides;
+  app.add_option("input", o.input, "rawlog, LCM log or KITTI raw drive folder")->required();
+  app.add_option("--config", config_path, "YAML config (channel names, runtime.lcm_url)");
+  app.add_option("--lcm-url", url, "LCM URL (default: runtime.lcm_url of the config)");
+  app.add_option("--speed", o.speed, "1 = real time, 0 = as fast as possible")->capture_default_str();
+  app.add_option("--start", o.start_s, "skip this many seconds of input")->capture_default_str();
+  app.add_option("--duration", o.duration_s, "play this many seconds (0 = all)")->capture_default_str();
+  app.add_option("--set", overrides, "override a config value, key=value");
+  app.add_flag("!--no-progress", o.progress, "no progress output");
+  CLI11_PARSE(app, argc, argv);
+  try {
+    auto cfg = config_path.empty() ? gcslam::config::Config()
+                                   : gcslam::config::Config::fromFile(config_path);
+    for (const auto& kv : overrides) cfg.applyOverride(kv);
+    cfg.checkTopLevelKeys(gcslam::runtime::knownTopLevelKeys());
+    const auto channels = gcslam::runtime::Channels::fromYaml(cfg.section("channels"));
+    const auto params = gcslam::runtime::RuntimeParams::fromYaml(cfg.section("runtime"));
+    lcm::LCM lcm(url.empty() ? params.lcm_url : url);
+    if (!lcm.good()) throw std::runtime_error("cannot open LCM " + (url.empty() ? params.lcm_url : url));
+    signal(SIGINT, onSignal);
+    signal(SIGTERM, onSignal);
+    const auto s = gcslam::runtime::play(lcm, o, channels, params, &g_stop);
+    std::printf("published %lld messages (%lld scans), %.1f MB in %.2f s: %.1f MB/s\n",
+                static_cast<long long>(s.messages), static_cast<long long>(s.scans), s.bytes / 1e6,
+                s.wall_s, s.wall_s > 0 ? s.bytes / 1e6 / s.wall_s : 0.0);
+    return 0;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "gcslam-player: %s\n", e.what());
+    return 1;
+  }
+}

@@ -1,0 +1,25 @@
+#pragma once
+// A stream of sensor events in timestamp order: rawlogs, datasets, bags and the simulator all
+// look like this to the runner and the player.
+#include <optional>
+#include <string>
+
+#include "gcslam/common/types.hpp"
+
+namespace gcslam::io {
+
+class EventSource {
+ public:
+  virtual ~EventSource() = default;
+  /// The next event, or nullopt at the end. Throws std::runtime_error naming the file and the
+  /// record on corrupt input (events already returned stay valid).
+  virtual std::optional<SensorEvent> next() = 0;
+  /// Fraction of the input consumed, in [0, 1]; negative if unknown.
+  virtual double progress() const = 0;
+  /// Total number of LiDAR scans, if known (for progress and ETA); -1 otherwise.
+  virtual int64_t totalScans() const { return -1; }
+  /// One line describing the source, e.g. "rawlog foo.rawlog".
+  virtual std::string describe() const = 0;
+};
+
+}  // namespace gcslam::io

@@ -1,0 +1,86 @@
+#pragma once
+// KITTI raw drives (<date>/<date>_drive_NNNN_sync/): HDL-64E scans, 10 Hz OXTS GPS/INS and the
+// IMU-to-Velodyne calibration.
+//
+// - Scans: velodyne_points/data/*.bin (float32 x y z reflectance), also *.bin.xz. Intensity is
+//   reflectance x 255 (our intensities are in 0..255, as the rawlog stores them).
+// - Per-point time: the HDL-64E turns clockwise once per sweep, starting and ending facing
+//   backwards (KITTI's timestamps.txt is the moment it faces forward, the sweep's midpoint), so
+//   a point at azimuth a = atan2(y, x) was measured at fraction (pi - a) / (2 pi) of the sweep
+//   bounded by timestamps_start.txt and timestamps_end.txt.
+// - Ring: points are stored laser by laser, each laser's points in increasing azimuth, cut at
+//   one fixed azimuth per scan; the cut is found where the elevation jumps, and the ring index
+//   advances each time the unwrapped azimuth passes it.
+// - OXTS: IMU samples in the IMU frame (x forward, y left, z up; ax ay az is specific force,
+//   wx wy wz angular rate) with the INS attitude, and GPS fixes whose fix type comes from the
+//   receiver's position mode and whose sigma is pos_accuracy (vertical: twice that).
+// - Reference trajectory: IMU poses from the OXTS by the KITTI devkit's Mercator projection,
+//   translated so the first pose is at the origin, rotation R = Rz(yaw) Ry(pitch) Rx(roll).
+#include <filesystem>
+#include <vector>
+
+#include "gcslam/common/types.hpp"
+#include "gcslam/io/event_source.hpp"
+
+namespace gcslam::io {
+
+struct OxtsRecord {
+  int64_t utime = 0;
+  double f[30] = {};  ///< the 30 fields in dataformat.txt order
+};
+
+class KittiDrive {
+ public:
+  /// Opens a drive folder; throws std::runtime_error naming what is missing or malformed.
+  explicit KittiDrive(const std::filesystem::path& drive_dir);
+
+  size_t numScans() const { return scan_files_.size(); }
+  /// Loads scan i with per-point time and ring. Throws naming the file on a bad file.
+  LidarScan readScan(size_t i) const;
+  const std::filesystem::path& scanFile(size_t i) const { return scan_files_.at(i); }
+  int64_t scanStartUtime(size_t i) const { return scan_start_.at(i); }
+
+  const std::vector<OxtsRecord>& oxts() const { return oxts_; }
+  ImuSample imu(size_t i) const;
+  GpsFix gps(size_t i) const;
+  /// T_imu_velo: maps Velodyne coordinates into the IMU (body) frame.
+  const Eigen::Isometry3d& T_body_lidar() const { return T_body_lidar_; }
+  std::vector<StampedPose> referenceTrajectory() const;
+  const std::filesystem::path& dir() const { return dir_; }
+
+ private:
+  std::filesystem::path dir_;
+  std::vector<std::filesystem::path> scan_files_;
+  std::vector<int64_t> scan_start_, scan_end_;
+  std::vector<OxtsRecord> oxts_;
+  Eigen::Isometry3d T_body_lidar_ = Eigen::Isometry3d::Identity();
+};
+
+/// Assigns t (from azimuth) and ring to points in KITTI storage order. Exposed for tests.
+void kittiPointTimesAndRings(std::vector<LidarPoint>& points, float sweep_duration);
+
+/// Every scan, IMU sample and GPS fix of a drive in timestamp order; scans load lazily.
+class KittiSource : public EventSource {
+ public:
+  explicit KittiSource(const std::filesystem::path& drive_dir);
+  std::optional<SensorEvent> next() override;
+  double progress() const override;
+  int64_t totalScans() const override { return static_cast<int64_t>(drive_.numScans()); }
+  std::string describe() const override;
+  const KittiDrive& drive() const { return drive_; }
+
+ private:
+  struct Item {
+    int64_t utime;
+    int kind;  ///< 0 scan, 1 imu, 2 gps
+    size_t index;
+  };
+  KittiDrive drive_;
+  std::vector<Item> order_;
+  size_t pos_ = 0;
+};
+
+/// Decompresses an .xz file into memory; throws naming the file on error.
+std::vector<uint8_t> readXzFile(const std::filesystem::path& path);
+
+}  // namespace gcslam::io

@@ -1,0 +1,339 @@
+#include "gcslam/io/kitti.hpp"
+
+#include <lzma.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+#include "gcslam/common/fs.hpp"
+#include "gcslam/common/se3.hpp"
+#include "gcslam/common/time.hpp"
+
+namespace gcslam::io {
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr double kEarthRadius = 6378137.0;  // [m] WGS84 semi-major axis, as in the KITTI devkit
+constexpr int kHdl64Rings = 64;
+
+std::vector<int64_t> readTimestamps(const fs::path& p) {
+  std::ifstream in(p);
+  if (!in) throw std::runtime_error("cannot open " + p.string());
+  std::vector<int64_t> out;
+  std::string line;
+  int n = 0;
+  while (std::getline(in, line)) {
+    ++n;
+    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+    try {
+      out.push_back(parseDateTimeUtc(line));
+    } catch (const std::exception& e) {
+      throw std::runtime_error(p.string() + ":" + std::to_string(n) + ": " + e.what());
+    }
+  }
+  return out;
+}
+
+Eigen::Isometry3d readImuToVelo(const fs::path& p) {
+  std::ifstream in(p);
+  if (!in) throw std::runtime_error("cannot open calibration " + p.string());
+  std::string line;
+  std::vector<double> R, T;
+  while (std::getline(in, line)) {
+    std::istringstream ss(line);
+    std::string key;
+    ss >> key;
+    std::vector<double>* dst = key == "R:" ? &R : key == "T:" ? &T : nullptr;
+    if (!dst) continue;
+    for (double v; ss >> v;) dst->push_back(v);
+  }
+  if (R.size() != 9 || T.size() != 3)
+    throw std::runtime_error(p.string() + ": expected 'R:' with 9 and 'T:' with 3 numbers");
+  Eigen::Isometry3d T_velo_imu = Eigen::Isometry3d::Identity();
+  Eigen::Matrix3d Rm;
+  Rm << R[0], R[1], R[2], R[3], R[4], R[5], R[6], R[7], R[8];
+  T_velo_imu.linear() = Eigen::Quaterniond(Rm).normalized().toRotationMatrix();
+  T_velo_imu.translation() = Eigen::Vector3d(T[0], T[1], T[2]);
+  return T_velo_imu;
+}
+
+FixType fixFromOxtsPosMode(int mode) {
+  // OXTS NCOM position modes: 3 SPS, 4 differential, 5 RTK float, 6 RTK integer, 7 WAAS,
+  // 8 OmniSTAR, 9 OmniSTAR HP, 13-16 the post-processed variants of 3-6.
+  switch (mode) {
+    case 3: case 13: return FixType::Single;
+    case 4: case 7: case 8: case 14: return FixType::Dgps;
+    case 5: case 9: case 15: return FixType::Float;
+    case 6: case 16: return FixType::Fixed;
+    default: return FixType::None;
+  }
+}
+
+}  // namespace
+
+std::vector<uint8_t> readXzFile(const fs::path& path) {
+  const std::string in = readFile(path);
+  lzma_stream strm = LZMA_STREAM_INIT;
+  if (lzma_stream_decoder(&strm, UINT64_MAX, 0) != LZMA_OK)
+    throw std::runtime_error("cannot initialise the xz decoder for " + path.string());
+  std::vector<uint8_t> out(in.size() * 3 + 4096);
+  strm.next_in = reinterpret_cast<const uint8_t*>(in.data());
+  strm.avail_in = in.size();
+  strm.next_out = out.data();
+  strm.avail_out = out.size();
+  lzma_ret ret;
+  while (true) {
+    ret = lzma_code(&strm, LZMA_FINISH);
+    if (ret == LZMA_STREAM_END) break;
+    if (ret != LZMA_OK && ret != LZMA_BUF_ERROR) {
+      lzma_end(&strm);
+      throw std::runtime_error(path.string() + ": corrupt xz data (lzma error " +
+                               std::to_string(static_cast<int>(ret)) + ")");
+    }
+    if (strm.avail_out == 0) {
+      const size_t done = out.size();
+      out.resize(done * 2);
+      strm.next_out = out.data() + done;
+      strm.avail_out = out.size() - done;
+    } else if (ret == LZMA_BUF_ERROR) {
+      lzma_end(&strm);
+      throw std::runtime_error(path.string() + ": truncated xz file");
+    }
+  }
+  out.resize(strm.total_out);
+  lzma_end(&strm);
+  return out;
+}
+
+void kittiPointTimesAndRings(std::vector<LidarPoint>& pts, float sweep_duration) {
+  const size_t n = pts.size();
+  if (n == 0) return;
+  std::vector<float> az(n), el(n);
+  for (size_t i = 0; i < n; ++i) {
+    const auto& p = pts[i];
+    az[i] = std::atan2(p.y, p.x);
+    el[i] = std::atan2(p.z, std::hypot(p.x, p.y));
+    // Equation: fraction of the clockwise sweep that starts facing backwards (az = +-pi).
+    double frac = (M_PI - az[i]) / (2.0 * M_PI);
+    pts[i].t = static_cast<float>(std::clamp(frac, 0.0, 1.0) * sweep_duration);
+  }
+  // The ring cut: azimuth where consecutive points jump in elevation by more than a quarter of
+  // the HDL-64E's ~0.4 deg spacing while barely moving in azimuth. Near objects also make such
+  // jumps, but at scattered azimuths; the cut shows as the histogram's peak.
+  constexpr int kBins = 720;
+  std::vector<int> hist(kBins, 0);
+  const float jump = 0.1f * static_cast<float>(M_PI) / 180.0f;
+  for (size_t i = 1; i < n; ++i) {
+    float daz = az[i] - az[i - 1];
+    if (daz < -M_PI) daz += 2 * M_PI;
+    if (std::abs(el[i] - el[i - 1]) > jump && daz >= 0 && daz < 0.02f) {
+      const int b = std::clamp(static_cast<int>((az[i] + M_PI) / (2 * M_PI) * kBins), 0, kBins - 1);
+      ++hist[b];
+    }
+  }
+  const int peak = static_cast<int>(std::max_element(hist.begin(), hist.end()) - hist.begin());
+  // Cut at the lower edge of the peak bin, less one bin of margin.
+  const double cut = (peak - 1) * 2 * M_PI / kBins - M_PI;
+  // Unwrap azimuth along storage order and count passes of cut + 2 pi k.
+  double unwrapped = az[0];
+  double prev = az[0];
+  double next_cut = cut;
+  while (next_cut <= unwrapped) next_cut += 2 * M_PI;
+  int ring_in_order = 0;
+  pts[0].ring = 0;
+  for (size_t i = 1; i < n; ++i) {
+    double d = az[i] - prev;
+    if (d < -M_PI) d += 2 * M_PI;
+    if (d > M_PI) d -= 2 * M_PI;
+    prev = az[i];
+    unwrapped += d;
+    while (unwrapped >= next_cut) {
+      ++ring_in_order;
+      next_cut += 2 * M_PI;
+    }
+    pts[i].ring = static_cast<int16_t>(std::min(ring_in_order, kHdl64Rings - 1));
+  }
+  // KITTI stores the top laser first; our ring 0 is the lowest beam.
+  const int top = std::min(ring_in_order, kHdl64Rings - 1);
+  for (auto& p : pts) p.ring = static_cast<int16_t>(top - p.ring);
+}
+
+KittiDrive::KittiDrive(const fs::path& drive_dir) : dir_(drive_dir) {
+  if (!fs::is_directory(dir_))
+    throw std::runtime_error("KITTI drive " + dir_.string() + " is not a directory");
+  const fs::path velo = dir_ / "velodyne_points";
+  const fs::path data = velo / "data";
+  if (!fs::is_directory(data))
+    throw std::runtime_error("KITTI drive " + dir_.string() + ": no velodyne_points/data folder");
+  for (const auto& e : fs::directory_iterator(data)) {
+    const std::string name = e.path().filename().string();
+    if (name.size() > 4 && (name.substr(name.size() - 4) == ".bin" ||
+                            (name.size() > 7 && name.substr(name.size() - 7) == ".bin.xz")))
+      scan_files_.push_back(e.path());
+  }
+  std::sort(scan_files_.begin(), scan_files_.end());
+  if (scan_files_.empty())
+    throw std::runtime_error(data.string() + ": no .bin or .bin.xz scans");
+
+  const auto mid = readTimestamps(velo / "timestamps.txt");
+  if (fs::exists(velo / "timestamps_start.txt") && fs::exists(velo / "timestamps_end.txt")) {
+    scan_start_ = readTimestamps(velo / "timestamps_start.txt");
+    scan_end_ = readTimestamps(velo / "timestamps_end.txt");
+  } else {
+    for (int64_t t : mid) {
+      scan_start_.push_back(t - 50000);
+      scan_end_.push_back(t + 50000);
+    }
+  }
+  if (scan_start_.size() != scan_files_.size() || scan_end_.size() != scan_files_.size())
+    throw std::runtime_error(velo.string() + ": " + std::to_string(scan_files_.size()) +
+                             " scans but " + std::to_string(scan_start_.size()) + " start and " +
+                             std::to_string(scan_end_.size()) + " end timestamps");
+  for (size_t i = 0; i < scan_start_.size(); ++i)
+    if (scan_end_[i] <= scan_start_[i] || scan_end_[i] - scan_start_[i] > 1'000'000)
+      throw std::runtime_error(velo.string() + ": scan " + std::to_string(i) +
+                               " has end time not 0-1 s after its start");
+
+  const fs::path ox = dir_ / "oxts";
+  if (fs::is_directory(ox / "data")) {
+    const auto ts = readTimestamps(ox / "timestamps.txt");
+    std::vector<fs::path> files;
+    for (const auto& e : fs::directory_iterator(ox / "data"))
+      if (e.path().extension() == ".txt") files.push_back(e.path());
+    std::sort(files.begin(), files.end());
+    if (files.size() != ts.size())
+      throw std::runtime_error(ox.string() + ": " + std::to_string(files.size()) +
+                               " records but " + std::to_string(ts.size()) + " timestamps");
+    for (size_t i = 0; i < files.size(); ++i) {
+      std::ifstream in(files[i]);
+      OxtsRecord r;
+      r.utime = ts[i];
+      int k = 0;
+      for (double v; k < 30 && in >> v; ++k) r.f[k] = v;
+      if (k != 30)
+        throw std::runtime_error(files[i].string() + ": expected 30 numbers, read " +
+                                 std::to_string(k));
+      oxts_.push_back(r);
+    }
+  }
+
+  // calib_imu_to_velo.txt sits in the date folder (one level up), or beside the drive's data.
+  fs::path calib = dir_.parent_path() / "calib_imu_to_velo.txt";
+  if (!fs::exists(calib)) calib = dir_ / "calib_imu_to_velo.txt";
+  if (!fs::exists(calib))
+    throw std::runtime_error("KITTI drive " + dir_.string() +
+                             ": calib_imu_to_velo.txt not found in it or its parent folder");
+  T_body_lidar_ = readImuToVelo(calib).inverse();
+}
+
+LidarScan KittiDrive::readScan(size_t i) const {
+  const fs::path& p = scan_files_.at(i);
+  std::vector<uint8_t> bytes;
+  if (p.extension() == ".xz") {
+    bytes = readXzFile(p);
+  } else {
+    const std::string s = readFile(p);
+    bytes.assign(s.begin(), s.end());
+  }
+  if (bytes.size() % 16 != 0)
+    throw std::runtime_error(p.string() + ": size " + std::to_string(bytes.size()) +
+                             " is not a multiple of 16 bytes (x y z reflectance float32)");
+  LidarScan s;
+  s.utime = scan_start_[i];
+  s.frame_id = "velodyne";
+  s.sweep_duration = static_cast<float>(utimeToSeconds(scan_end_[i] - scan_start_[i]));
+  s.num_rings = kHdl64Rings;
+  s.T_body_lidar = T_body_lidar_;
+  const size_t n = bytes.size() / 16;
+  s.points.resize(n);
+  for (size_t k = 0; k < n; ++k) {
+    float v[4];
+    std::memcpy(v, bytes.data() + 16 * k, 16);
+    s.points[k] = LidarPoint{v[0], v[1], v[2], v[3] * 255.0f, -1, 0.0f};
+  }
+  kittiPointTimesAndRings(s.points, s.sweep_duration);
+  return s;
+}
+
+ImuSample KittiDrive::imu(size_t i) const {
+  const auto& r = oxts_.at(i);
+  ImuSample s;
+  s.utime = r.utime;
+  s.frame_id = "body";
+  s.specific_force = Eigen::Vector3d(r.f[11], r.f[12], r.f[13]);
+  s.angular_velocity = Eigen::Vector3d(r.f[17], r.f[18], r.f[19]);
+  s.q_world_body = Eigen::Quaterniond(rotationYpr(r.f[5], r.f[4], r.f[3]));
+  return s;
+}
+
+GpsFix KittiDrive::gps(size_t i) const {
+  const auto& r = oxts_.at(i);
+  GpsFix f;
+  f.utime = r.utime;
+  f.frame_id = "gps";
+  f.latitude_deg = r.f[0];
+  f.longitude_deg = r.f[1];
+  f.altitude_m = r.f[2];
+  f.fix_type = fixFromOxtsPosMode(static_cast<int>(r.f[27]));
+  f.num_satellites = static_cast<int>(r.f[26]);
+  const double sh = std::max(r.f[23], 0.01), sv = 2.0 * sh;
+  f.cov_enu = Eigen::Vector3d(sh * sh, sh * sh, sv * sv).asDiagonal();
+  return f;
+}
+
+std::vector<StampedPose> KittiDrive::referenceTrajectory() const {
+  std::vector<StampedPose> out;
+  if (oxts_.empty()) return out;
+  const double scale = std::cos(oxts_[0].f[0] * M_PI / 180.0);
+  Eigen::Vector3d origin;
+  for (size_t i = 0; i < oxts_.size(); ++i) {
+    const auto& r = oxts_[i];
+    const Eigen::Vector3d t(scale * kEarthRadius * r.f[1] * M_PI / 180.0,
+                            scale * kEarthRadius * std::log(std::tan((90.0 + r.f[0]) * M_PI / 360.0)),
+                            r.f[2]);
+    if (i == 0) origin = t;
+    StampedPose p;
+    p.utime = r.utime;
+    p.T.linear() = rotationYpr(r.f[5], r.f[4], r.f[3]);
+    p.T.translation() = t - origin;
+    out.push_back(p);
+  }
+  return out;
+}
+
+KittiSource::KittiSource(const fs::path& drive_dir) : drive_(drive_dir) {
+  for (size_t i = 0; i < drive_.numScans(); ++i)
+    order_.push_back({drive_.scanStartUtime(i), 0, i});
+  for (size_t i = 0; i < drive_.oxts().size(); ++i) {
+    order_.push_back({drive_.oxts()[i].utime, 1, i});
+    order_.push_back({drive_.oxts()[i].utime, 2, i});
+  }
+  // At equal times: IMU, then GPS, then the scan (a scan sees the IMU up to its start).
+  auto rank = [](int kind) { return kind == 1 ? 0 : kind == 2 ? 1 : 2; };
+  std::stable_sort(order_.begin(), order_.end(), [&](const Item& a, const Item& b) {
+    return a.utime != b.utime ? a.utime < b.utime : rank(a.kind) < rank(b.kind);
+  });
+}
+
+std::optional<SensorEvent> KittiSource::next() {
+  if (pos_ >= order_.size()) return std::nullopt;
+  const Item it = order_[pos_++];
+  switch (it.kind) {
+    case 0: return drive_.readScan(it.index);
+    case 1: return drive_.imu(it.index);
+    default: return drive_.gps(it.index);
+  }
+}
+
+double KittiSource::progress() const {
+  return order_.empty() ? 1.0 : static_cast<double>(pos_) / order_.size();
+}
+
+std::string KittiSource::describe() const { return "KITTI drive " + drive_.dir().string(); }
+
+}  // namespace gcslam::io

@@ -1,0 +1,452 @@
+#include "gcslam/io/rawlog.hpp"
+
+#include <mrpt/io/CFileGZInputStream.h>
+#include <mrpt/io/CFileGZOutputStream.h>
+#include <mrpt/maps/registerAllClasses.h>
+#include <mrpt/obs/CObservationGPS.h>
+#include <mrpt/obs/CObservationIMU.h>
+#include <mrpt/obs/CObservationOdometry.h>
+#include <mrpt/obs/CObservationVelodyneScan.h>
+#include <mrpt/obs/CSensoryFrame.h>
+#include <mrpt/obs/registerAllClasses.h>
+#include <mrpt/serialization/CArchive.h>
+
+#include <algorithm>
+#include <cmath>
+#include <deque>
+#include <mutex>
+#include <stdexcept>
+
+#include "gcslam/common/fs.hpp"
+#include "gcslam/common/se3.hpp"
+#include "gcslam/common/time.hpp"
+
+namespace gcslam::io {
+
+using namespace mrpt::obs;
+namespace nv = mrpt::obs::gnss;
+
+void registerMrptClasses() {
+  static std::once_flag once;
+  std::call_once(once, [] {
+    mrpt::obs::registerAllClasses_mrpt_obs();
+    mrpt::maps::registerAllClasses_mrpt_maps();
+  });
+}
+
+namespace {
+
+// MRPT 2.5.8 cannot deserialise Novatel INSCOVS, so a rawlog keeps the ENU position covariance
+// as BESTPOS sigmas (diagonal) and no heading sigma: headings read back get this 1-sigma, a
+// dual-antenna RTK receiver's typical figure for a 1-2 m baseline.
+constexpr double kRawlogHeadingSigmaRad = 0.2 * M_PI / 180.0;
+
+/// MRPT exceptions carry call stacks over many lines: keep the "Message:" lines only.
+std::string conciseError(const std::string& what) {
+  std::string out;
+  size_t pos = 0;
+  while ((pos = what.find("Message:", pos)) != std::string::npos) {
+    const size_t end = what.find('\n', pos);
+    std::string line = what.substr(pos + 9, end == std::string::npos ? end : end - pos - 9);
+    while (!line.empty() && line.front() == ' ') line.erase(0, 1);
+    out += (out.empty() ? "" : ": ") + line;
+    pos = end == std::string::npos ? what.size() : end;
+  }
+  return out.empty() ? what : out;
+}
+
+// Default 1-sigma horizontal position by fix type [m], for fixes that carry no covariance
+// (NMEA GGA): see ALGORITHMS.md "GPS factor".
+double defaultSigma(FixType t) {
+  switch (t) {
+    case FixType::Fixed: return 0.02;
+    case FixType::Float: return 0.3;
+    case FixType::Dgps: return 1.0;
+    case FixType::Single: return 3.0;
+    case FixType::None: return 100.0;
+  }
+  return 100.0;
+}
+
+nv::nv_oem6_position_type::nv_position_type_t toNovatel(FixType t) {
+  using namespace nv::nv_oem6_position_type;
+  switch (t) {
+    case FixType::Fixed: return NARROW_INT;
+    case FixType::Float: return NARROW_FLOAT;
+    case FixType::Dgps: return PSRDIFF;
+    case FixType::Single: return SINGLE;
+    case FixType::None: return NONE;
+  }
+  return NONE;
+}
+
+FixType fromNovatel(uint32_t t) {
+  using namespace nv::nv_oem6_position_type;
+  switch (t) {
+    case NARROW_INT: case L1_INT: case WIDE_INT: case INS_RTKFIXED: return FixType::Fixed;
+    case NARROW_FLOAT: case L1_FLOAT: case IONOFREE_FLOAT: case INS_RTKFLOAT:
+      return FixType::Float;
+    case PSRDIFF: case INS_PSRDIFF: case WAAS: case OMNISTAR: return FixType::Dgps;
+    case SINGLE: case INS_PSRSP: return FixType::Single;
+    default: return FixType::None;
+  }
+}
+
+FixType fromGgaQuality(int q) {
+  switch (q) {
+    case 4: return FixType::Fixed;  // RTK fixed
+    case 5: return FixType::Float;  // RTK float
+    case 2: case 3: case 9: return FixType::Dgps;
+    case 1: case 6: return FixType::Single;  // 6: dead reckoning, treated as single
+    default: return FixType::None;
+  }
+}
+
+CObservation::Ptr toObservation(const LidarScan& s) {
+  auto o = std::make_shared<CObservationVelodyneScan>();
+  o->timestamp = fromUtime(s.utime);
+  o->originalReceivedTimestamp = fromUtime(s.utime + secondsToUtime(s.sweep_duration));
+  o->sensorLabel = s.frame_id;
+  o->sensorPose = toMrpt(s.T_body_lidar);
+  auto& pc = o->point_cloud;
+  const size_t n = s.points.size();
+  pc.reserve(n);
+  pc.x.resize(n);
+  pc.y.resize(n);
+  pc.z.resize(n);
+  pc.intensity.resize(n);
+  pc.timestamp.resize(n);
+  pc.laser_id.resize(n);
+  const int64_t t0_ticks = o->timestamp.time_since_epoch().count();
+  for (size_t i = 0; i < n; ++i) {
+    const auto& p = s.points[i];
+    pc.x[i] = p.x;
+    pc.y[i] = p.y;
+    pc.z[i] = p.z;
+    pc.intensity[i] = static_cast<uint8_t>(std::clamp(std::lround(p.intensity), 0L, 255L));
+    pc.laser_id[i] = p.ring;
+    // 100 ns ticks: per-point time keeps 0.1 us resolution.
+    pc.timestamp[i] = mrpt::Clock::time_point(
+        mrpt::Clock::duration(t0_ticks + std::llround(static_cast<double>(p.t) * 1e7)));
+  }
+  return o;
+}
+
+CObservation::Ptr toObservation(const ImuSample& s) {
+  auto o = std::make_shared<CObservationIMU>();
+  o->timestamp = fromUtime(s.utime);
+  o->sensorLabel = s.frame_id;
+  o->set(IMU_WX, s.angular_velocity.x());
+  o->set(IMU_WY, s.angular_velocity.y());
+  o->set(IMU_WZ, s.angular_velocity.z());
+  o->set(IMU_X_ACC, s.specific_force.x());
+  o->set(IMU_Y_ACC, s.specific_force.y());
+  o->set(IMU_Z_ACC, s.specific_force.z());
+  if (s.q_world_body) {
+    o->set(IMU_ORI_QUAT_W, s.q_world_body->w());
+    o->set(IMU_ORI_QUAT_X, s.q_world_body->x());
+    o->set(IMU_ORI_QUAT_Y, s.q_world_body->y());
+    o->set(IMU_ORI_QUAT_Z, s.q_world_body->z());
+  }
+  return o;
+}
+
+CObservation::Ptr toObservation(const GpsFix& f) {
+  auto o = std::make_shared<CObservationGPS>();
+  o->timestamp = fromUtime(f.utime);
+  o->sensorLabel = f.frame_id;
+  o->has_satellite_timestamp = true;
+  nv::Message_NV_OEM6_BESTPOS pos;
+  pos.fields.solution_stat = f.fix_type == FixType::None
+                                 ? nv::nv_oem6_solution_status::INSUFFICIENT_OBS
+                                 : nv::nv_oem6_solution_status::SOL_COMPUTED;
+  pos.fields.position_type = toNovatel(f.fix_type);
+  pos.fields.lat = f.latitude_deg;
+  pos.fields.lon = f.longitude_deg;
+  pos.fields.hgt = f.altitude_m;
+  pos.fields.undulation = 0;  // hgt holds the ellipsoidal height
+  pos.fields.lat_sigma = static_cast<float>(std::sqrt(std::max(0.0, f.cov_enu(1, 1))));
+  pos.fields.lon_sigma = static_cast<float>(std::sqrt(std::max(0.0, f.cov_enu(0, 0))));
+  pos.fields.hgt_sigma = static_cast<float>(std::sqrt(std::max(0.0, f.cov_enu(2, 2))));
+  pos.fields.num_sats_sol = static_cast<uint8_t>(std::clamp(f.num_satellites, 0, 255));
+  pos.fields.num_sats_tracked = pos.fields.num_sats_sol;
+  o->setMsg(pos);
+  if (f.heading_enu_rad) {
+    // INSPVAS azimuth is clockwise from north [deg].
+    nv::Message_NV_OEM6_INSPVAS att;
+    att.fields.lat = f.latitude_deg;
+    att.fields.lon = f.longitude_deg;
+    att.fields.hgt = f.altitude_m;
+    att.fields.azimuth = 90.0 - *f.heading_enu_rad * 180.0 / M_PI;
+    att.fields.ins_status = nv::nv_oem6_ins_status_type::INS_SOLUTION_GOOD;
+    o->setMsg(att);
+  }
+  return o;
+}
+
+CObservation::Ptr toObservation(const WheelOdom& w, mrpt::poses::CPose2D& dead_reckoning,
+                                std::optional<int64_t>& last_utime) {
+  // CObservationOdometry wants an accumulated 2D pose: integrate the planar velocities.
+  if (last_utime) {
+    const double dt = utimeToSeconds(w.utime - *last_utime);
+    if (dt > 0 && dt < 1.0) {
+      const mrpt::poses::CPose2D step(w.linear_velocity.x() * dt, w.linear_velocity.y() * dt,
+                                      w.angular_velocity.z() * dt);
+      dead_reckoning = dead_reckoning + step;
+    }
+  }
+  last_utime = w.utime;
+  auto o = std::make_shared<CObservationOdometry>();
+  o->timestamp = fromUtime(w.utime);
+  o->sensorLabel = w.frame_id;
+  o->odometry = dead_reckoning;
+  o->hasVelocities = true;
+  o->velocityLocal = mrpt::math::TTwist2D(w.linear_velocity.x(), w.linear_velocity.y(),
+                                          w.angular_velocity.z());
+  return o;
+}
+
+std::optional<SensorEvent> fromVelodyne(CObservationVelodyneScan& o) {
+  if (o.point_cloud.size() == 0 && !o.scan_packets.empty()) {
+    CObservationVelodyneScan::TGeneratePointCloudParameters p;
+    p.generatePerPointTimestamp = true;
+    p.minDistance = 0.0f;
+    o.generatePointCloud(p);
+  }
+  LidarScan s;
+  s.utime = toUtime(o.timestamp);
+  s.frame_id = o.sensorLabel.empty() ? "lidar" : o.sensorLabel;
+  s.T_body_lidar = toEigen(o.sensorPose);
+  const auto& pc = o.point_cloud;
+  const size_t n = pc.size();
+  const bool has_t = pc.timestamp.size() == n;
+  const bool has_ring = pc.laser_id.size() == n;
+  if (pc.y.size() != n || pc.z.size() != n || pc.intensity.size() != n)
+    throw std::runtime_error("Velodyne point cloud with inconsistent field sizes");
+  // Drivers stamp a sweep at its first or its last packet: the sweep starts at whichever is
+  // earlier, the observation stamp or the earliest point.
+  int64_t t0_ticks = o.timestamp.time_since_epoch().count();
+  if (has_t)
+    for (const auto& t : pc.timestamp)
+      t0_ticks = std::min<int64_t>(t0_ticks, t.time_since_epoch().count());
+  s.utime = toUtime(mrpt::Clock::time_point(mrpt::Clock::duration(t0_ticks)));
+  const int64_t end_utime =
+      o.originalReceivedTimestamp != INVALID_TIMESTAMP ? toUtime(o.originalReceivedTimestamp) : 0;
+  s.points.resize(n);
+  int max_ring = -1;
+  float max_t = 0;
+  for (size_t i = 0; i < n; ++i) {
+    auto& p = s.points[i];
+    p.x = pc.x[i];
+    p.y = pc.y[i];
+    p.z = pc.z[i];
+    p.intensity = pc.intensity[i];
+    p.ring = has_ring ? pc.laser_id[i] : -1;
+    p.t = has_t ? static_cast<float>((pc.timestamp[i].time_since_epoch().count() - t0_ticks) *
+                                     1e-7)
+                : 0.0f;
+    max_ring = std::max<int>(max_ring, p.ring);
+    max_t = std::max(max_t, p.t);
+  }
+  s.num_rings = max_ring + 1;
+  s.sweep_duration = end_utime > s.utime ? static_cast<float>(utimeToSeconds(end_utime - s.utime))
+                                         : std::max(0.1f, max_t);
+  return s;
+}
+
+std::optional<SensorEvent> fromImu(const CObservationIMU& o) {
+  const auto& has = o.dataIsPresent;
+  if (!has[IMU_WX] || !has[IMU_WY] || !has[IMU_WZ] || !has[IMU_X_ACC] || !has[IMU_Y_ACC] ||
+      !has[IMU_Z_ACC])
+    return std::nullopt;  // not a 6-axis sample
+  ImuSample s;
+  s.utime = toUtime(o.timestamp);
+  s.frame_id = o.sensorLabel.empty() ? "body" : o.sensorLabel;
+  const auto& m = o.rawMeasurements;
+  s.angular_velocity = Eigen::Vector3d(m[IMU_WX], m[IMU_WY], m[IMU_WZ]);
+  s.specific_force = Eigen::Vector3d(m[IMU_X_ACC], m[IMU_Y_ACC], m[IMU_Z_ACC]);
+  if (has[IMU_ORI_QUAT_W] && has[IMU_ORI_QUAT_X] && has[IMU_ORI_QUAT_Y] && has[IMU_ORI_QUAT_Z])
+    s.q_world_body = Eigen::Quaterniond(m[IMU_ORI_QUAT_W], m[IMU_ORI_QUAT_X], m[IMU_ORI_QUAT_Y],
+                                        m[IMU_ORI_QUAT_Z]);
+  // A sensor's mounting pose other than identity rotates the sample into the body frame.
+  const Eigen::Isometry3d T = toEigen(o.sensorPose);
+  if (!T.linear().isIdentity(1e-12)) {
+    s.angular_velocity = T.linear() * s.angular_velocity;
+    s.specific_force = T.linear() * s.specific_force;
+    if (s.q_world_body)
+      s.q_world_body = *s.q_world_body * Eigen::Quaterniond(T.linear()).conjugate();
+  }
+  return s;
+}
+
+// Non-const: the const getMsgByClassPtr() of MRPT 2.5.8 does not compile.
+std::optional<SensorEvent> fromGps(CObservationGPS& o) {
+  GpsFix f;
+  f.utime = toUtime(o.timestamp);
+  f.frame_id = o.sensorLabel.empty() ? "gps" : o.sensorLabel;
+  if (const auto* pos = o.getMsgByClassPtr<nv::Message_NV_OEM6_BESTPOS>()) {
+    f.latitude_deg = pos->fields.lat;
+    f.longitude_deg = pos->fields.lon;
+    f.altitude_m = pos->fields.hgt + pos->fields.undulation;
+    f.fix_type = pos->fields.solution_stat == nv::nv_oem6_solution_status::SOL_COMPUTED
+                     ? fromNovatel(pos->fields.position_type)
+                     : FixType::None;
+    f.num_satellites = pos->fields.num_sats_sol;
+    f.cov_enu = Eigen::Vector3d(pos->fields.lon_sigma * pos->fields.lon_sigma,
+                                pos->fields.lat_sigma * pos->fields.lat_sigma,
+                                pos->fields.hgt_sigma * pos->fields.hgt_sigma)
+                    .asDiagonal();
+  } else if (const auto* gga = o.getMsgByClassPtr<nv::Message_NMEA_GGA>()) {
+    f.latitude_deg = gga->fields.latitude_degrees;
+    f.longitude_deg = gga->fields.longitude_degrees;
+    f.altitude_m = gga->fields.altitude_meters + gga->fields.geoidal_distance;
+    f.fix_type = fromGgaQuality(gga->fields.fix_quality);
+    f.num_satellites = static_cast<int>(gga->fields.satellitesUsed);
+    const double sh = defaultSigma(f.fix_type), sv = 2.0 * sh;
+    f.cov_enu = Eigen::Vector3d(sh * sh, sh * sh, sv * sv).asDiagonal();
+  } else {
+    return std::nullopt;  // no position message
+  }
+  if (const auto* att = o.getMsgByClassPtr<nv::Message_NV_OEM6_INSPVAS>()) {
+    f.heading_enu_rad = (90.0 - att->fields.azimuth) * M_PI / 180.0;
+    f.heading_sigma_rad = kRawlogHeadingSigmaRad;
+  }
+  return f;
+}
+
+std::optional<SensorEvent> fromOdometry(const CObservationOdometry& o) {
+  if (!o.hasVelocities) return std::nullopt;
+  WheelOdom w;
+  w.utime = toUtime(o.timestamp);
+  w.frame_id = o.sensorLabel.empty() ? "body" : o.sensorLabel;
+  w.linear_velocity = Eigen::Vector3d(o.velocityLocal.vx, o.velocityLocal.vy, 0);
+  w.angular_velocity = Eigen::Vector3d(0, 0, o.velocityLocal.omega);
+  return w;
+}
+
+}  // namespace
+
+struct RawlogWriter::Impl {
+  AtomicFile file;
+  mrpt::io::CFileGZOutputStream out;
+  mrpt::poses::CPose2D dead_reckoning;
+  std::optional<int64_t> last_wheel_utime;
+  bool closed = false;
+  explicit Impl(const std::filesystem::path& p) : file(p) {}
+};
+
+RawlogWriter::RawlogWriter(const std::filesystem::path& path, int compression_level)
+    : impl_(std::make_unique<Impl>(path)) {
+  registerMrptClasses();
+  std::string err;
+  if (!impl_->out.open(impl_->file.tempPath().string(), std::clamp(compression_level, 0, 9), err))
+    throw std::runtime_error("cannot create rawlog " + path.string() + ": " + err);
+}
+
+RawlogWriter::~RawlogWriter() = default;
+
+void RawlogWriter::write(const SensorEvent& e) {
+  if (impl_->closed) throw std::logic_error("RawlogWriter::write after close");
+  struct Conv {
+    Impl& impl;
+    CObservation::Ptr operator()(const LidarScan& s) const { return toObservation(s); }
+    CObservation::Ptr operator()(const ImuSample& s) const { return toObservation(s); }
+    CObservation::Ptr operator()(const GpsFix& f) const { return toObservation(f); }
+    CObservation::Ptr operator()(const WheelOdom& w) const {
+      return toObservation(w, impl.dead_reckoning, impl.last_wheel_utime);
+    }
+  };
+  const CObservation::Ptr obs = std::visit(Conv{*impl_}, e);
+  auto arch = mrpt::serialization::archiveFrom(impl_->out);
+  arch << *obs;
+  ++count_;
+}
+
+void RawlogWriter::close() {
+  if (impl_->closed) return;
+  impl_->out.close();
+  impl_->file.commit();
+  impl_->closed = true;
+}
+
+struct RawlogReader::Impl {
+  std::filesystem::path path;
+  mrpt::io::CFileGZInputStream in;
+  std::deque<CObservation::Ptr> pending;  ///< observations of a CSensoryFrame not yet returned
+  bool eof = false;
+};
+
+RawlogReader::RawlogReader(const std::filesystem::path& path) : impl_(std::make_unique<Impl>()) {
+  registerMrptClasses();
+  impl_->path = path;
+  if (!std::filesystem::exists(path))
+    throw std::runtime_error("rawlog " + path.string() + " does not exist");
+  std::string err;
+  if (!impl_->in.open(path.string(), err))
+    throw std::runtime_error("cannot open rawlog " + path.string() + ": " + err);
+}
+
+RawlogReader::~RawlogReader() = default;
+
+std::optional<SensorEvent> RawlogReader::next() {
+  while (true) {
+    if (impl_->pending.empty()) {
+      if (impl_->eof) return std::nullopt;
+      mrpt::serialization::CSerializable::Ptr obj;
+      try {
+        auto arch = mrpt::serialization::archiveFrom(impl_->in);
+        obj = arch.ReadObject();
+      } catch (const mrpt::serialization::CExceptionEOF&) {
+        impl_->eof = true;
+        return std::nullopt;
+      } catch (const std::exception& e) {
+        // MRPT wraps EOF inside its own exception text in some paths.
+        if (impl_->in.checkEOF()) {
+          impl_->eof = true;
+          return std::nullopt;
+        }
+        throw std::runtime_error("rawlog " + impl_->path.string() + ", record " +
+                                 std::to_string(record_) + ": cannot deserialise: " + conciseError(e.what()));
+      }
+      ++record_;
+      if (auto sf = std::dynamic_pointer_cast<CSensoryFrame>(obj)) {
+        for (const auto& o : *sf) impl_->pending.push_back(o);
+      } else if (auto o = std::dynamic_pointer_cast<CObservation>(obj)) {
+        impl_->pending.push_back(o);
+      } else {
+        ++skipped_;  // CActionCollection and other non-observation records
+      }
+      continue;
+    }
+    CObservation::Ptr o = impl_->pending.front();
+    impl_->pending.pop_front();
+    std::optional<SensorEvent> ev;
+    try {
+      if (auto v = std::dynamic_pointer_cast<CObservationVelodyneScan>(o)) {
+        ev = fromVelodyne(*v);
+      } else if (auto imu = std::dynamic_pointer_cast<CObservationIMU>(o)) {
+        ev = fromImu(*imu);
+      } else if (auto gps = std::dynamic_pointer_cast<CObservationGPS>(o)) {
+        ev = fromGps(*gps);
+      } else if (auto od = std::dynamic_pointer_cast<CObservationOdometry>(o)) {
+        ev = fromOdometry(*od);
+      }
+    } catch (const std::exception& e) {
+      throw std::runtime_error("rawlog " + impl_->path.string() + ", record " +
+                               std::to_string(record_) + " (" + o->GetRuntimeClass()->className +
+                               "): " + conciseError(e.what()));
+    }
+    if (ev) return ev;
+    ++skipped_;
+  }
+}
+
+double RawlogReader::progress() const {
+  const double total = static_cast<double>(impl_->in.getTotalBytesCount());
+  if (total <= 0) return -1;
+  return std::clamp(static_cast<double>(impl_->in.getPosition()) / total, 0.0, 1.0);
+}
+
+std::string RawlogReader::describe() const { return "rawlog " + impl_->path.string(); }
+
+}  // namespace gcslam::io

@@ -1,0 +1,277 @@
+#include "gcslam/io/rosbag.hpp"
+
+#include <nav_msgs/Odometry.h>
+#include <rosbag/bag.h>
+#include <rosbag/view.h>
+#include <sensor_msgs/Imu.h>
+#include <sensor_msgs/NavSatFix.h>
+#include <sensor_msgs/PointCloud2.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <stdexcept>
+
+#include "gcslam/common/time.hpp"
+
+namespace gcslam::io {
+namespace {
+
+constexpr int64_t kReorderWindowUs = 1'000'000;
+
+int64_t rosUtime(const ros::Time& t) {
+  return static_cast<int64_t>(t.sec) * 1'000'000 + static_cast<int64_t>(t.nsec) / 1000;
+}
+
+struct FieldReader {
+  int offset = -1;
+  uint8_t datatype = 0;
+  bool valid() const { return offset >= 0; }
+  double read(const uint8_t* p, bool big_endian) const {
+    uint8_t b[8];
+    const int size = datatype == 1 || datatype == 2 ? 1 : datatype <= 4 ? 2 : datatype <= 7 ? 4 : 8;
+    std::memcpy(b, p + offset, size);
+    if (big_endian) std::reverse(b, b + size);
+    switch (datatype) {
+      case sensor_msgs::PointField::INT8: return static_cast<int8_t>(b[0]);
+      case sensor_msgs::PointField::UINT8: return b[0];
+      case sensor_msgs::PointField::INT16: { int16_t v; std::memcpy(&v, b, 2); return v; }
+      case sensor_msgs::PointField::UINT16: { uint16_t v; std::memcpy(&v, b, 2); return v; }
+      case sensor_msgs::PointField::INT32: { int32_t v; std::memcpy(&v, b, 4); return v; }
+      case sensor_msgs::PointField::UINT32: { uint32_t v; std::memcpy(&v, b, 4); return v; }
+      case sensor_msgs::PointField::FLOAT32: { float v; std::memcpy(&v, b, 4); return v; }
+      case sensor_msgs::PointField::FLOAT64: { double v; std::memcpy(&v, b, 8); return v; }
+      default: return std::numeric_limits<double>::quiet_NaN();
+    }
+  }
+  bool isInteger() const { return datatype >= 1 && datatype <= 6; }
+};
+
+int fieldSize(uint8_t datatype) {
+  switch (datatype) {
+    case 1: case 2: return 1;
+    case 3: case 4: return 2;
+    case 5: case 6: case 7: return 4;
+    case 8: return 8;
+    default: return 0;
+  }
+}
+
+FieldReader findField(const sensor_msgs::PointCloud2& pc, std::initializer_list<const char*> names) {
+  for (const char* n : names)
+    for (const auto& f : pc.fields)
+      if (f.name == n && f.count >= 1 && fieldSize(f.datatype) > 0 &&
+          f.offset + fieldSize(f.datatype) <= pc.point_step)
+        return FieldReader{static_cast<int>(f.offset), f.datatype};
+  return {};
+}
+
+}  // namespace
+
+struct RosbagSource::Impl {
+  std::filesystem::path path;
+  RosbagTopics topics;
+  Eigen::Isometry3d T_body_lidar;
+  rosbag::Bag bag;
+  std::unique_ptr<rosbag::View> view;
+  rosbag::View::iterator it;
+  ros::Time begin, end;
+};
+
+RosbagSource::RosbagSource(const std::filesystem::path& bag, const RosbagTopics& topics,
+                           const Eigen::Isometry3d& T_body_lidar)
+    : impl_(std::make_unique<Impl>()) {
+  impl_->path = bag;
+  impl_->topics = topics;
+  impl_->T_body_lidar = T_body_lidar;
+  if (!std::filesystem::exists(bag)) throw std::runtime_error("bag " + bag.string() + " does not exist");
+  if (topics.lidar.empty() || topics.imu.empty())
+    throw std::runtime_error("bag import needs a LiDAR topic and an IMU topic");
+  try {
+    impl_->bag.open(bag.string(), rosbag::bagmode::Read);
+  } catch (const std::exception& e) {
+    throw std::runtime_error("cannot open bag " + bag.string() + ": " + e.what());
+  }
+  // Check that every requested topic exists with the expected type.
+  const std::map<std::string, std::string> expected = {
+      {topics.lidar, "sensor_msgs/PointCloud2"},
+      {topics.imu, "sensor_msgs/Imu"},
+      {topics.gps, "sensor_msgs/NavSatFix"},
+      {topics.odom, "nav_msgs/Odometry"}};
+  rosbag::View all(impl_->bag);
+  std::map<std::string, std::string> present;
+  for (const auto* c : all.getConnections()) present[c->topic] = c->datatype;
+  std::vector<std::string> wanted;
+  for (const auto& [topic, type] : expected) {
+    if (topic.empty()) continue;
+    auto p = present.find(topic);
+    if (p == present.end()) {
+      std::string list;
+      for (const auto& kv : present) list += "\n  " + kv.first + " (" + kv.second + ")";
+      throw std::runtime_error("bag " + bag.string() + " has no topic " + topic +
+                               "; its topics are:" + list);
+    }
+    if (p->second != type)
+      throw std::runtime_error("bag " + bag.string() + ": topic " + topic + " is " + p->second +
+                               ", expected " + type);
+    wanted.push_back(topic);
+  }
+  impl_->view = std::make_unique<rosbag::View>(impl_->bag, rosbag::TopicQuery(wanted));
+  impl_->it = impl_->view->begin();
+  impl_->begin = impl_->view->getBeginTime();
+  impl_->end = impl_->view->getEndTime();
+  total_scans_ = rosbag::View(impl_->bag, rosbag::TopicQuery(topics.lidar)).size();
+}
+
+RosbagSource::~RosbagSource() = default;
+
+bool RosbagSource::readOne() {
+  if (impl_->it == impl_->view->end()) return false;
+  const rosbag::MessageInstance& m = *impl_->it;
+  const std::string& topic = m.getTopic();
+  std::optional<SensorEvent> ev;
+  try {
+    if (topic == impl_->topics.lidar) {
+      auto pc = m.instantiate<sensor_msgs::PointCloud2>();
+      if (!pc) throw std::runtime_error("not a PointCloud2");
+      const size_t n = static_cast<size_t>(pc->width) * pc->height;
+      if (pc->point_step == 0 || pc->data.size() < n * pc->point_step)
+        throw std::runtime_error("data size " + std::to_string(pc->data.size()) +
+                                 " smaller than width*height*point_step");
+      const FieldReader fx = findField(*pc, {"x"}), fy = findField(*pc, {"y"}),
+                        fz = findField(*pc, {"z"});
+      if (!fx.valid() || !fy.valid() || !fz.valid())
+        throw std::runtime_error("cloud without x, y, z fields");
+      const FieldReader fi = findField(*pc, {"intensity", "reflectivity"});
+      const FieldReader fr = findField(*pc, {"ring", "laser_id", "channel"});
+      const FieldReader ft = findField(*pc, {"time", "t", "timestamp", "offset_time"});
+      const int64_t stamp = rosUtime(pc->header.stamp);
+      std::vector<double> abs_t;
+      LidarScan s;
+      s.frame_id = pc->header.frame_id.empty() ? "lidar" : pc->header.frame_id;
+      s.T_body_lidar = impl_->T_body_lidar;
+      s.points.reserve(n);
+      abs_t.reserve(n);
+      int max_ring = -1;
+      const bool be = pc->is_bigendian;
+      for (size_t i = 0; i < n; ++i) {
+        const uint8_t* p = pc->data.data() + i * pc->point_step;
+        LidarPoint q;
+        q.x = static_cast<float>(fx.read(p, be));
+        q.y = static_cast<float>(fy.read(p, be));
+        q.z = static_cast<float>(fz.read(p, be));
+        if (!std::isfinite(q.x) || !std::isfinite(q.y) || !std::isfinite(q.z) ||
+            (q.x == 0 && q.y == 0 && q.z == 0)) {
+          ++dropped_points_;
+          continue;
+        }
+        q.intensity = fi.valid() ? static_cast<float>(fi.read(p, be)) : 0.0f;
+        q.ring = fr.valid() ? static_cast<int16_t>(fr.read(p, be)) : int16_t{-1};
+        max_ring = std::max<int>(max_ring, q.ring);
+        double t_abs = utimeToSeconds(stamp);
+        if (ft.valid()) {
+          const double v = ft.read(p, be);
+          if (ft.isInteger()) t_abs += v * 1e-9;
+          else if (v > 1e6) t_abs = v;
+          else t_abs += v;
+        }
+        s.points.push_back(q);
+        abs_t.push_back(t_abs);
+      }
+      if (!ft.valid()) ++scans_without_time_;
+      double t0 = abs_t.empty() ? utimeToSeconds(stamp) : *std::min_element(abs_t.begin(), abs_t.end());
+      double t1 = abs_t.empty() ? t0 : *std::max_element(abs_t.begin(), abs_t.end());
+      s.utime = static_cast<int64_t>(std::llround(t0 * 1e6));
+      const double t0_exact = utimeToSeconds(s.utime);
+      for (size_t i = 0; i < s.points.size(); ++i)
+        s.points[i].t = static_cast<float>(std::max(0.0, abs_t[i] - t0_exact));
+      s.sweep_duration = ft.valid() ? static_cast<float>(t1 - t0) : 0.0f;
+      s.num_rings = max_ring + 1;
+      ev = std::move(s);
+    } else if (topic == impl_->topics.imu) {
+      auto msg = m.instantiate<sensor_msgs::Imu>();
+      if (!msg) throw std::runtime_error("not an Imu");
+      ImuSample s;
+      s.utime = rosUtime(msg->header.stamp);
+      s.frame_id = msg->header.frame_id.empty() ? "body" : msg->header.frame_id;
+      s.angular_velocity = {msg->angular_velocity.x, msg->angular_velocity.y, msg->angular_velocity.z};
+      s.specific_force = {msg->linear_acceleration.x, msg->linear_acceleration.y,
+                          msg->linear_acceleration.z};
+      if (msg->orientation_covariance[0] != -1.0) {
+        Eigen::Quaterniond q(msg->orientation.w, msg->orientation.x, msg->orientation.y,
+                             msg->orientation.z);
+        if (q.norm() > 0.5) s.q_world_body = q.normalized();
+      }
+      ev = s;
+    } else if (topic == impl_->topics.gps) {
+      auto msg = m.instantiate<sensor_msgs::NavSatFix>();
+      if (!msg) throw std::runtime_error("not a NavSatFix");
+      GpsFix f;
+      f.utime = rosUtime(msg->header.stamp);
+      f.frame_id = msg->header.frame_id.empty() ? "gps" : msg->header.frame_id;
+      f.latitude_deg = msg->latitude;
+      f.longitude_deg = msg->longitude;
+      f.altitude_m = msg->altitude;
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) f.cov_enu(r, c) = msg->position_covariance[3 * r + c];
+      const double sigma_h = std::sqrt(std::max(0.0, 0.5 * (f.cov_enu(0, 0) + f.cov_enu(1, 1))));
+      switch (msg->status.status) {
+        case sensor_msgs::NavSatStatus::STATUS_NO_FIX: f.fix_type = FixType::None; break;
+        case sensor_msgs::NavSatStatus::STATUS_FIX: f.fix_type = FixType::Single; break;
+        case sensor_msgs::NavSatStatus::STATUS_SBAS_FIX: f.fix_type = FixType::Dgps; break;
+        case sensor_msgs::NavSatStatus::STATUS_GBAS_FIX:
+          f.fix_type = sigma_h > 0 && sigma_h < 0.05  ? FixType::Fixed
+                       : sigma_h > 0 && sigma_h < 0.5 ? FixType::Float
+                                                      : FixType::Dgps;
+          break;
+        default: f.fix_type = FixType::None;
+      }
+      ev = f;
+    } else if (topic == impl_->topics.odom) {
+      auto msg = m.instantiate<nav_msgs::Odometry>();
+      if (!msg) throw std::runtime_error("not an Odometry");
+      WheelOdom w;
+      w.utime = rosUtime(msg->header.stamp);
+      w.frame_id = msg->child_frame_id.empty() ? "body" : msg->child_frame_id;
+      const auto& tw = msg->twist.twist;
+      w.linear_velocity = {tw.linear.x, tw.linear.y, tw.linear.z};
+      w.angular_velocity = {tw.angular.x, tw.angular.y, tw.angular.z};
+      for (int i = 0; i < 6; ++i) {
+        const double v = msg->twist.covariance[7 * i];
+        if (v > 0 && std::isfinite(v)) w.velocity_variance[i] = v;
+      }
+      ev = w;
+    }
+  } catch (const std::exception& e) {
+    throw std::runtime_error("bag " + impl_->path.string() + ", topic " + topic + " at " +
+                             std::to_string(m.getTime().toSec()) + " s: " + e.what());
+  }
+  ++impl_->it;
+  if (ev) {
+    const int64_t t = eventUtime(*ev);
+    newest_ = std::max(newest_, t);
+    buffer_.emplace(t, std::move(*ev));
+  }
+  return true;
+}
+
+std::optional<SensorEvent> RosbagSource::next() {
+  while (!done_ && (buffer_.empty() || newest_ - buffer_.begin()->first < kReorderWindowUs)) {
+    if (!readOne()) done_ = true;
+  }
+  if (buffer_.empty()) return std::nullopt;
+  auto node = buffer_.extract(buffer_.begin());
+  return std::move(node.mapped());
+}
+
+double RosbagSource::progress() const {
+  if (impl_->it == impl_->view->end()) return 1.0;
+  const double span = (impl_->end - impl_->begin).toSec();
+  if (span <= 0) return -1;
+  return std::clamp(((*impl_->it).getTime() - impl_->begin).toSec() / span, 0.0, 1.0);
+}
+
+std::string RosbagSource::describe() const { return "ROS bag " + impl_->path.string(); }
+
+}  // namespace gcslam::io

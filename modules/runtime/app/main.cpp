@@ -1,0 +1,159 @@
+// gcslam: the stack's command line. Subcommands: run, import, launch.
+#include <CLI/CLI.hpp>
+
+#include <cstdio>
+#include <filesystem>
+#include <sstream>
+
+#include "gcslam/common/config.hpp"
+#include "gcslam/common/trajectory.hpp"
+#include "gcslam/io/import.hpp"
+#include "gcslam/io/kitti.hpp"
+#include "gcslam/io/rosbag.hpp"
+#include "gcslam/runtime/input.hpp"
+#include "gcslam/runtime/launch.hpp"
+#include "gcslam/runtime/runner.hpp"
+
+namespace fs = std::filesystem;
+using namespace gcslam;
+
+namespace {
+
+fs::path selfDir() {
+  std::error_code ec;
+  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  return ec ? fs::current_path() : exe.parent_path();
+}
+
+Eigen::Isometry3d parseExtrinsic(const std::string& text) {
+  std::istringstream ss(text);
+  std::vector<double> v;
+  for (double d; ss >> d;) {
+    v.push_back(d);
+    if (ss.peek() == ',') ss.ignore();
+  }
+  if (v.size() != 7)
+    throw std::invalid_argument("--T-body-lidar wants 7 numbers 'x y z qw qx qy qz', got '" +
+                                text + "'");
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.translation() = Eigen::Vector3d(v[0], v[1], v[2]);
+  T.linear() = Eigen::Quaterniond(v[3], v[4], v[5], v[6]).normalized().toRotationMatrix();
+  return T;
+}
+
+void printImport(const io::ImportSummary& s) {
+  std::printf("wrote %s: %lld scans (%lld points), %lld IMU, %lld GPS, %lld wheel\n",
+              s.rawlog.c_str(), static_cast<long long>(s.scans), static_cast<long long>(s.points),
+              static_cast<long long>(s.imu), static_cast<long long>(s.gps),
+              static_cast<long long>(s.wheel));
+  if (!s.reference.empty()) std::printf("reference trajectory: %s\n", s.reference.c_str());
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"GC-SLAM: LiDAR-inertial SLAM with a gravity constraint"};
+  app.require_subcommand(1);
+
+  runtime::RunOptions run;
+  std::string modules;
+  auto* run_cmd = app.add_subcommand("run", "run the stack offline, deterministically");
+  run_cmd->add_option("--config", run.config, "YAML config")->required()->check(CLI::ExistingFile);
+  run_cmd->add_option("--input", run.input, "rawlog, LCM log or KITTI raw drive folder")->required();
+  run_cmd->add_option("--out", run.out_dir, "output directory")->required();
+  run_cmd->add_option("--set", run.overrides, "override a config value, key=value (repeatable)");
+  auto* run_mod = run_cmd->add_option("--modules", modules, "comma-separated modules, overrides the config's list");
+  run_cmd->add_flag("!--no-progress", run.progress, "no progress output");
+
+  auto* import_cmd = app.add_subcommand("import", "convert a dataset into a rawlog");
+  import_cmd->require_subcommand(1);
+  std::string kitti_dir, kitti_out;
+  auto* kitti_cmd = import_cmd->add_subcommand("kitti", "KITTI raw drive (velodyne + oxts)");
+  kitti_cmd->add_option("drive_dir", kitti_dir, "the <date>_drive_NNNN_sync folder")->required();
+  kitti_cmd->add_option("-o,--output", kitti_out, "output rawlog")->required();
+  std::string bag, bag_out, extrinsic;
+  io::RosbagTopics topics;
+  auto* bag_cmd = import_cmd->add_subcommand("rosbag", "ROS1 bag (PointCloud2, Imu, NavSatFix, Odometry)");
+  bag_cmd->add_option("bag", bag, "the .bag file")->required();
+  bag_cmd->add_option("-o,--output", bag_out, "output rawlog")->required();
+  bag_cmd->add_option("--lidar", topics.lidar, "sensor_msgs/PointCloud2 topic")->required();
+  bag_cmd->add_option("--imu", topics.imu, "sensor_msgs/Imu topic")->required();
+  bag_cmd->add_option("--gps", topics.gps, "sensor_msgs/NavSatFix topic");
+  bag_cmd->add_option("--odom", topics.odom, "nav_msgs/Odometry topic (wheel odometry)");
+  bag_cmd->add_option("--T-body-lidar", extrinsic, "LiDAR extrinsic 'x y z qw qx qy qz' (default identity)");
+  bool import_progress = true;
+  kitti_cmd->add_flag("!--no-progress", import_progress, "no progress output");
+  bag_cmd->add_flag("!--no-progress", import_progress, "no progress output");
+
+  runtime::LaunchOptions launch;
+  std::string launch_modules;
+  auto* launch_cmd = app.add_subcommand("launch", "run every module as its own process on udpm://");
+  launch_cmd->add_option("--config", launch.config, "YAML config")->required()->check(CLI::ExistingFile);
+  launch_cmd->add_option("--replay", launch.replay, "LCM log to replay with lcm-logplayer");
+  launch_cmd->add_option("--input", launch.input, "rawlog or KITTI drive to publish with gcslam-player");
+  launch_cmd->add_option("--speed", launch.speed, "replay/player speed (player: 0 = as fast as possible)")->capture_default_str();
+  launch_cmd->add_flag("--record", launch.record, "record every channel into <logs>/<run>/run.lcmlog");
+  launch_cmd->add_option("--lcm-url", launch.lcm_url, "LCM URL (default: runtime.lcm_url)");
+  launch_cmd->add_option("--logs-dir", launch.logs_dir, "where run folders go")->capture_default_str();
+  launch_cmd->add_option("--run-name", launch.run_name, "run folder name (default: local time)");
+  launch_cmd->add_option("--linger", launch.linger_s, "seconds to keep running after the source ends")->capture_default_str();
+  launch_cmd->add_option("--set", launch.overrides, "override a config value, key=value");
+  auto* launch_mod = launch_cmd->add_option("--modules", launch_modules, "comma-separated modules");
+
+  CLI11_PARSE(app, argc, argv);
+  try {
+    if (*run_cmd) {
+      run.modules_given = run_mod->count() > 0;
+      run.modules = runtime::splitList(modules);
+      const auto s = runtime::runOffline(run);
+      std::printf("gcslam run: %lld input messages, %lld scans\n",
+                  static_cast<long long>(s.messages_in), static_cast<long long>(s.scans));
+      std::printf("results in %s: config_used.yaml, status.json", run.out_dir.c_str());
+      if (!s.trajectory_source.empty())
+        std::printf(", trajectory.tum and trajectory_kitti.txt (%lld poses from %s)",
+                    static_cast<long long>(s.trajectory_poses), s.trajectory_source.c_str());
+      std::printf("\n");
+      return 0;
+    }
+    if (*kitti_cmd) {
+      io::KittiSource src(kitti_dir);
+      runtime::Progress progress("gcslam import kitti", src.totalScans());
+      auto s = io::writeRawlog(src, kitti_out, [&](int64_t n, double f) {
+        if (import_progress) progress.update(n, f);
+      });
+      if (import_progress) progress.finish(s.scans);
+      const auto ref = src.drive().referenceTrajectory();
+      if (!ref.empty()) {
+        s.reference = io::referencePathFor(kitti_out);
+        writeTum(s.reference, ref);
+        std::printf("reference path length %.1f m over %zu OXTS poses\n", pathLength(ref), ref.size());
+      }
+      printImport(s);
+      return 0;
+    }
+    if (*bag_cmd) {
+      const Eigen::Isometry3d T = extrinsic.empty() ? Eigen::Isometry3d::Identity() : parseExtrinsic(extrinsic);
+      io::RosbagSource src(bag, topics, T);
+      runtime::Progress progress("gcslam import rosbag", src.totalScans());
+      const auto s = io::writeRawlog(src, bag_out, [&](int64_t n, double f) {
+        if (import_progress) progress.update(n, f);
+      });
+      if (import_progress) progress.finish(s.scans);
+      if (src.scansWithoutTime() > 0)
+        std::fprintf(stderr, "warning: %lld scans had no per-point time field (time 0 for every point)\n",
+                     static_cast<long long>(src.scansWithoutTime()));
+      printImport(s);
+      return 0;
+    }
+    if (*launch_cmd) {
+      launch.modules_given = launch_mod->count() > 0;
+      launch.modules = runtime::splitList(launch_modules);
+      launch.bin_dir = selfDir();
+      return runtime::launch(launch);
+    }
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "gcslam: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}

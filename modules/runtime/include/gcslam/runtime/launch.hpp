@@ -1,0 +1,29 @@
+#pragma once
+// `gcslam launch`: every module as its own process on udpm://, with optional replay, player
+// input and recording; logs per process under <logs>/<run>/; clean stop on Ctrl-C.
+#include <filesystem>
+#include <string>
+#include <vector>
+
+namespace gcslam::runtime {
+
+struct LaunchOptions {
+  std::filesystem::path config;
+  std::vector<std::string> overrides;
+  std::vector<std::string> modules;
+  bool modules_given = false;
+  std::string replay;         ///< LCM log replayed with lcm-logplayer
+  std::string input;          ///< rawlog or KITTI drive published with gcslam-player
+  double speed = 1.0;         ///< replay / player speed factor (player: 0 = as fast as possible)
+  bool record = false;        ///< record every channel with lcm-logger into <run>/run.lcmlog
+  std::string lcm_url;        ///< empty: runtime.lcm_url of the config
+  std::filesystem::path logs_dir = "logs";
+  std::string run_name;       ///< empty: the local time, YYYYmmdd-HHMMSS
+  double linger_s = 2.0;      ///< [s] kept running after the source ends, to drain
+  std::filesystem::path bin_dir;  ///< where gcslam-<module> and gcslam-player are
+};
+
+/// Returns the process exit code: 0 if every process stopped cleanly.
+int launch(const LaunchOptions& options);
+
+}  // namespace gcslam::runtime

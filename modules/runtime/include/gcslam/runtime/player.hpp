@@ -1,0 +1,29 @@
+#pragma once
+// Publishing an input onto LCM in real time, at N times real time, or as fast as possible.
+#include <lcm/lcm-cpp.hpp>
+
+#include <cstdint>
+#include <string>
+
+#include "gcslam/runtime/params.hpp"
+
+namespace gcslam::runtime {
+
+struct PlayerOptions {
+  std::string input;        ///< rawlog, LCM log or KITTI drive
+  double speed = 1.0;       ///< 1 = real time, 2 = twice as fast, 0 = as fast as possible
+  double start_s = 0.0;     ///< [s] skip this much of the input from its first message
+  double duration_s = 0;    ///< [s] stop after this much input time; 0 = all
+  bool progress = true;
+};
+
+struct PlayerSummary {
+  int64_t messages = 0, scans = 0, bytes = 0, skipped = 0;
+  double wall_s = 0;  ///< [s]
+};
+
+/// Stops early (returning what was done) when `stop` becomes true.
+PlayerSummary play(lcm::LCM& lcm, const PlayerOptions& o, const Channels& channels,
+                   const RuntimeParams& params, const volatile bool* stop = nullptr);
+
+}  // namespace gcslam::runtime

@@ -1,0 +1,31 @@
+#pragma once
+// `gcslam run`: every configured module's node on one memq:// LCM, the input fed in timestamp
+// order, the queue drained after each message. Same input and config, same output, bit for bit.
+#include <filesystem>
+#include <string>
+#include <vector>
+
+namespace gcslam::runtime {
+
+struct RunOptions {
+  std::filesystem::path config;          ///< YAML config (required)
+  std::string input;                     ///< rawlog, LCM log or KITTI drive folder
+  std::filesystem::path out_dir;         ///< created if missing
+  std::vector<std::string> overrides;    ///< --set key=value, applied in order
+  std::vector<std::string> modules;      ///< --modules (empty: the config's list)
+  bool modules_given = false;            ///< true if --modules was passed (even empty)
+  bool progress = true;
+};
+
+struct RunSummary {
+  int64_t messages_in = 0;     ///< input messages published
+  int64_t scans = 0;
+  int64_t trajectory_poses = 0;
+  std::string trajectory_source;  ///< "path", "pose", "odometry" or "" (none)
+};
+
+/// Throws config::ConfigError or std::runtime_error with a message for the user. Writes every
+/// output atomically; outputs of a run that throws are not written.
+RunSummary runOffline(const RunOptions& options);
+
+}  // namespace gcslam::runtime

@@ -1,0 +1,245 @@
+#include "gcslam/runtime/launch.hpp"
+
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <nlohmann/json.hpp>
+
+#include <chrono>
+#include <cstring>
+#include <ctime>
+#include <thread>
+
+#include "gcslam/common/config.hpp"
+#include "gcslam/common/fs.hpp"
+#include "gcslam/common/log.hpp"
+#include "gcslam/runtime/modules.hpp"
+#include "gcslam/runtime/params.hpp"
+
+namespace gcslam::runtime {
+namespace fs = std::filesystem;
+
+namespace {
+
+volatile sig_atomic_t g_stop = 0;
+void onSignal(int) { g_stop = 1; }
+
+struct Child {
+  std::string name;
+  std::vector<std::string> argv;
+  fs::path log;
+  bool is_source = false;  ///< replay or player: its end ends the launch
+  pid_t pid = -1;
+  bool running = false;
+  int status = 0;
+};
+
+pid_t spawn(Child& c) {
+  const pid_t pid = ::fork();
+  if (pid < 0) throw std::runtime_error(std::string("fork failed: ") + std::strerror(errno));
+  if (pid == 0) {
+    // Own process group, so that a terminal's Ctrl-C reaches only the launcher, which then
+    // stops the children in order.
+    ::setpgid(0, 0);
+    const int fd = ::open(c.log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    if (fd >= 0) {
+      ::dup2(fd, STDOUT_FILENO);
+      ::dup2(fd, STDERR_FILENO);
+      ::close(fd);
+    }
+    std::vector<char*> args;
+    for (auto& a : c.argv) args.push_back(a.data());
+    args.push_back(nullptr);
+    ::execvp(args[0], args.data());
+    std::fprintf(stderr, "cannot execute %s: %s\n", args[0], std::strerror(errno));
+    ::_exit(127);
+  }
+  c.pid = pid;
+  c.running = true;
+  return pid;
+}
+
+void reap(std::vector<Child>& children) {
+  for (auto& c : children) {
+    if (!c.running) continue;
+    int st = 0;
+    if (::waitpid(c.pid, &st, WNOHANG) == c.pid) {
+      c.running = false;
+      c.status = st;
+    }
+  }
+}
+
+bool anyRunning(const std::vector<Child>& children) {
+  for (const auto& c : children)
+    if (c.running) return true;
+  return false;
+}
+
+void stopAll(std::vector<Child>& children) {
+  for (auto& c : children)
+    if (c.running) ::kill(c.pid, SIGINT);
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+  while (anyRunning(children) && std::chrono::steady_clock::now() < deadline) {
+    reap(children);
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  for (auto& c : children)
+    if (c.running) {
+      GCSLAM_WARN("launch", c.name << " did not stop within 5 s after SIGINT: killed");
+      ::kill(c.pid, SIGKILL);
+    }
+  while (anyRunning(children)) {
+    reap(children);
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+}
+
+std::string describeStatus(int st) {
+  if (WIFEXITED(st)) return "exit code " + std::to_string(WEXITSTATUS(st));
+  if (WIFSIGNALED(st)) return std::string("signal ") + strsignal(WTERMSIG(st));
+  return "unknown status";
+}
+
+bool cleanExit(int st) {
+  if (WIFEXITED(st)) return WEXITSTATUS(st) == 0;
+  // Stopped by our own SIGINT or SIGTERM: clean.
+  return WIFSIGNALED(st) && (WTERMSIG(st) == SIGINT || WTERMSIG(st) == SIGTERM);
+}
+
+std::string localRunName() {
+  const std::time_t t = std::time(nullptr);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y%m%d-%H%M%S", std::localtime(&t));
+  return buf;
+}
+
+}  // namespace
+
+int launch(const LaunchOptions& o) {
+  auto cfg = config::Config::fromFile(o.config);
+  for (const auto& kv : o.overrides) cfg.applyOverride(kv);
+  cfg.checkTopLevelKeys(knownTopLevelKeys());
+  Channels::fromYaml(cfg.section("channels"));
+  const RuntimeParams params = RuntimeParams::fromYaml(cfg.section("runtime"));
+  const std::string url = o.lcm_url.empty() ? params.lcm_url : o.lcm_url;
+  const std::vector<std::string> modules = o.modules_given ? o.modules : modulesOf(cfg);
+  for (const auto& m : modules) findModule(m);
+  if (!o.replay.empty() && !o.input.empty())
+    throw std::runtime_error("--replay and --input are exclusive: give one source");
+  if (modules.empty() && o.replay.empty() && o.input.empty() && !o.record)
+    throw std::runtime_error("nothing to launch: no modules configured, and no --replay, "
+                             "--input or --record");
+
+  const std::string run = o.run_name.empty() ? localRunName() : o.run_name;
+  const fs::path dir = o.logs_dir / run;
+  fs::create_directories(dir);
+  const fs::path cfg_used = dir / "config_used.yaml";
+  writeFileAtomic(cfg_used, cfg.toYaml());
+
+  std::vector<Child> children;
+  if (o.record) {
+    const fs::path log = dir / "run.lcmlog";
+    children.push_back({"lcm-logger",
+                        {"lcm-logger", "--lcm-url=" + url, "-f", "-q", log.string()},
+                        dir / "lcm-logger.log"});
+  }
+  for (const auto& m : modules) {
+    const fs::path exe = o.bin_dir / ("gcslam-" + m);
+    children.push_back({m,
+                        {exe.string(), "--config", cfg_used.string(), "--lcm-url", url},
+                        dir / (m + ".log")});
+  }
+  if (!o.replay.empty()) {
+    if (!fs::exists(o.replay)) throw std::runtime_error("replay log " + o.replay + " does not exist");
+    children.push_back({"lcm-logplayer",
+                        {"lcm-logplayer", "--lcm-url=" + url, "-s", std::to_string(o.speed),
+                         o.replay},
+                        dir / "lcm-logplayer.log", true});
+  }
+  if (!o.input.empty()) {
+    const fs::path exe = o.bin_dir / "gcslam-player";
+    children.push_back({"player",
+                        {exe.string(), o.input, "--config", cfg_used.string(), "--lcm-url", url,
+                         "--speed", std::to_string(o.speed)},
+                        dir / "player.log", true});
+  }
+
+  struct sigaction sa {};
+  sa.sa_handler = onSignal;
+  ::sigaction(SIGINT, &sa, nullptr);
+  ::sigaction(SIGTERM, &sa, nullptr);
+  g_stop = 0;
+
+  nlohmann::ordered_json manifest;
+  manifest["run"] = run;
+  manifest["lcm_url"] = url;
+  // Receivers first, so that the source's first messages find them subscribed.
+  for (auto& c : children) {
+    if (c.is_source) continue;
+    spawn(c);
+    GCSLAM_INFO("launch", "started " << c.name << " (pid " << c.pid << "), log " << c.log.string());
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  for (auto& c : children) {
+    if (!c.is_source) continue;
+    spawn(c);
+    GCSLAM_INFO("launch", "started " << c.name << " (pid " << c.pid << "), log " << c.log.string());
+  }
+  for (const auto& c : children)
+    manifest["processes"].push_back({{"name", c.name}, {"pid", c.pid}, {"argv", c.argv},
+                                     {"log", c.log.string()}});
+  writeFileAtomic(dir / "launch.json", manifest.dump(2) + "\n");
+
+  int rc = 0;
+  std::string reason;
+  std::chrono::steady_clock::time_point source_done{};
+  bool source_finished = false;
+  while (true) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    reap(children);
+    if (g_stop) {
+      reason = "interrupted";
+      break;
+    }
+    bool failed = false;
+    for (const auto& c : children) {
+      if (c.running) continue;
+      if (c.is_source && cleanExit(c.status)) {
+        if (!source_finished) {
+          source_finished = true;
+          source_done = std::chrono::steady_clock::now();
+          GCSLAM_INFO("launch", c.name << " finished; stopping in " << o.linger_s << " s");
+        }
+        continue;
+      }
+      GCSLAM_ERROR("launch", c.name << " stopped unexpectedly (" << describeStatus(c.status)
+                                    << "); see " << c.log.string());
+      failed = true;
+    }
+    if (failed) {
+      rc = 1;
+      reason = "a process failed";
+      break;
+    }
+    if (source_finished &&
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - source_done).count() >=
+            o.linger_s) {
+      reason = "source finished";
+      break;
+    }
+  }
+  stopAll(children);
+  for (const auto& c : children)
+    if (!cleanExit(c.status)) {
+      GCSLAM_WARN("launch", c.name << " ended with " << describeStatus(c.status) << "; see "
+                                   << c.log.string());
+      rc = 1;
+    }
+  GCSLAM_INFO("launch", "stopped (" << reason << "); logs in " << dir.string());
+  return rc;
+}
+
+}  // namespace gcslam::runtime

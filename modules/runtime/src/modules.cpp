@@ -1,0 +1,26 @@
+#include "gcslam/runtime/modules.hpp"
+
+namespace gcslam::runtime {
+
+const std::vector<ModuleInfo>& availableModules() {
+  // Filled as the modules land (odometry, scancontext, gravity, graph).
+  static const std::vector<ModuleInfo> modules;
+  return modules;
+}
+
+const ModuleInfo& findModule(const std::string& name) {
+  for (const auto& m : availableModules())
+    if (m.name == name) return m;
+  std::string list;
+  for (const auto& m : availableModules()) list += (list.empty() ? "" : ", ") + m.name;
+  throw config::ConfigError("module '" + name + "' is not part of this build (available: " +
+                            (list.empty() ? std::string("none yet") : list) + ")");
+}
+
+std::set<std::string> knownTopLevelKeys() {
+  std::set<std::string> keys = {"modules", "channels", "runtime"};
+  for (const auto& m : availableModules()) keys.insert(m.name);
+  return keys;
+}
+
+}  // namespace gcslam::runtime

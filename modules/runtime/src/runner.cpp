@@ -1,0 +1,144 @@
+#include "gcslam/runtime/runner.hpp"
+
+#include <nlohmann/json.hpp>
+
+#include <map>
+
+#include "gcslam/common/fs.hpp"
+#include "gcslam/common/lcm_convert.hpp"
+#include "gcslam/common/log.hpp"
+#include "gcslam/common/node.hpp"
+#include "gcslam/common/se3.hpp"
+#include "gcslam/common/trajectory.hpp"
+#include "gcslam/path_t.hpp"
+#include "gcslam/runtime/input.hpp"
+#include "gcslam/runtime/modules.hpp"
+
+namespace gcslam::runtime {
+namespace fs = std::filesystem;
+
+namespace {
+
+/// Collects what the modules publish for the run's outputs.
+class Recorder : public Node {
+ public:
+  Recorder(lcm::LCM& lcm, const Channels& ch) : Node(lcm, "runner", NodeOptions{ch.status, 0}) {
+    subscribe<gcslam::odometry_t>(ch.odometry, [this](const gcslam::odometry_t& m) {
+      odometry_.push_back(fromLcm(m));
+    });
+    subscribe<gcslam::pose_t>(ch.pose, [this](const gcslam::pose_t& m) {
+      poses_.push_back(fromLcm(m));
+    });
+    subscribe<gcslam::path_t>(ch.path, [this](const gcslam::path_t& m) {
+      std::vector<StampedPose> p;
+      for (int i = 0; i < m.num_poses; ++i)
+        p.push_back(StampedPose{m.utimes[i], fromPositionQwxyz(m.position[i].data(),
+                                                               m.q_wxyz[i].data())});
+      path_ = std::move(p);
+    });
+    subscribe<gcslam::status_t>(ch.status, [this](const gcslam::status_t& m) {
+      if (m.module != "runner") status_[m.module] = m;
+    });
+  }
+  /// The best trajectory available: the optimised path, else corrected poses, else odometry.
+  std::pair<std::string, const std::vector<StampedPose>*> trajectory() const {
+    if (!path_.empty()) return {"path", &path_};
+    if (!poses_.empty()) return {"pose", &poses_};
+    if (!odometry_.empty()) return {"odometry", &odometry_};
+    return {"", nullptr};
+  }
+  const std::map<std::string, gcslam::status_t>& statuses() const { return status_; }
+
+ private:
+  std::vector<StampedPose> odometry_, poses_, path_;
+  std::map<std::string, gcslam::status_t> status_;
+};
+
+void drain(lcm::LCM& lcm) {
+  while (lcm.handleTimeout(0) > 0) {
+  }
+}
+
+}  // namespace
+
+RunSummary runOffline(const RunOptions& o) {
+  auto cfg = config::Config::fromFile(o.config);
+  for (const auto& kv : o.overrides) cfg.applyOverride(kv);
+  cfg.checkTopLevelKeys(knownTopLevelKeys());
+  const Channels channels = Channels::fromYaml(cfg.section("channels"));
+  const RuntimeParams params = RuntimeParams::fromYaml(cfg.section("runtime"));
+  log::setLevel(log::parseLevel(params.log_level));
+  const std::vector<std::string> module_names = o.modules_given ? o.modules : modulesOf(cfg);
+  for (const auto& m : module_names) findModule(m);  // fail before any work on a bad name
+  if (o.input.empty()) throw std::runtime_error("no --input given");
+  if (o.out_dir.empty()) throw std::runtime_error("no --out directory given");
+
+  lcm::LCM lcm("memq://");
+  if (!lcm.good()) throw std::runtime_error("cannot create the in-process memq:// LCM");
+  // Status only on demand (period 0): wall-clock reports would make runs differ.
+  const NodeOptions node_options{channels.status, 0};
+  std::vector<std::unique_ptr<Node>> nodes;
+  for (const auto& m : module_names)
+    nodes.push_back(findModule(m).create(lcm, cfg, channels, node_options));
+  Recorder recorder(lcm, channels);
+
+  auto input = openInput(o.input, channels, params);
+  GCSLAM_INFO("run", "input: " << input->describe() << "; modules: "
+                               << (module_names.empty() ? std::string("none")
+                                                        : [&] {
+                                                            std::string s;
+                                                            for (auto& m : module_names)
+                                                              s += (s.empty() ? "" : ",") + m;
+                                                            return s;
+                                                          }()));
+  fs::create_directories(o.out_dir);
+
+  RunSummary summary;
+  Progress progress("gcslam run", input->totalScans());
+  while (auto msg = input->next()) {
+    lcm.publish(msg->channel, msg->bytes.data(), static_cast<unsigned>(msg->bytes.size()));
+    drain(lcm);
+    ++summary.messages_in;
+    if (msg->is_scan) ++summary.scans;
+    if (o.progress) progress.update(summary.scans, input->progress());
+  }
+  for (auto& n : nodes) n->publishStatus();
+  drain(lcm);
+  if (o.progress) progress.finish(summary.scans);
+
+  // Outputs: every file written atomically, only after the whole input was processed.
+  writeFileAtomic(o.out_dir / "config_used.yaml", cfg.toYaml());
+  const auto [source, traj] = recorder.trajectory();
+  summary.trajectory_source = source;
+  if (traj) {
+    writeTum(o.out_dir / "trajectory.tum", *traj);
+    writeKitti(o.out_dir / "trajectory_kitti.txt", *traj);
+    summary.trajectory_poses = static_cast<int64_t>(traj->size());
+  } else {
+    GCSLAM_WARN("run", "no module published poses (" << channels.path << ", " << channels.pose
+                                                     << " or " << channels.odometry
+                                                     << "): no trajectory written");
+  }
+
+  nlohmann::ordered_json st;
+  st["input"]["source"] = input->describe();
+  st["input"]["messages"] = summary.messages_in;
+  st["input"]["scans"] = summary.scans;
+  st["input"]["per_kind"] = input->counts();
+  st["input"]["rejected"] = input->rejected();
+  st["input"]["timestamps"] = input->timing();
+  st["modules"] = nlohmann::ordered_json::object();
+  for (const auto& name : module_names) {
+    auto it = recorder.statuses().find(name);
+    if (it == recorder.statuses().end()) continue;
+    const auto& s = it->second;
+    st["modules"][name] = {{"messages_in", s.messages_in}, {"messages_out", s.messages_out},
+                           {"drops", s.drops},             {"errors", s.errors},
+                           {"health", s.health},           {"last_message", s.message}};
+  }
+  st["trajectory"] = {{"source", source}, {"poses", summary.trajectory_poses}};
+  writeFileAtomic(o.out_dir / "status.json", st.dump(2) + "\n");
+  return summary;
+}
+
+}  // namespace gcslam::runtime
