@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstring>
 #include <fstream>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 
@@ -20,6 +21,14 @@ namespace {
 
 constexpr double kEarthRadius = 6378137.0;  // [m] WGS84 semi-major axis, as in the KITTI devkit
 constexpr int kHdl64Rings = 64;
+// Median elevation [deg] of each HDL-64E laser in KITTI drive 0013, ring 0 = lowest, measured
+// from the sensor origin on scans where all 64 segments were found (spread about 0.2 deg).
+constexpr double kHdl64ElevationDeg[kHdl64Rings] = {
+    -23.6, -23.1, -22.6, -22.0, -21.5, -21.1, -20.6, -20.0, -19.5, -19.0, -18.5, -18.1, -17.6,
+    -17.2, -16.6, -16.1, -15.5, -15.1, -14.6, -14.2, -13.6, -13.1, -12.6, -12.15, -11.7, -11.27,
+    -10.76, -10.15, -9.68, -9.29, -8.82, -8.30, -7.65, -7.28, -7.01, -6.66, -6.32, -6.07, -5.76,
+    -5.44, -5.10, -4.79, -4.49, -4.19, -3.90, -3.58, -3.33, -2.98, -2.71, -2.36, -2.04, -1.69,
+    -1.34, -0.99, -0.69, -0.30, 0.05, 0.43, 0.71, 1.10, 1.41, 1.85, 2.14, 2.30};
 
 std::vector<int64_t> readTimestamps(const fs::path& p) {
   std::ifstream in(p);
@@ -137,8 +146,17 @@ void kittiPointTimesAndRings(std::vector<LidarPoint>& pts, float sweep_duration)
     }
   }
   const int peak = static_cast<int>(std::max_element(hist.begin(), hist.end()) - hist.begin());
-  // Cut at the lower edge of the peak bin, less one bin of margin.
-  const double cut = (peak - 1) * 2 * M_PI / kBins - M_PI;
+  // Each ring's first point lies just past the cut and the previous ring's last point just
+  // before it: threshold at the smallest jump azimuth in the peak bin and its neighbours.
+  const double bin_w = 2 * M_PI / kBins;
+  double cut = (peak + 2) * bin_w - M_PI;
+  for (size_t i = 1; i < n; ++i) {
+    float daz = az[i] - az[i - 1];
+    if (daz < -M_PI) daz += 2 * M_PI;
+    if (std::abs(el[i] - el[i - 1]) > jump && daz >= 0 && daz < 0.02f &&
+        std::abs(az[i] - ((peak + 0.5) * bin_w - M_PI)) <= 1.5 * bin_w)
+      cut = std::min<double>(cut, az[i]);
+  }
   // Unwrap azimuth along storage order and count passes of cut + 2 pi k.
   double unwrapped = az[0];
   double prev = az[0];
@@ -158,9 +176,33 @@ void kittiPointTimesAndRings(std::vector<LidarPoint>& pts, float sweep_duration)
     }
     pts[i].ring = static_cast<int16_t>(std::min(ring_in_order, kHdl64Rings - 1));
   }
-  // KITTI stores the top laser first; our ring 0 is the lowest beam.
-  const int top = std::min(ring_in_order, kHdl64Rings - 1);
-  for (auto& p : pts) p.ring = static_cast<int16_t>(top - p.ring);
+  // KITTI stores the top laser first; our ring 0 is the lowest beam. A scan may lack whole
+  // lasers (no returns, occlusion), so segments are matched to lasers by elevation: the offset
+  // of the missing lasers at the top is the one that best fits kHdl64ElevationDeg.
+  const int segments = std::min(ring_in_order + 1, kHdl64Rings);
+  int missing_top = 0;
+  if (segments < kHdl64Rings) {
+    std::vector<std::vector<float>> seg_el(segments);
+    for (size_t i = 0; i < n; ++i) seg_el[pts[i].ring].push_back(el[i]);
+    std::vector<double> med(segments, 0);
+    for (int j = 0; j < segments; ++j) {
+      auto& v = seg_el[j];
+      if (v.empty()) continue;
+      std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+      med[j] = v[v.size() / 2] * 180.0 / M_PI;
+    }
+    double best = std::numeric_limits<double>::max();
+    for (int k = 0; k <= kHdl64Rings - segments; ++k) {
+      double cost = 0;
+      for (int j = 0; j < segments; ++j)
+        if (!seg_el[j].empty()) cost += std::abs(med[j] - kHdl64ElevationDeg[kHdl64Rings - 1 - j - k]);
+      if (cost < best) {
+        best = cost;
+        missing_top = k;
+      }
+    }
+  }
+  for (auto& p : pts) p.ring = static_cast<int16_t>(kHdl64Rings - 1 - missing_top - p.ring);
 }
 
 KittiDrive::KittiDrive(const fs::path& drive_dir) : dir_(drive_dir) {

@@ -105,7 +105,6 @@ FixType fromGgaQuality(int q) {
 CObservation::Ptr toObservation(const LidarScan& s) {
   auto o = std::make_shared<CObservationVelodyneScan>();
   o->timestamp = fromUtime(s.utime);
-  o->originalReceivedTimestamp = fromUtime(s.utime + secondsToUtime(s.sweep_duration));
   o->sensorLabel = s.frame_id;
   o->sensorPose = toMrpt(s.T_body_lidar);
   auto& pc = o->point_cloud;
@@ -230,8 +229,6 @@ std::optional<SensorEvent> fromVelodyne(CObservationVelodyneScan& o) {
     for (const auto& t : pc.timestamp)
       t0_ticks = std::min<int64_t>(t0_ticks, t.time_since_epoch().count());
   s.utime = toUtime(mrpt::Clock::time_point(mrpt::Clock::duration(t0_ticks)));
-  const int64_t end_utime =
-      o.originalReceivedTimestamp != INVALID_TIMESTAMP ? toUtime(o.originalReceivedTimestamp) : 0;
   s.points.resize(n);
   int max_ring = -1;
   float max_t = 0;
@@ -249,8 +246,7 @@ std::optional<SensorEvent> fromVelodyne(CObservationVelodyneScan& o) {
     max_t = std::max(max_t, p.t);
   }
   s.num_rings = max_ring + 1;
-  s.sweep_duration = end_utime > s.utime ? static_cast<float>(utimeToSeconds(end_utime - s.utime))
-                                         : std::max(0.1f, max_t);
+  s.sweep_duration = has_t && max_t > 0 ? max_t : 0.1f;
   return s;
 }
 
@@ -400,11 +396,8 @@ std::optional<SensorEvent> RawlogReader::next() {
         impl_->eof = true;
         return std::nullopt;
       } catch (const std::exception& e) {
-        // MRPT wraps EOF inside its own exception text in some paths.
-        if (impl_->in.checkEOF()) {
-          impl_->eof = true;
-          return std::nullopt;
-        }
+        // A clean end of file raises CExceptionEOF above; anything else, also at the end of
+        // the file, is a damaged or truncated record.
         throw std::runtime_error("rawlog " + impl_->path.string() + ", record " +
                                  std::to_string(record_) + ": cannot deserialise: " + conciseError(e.what()));
       }

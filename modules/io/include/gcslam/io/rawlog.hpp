@@ -4,8 +4,9 @@
 // How our events map to MRPT observations (see modules/io/README.md for the reasons):
 //   LidarScan -> CObservationVelodyneScan with its generated `point_cloud` filled: x y z,
 //                intensity (uint8, clamped to 0..255), laser_id = ring, per-point timestamp;
-//                timestamp = sweep start, originalReceivedTimestamp = sweep end,
-//                sensorPose = T_body_lidar, sensorLabel = frame_id.
+//                timestamp = sweep start, sensorPose = T_body_lidar, sensorLabel = frame_id.
+//                MRPT serialises no sweep end: on read, sweep_duration = the latest point time
+//                (0.1 % short of the nominal sweep on KITTI) and num_rings = max ring + 1.
 //   ImuSample -> CObservationIMU (IMU_WX..WZ, IMU_X_ACC..Z_ACC, IMU_ORI_QUAT_* if present).
 //   GpsFix    -> CObservationGPS with a Novatel BESTPOS (position, ENU sigmas, solution type)
 //                and, with a heading, INSPVAS (azimuth). MRPT 2.5.8 cannot read INSCOVS back,

@@ -1,0 +1,157 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+
+#include "data_dir.hpp"
+#include "gcslam/common/trajectory.hpp"
+#include "gcslam/io/import.hpp"
+#include "gcslam/io/kitti.hpp"
+#include "gcslam/io/rawlog.hpp"
+
+using namespace gcslam;
+namespace fs = std::filesystem;
+
+TEST(Kitti, Drive0013ScansOxtsAndReference) {
+  const fs::path drive = testdata::kittiDrive0013();
+  GCSLAM_REQUIRE_DATA(drive);
+  io::KittiDrive d(drive);
+  ASSERT_EQ(d.numScans(), 144u);
+  ASSERT_EQ(d.oxts().size(), 144u);
+  // calib_imu_to_velo: T = (-0.81, 0.32, -0.80) maps IMU into Velodyne, so the LiDAR sits
+  // about 0.8 m above and 0.81 m ahead of... in the IMU frame: T_imu_velo = inverse.
+  EXPECT_NEAR(d.T_body_lidar().translation().z(), 0.80, 0.02);
+  EXPECT_NEAR(d.T_body_lidar().translation().x(), 0.81, 0.02);
+
+  for (size_t i : {size_t{0}, size_t{71}, size_t{120}, size_t{143}}) {
+    const LidarScan s = d.readScan(i);
+    // Point count equals the decompressed file size / 16 (4 float32 per point).
+    const auto bytes = io::readXzFile(d.scanFile(i));
+    EXPECT_EQ(s.points.size(), bytes.size() / 16);
+    EXPECT_GT(s.points.size(), 100000u);
+    EXPECT_EQ(s.num_rings, 64);
+    EXPECT_NEAR(s.sweep_duration, 0.1035, 0.003);
+    // Per-point time: within the sweep, and along each ring in storage order it decreases
+    // (azimuth increases, the sensor turns clockwise) except for one wrap from start to end.
+    std::vector<int> wraps(64, 0), count(64, 0);
+    float prev_t = -1;
+    int prev_ring = -1;
+    for (const auto& p : s.points) {
+      ASSERT_GE(p.t, 0.0f);
+      ASSERT_LE(p.t, s.sweep_duration);
+      ASSERT_GE(p.ring, 0);
+      ASSERT_LT(p.ring, 64);
+      if (p.ring == prev_ring && p.t > prev_t + 0.5f * s.sweep_duration) ++wraps[p.ring];
+      else if (p.ring == prev_ring) EXPECT_LE(p.t, prev_t + 2e-4f);
+      ++count[p.ring];
+      prev_t = p.t;
+      prev_ring = p.ring;
+    }
+    int rings_used = 0;
+    for (int r = 0; r < 64; ++r) {
+      if (count[r] == 0) continue;
+      ++rings_used;
+      EXPECT_LE(wraps[r], 1) << "ring " << r << " of scan " << i;
+    }
+    EXPECT_GE(rings_used, 55) << "ring detection found too few rings in scan " << i;
+    // Each ring is the right laser: its median elevation is that laser's (the HDL-64E's
+    // beams are 0.3-0.6 deg apart; vehicle pitch moves them by about 0.3 deg).
+    static const double kElev[64] = {
+        -23.6, -23.1, -22.6, -22.0, -21.5, -21.1, -20.6, -20.0, -19.5, -19.0, -18.5, -18.1,
+        -17.6, -17.2, -16.6, -16.1, -15.5, -15.1, -14.6, -14.2, -13.6, -13.1, -12.6, -12.15,
+        -11.7, -11.27, -10.76, -10.15, -9.68, -9.29, -8.82, -8.30, -7.65, -7.28, -7.01, -6.66,
+        -6.32, -6.07, -5.76, -5.44, -5.10, -4.79, -4.49, -4.19, -3.90, -3.58, -3.33, -2.98,
+        -2.71, -2.36, -2.04, -1.69, -1.34, -0.99, -0.69, -0.30, 0.05, 0.43, 0.71, 1.10, 1.41,
+        1.85, 2.14, 2.30};
+    std::vector<std::vector<double>> el(64);
+    for (const auto& p : s.points)
+      el[p.ring].push_back(std::atan2(p.z, std::hypot(p.x, p.y)) * 180 / M_PI);
+    int matched = 0, checked = 0;
+    for (int r = 0; r < 64; ++r) {
+      if (el[r].size() < 500) continue;
+      std::nth_element(el[r].begin(), el[r].begin() + el[r].size() / 2, el[r].end());
+      ++checked;
+      if (std::abs(el[r][el[r].size() / 2] - kElev[r]) < 0.6) ++matched;
+    }
+    // Scan 120's ten top lasers sit 0.7 deg above the table (trees at short range): 84 % match.
+    EXPECT_GE(matched, checked * 8 / 10) << "scan " << i;
+  }
+
+  const ImuSample imu = d.imu(0);
+  EXPECT_NEAR(imu.specific_force.norm(), 9.81, 0.3);
+  EXPECT_GT(imu.specific_force.z(), 9.0) << "accelerometer reads +g up at rest";
+  const GpsFix gps = d.gps(0);
+  EXPECT_NEAR(gps.latitude_deg, 49.0, 0.1);
+  EXPECT_NE(gps.fix_type, FixType::None);
+
+  const auto ref = d.referenceTrajectory();
+  ASSERT_EQ(ref.size(), 144u);
+  EXPECT_NEAR(pathLength(ref), 173.0, 2.0);
+  EXPECT_LT(ref.front().T.translation().norm(), 1e-9);
+}
+
+TEST(Kitti, ImportWritesRawlogAndReference) {
+  const fs::path drive = testdata::kittiDrive0013();
+  GCSLAM_REQUIRE_DATA(drive);
+  const fs::path out = fs::temp_directory_path() / "gcslam_kitti_test.rawlog";
+  io::KittiSource src(drive);
+  const auto s = io::writeRawlog(src, out);
+  EXPECT_EQ(s.scans, 144);
+  EXPECT_EQ(s.imu, 144);
+  EXPECT_EQ(s.gps, 144);
+  // Read back: the same counts, events in timestamp order.
+  io::RawlogReader r(out);
+  int64_t scans = 0, imu = 0, gps = 0, last = INT64_MIN, points = 0;
+  while (auto e = r.next()) {
+    EXPECT_GE(eventUtime(*e), last);
+    last = eventUtime(*e);
+    if (auto* sc = std::get_if<LidarScan>(&*e)) {
+      ++scans;
+      points += static_cast<int64_t>(sc->points.size());
+    } else if (std::holds_alternative<ImuSample>(*e)) {
+      ++imu;
+    } else if (std::holds_alternative<GpsFix>(*e)) {
+      ++gps;
+    }
+  }
+  EXPECT_EQ(scans, 144);
+  EXPECT_EQ(imu, 144);
+  EXPECT_EQ(gps, 144);
+  EXPECT_EQ(points, s.points);
+  fs::remove(out);
+}
+
+TEST(Kitti, MissingPiecesAreNamed) {
+  const fs::path empty = fs::temp_directory_path() / "gcslam_empty_drive";
+  fs::create_directories(empty);
+  try {
+    io::KittiDrive d(empty);
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("velodyne_points/data"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Kitti, RingAndTimeOnSyntheticSweep) {
+  // Four lasers (HDL-64E rings 23..20) stored top first, each a full clockwise turn in
+  // increasing azimuth order, cut at -1.5 rad as KITTI's files are; the other 60 are missing.
+  const double elev_deg[4] = {-12.15, -12.6, -13.1, -13.6};
+  std::vector<LidarPoint> pts;
+  const double cut = -1.5;
+  for (int seg = 0; seg < 4; ++seg) {
+    const double elev = elev_deg[seg] * M_PI / 180.0;
+    for (int k = 0; k < 2000; ++k) {
+      const double az = cut + 2 * M_PI * (k + 0.5) / 2000.0;
+      const double r = 10;
+      pts.push_back({static_cast<float>(r * std::cos(elev) * std::cos(az)),
+                     static_cast<float>(r * std::cos(elev) * std::sin(az)),
+                     static_cast<float>(r * std::sin(elev)), 0, -1, 0});
+    }
+  }
+  io::kittiPointTimesAndRings(pts, 0.1f);
+  for (size_t i = 0; i < pts.size(); ++i) {
+    ASSERT_EQ(pts[i].ring, 23 - static_cast<int>(i / 2000)) << i;
+    const double az = std::atan2(pts[i].y, pts[i].x);
+    EXPECT_NEAR(pts[i].t, 0.1 * (M_PI - az) / (2 * M_PI), 1e-6);
+  }
+}
