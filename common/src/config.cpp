@@ -220,9 +220,24 @@ void Config::checkTopLevelKeys(const std::set<std::string>& known) const {
   }
 }
 
+namespace {
+// MRPT writes an empty block sequence as a bare "key:", which its parser then rejects: write
+// every sequence in flow style ("[]", "[1, 2, 3]") instead.
+void flowSequences(node_t& n) {
+  if (n.isSequence()) {
+    n.printInShortFormat = true;
+    for (auto& e : n.asSequence()) flowSequences(e);
+  } else if (n.isMap()) {
+    for (auto& kv : n.asMap()) flowSequences(kv.second);
+  }
+}
+}  // namespace
+
 std::string Config::toYaml() const {
+  mrpt::containers::yaml copy = root_;
+  flowSequences(copy.node());
   std::ostringstream ss;
-  root_.printAsYAML(ss);
+  copy.printAsYAML(ss);
   return ss.str();
 }
 

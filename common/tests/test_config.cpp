@@ -97,7 +97,7 @@ TEST(Config, TopLevelKeysAreChecked) {
 }
 
 TEST(Config, EffectiveValuesAreRecordedAndRoundTrip) {
-  auto c = Config::fromText("odometry:\n  voxel: 0.25\n", "t");
+  auto c = Config::fromText("modules: []\nodometry:\n  voxel: 0.25\n  lever: [1, 2, 3]\n", "t");
   const auto s = c.section("odometry");
   Params::fromYaml(s);
   bool found = false;
@@ -105,6 +105,8 @@ TEST(Config, EffectiveValuesAreRecordedAndRoundTrip) {
   EXPECT_TRUE(found);
   auto again = Config::fromText(c.toYaml(), "again");
   EXPECT_DOUBLE_EQ(Params::fromYaml(again.section("odometry")).voxel, 0.25);
+  EXPECT_DOUBLE_EQ(Params::fromYaml(again.section("odometry")).lever[2], 3);
+  EXPECT_TRUE(again.root()["modules"].isSequence()) << c.toYaml();
 }
 
 TEST(Config, MissingFileAndBadYamlAreClear) {

@@ -1,0 +1,110 @@
+// The multi-process mode over udpm://, inside a private network namespace (DESIGN.md: multicast
+// never on the host network): gcslam launch starts gcslam-player and lcm-logger, and the
+// recorded log must hold every message of the rawlog.
+#include <gtest/gtest.h>
+#include <lcm/lcm-cpp.hpp>
+
+#include <map>
+
+#include "gcslam/io/rawlog.hpp"
+#include "process.hpp"
+
+using namespace gcslam;
+using namespace gcslam::testdata;
+namespace fs = std::filesystem;
+
+namespace {
+
+const std::string kConfig = std::string(GCSLAM_SOURCE_DIR) + "/configs/kitti.yaml";
+
+bool haveNetns() {
+  static const bool ok =
+      runCmd("unshare --net sh -c 'ip link set lo up && ip route add 224.0.0.0/4 dev lo'").code == 0;
+  return ok;
+}
+
+std::string inNetns(const std::string& cmd) {
+  return "unshare --net sh -c 'ip link set lo up && ip route add 224.0.0.0/4 dev lo && " + cmd +
+         "'";
+}
+
+fs::path writeRawlog(const fs::path& dir, int scans, int points) {
+  const fs::path p = dir / "mp.rawlog";
+  io::RawlogWriter w(p);
+  const int64_t t0 = 1600000000000000;
+  for (int k = 0; k < scans * 10; ++k) {
+    ImuSample imu;
+    imu.utime = t0 + k * 10000;
+    imu.specific_force << 0, 0, 9.81;
+    w.write(imu);
+    if (k % 10 == 5) {
+      LidarScan s;
+      s.utime = t0 + k * 10000;
+      for (int i = 0; i < points; ++i)
+        s.points.push_back({1.0f + i * 1e-3f, 2, 3, 7, static_cast<int16_t>(i % 16), 1e-5f * i});
+      w.write(s);
+    }
+    if (k % 50 == 0) {
+      GpsFix g;
+      g.utime = t0 + k * 10000 + 1;
+      g.fix_type = FixType::Single;
+      g.latitude_deg = 49;
+      g.longitude_deg = 8;
+      g.cov_enu = Eigen::Matrix3d::Identity();
+      w.write(g);
+    }
+  }
+  w.close();
+  return p;
+}
+
+std::map<std::string, int> channelCounts(const fs::path& log) {
+  std::map<std::string, int> out;
+  lcm::LogFile f(log.string(), "r");
+  if (!f.good()) return out;
+  while (const lcm::LogEvent* e = f.readNextEvent()) ++out[e->channel];
+  return out;
+}
+
+}  // namespace
+
+TEST(MultiProcess, PlayerToLoggerKeepsEveryMessage) {
+  if (!haveNetns()) GTEST_SKIP() << "cannot create a private network namespace (needs root or "
+                                    "user namespaces); multicast is never used on the host";
+  const fs::path dir = freshDir("multiprocess");
+  // 30k-point clouds: 630 kB each, the size the default socket buffer silently drops.
+  const fs::path rawlog = writeRawlog(dir, 20, 30000);
+  const auto r = runCmd(inNetns(bin("gcslam") + " launch --config " + kConfig + " --input " +
+                                rawlog.string() + " --record --run-name mp --logs-dir " +
+                                dir.string() + " --speed 1 --linger 1"));
+  ASSERT_EQ(r.code, 0) << r.output;
+  const auto counts = channelCounts(dir / "mp/run.lcmlog");
+  EXPECT_EQ(counts.count("GCSLAM_LIDAR") ? counts.at("GCSLAM_LIDAR") : 0, 20);
+  EXPECT_EQ(counts.count("GCSLAM_IMU") ? counts.at("GCSLAM_IMU") : 0, 200);
+  EXPECT_EQ(counts.count("GCSLAM_GPS") ? counts.at("GCSLAM_GPS") : 0, 4);
+  EXPECT_TRUE(fs::exists(dir / "mp/player.log"));
+  EXPECT_TRUE(fs::exists(dir / "mp/launch.json"));
+  EXPECT_TRUE(fs::exists(dir / "mp/config_used.yaml"));
+
+  // The recorded LCM log replays into `gcslam run` with the same content.
+  const auto run = runCmd(bin("gcslam") + " run --no-progress --config " + kConfig + " --input " +
+                          (dir / "mp/run.lcmlog").string() + " --out " + (dir / "replay").string());
+  ASSERT_EQ(run.code, 0) << run.output;
+  EXPECT_NE(run.output.find("224 input messages, 20 scans"), std::string::npos) << run.output;
+}
+
+TEST(MultiProcess, CtrlCStopsEveryProcessCleanly) {
+  if (!haveNetns()) GTEST_SKIP() << "cannot create a private network namespace";
+  const fs::path dir = freshDir("ctrlc");
+  const fs::path rawlog = writeRawlog(dir, 100, 1000);  // 10 s of data in real time
+  const std::string launch = bin("gcslam") + " launch --config " + kConfig + " --input " +
+                             rawlog.string() + " --record --run-name c --logs-dir " +
+                             dir.string() + " --speed 1";
+  const auto r = runCmd(inNetns(launch + " & pid=$!; sleep 2; kill -INT $pid; wait $pid; "
+                                         "echo launch_rc=$?; ps -eo comm | grep -c gcslam-player"));
+  EXPECT_NE(r.output.find("launch_rc=0"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("stopped (interrupted)"), std::string::npos) << r.output;
+  const auto counts = channelCounts(dir / "c/run.lcmlog");
+  ASSERT_TRUE(counts.count("GCSLAM_IMU")) << "the logger recorded until the stop";
+  EXPECT_LT(counts.at("GCSLAM_IMU"), 1000) << "stopped before the end of the input";
+}

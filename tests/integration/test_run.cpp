@@ -1,0 +1,169 @@
+// `gcslam run` end to end: determinism, inputs of every kind, and clear errors.
+#include <gtest/gtest.h>
+#include <lcm/lcm-cpp.hpp>
+
+#include <nlohmann/json.hpp>
+
+#include "data_dir.hpp"
+#include "gcslam/common/fs.hpp"
+#include "gcslam/common/lcm_convert.hpp"
+#include "gcslam/io/rawlog.hpp"
+#include "process.hpp"
+
+using namespace gcslam;
+using namespace gcslam::testdata;
+namespace fs = std::filesystem;
+
+namespace {
+
+const std::string kConfig = std::string(GCSLAM_SOURCE_DIR) + "/configs/kitti.yaml";
+
+// A short synthetic recording: 20 scans of 2000 points, IMU at 100 Hz, GPS at 1 Hz.
+fs::path writeSmallRawlog(const fs::path& dir) {
+  const fs::path p = dir / "small.rawlog";
+  io::RawlogWriter w(p);
+  const int64_t t0 = 1600000000000000;
+  for (int k = 0; k < 200; ++k) {
+    ImuSample imu;
+    imu.utime = t0 + k * 10000;
+    imu.specific_force << 0.01 * k, 0, 9.81;
+    imu.angular_velocity << 0, 0, 0.1;
+    w.write(imu);
+    if (k % 10 == 0) {
+      LidarScan s;
+      s.utime = t0 + k * 10000 + 500;
+      s.frame_id = "lidar";
+      for (int i = 0; i < 2000; ++i)
+        s.points.push_back({static_cast<float>(10 * std::cos(i * 0.00314)),
+                            static_cast<float>(10 * std::sin(i * 0.00314)),
+                            static_cast<float>(i % 16) * 0.1f, 5, static_cast<int16_t>(i % 16),
+                            0.1f * i / 2000});
+      w.write(s);
+    }
+    if (k % 100 == 0) {
+      GpsFix g;
+      g.utime = t0 + k * 10000 + 700;
+      g.fix_type = FixType::Fixed;
+      g.latitude_deg = 49;
+      g.longitude_deg = 8;
+      g.cov_enu = Eigen::Matrix3d::Identity() * 1e-4;
+      w.write(g);
+    }
+  }
+  w.close();
+  return p;
+}
+
+std::string runGcslam(const std::string& args) {
+  const auto r = runCmd(bin("gcslam") + " " + args);
+  EXPECT_EQ(r.code, 0) << r.output;
+  return r.output;
+}
+
+}  // namespace
+
+TEST(Run, TwiceGivesByteIdenticalOutputs) {
+  const fs::path dir = freshDir("determinism");
+  const fs::path input = writeSmallRawlog(dir);
+  runGcslam("run --no-progress --config " + kConfig + " --input " + input.string() + " --out " +
+            (dir / "a").string());
+  runGcslam("run --no-progress --config " + kConfig + " --input " + input.string() + " --out " +
+            (dir / "b").string());
+  int compared = 0;
+  for (const auto& e : fs::directory_iterator(dir / "a")) {
+    const fs::path other = dir / "b" / e.path().filename();
+    ASSERT_TRUE(fs::exists(other)) << other;
+    EXPECT_EQ(readFile(e.path()), readFile(other)) << e.path().filename();
+    ++compared;
+  }
+  EXPECT_GE(compared, 2);  // config_used.yaml, status.json (+ trajectories once modules run)
+  const auto st = nlohmann::json::parse(readFile(dir / "a/status.json"));
+  EXPECT_EQ(st["input"]["scans"], 20);
+  EXPECT_EQ(st["input"]["per_kind"]["imu"], 200);
+  EXPECT_EQ(st["input"]["per_kind"]["gps"], 2);
+}
+
+TEST(Run, LcmLogInputReplaysInputChannelsOnly) {
+  const fs::path dir = freshDir("lcmlog");
+  const fs::path log = dir / "in.lcmlog";
+  {
+    lcm::LogFile f(log.string(), "w");
+    ASSERT_TRUE(f.good());
+    for (int k = 0; k < 30; ++k) {
+      ImuSample s;
+      s.utime = 1000000 + k * 10000;
+      s.specific_force << 0, 0, 9.81;
+      auto m = toLcm(s);
+      std::vector<uint8_t> b(m.getEncodedSize());
+      m.encode(b.data(), 0, static_cast<int>(b.size()));
+      lcm::LogEvent e;
+      e.eventnum = k;
+      e.timestamp = s.utime;
+      e.channel = k % 3 == 0 ? "SOMETHING_ELSE" : "GCSLAM_IMU";
+      e.datalen = static_cast<int32_t>(b.size());
+      e.data = b.data();
+      ASSERT_EQ(f.writeEvent(&e), 0);
+    }
+  }
+  runGcslam("run --no-progress --config " + kConfig + " --input " + log.string() + " --out " +
+            (dir / "out").string());
+  const auto st = nlohmann::json::parse(readFile(dir / "out/status.json"));
+  EXPECT_EQ(st["input"]["per_kind"]["imu"], 20);
+  EXPECT_EQ(st["input"]["per_kind"]["skipped_other_channels"], 10);
+}
+
+TEST(Run, KittiDriveFolderAsInput) {
+  const fs::path drive = kittiDrive0013();
+  GCSLAM_REQUIRE_DATA(drive);
+  const fs::path dir = freshDir("kitti_dir");
+  runGcslam("run --no-progress --config " + kConfig + " --input " + drive.string() + " --out " +
+            (dir / "out").string());
+  const auto st = nlohmann::json::parse(readFile(dir / "out/status.json"));
+  EXPECT_EQ(st["input"]["scans"], 144);
+  EXPECT_EQ(st["input"]["per_kind"]["imu"], 144);
+  EXPECT_TRUE(st["input"]["rejected"].empty()) << st["input"]["rejected"].dump();
+}
+
+TEST(Run, ErrorsAreClearAndWriteNothing) {
+  const fs::path dir = freshDir("errors");
+  const fs::path input = writeSmallRawlog(dir);
+  auto r = runCmd(bin("gcslam") + " run --config " + kConfig + " --input " + input.string() +
+                  " --out " + (dir / "o1").string() + " --modules nosuchmodule");
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.output.find("module 'nosuchmodule' is not part of this build"), std::string::npos)
+      << r.output;
+  r = runCmd(bin("gcslam") + " run --config " + kConfig + " --input " + input.string() +
+             " --out " + (dir / "o2").string() + " --set runtime.bogus=1");
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.output.find("unknown key 'runtime.bogus'"), std::string::npos) << r.output;
+  r = runCmd(bin("gcslam") + " run --config " + kConfig + " --input /nonexistent/x.rawlog --out " +
+             (dir / "o3").string());
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.output.find("/nonexistent/x.rawlog does not exist"), std::string::npos) << r.output;
+  // A corrupt input stops the run with the file and record named, and no outputs are written.
+  {
+    const std::string all = readFile(input);
+    writeFileAtomic(dir / "cut.rawlog", all.substr(0, all.size() / 2));
+  }
+  r = runCmd(bin("gcslam") + " run --no-progress --config " + kConfig + " --input " +
+             (dir / "cut.rawlog").string() + " --out " + (dir / "o4").string());
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.output.find("cut.rawlog"), std::string::npos) << r.output;
+  EXPECT_FALSE(fs::exists(dir / "o4/status.json"));
+  EXPECT_FALSE(fs::exists(dir / "o1"));
+}
+
+TEST(Import, KittiCommandLine) {
+  const fs::path drive = kittiDrive0013();
+  GCSLAM_REQUIRE_DATA(drive);
+  const fs::path dir = freshDir("import_kitti");
+  const std::string out = runGcslam("import kitti " + drive.string() + " -o " +
+                                    (dir / "d.rawlog").string() + " --no-progress");
+  EXPECT_NE(out.find("144 scans"), std::string::npos) << out;
+  EXPECT_TRUE(fs::exists(dir / "d.rawlog"));
+  EXPECT_TRUE(fs::exists(dir / "d.gt.tum"));
+  auto r = runCmd(bin("gcslam") + " import kitti /nonexistent -o " + (dir / "x.rawlog").string());
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.output.find("/nonexistent"), std::string::npos);
+  EXPECT_FALSE(fs::exists(dir / "x.rawlog"));
+}
