@@ -27,6 +27,7 @@ find_package(mrpt-containers REQUIRED)
 find_package(mrpt-topography REQUIRED)
 find_package(mrpt-system REQUIRED)
 find_package(LibLZMA REQUIRED)
+find_package(ZLIB REQUIRED)
 include(GcslamRosbag)
 
 if(GCSLAM_BUILD_TESTS)

@@ -1,1 +1,16 @@
+# Benchmark programs: they print figures and never pass or fail on time (docs/BENCHMARKS.md).
+find_package(benchmark REQUIRED)
 
+add_executable(bench_lcm_cloud bench_lcm_cloud.cpp)
+gcslam_set_target_options(bench_lcm_cloud)
+target_link_libraries(bench_lcm_cloud PRIVATE gcslam::runtime benchmark::benchmark)
+
+add_executable(bench_kitti_import bench_kitti_import.cpp)
+gcslam_set_target_options(bench_kitti_import)
+target_link_libraries(bench_kitti_import PRIVATE gcslam::io)
+target_compile_definitions(bench_kitti_import PRIVATE GCSLAM_DATA_DIR_DEFAULT="${GCSLAM_DATA_DIR_DEFAULT}")
+target_include_directories(bench_kitti_import PRIVATE ${CMAKE_SOURCE_DIR}/tests/common)
+
+add_executable(bench_player bench_player.cpp)
+gcslam_set_target_options(bench_player)
+target_link_libraries(bench_player PRIVATE gcslam::runtime)

@@ -9,7 +9,7 @@ gcslam_set_target_options(gcslam_io)
 target_include_directories(gcslam_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(gcslam_io
   PUBLIC gcslam::common
-  PRIVATE mrpt::maps mrpt::obs mrpt::io mrpt::serialization mrpt::poses LibLZMA::LibLZMA
+  PRIVATE mrpt::maps mrpt::obs mrpt::io mrpt::serialization mrpt::poses LibLZMA::LibLZMA ZLIB::ZLIB
           gcslam_rosbag_deps)
 
 add_executable(gcslam-player app/player_main.cpp)

@@ -360,13 +360,30 @@ KittiSource::KittiSource(const fs::path& drive_dir) : drive_(drive_dir) {
   std::stable_sort(order_.begin(), order_.end(), [&](const Item& a, const Item& b) {
     return a.utime != b.utime ? a.utime < b.utime : rank(a.kind) < rank(b.kind);
   });
+  prefetchFrom(0);
+}
+
+void KittiSource::prefetchFrom(size_t pos) {
+  for (size_t k = pos; k < order_.size(); ++k) {
+    if (order_[k].kind != 0) continue;
+    const size_t index = order_[k].index;
+    prefetched_index_ = index;
+    prefetch_ = std::async(std::launch::async, [this, index] { return drive_.readScan(index); });
+    return;
+  }
+  prefetched_index_ = SIZE_MAX;
 }
 
 std::optional<SensorEvent> KittiSource::next() {
   if (pos_ >= order_.size()) return std::nullopt;
   const Item it = order_[pos_++];
   switch (it.kind) {
-    case 0: return drive_.readScan(it.index);
+    case 0: {
+      LidarScan scan = it.index == prefetched_index_ && prefetch_.valid() ? prefetch_.get()
+                                                                          : drive_.readScan(it.index);
+      prefetchFrom(pos_);
+      return scan;
+    }
     case 1: return drive_.imu(it.index);
     default: return drive_.gps(it.index);
   }

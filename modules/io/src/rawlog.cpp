@@ -1,6 +1,7 @@
 #include "gcslam/io/rawlog.hpp"
 
-#include <mrpt/io/CFileGZInputStream.h>
+#include <mrpt/io/CStream.h>
+#include <zlib.h>
 #include <mrpt/io/CFileGZOutputStream.h>
 #include <mrpt/maps/registerAllClasses.h>
 #include <mrpt/obs/CObservationGPS.h>
@@ -12,6 +13,8 @@
 #include <mrpt/serialization/CArchive.h>
 
 #include <algorithm>
+#include <cerrno>
+#include <cstring>
 #include <cmath>
 #include <deque>
 #include <mutex>
@@ -365,9 +368,47 @@ void RawlogWriter::close() {
   impl_->closed = true;
 }
 
+namespace {
+/// Reads a gzip (or plain) file for MRPT's deserialiser and reports progress in compressed
+/// bytes: CFileGZInputStream's position counts uncompressed bytes while its total counts
+/// compressed ones, which makes a fraction meaningless.
+class GzInput : public mrpt::io::CStream {
+ public:
+  explicit GzInput(const std::filesystem::path& p) : size_(std::filesystem::file_size(p)) {
+    f_ = gzopen(p.c_str(), "rb");
+    if (f_) gzbuffer(f_, 1 << 20);
+  }
+  ~GzInput() override {
+    if (f_) gzclose(f_);
+  }
+  bool ok() const { return f_ != nullptr; }
+  size_t Read(void* buf, size_t n) override {
+    const int r = gzread(f_, buf, static_cast<unsigned>(n));
+    if (r < 0) {
+      int err = 0;
+      throw std::runtime_error(std::string("gzip read error: ") + gzerror(f_, &err));
+    }
+    return static_cast<size_t>(r);
+  }
+  size_t Write(const void*, size_t) override { throw std::logic_error("GzInput is read-only"); }
+  uint64_t Seek(int64_t, CStream::TSeekOrigin) override {
+    throw std::logic_error("GzInput cannot seek");
+  }
+  uint64_t getTotalBytesCount() const override { return size_; }
+  uint64_t getPosition() const override {
+    const auto off = gzoffset(f_);
+    return off < 0 ? 0 : static_cast<uint64_t>(off);
+  }
+
+ private:
+  gzFile f_ = nullptr;
+  uint64_t size_;
+};
+}  // namespace
+
 struct RawlogReader::Impl {
   std::filesystem::path path;
-  mrpt::io::CFileGZInputStream in;
+  std::unique_ptr<GzInput> in_ptr;
   std::deque<CObservation::Ptr> pending;  ///< observations of a CSensoryFrame not yet returned
   bool eof = false;
 };
@@ -377,9 +418,9 @@ RawlogReader::RawlogReader(const std::filesystem::path& path) : impl_(std::make_
   impl_->path = path;
   if (!std::filesystem::exists(path))
     throw std::runtime_error("rawlog " + path.string() + " does not exist");
-  std::string err;
-  if (!impl_->in.open(path.string(), err))
-    throw std::runtime_error("cannot open rawlog " + path.string() + ": " + err);
+  impl_->in_ptr = std::make_unique<GzInput>(path);
+  if (!impl_->in_ptr->ok())
+    throw std::runtime_error("cannot open rawlog " + path.string() + ": " + std::strerror(errno));
 }
 
 RawlogReader::~RawlogReader() = default;
@@ -390,7 +431,7 @@ std::optional<SensorEvent> RawlogReader::next() {
       if (impl_->eof) return std::nullopt;
       mrpt::serialization::CSerializable::Ptr obj;
       try {
-        auto arch = mrpt::serialization::archiveFrom(impl_->in);
+        auto arch = mrpt::serialization::archiveFrom(*impl_->in_ptr);
         obj = arch.ReadObject();
       } catch (const mrpt::serialization::CExceptionEOF&) {
         impl_->eof = true;
@@ -435,9 +476,9 @@ std::optional<SensorEvent> RawlogReader::next() {
 }
 
 double RawlogReader::progress() const {
-  const double total = static_cast<double>(impl_->in.getTotalBytesCount());
+  const double total = static_cast<double>(impl_->in_ptr->getTotalBytesCount());
   if (total <= 0) return -1;
-  return std::clamp(static_cast<double>(impl_->in.getPosition()) / total, 0.0, 1.0);
+  return std::clamp(static_cast<double>(impl_->in_ptr->getPosition()) / total, 0.0, 1.0);
 }
 
 std::string RawlogReader::describe() const { return "rawlog " + impl_->path.string(); }

@@ -45,6 +45,7 @@ PlayerSummary play(lcm::LCM& lcm, const PlayerOptions& o, const Channels& channe
     if (lcm.publish(m->channel, m->bytes.data(), static_cast<unsigned>(m->bytes.size())) != 0)
       throw std::runtime_error("publish on " + m->channel + " failed (" +
                                std::to_string(m->bytes.size()) + " bytes)");
+    if (o.after_publish) o.after_publish();
     ++s.messages;
     s.bytes += static_cast<int64_t>(m->bytes.size());
     if (m->is_scan) ++s.scans;

@@ -17,6 +17,7 @@
 // - Reference trajectory: IMU poses from the OXTS by the KITTI devkit's Mercator projection,
 //   translated so the first pose is at the origin, rotation R = Rz(yaw) Ry(pitch) Rx(roll).
 #include <filesystem>
+#include <future>
 #include <vector>
 
 #include "gcslam/common/types.hpp"
@@ -59,7 +60,8 @@ class KittiDrive {
 /// Assigns t (from azimuth) and ring to points in KITTI storage order. Exposed for tests.
 void kittiPointTimesAndRings(std::vector<LidarPoint>& points, float sweep_duration);
 
-/// Every scan, IMU sample and GPS fix of a drive in timestamp order; scans load lazily.
+/// Every scan, IMU sample and GPS fix of a drive in timestamp order. Scans load lazily, the
+/// next one on a second thread while the caller works on the current one.
 class KittiSource : public EventSource {
  public:
   explicit KittiSource(const std::filesystem::path& drive_dir);
@@ -75,9 +77,12 @@ class KittiSource : public EventSource {
     int kind;  ///< 0 scan, 1 imu, 2 gps
     size_t index;
   };
+  void prefetchFrom(size_t pos);
   KittiDrive drive_;
   std::vector<Item> order_;
   size_t pos_ = 0;
+  size_t prefetched_index_ = SIZE_MAX;  ///< scan index being loaded by prefetch_
+  std::future<LidarScan> prefetch_;
 };
 
 /// Decompresses an .xz file into memory; throws naming the file on error.

@@ -3,6 +3,7 @@
 #include <lcm/lcm-cpp.hpp>
 
 #include <cstdint>
+#include <functional>
 #include <string>
 
 #include "gcslam/runtime/params.hpp"
@@ -15,6 +16,8 @@ struct PlayerOptions {
   double start_s = 0.0;     ///< [s] skip this much of the input from its first message
   double duration_s = 0;    ///< [s] stop after this much input time; 0 = all
   bool progress = true;
+  /// Called after each publish (in-process use: memq:// delivers only when handled).
+  std::function<void()> after_publish;
 };
 
 struct PlayerSummary {
