@@ -43,6 +43,7 @@ set(GCSLAM_DATA_DIR_DEFAULT "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH
 add_subdirectory(lcmtypes)
 add_subdirectory(common)
 add_subdirectory(modules/io)
+add_subdirectory(modules/eval)
 add_subdirectory(modules/runtime)
 
 if(GCSLAM_BUILD_TESTS)

@@ -63,17 +63,24 @@ std::vector<StampedPose> readTum(const std::filesystem::path& path) {
 std::vector<StampedPose> readKitti(const std::filesystem::path& path) {
   std::vector<StampedPose> out;
   forEachDataLine(path, [&](const std::vector<double>& v, int line_no) {
-    if (v.size() != 12)
+    if (v.size() != 12 && v.size() != 13)
       throw std::runtime_error(path.string() + ":" + std::to_string(line_no) +
-                               ": expected 12 numbers (3x4 row-major), found " +
-                               std::to_string(v.size()));
+                               ": expected 12 numbers (3x4 row-major) or a frame index and 12, "
+                               "found " + std::to_string(v.size()));
+    // With 13 numbers the first is the frame index (frames may be skipped).
+    const size_t o = v.size() - 12;
+    const int64_t frame = o ? static_cast<int64_t>(std::llround(v[0]))
+                            : static_cast<int64_t>(out.size());
+    if (o && (v[0] < 0 || std::abs(v[0] - std::round(v[0])) > 1e-9))
+      throw std::runtime_error(path.string() + ":" + std::to_string(line_no) +
+                               ": frame index must be a non-negative integer");
     StampedPose p;
-    p.utime = static_cast<int64_t>(out.size()) * 100000;
+    p.utime = frame * 100000;
     Eigen::Matrix3d R;
-    R << v[0], v[1], v[2], v[4], v[5], v[6], v[8], v[9], v[10];
+    R << v[o + 0], v[o + 1], v[o + 2], v[o + 4], v[o + 5], v[o + 6], v[o + 8], v[o + 9], v[o + 10];
     // Re-orthonormalise: KITTI files carry 6-9 significant digits.
     p.T.linear() = Eigen::Quaterniond(R).normalized().toRotationMatrix();
-    p.T.translation() = Eigen::Vector3d(v[3], v[7], v[11]);
+    p.T.translation() = Eigen::Vector3d(v[o + 3], v[o + 7], v[o + 11]);
     out.push_back(p);
   });
   return out;

@@ -4,6 +4,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
+
 #include "data_dir.hpp"
 #include "gcslam/common/fs.hpp"
 #include "gcslam/common/lcm_convert.hpp"
@@ -69,14 +71,23 @@ TEST(Run, TwiceGivesByteIdenticalOutputs) {
             (dir / "a").string());
   runGcslam("run --no-progress --config " + kConfig + " --input " + input.string() + " --out " +
             (dir / "b").string());
+  // Everything but the machine's measurements (timing.csv, resources.json, plots/).
   int compared = 0;
   for (const auto& e : fs::directory_iterator(dir / "a")) {
-    const fs::path other = dir / "b" / e.path().filename();
+    const std::string name = e.path().filename().string();
+    if (name == "timing.csv" || name == "resources.json" || name == "plots") continue;
+    const fs::path other = dir / "b" / name;
     ASSERT_TRUE(fs::exists(other)) << other;
-    EXPECT_EQ(readFile(e.path()), readFile(other)) << e.path().filename();
+    EXPECT_EQ(readFile(e.path()), readFile(other)) << name;
     ++compared;
   }
   EXPECT_GE(compared, 2);  // config_used.yaml, status.json (+ trajectories once modules run)
+  // The measurements are there: one timing row per scan, and resources.
+  const std::string timing = readFile(dir / "a/timing.csv");
+  EXPECT_EQ(std::count(timing.begin(), timing.end(), '\n'), 21) << timing.substr(0, 200);
+  EXPECT_EQ(timing.rfind("scan,utime,input_ms,total_ms", 0), 0u);
+  const auto res = nlohmann::json::parse(readFile(dir / "a/resources.json"));
+  EXPECT_GT(res["peak_rss_mib"].get<double>(), 1.0);
   const auto st = nlohmann::json::parse(readFile(dir / "a/status.json"));
   EXPECT_EQ(st["input"]["scans"], 20);
   EXPECT_EQ(st["input"]["per_kind"]["imu"], 200);

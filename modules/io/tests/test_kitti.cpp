@@ -41,8 +41,11 @@ TEST(Kitti, Drive0013ScansOxtsAndReference) {
       ASSERT_LE(p.t, s.sweep_duration);
       ASSERT_GE(p.ring, 0);
       ASSERT_LT(p.ring, 64);
-      if (p.ring == prev_ring && p.t > prev_t + 0.5f * s.sweep_duration) ++wraps[p.ring];
-      else if (p.ring == prev_ring) EXPECT_LE(p.t, prev_t + 2e-4f);
+      if (p.ring == prev_ring && p.t > prev_t + 0.5f * s.sweep_duration) {
+        ++wraps[p.ring];
+      } else if (p.ring == prev_ring) {
+        EXPECT_LE(p.t, prev_t + 2e-4f);
+      }
       ++count[p.ring];
       prev_t = p.t;
       prev_ring = p.ring;

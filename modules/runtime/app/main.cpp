@@ -1,4 +1,4 @@
-// gcslam: the stack's command line. Subcommands: run, import, launch.
+// gcslam: the stack's command line. Subcommands: run, import, launch, eval, report.
 #include <CLI/CLI.hpp>
 
 #include <cstdio>
@@ -6,7 +6,12 @@
 #include <sstream>
 
 #include "gcslam/common/config.hpp"
+#include "gcslam/common/fs.hpp"
 #include "gcslam/common/trajectory.hpp"
+#include "gcslam/eval/evaluation.hpp"
+#include "gcslam/eval/plots.hpp"
+#include "gcslam/eval/report.hpp"
+#include <nlohmann/json.hpp>
 #include "gcslam/io/import.hpp"
 #include "gcslam/io/kitti.hpp"
 #include "gcslam/io/rosbag.hpp"
@@ -64,6 +69,29 @@ int main(int argc, char** argv) {
   run_cmd->add_option("--set", run.overrides, "override a config value, key=value (repeatable)");
   auto* run_mod = run_cmd->add_option("--modules", modules, "comma-separated modules, overrides the config's list");
   run_cmd->add_flag("!--no-progress", run.progress, "no progress output");
+  run_cmd->add_option("--gt", run.gt, "ground truth (TUM or KITTI): writes metrics.json and plots")
+      ->check(CLI::ExistingFile);
+
+  std::string gt_path, est_path, align = "se3", segments, json_out, plots_dir, rpe_unit = "frames";
+  eval::EvalOptions eval_opts;
+  auto* eval_cmd = app.add_subcommand("eval", "compare a trajectory with ground truth");
+  eval_cmd->add_option("--gt", gt_path, "ground truth, TUM or KITTI")->required()->check(CLI::ExistingFile);
+  eval_cmd->add_option("--est", est_path, "estimate, TUM or KITTI")->required()->check(CLI::ExistingFile);
+  eval_cmd->add_option("--align", align, "se3 (default), sim3, origin or none")->capture_default_str();
+  eval_cmd->add_option("--segments", segments, "KITTI segment lengths in m, e.g. 50,100 (default 100,...,800)");
+  eval_cmd->add_option("--max-dt", eval_opts.max_dt_s, "TUM association tolerance [s]")->capture_default_str();
+  eval_cmd->add_option("--rpe-delta", eval_opts.rpe.delta, "RPE pair spacing")->capture_default_str();
+  eval_cmd->add_option("--rpe-unit", rpe_unit, "frames or m")->capture_default_str();
+  eval_cmd->add_option("--up", eval_opts.up_axis, "vertical axis of the world frame: z, or -y for KITTI odometry ground truth (camera frame)")->capture_default_str();
+  eval_cmd->add_option("--json", json_out, "write the metrics as JSON");
+  eval_cmd->add_option("--plots", plots_dir, "write PNG plots into this folder");
+
+  eval::ReportOptions report;
+  std::vector<std::string> variants;
+  auto* report_cmd = app.add_subcommand("report", "markdown report of one or several runs");
+  report_cmd->add_option("runs", report.runs, "run folders (gcslam run --out)");
+  report_cmd->add_option("--variant", variants, "NAME=DIR1,DIR2,... one run per seed (repeatable)");
+  report_cmd->add_option("-o,--output", report.output, "report file")->capture_default_str();
 
   auto* import_cmd = app.add_subcommand("import", "convert a dataset into a rawlog");
   import_cmd->require_subcommand(1);
@@ -108,11 +136,39 @@ int main(int argc, char** argv) {
       const auto s = runtime::runOffline(run);
       std::printf("gcslam run: %lld input messages, %lld scans\n",
                   static_cast<long long>(s.messages_in), static_cast<long long>(s.scans));
-      std::printf("results in %s: config_used.yaml, status.json", run.out_dir.c_str());
+      std::printf("results in %s: config_used.yaml, status.json, timing.csv, resources.json",
+                  run.out_dir.c_str());
+      if (s.metrics_written) std::printf(", metrics.json, plots/");
       if (!s.trajectory_source.empty())
         std::printf(", trajectory.tum and trajectory_kitti.txt (%lld poses from %s)",
                     static_cast<long long>(s.trajectory_poses), s.trajectory_source.c_str());
       std::printf("\n");
+      return 0;
+    }
+    if (*eval_cmd) {
+      eval_opts.align = eval::parseAlign(align);
+      if (rpe_unit == "m") eval_opts.rpe.unit = eval::DeltaUnit::Meters;
+      else if (rpe_unit != "frames") throw std::invalid_argument("--rpe-unit must be frames or m");
+      if (!segments.empty()) {
+        eval_opts.segments.clear();
+        for (const auto& v : runtime::splitList(segments)) {
+          const double len = config::parseDouble(v, "--segments");
+          if (len <= 0) throw std::invalid_argument("--segments: lengths must be positive");
+          eval_opts.segments.push_back(len);
+        }
+      }
+      const auto e = eval::evaluateFiles(gt_path, est_path, eval_opts);
+      std::printf("%s", eval::toTable(e).c_str());
+      if (!json_out.empty()) writeFileAtomic(json_out, eval::toJson(e).dump(2) + "\n");
+      if (!plots_dir.empty())
+        for (const auto& p : eval::writeTrajectoryPlots(e, plots_dir, fs::path(est_path).stem().string()))
+          std::printf("plot: %s\n", p.c_str());
+      return 0;
+    }
+    if (*report_cmd) {
+      for (const auto& v : variants) report.variants.push_back(eval::parseVariant(v));
+      const int n = eval::writeReport(report);
+      std::printf("wrote %s (%d runs)\n", report.output.c_str(), n);
       return 0;
     }
     if (*kitti_cmd) {

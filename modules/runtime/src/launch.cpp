@@ -15,6 +15,7 @@
 #include "gcslam/common/config.hpp"
 #include "gcslam/common/fs.hpp"
 #include "gcslam/common/log.hpp"
+#include "gcslam/eval/resources.hpp"
 #include "gcslam/runtime/modules.hpp"
 #include "gcslam/runtime/params.hpp"
 
@@ -34,7 +35,23 @@ struct Child {
   pid_t pid = -1;
   bool running = false;
   int status = 0;
+  // Resources from /proc while it ran (the last sample before it exited).
+  std::chrono::steady_clock::time_point started{};
+  eval::ProcSample last{};
+  double rss_sum = 0;
+  int64_t samples = 0;
 };
+
+void sampleChildren(std::vector<Child>& children) {
+  for (auto& c : children) {
+    if (!c.running) continue;
+    if (const auto s = eval::sampleProcess(c.pid)) {
+      c.last = *s;
+      c.rss_sum += s->rss_mib;
+      ++c.samples;
+    }
+  }
+}
 
 pid_t spawn(Child& c) {
   const pid_t pid = ::fork();
@@ -58,6 +75,7 @@ pid_t spawn(Child& c) {
   }
   c.pid = pid;
   c.running = true;
+  c.started = std::chrono::steady_clock::now();
   return pid;
 }
 
@@ -197,8 +215,13 @@ int launch(const LaunchOptions& o) {
   std::string reason;
   std::chrono::steady_clock::time_point source_done{};
   bool source_finished = false;
+  auto last_sample = std::chrono::steady_clock::now();
   while (true) {
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    if (std::chrono::steady_clock::now() - last_sample > std::chrono::milliseconds(500)) {
+      sampleChildren(children);
+      last_sample = std::chrono::steady_clock::now();
+    }
     reap(children);
     if (g_stop) {
       reason = "interrupted";
@@ -231,7 +254,22 @@ int launch(const LaunchOptions& o) {
       break;
     }
   }
+  sampleChildren(children);
+  const auto stop_time = std::chrono::steady_clock::now();
   stopAll(children);
+  nlohmann::ordered_json res;
+  for (const auto& c : children) {
+    eval::Resources r;
+    r.wall_s = std::chrono::duration<double>(stop_time - c.started).count();
+    r.user_s = c.last.user_s;
+    r.sys_s = c.last.sys_s;
+    r.cpu_percent = r.wall_s > 0 ? 100.0 * (r.user_s + r.sys_s) / r.wall_s : 0;
+    r.peak_rss_mib = c.last.peak_rss_mib;
+    r.mean_rss_mib = c.samples ? c.rss_sum / c.samples : 0;
+    r.samples = c.samples;
+    res[c.name] = eval::toJson(r);
+  }
+  writeFileAtomic(dir / "resources.json", res.dump(2) + "\n");
   for (const auto& c : children)
     if (!cleanExit(c.status)) {
       GCSLAM_WARN("launch", c.name << " ended with " << describeStatus(c.status) << "; see "

@@ -2,7 +2,10 @@
 
 #include <nlohmann/json.hpp>
 
+#include <chrono>
+#include <cstdio>
 #include <map>
+#include <sstream>
 
 #include "gcslam/common/fs.hpp"
 #include "gcslam/common/lcm_convert.hpp"
@@ -10,6 +13,9 @@
 #include "gcslam/common/node.hpp"
 #include "gcslam/common/se3.hpp"
 #include "gcslam/common/trajectory.hpp"
+#include "gcslam/eval/evaluation.hpp"
+#include "gcslam/eval/plots.hpp"
+#include "gcslam/eval/resources.hpp"
 #include "gcslam/path_t.hpp"
 #include "gcslam/runtime/input.hpp"
 #include "gcslam/runtime/modules.hpp"
@@ -72,6 +78,7 @@ RunSummary runOffline(const RunOptions& o) {
   for (const auto& m : module_names) findModule(m);  // fail before any work on a bad name
   if (o.input.empty()) throw std::runtime_error("no --input given");
   if (o.out_dir.empty()) throw std::runtime_error("no --out directory given");
+  if (!o.gt.empty()) eval::detectFormat(o.gt);  // a bad ground truth fails before the run
 
   lcm::LCM lcm("memq://");
   if (!lcm.good()) throw std::runtime_error("cannot create the in-process memq:// LCM");
@@ -95,11 +102,41 @@ RunSummary runOffline(const RunOptions& o) {
 
   RunSummary summary;
   Progress progress("gcslam run", input->totalScans());
-  while (auto msg = input->next()) {
+  eval::ResourceMonitor resources;
+  // timing.csv: per scan, the time to read and encode it, and each module's handler time while
+  // the queue drained after it.
+  std::ostringstream timing;
+  timing << "scan,utime,input_ms";
+  for (const auto& m : module_names) timing << "," << m << "_ms";
+  timing << ",total_ms\n";
+  std::vector<double> busy_before(nodes.size(), 0.0);
+  using Clock = std::chrono::steady_clock;
+  while (true) {
+    const auto t_in = Clock::now();
+    auto msg = input->next();
+    if (!msg) break;
+    const double input_ms = std::chrono::duration<double, std::milli>(Clock::now() - t_in).count();
+    for (size_t i = 0; i < nodes.size(); ++i) busy_before[i] = nodes[i]->busyMs();
     lcm.publish(msg->channel, msg->bytes.data(), static_cast<unsigned>(msg->bytes.size()));
     drain(lcm);
     ++summary.messages_in;
-    if (msg->is_scan) ++summary.scans;
+    if (msg->is_scan) {
+      char b[64];
+      std::snprintf(b, sizeof b, "%lld,%lld,%.3f", static_cast<long long>(summary.scans),
+                    static_cast<long long>(msg->utime), input_ms);
+      timing << b;
+      double total = input_ms;
+      for (size_t i = 0; i < nodes.size(); ++i) {
+        const double ms = nodes[i]->busyMs() - busy_before[i];
+        total += ms;
+        std::snprintf(b, sizeof b, ",%.3f", ms);
+        timing << b;
+      }
+      std::snprintf(b, sizeof b, ",%.3f\n", total);
+      timing << b;
+      ++summary.scans;
+      resources.sample();
+    }
     if (o.progress) progress.update(summary.scans, input->progress());
   }
   for (auto& n : nodes) n->publishStatus();
@@ -138,6 +175,33 @@ RunSummary runOffline(const RunOptions& o) {
   }
   st["trajectory"] = {{"source", source}, {"poses", summary.trajectory_poses}};
   writeFileAtomic(o.out_dir / "status.json", st.dump(2) + "\n");
+  writeFileAtomic(o.out_dir / "timing.csv", timing.str());
+  writeFileAtomic(o.out_dir / "resources.json", eval::toJson(resources.finish()).dump(2) + "\n");
+
+  if (!o.gt.empty()) {
+    if (!traj) {
+      GCSLAM_WARN("run", "--gt given but no trajectory was produced: no metrics.json");
+    } else {
+      eval::TrajectoryFormat fmt;
+      const auto gt = eval::readTrajectory(o.gt, &fmt);
+      const auto e = eval::evaluate(gt, *traj, fmt == eval::TrajectoryFormat::Kitti, {});
+      writeFileAtomic(o.out_dir / "metrics.json", eval::toJson(e).dump(2) + "\n");
+      summary.metrics_written = true;
+      for (const auto& w : e.warnings) GCSLAM_WARN("eval", w);
+      try {
+        eval::writeTrajectoryPlots(e, o.out_dir / "plots", o.out_dir.filename().string());
+      } catch (const std::exception& ex) {
+        GCSLAM_WARN("run", "plots not written: " << ex.what());
+      }
+    }
+  }
+  if (summary.scans > 0) {
+    try {
+      eval::writeTimingPlot(o.out_dir / "timing.csv", o.out_dir / "plots");
+    } catch (const std::exception& ex) {
+      GCSLAM_WARN("run", "timing plot not written: " << ex.what());
+    }
+  }
   return summary;
 }
 

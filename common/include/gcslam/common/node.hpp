@@ -64,6 +64,8 @@ class Node {
   int64_t drops() const { return drops_; }
   int64_t errors() const { return errors_; }
   const LatencyStats& latency() const { return latency_; }
+  /// [ms] total time spent in this node's handlers (per-scan cost = difference of two reads).
+  double busyMs() const { return busy_ms_; }
 
  protected:
   lcm::LCM& lcm() { return lcm_; }
@@ -86,6 +88,7 @@ class Node {
   std::vector<lcm::Subscription*> subscriptions_;
   int64_t in_ = 0, out_ = 0, drops_ = 0, errors_ = 0;
   LatencyStats latency_;
+  double busy_ms_ = 0;
   std::string last_message_;
   int8_t health_ = gcslam::status_t::HEALTH_OK;
   log::Throttle warn_throttle_{5.0};
@@ -111,8 +114,10 @@ void Node::subscribe(const std::string& channel, std::function<void(const Msg&)>
     ++in_;
     const auto t0 = std::chrono::steady_clock::now();
     handler(msg);
-    latency_.add(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
-                     .count());
+    const double ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    latency_.add(ms);
+    busy_ms_ += ms;
   };
   subscriptions_.push_back(lcm_.subscribeFunction(channel, &Node::dispatch, h.get()));
   handlers_.push_back(std::move(h));

@@ -15,6 +15,7 @@ struct RunOptions {
   std::vector<std::string> modules;      ///< --modules (empty: the config's list)
   bool modules_given = false;            ///< true if --modules was passed (even empty)
   bool progress = true;
+  std::filesystem::path gt;              ///< ground truth (TUM or KITTI): metrics.json + plots
 };
 
 struct RunSummary {
@@ -22,10 +23,13 @@ struct RunSummary {
   int64_t scans = 0;
   int64_t trajectory_poses = 0;
   std::string trajectory_source;  ///< "path", "pose", "odometry" or "" (none)
+  bool metrics_written = false;
 };
 
 /// Throws config::ConfigError or std::runtime_error with a message for the user. Writes every
-/// output atomically; outputs of a run that throws are not written.
+/// output atomically; outputs of a run that throws are not written. timing.csv and
+/// resources.json measure this machine and differ between runs; every other output is
+/// identical for the same input and config.
 RunSummary runOffline(const RunOptions& options);
 
 }  // namespace gcslam::runtime

@@ -1,0 +1,57 @@
+#pragma once
+// One evaluation of an estimate against ground truth: every metric, as a table and as the
+// JSON that other tools and our CI read (keys fixed, see README).
+#include <nlohmann/json_fwd.hpp>
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "gcslam/eval/metrics.hpp"
+
+namespace gcslam::eval {
+
+struct EvalOptions {
+  Align align = Align::SE3;
+  double max_dt_s = 0.01;                        ///< [s] TUM association tolerance
+  std::vector<double> segments = kittiDefaultLengths();  ///< [m] KITTI segment lengths
+  RpeOptions rpe;
+  /// Vertical axis of the trajectories' world frame: z (ours, TUM), or -y for KITTI odometry
+  /// ground truth (camera frame, y down). Both trajectories are rotated so that it becomes +z
+  /// before anything is computed; only the height metrics and plots depend on it.
+  std::string up_axis = "z";
+};
+
+/// Rotation of world coordinates that maps `axis` ("x", "-x", "y", "-y", "z", "-z") onto +z.
+Eigen::Matrix3d upAxisRotation(const std::string& axis);
+
+struct Evaluation {
+  Align align = Align::SE3;
+  Sim3 alignment;
+  Matched matched;  ///< after alignment
+  AteResult ate;
+  RpeResult rpe;
+  KittiResult kitti;
+  VerticalResult z;
+  double path_length_m = 0;
+  int64_t gt_poses = 0, est_poses = 0;
+  std::vector<std::string> warnings;
+};
+
+enum class TrajectoryFormat { Tum, Kitti };
+/// TUM (8 numbers a line) or KITTI (12), by content. Throws naming the file otherwise.
+TrajectoryFormat detectFormat(const std::filesystem::path& path);
+std::vector<StampedPose> readTrajectory(const std::filesystem::path& path, TrajectoryFormat* fmt = nullptr);
+
+/// Throws std::runtime_error with a message for the user (no matches, too few poses).
+Evaluation evaluate(const std::vector<StampedPose>& gt, const std::vector<StampedPose>& est,
+                    bool by_index, const EvalOptions& o);
+/// Reads both files. Two KITTI files pair by frame index, a KITTI and a TUM file by position,
+/// two TUM files by time.
+Evaluation evaluateFiles(const std::filesystem::path& gt, const std::filesystem::path& est,
+                         const EvalOptions& o);
+
+nlohmann::ordered_json toJson(const Evaluation& e);
+std::string toTable(const Evaluation& e);
+
+}  // namespace gcslam::eval
