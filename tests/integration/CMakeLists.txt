@@ -1,6 +1,6 @@
 add_executable(gcslam_integration_tests test_run.cpp test_multiprocess.cpp)
 gcslam_set_target_options(gcslam_integration_tests)
-target_link_libraries(gcslam_integration_tests PRIVATE gcslam::io gcslam::lcm GTest::gtest_main)
+target_link_libraries(gcslam_integration_tests PRIVATE gcslam::io gcslam::lcm nlohmann_json::nlohmann_json GTest::gtest_main)
 target_include_directories(gcslam_integration_tests PRIVATE ${CMAKE_SOURCE_DIR}/tests/common)
 target_compile_definitions(gcslam_integration_tests PRIVATE
   GCSLAM_BIN_DIR="${CMAKE_BINARY_DIR}/bin"

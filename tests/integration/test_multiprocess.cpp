@@ -6,6 +6,7 @@
 
 #include <map>
 
+#include "gcslam/common/fs.hpp"
 #include "gcslam/io/rawlog.hpp"
 #include "process.hpp"
 
@@ -85,6 +86,11 @@ TEST(MultiProcess, PlayerToLoggerKeepsEveryMessage) {
   EXPECT_TRUE(fs::exists(dir / "mp/player.log"));
   EXPECT_TRUE(fs::exists(dir / "mp/launch.json"));
   EXPECT_TRUE(fs::exists(dir / "mp/config_used.yaml"));
+  // Per-process resources from /proc.
+  const std::string res = readFile(dir / "mp/resources.json");
+  EXPECT_NE(res.find("\"player\""), std::string::npos) << res;
+  EXPECT_NE(res.find("\"lcm-logger\""), std::string::npos) << res;
+  EXPECT_NE(res.find("peak_rss_mib"), std::string::npos) << res;
 
   // The recorded LCM log replays into `gcslam run` with the same content.
   const auto run = runCmd(bin("gcslam") + " run --no-progress --config " + kConfig + " --input " +

@@ -9,6 +9,8 @@
 #include "data_dir.hpp"
 #include "gcslam/common/fs.hpp"
 #include "gcslam/common/lcm_convert.hpp"
+#include "gcslam/common/se3.hpp"
+#include "gcslam/common/trajectory.hpp"
 #include "gcslam/io/rawlog.hpp"
 #include "process.hpp"
 
@@ -177,4 +179,52 @@ TEST(Import, KittiCommandLine) {
   EXPECT_NE(r.code, 0);
   EXPECT_NE(r.output.find("/nonexistent"), std::string::npos);
   EXPECT_FALSE(fs::exists(dir / "x.rawlog"));
+}
+
+TEST(Eval, CommandLineWritesTheFixedJsonKeys) {
+  const fs::path dir = freshDir("eval_cli");
+  std::vector<StampedPose> gt, est;
+  for (int i = 0; i < 300; ++i) {
+    StampedPose p;
+    p.utime = 1000000 + 100000LL * i;
+    p.T.translation() << i * 1.0, 10 * std::sin(0.02 * i), 0.5 * std::sin(0.01 * i);
+    p.T.linear() = rotationYpr(0.2 * std::cos(0.02 * i), 0, 0);
+    gt.push_back(p);
+    p.T.translation() += Eigen::Vector3d(0.1, -0.05, 0.02 * i / 300.0);
+    p.utime += 3000;  // 3 ms off: within the 10 ms association tolerance
+    est.push_back(p);
+  }
+  writeTum(dir / "gt.tum", gt);
+  writeTum(dir / "est.tum", est);
+  const auto out = runGcslam("eval --gt " + (dir / "gt.tum").string() + " --est " +
+                             (dir / "est.tum").string() + " --segments 50,100 --json " +
+                             (dir / "m.json").string() + " --plots " + (dir / "plots").string());
+  EXPECT_NE(out.find("KITTI metric"), std::string::npos) << out;
+  const auto j = nlohmann::json::parse(readFile(dir / "m.json"));
+  for (const char* k : {"rmse", "mean", "median", "std", "min", "max", "n"})
+    EXPECT_TRUE(j["ate"].contains(k)) << k;
+  EXPECT_EQ(j["ate"]["n"], 300);
+  EXPECT_TRUE(j["kitti"].contains("t_rel_pct") && j["kitti"].contains("r_rel_deg_per_100m") &&
+              j["kitti"].contains("segments"));
+  EXPECT_GT(j["kitti"]["segments"].get<int>(), 0);
+  EXPECT_TRUE(j["z"].contains("rmse") && j["z"].contains("max") &&
+              j["z"].contains("start_end_height_m"));
+  EXPECT_NEAR(j["path_length_m"].get<double>(), 302, 5);
+  EXPECT_TRUE(fs::exists(dir / "plots/trajectory_top.png"));
+  // Bad inputs: named, non-zero exit.
+  writeFileAtomic(dir / "bad.tum", "1.0 2.0 3.0\n");
+  auto r = runCmd(bin("gcslam") + " eval --gt " + (dir / "gt.tum").string() + " --est " +
+                  (dir / "bad.tum").string());
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.output.find("bad.tum"), std::string::npos) << r.output;
+  r = runCmd(bin("gcslam") + " eval --gt " + (dir / "gt.tum").string() + " --est " +
+             (dir / "est.tum").string() + " --max-dt 0.001");
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.output.find("matched the ground truth"), std::string::npos) << r.output;
+  // A report of the run folder and this evaluation's plots.
+  const fs::path run_dir = dir / "run";
+  fs::create_directories(run_dir);
+  fs::copy_file(dir / "m.json", run_dir / "metrics.json");
+  const auto rep = runGcslam("report " + run_dir.string() + " -o " + (dir / "report.md").string());
+  EXPECT_NE(readFile(dir / "report.md").find("| run |"), std::string::npos);
 }
