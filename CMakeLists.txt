@@ -44,6 +44,7 @@ add_subdirectory(lcmtypes)
 add_subdirectory(common)
 add_subdirectory(modules/io)
 add_subdirectory(modules/eval)
+add_subdirectory(modules/simulator)
 add_subdirectory(modules/runtime)
 
 if(GCSLAM_BUILD_TESTS)

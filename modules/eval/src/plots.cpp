@@ -63,7 +63,7 @@ std::vector<fs::path> writeTrajectoryPlots(const Evaluation& e, const fs::path& 
     os << header(top, prefix + "top view (aligned " + toString(e.align) + ")", "x [m]", "y [m]")
        << "set size ratio -1\nplot '" << data.string()
        << "' using 2:3 with lines lw 2 lc rgb '#404040' title 'ground truth', '' using 5:6 with "
-          "lines lw 2 lc rgb '#d62728' title 'estimate'\nunset size\n"
+          "lines lw 2 lc rgb '#d62728' title 'estimate'\nset size noratio\nset size 1,1\n"
        << header(z, prefix + "height along the route", "distance travelled [m]", "z [m]")
        << "plot '" << data.string()
        << "' using 1:4 with lines lw 2 lc rgb '#404040' title 'ground truth', '' using 1:7 with "

@@ -14,11 +14,11 @@ void onSignal(int) { g_stop = true; }
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"Publish a rawlog, LCM log or KITTI drive on GC-SLAM's input channels"};
+  CLI::App app{"Publish a rawlog, LCM log, KITTI drive or simulation on GC-SLAM's input channels"};
   gcslam::runtime::PlayerOptions o;
   std::string config_path, url;
   std::vector<std::string> overrides;
-  app.add_option("input", o.input, "rawlog, LCM log or KITTI raw drive folder")->required();
+  app.add_option("input", o.input, "rawlog, LCM log, KITTI raw drive folder or sim:<scenario>[?seed=N&duration=S]")->required();
   app.add_option("--config", config_path, "YAML config (channel names, runtime.lcm_url)");
   app.add_option("--lcm-url", url, "LCM URL (default: runtime.lcm_url of the config)");
   app.add_option("--speed", o.speed, "1 = real time, 0 = as fast as possible")->capture_default_str();
@@ -38,7 +38,7 @@ int main(int argc, char** argv) {
     if (!lcm.good()) throw std::runtime_error("cannot open LCM " + (url.empty() ? params.lcm_url : url));
     signal(SIGINT, onSignal);
     signal(SIGTERM, onSignal);
-    const auto s = gcslam::runtime::play(lcm, o, channels, params, &g_stop);
+    const auto s = gcslam::runtime::play(lcm, o, channels, params, cfg, &g_stop);
     std::printf("published %lld messages (%lld scans), %.1f MB in %.2f s: %.1f MB/s\n",
                 static_cast<long long>(s.messages), static_cast<long long>(s.scans), s.bytes / 1e6,
                 s.wall_s, s.wall_s > 0 ? s.bytes / 1e6 / s.wall_s : 0.0);

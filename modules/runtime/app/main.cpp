@@ -1,4 +1,4 @@
-// gcslam: the stack's command line. Subcommands: run, import, launch, eval, report.
+// gcslam: the stack's command line. Subcommands: run, import, sim, launch, eval, report.
 #include <CLI/CLI.hpp>
 
 #include <cstdio>
@@ -18,6 +18,7 @@
 #include "gcslam/runtime/input.hpp"
 #include "gcslam/runtime/launch.hpp"
 #include "gcslam/runtime/runner.hpp"
+#include "gcslam/simulator/simulator.hpp"
 
 namespace fs = std::filesystem;
 using namespace gcslam;
@@ -113,6 +114,21 @@ int main(int argc, char** argv) {
   kitti_cmd->add_flag("!--no-progress", import_progress, "no progress output");
   bag_cmd->add_flag("!--no-progress", import_progress, "no progress output");
 
+  std::string sim_scenario, sim_out, sim_config;
+  std::vector<std::string> sim_sets;
+  int64_t sim_seed = -1;
+  double sim_duration = -1;
+  bool sim_gt_only = false, sim_progress = true;
+  auto* sim_cmd = app.add_subcommand("sim", "simulate a scenario into a rawlog and its ground truth");
+  sim_cmd->add_option("scenario", sim_scenario, "park, farm, urban or demo")->required();
+  sim_cmd->add_option("-o,--output", sim_out, "OUT.rawlog (with --gt-only: OUT.gt.tum)")->required();
+  sim_cmd->add_option("--config", sim_config, "config whose `simulator` section overrides the scenario");
+  sim_cmd->add_option("--set", sim_sets, "override a value, e.g. simulator.imu.rate_hz=400");
+  sim_cmd->add_option("--seed", sim_seed, "random seed (default: the scenario's)");
+  sim_cmd->add_option("--duration", sim_duration, "seconds to simulate (default: the whole route)");
+  sim_cmd->add_flag("--gt-only", sim_gt_only, "write only the ground-truth route (no sensors), in seconds");
+  sim_cmd->add_flag("!--no-progress", sim_progress, "no progress output");
+
   runtime::LaunchOptions launch;
   std::string launch_modules;
   auto* launch_cmd = app.add_subcommand("launch", "run every module as its own process on udpm://");
@@ -143,6 +159,44 @@ int main(int argc, char** argv) {
         std::printf(", trajectory.tum and trajectory_kitti.txt (%lld poses from %s)",
                     static_cast<long long>(s.trajectory_poses), s.trajectory_source.c_str());
       std::printf("\n");
+      return 0;
+    }
+    if (*sim_cmd) {
+      auto cfg = sim_config.empty() ? config::Config() : config::Config::fromFile(sim_config);
+      for (const auto& kv : sim_sets) cfg.applyOverride(kv);
+      auto p = sim::ScenarioParams::fromYaml(cfg.section("simulator"), sim_scenario);
+      if (sim_seed >= 0) p.seed = static_cast<uint32_t>(sim_seed);
+      if (sim_duration >= 0) p.duration_s = sim_duration;
+      sim::Simulator simulator(p);
+      const auto gt = simulator.groundTruthAtScans();
+      const double closure = gt.empty() ? 0 : (gt.back().T.translation() - gt.front().T.translation()).norm();
+      std::printf("%s: %.1f m of route simulated over %.1f s, %lld scans; end %.2f m from the start\n",
+                  simulator.describe().c_str(), pathLength(gt), simulator.duration(),
+                  static_cast<long long>(simulator.totalScans()), closure);
+      auto imuPath = [](fs::path p) {
+        std::string s = p.string();
+        const std::string suffix = ".gt.tum";
+        if (s.size() > suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0)
+          s.resize(s.size() - suffix.size());
+        else if (p.extension() == ".tum")
+          s.resize(s.size() - 4);
+        return fs::path(s + ".gt_imu.tum");
+      };
+      if (sim_gt_only) {
+        writeTum(sim_out, gt);
+        writeTum(imuPath(sim_out), simulator.groundTruthAtImuRate());
+        std::printf("ground truth: %s (every scan), %s (IMU rate)\n", sim_out.c_str(), imuPath(sim_out).c_str());
+        return 0;
+      }
+      runtime::Progress progress("gcslam sim " + sim_scenario, simulator.totalScans());
+      auto s = io::writeRawlog(simulator, sim_out, [&](int64_t n, double f) {
+        if (sim_progress) progress.update(n, f);
+      });
+      if (sim_progress) progress.finish(s.scans);
+      s.reference = io::referencePathFor(sim_out);
+      writeTum(s.reference, gt);
+      writeTum(imuPath(s.reference), simulator.groundTruthAtImuRate());
+      printImport(s);
       return 0;
     }
     if (*eval_cmd) {

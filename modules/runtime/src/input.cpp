@@ -11,6 +11,7 @@
 #include "gcslam/common/time.hpp"
 #include "gcslam/io/kitti.hpp"
 #include "gcslam/io/rawlog.hpp"
+#include "gcslam/simulator/simulator.hpp"
 
 namespace gcslam::runtime {
 namespace fs = std::filesystem;
@@ -98,12 +99,21 @@ bool isLcmLog(const fs::path& path) {
 }
 
 std::unique_ptr<InputStream> openInput(const std::string& spec, const Channels& channels,
-                                       const RuntimeParams& params) {
+                                       const RuntimeParams& params, const config::Config& cfg) {
   const int64_t gap = secondsToUtime(params.max_input_gap_s);
+  std::string scenario;
+  std::optional<uint32_t> seed;
+  std::optional<double> duration;
+  if (sim::parseSimSpec(spec, &scenario, &seed, &duration)) {
+    auto p = sim::ScenarioParams::fromYaml(cfg.section("simulator"), scenario);
+    if (seed) p.seed = *seed;
+    if (duration) p.duration_s = *duration;
+    return std::make_unique<EventInput>(std::make_unique<sim::Simulator>(p), channels, gap);
+  }
   const fs::path p(spec);
   if (!fs::exists(p))
-    throw std::runtime_error("input " + spec + " does not exist (expected a rawlog, an LCM log "
-                             "or a KITTI raw drive folder)");
+    throw std::runtime_error("input " + spec + " does not exist (expected a rawlog, an LCM log, "
+                             "a KITTI raw drive folder or sim:<scenario>)");
   if (fs::is_directory(p))
     return std::make_unique<EventInput>(std::make_unique<io::KittiSource>(p), channels, gap);
   if (isLcmLog(p)) return std::make_unique<LcmLogInput>(p, channels);

@@ -18,7 +18,7 @@ const ModuleInfo& findModule(const std::string& name) {
 }
 
 std::set<std::string> knownTopLevelKeys() {
-  std::set<std::string> keys = {"modules", "channels", "runtime"};
+  std::set<std::string> keys = {"modules", "channels", "runtime", "simulator"};
   for (const auto& m : availableModules()) keys.insert(m.name);
   return keys;
 }

@@ -89,7 +89,7 @@ RunSummary runOffline(const RunOptions& o) {
     nodes.push_back(findModule(m).create(lcm, cfg, channels, node_options));
   Recorder recorder(lcm, channels);
 
-  auto input = openInput(o.input, channels, params);
+  auto input = openInput(o.input, channels, params, cfg);
   GCSLAM_INFO("run", "input: " << input->describe() << "; modules: "
                                << (module_names.empty() ? std::string("none")
                                                         : [&] {
@@ -178,13 +178,23 @@ RunSummary runOffline(const RunOptions& o) {
   writeFileAtomic(o.out_dir / "timing.csv", timing.str());
   writeFileAtomic(o.out_dir / "resources.json", eval::toJson(resources.finish()).dump(2) + "\n");
 
+  // Ground truth: --gt, else the input's own (the simulator's, a dataset's reference), which
+  // is also written as gt.tum.
+  std::vector<StampedPose> gt;
+  bool gt_by_index = false;
   if (!o.gt.empty()) {
+    eval::TrajectoryFormat fmt;
+    gt = eval::readTrajectory(o.gt, &fmt);
+    gt_by_index = fmt == eval::TrajectoryFormat::Kitti;
+  } else if (auto own = input->groundTruth()) {
+    gt = std::move(*own);
+    writeTum(o.out_dir / "gt.tum", gt);
+  }
+  if (!gt.empty()) {
     if (!traj) {
-      GCSLAM_WARN("run", "--gt given but no trajectory was produced: no metrics.json");
+      if (!o.gt.empty()) GCSLAM_WARN("run", "--gt given but no trajectory was produced: no metrics.json");
     } else {
-      eval::TrajectoryFormat fmt;
-      const auto gt = eval::readTrajectory(o.gt, &fmt);
-      const auto e = eval::evaluate(gt, *traj, fmt == eval::TrajectoryFormat::Kitti, {});
+      const auto e = eval::evaluate(gt, *traj, gt_by_index, {});
       writeFileAtomic(o.out_dir / "metrics.json", eval::toJson(e).dump(2) + "\n");
       summary.metrics_written = true;
       for (const auto& w : e.warnings) GCSLAM_WARN("eval", w);

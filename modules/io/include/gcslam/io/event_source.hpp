@@ -3,6 +3,7 @@
 // look like this to the runner and the player.
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "gcslam/common/types.hpp"
 
@@ -20,6 +21,9 @@ class EventSource {
   virtual int64_t totalScans() const { return -1; }
   /// One line describing the source, e.g. "rawlog foo.rawlog".
   virtual std::string describe() const = 0;
+  /// The ground truth (T_world_body) of this input, if it has one: the simulator's, or a
+  /// dataset's reference trajectory (KITTI: the OXTS).
+  virtual std::optional<std::vector<StampedPose>> groundTruth() const { return std::nullopt; }
 };
 
 }  // namespace gcslam::io

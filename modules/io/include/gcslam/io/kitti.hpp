@@ -69,6 +69,9 @@ class KittiSource : public EventSource {
   double progress() const override;
   int64_t totalScans() const override { return static_cast<int64_t>(drive_.numScans()); }
   std::string describe() const override;
+  std::optional<std::vector<StampedPose>> groundTruth() const override {
+    return drive_.referenceTrajectory();
+  }
   const KittiDrive& drive() const { return drive_; }
 
  private:

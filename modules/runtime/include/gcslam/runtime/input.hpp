@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "gcslam/common/config.hpp"
 #include "gcslam/common/log.hpp"
 #include "gcslam/common/validate.hpp"
 #include "gcslam/io/event_source.hpp"
@@ -41,15 +42,18 @@ class InputStream {
   virtual std::map<std::string, int64_t> counts() const = 0;
   /// Timestamp rewinds, duplicates and gaps seen per kind.
   virtual std::map<std::string, std::map<std::string, int64_t>> timing() const { return {}; }
+  /// The input's own ground truth or reference trajectory, if it has one.
+  virtual std::optional<std::vector<StampedPose>> groundTruth() const { return std::nullopt; }
 };
 
 /// True if the file starts with the LCM log sync word.
 bool isLcmLog(const std::filesystem::path& path);
 
-/// Opens a KITTI drive directory, an LCM log or a rawlog (by content, not by name). Throws
-/// std::runtime_error naming the input when it is none of these.
+/// Opens `sim:NAME[?seed=N&duration=S]` (the simulator, with the config's `simulator`
+/// section), a KITTI drive directory, an LCM log or a rawlog (by content, not by name).
+/// Throws std::runtime_error naming the input when it is none of these.
 std::unique_ptr<InputStream> openInput(const std::string& spec, const Channels& channels,
-                                       const RuntimeParams& params);
+                                       const RuntimeParams& params, const config::Config& cfg);
 
 /// Validates and encodes the events of any EventSource.
 class EventInput : public InputStream {
@@ -62,6 +66,7 @@ class EventInput : public InputStream {
   std::map<std::string, int64_t> rejected() const override { return rejected_; }
   std::map<std::string, int64_t> counts() const override { return counts_; }
   std::map<std::string, std::map<std::string, int64_t>> timing() const override;
+  std::optional<std::vector<StampedPose>> groundTruth() const override { return src_->groundTruth(); }
   /// Encodes one event (exposed for the benchmarks).
   static Encoded encode(const SensorEvent& e, const Channels& channels);
 

@@ -6,12 +6,13 @@
 #include <functional>
 #include <string>
 
+#include "gcslam/common/config.hpp"
 #include "gcslam/runtime/params.hpp"
 
 namespace gcslam::runtime {
 
 struct PlayerOptions {
-  std::string input;        ///< rawlog, LCM log or KITTI drive
+  std::string input;        ///< rawlog, LCM log, KITTI drive or sim:<scenario>
   double speed = 1.0;       ///< 1 = real time, 2 = twice as fast, 0 = as fast as possible
   double start_s = 0.0;     ///< [s] skip this much of the input from its first message
   double duration_s = 0;    ///< [s] stop after this much input time; 0 = all
@@ -27,6 +28,7 @@ struct PlayerSummary {
 
 /// Stops early (returning what was done) when `stop` becomes true.
 PlayerSummary play(lcm::LCM& lcm, const PlayerOptions& o, const Channels& channels,
-                   const RuntimeParams& params, const volatile bool* stop = nullptr);
+                   const RuntimeParams& params, const config::Config& cfg,
+                   const volatile bool* stop = nullptr);
 
 }  // namespace gcslam::runtime

@@ -9,7 +9,7 @@ namespace gcslam::runtime {
 
 struct RunOptions {
   std::filesystem::path config;          ///< YAML config (required)
-  std::string input;                     ///< rawlog, LCM log or KITTI drive folder
+  std::string input;                     ///< rawlog, LCM log, KITTI drive folder or sim:<scenario>
   std::filesystem::path out_dir;         ///< created if missing
   std::vector<std::string> overrides;    ///< --set key=value, applied in order
   std::vector<std::string> modules;      ///< --modules (empty: the config's list)

@@ -1,0 +1,70 @@
+#pragma once
+// The simulator as an EventSource: a scenario's world, trajectory and sensors, streamed in
+// timestamp order (scans stamped at their sweep start), deterministic for a seed.
+#include <memory>
+#include <string>
+
+#include "gcslam/common/config.hpp"
+#include "gcslam/io/event_source.hpp"
+#include "gcslam/simulator/route.hpp"
+#include "gcslam/simulator/sensors.hpp"
+
+namespace gcslam::sim {
+
+struct ScenarioParams {
+  std::string scenario = "demo";
+  uint32_t seed = 1;
+  double duration_s = 0;   ///< [s] 0: the whole route
+  int64_t start_utime = 1700000000000000;  ///< [us] time of the trajectory's t = 0
+  WorldParams world;
+  RouteParams route;
+  LidarParams lidar;
+  ImuParams imu;
+  WheelParams wheel;
+  GpsParams gps;
+
+  /// The built-in scenarios: park, farm, urban, demo. Throws std::invalid_argument.
+  static ScenarioParams preset(const std::string& name);
+  /// `preset(scenario)` with the section's keys applied (strict: unknown keys are an error).
+  static ScenarioParams fromYaml(const config::Section& s, const std::string& scenario);
+};
+
+/// Parses "sim:NAME[?seed=N&duration=S]" into the scenario name and overrides; false if the
+/// text does not start with "sim:". Throws std::invalid_argument on a malformed query.
+bool parseSimSpec(const std::string& spec, std::string* name, std::optional<uint32_t>* seed,
+                  std::optional<double>* duration);
+
+class Simulator : public io::EventSource {
+ public:
+  explicit Simulator(const ScenarioParams& p);
+  ~Simulator() override;
+  std::optional<SensorEvent> next() override;
+  double progress() const override;
+  int64_t totalScans() const override { return total_scans_; }
+  std::string describe() const override;
+  std::optional<std::vector<StampedPose>> groundTruth() const override;
+
+  /// Body poses at every scan's sweep start (what trajectories are compared against).
+  std::vector<StampedPose> groundTruthAtScans() const { return *groundTruth(); }
+  /// Body poses at the IMU rate.
+  std::vector<StampedPose> groundTruthAtImuRate() const;
+  const SplineTrajectory& trajectory() const { return traj_; }
+  const World& world() const { return *world_; }
+  const Route& route() const { return route_; }
+  const LidarSim& lidar() const { return lidar_; }
+  double duration() const { return t_end_ - t_begin_; }
+
+ private:
+  ScenarioParams p_;
+  Route route_;
+  std::unique_ptr<World> world_;
+  SplineTrajectory traj_;
+  LidarSim lidar_;
+  ImuSim imu_;
+  WheelSim wheel_;
+  GpsSim gps_;
+  double t_begin_, t_end_;
+  int64_t k_scan_ = 0, k_imu_ = 0, k_wheel_ = 0, k_gps_ = 0, total_scans_ = 0;
+};
+
+}  // namespace gcslam::sim

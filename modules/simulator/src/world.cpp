@@ -1,0 +1,383 @@
+#include "gcslam/simulator/world.hpp"
+
+#include <embree3/rtcore.h>
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <stdexcept>
+#include <unordered_map>
+
+namespace gcslam::sim {
+
+double Terrain::height(double x, double y) const {
+  double h = base;
+  for (const auto& w : waves)
+    h += w.amplitude *
+         std::sin(2 * M_PI * (x * std::cos(w.direction) + y * std::sin(w.direction)) / w.wavelength +
+                  w.phase);
+  return h;
+}
+
+Eigen::Vector2d Terrain::gradient(double x, double y) const {
+  Eigen::Vector2d g = Eigen::Vector2d::Zero();
+  for (const auto& w : waves) {
+    const double k = 2 * M_PI / w.wavelength;
+    const double c = w.amplitude * k *
+                     std::cos(k * (x * std::cos(w.direction) + y * std::sin(w.direction)) + w.phase);
+    g += c * Eigen::Vector2d(std::cos(w.direction), std::sin(w.direction));
+  }
+  return g;
+}
+
+Terrain Terrain::random(std::mt19937& rng, double ha, double hl, double ba, double bl) {
+  std::uniform_real_distribution<double> dir(0, M_PI), ph(0, 2 * M_PI), f(0.7, 1.3);
+  Terrain t;
+  // Three hill waves (the largest carries the amplitude, the others a half and a third) and
+  // four bump waves.
+  const double hill_share[3] = {1.0, 0.5, 0.33};
+  for (double s : hill_share) t.waves.push_back({ha * s, hl * s * f(rng), dir(rng), ph(rng)});
+  for (int i = 0; i < 4; ++i) t.waves.push_back({ba * f(rng) * 0.5, bl * f(rng), dir(rng), ph(rng)});
+  return t;
+}
+
+double reflectance(Material m) {
+  switch (m) {
+    case Material::Ground: return 0.25;
+    case Material::Road: return 0.12;
+    case Material::Building: return 0.45;
+    case Material::Trunk: return 0.3;
+    case Material::Foliage: return 0.55;
+    case Material::Pole: return 0.6;
+    case Material::Metal: return 0.8;
+    case Material::Fence: return 0.35;
+    case Material::Plant: return 0.5;
+  }
+  return 0.3;
+}
+
+namespace {
+
+/// Nearest distance to a polyline, through a grid of its points.
+class RouteIndex {
+ public:
+  explicit RouteIndex(const std::vector<Eigen::Vector2d>& route, double cell = 10.0) : cell_(cell) {
+    for (size_t i = 0; i + 1 < route.size(); ++i) {
+      const double len = (route[i + 1] - route[i]).norm();
+      const int steps = std::max(1, static_cast<int>(std::ceil(len / 0.5)));
+      for (int k = 0; k < steps; ++k) add(route[i] + (route[i + 1] - route[i]) * (double(k) / steps));
+    }
+    if (!route.empty()) add(route.back());
+  }
+  double distance(const Eigen::Vector2d& q, double max_d = 50) const {
+    double best = max_d;
+    const int r = static_cast<int>(std::ceil(max_d / cell_));
+    const auto [cx, cy] = key(q);
+    for (int dx = -r; dx <= r; ++dx)
+      for (int dy = -r; dy <= r; ++dy) {
+        auto it = grid_.find(pack(cx + dx, cy + dy));
+        if (it == grid_.end()) continue;
+        for (const auto& p : it->second) best = std::min(best, (p - q).norm());
+      }
+    return best;
+  }
+
+ private:
+  std::pair<int, int> key(const Eigen::Vector2d& p) const {
+    return {static_cast<int>(std::floor(p.x() / cell_)), static_cast<int>(std::floor(p.y() / cell_))};
+  }
+  static int64_t pack(int x, int y) { return (static_cast<int64_t>(x) << 32) ^ static_cast<uint32_t>(y); }
+  void add(const Eigen::Vector2d& p) {
+    const auto [x, y] = key(p);
+    grid_[pack(x, y)].push_back(p);
+  }
+  double cell_;
+  std::unordered_map<int64_t, std::vector<Eigen::Vector2d>> grid_;
+};
+
+struct Circle {
+  double x, y, r;
+};
+
+double nearestCircle(const std::vector<Circle>& cs, double x, double y) {
+  double best = 1e9;
+  for (const auto& c : cs) best = std::min(best, std::hypot(c.x - x, c.y - y) - c.r);
+  return best;
+}
+
+struct Mesh {
+  std::vector<float> v;     ///< x y z
+  std::vector<uint32_t> i;  ///< triangles
+  void quad(uint32_t a, uint32_t b, uint32_t c, uint32_t d) {
+    i.insert(i.end(), {a, b, c, a, c, d});
+  }
+  uint32_t vertex(const Eigen::Vector3d& p) {
+    v.insert(v.end(), {float(p.x()), float(p.y()), float(p.z())});
+    return static_cast<uint32_t>(v.size() / 3 - 1);
+  }
+  /// An oriented box: centre (x, y) on the ground at z0, size (length, width, height), yaw.
+  void box(double x, double y, double z0, double l, double w, double h, double yaw) {
+    const double c = std::cos(yaw), s = std::sin(yaw);
+    uint32_t idx[8];
+    for (int k = 0; k < 8; ++k) {
+      const double lx = (k & 1 ? 0.5 : -0.5) * l, ly = (k & 2 ? 0.5 : -0.5) * w;
+      idx[k] = vertex({x + c * lx - s * ly, y + s * lx + c * ly, z0 + (k & 4 ? h : 0)});
+    }
+    quad(idx[0], idx[1], idx[3], idx[2]);  // bottom
+    quad(idx[4], idx[6], idx[7], idx[5]);  // top
+    quad(idx[0], idx[4], idx[5], idx[1]);
+    quad(idx[2], idx[3], idx[7], idx[6]);
+    quad(idx[0], idx[2], idx[6], idx[4]);
+    quad(idx[1], idx[5], idx[7], idx[3]);
+  }
+  void aabb(const Eigen::Vector3d& mn, const Eigen::Vector3d& mx) {
+    box(0.5 * (mn.x() + mx.x()), 0.5 * (mn.y() + mx.y()), mn.z(), mx.x() - mn.x(), mx.y() - mn.y(),
+        mx.z() - mn.z(), 0);
+  }
+};
+
+}  // namespace
+
+struct World::Impl {
+  RTCDevice device = nullptr;
+  RTCScene scene = nullptr;
+  std::map<unsigned, Material> material_of;
+  std::vector<Circle> canopies, buildings;
+
+  ~Impl() {
+    if (scene) rtcReleaseScene(scene);
+    if (device) rtcReleaseDevice(device);
+  }
+  void addMesh(const Mesh& m, Material mat, size_t& tris) {
+    if (m.i.empty()) return;
+    RTCGeometry g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
+    auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
+                                                          3 * sizeof(float), m.v.size() / 3));
+    std::copy(m.v.begin(), m.v.end(), v);
+    auto* i = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
+                                                             3 * sizeof(uint32_t), m.i.size() / 3));
+    std::copy(m.i.begin(), m.i.end(), i);
+    rtcCommitGeometry(g);
+    material_of[rtcAttachGeometry(scene, g)] = mat;
+    rtcReleaseGeometry(g);
+    tris += m.i.size() / 3;
+  }
+  /// Spheres (x y z r) or, with `curves`, cylinders as pairs of (x y z r) end points.
+  void addRound(const std::vector<float>& xyzr, Material mat, bool curves, size_t& prims) {
+    if (xyzr.empty()) return;
+    const size_t nv = xyzr.size() / 4;
+    RTCGeometry g = rtcNewGeometry(device, curves ? RTC_GEOMETRY_TYPE_ROUND_LINEAR_CURVE
+                                                  : RTC_GEOMETRY_TYPE_SPHERE_POINT);
+    auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT4,
+                                                          4 * sizeof(float), nv));
+    std::copy(xyzr.begin(), xyzr.end(), v);
+    if (curves) {
+      auto* i = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT,
+                                                               sizeof(uint32_t), nv / 2));
+      for (size_t k = 0; k < nv / 2; ++k) i[k] = static_cast<uint32_t>(2 * k);
+    }
+    rtcCommitGeometry(g);
+    material_of[rtcAttachGeometry(scene, g)] = mat;
+    rtcReleaseGeometry(g);
+    prims += curves ? nv / 2 : nv;
+  }
+};
+
+World::World(const WorldParams& p, const std::vector<Eigen::Vector2d>& route, uint32_t seed,
+             const std::vector<Box>& extra, const Terrain* terrain)
+    : impl_(std::make_unique<Impl>()) {
+  std::mt19937 rng(seed);
+  terrain_ = terrain ? *terrain
+                     : Terrain::random(rng, p.hill_amplitude, p.hill_wavelength, p.bump_amplitude,
+                                       p.bump_wavelength);
+  impl_->device = rtcNewDevice("threads=1");
+  if (!impl_->device) throw std::runtime_error("cannot create an Embree device");
+  impl_->scene = rtcNewScene(impl_->device);
+  const RouteIndex near(route);
+  std::uniform_real_distribution<double> ux(-p.size_x / 2, p.size_x / 2), uy(-p.size_y / 2, p.size_y / 2);
+  std::uniform_real_distribution<double> u01(0, 1);
+  auto uni = [&](double a, double b) { return a + (b - a) * u01(rng); };
+  const double area_ha = p.size_x * p.size_y / 1e4;
+
+  // Terrain mesh over the whole extent.
+  Mesh ground;
+  const int nx = static_cast<int>(std::ceil(p.size_x / p.grid_m)) + 1;
+  const int ny = static_cast<int>(std::ceil(p.size_y / p.grid_m)) + 1;
+  ground.v.reserve(3 * size_t(nx) * ny);
+  for (int j = 0; j < ny; ++j)
+    for (int i = 0; i < nx; ++i) {
+      const double x = -p.size_x / 2 + i * p.grid_m, y = -p.size_y / 2 + j * p.grid_m;
+      ground.vertex({x, y, terrain_.height(x, y)});
+    }
+  ground.i.reserve(6 * size_t(nx) * ny);
+  for (int j = 0; j + 1 < ny; ++j)
+    for (int i = 0; i + 1 < nx; ++i) {
+      const uint32_t a = j * nx + i;
+      ground.quad(a, a + 1, a + nx + 1, a + nx);
+    }
+  impl_->addMesh(ground, Material::Ground, triangles_);
+
+  Mesh buildings, cars, fences;
+  std::vector<float> trunks, poles, foliage, plants;
+  auto clear = [&](double x, double y, double radius) {
+    return near.distance({x, y}, p.clearance_m + radius + 1) > p.clearance_m + radius;
+  };
+  // Buildings scattered over the area.
+  const int n_buildings = static_cast<int>(std::round(p.buildings_per_ha * area_ha));
+  for (int k = 0; k < n_buildings; ++k) {
+    const double x = ux(rng), y = uy(rng), l = uni(8, 25), w = uni(8, 20), h = uni(4, 15);
+    const double yaw = uni(0, M_PI);
+    if (!clear(x, y, 0.5 * std::hypot(l, w))) continue;
+    buildings.box(x, y, terrain_.height(x, y) - 1, l, w, h + 1, yaw);
+    impl_->buildings.push_back({x, y, 0.5 * std::hypot(l, w)});
+  }
+  // Trees: trunk (cylinder) and a canopy of a few spheres.
+  const int n_trees = static_cast<int>(std::round(p.trees_per_ha * area_ha));
+  for (int k = 0; k < n_trees; ++k) {
+    const double x = ux(rng), y = uy(rng), crown = uni(1.5, 3.0);
+    if (!clear(x, y, crown)) continue;
+    const double z0 = terrain_.height(x, y), trunk_h = uni(2.0, 5.0), r = uni(0.12, 0.3);
+    trunks.insert(trunks.end(), {float(x), float(y), float(z0 - 0.5), float(r), float(x), float(y),
+                                 float(z0 + trunk_h + crown * 0.5), float(r * 0.7)});
+    const int blobs = 3 + static_cast<int>(u01(rng) * 4);
+    for (int b = 0; b < blobs; ++b) {
+      const double a = uni(0, 2 * M_PI), d = uni(0, crown * 0.6);
+      foliage.insert(foliage.end(), {float(x + d * std::cos(a)), float(y + d * std::sin(a)),
+                                     float(z0 + trunk_h + crown * uni(0.6, 1.2)), float(crown * uni(0.5, 0.8))});
+    }
+    impl_->canopies.push_back({x, y, crown});
+  }
+  // Bushes.
+  const int n_bushes = static_cast<int>(std::round(p.bushes_per_ha * area_ha));
+  for (int k = 0; k < n_bushes; ++k) {
+    const double x = ux(rng), y = uy(rng), r = uni(0.4, 1.0);
+    if (!clear(x, y, r)) continue;
+    foliage.insert(foliage.end(), {float(x), float(y), float(terrain_.height(x, y) + 0.6 * r), float(r)});
+  }
+  // Objects along the route: poles, parked cars, fences, street buildings.
+  double travelled = 0, next_pole = 0, next_car = 0, next_fence = 0, next_house = 0;
+  const double pole_step = p.poles_per_km > 0 ? 1000 / p.poles_per_km : 1e18;
+  const double car_step = p.cars_per_km > 0 ? 1000 / p.cars_per_km : 1e18;
+  for (size_t i = 0; i + 1 < route.size(); ++i) {
+    const Eigen::Vector2d a = route[i], b = route[i + 1];
+    const double len = (b - a).norm();
+    if (len <= 0) continue;
+    const Eigen::Vector2d t = (b - a) / len, n(-t.y(), t.x());
+    const double yaw = std::atan2(t.y(), t.x());
+    travelled += len;
+    const double side = u01(rng) < 0.5 ? -1 : 1;
+    if (travelled >= next_pole) {
+      next_pole = travelled + pole_step * uni(0.7, 1.3);
+      const Eigen::Vector2d q = a + n * side * uni(4, 6);
+      if (near.distance(q, 4) >= 3.5) {
+        const double z0 = terrain_.height(q.x(), q.y());
+        poles.insert(poles.end(), {float(q.x()), float(q.y()), float(z0 - 0.5), 0.12f, float(q.x()),
+                                   float(q.y()), float(z0 + 6), 0.08f});
+      }
+    }
+    if (travelled >= next_car) {
+      next_car = travelled + car_step * uni(0.5, 1.5);
+      const Eigen::Vector2d q = a + n * side * uni(3.8, 4.5);
+      if (near.distance(q, 4) >= 3.3) {
+        cars.box(q.x(), q.y(), terrain_.height(q.x(), q.y()) + 0.25, 4.5, 1.8, 1.25, yaw);
+      }
+    }
+    if (p.fences && travelled >= next_fence) {
+      next_fence = travelled + uni(30, 80);
+      const Eigen::Vector2d q = a + n * side * uni(6, 8) + t * 5;
+      if (near.distance(q, 6) >= 5.5)
+        fences.box(q.x(), q.y(), terrain_.height(q.x(), q.y()) - 0.3, 10, 0.06, 1.5, yaw);
+    }
+    if (p.streets && travelled >= next_house) {
+      const double l = uni(12, 30), depth = uni(10, 18), h = uni(8, 25);
+      next_house = travelled + l + uni(2, 10);
+      for (double sd : {-1.0, 1.0}) {
+        const Eigen::Vector2d q = a + t * (l / 2) + n * sd * (uni(10, 13) + depth / 2);
+        if (near.distance(q, depth / 2 + 12) < depth / 2 + 6) continue;
+        if (!clear(q.x(), q.y(), 0.5 * std::hypot(l, depth))) continue;
+        buildings.box(q.x(), q.y(), terrain_.height(q.x(), q.y()) - 1, l, depth, h + 1, yaw);
+        impl_->buildings.push_back({q.x(), q.y(), 0.5 * std::hypot(l, depth)});
+      }
+    }
+  }
+  // Crop rows: plants every 0.4 m on rows 0.75 m apart, kept off the walked path.
+  if (p.crop_rows) {
+    for (double y = -p.size_y / 2 + 2; y < p.size_y / 2 - 2; y += 0.75)
+      for (double x = -p.size_x / 2 + 2; x < p.size_x / 2 - 2; x += 0.4) {
+        if (near.distance({x, y}, 1.5) < 1.0) continue;
+        const double r = uni(0.15, 0.35);
+        plants.insert(plants.end(), {float(x + uni(-0.05, 0.05)), float(y + uni(-0.05, 0.05)),
+                                     float(terrain_.height(x, y) + r * uni(0.8, 1.6)), float(r)});
+      }
+  }
+  for (const auto& b : extra) {
+    Mesh m;
+    m.aabb(b.min, b.max);
+    impl_->addMesh(m, b.material, triangles_);
+  }
+  impl_->addMesh(buildings, Material::Building, triangles_);
+  impl_->addMesh(cars, Material::Metal, triangles_);
+  impl_->addMesh(fences, Material::Fence, triangles_);
+  impl_->addRound(trunks, Material::Trunk, true, primitives_);
+  impl_->addRound(poles, Material::Pole, true, primitives_);
+  impl_->addRound(foliage, Material::Foliage, false, primitives_);
+  impl_->addRound(plants, Material::Plant, false, primitives_);
+  rtcCommitScene(impl_->scene);
+}
+
+World::~World() = default;
+
+void World::cast(const std::vector<Eigen::Vector3f>& origins, const std::vector<Eigen::Vector3f>& dirs,
+                 float max_range, std::vector<Hit>& hits) const {
+  const size_t n = dirs.size();
+  hits.assign(n, Hit{});
+  std::vector<RTCRayHit> rays(n);
+  for (size_t k = 0; k < n; ++k) {
+    RTCRayHit& r = rays[k];
+    const Eigen::Vector3f& o = origins.size() == 1 ? origins[0] : origins[k];
+    r.ray.org_x = o.x();
+    r.ray.org_y = o.y();
+    r.ray.org_z = o.z();
+    r.ray.dir_x = dirs[k].x();
+    r.ray.dir_y = dirs[k].y();
+    r.ray.dir_z = dirs[k].z();
+    r.ray.tnear = 0.0f;
+    r.ray.tfar = max_range;
+    r.ray.mask = 0xFFFFFFFF;
+    r.ray.flags = 0;
+    r.ray.time = 0;
+    r.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+    r.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+  }
+  RTCIntersectContext ctx;
+  rtcInitIntersectContext(&ctx);
+  ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+  rtcIntersect1M(impl_->scene, &ctx, rays.data(), static_cast<unsigned>(n), sizeof(RTCRayHit));
+  for (size_t k = 0; k < n; ++k) {
+    const RTCRayHit& r = rays[k];
+    if (r.hit.geomID == RTC_INVALID_GEOMETRY_ID) continue;
+    Hit& h = hits[k];
+    h.range = r.ray.tfar;
+    auto it = impl_->material_of.find(r.hit.geomID);
+    h.material = it == impl_->material_of.end() ? Material::Ground : it->second;
+    const Eigen::Vector3f ng(r.hit.Ng_x, r.hit.Ng_y, r.hit.Ng_z);
+    const float nn = ng.norm();
+    h.cos_incidence = nn > 0 ? std::abs(ng.dot(dirs[k])) / nn : 1.0f;
+  }
+}
+
+double World::distanceToCanopy(double x, double y) const { return nearestCircle(impl_->canopies, x, y); }
+double World::distanceToBuilding(double x, double y) const { return nearestCircle(impl_->buildings, x, y); }
+
+std::unique_ptr<World> makeBoxWorld(const std::vector<World::Box>& boxes, double ground_z) {
+  WorldParams p;
+  p.size_x = p.size_y = 200;
+  p.grid_m = 10;
+  p.trees_per_ha = p.bushes_per_ha = p.buildings_per_ha = p.poles_per_km = p.cars_per_km = 0;
+  p.fences = false;
+  Terrain flat;
+  flat.base = ground_z;
+  return std::make_unique<World>(p, std::vector<Eigen::Vector2d>{}, 1, boxes, &flat);
+}
+
+}  // namespace gcslam::sim
