@@ -14,3 +14,7 @@ target_include_directories(bench_kitti_import PRIVATE ${CMAKE_SOURCE_DIR}/tests/
 add_executable(bench_player bench_player.cpp)
 gcslam_set_target_options(bench_player)
 target_link_libraries(bench_player PRIVATE gcslam::runtime)
+
+add_executable(bench_simulator bench_simulator.cpp)
+gcslam_set_target_options(bench_simulator)
+target_link_libraries(bench_simulator PRIVATE gcslam::simulator)

@@ -228,3 +228,42 @@ TEST(Eval, CommandLineWritesTheFixedJsonKeys) {
   const auto rep = runGcslam("report " + run_dir.string() + " -o " + (dir / "report.md").string());
   EXPECT_NE(readFile(dir / "report.md").find("| run |"), std::string::npos);
 }
+
+TEST(Sim, RunOnASimulatedInputIsDeterministicAndWritesItsGroundTruth) {
+  const fs::path dir = freshDir("sim_run");
+  const std::string cfg = std::string(GCSLAM_SOURCE_DIR) + "/configs/sim_demo.yaml";
+  for (const char* out : {"a", "b"})
+    runGcslam("run --no-progress --config " + cfg + " --input 'sim:demo?seed=5&duration=4' --out " +
+              (dir / out).string());
+  for (const char* f : {"status.json", "gt.tum", "config_used.yaml"})
+    EXPECT_EQ(readFile(dir / "a" / f), readFile(dir / "b" / f)) << f;
+  const auto st = nlohmann::json::parse(readFile(dir / "a/status.json"));
+  EXPECT_EQ(st["input"]["scans"], 40);
+  EXPECT_EQ(st["input"]["per_kind"]["imu"], 801);
+  EXPECT_TRUE(st["input"]["rejected"].empty()) << st["input"]["rejected"].dump();
+  EXPECT_EQ(readTum(dir / "a/gt.tum").size(), 40u);
+  // A config override reaches the simulator, and a mistyped key is refused.
+  runGcslam("run --no-progress --config " + cfg + " --input 'sim:demo?duration=2' --out " +
+            (dir / "c").string() + " --set simulator.imu.rate_hz=400");
+  EXPECT_EQ(nlohmann::json::parse(readFile(dir / "c/status.json"))["input"]["per_kind"]["imu"], 801);
+  const auto r = runCmd(bin("gcslam") + " run --config " + cfg + " --input sim:demo --out " +
+                        (dir / "d").string() + " --set simulator.imu.rate=400");
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.output.find("unknown key 'simulator.imu.rate'"), std::string::npos) << r.output;
+}
+
+TEST(Sim, CommandLineWritesRawlogAndGroundTruth) {
+  const fs::path dir = freshDir("sim_cli");
+  const auto out = runGcslam("sim demo --duration 3 --no-progress -o " + (dir / "d.rawlog").string());
+  EXPECT_NE(out.find("30 scans"), std::string::npos) << out;
+  EXPECT_EQ(readTum(dir / "d.gt.tum").size(), 30u);
+  EXPECT_GT(readTum(dir / "d.gt_imu.tum").size(), 590u);
+  io::RawlogReader reader(dir / "d.rawlog");
+  int scans = 0;
+  while (auto e = reader.next())
+    if (std::holds_alternative<LidarScan>(*e)) ++scans;
+  EXPECT_EQ(scans, 30);
+  const auto gt_only = runGcslam("sim park --gt-only -o " + (dir / "park.gt.tum").string());
+  EXPECT_NE(gt_only.find("0.00 m from the start"), std::string::npos) << gt_only;
+  EXPECT_GE(pathLength(readTum(dir / "park.gt.tum")), 3000);
+}

@@ -154,7 +154,9 @@ int main(int argc, char** argv) {
                   static_cast<long long>(s.messages_in), static_cast<long long>(s.scans));
       std::printf("results in %s: config_used.yaml, status.json, timing.csv, resources.json",
                   run.out_dir.c_str());
-      if (s.metrics_written) std::printf(", metrics.json, plots/");
+      if (s.gt_written) std::printf(", gt.tum");
+      if (s.metrics_written) std::printf(", metrics.json");
+      std::printf(", plots/");
       if (!s.trajectory_source.empty())
         std::printf(", trajectory.tum and trajectory_kitti.txt (%lld poses from %s)",
                     static_cast<long long>(s.trajectory_poses), s.trajectory_source.c_str());

@@ -189,6 +189,7 @@ RunSummary runOffline(const RunOptions& o) {
   } else if (auto own = input->groundTruth()) {
     gt = std::move(*own);
     writeTum(o.out_dir / "gt.tum", gt);
+    summary.gt_written = true;
   }
   if (!gt.empty()) {
     if (!traj) {

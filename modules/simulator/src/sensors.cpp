@@ -68,22 +68,30 @@ LidarScan LidarSim::scan(const World& world, const SplineTrajectory& traj, doubl
   const size_t n = static_cast<size_t>(cols) * rings;
   origins_.resize(n);
   dirs_.resize(n);
-  std::vector<float> col_t(cols);
+  // Beam directions in the sensor frame: cos/sin of each ring's true and nominal elevation.
+  std::vector<float> ce(rings), se(rings), cn(rings), sn(rings);
+  for (int r = 0; r < rings; ++r) {
+    ce[r] = static_cast<float>(std::cos(elev_true_[r]));
+    se[r] = static_cast<float>(std::sin(elev_true_[r]));
+    cn[r] = static_cast<float>(std::cos(elev_nominal_[r]));
+    sn[r] = static_cast<float>(std::sin(elev_nominal_[r]));
+  }
+  std::vector<float> col_t(cols), caz(cols), saz(cols);
   for (int c = 0; c < cols; ++c) {
     // The head turns clockwise from facing backwards (azimuth pi), one turn per sweep; every
     // column is measured at its own time, so the sweep carries the motion distortion.
     const double frac = double(c) / cols, t = t0 + frac * sweep;
     col_t[c] = static_cast<float>(frac * sweep);
     const double az = M_PI - 2 * M_PI * frac;
+    caz[c] = static_cast<float>(std::cos(az));
+    saz[c] = static_cast<float>(std::sin(az));
     const Eigen::Isometry3d T_wl = traj.pose(t) * T_true_;
     const Eigen::Vector3f o = T_wl.translation().cast<float>();
     const Eigen::Matrix3f R = T_wl.linear().cast<float>();
     for (int r = 0; r < rings; ++r) {
-      const double e = elev_true_[r];
       const size_t k = static_cast<size_t>(c) * rings + r;
       origins_[k] = o;
-      dirs_[k] = R * Eigen::Vector3f(float(std::cos(e) * std::cos(az)), float(std::cos(e) * std::sin(az)),
-                                     float(std::sin(e)));
+      dirs_[k] = R * Eigen::Vector3f(ce[r] * caz[c], ce[r] * saz[c], se[r]);
     }
   }
   world.cast(origins_, dirs_, static_cast<float>(p_.max_range_m), hits_);
@@ -96,25 +104,25 @@ LidarScan LidarSim::scan(const World& world, const SplineTrajectory& traj, doubl
   s.sweep_duration = static_cast<float>(sweep);
   s.num_rings = rings;
   s.T_body_lidar = T_nominal_;
-  s.points.reserve(n / 2);
+  s.points.reserve(n);
   for (int c = 0; c < cols; ++c) {
-    const double az = M_PI - 2 * M_PI * double(c) / cols;
     for (int r = 0; r < rings; ++r) {
       const Hit& h = hits_[static_cast<size_t>(c) * rings + r];
       if (h.range < 0) continue;
       const double refl = reflectance(h.material) * h.cos_incidence;
       // Weak returns (dark, grazing or far) are lost more often.
       const double p_loss = p_.dropout_prob + 0.3 * std::max(0.0, 1.0 - refl * 8.0) * (h.range / p_.max_range_m);
-      if (u(rng_) < p_loss) continue;
-      const double range = h.range + noise(rng_);
+      const double draw = u(rng_);
+      if (draw < p_loss) continue;
+      const double range = h.range + (p_.range_sigma_m > 0 ? noise(rng_) : 0.0);
       if (range < p_.min_range_m || range > p_.max_range_m) continue;
       // The sensor reports the point along its own (nominal) beam calibration.
-      const double e = elev_nominal_[r];
       LidarPoint q;
-      q.x = static_cast<float>(range * std::cos(e) * std::cos(az));
-      q.y = static_cast<float>(range * std::cos(e) * std::sin(az));
-      q.z = static_cast<float>(range * std::sin(e));
-      q.intensity = static_cast<float>(std::clamp(255.0 * refl + 5 * noise(rng_) / p_.range_sigma_m, 0.0, 255.0));
+      q.x = static_cast<float>(range) * cn[r] * caz[c];
+      q.y = static_cast<float>(range) * cn[r] * saz[c];
+      q.z = static_cast<float>(range) * sn[r];
+      // Intensity: reflectance times incidence, with +-2 % of jitter from the same draw.
+      q.intensity = static_cast<float>(std::clamp(255.0 * refl * (0.98 + 0.04 * draw), 0.0, 255.0));
       q.ring = static_cast<int16_t>(r);
       q.t = col_t[c];
       s.points.push_back(q);
@@ -206,12 +214,20 @@ GpsFix GpsSim::sample(const World& world, const SplineTrajectory& traj, double t
   if (fix != FixType::Fixed && fix != FixType::None && u(rng_) < p_.multipath_prob)
     enu.head<2>() += p_.multipath_sigma_m * Eigen::Vector2d(n(rng_), n(rng_));
   f.cov_enu = Eigen::Vector3d(sh * sh, sh * sh, sv * sv).asDiagonal();
+  // ENU -> ECEF by the rotation of the origin's local frame. (MRPT 2.5.8's ENUToGeocentric
+  // disagrees with its own geodeticToENU_WGS84 by centimetres over 20 m; its geodetic <->
+  // geocentric conversions are exact, so only this step is ours.)
   const mrpt::topography::TGeodeticCoords origin(p_.origin_lat_deg, p_.origin_lon_deg, p_.origin_alt_m);
-  mrpt::topography::TGeocentricCoords ecef;
-  mrpt::topography::ENUToGeocentric(mrpt::math::TPoint3D(enu.x(), enu.y(), enu.z()), origin, ecef,
-                                    mrpt::topography::TEllipsoid::Ellipsoid_WGS84());
+  mrpt::math::TPoint3D ecef0;
+  mrpt::topography::geodeticToGeocentric_WGS84(origin, ecef0);
+  const double lat = p_.origin_lat_deg * kDeg, lon = p_.origin_lon_deg * kDeg;
+  Eigen::Matrix3d R_ecef_enu;
+  R_ecef_enu.col(0) << -std::sin(lon), std::cos(lon), 0;
+  R_ecef_enu.col(1) << -std::sin(lat) * std::cos(lon), -std::sin(lat) * std::sin(lon), std::cos(lat);
+  R_ecef_enu.col(2) << std::cos(lat) * std::cos(lon), std::cos(lat) * std::sin(lon), std::sin(lat);
+  const Eigen::Vector3d e = Eigen::Vector3d(ecef0.x, ecef0.y, ecef0.z) + R_ecef_enu * enu;
   mrpt::topography::TGeodeticCoords geo;
-  mrpt::topography::geocentricToGeodetic(ecef, geo);
+  mrpt::topography::geocentricToGeodetic(mrpt::math::TPoint3D(e.x(), e.y(), e.z()), geo);
   f.latitude_deg = geo.lat.decimal_value;
   f.longitude_deg = geo.lon.decimal_value;
   f.altitude_m = geo.height;

@@ -142,6 +142,8 @@ struct World::Impl {
   RTCDevice device = nullptr;
   RTCScene scene = nullptr;
   std::map<unsigned, Material> material_of;
+  std::vector<Material> material_by_id;  ///< dense copy of material_of for the hot path
+  std::vector<RTCRayHit> rays;           ///< reused between casts
   std::vector<Circle> canopies, buildings;
 
   ~Impl() {
@@ -323,6 +325,10 @@ World::World(const WorldParams& p, const std::vector<Eigen::Vector2d>& route, ui
   impl_->addRound(foliage, Material::Foliage, false, primitives_);
   impl_->addRound(plants, Material::Plant, false, primitives_);
   rtcCommitScene(impl_->scene);
+  for (const auto& [id, m] : impl_->material_of) {
+    if (id >= impl_->material_by_id.size()) impl_->material_by_id.resize(id + 1, Material::Ground);
+    impl_->material_by_id[id] = m;
+  }
 }
 
 World::~World() = default;
@@ -331,7 +337,8 @@ void World::cast(const std::vector<Eigen::Vector3f>& origins, const std::vector<
                  float max_range, std::vector<Hit>& hits) const {
   const size_t n = dirs.size();
   hits.assign(n, Hit{});
-  std::vector<RTCRayHit> rays(n);
+  std::vector<RTCRayHit>& rays = impl_->rays;
+  rays.resize(n);
   for (size_t k = 0; k < n; ++k) {
     RTCRayHit& r = rays[k];
     const Eigen::Vector3f& o = origins.size() == 1 ? origins[0] : origins[k];
@@ -358,8 +365,8 @@ void World::cast(const std::vector<Eigen::Vector3f>& origins, const std::vector<
     if (r.hit.geomID == RTC_INVALID_GEOMETRY_ID) continue;
     Hit& h = hits[k];
     h.range = r.ray.tfar;
-    auto it = impl_->material_of.find(r.hit.geomID);
-    h.material = it == impl_->material_of.end() ? Material::Ground : it->second;
+    h.material = r.hit.geomID < impl_->material_by_id.size() ? impl_->material_by_id[r.hit.geomID]
+                                                              : Material::Ground;
     const Eigen::Vector3f ng(r.hit.Ng_x, r.hit.Ng_y, r.hit.Ng_z);
     const float nn = ng.norm();
     h.cos_incidence = nn > 0 ? std::abs(ng.dot(dirs[k])) / nn : 1.0f;

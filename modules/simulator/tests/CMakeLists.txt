@@ -1,1 +1,4 @@
-
+add_executable(gcslam_simulator_tests test_simulator.cpp)
+gcslam_set_target_options(gcslam_simulator_tests)
+target_link_libraries(gcslam_simulator_tests PRIVATE gcslam::simulator mrpt::topography GTest::gtest_main)
+gtest_discover_tests(gcslam_simulator_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)

@@ -24,6 +24,7 @@ struct RunSummary {
   int64_t trajectory_poses = 0;
   std::string trajectory_source;  ///< "path", "pose", "odometry" or "" (none)
   bool metrics_written = false;
+  bool gt_written = false;  ///< gt.tum: the input's own ground truth
 };
 
 /// Throws config::ConfigError or std::runtime_error with a message for the user. Writes every

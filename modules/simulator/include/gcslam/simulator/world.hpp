@@ -66,6 +66,7 @@ class World {
   double height(double x, double y) const { return terrain_.height(x, y); }
 
   /// Casts rays (origins, unit directions, world frame) up to max_range; one hit per ray.
+  /// Not thread-safe (reuses one ray buffer); one World per thread.
   void cast(const std::vector<Eigen::Vector3f>& origins, const std::vector<Eigen::Vector3f>& dirs,
             float max_range, std::vector<Hit>& hits) const;
   /// Distance [m] from (x, y) to the nearest tree canopy edge (<= 0: under a canopy), and to

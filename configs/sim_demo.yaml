@@ -1,0 +1,31 @@
+# Simulated demo: about 60 s on a 105 m loop in a small park, VLP-16, IMU, RTK, wheel odometry; the default data of scripts/demo and the tests.
+# Run: gcslam run --config configs/sim_demo.yaml --input sim:demo --out DIR
+# (sim:demo?seed=N&duration=S picks another seed or a shorter run.)
+
+modules: []
+
+channels:
+  lidar: GCSLAM_LIDAR
+  imu: GCSLAM_IMU
+  wheel: GCSLAM_WHEEL
+  gps: GCSLAM_GPS
+  odometry: GCSLAM_ODOMETRY
+  keyframe: GCSLAM_KEYFRAME
+  gravity: GCSLAM_GRAVITY
+  loop: GCSLAM_LOOP
+  path: GCSLAM_PATH
+  pose: GCSLAM_POSE
+  octomap: GCSLAM_OCTOMAP
+  status: GCSLAM_STATUS
+
+runtime:
+  lcm_url: "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=8388608"
+  log_level: info
+  status_period_s: 1.0
+  max_input_gap_s: 0.5
+
+# The scenario's built-in values (modules/simulator/README.md lists every key, its unit, its
+# default and where the default comes from); any key set here overrides them.
+simulator:
+  scenario: demo
+  seed: 1

@@ -1,0 +1,31 @@
+# Simulated urban drive (KITTI-like): about 700 m around a block and back along the first street, HDL-64E on a car at 5-12 m/s; 100 Hz IMU, GPS (10 Hz).
+# Run: gcslam run --config configs/sim_urban.yaml --input sim:urban --out DIR
+# (sim:urban?seed=N&duration=S picks another seed or a shorter run.)
+
+modules: []
+
+channels:
+  lidar: GCSLAM_LIDAR
+  imu: GCSLAM_IMU
+  wheel: GCSLAM_WHEEL
+  gps: GCSLAM_GPS
+  odometry: GCSLAM_ODOMETRY
+  keyframe: GCSLAM_KEYFRAME
+  gravity: GCSLAM_GRAVITY
+  loop: GCSLAM_LOOP
+  path: GCSLAM_PATH
+  pose: GCSLAM_POSE
+  octomap: GCSLAM_OCTOMAP
+  status: GCSLAM_STATUS
+
+runtime:
+  lcm_url: "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=8388608"
+  log_level: info
+  status_period_s: 1.0
+  max_input_gap_s: 0.5
+
+# The scenario's built-in values (modules/simulator/README.md lists every key, its unit, its
+# default and where the default comes from); any key set here overrides them.
+simulator:
+  scenario: urban
+  seed: 1

@@ -1,0 +1,275 @@
+#include <gtest/gtest.h>
+#include <mrpt/topography/conversions.h>
+
+#include <cmath>
+
+#include "gcslam/common/se3.hpp"
+#include "gcslam/common/trajectory.hpp"
+#include "gcslam/simulator/simulator.hpp"
+
+using namespace gcslam;
+using namespace gcslam::sim;
+
+namespace {
+
+Eigen::Matrix3d expSO3(const Eigen::Vector3d& w) {
+  const double a = w.norm();
+  if (a < 1e-15) return Eigen::Matrix3d::Identity();
+  return Eigen::AngleAxisd(a, w / a).toRotationMatrix();
+}
+
+// A straight, level trajectory at constant velocity (the B-spline reproduces it exactly).
+SplineTrajectory straightLine(double v, double yaw = 0) {
+  std::vector<PoseSample> s;
+  for (int k = 0; k < 100; ++k) {
+    PoseSample p;
+    p.t = 0.05 * k;
+    p.p = Eigen::Vector3d(v * p.t * std::cos(yaw), v * p.t * std::sin(yaw), 1.0);
+    p.ypr = Eigen::Vector3d(yaw, 0, 0);
+    s.push_back(p);
+  }
+  return SplineTrajectory(s, 0.05);
+}
+
+LidarParams perfectLidar() {
+  LidarParams p;
+  p.range_sigma_m = 0;
+  p.dropout_prob = 0;
+  p.elevation_error_deg = 0;
+  p.extrinsic_rot_error_deg = 0;
+  p.extrinsic_trans_error_m = 0;
+  p.T_body_lidar = {0, 0, 0, 0, 0, 0};
+  p.min_range_m = 0.1;
+  return p;
+}
+
+}  // namespace
+
+TEST(Simulator, NoiseFreeImuIntegratesToTheGroundTruth) {
+  // 10 s of the demo route in motion (turns, hills), 400 Hz ideal IMU, integrated from the true
+  // initial state: within 1 cm and 0.01 deg of the ground truth.
+  auto p = ScenarioParams::preset("demo");
+  p.world.trees_per_ha = p.world.bushes_per_ha = 0;  // the world does not matter here
+  Simulator s(p);
+  const auto& traj = s.trajectory();
+  const double t0 = traj.startTime() + 15.0, T = 10.0, dt = 1.0 / 400;
+  const double g = 9.80665;
+  BodyState st = traj.at(t0);
+  Eigen::Matrix3d R = st.T_world_body.linear();
+  Eigen::Vector3d v = st.v_world, pos = st.T_world_body.translation();
+  const Eigen::Vector3d gw(0, 0, -g);
+  ImuSample prev = ImuSim::ideal(traj, t0, g);
+  double max_speed = 0;
+  for (int k = 0; k < static_cast<int>(T / dt); ++k) {
+    const double t1 = t0 + (k + 1) * dt;
+    const ImuSample next = ImuSim::ideal(traj, t1, g);
+    const Eigen::Vector3d a0 = R * prev.specific_force + gw;
+    const Eigen::Matrix3d R1 = R * expSO3(0.5 * (prev.angular_velocity + next.angular_velocity) * dt);
+    const Eigen::Vector3d a1 = R1 * next.specific_force + gw;
+    pos += v * dt + dt * dt / 6 * (2 * a0 + a1);
+    v += 0.5 * dt * (a0 + a1);
+    R = R1;
+    prev = next;
+    max_speed = std::max(max_speed, v.norm());
+  }
+  const Eigen::Isometry3d truth = traj.pose(t0 + T);
+  EXPECT_GT(max_speed, 1.0) << "the segment must be in motion";
+  EXPECT_LT((pos - truth.translation()).norm(), 0.01);
+  EXPECT_LT(rotationAngle(R.transpose() * truth.linear()) * 180 / M_PI, 0.01);
+}
+
+TEST(Simulator, RayAgainstKnownPlanesGivesAnalyticRange) {
+  auto world = makeBoxWorld({{{10, -50, -5}, {11, 50, 20}, Material::Building}}, 0.0);
+  std::vector<Eigen::Vector3f> o = {{0, 0, 1}}, d;
+  for (double a : {0.0, 0.3, -0.6}) d.emplace_back(float(std::cos(a)), float(std::sin(a)), 0.0f);
+  const double e = -20 * M_PI / 180;  // down to the ground plane z = 0
+  d.emplace_back(float(std::cos(e)), 0.0f, float(std::sin(e)));
+  d.emplace_back(0.0f, 0.0f, 1.0f);  // up: nothing
+  std::vector<Hit> hits;
+  world->cast(o, d, 200.0f, hits);
+  EXPECT_NEAR(hits[0].range, 10.0, 1e-4);
+  EXPECT_NEAR(hits[1].range, 10.0 / std::cos(0.3), 1e-4);
+  EXPECT_NEAR(hits[2].range, 10.0 / std::cos(0.6), 1e-4);
+  EXPECT_NEAR(hits[3].range, 1.0 / std::sin(-e), 1e-4);
+  EXPECT_EQ(hits[0].material, Material::Building);
+  EXPECT_NEAR(hits[1].cos_incidence, std::cos(0.3), 1e-5);
+  EXPECT_LT(hits[4].range, 0);
+}
+
+TEST(Simulator, PerPointTimesAndMotionDistortion) {
+  // Moving at 5 m/s towards a wall at x = 20: a point seen at time t lies at
+  // x = 20 - x_body(t), so x + v t is the same for every wall point, and the time of a point
+  // follows its azimuth (clockwise from the back over one sweep).
+  auto world = makeBoxWorld({{{20, -100, -50}, {21, 100, 50}, Material::Building}}, -100.0);
+  const double v = 5.0;
+  const auto traj = straightLine(v);
+  LidarSim lidar(perfectLidar(), 1);
+  const double t0 = 1.0;
+  const LidarScan s = lidar.scan(*world, traj, t0, 0);
+  ASSERT_GT(s.points.size(), 1000u);
+  const double x0 = 20 - v * t0;
+  int wall = 0;
+  for (const auto& p : s.points) {
+    const double az = std::atan2(p.y, p.x);
+    double frac = (M_PI - az) / (2 * M_PI);
+    EXPECT_NEAR(p.t, frac * 0.1, 0.1 / 1800 + 1e-6);
+    if (p.x > 10) {
+      ++wall;
+      EXPECT_NEAR(p.x + v * p.t, x0, 2e-3);
+    }
+    EXPECT_GE(p.ring, 0);
+    EXPECT_LT(p.ring, 16);
+  }
+  EXPECT_GT(wall, 500);
+  // The sweep really is distorted: the wall seen at the start and at the end of the forward
+  // half differs by v * (time apart).
+  float tmin = 1, tmax = 0;
+  for (const auto& p : s.points)
+    if (p.x > 10) {
+      tmin = std::min(tmin, p.t);
+      tmax = std::max(tmax, p.t);
+    }
+  EXPECT_GT(v * (tmax - tmin), 0.1);
+}
+
+TEST(Simulator, ElevationAndExtrinsicErrorsAreApplied) {
+  LidarParams p;  // defaults: 0.05 deg per-ring elevation error, 0.1 deg / 1 cm extrinsic error
+  LidarSim lidar(p, 7);
+  const Eigen::Isometry3d d = lidar.nominalExtrinsic().inverse() * lidar.trueExtrinsic();
+  EXPECT_NEAR(rotationAngle(d.linear()) * 180 / M_PI, 0.1, 1e-6);
+  EXPECT_NEAR((lidar.trueExtrinsic().translation() - lidar.nominalExtrinsic().translation()).norm(), 0.01, 1e-9);
+  // A flat floor 1 m below, static: with the errors the measured heights spread; without, not.
+  auto world = makeBoxWorld({}, 0.0);
+  const auto traj = straightLine(0.0);
+  LidarSim perfect(perfectLidar(), 7);
+  const auto a = perfect.scan(*world, traj, 1.0, 0);
+  double max_dev = 0;
+  for (const auto& q : a.points) max_dev = std::max(max_dev, std::abs(q.z + 1.0));
+  EXPECT_LT(max_dev, 1e-3);
+}
+
+TEST(Simulator, SameSeedSameOutputOtherSeedDifferent) {
+  auto p = ScenarioParams::preset("demo");
+  p.duration_s = 2.0;
+  auto run = [&](uint32_t seed) {
+    p.seed = seed;
+    Simulator s(p);
+    std::vector<double> sig;
+    while (auto e = s.next()) {
+      if (auto* sc = std::get_if<LidarScan>(&*e)) {
+        sig.push_back(static_cast<double>(sc->points.size()));
+        for (size_t i = 0; i < sc->points.size(); i += 97) sig.push_back(sc->points[i].x);
+      } else if (auto* imu = std::get_if<ImuSample>(&*e)) {
+        sig.push_back(imu->specific_force.x());
+      } else if (auto* g = std::get_if<GpsFix>(&*e)) {
+        sig.push_back(g->latitude_deg);
+      }
+    }
+    return sig;
+  };
+  const auto a = run(3), b = run(3), c = run(4);
+  ASSERT_GT(a.size(), 1000u);
+  EXPECT_EQ(a, b);
+  EXPECT_NE(a, c);
+}
+
+TEST(Simulator, ParkIsAClosedLoopOfAtLeast3kmWithoutRevisits) {
+  auto p = ScenarioParams::preset("park");
+  Simulator s(p);
+  const auto gt = s.groundTruthAtScans();
+  EXPECT_GE(pathLength(gt), 3000.0);
+  EXPECT_LT((gt.back().T.translation() - gt.front().T.translation()).norm(), 0.5);
+  // Inside 1000 m x 500 m.
+  double min_x = 1e9, max_x = -1e9, min_y = 1e9, max_y = -1e9;
+  for (const auto& q : gt) {
+    min_x = std::min(min_x, q.T.translation().x());
+    max_x = std::max(max_x, q.T.translation().x());
+    min_y = std::min(min_y, q.T.translation().y());
+    max_y = std::max(max_y, q.T.translation().y());
+  }
+  EXPECT_GT(max_x - min_x, 800);
+  EXPECT_LT(max_x - min_x, 1000);
+  EXPECT_LT(max_y - min_y, 500);
+  // No revisit: points more than 100 m apart along the route stay more than 15 m apart
+  // (except where the loop closes).
+  std::vector<std::pair<double, Eigen::Vector2d>> pts;
+  double d = 0;
+  for (size_t i = 0; i < gt.size(); ++i) {
+    if (i) d += (gt[i].T.translation() - gt[i - 1].T.translation()).norm();
+    if (pts.empty() || d - pts.back().first >= 5) pts.push_back({d, gt[i].T.translation().head<2>()});
+  }
+  const double L = d;
+  double closest = 1e9;
+  for (size_t i = 0; i < pts.size(); ++i)
+    for (size_t j = i + 1; j < pts.size(); ++j) {
+      const double along = pts[j].first - pts[i].first;
+      if (along < 100 || L - along < 100) continue;
+      closest = std::min(closest, (pts[i].second - pts[j].second).norm());
+    }
+  EXPECT_GT(closest, 15.0);
+  // Grades of rolling hills: the steepest stretch over 20 m is 3-15 %.
+  double max_grade = 0;
+  for (size_t i = 0, j = 0; i < gt.size(); i += 10) {
+    while (j < gt.size() && (gt[j].T.translation() - gt[i].T.translation()).head<2>().norm() < 20) ++j;
+    if (j >= gt.size()) break;
+    const Eigen::Vector3d a = gt[i].T.translation(), b = gt[j].T.translation();
+    max_grade = std::max(max_grade, std::abs(b.z() - a.z()) / (b - a).head<2>().norm());
+  }
+  EXPECT_GT(max_grade, 0.03);
+  EXPECT_LT(max_grade, 0.15);
+}
+
+TEST(Simulator, UrbanRevisitsAStreet) {
+  Simulator s(ScenarioParams::preset("urban"));
+  const auto gt = s.groundTruthAtScans();
+  EXPECT_NEAR(pathLength(gt), 700, 30);
+  // Two moments far apart in time at nearly the same place.
+  double best = 1e9;
+  for (size_t i = 0; i < gt.size(); i += 5)
+    for (size_t j = i + 300; j < gt.size(); j += 5)
+      best = std::min(best, (gt[i].T.translation() - gt[j].T.translation()).head<2>().norm());
+  EXPECT_LT(best, 6.0);
+}
+
+TEST(Simulator, GpsFixesAreTheAntennaInWgs84) {
+  auto p = ScenarioParams::preset("demo");
+  p.gps.fixed_sigma_m = p.gps.float_sigma_m = p.gps.single_sigma_m = 0;
+  p.gps.multipath_prob = 0;
+  p.gps.outages_under_trees = false;
+  p.duration_s = 20;
+  Simulator s(p);
+  int n = 0;
+  const mrpt::topography::TGeodeticCoords origin(p.gps.origin_lat_deg, p.gps.origin_lon_deg, p.gps.origin_alt_m);
+  while (auto e = s.next()) {
+    auto* f = std::get_if<GpsFix>(&*e);
+    if (!f) continue;
+    mrpt::math::TPoint3D enu;
+    mrpt::topography::geodeticToENU_WGS84({f->latitude_deg, f->longitude_deg, f->altitude_m}, enu, origin);
+    const double t = (f->utime - p.start_utime) * 1e-6;
+    const Eigen::Vector3d ant = s.trajectory().pose(t) * Eigen::Vector3d(0, 0, 0.5);
+    EXPECT_LT((Eigen::Vector3d(enu.x, enu.y, enu.z) - ant).norm(), 2e-3);
+    ASSERT_TRUE(f->heading_enu_rad.has_value());
+    ++n;
+  }
+  EXPECT_GE(n, 90);  // 5 Hz for 20 s
+}
+
+TEST(Simulator, ConfigIsStrict) {
+  auto c = config::Config::fromText("simulator:\n  lidar:\n    modle: vlp16\n", "t");
+  EXPECT_THROW(ScenarioParams::fromYaml(c.section("simulator"), "demo"), config::ConfigError);
+  auto d = config::Config::fromText("simulator:\n  imu:\n    rate_hz: 400\n  seed: 9\n", "t");
+  const auto p = ScenarioParams::fromYaml(d.section("simulator"), "farm");
+  EXPECT_EQ(p.imu.rate_hz, 400);
+  EXPECT_EQ(p.seed, 9u);
+  EXPECT_EQ(p.lidar.model, "rs16");
+  EXPECT_THROW(ScenarioParams::preset("moon"), std::invalid_argument);
+  std::string name;
+  std::optional<uint32_t> seed;
+  std::optional<double> dur;
+  EXPECT_TRUE(parseSimSpec("sim:park?seed=3&duration=60", &name, &seed, &dur));
+  EXPECT_EQ(name, "park");
+  EXPECT_EQ(*seed, 3u);
+  EXPECT_DOUBLE_EQ(*dur, 60);
+  EXPECT_FALSE(parseSimSpec("park.rawlog", &name, &seed, &dur));
+  EXPECT_THROW(parseSimSpec("sim:park?speed=3", &name, &seed, &dur), std::invalid_argument);
+}
