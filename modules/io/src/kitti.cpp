@@ -389,6 +389,30 @@ std::optional<SensorEvent> KittiSource::next() {
   }
 }
 
+StampedPose interpolatePose(const std::vector<StampedPose>& traj, int64_t utime) {
+  if (traj.empty()) throw std::invalid_argument("interpolatePose: empty trajectory");
+  auto it = std::lower_bound(traj.begin(), traj.end(), utime,
+                             [](const StampedPose& p, int64_t t) { return p.utime < t; });
+  if (it == traj.begin()) return {utime, traj.front().T};
+  if (it == traj.end()) return {utime, traj.back().T};
+  const StampedPose& b = *it;
+  const StampedPose& a = *(it - 1);
+  const double f = b.utime > a.utime ? double(utime - a.utime) / double(b.utime - a.utime) : 0.0;
+  StampedPose out;
+  out.utime = utime;
+  out.T.translation() = (1 - f) * a.T.translation() + f * b.T.translation();
+  out.T.linear() = Eigen::Quaterniond(a.T.linear()).slerp(f, Eigen::Quaterniond(b.T.linear())).toRotationMatrix();
+  return out;
+}
+
+std::optional<std::vector<StampedPose>> KittiSource::groundTruth() const {
+  const auto ref = drive_.referenceTrajectory();
+  if (ref.empty()) return std::nullopt;
+  std::vector<StampedPose> out;
+  for (size_t i = 0; i < drive_.numScans(); ++i) out.push_back(interpolatePose(ref, drive_.scanStartUtime(i)));
+  return out;
+}
+
 double KittiSource::progress() const {
   return order_.empty() ? 1.0 : static_cast<double>(pos_) / order_.size();
 }

@@ -124,6 +124,26 @@ TEST(Kitti, ImportWritesRawlogAndReference) {
   fs::remove(out);
 }
 
+TEST(Kitti, GroundTruthAtScanTimes) {
+  const fs::path drive = testdata::kittiDrive0013();
+  GCSLAM_REQUIRE_DATA(drive);
+  io::KittiSource src(drive);
+  const auto gt = src.groundTruth();
+  ASSERT_TRUE(gt.has_value());
+  ASSERT_EQ(gt->size(), 144u);
+  for (size_t i = 0; i < gt->size(); ++i) EXPECT_EQ((*gt)[i].utime, src.drive().scanStartUtime(i));
+  EXPECT_NEAR(pathLength(*gt), 171.0, 3.0);  // slightly shorter: scans start 70 ms before OXTS
+  // Interpolation itself: halfway between two poses.
+  std::vector<StampedPose> t(2);
+  t[0].utime = 0;
+  t[1].utime = 100;
+  t[1].T.translation() << 2, 0, 0;
+  t[1].T.linear() = Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  const auto m = io::interpolatePose(t, 50);
+  EXPECT_NEAR(m.T.translation().x(), 1.0, 1e-12);
+  EXPECT_NEAR(Eigen::AngleAxisd(m.T.linear()).angle(), 0.2, 1e-12);
+}
+
 TEST(Kitti, MissingPiecesAreNamed) {
   const fs::path empty = fs::temp_directory_path() / "gcslam_empty_drive";
   fs::create_directories(empty);

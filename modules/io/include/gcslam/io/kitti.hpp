@@ -57,6 +57,10 @@ class KittiDrive {
   Eigen::Isometry3d T_body_lidar_ = Eigen::Isometry3d::Identity();
 };
 
+/// Pose at `utime` between the samples of `traj` (sorted by time): linear in position, slerp in
+/// rotation; clamped to the ends.
+StampedPose interpolatePose(const std::vector<StampedPose>& traj, int64_t utime);
+
 /// Assigns t (from azimuth) and ring to points in KITTI storage order. Exposed for tests.
 void kittiPointTimesAndRings(std::vector<LidarPoint>& points, float sweep_duration);
 
@@ -69,9 +73,8 @@ class KittiSource : public EventSource {
   double progress() const override;
   int64_t totalScans() const override { return static_cast<int64_t>(drive_.numScans()); }
   std::string describe() const override;
-  std::optional<std::vector<StampedPose>> groundTruth() const override {
-    return drive_.referenceTrajectory();
-  }
+  /// The OXTS reference interpolated at every scan's start (the time of the scans' poses).
+  std::optional<std::vector<StampedPose>> groundTruth() const override;
   const KittiDrive& drive() const { return drive_; }
 
  private:
