@@ -45,6 +45,7 @@ add_subdirectory(common)
 add_subdirectory(modules/io)
 add_subdirectory(modules/eval)
 add_subdirectory(modules/simulator)
+add_subdirectory(modules/odometry)
 add_subdirectory(modules/runtime)
 
 if(GCSLAM_BUILD_TESTS)

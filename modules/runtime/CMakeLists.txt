@@ -10,6 +10,7 @@ add_library(gcslam::runtime ALIAS gcslam_runtime)
 gcslam_set_target_options(gcslam_runtime)
 target_include_directories(gcslam_runtime PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(gcslam_runtime PUBLIC gcslam::lcm gcslam::io gcslam::eval gcslam::simulator
+                                            gcslam::odometry_node
                                      PRIVATE nlohmann_json::nlohmann_json)
 
 add_executable(gcslam app/main.cpp)

@@ -1,10 +1,18 @@
 #include "gcslam/runtime/modules.hpp"
 
+#include "gcslam/odometry/node.hpp"
+
 namespace gcslam::runtime {
 
 const std::vector<ModuleInfo>& availableModules() {
-  // Filled as the modules land (odometry, scancontext, gravity, graph).
-  static const std::vector<ModuleInfo> modules;
+  // In pipeline order; scancontext, gravity and graph join as they land.
+  static const std::vector<ModuleInfo> modules = {
+      {"odometry",
+       [](lcm::LCM& lcm, const config::Config& cfg, const Channels& ch, const NodeOptions& o) {
+         return std::unique_ptr<Node>(new odometry::OdometryNode(
+             lcm, odometry::Params::fromYaml(cfg.section("odometry")), ch, o));
+       }},
+  };
   return modules;
 }
 

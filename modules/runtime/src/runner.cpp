@@ -139,6 +139,10 @@ RunSummary runOffline(const RunOptions& o) {
     }
     if (o.progress) progress.update(summary.scans, input->progress());
   }
+  for (auto& n : nodes) {
+    n->finish();
+    drain(lcm);
+  }
   for (auto& n : nodes) n->publishStatus();
   drain(lcm);
   if (o.progress) progress.finish(summary.scans);

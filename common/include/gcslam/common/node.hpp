@@ -58,6 +58,8 @@ class Node {
 
   gcslam::status_t status() const;
   void publishStatus();
+  /// End of input (offline runs): process what is still waiting. Default: nothing waits.
+  virtual void finish() {}
   const std::string& module() const { return module_; }
   int64_t messagesIn() const { return in_; }
   int64_t messagesOut() const { return out_; }

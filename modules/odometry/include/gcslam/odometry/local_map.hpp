@@ -1,0 +1,45 @@
+#pragma once
+// The local map: edge and planar features of the recent keyframes in the odometry frame,
+// voxel-downsampled, each with a k-d tree (nanoflann) for nearest-neighbour search.
+#include <Eigen/Geometry>
+#include <deque>
+#include <memory>
+#include <vector>
+
+namespace gcslam::odometry {
+
+class PointTree {
+ public:
+  explicit PointTree(std::vector<Eigen::Vector3f> pts);
+  ~PointTree();
+  size_t size() const { return pts_.size(); }
+  /// Up to k nearest points within max_dist [m]; returns how many were found.
+  int nearest(const Eigen::Vector3f& q, int k, float max_dist, std::vector<Eigen::Vector3f>* out) const;
+
+ private:
+  struct Impl;
+  std::vector<Eigen::Vector3f> pts_;
+  std::unique_ptr<Impl> impl_;
+};
+
+class LocalMap {
+ public:
+  LocalMap(int max_keyframes, double edge_voxel, double plane_voxel);
+  /// Adds a keyframe's features (body frame) at T_odom_body and rebuilds the trees.
+  void add(const Eigen::Isometry3d& T_odom_body, const std::vector<Eigen::Vector3f>& edges,
+           const std::vector<Eigen::Vector3f>& planes);
+  bool empty() const { return frames_.empty(); }
+  const PointTree* edges() const { return edges_.get(); }
+  const PointTree* planes() const { return planes_.get(); }
+
+ private:
+  struct Frame {
+    std::vector<Eigen::Vector3f> edges, planes;  ///< odom frame
+  };
+  int max_keyframes_;
+  double edge_voxel_, plane_voxel_;
+  std::deque<Frame> frames_;
+  std::unique_ptr<PointTree> edges_, planes_;
+};
+
+}  // namespace gcslam::odometry

@@ -1,0 +1,90 @@
+#pragma once
+// The LIO front-end core (no LCM): IMU pre-integration for prediction and de-skewing (or a
+// constant-velocity model when the IMU is absent or slower than `imu_min_rate_hz`, as KITTI's
+// 10 Hz OXTS), LOAM features, scan-to-map matching against recent keyframes, keyframes.
+#include <deque>
+#include <optional>
+#include <vector>
+
+#include "gcslam/common/config.hpp"
+#include "gcslam/common/types.hpp"
+#include "gcslam/odometry/features.hpp"
+#include "gcslam/odometry/local_map.hpp"
+#include "gcslam/odometry/preintegration.hpp"
+#include "gcslam/odometry/registration.hpp"
+
+namespace gcslam::odometry {
+
+struct Params {
+  double imu_min_rate_hz = 50;     ///< [Hz] below this the IMU is used for attitude only
+  double init_duration_s = 1.0;    ///< [s] of IMU averaged for the initial attitude
+  ImuNoise imu_noise;
+  bool deskew = true;
+  FeatureParams features;
+  double scan_plane_voxel_m = 0.5;  ///< [m] planar features of a scan
+  double scan_edge_voxel_m = 0.2;   ///< [m]
+  int map_keyframes = 20;           ///< keyframes in the local map
+  double map_edge_voxel_m = 0.2, map_plane_voxel_m = 0.4;  ///< [m]
+  RegistrationParams registration;
+  double keyframe_distance_m = 1.0, keyframe_angle_deg = 10.0, keyframe_time_s = 2.0;
+  double keyframe_cloud_voxel_m = 0.3;  ///< [m] of the cloud published with a keyframe
+
+  static Params fromYaml(const config::Section& s);
+};
+
+enum class Health { Ok, Degraded, Lost, Initialising };
+
+struct Keyframe {
+  int64_t id = 0, utime = 0;
+  Eigen::Isometry3d T_odom_body = Eigen::Isometry3d::Identity();
+  Eigen::Matrix<double, 6, 6> rel_covariance = Eigen::Matrix<double, 6, 6>::Identity();
+  std::vector<Eigen::Vector3f> cloud;  ///< de-skewed, downsampled, body frame
+};
+
+struct Result {
+  int64_t utime = 0;  ///< the scan's sweep start, the time of the pose
+  Eigen::Isometry3d T_odom_body = Eigen::Isometry3d::Identity();
+  Eigen::Vector3d v_body = Eigen::Vector3d::Zero(), w_body = Eigen::Vector3d::Zero();
+  Eigen::Matrix<double, 6, 6> covariance = Eigen::Matrix<double, 6, 6>::Identity();
+  Health health = Health::Ok;
+  bool degenerate = false, imu_prediction = false;
+  int edges = 0, planes = 0;
+  double rms_residual_m = 0;
+  std::optional<Keyframe> keyframe;
+};
+
+class Odometry {
+ public:
+  explicit Odometry(const Params& p);
+  /// Inputs in any order; each returns the scans it let be processed.
+  std::vector<Result> addImu(const ImuSample& s);
+  std::vector<Result> addWheel(const WheelOdom& w);
+  std::vector<Result> addScan(LidarScan scan);
+  /// Processes scans still waiting for IMU data (end of input).
+  std::vector<Result> flush();
+  bool initialised() const { return initialised_; }
+
+ private:
+  std::vector<Result> drain(bool force_all_but_newest, bool force_all);
+  Result process(const LidarScan& scan);
+  bool imuFast() const;
+  void initialise();
+  Eigen::Matrix3d integrateGyro(double t0, double t1) const;
+
+  Params p_;
+  std::deque<ImuSample> imu_;
+  std::deque<WheelOdom> wheel_;
+  std::deque<LidarScan> pending_;
+  bool initialised_ = false, have_prev_ = false;
+  double gravity_ = 9.80665;
+  Eigen::Vector3d bg_ = Eigen::Vector3d::Zero(), ba_ = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d R0_ = Eigen::Matrix3d::Identity();
+  Eigen::Isometry3d T_ = Eigen::Isometry3d::Identity(), dT_ = Eigen::Isometry3d::Identity();
+  Eigen::Vector3d v_ = Eigen::Vector3d::Zero();
+  int64_t t_prev_ = 0, dt_prev_us_ = 100000;
+  LocalMap map_;
+  Eigen::Isometry3d T_last_kf_ = Eigen::Isometry3d::Identity();
+  int64_t t_last_kf_ = 0, next_kf_id_ = 0;
+};
+
+}  // namespace gcslam::odometry

@@ -1,0 +1,36 @@
+#pragma once
+// Scan-to-map matching: point-to-line residuals for edge features and point-to-plane residuals
+// for planar features against the local map, solved with Ceres under a Huber loss, with the
+// correspondences searched again a few times. Degeneracy: eigenvalues of the 6x6 Gauss-Newton
+// Hessian (body-frame tangent); along eigenvectors below the threshold the prediction is kept
+// (Zhang, Kaess, Singh, "On degeneracy of optimization-based state estimation problems",
+// ICRA 2016).
+#include <Eigen/Geometry>
+
+#include "gcslam/odometry/features.hpp"
+#include "gcslam/odometry/local_map.hpp"
+
+namespace gcslam::odometry {
+
+struct RegistrationParams {
+  int outer_iterations = 4;         ///< correspondence searches
+  int solver_iterations = 5;        ///< Ceres iterations per search
+  double max_corr_dist_m = 1.0;     ///< [m] neighbours farther than this are ignored
+  double huber_m = 0.1;             ///< [m] robust loss scale
+  double degeneracy_eigen = 30.0;   ///< [1/m^2 per residual^2] eigenvalue below which a direction is degenerate
+  double residual_sigma_m = 0.05;   ///< [m] assumed residual noise, for the covariance
+};
+
+struct RegistrationResult {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();  ///< T_odom_body
+  int edges_used = 0, planes_used = 0;
+  bool degenerate = false;
+  Eigen::Matrix<double, 6, 1> eigenvalues = Eigen::Matrix<double, 6, 1>::Zero();  ///< of the Hessian, ascending
+  Eigen::Matrix<double, 6, 6> covariance = Eigen::Matrix<double, 6, 6>::Identity();  ///< (x y z rx ry rz), body
+  double rms_residual_m = 0;
+};
+
+RegistrationResult registerScan(const Features& body, const LocalMap& map, const Eigen::Isometry3d& T_init,
+                                const RegistrationParams& p);
+
+}  // namespace gcslam::odometry

@@ -1,0 +1,97 @@
+#include "gcslam/odometry/features.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <unordered_set>
+
+namespace gcslam::odometry {
+
+double ringCurvature(const std::vector<Eigen::Vector3f>& ring, size_t i) {
+  Eigen::Vector3f d = Eigen::Vector3f::Zero();
+  for (int k = 1; k <= 5; ++k) d += ring[i - k] + ring[i + k] - 2 * ring[i];
+  return d.squaredNorm();
+}
+
+std::vector<Eigen::Vector3f> voxelDownsample(const std::vector<Eigen::Vector3f>& pts, double voxel) {
+  std::unordered_set<int64_t> seen;
+  std::vector<Eigen::Vector3f> out;
+  out.reserve(pts.size());
+  const double inv = 1.0 / voxel;
+  for (const auto& p : pts) {
+    const int64_t x = static_cast<int64_t>(std::floor(p.x() * inv)) & 0x1FFFFF;
+    const int64_t y = static_cast<int64_t>(std::floor(p.y() * inv)) & 0x1FFFFF;
+    const int64_t z = static_cast<int64_t>(std::floor(p.z() * inv)) & 0x1FFFFF;
+    if (seen.insert((x << 42) | (y << 21) | z).second) out.push_back(p);
+  }
+  return out;
+}
+
+Features extractFeatures(const std::vector<LidarPoint>& points, int num_rings, const FeatureParams& p) {
+  Features f;
+  int rings = num_rings;
+  for (const auto& q : points) rings = std::max(rings, q.ring + 1);
+  std::vector<std::vector<size_t>> by_ring(std::max(rings, 1));
+  for (size_t i = 0; i < points.size(); ++i) {
+    const auto& q = points[i];
+    const float r = std::sqrt(q.x * q.x + q.y * q.y + q.z * q.z);
+    if (q.ring < 0 || r < p.min_range_m || r > p.max_range_m) continue;
+    by_ring[q.ring].push_back(i);
+  }
+  std::vector<Eigen::Vector3f> ring;
+  std::vector<float> range;
+  std::vector<double> curv;
+  std::vector<char> picked;
+  for (auto& idx : by_ring) {
+    if (idx.size() < 30) continue;
+    std::stable_sort(idx.begin(), idx.end(), [&](size_t a, size_t b) { return points[a].t < points[b].t; });
+    const size_t n = idx.size();
+    ring.resize(n);
+    range.resize(n);
+    for (size_t k = 0; k < n; ++k) {
+      ring[k] = Eigen::Vector3f(points[idx[k]].x, points[idx[k]].y, points[idx[k]].z);
+      range[k] = ring[k].norm();
+    }
+    curv.assign(n, 0);
+    picked.assign(n, 0);
+    for (size_t k = 5; k + 5 < n; ++k) curv[k] = ringCurvature(ring, k);
+    for (size_t k = 0; k < 5 && k < n; ++k) picked[k] = picked[n - 1 - k] = 1;
+    for (size_t k = 5; k + 6 < n; ++k) {
+      // Occlusion boundary: a large range step to the next point; the farther side is hidden
+      // behind the nearer one from other viewpoints.
+      const float d = range[k + 1] - range[k];
+      if (std::abs(d) > p.occlusion_jump_m) {
+        if (d > 0) {
+          for (size_t j = k + 1; j <= k + 5; ++j) picked[j] = 1;
+        } else {
+          for (size_t j = k - 4; j <= k; ++j) picked[j] = 1;
+        }
+      }
+      // Beam nearly parallel to the surface: both neighbours far in range.
+      const float dl = std::abs(range[k] - range[k - 1]), dr = std::abs(range[k + 1] - range[k]);
+      if (dl > p.parallel_ratio * range[k] && dr > p.parallel_ratio * range[k]) picked[k] = 1;
+    }
+    std::vector<size_t> order;
+    for (int s = 0; s < p.sectors; ++s) {
+      const size_t b = 5 + (n - 10) * s / p.sectors, e = 5 + (n - 10) * (s + 1) / p.sectors;
+      if (e <= b) continue;
+      order.resize(e - b);
+      std::iota(order.begin(), order.end(), b);
+      std::sort(order.begin(), order.end(), [&](size_t a, size_t c) { return curv[a] > curv[c]; });
+      int taken = 0;
+      for (size_t k : order) {
+        if (taken >= p.edges_per_sector || curv[k] <= p.edge_threshold) break;
+        if (picked[k]) continue;
+        f.edges.push_back(ring[k]);
+        ++taken;
+        // Keep edges apart: the neighbours of a chosen point are not chosen.
+        for (int j = -5; j <= 5; ++j) picked[k + j] = 1;
+      }
+      for (size_t k = b; k < e; ++k)
+        if (!picked[k] && curv[k] < p.plane_threshold) f.planes.push_back(ring[k]);
+    }
+  }
+  return f;
+}
+
+}  // namespace gcslam::odometry

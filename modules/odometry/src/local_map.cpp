@@ -1,0 +1,69 @@
+#include "gcslam/odometry/local_map.hpp"
+
+#include <nanoflann.hpp>
+
+#include "gcslam/odometry/features.hpp"
+
+namespace gcslam::odometry {
+
+namespace {
+struct CloudAdaptor {
+  const std::vector<Eigen::Vector3f>* pts;
+  size_t kdtree_get_point_count() const { return pts->size(); }
+  float kdtree_get_pt(size_t i, size_t d) const { return (*pts)[i][static_cast<int>(d)]; }
+  template <class BBox>
+  bool kdtree_get_bbox(BBox&) const { return false; }
+};
+using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, CloudAdaptor>,
+                                                 CloudAdaptor, 3, size_t>;
+}  // namespace
+
+struct PointTree::Impl {
+  CloudAdaptor cloud;
+  Tree tree;
+  explicit Impl(const std::vector<Eigen::Vector3f>* p)
+      : cloud{p}, tree(3, cloud, nanoflann::KDTreeSingleIndexAdaptorParams(10)) {
+    tree.buildIndex();
+  }
+};
+
+PointTree::PointTree(std::vector<Eigen::Vector3f> pts) : pts_(std::move(pts)) {
+  impl_ = std::make_unique<Impl>(&pts_);
+}
+PointTree::~PointTree() = default;
+
+int PointTree::nearest(const Eigen::Vector3f& q, int k, float max_dist, std::vector<Eigen::Vector3f>* out) const {
+  out->clear();
+  if (pts_.empty()) return 0;
+  size_t idx[16];
+  float d2[16];
+  k = std::min(k, 16);
+  const size_t found = impl_->tree.knnSearch(q.data(), static_cast<size_t>(k), idx, d2);
+  for (size_t i = 0; i < found; ++i)
+    if (d2[i] <= max_dist * max_dist) out->push_back(pts_[idx[i]]);
+  return static_cast<int>(out->size());
+}
+
+LocalMap::LocalMap(int max_keyframes, double edge_voxel, double plane_voxel)
+    : max_keyframes_(max_keyframes), edge_voxel_(edge_voxel), plane_voxel_(plane_voxel) {}
+
+void LocalMap::add(const Eigen::Isometry3d& T, const std::vector<Eigen::Vector3f>& edges,
+                   const std::vector<Eigen::Vector3f>& planes) {
+  Frame f;
+  const Eigen::Matrix3f R = T.linear().cast<float>();
+  const Eigen::Vector3f t = T.translation().cast<float>();
+  for (const auto& p : edges) f.edges.push_back(R * p + t);
+  for (const auto& p : planes) f.planes.push_back(R * p + t);
+  frames_.push_front(std::move(f));
+  while (static_cast<int>(frames_.size()) > max_keyframes_) frames_.pop_back();
+  // Newest first, so that a voxel keeps the most recent observation.
+  std::vector<Eigen::Vector3f> e, p;
+  for (const auto& fr : frames_) {
+    e.insert(e.end(), fr.edges.begin(), fr.edges.end());
+    p.insert(p.end(), fr.planes.begin(), fr.planes.end());
+  }
+  edges_ = std::make_unique<PointTree>(voxelDownsample(e, edge_voxel_));
+  planes_ = std::make_unique<PointTree>(voxelDownsample(p, plane_voxel_));
+}
+
+}  // namespace gcslam::odometry

@@ -1,0 +1,257 @@
+#include "gcslam/odometry/odometry.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "gcslam/common/se3.hpp"
+#include "gcslam/common/time.hpp"
+
+namespace gcslam::odometry {
+
+Params Params::fromYaml(const config::Section& s) {
+  Params p;
+  s.get("imu_min_rate_hz", p.imu_min_rate_hz).get("init_duration_s", p.init_duration_s)
+      .get("gyro_noise", p.imu_noise.gyro).get("accel_noise", p.imu_noise.accel).get("deskew", p.deskew)
+      .get("scan_plane_voxel_m", p.scan_plane_voxel_m).get("scan_edge_voxel_m", p.scan_edge_voxel_m)
+      .get("map_keyframes", p.map_keyframes).get("map_edge_voxel_m", p.map_edge_voxel_m)
+      .get("map_plane_voxel_m", p.map_plane_voxel_m).get("keyframe_distance_m", p.keyframe_distance_m)
+      .get("keyframe_angle_deg", p.keyframe_angle_deg).get("keyframe_time_s", p.keyframe_time_s)
+      .get("keyframe_cloud_voxel_m", p.keyframe_cloud_voxel_m);
+  const auto f = s.sub("features");
+  f.get("sectors", p.features.sectors).get("edges_per_sector", p.features.edges_per_sector)
+      .get("edge_threshold", p.features.edge_threshold).get("plane_threshold", p.features.plane_threshold)
+      .get("occlusion_jump_m", p.features.occlusion_jump_m).get("parallel_ratio", p.features.parallel_ratio)
+      .get("min_range_m", p.features.min_range_m).get("max_range_m", p.features.max_range_m);
+  f.checkNoUnknownKeys();
+  const auto r = s.sub("registration");
+  r.get("outer_iterations", p.registration.outer_iterations)
+      .get("solver_iterations", p.registration.solver_iterations)
+      .get("max_corr_dist_m", p.registration.max_corr_dist_m).get("huber_m", p.registration.huber_m)
+      .get("degeneracy_eigen", p.registration.degeneracy_eigen)
+      .get("residual_sigma_m", p.registration.residual_sigma_m);
+  r.checkNoUnknownKeys();
+  s.checkNoUnknownKeys();
+  if (p.map_keyframes < 1) throw config::ConfigError(s.path() + ".map_keyframes must be >= 1");
+  return p;
+}
+
+Odometry::Odometry(const Params& p)
+    : p_(p), map_(p.map_keyframes, p.map_edge_voxel_m, p.map_plane_voxel_m) {}
+
+bool Odometry::imuFast() const {
+  if (imu_.size() < 3) return false;
+  const double span = utimeToSeconds(imu_.back().utime - imu_.front().utime);
+  return span > 0 && (imu_.size() - 1) / span >= p_.imu_min_rate_hz;
+}
+
+std::vector<Result> Odometry::addImu(const ImuSample& s) {
+  if (!imu_.empty() && s.utime <= imu_.back().utime) return {};
+  imu_.push_back(s);
+  // Keep a few seconds: enough for initialisation and the longest gap between scans.
+  while (imu_.size() > 2 && imu_.back().utime - imu_.front().utime > 5'000'000) imu_.pop_front();
+  return drain(false, false);
+}
+
+std::vector<Result> Odometry::addWheel(const WheelOdom& w) {
+  wheel_.push_back(w);
+  while (wheel_.size() > 2 && wheel_.back().utime - wheel_.front().utime > 5'000'000) wheel_.pop_front();
+  return {};
+}
+
+std::vector<Result> Odometry::addScan(LidarScan scan) {
+  pending_.push_back(std::move(scan));
+  return drain(true, false);
+}
+
+std::vector<Result> Odometry::flush() { return drain(false, true); }
+
+std::vector<Result> Odometry::drain(bool force_older, bool force_all) {
+  std::vector<Result> out;
+  while (!pending_.empty()) {
+    const LidarScan& s = pending_.front();
+    const int64_t end = s.utime + secondsToUtime(s.sweep_duration);
+    const bool older = force_older && pending_.size() > 1;
+    // With a fast IMU, wait for it to cover the sweep (de-skewing and prediction need it).
+    const bool ready = !imuFast() || (!imu_.empty() && imu_.back().utime >= end);
+    if (!(ready || older || force_all)) break;
+    if (!initialised_) initialise();
+    out.push_back(process(s));
+    pending_.pop_front();
+  }
+  return out;
+}
+
+void Odometry::initialise() {
+  // Gravity-aligned attitude from the mean specific force of the first IMU samples (static or
+  // moving: over a second, the platform's own acceleration averages out); never assume level
+  // unless there is no IMU at all.
+  initialised_ = true;
+  if (imu_.empty()) return;
+  Eigen::Vector3d f = Eigen::Vector3d::Zero(), w = Eigen::Vector3d::Zero();
+  int n = 0;
+  const int64_t t0 = imu_.front().utime;
+  for (const auto& s : imu_) {
+    if (s.utime - t0 > secondsToUtime(p_.init_duration_s)) break;
+    f += s.specific_force;
+    w += s.angular_velocity;
+    ++n;
+  }
+  f /= n;
+  w /= n;
+  double wvar = 0, fvar = 0;
+  for (int i = 0; i < n; ++i) {
+    wvar += (imu_[i].angular_velocity - w).squaredNorm();
+    fvar += (imu_[i].specific_force - f).squaredNorm();
+  }
+  wvar /= n;
+  fvar /= n;
+  gravity_ = f.norm();
+  const double roll = std::atan2(f.y(), f.z());
+  const double pitch = std::atan2(-f.x(), std::hypot(f.y(), f.z()));
+  R0_ = rotationYpr(0, pitch, roll);
+  // A static start also gives the gyro bias.
+  const bool is_static = n >= 10 && w.norm() < 0.02 && std::sqrt(wvar) < 0.01 && std::sqrt(fvar) < 0.2;
+  if (is_static) bg_ = w;
+  T_.linear() = R0_;
+}
+
+Eigen::Matrix3d Odometry::integrateGyro(double t0, double t1) const {
+  // Rotation from the body at t0 to the body at t1 from the buffered gyro samples.
+  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
+  for (size_t i = 0; i + 1 < imu_.size(); ++i) {
+    const double a = utimeToSeconds(imu_[i].utime), b = utimeToSeconds(imu_[i + 1].utime);
+    const double lo = std::max(a, t0), hi = std::min(b, t1);
+    if (hi <= lo) continue;
+    const Eigen::Vector3d w = 0.5 * (imu_[i].angular_velocity + imu_[i + 1].angular_velocity) - bg_;
+    R = R * expSO3(w * (hi - lo));
+  }
+  return R;
+}
+
+Result Odometry::process(const LidarScan& scan) {
+  Result res;
+  res.utime = scan.utime;
+  const double t_cur = utimeToSeconds(scan.utime);
+  const bool fast = imuFast();
+  // 1. Prediction of T_odom_body at the sweep start.
+  Eigen::Isometry3d T_pred = T_;
+  Eigen::Vector3d v_pred = v_;
+  const double dt = have_prev_ ? utimeToSeconds(scan.utime - t_prev_) : 0.0;
+  if (have_prev_ && fast && dt > 0) {
+    Preintegration pre(bg_, ba_, p_.imu_noise);
+    const double t_prev = utimeToSeconds(t_prev_);
+    for (size_t i = 0; i + 1 < imu_.size(); ++i) {
+      const double a = utimeToSeconds(imu_[i].utime), b = utimeToSeconds(imu_[i + 1].utime);
+      const double lo = std::max(a, t_prev), hi = std::min(b, t_cur);
+      if (hi <= lo) continue;
+      pre.integrate(0.5 * (imu_[i].angular_velocity + imu_[i + 1].angular_velocity),
+                    0.5 * (imu_[i].specific_force + imu_[i + 1].specific_force), hi - lo);
+    }
+    Eigen::Matrix3d R;
+    Eigen::Vector3d p;
+    pre.predict(T_.linear(), v_, T_.translation(), gravity_, &R, &v_pred, &p);
+    T_pred.linear() = Eigen::Quaterniond(R).normalized().toRotationMatrix();
+    T_pred.translation() = p;
+    res.imu_prediction = true;
+  } else if (have_prev_ && dt > 0) {
+    // Constant velocity: repeat the last relative motion, scaled to this interval.
+    const double f = dt / std::max(1e-3, utimeToSeconds(dt_prev_us_));
+    Eigen::Isometry3d d = Eigen::Isometry3d::Identity();
+    d.translation() = f * dT_.translation();
+    d.linear() = expSO3(f * logSO3(dT_.linear()));
+    T_pred = T_ * d;
+  }
+  // 2. De-skew every point to the sweep start, in the LiDAR frame at that time.
+  const Eigen::Isometry3d& T_bl = scan.T_body_lidar;
+  const Eigen::Isometry3d T_lb = T_bl.inverse();
+  std::vector<LidarPoint> pts = scan.points;
+  if (p_.deskew && scan.sweep_duration > 0) {
+    // Body motion over the sweep: rotation from the gyro (fast IMU) or the constant-velocity
+    // model, translation from the velocity; interpolated per point on 16 knots.
+    const double sweep = scan.sweep_duration;
+    Eigen::Isometry3d d_sweep = Eigen::Isometry3d::Identity();
+    if (fast) {
+      d_sweep.linear() = integrateGyro(t_cur, t_cur + sweep);
+      d_sweep.translation() = T_pred.linear().transpose() * v_pred * sweep;
+    } else if (have_prev_) {
+      const double f = sweep / std::max(1e-3, utimeToSeconds(dt_prev_us_));
+      d_sweep.translation() = f * dT_.translation();
+      d_sweep.linear() = expSO3(f * logSO3(dT_.linear()));
+    }
+    const Eigen::Vector3d w = logSO3(d_sweep.linear());
+    const int knots = 16;
+    std::vector<Eigen::Isometry3d> T_l0_lt(knots + 1);
+    for (int k = 0; k <= knots; ++k) {
+      const double s = double(k) / knots;
+      Eigen::Isometry3d d = Eigen::Isometry3d::Identity();
+      d.linear() = expSO3(s * w);
+      d.translation() = s * d_sweep.translation();
+      T_l0_lt[k] = T_lb * d * T_bl;
+    }
+    for (auto& q : pts) {
+      const int k = std::clamp(static_cast<int>(std::lround(q.t / sweep * knots)), 0, knots);
+      const Eigen::Vector3d x = T_l0_lt[k] * Eigen::Vector3d(q.x, q.y, q.z);
+      q.x = static_cast<float>(x.x());
+      q.y = static_cast<float>(x.y());
+      q.z = static_cast<float>(x.z());
+    }
+  }
+  // 3. Features, moved into the body frame.
+  Features f = extractFeatures(pts, scan.num_rings, p_.features);
+  const Eigen::Matrix3f Rbl = T_bl.linear().cast<float>();
+  const Eigen::Vector3f tbl = T_bl.translation().cast<float>();
+  for (auto& x : f.edges) x = Rbl * x + tbl;
+  for (auto& x : f.planes) x = Rbl * x + tbl;
+  f.edges = voxelDownsample(f.edges, p_.scan_edge_voxel_m);
+  f.planes = voxelDownsample(f.planes, p_.scan_plane_voxel_m);
+  res.edges = static_cast<int>(f.edges.size());
+  res.planes = static_cast<int>(f.planes.size());
+  // 4. Scan-to-map matching from the prediction.
+  Eigen::Isometry3d T = T_pred;
+  if (!map_.empty()) {
+    const RegistrationResult r = registerScan(f, map_, T_pred, p_.registration);
+    T = r.T;
+    res.degenerate = r.degenerate;
+    res.covariance = r.covariance;
+    res.rms_residual_m = r.rms_residual_m;
+    res.health = r.edges_used + r.planes_used < 50 ? Health::Lost : r.degenerate ? Health::Degraded : Health::Ok;
+    if (res.health == Health::Lost) T = T_pred;
+  }
+  // 5. State update. Velocity (loosely coupled): the IMU-predicted velocity corrected by the
+  // position the matching moved over the interval; without a fast IMU, the LiDAR displacement.
+  if (have_prev_ && dt > 0) {
+    if (res.imu_prediction) v_ = v_pred + (T.translation() - T_pred.translation()) / dt;
+    else v_ = (T.translation() - T_.translation()) / dt;
+    dT_ = T_.inverse() * T;
+    dt_prev_us_ = scan.utime - t_prev_;
+    res.w_body = logSO3(dT_.linear()) / dt;
+  }
+  res.v_body = T.linear().transpose() * v_;
+  T_ = T;
+  t_prev_ = scan.utime;
+  have_prev_ = true;
+  res.T_odom_body = T;
+  // 6. Keyframe.
+  const Eigen::Isometry3d d = T_last_kf_.inverse() * T;
+  const bool first = next_kf_id_ == 0;
+  if (first || d.translation().norm() > p_.keyframe_distance_m ||
+      rotationAngle(d.linear()) > p_.keyframe_angle_deg * M_PI / 180 ||
+      utimeToSeconds(scan.utime - t_last_kf_) > p_.keyframe_time_s) {
+    map_.add(T, f.edges, f.planes);
+    Keyframe kf;
+    kf.id = next_kf_id_++;
+    kf.utime = scan.utime;
+    kf.T_odom_body = T;
+    kf.rel_covariance = res.covariance;
+    std::vector<Eigen::Vector3f> cloud;
+    cloud.reserve(pts.size());
+    for (const auto& q : pts) cloud.push_back(Rbl * Eigen::Vector3f(q.x, q.y, q.z) + tbl);
+    kf.cloud = voxelDownsample(cloud, p_.keyframe_cloud_voxel_m);
+    res.keyframe = std::move(kf);
+    T_last_kf_ = T;
+    t_last_kf_ = scan.utime;
+  }
+  return res;
+}
+
+}  // namespace gcslam::odometry
