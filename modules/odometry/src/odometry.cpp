@@ -16,7 +16,7 @@ Params Params::fromYaml(const config::Section& s) {
       .get("map_keyframes", p.map_keyframes).get("map_edge_voxel_m", p.map_edge_voxel_m)
       .get("map_plane_voxel_m", p.map_plane_voxel_m).get("keyframe_distance_m", p.keyframe_distance_m)
       .get("keyframe_angle_deg", p.keyframe_angle_deg).get("keyframe_time_s", p.keyframe_time_s)
-      .get("keyframe_cloud_voxel_m", p.keyframe_cloud_voxel_m);
+      .get("keyframe_cloud_voxel_m", p.keyframe_cloud_voxel_m).get("velocity_gain", p.velocity_gain);
   const auto f = s.sub("features");
   f.get("sectors", p.features.sectors).get("edges_per_sector", p.features.edges_per_sector)
       .get("edge_threshold", p.features.edge_threshold).get("plane_threshold", p.features.plane_threshold)
@@ -28,12 +28,32 @@ Params Params::fromYaml(const config::Section& s) {
       .get("solver_iterations", p.registration.solver_iterations)
       .get("max_corr_dist_m", p.registration.max_corr_dist_m).get("huber_m", p.registration.huber_m)
       .get("degeneracy_eigen", p.registration.degeneracy_eigen)
-      .get("residual_sigma_m", p.registration.residual_sigma_m);
+      .get("residual_sigma_m", p.registration.residual_sigma_m)
+      .get("line_ratio", p.registration.line_ratio).get("plane_ratio", p.registration.plane_ratio);
   r.checkNoUnknownKeys();
   s.checkNoUnknownKeys();
+  if (p.velocity_gain <= 0 || p.velocity_gain > 1)
+    throw config::ConfigError(s.path() + ".velocity_gain must be in (0, 1]");
   if (p.map_keyframes < 1) throw config::ConfigError(s.path() + ".map_keyframes must be >= 1");
   return p;
 }
+
+namespace {
+// SE(3) exponential and logarithm with the (translation, rotation) split used here: translation
+// linear in the twist (first order, fine over one sweep).
+Eigen::Isometry3d twistExp(const Eigen::Matrix<double, 6, 1>& xi) {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = expSO3(xi.tail<3>());
+  T.translation() = xi.head<3>();
+  return T;
+}
+Eigen::Matrix<double, 6, 1> twistLog(const Eigen::Isometry3d& T) {
+  Eigen::Matrix<double, 6, 1> xi;
+  xi.head<3>() = T.translation();
+  xi.tail<3>() = logSO3(T.linear());
+  return xi;
+}
+}  // namespace
 
 Odometry::Odometry(const Params& p)
     : p_(p), map_(p.map_keyframes, p.map_edge_voxel_m, p.map_plane_voxel_m) {}
@@ -154,12 +174,8 @@ Result Odometry::process(const LidarScan& scan) {
     T_pred.translation() = p;
     res.imu_prediction = true;
   } else if (have_prev_ && dt > 0) {
-    // Constant velocity: repeat the last relative motion, scaled to this interval.
-    const double f = dt / std::max(1e-3, utimeToSeconds(dt_prev_us_));
-    Eigen::Isometry3d d = Eigen::Isometry3d::Identity();
-    d.translation() = f * dT_.translation();
-    d.linear() = expSO3(f * logSO3(dT_.linear()));
-    T_pred = T_ * d;
+    // Constant velocity: the body twist estimated so far, over this interval.
+    T_pred = T_ * twistExp(twist_ * dt);
   }
   // 2. De-skew every point to the sweep start, in the LiDAR frame at that time.
   const Eigen::Isometry3d& T_bl = scan.T_body_lidar;
@@ -174,9 +190,7 @@ Result Odometry::process(const LidarScan& scan) {
       d_sweep.linear() = integrateGyro(t_cur, t_cur + sweep);
       d_sweep.translation() = T_pred.linear().transpose() * v_pred * sweep;
     } else if (have_prev_) {
-      const double f = sweep / std::max(1e-3, utimeToSeconds(dt_prev_us_));
-      d_sweep.translation() = f * dT_.translation();
-      d_sweep.linear() = expSO3(f * logSO3(dT_.linear()));
+      d_sweep = twistExp(twist_ * sweep);
     }
     const Eigen::Vector3d w = logSO3(d_sweep.linear());
     const int knots = 16;
@@ -217,14 +231,20 @@ Result Odometry::process(const LidarScan& scan) {
     res.health = r.edges_used + r.planes_used < 50 ? Health::Lost : r.degenerate ? Health::Degraded : Health::Ok;
     if (res.health == Health::Lost) T = T_pred;
   }
-  // 5. State update. Velocity (loosely coupled): the IMU-predicted velocity corrected by the
-  // position the matching moved over the interval; without a fast IMU, the LiDAR displacement.
+  // 5. State update (loosely coupled: the matched pose is final, the IMU only predicts).
+  // The de-skewing uses these velocities and a wrong velocity shifts the de-skewed cloud, which
+  // the matching then moves the pose against: taking the whole correction into the velocity
+  // closes a loop of gain -1 (an oscillation that grows). A fraction `velocity_gain` < 1 of it
+  // makes the loop contract (a complementary filter of prediction and matching).
   if (have_prev_ && dt > 0) {
-    if (res.imu_prediction) v_ = v_pred + (T.translation() - T_pred.translation()) / dt;
-    else v_ = (T.translation() - T_.translation()) / dt;
-    dT_ = T_.inverse() * T;
-    dt_prev_us_ = scan.utime - t_prev_;
-    res.w_body = logSO3(dT_.linear()) / dt;
+    const double k = p_.velocity_gain;
+    if (res.imu_prediction) {
+      v_ = v_pred + k * (T.translation() - T_pred.translation()) / dt;
+    } else {
+      twist_ += k * twistLog(T_pred.inverse() * T) / dt;
+      v_ = T.linear() * twist_.head<3>();
+    }
+    res.w_body = res.imu_prediction ? logSO3((T_.inverse() * T).linear()) / dt : Eigen::Vector3d(twist_.tail<3>());
   }
   res.v_body = T.linear().transpose() * v_;
   T_ = T;

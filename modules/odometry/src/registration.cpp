@@ -89,7 +89,7 @@ RegistrationResult registerScan(const Features& body, const LocalMap& map, const
         const Eigen::Vector3d n = es.eigenvectors().col(0);
         bool flat = true;
         for (const auto& x : nb) flat &= std::abs(n.dot(x.cast<double>() - c)) < 0.2;
-        if (!flat || es.eigenvalues()[0] > 0.1 * es.eigenvalues()[1]) continue;
+        if (!flat || es.eigenvalues()[0] > prm.plane_ratio * es.eigenvalues()[1]) continue;
         planes.push_back({pb, n, -n.dot(c)});
       }
     }
@@ -105,7 +105,7 @@ RegistrationResult registerScan(const Features& body, const LocalMap& map, const
         for (const auto& x : nb) C += (x.cast<double>() - c) * (x.cast<double>() - c).transpose();
         const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(C);
         // A line: one dominant direction.
-        if (es.eigenvalues()[2] < 3 * es.eigenvalues()[1]) continue;
+        if (es.eigenvalues()[2] < prm.line_ratio * es.eigenvalues()[1]) continue;
         lines.push_back({pb, c, es.eigenvectors().col(2)});
       }
     }

@@ -103,46 +103,59 @@ RunSummary runOffline(const RunOptions& o) {
   RunSummary summary;
   Progress progress("gcslam run", input->totalScans());
   eval::ResourceMonitor resources;
-  // timing.csv: per scan, the time to read and encode it, and each module's handler time while
-  // the queue drained after it.
+  // timing.csv: per scan, the input time (reading, validating, encoding) and each module's
+  // handler time.
   std::ostringstream timing;
   timing << "scan,utime,input_ms";
   for (const auto& m : module_names) timing << "," << m << "_ms";
   timing << ",total_ms\n";
-  std::vector<double> busy_before(nodes.size(), 0.0);
+  // A module may do a scan's work later than its arrival (the odometry waits for the IMU to
+  // cover the sweep): each row holds what the modules did from this scan to the next one.
+  std::vector<double> busy_at_scan(nodes.size(), 0.0);
+  int64_t row_scan = -1, row_utime = 0;
+  double row_input_ms = 0;
+  auto closeRow = [&]() {
+    if (row_scan < 0) return;
+    char b[64];
+    std::snprintf(b, sizeof b, "%lld,%lld,%.3f", static_cast<long long>(row_scan),
+                  static_cast<long long>(row_utime), row_input_ms);
+    timing << b;
+    double total = row_input_ms;
+    for (size_t i = 0; i < nodes.size(); ++i) {
+      const double ms = nodes[i]->busyMs() - busy_at_scan[i];
+      total += ms;
+      std::snprintf(b, sizeof b, ",%.3f", ms);
+      timing << b;
+    }
+    std::snprintf(b, sizeof b, ",%.3f\n", total);
+    timing << b;
+  };
   using Clock = std::chrono::steady_clock;
   while (true) {
     const auto t_in = Clock::now();
     auto msg = input->next();
     if (!msg) break;
     const double input_ms = std::chrono::duration<double, std::milli>(Clock::now() - t_in).count();
-    for (size_t i = 0; i < nodes.size(); ++i) busy_before[i] = nodes[i]->busyMs();
-    lcm.publish(msg->channel, msg->bytes.data(), static_cast<unsigned>(msg->bytes.size()));
-    drain(lcm);
-    ++summary.messages_in;
     if (msg->is_scan) {
-      char b[64];
-      std::snprintf(b, sizeof b, "%lld,%lld,%.3f", static_cast<long long>(summary.scans),
-                    static_cast<long long>(msg->utime), input_ms);
-      timing << b;
-      double total = input_ms;
-      for (size_t i = 0; i < nodes.size(); ++i) {
-        const double ms = nodes[i]->busyMs() - busy_before[i];
-        total += ms;
-        std::snprintf(b, sizeof b, ",%.3f", ms);
-        timing << b;
-      }
-      std::snprintf(b, sizeof b, ",%.3f\n", total);
-      timing << b;
+      closeRow();
+      row_scan = summary.scans;
+      row_utime = msg->utime;
+      row_input_ms = 0;
+      for (size_t i = 0; i < nodes.size(); ++i) busy_at_scan[i] = nodes[i]->busyMs();
       ++summary.scans;
       resources.sample();
     }
+    row_input_ms += input_ms;
+    lcm.publish(msg->channel, msg->bytes.data(), static_cast<unsigned>(msg->bytes.size()));
+    drain(lcm);
+    ++summary.messages_in;
     if (o.progress) progress.update(summary.scans, input->progress());
   }
   for (auto& n : nodes) {
     n->finish();
     drain(lcm);
   }
+  closeRow();
   for (auto& n : nodes) n->publishStatus();
   drain(lcm);
   if (o.progress) progress.finish(summary.scans);

@@ -12,7 +12,10 @@ namespace gcslam::odometry {
 struct FeatureParams {
   int sectors = 6;                 ///< per ring
   int edges_per_sector = 20;       ///< at most
-  double edge_threshold = 0.1;     ///< [m^2] squared curvature above which a point is an edge
+  /// [m^2] squared curvature above which a point is an edge. Range noise alone gives about
+  /// (10 sigma)^2: 0.1 m^2 at sigma = 3 cm, and such "edges" lie along the rings, move with the
+  /// sensor and hold the pose back (15 % of the motion lost on KITTI 0013 at 0.1).
+  double edge_threshold = 1.0;
   double plane_threshold = 0.1;    ///< [m^2] below which it is planar
   double occlusion_jump_m = 0.3;   ///< range step to a neighbour that marks an occlusion edge
   double parallel_ratio = 0.02;    ///< range step to both neighbours, relative: beam-parallel

@@ -28,6 +28,7 @@ struct Params {
   RegistrationParams registration;
   double keyframe_distance_m = 1.0, keyframe_angle_deg = 10.0, keyframe_time_s = 2.0;
   double keyframe_cloud_voxel_m = 0.3;  ///< [m] of the cloud published with a keyframe
+  double velocity_gain = 0.5;      ///< share of the matching correction taken into the velocity
 
   static Params fromYaml(const config::Section& s);
 };
@@ -79,9 +80,10 @@ class Odometry {
   double gravity_ = 9.80665;
   Eigen::Vector3d bg_ = Eigen::Vector3d::Zero(), ba_ = Eigen::Vector3d::Zero();
   Eigen::Matrix3d R0_ = Eigen::Matrix3d::Identity();
-  Eigen::Isometry3d T_ = Eigen::Isometry3d::Identity(), dT_ = Eigen::Isometry3d::Identity();
+  Eigen::Isometry3d T_ = Eigen::Isometry3d::Identity();
+  Eigen::Matrix<double, 6, 1> twist_ = Eigen::Matrix<double, 6, 1>::Zero();  ///< body (v, w), constant-velocity mode
   Eigen::Vector3d v_ = Eigen::Vector3d::Zero();
-  int64_t t_prev_ = 0, dt_prev_us_ = 100000;
+  int64_t t_prev_ = 0;
   LocalMap map_;
   Eigen::Isometry3d T_last_kf_ = Eigen::Isometry3d::Identity();
   int64_t t_last_kf_ = 0, next_kf_id_ = 0;
