@@ -2,9 +2,8 @@
 # Sections: modules (which run), channels (LCM channel names), runtime; one section per module
 # as modules land. Unknown or mistyped keys are an error.
 
-# Modules of this build that run, in pipeline order; `--modules a,b` overrides the list.
-# None of the SLAM modules exists yet in this version.
-modules: []
+# Modules that run, in pipeline order; `--modules a,b` overrides the list.
+modules: [odometry]
 
 channels:
   lidar: GCSLAM_LIDAR        # gcslam/lidar_scan_t
@@ -27,3 +26,10 @@ runtime:
   log_level: info
   status_period_s: 1.0       # [s]
   max_input_gap_s: 0.5       # [s] a larger step between two samples of one sensor is a gap
+
+# LiDAR-inertial odometry (modules/odometry/README.md lists every key). KITTI's synced OXTS is
+# 10 Hz: the IMU gives the initial attitude only, prediction and de-skewing use the
+# constant-velocity model. The car moves ~1.2 m per scan: a keyframe every 2 m.
+odometry:
+  keyframe_distance_m: 2.0
+  scan_plane_voxel_m: 0.6

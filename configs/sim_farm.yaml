@@ -2,7 +2,7 @@
 # Run: gcslam run --config configs/sim_farm.yaml --input sim:farm --out DIR
 # (sim:farm?seed=N&duration=S picks another seed or a shorter run.)
 
-modules: []
+modules: [odometry]
 
 channels:
   lidar: GCSLAM_LIDAR
@@ -29,3 +29,6 @@ runtime:
 simulator:
   scenario: farm
   seed: 1
+
+# LiDAR-inertial odometry with its defaults (modules/odometry/README.md lists every key).
+odometry: {}

@@ -2,7 +2,7 @@
 # Run: gcslam run --config configs/sim_urban.yaml --input sim:urban --out DIR
 # (sim:urban?seed=N&duration=S picks another seed or a shorter run.)
 
-modules: []
+modules: [odometry]
 
 channels:
   lidar: GCSLAM_LIDAR
@@ -29,3 +29,6 @@ runtime:
 simulator:
   scenario: urban
   seed: 1
+
+# LiDAR-inertial odometry with its defaults (modules/odometry/README.md lists every key).
+odometry: {}

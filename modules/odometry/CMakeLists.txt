@@ -11,7 +11,7 @@ add_library(gcslam_odometry
 add_library(gcslam::odometry ALIAS gcslam_odometry)
 gcslam_set_target_options(gcslam_odometry)
 target_include_directories(gcslam_odometry PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(gcslam_odometry PUBLIC gcslam::common PRIVATE Ceres::ceres nanoflann::nanoflann)
+target_link_libraries(gcslam_odometry PUBLIC gcslam::common PRIVATE Ceres::ceres nanoflann::nanoflann Threads::Threads)
 
 add_library(gcslam_odometry_node src/node.cpp)
 add_library(gcslam::odometry_node ALIAS gcslam_odometry_node)

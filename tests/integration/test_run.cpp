@@ -87,7 +87,8 @@ TEST(Run, TwiceGivesByteIdenticalOutputs) {
   // The measurements are there: one timing row per scan, and resources.
   const std::string timing = readFile(dir / "a/timing.csv");
   EXPECT_EQ(std::count(timing.begin(), timing.end(), '\n'), 21) << timing.substr(0, 200);
-  EXPECT_EQ(timing.rfind("scan,utime,input_ms,total_ms", 0), 0u);
+  EXPECT_EQ(timing.rfind("scan,utime,input_ms,", 0), 0u);
+  EXPECT_NE(timing.find(",total_ms\n"), std::string::npos);
   const auto res = nlohmann::json::parse(readFile(dir / "a/resources.json"));
   EXPECT_GT(res["peak_rss_mib"].get<double>(), 1.0);
   const auto st = nlohmann::json::parse(readFile(dir / "a/status.json"));

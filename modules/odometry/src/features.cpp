@@ -15,6 +15,7 @@ double ringCurvature(const std::vector<Eigen::Vector3f>& ring, size_t i) {
 
 std::vector<Eigen::Vector3f> voxelDownsample(const std::vector<Eigen::Vector3f>& pts, double voxel) {
   std::unordered_set<int64_t> seen;
+  seen.reserve(pts.size());
   std::vector<Eigen::Vector3f> out;
   out.reserve(pts.size());
   const double inv = 1.0 / voxel;
@@ -56,6 +57,17 @@ Features extractFeatures(const std::vector<LidarPoint>& points, int num_rings, c
     picked.assign(n, 0);
     for (size_t k = 5; k + 5 < n; ++k) curv[k] = ringCurvature(ring, k);
     for (size_t k = 0; k < 5 && k < n; ++k) picked[k] = picked[n - 1 - k] = 1;
+    // Missing returns: neighbours across a gap in the ring are not neighbours, so no feature
+    // within five points of a gap (a single missing return: 1.5 times the median time step;
+    // it skews the neighbour sum by five point spacings and passes for an edge).
+    std::vector<float> steps(n - 1);
+    for (size_t k = 0; k + 1 < n; ++k) steps[k] = points[idx[k + 1]].t - points[idx[k]].t;
+    std::vector<float> sorted = steps;
+    std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+    const float gap = 1.5f * std::max(sorted[sorted.size() / 2], 1e-7f);
+    for (size_t k = 0; k + 1 < n; ++k)
+      if (steps[k] > gap)
+        for (size_t j = (k >= 4 ? k - 4 : 0); j <= std::min(n - 1, k + 5); ++j) picked[j] = 1;
     for (size_t k = 5; k + 6 < n; ++k) {
       // Occlusion boundary: a large range step to the next point; the farther side is hidden
       // behind the nearer one from other viewpoints.

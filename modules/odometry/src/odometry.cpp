@@ -1,6 +1,7 @@
 #include "gcslam/odometry/odometry.hpp"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 
 #include "gcslam/common/se3.hpp"
@@ -54,6 +55,38 @@ Eigen::Matrix<double, 6, 1> twistLog(const Eigen::Isometry3d& T) {
   return xi;
 }
 }  // namespace
+
+void deskew(std::vector<LidarPoint>& pts, const Eigen::Isometry3d& T_bl, const Eigen::Isometry3d& d_sweep,
+            double sweep, int knots) {
+  // Body motion at fraction s of the sweep: exp(s log(d_sweep)), translation linear in s,
+  // tabulated on `knots` + 1 knots; a point at time t moves into the LiDAR frame at the sweep
+  // start: p_l0 = T_lb T_b0_bt T_bl p_lt.
+  const Eigen::Isometry3d T_lb = T_bl.inverse();
+  const Eigen::Vector3d w = logSO3(d_sweep.linear());
+  std::vector<Eigen::Matrix3f> R(knots + 1);
+  std::vector<Eigen::Vector3f> t(knots + 1);
+  for (int k = 0; k <= knots; ++k) {
+    const double s = double(k) / knots;
+    Eigen::Isometry3d d = Eigen::Isometry3d::Identity();
+    d.linear() = expSO3(s * w);
+    d.translation() = s * d_sweep.translation();
+    const Eigen::Isometry3d T = T_lb * d * T_bl;
+    R[k] = T.linear().cast<float>();
+    t[k] = T.translation().cast<float>();
+  }
+  const float scale = static_cast<float>(knots / sweep);
+  for (auto& q : pts) {
+    // Between the two knots around the point's time, linearly (second-order accurate).
+    const float u = std::clamp(q.t * scale, 0.0f, static_cast<float>(knots));
+    const int k = std::min(static_cast<int>(u), knots - 1);
+    const float f = u - k;
+    const Eigen::Vector3f p(q.x, q.y, q.z);
+    const Eigen::Vector3f x = (1 - f) * (R[k] * p + t[k]) + f * (R[k + 1] * p + t[k + 1]);
+    q.x = x.x();
+    q.y = x.y();
+    q.z = x.z();
+  }
+}
 
 Odometry::Odometry(const Params& p)
     : p_(p), map_(p.map_keyframes, p.map_edge_voxel_m, p.map_plane_voxel_m) {}
@@ -177,9 +210,11 @@ Result Odometry::process(const LidarScan& scan) {
     // Constant velocity: the body twist estimated so far, over this interval.
     T_pred = T_ * twistExp(twist_ * dt);
   }
+  using Clock = std::chrono::steady_clock;
+  auto ms = [](Clock::time_point a) { return std::chrono::duration<double, std::milli>(Clock::now() - a).count(); };
+  auto t_stage = Clock::now();
   // 2. De-skew every point to the sweep start, in the LiDAR frame at that time.
   const Eigen::Isometry3d& T_bl = scan.T_body_lidar;
-  const Eigen::Isometry3d T_lb = T_bl.inverse();
   std::vector<LidarPoint> pts = scan.points;
   if (p_.deskew && scan.sweep_duration > 0) {
     // Body motion over the sweep: rotation from the gyro (fast IMU) or the constant-velocity
@@ -192,24 +227,10 @@ Result Odometry::process(const LidarScan& scan) {
     } else if (have_prev_) {
       d_sweep = twistExp(twist_ * sweep);
     }
-    const Eigen::Vector3d w = logSO3(d_sweep.linear());
-    const int knots = 16;
-    std::vector<Eigen::Isometry3d> T_l0_lt(knots + 1);
-    for (int k = 0; k <= knots; ++k) {
-      const double s = double(k) / knots;
-      Eigen::Isometry3d d = Eigen::Isometry3d::Identity();
-      d.linear() = expSO3(s * w);
-      d.translation() = s * d_sweep.translation();
-      T_l0_lt[k] = T_lb * d * T_bl;
-    }
-    for (auto& q : pts) {
-      const int k = std::clamp(static_cast<int>(std::lround(q.t / sweep * knots)), 0, knots);
-      const Eigen::Vector3d x = T_l0_lt[k] * Eigen::Vector3d(q.x, q.y, q.z);
-      q.x = static_cast<float>(x.x());
-      q.y = static_cast<float>(x.y());
-      q.z = static_cast<float>(x.z());
-    }
+    deskew(pts, T_bl, d_sweep, sweep);
   }
+  res.deskew_ms = ms(t_stage);
+  t_stage = Clock::now();
   // 3. Features, moved into the body frame.
   Features f = extractFeatures(pts, scan.num_rings, p_.features);
   const Eigen::Matrix3f Rbl = T_bl.linear().cast<float>();
@@ -220,6 +241,8 @@ Result Odometry::process(const LidarScan& scan) {
   f.planes = voxelDownsample(f.planes, p_.scan_plane_voxel_m);
   res.edges = static_cast<int>(f.edges.size());
   res.planes = static_cast<int>(f.planes.size());
+  res.features_ms = ms(t_stage);
+  t_stage = Clock::now();
   // 4. Scan-to-map matching from the prediction.
   Eigen::Isometry3d T = T_pred;
   if (!map_.empty()) {
@@ -231,6 +254,7 @@ Result Odometry::process(const LidarScan& scan) {
     res.health = r.edges_used + r.planes_used < 50 ? Health::Lost : r.degenerate ? Health::Degraded : Health::Ok;
     if (res.health == Health::Lost) T = T_pred;
   }
+  res.registration_ms = ms(t_stage);
   // 5. State update (loosely coupled: the matched pose is final, the IMU only predicts).
   // The de-skewing uses these velocities and a wrong velocity shifts the de-skewed cloud, which
   // the matching then moves the pose against: taking the whole correction into the velocity
@@ -257,7 +281,9 @@ Result Odometry::process(const LidarScan& scan) {
   if (first || d.translation().norm() > p_.keyframe_distance_m ||
       rotationAngle(d.linear()) > p_.keyframe_angle_deg * M_PI / 180 ||
       utimeToSeconds(scan.utime - t_last_kf_) > p_.keyframe_time_s) {
+    t_stage = Clock::now();
     map_.add(T, f.edges, f.planes);
+    res.map_ms = ms(t_stage);
     Keyframe kf;
     kf.id = next_kf_id_++;
     kf.utime = scan.utime;

@@ -4,6 +4,7 @@
 
 #include <Eigen/Eigenvalues>
 #include <cmath>
+#include <thread>
 
 #include "gcslam/odometry/preintegration.hpp"
 
@@ -66,7 +67,6 @@ RegistrationResult registerScan(const Features& body, const LocalMap& map, const
   Eigen::Vector3d t = T_init.translation();
   double qa[4] = {q.x(), q.y(), q.z(), q.w()};
   double ta[3] = {t.x(), t.y(), t.z()};
-  std::vector<Eigen::Vector3f> nb;
   std::vector<PlaneCorr> planes;
   std::vector<LineCorr> lines;
   for (int outer = 0; outer < prm.outer_iterations; ++outer) {
@@ -75,40 +75,48 @@ RegistrationResult registerScan(const Features& body, const LocalMap& map, const
     const Eigen::Vector3d tc(ta[0], ta[1], ta[2]);
     planes.clear();
     lines.clear();
-    if (map.planes()) {
-      for (const auto& pf : body.planes) {
-        const Eigen::Vector3d pb = pf.cast<double>();
+    // Correspondences for each feature, on both cores (each thread fills its own lists).
+    auto search = [&](size_t begin, size_t end, bool edges_pass, std::vector<PlaneCorr>* pl,
+                      std::vector<LineCorr>* ln) {
+      std::vector<Eigen::Vector3f> nbr;
+      const auto& feats = edges_pass ? body.edges : body.planes;
+      const PointTree* tree = edges_pass ? map.edges() : map.planes();
+      if (!tree) return;
+      for (size_t i = begin; i < end; ++i) {
+        const Eigen::Vector3d pb = feats[i].cast<double>();
         const Eigen::Vector3f pw = (R * pb + tc).cast<float>();
-        if (map.planes()->nearest(pw, 5, static_cast<float>(prm.max_corr_dist_m), &nb) < 5) continue;
+        if (tree->nearest(pw, 5, static_cast<float>(prm.max_corr_dist_m), &nbr) < 5) continue;
         Eigen::Vector3d c = Eigen::Vector3d::Zero();
-        for (const auto& x : nb) c += x.cast<double>();
-        c /= nb.size();
+        for (const auto& x : nbr) c += x.cast<double>();
+        c /= nbr.size();
         Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
-        for (const auto& x : nb) C += (x.cast<double>() - c) * (x.cast<double>() - c).transpose();
+        for (const auto& x : nbr) C += (x.cast<double>() - c) * (x.cast<double>() - c).transpose();
         const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(C);
-        const Eigen::Vector3d n = es.eigenvectors().col(0);
-        bool flat = true;
-        for (const auto& x : nb) flat &= std::abs(n.dot(x.cast<double>() - c)) < 0.2;
-        if (!flat || es.eigenvalues()[0] > prm.plane_ratio * es.eigenvalues()[1]) continue;
-        planes.push_back({pb, n, -n.dot(c)});
+        if (edges_pass) {
+          // A line: one dominant direction.
+          if (es.eigenvalues()[2] < prm.line_ratio * es.eigenvalues()[1]) continue;
+          ln->push_back({pb, c, es.eigenvectors().col(2)});
+        } else {
+          const Eigen::Vector3d n = es.eigenvectors().col(0);
+          bool flat = true;
+          for (const auto& x : nbr) flat &= std::abs(n.dot(x.cast<double>() - c)) < 0.2;
+          if (!flat || es.eigenvalues()[0] > prm.plane_ratio * es.eigenvalues()[1]) continue;
+          pl->push_back({pb, n, -n.dot(c)});
+        }
       }
-    }
-    if (map.edges()) {
-      for (const auto& ef : body.edges) {
-        const Eigen::Vector3d pb = ef.cast<double>();
-        const Eigen::Vector3f pw = (R * pb + tc).cast<float>();
-        if (map.edges()->nearest(pw, 5, static_cast<float>(prm.max_corr_dist_m), &nb) < 5) continue;
-        Eigen::Vector3d c = Eigen::Vector3d::Zero();
-        for (const auto& x : nb) c += x.cast<double>();
-        c /= nb.size();
-        Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
-        for (const auto& x : nb) C += (x.cast<double>() - c) * (x.cast<double>() - c).transpose();
-        const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(C);
-        // A line: one dominant direction.
-        if (es.eigenvalues()[2] < prm.line_ratio * es.eigenvalues()[1]) continue;
-        lines.push_back({pb, c, es.eigenvectors().col(2)});
-      }
-    }
+    };
+    std::vector<PlaneCorr> planes2;
+    std::vector<LineCorr> lines2;
+    const size_t half = body.planes.size() / 2;
+    std::thread worker([&] {
+      search(half, body.planes.size(), false, &planes2, nullptr);
+      search(0, body.edges.size() / 2, true, nullptr, &lines2);
+    });
+    search(0, half, false, &planes, nullptr);
+    search(body.edges.size() / 2, body.edges.size(), true, nullptr, &lines);
+    worker.join();
+    planes.insert(planes.end(), planes2.begin(), planes2.end());
+    lines.insert(lines.end(), lines2.begin(), lines2.end());
     if (planes.size() + lines.size() < 20) break;
     // One loss object for all residuals, owned here (declared before the problem, so that it
     // outlives it).
@@ -123,7 +131,7 @@ RegistrationResult registerScan(const Features& body, const LocalMap& map, const
     ceres::Solver::Options so;
     so.linear_solver_type = ceres::DENSE_QR;
     so.max_num_iterations = prm.solver_iterations;
-    so.num_threads = 1;
+    so.num_threads = 2;
     so.logging_type = ceres::SILENT;
     ceres::Solver::Summary summary;
     ceres::Solve(so, &problem, &summary);

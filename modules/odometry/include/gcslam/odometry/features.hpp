@@ -1,7 +1,7 @@
 #pragma once
 // LOAM-style features along each ring: curvature from five neighbours each side, edge points
 // (sharpest) and planar points (flattest) chosen per sector, rejecting points on occlusion
-// boundaries and on surfaces nearly parallel to the beam.
+// boundaries, on surfaces nearly parallel to the beam, and next to gaps of missing returns.
 #include <Eigen/Core>
 #include <vector>
 

@@ -51,8 +51,14 @@ struct Result {
   bool degenerate = false, imu_prediction = false;
   int edges = 0, planes = 0;
   double rms_residual_m = 0;
+  double deskew_ms = 0, features_ms = 0, registration_ms = 0, map_ms = 0;  ///< [ms] where the time went
   std::optional<Keyframe> keyframe;
 };
+
+/// Moves every point to the LiDAR frame at the sweep start, given the body motion over the
+/// whole sweep `d_sweep` = T_b(start)_b(end) (interpolated per point on `knots` steps).
+void deskew(std::vector<LidarPoint>& pts, const Eigen::Isometry3d& T_body_lidar,
+            const Eigen::Isometry3d& d_sweep, double sweep_s, int knots = 64);
 
 class Odometry {
  public:

@@ -17,7 +17,7 @@ struct RegistrationParams {
   int solver_iterations = 5;        ///< Ceres iterations per search
   double max_corr_dist_m = 1.0;     ///< [m] neighbours farther than this are ignored
   double huber_m = 0.1;             ///< [m] robust loss scale
-  double degeneracy_eigen = 30.0;   ///< [1/m^2 per residual^2] eigenvalue below which a direction is degenerate
+  double degeneracy_eigen = 3.0;    ///< [1/m^2] Hessian eigenvalue below which a direction is degenerate (30 froze open park areas)
   double residual_sigma_m = 0.05;   ///< [m] assumed residual noise, for the covariance
   double line_ratio = 10.0;         ///< a map line: largest eigenvalue / second of its 5 points
   double plane_ratio = 0.05;        ///< a map plane: smallest eigenvalue / second

@@ -1,0 +1,210 @@
+#include <gtest/gtest.h>
+
+#include <Eigen/Eigenvalues>
+#include <cmath>
+
+#include "data_dir.hpp"
+#include "gcslam/common/se3.hpp"
+#include "gcslam/eval/evaluation.hpp"
+#include "gcslam/io/kitti.hpp"
+#include "gcslam/odometry/odometry.hpp"
+#include "gcslam/simulator/simulator.hpp"
+
+using namespace gcslam;
+using namespace gcslam::odometry;
+
+namespace {
+
+sim::LidarParams perfectLidar() {
+  sim::LidarParams p;
+  p.range_sigma_m = 0;
+  p.dropout_prob = 0;
+  p.elevation_error_deg = 0;
+  p.extrinsic_rot_error_deg = 0;
+  p.extrinsic_trans_error_m = 0;
+  p.T_body_lidar = {0, 0, 0, 0, 0, 0};
+  p.min_range_m = 0.1;
+  return p;
+}
+
+// Runs the odometry core over a simulated or KITTI source, returning its trajectory.
+std::vector<StampedPose> runCore(io::EventSource& src, const Params& p) {
+  Odometry odo(p);
+  std::vector<StampedPose> out;
+  auto take = [&](const std::vector<Result>& rs) {
+    for (const auto& r : rs) out.push_back({r.utime, r.T_odom_body});
+  };
+  while (auto e = src.next()) {
+    if (auto* s = std::get_if<LidarScan>(&*e)) take(odo.addScan(*s));
+    else if (auto* i = std::get_if<ImuSample>(&*e)) take(odo.addImu(*i));
+    else if (auto* w = std::get_if<WheelOdom>(&*e)) take(odo.addWheel(*w));
+  }
+  take(odo.flush());
+  return out;
+}
+
+}  // namespace
+
+TEST(Preintegration, MatchesTheExactTrajectoryAndItsBiasJacobians) {
+  auto sp = sim::ScenarioParams::preset("demo");
+  sp.world.trees_per_ha = sp.world.bushes_per_ha = 0;
+  sim::Simulator s(sp);
+  const auto& traj = s.trajectory();
+  const double t0 = traj.startTime() + 20, T = 1.0, dt = 1.0 / 400, g = 9.80665;
+  const Eigen::Vector3d bg(0.01, -0.02, 0.005), ba(0.05, 0.02, -0.03);
+  Preintegration pre(bg, ba);
+  for (int k = 0; k < static_cast<int>(T / dt); ++k) {
+    const auto a = sim::ImuSim::ideal(traj, t0 + k * dt, g), b = sim::ImuSim::ideal(traj, t0 + (k + 1) * dt, g);
+    pre.integrate(0.5 * (a.angular_velocity + b.angular_velocity) + bg, 0.5 * (a.specific_force + b.specific_force) + ba, dt);
+  }
+  const auto st0 = traj.at(t0), st1 = traj.at(t0 + T);
+  Eigen::Matrix3d R;
+  Eigen::Vector3d v, p;
+  pre.predict(st0.T_world_body.linear(), st0.v_world, st0.T_world_body.translation(), g, &R, &v, &p);
+  EXPECT_LT((p - st1.T_world_body.translation()).norm(), 0.005);
+  EXPECT_LT((v - st1.v_world).norm(), 0.01);
+  EXPECT_LT(rotationAngle(R.transpose() * st1.T_world_body.linear()) * 180 / M_PI, 0.01);
+  EXPECT_NEAR(pre.dt(), T, 1e-9);
+  // Bias Jacobians: the first-order correction to other biases matches re-integration.
+  const Eigen::Vector3d bg2 = bg + Eigen::Vector3d(0.002, 0.001, -0.001), ba2 = ba + Eigen::Vector3d(0.01, -0.01, 0.02);
+  Preintegration re(bg2, ba2);
+  for (int k = 0; k < static_cast<int>(T / dt); ++k) {
+    const auto a = sim::ImuSim::ideal(traj, t0 + k * dt, g), b = sim::ImuSim::ideal(traj, t0 + (k + 1) * dt, g);
+    re.integrate(0.5 * (a.angular_velocity + b.angular_velocity) + bg, 0.5 * (a.specific_force + b.specific_force) + ba, dt);
+  }
+  EXPECT_LT((pre.deltaP(bg2, ba2) - re.dP()).norm(), 2e-4);
+  EXPECT_LT((pre.deltaV(bg2, ba2) - re.dV()).norm(), 5e-4);
+  EXPECT_LT(rotationAngle(pre.deltaR(bg2).transpose() * re.dR()), 1e-5);
+  // The covariance is symmetric positive definite and grows with time.
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 9, 9>> es(pre.covariance());
+  EXPECT_GT(es.eigenvalues().minCoeff(), 0);
+  EXPECT_LT((pre.covariance() - pre.covariance().transpose()).norm(), 1e-12);
+}
+
+TEST(Deskew, RotatingSweepOfAWallBecomesStraight) {
+  // Turning at 60 deg/s in front of a wall at x = 15: a sweep is smeared over 6 deg; with the
+  // body motion de-skewing puts every wall point back on the plane.
+  auto world = sim::makeBoxWorld({{{15, -60, -20}, {16, 60, 20}, sim::Material::Building}}, -50.0);
+  std::vector<sim::PoseSample> samples;
+  const double rate = M_PI / 3;
+  for (int k = 0; k < 60; ++k) {
+    sim::PoseSample p;
+    p.t = 0.05 * k;
+    p.p = Eigen::Vector3d(0, 0, 1);
+    p.ypr = Eigen::Vector3d(rate * p.t, 0, 0);
+    samples.push_back(p);
+  }
+  const sim::SplineTrajectory traj(samples, 0.05);
+  sim::LidarSim lidar(perfectLidar(), 1);
+  const double t0 = 1.0;
+  LidarScan scan = lidar.scan(*world, traj, t0, 0);
+  const Eigen::Isometry3d T0 = traj.pose(t0);
+  auto wallError = [&](const std::vector<LidarPoint>& pts) {
+    double worst = 0;
+    int n = 0;
+    for (const auto& q : pts) {
+      const Eigen::Vector3d w = T0 * Eigen::Vector3d(q.x, q.y, q.z);
+      if (w.x() < 10) continue;
+      worst = std::max(worst, std::abs(w.x() - 15));
+      ++n;
+    }
+    EXPECT_GT(n, 200);
+    return worst;
+  };
+  EXPECT_GT(wallError(scan.points), 0.3) << "the raw sweep is distorted";
+  const Eigen::Isometry3d d = T0.inverse() * traj.pose(t0 + 0.1);
+  deskew(scan.points, Eigen::Isometry3d::Identity(), d, 0.1);
+  EXPECT_LT(wallError(scan.points), 0.01);
+}
+
+TEST(Features, EdgesOnTheBoxCornersAndPlanesOnItsFaces) {
+  // A 6 m box seen from 12 m: edge features on its vertical corners, planar ones on faces.
+  auto world = sim::makeBoxWorld({{{9, -3, -5}, {15, 3, 5}, sim::Material::Building}}, -1.5);
+  std::vector<sim::PoseSample> samples;
+  for (int k = 0; k < 10; ++k) {
+    sim::PoseSample p;
+    p.t = 0.05 * k;
+    p.p = Eigen::Vector3d(0, 2, 0);
+    p.ypr = Eigen::Vector3d(0.3, 0, 0);
+    samples.push_back(p);
+  }
+  sim::LidarSim lidar(perfectLidar(), 1);
+  const sim::SplineTrajectory traj(samples, 0.05);
+  const LidarScan scan = lidar.scan(*world, traj, 0.1, 0);
+  const Features f = extractFeatures(scan.points, 16, FeatureParams{});
+  const Eigen::Isometry3d T = traj.pose(0.1);
+  int on_corner = 0;
+  for (const auto& e : f.edges) {
+    const Eigen::Vector3d w = T * e.cast<double>();
+    // Distance to the nearest vertical box edge (x in {9, 15}, y in {-3, 3}).
+    double best = 1e9;
+    for (double x : {9.0, 15.0})
+      for (double y : {-3.0, 3.0}) best = std::min(best, std::hypot(w.x() - x, w.y() - y));
+    if (best < 0.3) ++on_corner;
+  }
+  ASSERT_GE(f.edges.size(), 5u);
+  EXPECT_GE(on_corner, static_cast<int>(0.8 * f.edges.size())) << on_corner << " of " << f.edges.size();
+  int on_face = 0;
+  for (const auto& p : f.planes) {
+    const Eigen::Vector3d w = T * p.cast<double>();
+    const bool ground = std::abs(w.z() + 1.5) < 0.05;
+    const bool face = (std::abs(w.x() - 9) < 0.05 || std::abs(w.y() - 3) < 0.05 || std::abs(w.y() + 3) < 0.05);
+    on_face += ground || face;
+  }
+  EXPECT_GE(on_face, static_cast<int>(0.95 * f.planes.size()));
+  EXPECT_GT(f.planes.size(), 1000u);
+}
+
+TEST(Registration, RecoversAKnownTransformOfARealKittiScan) {
+  const auto drive = testdata::kittiDrive0013();
+  GCSLAM_REQUIRE_DATA(drive);
+  io::KittiDrive d(drive);
+  const LidarScan s = d.readScan(20);
+  Features f = extractFeatures(s.points, 64, FeatureParams{});
+  f.planes = voxelDownsample(f.planes, 0.5);
+  LocalMap map(20, 0.2, 0.4);
+  map.add(Eigen::Isometry3d::Identity(), f.edges, f.planes);
+  // The same scan moved by a known transform: registration from identity must undo it.
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = rotationYpr(2.0 * M_PI / 180, 0.5 * M_PI / 180, -0.3 * M_PI / 180);
+  T.translation() << 0.6, -0.25, 0.08;
+  Features moved;
+  for (const auto& e : f.edges) moved.edges.push_back((T.inverse() * e.cast<double>()).cast<float>());
+  for (const auto& p : f.planes) moved.planes.push_back((T.inverse() * p.cast<double>()).cast<float>());
+  const auto r = registerScan(moved, map, Eigen::Isometry3d::Identity(), RegistrationParams{});
+  EXPECT_LT((r.T.translation() - T.translation()).norm(), 0.02);
+  EXPECT_LT(rotationAngle(r.T.linear().transpose() * T.linear()) * 180 / M_PI, 0.05);
+  EXPECT_FALSE(r.degenerate);
+  EXPECT_GT(r.planes_used, 500);
+}
+
+TEST(Odometry, SimulatedDemoLoopDriftsLittle) {
+  auto sp = sim::ScenarioParams::preset("demo");
+  sp.duration_s = 40;
+  sim::Simulator s(sp);
+  const auto est = runCore(s, Params{});
+  ASSERT_GT(est.size(), 390u);
+  eval::EvalOptions o;
+  o.segments = {20, 40};
+  const auto e = eval::evaluate(*s.groundTruth(), est, false, o);
+  // Measured: ATE 0.01 m, t_rel 0.04 % (full loop); broken matching gives metres.
+  EXPECT_LT(e.ate.stats.rmse, 0.10);
+  EXPECT_LT(e.kitti.t_rel_pct, 0.5);
+  EXPECT_LT(e.z.abs_err.max, 0.10);
+}
+
+TEST(Odometry, KittiDrive0013) {
+  const auto drive = testdata::kittiDrive0013();
+  GCSLAM_REQUIRE_DATA(drive);
+  io::KittiSource src(drive);
+  const auto est = runCore(src, Params{});
+  ASSERT_GT(est.size(), 140u);
+  const auto gt = *src.groundTruth();
+  const auto e = eval::evaluate(gt, est, false, eval::EvalOptions{});
+  const double end_err = (e.matched.est.back().T.translation() - e.matched.gt.back().T.translation()).norm();
+  // Measured 2026-12-12: ATE 0.36 m, t_rel 1.08 % (see docs/BENCHMARKS.md); the tolerances catch
+  // a broken front-end (4-15 % with the noise edges, divergence without edges).
+  EXPECT_LT(e.ate.stats.rmse, 0.6);
+  EXPECT_LT(e.kitti.t_rel_pct, 2.0);
+  EXPECT_LT(end_err / e.path_length_m, 0.02);
+}
