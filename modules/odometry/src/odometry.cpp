@@ -182,6 +182,7 @@ Eigen::Matrix3d Odometry::integrateGyro(double t0, double t1) const {
 }
 
 Result Odometry::process(const LidarScan& scan) {
+  const auto t_start = std::chrono::steady_clock::now();
   Result res;
   res.utime = scan.utime;
   const double t_cur = utimeToSeconds(scan.utime);
@@ -297,6 +298,7 @@ Result Odometry::process(const LidarScan& scan) {
     T_last_kf_ = T;
     t_last_kf_ = scan.utime;
   }
+  res.total_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_start).count();
   return res;
 }
 

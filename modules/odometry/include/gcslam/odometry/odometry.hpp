@@ -52,6 +52,7 @@ struct Result {
   int edges = 0, planes = 0;
   double rms_residual_m = 0;
   double deskew_ms = 0, features_ms = 0, registration_ms = 0, map_ms = 0;  ///< [ms] where the time went
+  double total_ms = 0;  ///< [ms] the whole scan
   std::optional<Keyframe> keyframe;
 };
 

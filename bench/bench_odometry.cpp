@@ -1,0 +1,97 @@
+// Odometry speed and accuracy: the core alone over a preloaded input (so that decoding never
+// competes with it for the second core), per-stage medians, p99, and the errors against the
+// input's ground truth. Usage: bench_odometry [KITTI_DRIVE | sim:SCENARIO[?duration=S]] [--set key=value]...
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <memory>
+
+#include "data_dir.hpp"
+#include "gcslam/common/config.hpp"
+#include "gcslam/eval/evaluation.hpp"
+#include "gcslam/eval/resources.hpp"
+#include "gcslam/io/kitti.hpp"
+#include "gcslam/odometry/odometry.hpp"
+#include "gcslam/simulator/simulator.hpp"
+
+using namespace gcslam;
+
+namespace {
+double pct(std::vector<double> v, double p) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  return v[std::min(v.size() - 1, static_cast<size_t>(p / 100 * v.size()))];
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string input = testdata::kittiDrive0013().string();
+  config::Config cfg;
+  for (int i = 1; i < argc; ++i) {
+    if (!std::strcmp(argv[i], "--set") && i + 1 < argc) cfg.applyOverride(argv[++i]);
+    else input = argv[i];
+  }
+  std::unique_ptr<io::EventSource> src;
+  std::string name;
+  std::optional<uint32_t> seed;
+  std::optional<double> duration;
+  if (sim::parseSimSpec(input, &name, &seed, &duration)) {
+    auto p = sim::ScenarioParams::preset(name);
+    if (duration) p.duration_s = *duration;
+    src = std::make_unique<sim::Simulator>(p);
+  } else {
+    src = std::make_unique<io::KittiSource>(input);
+  }
+  std::vector<SensorEvent> events;
+  while (auto e = src->next()) events.push_back(std::move(*e));
+  const auto gt = src->groundTruth();
+  const odometry::Params params = odometry::Params::fromYaml(cfg.section("odometry"));
+  odometry::Odometry odo(params);
+  eval::ResourceMonitor mon;
+  std::vector<StampedPose> est;
+  std::vector<double> total, deskew, features, reg, map;
+  auto take = [&](const std::vector<odometry::Result>& rs) {
+    for (const auto& r : rs) {
+      est.push_back({r.utime, r.T_odom_body});
+      total.push_back(r.total_ms);
+      deskew.push_back(r.deskew_ms);
+      features.push_back(r.features_ms);
+      reg.push_back(r.registration_ms);
+      map.push_back(r.map_ms);
+      mon.sample();
+    }
+  };
+  const auto t0 = std::chrono::steady_clock::now();
+  for (const auto& e : events) {
+    if (auto* s = std::get_if<LidarScan>(&e)) take(odo.addScan(*s));
+    else if (auto* i = std::get_if<ImuSample>(&e)) take(odo.addImu(*i));
+    else if (auto* w = std::get_if<WheelOdom>(&e)) take(odo.addWheel(*w));
+  }
+  take(odo.flush());
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const auto res = mon.finish();
+  std::printf("%s: %zu scans in %.1f s\n", src->describe().c_str(), total.size(), wall);
+  std::printf("  per scan [ms]: median %.1f  p99 %.1f  max %.1f  (median de-skew %.1f, features %.1f, "
+              "matching %.1f, map %.1f)\n",
+              pct(total, 50), pct(total, 99), pct(total, 100), pct(deskew, 50), pct(features, 50),
+              pct(reg, 50), pct(map, 50));
+  std::printf("  CPU %.0f %% of one core over the loop; peak RSS %.0f MiB (includes the preloaded input)\n",
+              res.cpu_percent, res.peak_rss_mib);
+  if (gt) {
+    eval::EvalOptions o;
+    const auto e = eval::evaluate(*gt, est, false, o);
+    const double end = (e.matched.est.back().T.translation() - e.matched.gt.back().T.translation()).norm();
+    o.align = eval::Align::Origin;
+    const auto eo = eval::evaluate(*gt, est, false, o);
+    const double end_o = (eo.matched.est.back().T.translation() - eo.matched.gt.back().T.translation()).norm();
+    const double dz = e.matched.est.back().T.translation().z() - e.matched.gt.back().T.translation().z();
+    std::printf("  end-point error aligned at the first pose %.2f m = %.2f %% of the path\n", end_o,
+                100 * end_o / e.path_length_m);
+    std::printf("  path %.1f m: ATE RMSE %.3f m (SE3-aligned), end-point error %.2f m = %.2f %%, "
+                "height error at the end %.2f m, KITTI t_rel %.3f %% r_rel %.3f deg/100m (%lld segments)\n",
+                e.path_length_m, e.ate.stats.rmse, end, 100 * end / e.path_length_m, dz, e.kitti.t_rel_pct,
+                e.kitti.r_rel_deg_per_100m, static_cast<long long>(e.kitti.segments));
+  }
+  return 0;
+}
