@@ -161,6 +161,7 @@ AteResult ate(const Matched& m) {
 }
 
 namespace {
+constexpr double kMinRpeDistanceM = 0.05;  // [m] pairs that moved less carry no percentage
 std::vector<double> cumulativeDistance(const std::vector<StampedPose>& p) {
   std::vector<double> d(p.size(), 0.0);
   for (size_t i = 1; i < p.size(); ++i)
@@ -197,8 +198,9 @@ RpeResult rpe(const Matched& m, const RpeOptions& o) {
     const Eigen::Isometry3d d_est = m.est[i].T.inverse() * m.est[j].T;
     const Eigen::Isometry3d e = d_gt.inverse() * d_est;
     tm.push_back(e.translation().norm());
+    // The percentage only where the pair moved: standing still, any error is "infinite %".
     const double dist = d_gt.translation().norm();
-    if (dist > 1e-9) tp.push_back(100.0 * e.translation().norm() / dist);
+    if (dist >= kMinRpeDistanceM) tp.push_back(100.0 * e.translation().norm() / dist);
     rd.push_back(rotationAngle(e.linear()) * 180.0 / M_PI);
   }
   r.trans_m = statsOf(tm);

@@ -186,6 +186,14 @@ TEST(Metrics, RpeByDistanceAndFrames) {
   const auto f = rpe(associateByIndex(gt, est), o);
   EXPECT_EQ(f.trans_m.n, 100);
   EXPECT_NEAR(f.trans_m.mean, 0.01, 1e-9);
+  // Standing still: pairs without motion carry no percentage (it would be unbounded).
+  std::vector<StampedPose> still(gt.begin(), gt.begin() + 10);
+  for (auto& p : still) p.T.translation().setZero();
+  auto moved = still;
+  for (auto& p : moved) p.T.translation().x() += 0.001 * (p.utime / 100000);
+  const auto s = rpe(associateByIndex(still, moved), o);
+  EXPECT_EQ(s.trans_m.n, 9);
+  EXPECT_EQ(s.trans_pct.n, 0);
 }
 
 TEST(Metrics, AssociationByTime) {
