@@ -205,7 +205,23 @@ void kittiPointTimesAndRings(std::vector<LidarPoint>& pts, float sweep_duration)
   for (auto& p : pts) p.ring = static_cast<int16_t>(kHdl64Rings - 1 - missing_top - p.ring);
 }
 
-KittiDrive::KittiDrive(const fs::path& drive_dir) : dir_(drive_dir) {
+void correctVerticalAngle(std::vector<LidarPoint>& pts, double a) {
+  if (a == 0) return;
+  const float c = static_cast<float>(std::cos(a)), s = static_cast<float>(std::sin(a));
+  for (auto& p : pts) {
+    const float rho = std::hypot(p.x, p.y);
+    if (rho < 1e-6f) continue;
+    // Rodrigues about the unit axis (y, -x, 0) / rho, perpendicular to p: p' = p c + (k x p) s,
+    // k x p = (-x z, -y z, rho^2) / rho.
+    const float x = p.x, y = p.y, z = p.z;
+    p.x = x * c - x * z / rho * s;
+    p.y = y * c - y * z / rho * s;
+    p.z = z * c + rho * s;
+  }
+}
+
+KittiDrive::KittiDrive(const fs::path& drive_dir, double vertical_correction_deg)
+    : dir_(drive_dir), vertical_correction_rad_(vertical_correction_deg * M_PI / 180.0) {
   if (!fs::is_directory(dir_))
     throw std::runtime_error("KITTI drive " + dir_.string() + " is not a directory");
   const fs::path velo = dir_ / "velodyne_points";
@@ -299,6 +315,7 @@ LidarScan KittiDrive::readScan(size_t i) const {
     s.points[k] = LidarPoint{v[0], v[1], v[2], v[3] * 255.0f, -1, 0.0f};
   }
   kittiPointTimesAndRings(s.points, s.sweep_duration);
+  correctVerticalAngle(s.points, vertical_correction_rad_);
   return s;
 }
 
@@ -348,7 +365,8 @@ std::vector<StampedPose> KittiDrive::referenceTrajectory() const {
   return out;
 }
 
-KittiSource::KittiSource(const fs::path& drive_dir) : drive_(drive_dir) {
+KittiSource::KittiSource(const fs::path& drive_dir, double vertical_correction_deg)
+    : drive_(drive_dir, vertical_correction_deg) {
   for (size_t i = 0; i < drive_.numScans(); ++i)
     order_.push_back({drive_.scanStartUtime(i), 0, i});
   for (size_t i = 0; i < drive_.oxts().size(); ++i) {

@@ -74,7 +74,8 @@ TEST(Kitti, Drive0013ScansOxtsAndReference) {
       if (el[r].size() < 500) continue;
       std::nth_element(el[r].begin(), el[r].begin() + el[r].size() / 2, el[r].end());
       ++checked;
-      if (std::abs(el[r][el[r].size() / 2] - kElev[r]) < 0.6) ++matched;
+      // The table was measured on the stored points; readScan raises them by 0.205 deg.
+      if (std::abs(el[r][el[r].size() / 2] - io::kKittiVerticalCorrectionDeg - kElev[r]) < 0.6) ++matched;
     }
     // Scan 120's ten top lasers sit 0.7 deg above the table (trees at short range): 84 % match.
     EXPECT_GE(matched, checked * 8 / 10) << "scan " << i;
@@ -142,6 +143,20 @@ TEST(Kitti, GroundTruthAtScanTimes) {
   const auto m = io::interpolatePose(t, 50);
   EXPECT_NEAR(m.T.translation().x(), 1.0, 1e-12);
   EXPECT_NEAR(Eigen::AngleAxisd(m.T.linear()).angle(), 0.2, 1e-12);
+}
+
+TEST(Kitti, VerticalAngleCorrectionRaisesEveryPoint) {
+  std::vector<LidarPoint> pts = {{10, 0, 0, 0, 0, 0}, {0, -5, -1, 0, 0, 0}, {3, 4, 2, 0, 0, 0}};
+  auto before = pts;
+  io::correctVerticalAngle(pts, 0.205 * M_PI / 180);
+  for (size_t i = 0; i < pts.size(); ++i) {
+    const auto& a = before[i];
+    const auto& b = pts[i];
+    const double ea = std::atan2(a.z, std::hypot(a.x, a.y)), eb = std::atan2(b.z, std::hypot(b.x, b.y));
+    EXPECT_NEAR((eb - ea) * 180 / M_PI, 0.205, 1e-4);
+    EXPECT_NEAR(std::atan2(b.y, b.x), std::atan2(a.y, a.x), 1e-6);  // azimuth unchanged
+    EXPECT_NEAR(std::sqrt(b.x * b.x + b.y * b.y + b.z * b.z), std::sqrt(a.x * a.x + a.y * a.y + a.z * a.z), 1e-4);
+  }
 }
 
 TEST(Kitti, MissingPiecesAreNamed) {

@@ -100,6 +100,10 @@ int main(int argc, char** argv) {
   auto* kitti_cmd = import_cmd->add_subcommand("kitti", "KITTI raw drive (velodyne + oxts)");
   kitti_cmd->add_option("drive_dir", kitti_dir, "the <date>_drive_NNNN_sync folder")->required();
   kitti_cmd->add_option("-o,--output", kitti_out, "output rawlog")->required();
+  double kitti_vertical = io::kKittiVerticalCorrectionDeg;
+  kitti_cmd->add_option("--vertical-correction-deg", kitti_vertical,
+                        "raise every point by this elevation (KITTI's known 0.205 deg offset; 0 = as stored)")
+      ->capture_default_str();
   std::string bag, bag_out, extrinsic;
   io::RosbagTopics topics;
   auto* bag_cmd = import_cmd->add_subcommand("rosbag", "ROS1 bag (PointCloud2, Imu, NavSatFix, Odometry)");
@@ -228,7 +232,7 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (*kitti_cmd) {
-      io::KittiSource src(kitti_dir);
+      io::KittiSource src(kitti_dir, kitti_vertical);
       runtime::Progress progress("gcslam import kitti", src.totalScans());
       auto s = io::writeRawlog(src, kitti_out, [&](int64_t n, double f) {
         if (import_progress) progress.update(n, f);

@@ -16,6 +16,7 @@
 //   receiver's position mode and whose sigma is pos_accuracy (vertical: twice that).
 // - Reference trajectory: IMU poses from the OXTS by the KITTI devkit's Mercator projection,
 //   translated so the first pose is at the origin, rotation R = Rz(yaw) Ry(pitch) Rx(roll).
+// - Scans are corrected by kKittiVerticalCorrectionDeg after their times and rings are found.
 #include <filesystem>
 #include <future>
 #include <vector>
@@ -30,10 +31,17 @@ struct OxtsRecord {
   double f[30] = {};  ///< the 30 fields in dataformat.txt order
 };
 
+/// KITTI's HDL-64E scans sit 0.205 deg too low in elevation (an intrinsic calibration offset
+/// of the published data; KISS-ICP corrects it the same way): every point is raised by this
+/// angle about the horizontal axis perpendicular to it.
+constexpr double kKittiVerticalCorrectionDeg = 0.205;
+
 class KittiDrive {
  public:
   /// Opens a drive folder; throws std::runtime_error naming what is missing or malformed.
-  explicit KittiDrive(const std::filesystem::path& drive_dir);
+  /// `vertical_correction_deg` is applied to every scan (0 keeps the points as stored).
+  explicit KittiDrive(const std::filesystem::path& drive_dir,
+                      double vertical_correction_deg = kKittiVerticalCorrectionDeg);
 
   size_t numScans() const { return scan_files_.size(); }
   /// Loads scan i with per-point time and ring. Throws naming the file on a bad file.
@@ -55,7 +63,11 @@ class KittiDrive {
   std::vector<int64_t> scan_start_, scan_end_;
   std::vector<OxtsRecord> oxts_;
   Eigen::Isometry3d T_body_lidar_ = Eigen::Isometry3d::Identity();
+  double vertical_correction_rad_ = 0;
 };
+
+/// Raises every point by `angle_rad` in elevation (rotation about p x up).
+void correctVerticalAngle(std::vector<LidarPoint>& points, double angle_rad);
 
 /// Pose at `utime` between the samples of `traj` (sorted by time): linear in position, slerp in
 /// rotation; clamped to the ends.
@@ -68,7 +80,8 @@ void kittiPointTimesAndRings(std::vector<LidarPoint>& points, float sweep_durati
 /// next one on a second thread while the caller works on the current one.
 class KittiSource : public EventSource {
  public:
-  explicit KittiSource(const std::filesystem::path& drive_dir);
+  explicit KittiSource(const std::filesystem::path& drive_dir,
+                       double vertical_correction_deg = kKittiVerticalCorrectionDeg);
   std::optional<SensorEvent> next() override;
   double progress() const override;
   int64_t totalScans() const override { return static_cast<int64_t>(drive_.numScans()); }
