@@ -15,17 +15,6 @@ using namespace gcslam::odometry;
 
 namespace {
 
-sim::LidarParams perfectLidar() {
-  sim::LidarParams p;
-  p.range_sigma_m = 0;
-  p.dropout_prob = 0;
-  p.elevation_error_deg = 0;
-  p.extrinsic_rot_error_deg = 0;
-  p.extrinsic_trans_error_m = 0;
-  p.T_body_lidar = {0, 0, 0, 0, 0, 0};
-  p.min_range_m = 0.1;
-  return p;
-}
 
 // Runs the odometry core over a simulated or KITTI source, returning its trajectory.
 std::vector<StampedPose> runCore(io::EventSource& src, const Params& p) {
@@ -95,7 +84,7 @@ TEST(Deskew, RotatingSweepOfAWallBecomesStraight) {
     samples.push_back(p);
   }
   const sim::SplineTrajectory traj(samples, 0.05);
-  sim::LidarSim lidar(perfectLidar(), 1);
+  sim::LidarSim lidar(sim::LidarParams::noiseFree(), 1);
   const double t0 = 1.0;
   LidarScan scan = lidar.scan(*world, traj, t0, 0);
   const Eigen::Isometry3d T0 = traj.pose(t0);
@@ -128,7 +117,7 @@ TEST(Features, EdgesOnTheBoxCornersAndPlanesOnItsFaces) {
     p.ypr = Eigen::Vector3d(0.3, 0, 0);
     samples.push_back(p);
   }
-  sim::LidarSim lidar(perfectLidar(), 1);
+  sim::LidarSim lidar(sim::LidarParams::noiseFree(), 1);
   const sim::SplineTrajectory traj(samples, 0.05);
   const LidarScan scan = lidar.scan(*world, traj, 0.1, 0);
   const Features f = extractFeatures(scan.points, 16, FeatureParams{});

@@ -29,6 +29,18 @@ Eigen::Isometry3d fromXyzRpyDeg(const std::vector<double>& v) {
 }
 }  // namespace
 
+LidarParams LidarParams::noiseFree() {
+  LidarParams p;
+  p.range_sigma_m = 0;
+  p.dropout_prob = 0;
+  p.elevation_error_deg = 0;
+  p.extrinsic_rot_error_deg = 0;
+  p.extrinsic_trans_error_m = 0;
+  p.T_body_lidar = {0, 0, 0, 0, 0, 0};
+  p.min_range_m = 0.1;
+  return p;
+}
+
 BeamLayout beamLayout(const std::string& model) {
   BeamLayout b;
   if (model == "vlp16" || model == "rs16") {

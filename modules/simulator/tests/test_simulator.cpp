@@ -31,17 +31,6 @@ SplineTrajectory straightLine(double v, double yaw = 0) {
   return SplineTrajectory(s, 0.05);
 }
 
-LidarParams perfectLidar() {
-  LidarParams p;
-  p.range_sigma_m = 0;
-  p.dropout_prob = 0;
-  p.elevation_error_deg = 0;
-  p.extrinsic_rot_error_deg = 0;
-  p.extrinsic_trans_error_m = 0;
-  p.T_body_lidar = {0, 0, 0, 0, 0, 0};
-  p.min_range_m = 0.1;
-  return p;
-}
 
 }  // namespace
 
@@ -103,7 +92,7 @@ TEST(Simulator, PerPointTimesAndMotionDistortion) {
   auto world = makeBoxWorld({{{20, -100, -50}, {21, 100, 50}, Material::Building}}, -100.0);
   const double v = 5.0;
   const auto traj = straightLine(v);
-  LidarSim lidar(perfectLidar(), 1);
+  LidarSim lidar(LidarParams::noiseFree(), 1);
   const double t0 = 1.0;
   const LidarScan s = lidar.scan(*world, traj, t0, 0);
   ASSERT_GT(s.points.size(), 1000u);
@@ -141,7 +130,7 @@ TEST(Simulator, ElevationAndExtrinsicErrorsAreApplied) {
   // A flat floor 1 m below, static: with the errors the measured heights spread; without, not.
   auto world = makeBoxWorld({}, 0.0);
   const auto traj = straightLine(0.0);
-  LidarSim perfect(perfectLidar(), 7);
+  LidarSim perfect(LidarParams::noiseFree(), 7);
   const auto a = perfect.scan(*world, traj, 1.0, 0);
   double max_dev = 0;
   for (const auto& q : a.points) max_dev = std::max(max_dev, std::abs(q.z + 1.0));

@@ -23,6 +23,9 @@ struct LidarParams {
   double extrinsic_rot_error_deg = 0.1;   ///< true vs nominal LiDAR-IMU rotation
   double extrinsic_trans_error_m = 0.01;  ///< true vs nominal LiDAR-IMU translation
   std::vector<double> T_body_lidar = {0, 0, 0.3, 0, 0, 0};  ///< nominal: x y z [m], roll pitch yaw [deg]
+
+  /// A VLP-16 without any error, at the body origin (tests and analytic checks).
+  static LidarParams noiseFree();
 };
 
 /// Beam layout of a sensor: elevations of ring 0 (lowest) upwards, columns per revolution.
