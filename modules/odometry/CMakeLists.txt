@@ -6,6 +6,7 @@ add_library(gcslam_odometry
   src/features.cpp
   src/local_map.cpp
   src/odometry.cpp
+  src/prediction.cpp
   src/preintegration.cpp
   src/registration.cpp)
 add_library(gcslam::odometry ALIAS gcslam_odometry)

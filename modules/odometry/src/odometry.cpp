@@ -17,7 +17,8 @@ Params Params::fromYaml(const config::Section& s) {
       .get("map_keyframes", p.map_keyframes).get("map_edge_voxel_m", p.map_edge_voxel_m)
       .get("map_plane_voxel_m", p.map_plane_voxel_m).get("keyframe_distance_m", p.keyframe_distance_m)
       .get("keyframe_angle_deg", p.keyframe_angle_deg).get("keyframe_time_s", p.keyframe_time_s)
-      .get("keyframe_cloud_voxel_m", p.keyframe_cloud_voxel_m).get("velocity_gain", p.velocity_gain);
+      .get("keyframe_cloud_voxel_m", p.keyframe_cloud_voxel_m).get("velocity_gain", p.velocity_gain)
+      .get("use_wheel", p.use_wheel);
   const auto f = s.sub("features");
   f.get("sectors", p.features.sectors).get("edges_per_sector", p.features.edges_per_sector)
       .get("edge_threshold", p.features.edge_threshold).get("plane_threshold", p.features.plane_threshold)
@@ -201,12 +202,25 @@ Result Odometry::process(const LidarScan& scan) {
       pre.integrate(0.5 * (imu_[i].angular_velocity + imu_[i + 1].angular_velocity),
                     0.5 * (imu_[i].specific_force + imu_[i + 1].specific_force), hi - lo);
     }
-    Eigen::Matrix3d R;
-    Eigen::Vector3d p;
-    pre.predict(T_.linear(), v_, T_.translation(), gravity_, &R, &v_pred, &p);
-    T_pred.linear() = Eigen::Quaterniond(R).normalized().toRotationMatrix();
-    T_pred.translation() = p;
+    // Wheel odometry at this scan (the nearest sample within 0.1 s), if any.
+    std::optional<WheelVelocity> wheel;
+    if (p_.use_wheel) {
+      const WheelOdom* best = nullptr;
+      for (const auto& w : wheel_)
+        if (!best || std::llabs(w.utime - scan.utime) < std::llabs(best->utime - scan.utime)) best = &w;
+      if (best && std::llabs(best->utime - scan.utime) <= 100000) {
+        WheelVelocity wv;
+        wv.v_body = best->linear_velocity;
+        for (int i = 0; i < 3; ++i) wv.sigma[i] = std::sqrt(std::max(best->velocity_variance[i], 1e-6));
+        wheel = wv;
+      }
+    }
+    const PredictionResult pr = predictState(T_.linear(), T_.translation(), v_, pre, gravity_, wheel);
+    T_pred.linear() = Eigen::Quaterniond(pr.R).normalized().toRotationMatrix();
+    T_pred.translation() = pr.p;
+    v_pred = pr.v;
     res.imu_prediction = true;
+    res.wheel_prediction = pr.used_wheel;
   } else if (have_prev_ && dt > 0) {
     // Constant velocity: the body twist estimated so far, over this interval.
     T_pred = T_ * twistExp(twist_ * dt);

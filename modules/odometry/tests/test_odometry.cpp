@@ -70,6 +70,35 @@ TEST(Preintegration, MatchesTheExactTrajectoryAndItsBiasJacobians) {
   EXPECT_LT((pre.covariance() - pre.covariance().transpose()).norm(), 1e-12);
 }
 
+TEST(Prediction, WheelOdometryCorrectsAWrongVelocity) {
+  // One scan interval of the demo route in motion; the previous velocity is 0.3 m/s wrong.
+  auto sp = sim::ScenarioParams::preset("demo");
+  sp.world.trees_per_ha = sp.world.bushes_per_ha = 0;
+  sim::Simulator s(sp);
+  const auto& traj = s.trajectory();
+  const double t0 = traj.startTime() + 25, dt = 1.0 / 200, g = 9.80665;
+  Preintegration pre(Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero());
+  for (int k = 0; k < 20; ++k) {
+    const auto a = sim::ImuSim::ideal(traj, t0 + k * dt, g), b = sim::ImuSim::ideal(traj, t0 + (k + 1) * dt, g);
+    pre.integrate(0.5 * (a.angular_velocity + b.angular_velocity), 0.5 * (a.specific_force + b.specific_force), dt);
+  }
+  const auto st0 = traj.at(t0), st1 = traj.at(t0 + 20 * dt);
+  const Eigen::Vector3d v_wrong = st0.v_world + Eigen::Vector3d(0.3, -0.2, 0);
+  const auto imu_only = predictState(st0.T_world_body.linear(), st0.T_world_body.translation(), v_wrong, pre, g, std::nullopt);
+  WheelVelocity w;
+  w.v_body = st1.T_world_body.linear().transpose() * st1.v_world;
+  w.sigma = Eigen::Vector3d(0.02, 0.02, 0.02);
+  const auto fused = predictState(st0.T_world_body.linear(), st0.T_world_body.translation(), v_wrong, pre, g, w);
+  EXPECT_FALSE(imu_only.used_wheel);
+  EXPECT_TRUE(fused.used_wheel);
+  EXPECT_GT((imu_only.v - st1.v_world).norm(), 0.3);  // the error carries over
+  EXPECT_LT((fused.v - st1.v_world).norm(), 0.05);    // the wheels fix it
+  EXPECT_LT((fused.p - st1.T_world_body.translation()).norm(), (imu_only.p - st1.T_world_body.translation()).norm());
+  // With the true previous velocity and no wheels the prediction is the exact motion.
+  const auto exact = predictState(st0.T_world_body.linear(), st0.T_world_body.translation(), st0.v_world, pre, g, std::nullopt);
+  EXPECT_LT((exact.p - st1.T_world_body.translation()).norm(), 1e-3);
+}
+
 TEST(Deskew, RotatingSweepOfAWallBecomesStraight) {
   // Turning at 60 deg/s in front of a wall at x = 15: a sweep is smeared over 6 deg; with the
   // body motion de-skewing puts every wall point back on the plane.

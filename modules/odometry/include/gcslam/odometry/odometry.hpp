@@ -10,6 +10,7 @@
 #include "gcslam/common/types.hpp"
 #include "gcslam/odometry/features.hpp"
 #include "gcslam/odometry/local_map.hpp"
+#include "gcslam/odometry/prediction.hpp"
 #include "gcslam/odometry/preintegration.hpp"
 #include "gcslam/odometry/registration.hpp"
 
@@ -29,6 +30,7 @@ struct Params {
   double keyframe_distance_m = 1.0, keyframe_angle_deg = 10.0, keyframe_time_s = 2.0;
   double keyframe_cloud_voxel_m = 0.3;  ///< [m] of the cloud published with a keyframe
   double velocity_gain = 0.5;      ///< share of the matching correction taken into the velocity
+  bool use_wheel = true;           ///< fuse wheel odometry into the prediction (with a fast IMU)
 
   static Params fromYaml(const config::Section& s);
 };
@@ -48,7 +50,7 @@ struct Result {
   Eigen::Vector3d v_body = Eigen::Vector3d::Zero(), w_body = Eigen::Vector3d::Zero();
   Eigen::Matrix<double, 6, 6> covariance = Eigen::Matrix<double, 6, 6>::Identity();
   Health health = Health::Ok;
-  bool degenerate = false, imu_prediction = false;
+  bool degenerate = false, imu_prediction = false, wheel_prediction = false;
   int edges = 0, planes = 0;
   double rms_residual_m = 0;
   double deskew_ms = 0, features_ms = 0, registration_ms = 0, map_ms = 0;  ///< [ms] where the time went
