@@ -122,7 +122,7 @@ std::vector<Result> Odometry::flush() { return drain(false, true); }
 std::vector<Result> Odometry::drain(bool force_older, bool force_all) {
   std::vector<Result> out;
   while (!pending_.empty()) {
-    const LidarScan& s = pending_.front();
+    LidarScan& s = pending_.front();
     const int64_t end = s.utime + secondsToUtime(s.sweep_duration);
     const bool older = force_older && pending_.size() > 1;
     // With a fast IMU, wait for it to cover the sweep (de-skewing and prediction need it).
@@ -162,11 +162,10 @@ void Odometry::initialise() {
   gravity_ = f.norm();
   const double roll = std::atan2(f.y(), f.z());
   const double pitch = std::atan2(-f.x(), std::hypot(f.y(), f.z()));
-  R0_ = rotationYpr(0, pitch, roll);
   // A static start also gives the gyro bias.
   const bool is_static = n >= 10 && w.norm() < 0.02 && std::sqrt(wvar) < 0.01 && std::sqrt(fvar) < 0.2;
   if (is_static) bg_ = w;
-  T_.linear() = R0_;
+  T_.linear() = rotationYpr(0, pitch, roll);
 }
 
 Eigen::Matrix3d Odometry::integrateGyro(double t0, double t1) const {
@@ -182,7 +181,7 @@ Eigen::Matrix3d Odometry::integrateGyro(double t0, double t1) const {
   return R;
 }
 
-Result Odometry::process(const LidarScan& scan) {
+Result Odometry::process(LidarScan& scan) {
   const auto t_start = std::chrono::steady_clock::now();
   Result res;
   res.utime = scan.utime;
@@ -230,7 +229,7 @@ Result Odometry::process(const LidarScan& scan) {
   auto t_stage = Clock::now();
   // 2. De-skew every point to the sweep start, in the LiDAR frame at that time.
   const Eigen::Isometry3d& T_bl = scan.T_body_lidar;
-  std::vector<LidarPoint> pts = scan.points;
+  std::vector<LidarPoint>& pts = scan.points;  // the pending scan is dropped after this
   if (p_.deskew && scan.sweep_duration > 0) {
     // Body motion over the sweep: rotation from the gyro (fast IMU) or the constant-velocity
     // model, translation from the velocity; interpolated per point on 16 knots.

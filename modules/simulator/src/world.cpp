@@ -150,7 +150,7 @@ struct World::Impl {
     if (scene) rtcReleaseScene(scene);
     if (device) rtcReleaseDevice(device);
   }
-  void addMesh(const Mesh& m, Material mat, size_t& tris) {
+  void addMesh(const Mesh& m, Material mat) {
     if (m.i.empty()) return;
     RTCGeometry g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
     auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
@@ -162,10 +162,9 @@ struct World::Impl {
     rtcCommitGeometry(g);
     material_of[rtcAttachGeometry(scene, g)] = mat;
     rtcReleaseGeometry(g);
-    tris += m.i.size() / 3;
   }
   /// Spheres (x y z r) or, with `curves`, cylinders as pairs of (x y z r) end points.
-  void addRound(const std::vector<float>& xyzr, Material mat, bool curves, size_t& prims) {
+  void addRound(const std::vector<float>& xyzr, Material mat, bool curves) {
     if (xyzr.empty()) return;
     const size_t nv = xyzr.size() / 4;
     RTCGeometry g = rtcNewGeometry(device, curves ? RTC_GEOMETRY_TYPE_ROUND_LINEAR_CURVE
@@ -181,7 +180,6 @@ struct World::Impl {
     rtcCommitGeometry(g);
     material_of[rtcAttachGeometry(scene, g)] = mat;
     rtcReleaseGeometry(g);
-    prims += curves ? nv / 2 : nv;
   }
 };
 
@@ -217,7 +215,7 @@ World::World(const WorldParams& p, const std::vector<Eigen::Vector2d>& route, ui
       const uint32_t a = j * nx + i;
       ground.quad(a, a + 1, a + nx + 1, a + nx);
     }
-  impl_->addMesh(ground, Material::Ground, triangles_);
+  impl_->addMesh(ground, Material::Ground);
 
   Mesh buildings, cars, fences;
   std::vector<float> trunks, poles, foliage, plants;
@@ -315,15 +313,15 @@ World::World(const WorldParams& p, const std::vector<Eigen::Vector2d>& route, ui
   for (const auto& b : extra) {
     Mesh m;
     m.aabb(b.min, b.max);
-    impl_->addMesh(m, b.material, triangles_);
+    impl_->addMesh(m, b.material);
   }
-  impl_->addMesh(buildings, Material::Building, triangles_);
-  impl_->addMesh(cars, Material::Metal, triangles_);
-  impl_->addMesh(fences, Material::Fence, triangles_);
-  impl_->addRound(trunks, Material::Trunk, true, primitives_);
-  impl_->addRound(poles, Material::Pole, true, primitives_);
-  impl_->addRound(foliage, Material::Foliage, false, primitives_);
-  impl_->addRound(plants, Material::Plant, false, primitives_);
+  impl_->addMesh(buildings, Material::Building);
+  impl_->addMesh(cars, Material::Metal);
+  impl_->addMesh(fences, Material::Fence);
+  impl_->addRound(trunks, Material::Trunk, true);
+  impl_->addRound(poles, Material::Pole, true);
+  impl_->addRound(foliage, Material::Foliage, false);
+  impl_->addRound(plants, Material::Plant, false);
   rtcCommitScene(impl_->scene);
   for (const auto& [id, m] : impl_->material_of) {
     if (id >= impl_->material_by_id.size()) impl_->material_by_id.resize(id + 1, Material::Ground);

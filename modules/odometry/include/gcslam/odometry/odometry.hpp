@@ -76,7 +76,7 @@ class Odometry {
 
  private:
   std::vector<Result> drain(bool force_all_but_newest, bool force_all);
-  Result process(const LidarScan& scan);
+  Result process(LidarScan& scan);  ///< de-skews the scan's points in place
   bool imuFast() const;
   void initialise();
   Eigen::Matrix3d integrateGyro(double t0, double t1) const;
@@ -88,7 +88,6 @@ class Odometry {
   bool initialised_ = false, have_prev_ = false;
   double gravity_ = 9.80665;
   Eigen::Vector3d bg_ = Eigen::Vector3d::Zero(), ba_ = Eigen::Vector3d::Zero();
-  Eigen::Matrix3d R0_ = Eigen::Matrix3d::Identity();
   Eigen::Isometry3d T_ = Eigen::Isometry3d::Identity();
   Eigen::Matrix<double, 6, 1> twist_ = Eigen::Matrix<double, 6, 1>::Zero();  ///< body (v, w), constant-velocity mode
   Eigen::Vector3d v_ = Eigen::Vector3d::Zero();

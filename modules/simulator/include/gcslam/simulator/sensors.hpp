@@ -83,7 +83,6 @@ class LidarSim {
   LidarScan scan(const World& world, const SplineTrajectory& traj, double t0, int64_t utime0);
   const Eigen::Isometry3d& nominalExtrinsic() const { return T_nominal_; }
   const Eigen::Isometry3d& trueExtrinsic() const { return T_true_; }
-  const BeamLayout& layout() const { return layout_; }
   int64_t raysCast() const { return rays_; }
 
  private:

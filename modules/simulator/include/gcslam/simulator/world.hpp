@@ -74,14 +74,10 @@ class World {
   double distanceToCanopy(double x, double y) const;
   double distanceToBuilding(double x, double y) const;
 
-  size_t triangleCount() const { return triangles_; }
-  size_t primitiveCount() const { return primitives_; }
-
  private:
   struct Impl;
   std::unique_ptr<Impl> impl_;
   Terrain terrain_;
-  size_t triangles_ = 0, primitives_ = 0;
 };
 
 /// A world holding only the given boxes and a flat ground at z = ground_z (for tests).
