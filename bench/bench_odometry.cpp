@@ -1,6 +1,8 @@
 // Odometry speed and accuracy: the core alone over a preloaded input (so that decoding never
 // competes with it for the second core), per-stage medians, p99, and the errors against the
-// input's ground truth. Usage: bench_odometry [KITTI_DRIVE | sim:SCENARIO[?duration=S]] [--set key=value]...
+// input's ground truth. Usage:
+//   bench_odometry [KITTI_DRIVE | sim:SCENARIO[?duration=S]] [--set key=value]... [--tum FILE]
+// --tum writes the estimate to FILE and the ground truth to FILE.gt (TUM format).
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -9,6 +11,7 @@
 
 #include "data_dir.hpp"
 #include "gcslam/common/config.hpp"
+#include "gcslam/common/trajectory.hpp"
 #include "gcslam/eval/evaluation.hpp"
 #include "gcslam/eval/resources.hpp"
 #include "gcslam/io/kitti.hpp"
@@ -28,8 +31,10 @@ double pct(std::vector<double> v, double p) {
 int main(int argc, char** argv) {
   std::string input = testdata::kittiDrive0013().string();
   config::Config cfg;
+  std::string tum_out;
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--set") && i + 1 < argc) cfg.applyOverride(argv[++i]);
+    else if (!std::strcmp(argv[i], "--tum") && i + 1 < argc) tum_out = argv[++i];
     else input = argv[i];
   }
   std::unique_ptr<io::EventSource> src;
@@ -71,6 +76,10 @@ int main(int argc, char** argv) {
   take(odo.flush());
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const auto res = mon.finish();
+  if (!tum_out.empty()) {
+    writeTum(tum_out, est);
+    if (gt) writeTum(tum_out + ".gt", *gt);
+  }
   std::printf("%s: %zu scans in %.1f s\n", src->describe().c_str(), total.size(), wall);
   std::printf("  per scan [ms]: median %.1f  p99 %.1f  max %.1f  (median de-skew %.1f, features %.1f, "
               "matching %.1f, map %.1f)\n",

@@ -409,17 +409,21 @@ std::optional<SensorEvent> KittiSource::next() {
 
 StampedPose interpolatePose(const std::vector<StampedPose>& traj, int64_t utime) {
   if (traj.empty()) throw std::invalid_argument("interpolatePose: empty trajectory");
+  if (traj.size() == 1) return {utime, traj.front().T};
   auto it = std::lower_bound(traj.begin(), traj.end(), utime,
                              [](const StampedPose& p, int64_t t) { return p.utime < t; });
-  if (it == traj.begin()) return {utime, traj.front().T};
-  if (it == traj.end()) return {utime, traj.back().T};
-  const StampedPose& b = *it;
-  const StampedPose& a = *(it - 1);
-  const double f = b.utime > a.utime ? double(utime - a.utime) / double(b.utime - a.utime) : 0.0;
+  // The pair around `utime`, or the first or last pair when it lies outside (extrapolated by
+  // at most one of that pair's intervals, constant velocity; clamped beyond).
+  const auto b = it == traj.begin() ? traj.begin() + 1 : it == traj.end() ? traj.end() - 1 : it;
+  const auto a = b - 1;
+  const double span = static_cast<double>(b->utime - a->utime);
+  double f = span > 0 ? static_cast<double>(utime - a->utime) / span : 0.0;
+  f = std::clamp(f, -1.0, 2.0);
   StampedPose out;
   out.utime = utime;
-  out.T.translation() = (1 - f) * a.T.translation() + f * b.T.translation();
-  out.T.linear() = Eigen::Quaterniond(a.T.linear()).slerp(f, Eigen::Quaterniond(b.T.linear())).toRotationMatrix();
+  out.T.translation() = (1 - f) * a->T.translation() + f * b->T.translation();
+  const Eigen::AngleAxisd d(a->T.linear().transpose() * b->T.linear());
+  out.T.linear() = a->T.linear() * Eigen::AngleAxisd(f * d.angle(), d.axis()).toRotationMatrix();
   return out;
 }
 

@@ -133,7 +133,9 @@ TEST(Kitti, GroundTruthAtScanTimes) {
   ASSERT_TRUE(gt.has_value());
   ASSERT_EQ(gt->size(), 144u);
   for (size_t i = 0; i < gt->size(); ++i) EXPECT_EQ((*gt)[i].utime, src.drive().scanStartUtime(i));
-  EXPECT_NEAR(pathLength(*gt), 171.0, 3.0);  // slightly shorter: scans start 70 ms before OXTS
+  // The first scan starts 70 ms before the first OXTS record: extrapolated, not clamped.
+  EXPECT_NEAR(pathLength(*gt), 172.9, 1.0);
+  EXPECT_GT(((*gt)[1].T.translation() - (*gt)[0].T.translation()).norm(), 0.9);
   // Interpolation itself: halfway between two poses.
   std::vector<StampedPose> t(2);
   t[0].utime = 0;
@@ -143,6 +145,13 @@ TEST(Kitti, GroundTruthAtScanTimes) {
   const auto m = io::interpolatePose(t, 50);
   EXPECT_NEAR(m.T.translation().x(), 1.0, 1e-12);
   EXPECT_NEAR(Eigen::AngleAxisd(m.T.linear()).angle(), 0.2, 1e-12);
+  // Extrapolated by up to one interval at either end, clamped beyond.
+  const auto before = io::interpolatePose(t, -50);
+  EXPECT_NEAR(before.T.translation().x(), -1.0, 1e-12);
+  EXPECT_NEAR(Eigen::AngleAxisd(before.T.linear()).angle(), 0.2, 1e-12);
+  EXPECT_NEAR(io::interpolatePose(t, 150).T.translation().x(), 3.0, 1e-12);
+  EXPECT_NEAR(io::interpolatePose(t, -500).T.translation().x(), -2.0, 1e-12);
+  EXPECT_NEAR(io::interpolatePose(t, 900).T.translation().x(), 4.0, 1e-12);
 }
 
 TEST(Kitti, VerticalAngleCorrectionRaisesEveryPoint) {

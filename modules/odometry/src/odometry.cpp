@@ -129,6 +129,13 @@ std::vector<Result> Odometry::drain(bool force_older, bool force_all) {
     const bool ready = !imuFast() || (!imu_.empty() && imu_.back().utime >= end);
     if (!(ready || older || force_all)) break;
     if (!initialised_) initialise();
+    // The motion at the start is unknown (a moving start, or KITTI without a fast IMU): wait
+    // for the second scan and estimate it from the first two before de-skewing either.
+    if (!bootstrapped_) {
+      if (pending_.size() < 2 && !force_all) break;
+      if (pending_.size() >= 2) bootstrap(pending_[0], pending_[1]);
+      bootstrapped_ = true;
+    }
     out.push_back(process(s));
     pending_.pop_front();
   }
@@ -179,6 +186,45 @@ Eigen::Matrix3d Odometry::integrateGyro(double t0, double t1) const {
     R = R * expSO3(w * (hi - lo));
   }
   return R;
+}
+
+Features Odometry::bodyFeatures(const std::vector<LidarPoint>& pts, const LidarScan& scan) const {
+  Features f = extractFeatures(pts, scan.num_rings, p_.features);
+  const Eigen::Matrix3f Rbl = scan.T_body_lidar.linear().cast<float>();
+  const Eigen::Vector3f tbl = scan.T_body_lidar.translation().cast<float>();
+  for (auto& x : f.edges) x = Rbl * x + tbl;
+  for (auto& x : f.planes) x = Rbl * x + tbl;
+  f.edges = voxelDownsample(f.edges, p_.scan_edge_voxel_m);
+  f.planes = voxelDownsample(f.planes, p_.scan_plane_voxel_m);
+  return f;
+}
+
+void Odometry::bootstrap(const LidarScan& first, const LidarScan& second) {
+  // The second scan registered against the first, both de-skewed for rotation only (the gyro
+  // with a fast IMU, nothing otherwise): the body motion between them gives the initial
+  // twist (and velocity), taken whole since there is no earlier estimate to blend with.
+  const double dt = utimeToSeconds(second.utime - first.utime);
+  if (dt <= 0 || dt > 1.0) return;
+  const bool fast = imuFast();
+  auto rotationOnly = [&](const LidarScan& s) {
+    std::vector<LidarPoint> pts = s.points;
+    if (p_.deskew && fast && s.sweep_duration > 0) {
+      Eigen::Isometry3d d = Eigen::Isometry3d::Identity();
+      const double t0 = utimeToSeconds(s.utime);
+      d.linear() = integrateGyro(t0, t0 + s.sweep_duration);
+      deskew(pts, s.T_body_lidar, d, s.sweep_duration);
+    }
+    return bodyFeatures(pts, s);
+  };
+  const Features f0 = rotationOnly(first), f1 = rotationOnly(second);
+  LocalMap map(1, p_.map_edge_voxel_m, p_.map_plane_voxel_m);
+  map.add(T_, f0.edges, f0.planes);
+  Eigen::Isometry3d init = T_;
+  if (fast) init.linear() = T_.linear() * integrateGyro(utimeToSeconds(first.utime), utimeToSeconds(second.utime));
+  const RegistrationResult r = registerScan(f1, map, init, p_.registration);
+  if (r.edges_used + r.planes_used < 50) return;  // too little overlap: start from rest
+  twist_ = twistLog(T_.inverse() * r.T) / dt;
+  v_ = T_.linear() * twist_.head<3>();
 }
 
 Result Odometry::process(LidarScan& scan) {
@@ -238,21 +284,15 @@ Result Odometry::process(LidarScan& scan) {
     if (fast) {
       d_sweep.linear() = integrateGyro(t_cur, t_cur + sweep);
       d_sweep.translation() = T_pred.linear().transpose() * v_pred * sweep;
-    } else if (have_prev_) {
-      d_sweep = twistExp(twist_ * sweep);
+    } else {
+      d_sweep = twistExp(twist_ * sweep);  // zero until the bootstrap or the first match
     }
     deskew(pts, T_bl, d_sweep, sweep);
   }
   res.deskew_ms = ms(t_stage);
   t_stage = Clock::now();
   // 3. Features, moved into the body frame.
-  Features f = extractFeatures(pts, scan.num_rings, p_.features);
-  const Eigen::Matrix3f Rbl = T_bl.linear().cast<float>();
-  const Eigen::Vector3f tbl = T_bl.translation().cast<float>();
-  for (auto& x : f.edges) x = Rbl * x + tbl;
-  for (auto& x : f.planes) x = Rbl * x + tbl;
-  f.edges = voxelDownsample(f.edges, p_.scan_edge_voxel_m);
-  f.planes = voxelDownsample(f.planes, p_.scan_plane_voxel_m);
+  const Features f = bodyFeatures(pts, scan);
   res.edges = static_cast<int>(f.edges.size());
   res.planes = static_cast<int>(f.planes.size());
   res.features_ms = ms(t_stage);
@@ -305,6 +345,8 @@ Result Odometry::process(LidarScan& scan) {
     kf.rel_covariance = res.covariance;
     std::vector<Eigen::Vector3f> cloud;
     cloud.reserve(pts.size());
+    const Eigen::Matrix3f Rbl = T_bl.linear().cast<float>();
+    const Eigen::Vector3f tbl = T_bl.translation().cast<float>();
     for (const auto& q : pts) cloud.push_back(Rbl * Eigen::Vector3f(q.x, q.y, q.z) + tbl);
     kf.cloud = voxelDownsample(cloud, p_.keyframe_cloud_voxel_m);
     res.keyframe = std::move(kf);

@@ -225,4 +225,9 @@ TEST(Odometry, KittiDrive0013) {
   EXPECT_LT(e.ate.stats.rmse, 0.6);
   EXPECT_LT(e.kitti.t_rel_pct, 2.0);
   EXPECT_LT(end_err / e.path_length_m, 0.02);
+  // The car is moving at 12 m/s from the first scan: the bootstrap (the second scan registered
+  // against the first) gives the first step its length; without it the start is 0.8 m of 1.2.
+  const double step_est = (est[1].T.translation() - est[0].T.translation()).norm();
+  const double step_gt = (gt[1].T.translation() - gt[0].T.translation()).norm();
+  EXPECT_NEAR(step_est, step_gt, 0.05 * step_gt);
 }

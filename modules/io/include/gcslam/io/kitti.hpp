@@ -70,7 +70,9 @@ class KittiDrive {
 void correctVerticalAngle(std::vector<LidarPoint>& points, double angle_rad);
 
 /// Pose at `utime` between the samples of `traj` (sorted by time): linear in position, slerp in
-/// rotation; clamped to the ends.
+/// rotation. Outside the samples it extrapolates the first or last interval at constant velocity
+/// for at most one interval (KITTI's first scan starts ~70 ms before the first OXTS record), and
+/// clamps beyond that.
 StampedPose interpolatePose(const std::vector<StampedPose>& traj, int64_t utime);
 
 /// Assigns t (from azimuth) and ring to points in KITTI storage order. Exposed for tests.

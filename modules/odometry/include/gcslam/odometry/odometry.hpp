@@ -80,12 +80,16 @@ class Odometry {
   bool imuFast() const;
   void initialise();
   Eigen::Matrix3d integrateGyro(double t0, double t1) const;
+  /// Features of de-skewed points, in the body frame, downsampled.
+  Features bodyFeatures(const std::vector<LidarPoint>& pts, const LidarScan& scan) const;
+  /// Initial twist and velocity from registering the second scan against the first.
+  void bootstrap(const LidarScan& first, const LidarScan& second);
 
   Params p_;
   std::deque<ImuSample> imu_;
   std::deque<WheelOdom> wheel_;
   std::deque<LidarScan> pending_;
-  bool initialised_ = false, have_prev_ = false;
+  bool initialised_ = false, have_prev_ = false, bootstrapped_ = false;
   double gravity_ = 9.80665;
   Eigen::Vector3d bg_ = Eigen::Vector3d::Zero(), ba_ = Eigen::Vector3d::Zero();
   Eigen::Isometry3d T_ = Eigen::Isometry3d::Identity();
