@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <optional>
 
 #include "gcslam/common/se3.hpp"
 #include "gcslam/common/time.hpp"
@@ -18,7 +19,8 @@ Params Params::fromYaml(const config::Section& s) {
       .get("map_plane_voxel_m", p.map_plane_voxel_m).get("keyframe_distance_m", p.keyframe_distance_m)
       .get("keyframe_angle_deg", p.keyframe_angle_deg).get("keyframe_time_s", p.keyframe_time_s)
       .get("keyframe_cloud_voxel_m", p.keyframe_cloud_voxel_m).get("velocity_gain", p.velocity_gain)
-      .get("use_wheel", p.use_wheel);
+      .get("use_wheel", p.use_wheel).get("gyro_bias_sigma", p.gyro_bias_sigma)
+      .get("gyro_bias_walk", p.gyro_bias_walk).get("estimate_gyro_bias", p.estimate_gyro_bias);
   const auto f = s.sub("features");
   f.get("sectors", p.features.sectors).get("edges_per_sector", p.features.edges_per_sector)
       .get("edge_threshold", p.features.edge_threshold).get("plane_threshold", p.features.plane_threshold)
@@ -37,6 +39,8 @@ Params Params::fromYaml(const config::Section& s) {
   if (p.velocity_gain <= 0 || p.velocity_gain > 1)
     throw config::ConfigError(s.path() + ".velocity_gain must be in (0, 1]");
   if (p.map_keyframes < 1) throw config::ConfigError(s.path() + ".map_keyframes must be >= 1");
+  if (p.gyro_bias_sigma <= 0 || p.gyro_bias_walk < 0)
+    throw config::ConfigError(s.path() + ".gyro_bias_sigma must be > 0 and gyro_bias_walk >= 0");
   return p;
 }
 
@@ -171,7 +175,12 @@ void Odometry::initialise() {
   const double pitch = std::atan2(-f.x(), std::hypot(f.y(), f.z()));
   // A static start also gives the gyro bias.
   const bool is_static = n >= 10 && w.norm() < 0.02 && std::sqrt(wvar) < 0.01 && std::sqrt(fvar) < 0.2;
-  if (is_static) bg_ = w;
+  // Its uncertainty: the sample variance over n samples, or the turn-on prior otherwise.
+  Pbg_ = Eigen::Matrix3d::Identity() * p_.gyro_bias_sigma * p_.gyro_bias_sigma;
+  if (is_static) {
+    bg_ = w;
+    Pbg_ = Eigen::Matrix3d::Identity() * std::max(wvar / 3 / n, 1e-10);
+  }
   T_.linear() = rotationYpr(0, pitch, roll);
 }
 
@@ -227,6 +236,30 @@ void Odometry::bootstrap(const LidarScan& first, const LidarScan& second) {
   v_ = T_.linear() * twist_.head<3>();
 }
 
+void Odometry::updateGyroBias(const Preintegration& pre, const Eigen::Matrix3d& dR_matched,
+                              const Eigen::Matrix3d& match_cov) {
+  // A Kalman update of the bias alone (loosely coupled): the matched rotation increment is the
+  // measurement, the pre-integrated one corrected to first order its model (Forster eq. (44)):
+  //   r = Log(dR(bg)^T dR_matched) = J_bg dbg + noise,
+  // noise = the pre-integration's rotation covariance + the matching covariance of this pose
+  // and, as much again, of the previous one (3e-4 rad floor: matching errors are correlated
+  // through the map, the Hessian is optimistic). Random walk between scans; an innovation
+  // beyond the 99.9 % chi-square gate (a bad match) is not used.
+  const double dt = pre.dt();
+  Pbg_ += Eigen::Matrix3d::Identity() * p_.gyro_bias_walk * p_.gyro_bias_walk * dt;
+  const Eigen::Vector3d r = logSO3(pre.dR().transpose() * dR_matched);
+  const Eigen::Matrix3d& H = pre.dRdBg();
+  const Eigen::Matrix3d Rm = pre.covariance().topLeftCorner<3, 3>() + 2 * match_cov +
+                             Eigen::Matrix3d::Identity() * 9e-8;
+  const Eigen::Matrix3d S = H * Pbg_ * H.transpose() + Rm;
+  const Eigen::Matrix3d Sinv = S.inverse();
+  if (r.dot(Sinv * r) > 16.27) return;
+  const Eigen::Matrix3d K = Pbg_ * H.transpose() * Sinv;
+  bg_ += K * r;
+  Pbg_ = (Eigen::Matrix3d::Identity() - K * H) * Pbg_;
+  Pbg_ = 0.5 * (Pbg_ + Pbg_.transpose());
+}
+
 Result Odometry::process(LidarScan& scan) {
   const auto t_start = std::chrono::steady_clock::now();
   Result res;
@@ -237,8 +270,9 @@ Result Odometry::process(LidarScan& scan) {
   Eigen::Isometry3d T_pred = T_;
   Eigen::Vector3d v_pred = v_;
   const double dt = have_prev_ ? utimeToSeconds(scan.utime - t_prev_) : 0.0;
+  std::optional<Preintegration> pre_opt;
   if (have_prev_ && fast && dt > 0) {
-    Preintegration pre(bg_, ba_, p_.imu_noise);
+    Preintegration& pre = pre_opt.emplace(bg_, ba_, p_.imu_noise);
     const double t_prev = utimeToSeconds(t_prev_);
     for (size_t i = 0; i + 1 < imu_.size(); ++i) {
       const double a = utimeToSeconds(imu_[i].utime), b = utimeToSeconds(imu_[i + 1].utime);
@@ -309,6 +343,10 @@ Result Odometry::process(LidarScan& scan) {
     if (res.health == Health::Lost) T = T_pred;
   }
   res.registration_ms = ms(t_stage);
+  // 4b. Gyro bias from the matched rotation (see updateGyroBias).
+  if (pre_opt && p_.estimate_gyro_bias && res.health != Health::Lost && !res.degenerate)
+    updateGyroBias(*pre_opt, T_.linear().transpose() * T.linear(), res.covariance.bottomRightCorner<3, 3>());
+  res.gyro_bias = bg_;
   // 5. State update (loosely coupled: the matched pose is final, the IMU only predicts).
   // The de-skewing uses these velocities and a wrong velocity shifts the de-skewed cloud, which
   // the matching then moves the pose against: taking the whole correction into the velocity

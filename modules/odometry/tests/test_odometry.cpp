@@ -2,6 +2,7 @@
 
 #include <Eigen/Eigenvalues>
 #include <cmath>
+#include <cstdio>
 
 #include "data_dir.hpp"
 #include "gcslam/common/se3.hpp"
@@ -209,6 +210,53 @@ TEST(Odometry, SimulatedDemoLoopDriftsLittle) {
   EXPECT_LT(e.ate.stats.rmse, 0.10);
   EXPECT_LT(e.kitti.t_rel_pct, 0.5);
   EXPECT_LT(e.z.abs_err.max, 0.10);
+}
+
+// A gyro bias that appears after the static start (a temperature step): the initial static
+// estimate misses it, the update from the matched rotations has to find it.
+TEST(Odometry, GyroBiasStepIsEstimatedFromTheMatchedRotations) {
+  auto sp = sim::ScenarioParams::preset("demo");
+  sp.duration_s = 40;
+  sp.imu.gyro_turn_on_bias = 0;
+  sp.imu.gyro_bias_rw = 0;
+  const Eigen::Vector3d step(0.002, -0.003, 0.006);  // [rad/s], 0.38 deg/s in all
+  auto run = [&](bool estimate, std::vector<StampedPose>* est) {
+    sim::Simulator s(sp);
+    Params p;
+    p.estimate_gyro_bias = estimate;
+    Odometry odo(p);
+    Eigen::Vector3d last = Eigen::Vector3d::Zero();
+    auto take = [&](const std::vector<Result>& rs) {
+      for (const auto& r : rs) {
+        est->push_back({r.utime, r.T_odom_body});
+        last = r.gyro_bias;
+      }
+    };
+    int64_t t0 = -1;
+    while (auto e = s.next()) {
+      if (auto* sc = std::get_if<LidarScan>(&*e)) take(odo.addScan(*sc));
+      else if (auto* w = std::get_if<WheelOdom>(&*e)) take(odo.addWheel(*w));
+      else if (auto* i = std::get_if<ImuSample>(&*e)) {
+        if (t0 < 0) t0 = i->utime;
+        ImuSample m = *i;
+        if (m.utime - t0 > 3'000'000) m.angular_velocity += step;
+        take(odo.addImu(m));
+      }
+    }
+    take(odo.flush());
+    return last;
+  };
+  std::vector<StampedPose> with, without;
+  const Eigen::Vector3d bg = run(true, &with), bg_off = run(false, &without);
+  EXPECT_LT((bg - step).norm(), 0.25 * step.norm()) << "estimate " << bg.transpose();
+  EXPECT_LT(bg_off.norm(), 1e-3);  // the static start saw no bias
+  eval::EvalOptions o;
+  o.segments = {20, 40};
+  const auto gt = *sim::Simulator(sp).groundTruth();
+  const auto e_with = eval::evaluate(gt, with, false, o), e_without = eval::evaluate(gt, without, false, o);
+  EXPECT_LT(e_with.ate.stats.rmse, 0.10);
+  std::printf("gyro bias estimate %.4f %.4f %.4f rad/s (true %.4f %.4f %.4f); ATE %.3f m (%.3f m without)\n",
+              bg.x(), bg.y(), bg.z(), step.x(), step.y(), step.z(), e_with.ate.stats.rmse, e_without.ate.stats.rmse);
 }
 
 TEST(Odometry, KittiDrive0013) {

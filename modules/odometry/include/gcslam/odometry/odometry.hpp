@@ -31,6 +31,9 @@ struct Params {
   double keyframe_cloud_voxel_m = 0.3;  ///< [m] of the cloud published with a keyframe
   double velocity_gain = 0.5;      ///< share of the matching correction taken into the velocity
   bool use_wheel = true;           ///< fuse wheel odometry into the prediction (with a fast IMU)
+  bool estimate_gyro_bias = true;  ///< update the gyro bias from the matched rotations (fast IMU)
+  double gyro_bias_sigma = 3.5e-3; ///< [rad/s] prior when the start is not static (0.2 deg/s)
+  double gyro_bias_walk = 1e-4;    ///< [rad/s/sqrt(s)] random walk of the gyro bias
 
   static Params fromYaml(const config::Section& s);
 };
@@ -53,6 +56,7 @@ struct Result {
   bool degenerate = false, imu_prediction = false, wheel_prediction = false;
   int edges = 0, planes = 0;
   double rms_residual_m = 0;
+  Eigen::Vector3d gyro_bias = Eigen::Vector3d::Zero();  ///< [rad/s] estimate after this scan
   double deskew_ms = 0, features_ms = 0, registration_ms = 0, map_ms = 0;  ///< [ms] where the time went
   double total_ms = 0;  ///< [ms] the whole scan
   std::optional<Keyframe> keyframe;
@@ -82,6 +86,8 @@ class Odometry {
   Eigen::Matrix3d integrateGyro(double t0, double t1) const;
   /// Features of de-skewed points, in the body frame, downsampled.
   Features bodyFeatures(const std::vector<LidarPoint>& pts, const LidarScan& scan) const;
+  void updateGyroBias(const Preintegration& pre, const Eigen::Matrix3d& dR_matched,
+                      const Eigen::Matrix3d& match_cov);
   /// Initial twist and velocity from registering the second scan against the first.
   void bootstrap(const LidarScan& first, const LidarScan& second);
 
@@ -92,6 +98,7 @@ class Odometry {
   bool initialised_ = false, have_prev_ = false, bootstrapped_ = false;
   double gravity_ = 9.80665;
   Eigen::Vector3d bg_ = Eigen::Vector3d::Zero(), ba_ = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d Pbg_ = Eigen::Matrix3d::Identity() * 1e-5;  ///< [rad^2/s^2] covariance of bg_
   Eigen::Isometry3d T_ = Eigen::Isometry3d::Identity();
   Eigen::Matrix<double, 6, 1> twist_ = Eigen::Matrix<double, 6, 1>::Zero();  ///< body (v, w), constant-velocity mode
   Eigen::Vector3d v_ = Eigen::Vector3d::Zero();

@@ -39,6 +39,8 @@ class Preintegration {
   const Eigen::Matrix3d& dR() const { return dR_; }
   const Eigen::Vector3d& dV() const { return dV_; }
   const Eigen::Vector3d& dP() const { return dP_; }
+  /// d Log(dR) / d bg: dR(bg_ + d) ~ dR Exp(dRdBg d).
+  const Eigen::Matrix3d& dRdBg() const { return dR_dbg_; }
   /// Covariance of (dR [rad], dV [m/s], dP [m]), 9x9.
   const Eigen::Matrix<double, 9, 9>& covariance() const { return cov_; }
 
