@@ -55,7 +55,7 @@ int main(int argc, char** argv) {
   odometry::Odometry odo(params);
   eval::ResourceMonitor mon;
   std::vector<StampedPose> est;
-  std::vector<double> total, deskew, features, reg, map;
+  std::vector<double> total, deskew, features, reg, search, solve, map, kf, rest;
   auto take = [&](const std::vector<odometry::Result>& rs) {
     for (const auto& r : rs) {
       est.push_back({r.utime, r.T_odom_body});
@@ -63,7 +63,11 @@ int main(int argc, char** argv) {
       deskew.push_back(r.deskew_ms);
       features.push_back(r.features_ms);
       reg.push_back(r.registration_ms);
+      search.push_back(r.search_ms);
+      solve.push_back(r.solve_ms);
       map.push_back(r.map_ms);
+      if (r.keyframe) kf.push_back(r.keyframe_ms);
+      rest.push_back(r.total_ms - r.deskew_ms - r.features_ms - r.registration_ms - r.map_ms - r.keyframe_ms);
       mon.sample();
     }
   };
@@ -82,9 +86,9 @@ int main(int argc, char** argv) {
   }
   std::printf("%s: %zu scans in %.1f s\n", src->describe().c_str(), total.size(), wall);
   std::printf("  per scan [ms]: median %.1f  p99 %.1f  max %.1f  (median de-skew %.1f, features %.1f, "
-              "matching %.1f, map %.1f)\n",
+              "matching %.1f = search %.1f + Ceres %.1f, map %.1f, keyframe cloud %.1f on keyframes, rest %.1f)\n",
               pct(total, 50), pct(total, 99), pct(total, 100), pct(deskew, 50), pct(features, 50),
-              pct(reg, 50), pct(map, 50));
+              pct(reg, 50), pct(search, 50), pct(solve, 50), pct(map, 50), pct(kf, 50), pct(rest, 50));
   std::printf("  CPU %.0f %% of one core over the loop; peak RSS %.0f MiB (includes the preloaded input)\n",
               res.cpu_percent, res.peak_rss_mib);
   if (gt) {

@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numeric>
-#include <unordered_set>
+#include <thread>
 
 namespace gcslam::odometry {
 
@@ -14,36 +14,49 @@ double ringCurvature(const std::vector<Eigen::Vector3f>& ring, size_t i) {
 }
 
 std::vector<Eigen::Vector3f> voxelDownsample(const std::vector<Eigen::Vector3f>& pts, double voxel) {
-  std::unordered_set<int64_t> seen;
-  seen.reserve(pts.size());
+  // Open addressing on the packed voxel key (linear probing, load <= 0.5): a node-based set
+  // allocates per point and took 5-8 ms for a 120k-point KITTI cloud.
   std::vector<Eigen::Vector3f> out;
+  if (pts.empty()) return out;
   out.reserve(pts.size());
+  int bits = 4;
+  while ((size_t{1} << bits) < 2 * pts.size()) ++bits;
+  const size_t cap = size_t{1} << bits;
+  constexpr uint64_t kEmpty = ~uint64_t{0};
+  // Kept per thread: a fresh 2 MB table per call costs more in page faults than the work.
+  thread_local std::vector<uint64_t> table;
+  table.assign(cap, kEmpty);
   const double inv = 1.0 / voxel;
+  uint64_t last = kEmpty;  // neighbours along a ring often share a voxel: skip the table
   for (const auto& p : pts) {
-    const int64_t x = static_cast<int64_t>(std::floor(p.x() * inv)) & 0x1FFFFF;
-    const int64_t y = static_cast<int64_t>(std::floor(p.y() * inv)) & 0x1FFFFF;
-    const int64_t z = static_cast<int64_t>(std::floor(p.z() * inv)) & 0x1FFFFF;
-    if (seen.insert((x << 42) | (y << 21) | z).second) out.push_back(p);
+    const uint64_t x = static_cast<uint64_t>(static_cast<int64_t>(std::floor(p.x() * inv))) & 0x1FFFFF;
+    const uint64_t y = static_cast<uint64_t>(static_cast<int64_t>(std::floor(p.y() * inv))) & 0x1FFFFF;
+    const uint64_t z = static_cast<uint64_t>(static_cast<int64_t>(std::floor(p.z() * inv))) & 0x1FFFFF;
+    const uint64_t key = (x << 42) | (y << 21) | z;  // < 2^63, never kEmpty
+    if (key == last) continue;
+    last = key;
+    // Fibonacci hashing: the top bits of the product depend on every bit of the key.
+    size_t h = static_cast<size_t>((key * 0x9E3779B97F4A7C15ull) >> (64 - bits));
+    while (table[h] != kEmpty && table[h] != key) h = (h + 1) & (cap - 1);
+    if (table[h] == kEmpty) {
+      table[h] = key;
+      out.push_back(p);
+    }
   }
   return out;
 }
 
-Features extractFeatures(const std::vector<LidarPoint>& points, int num_rings, const FeatureParams& p) {
-  Features f;
-  int rings = num_rings;
-  for (const auto& q : points) rings = std::max(rings, q.ring + 1);
-  std::vector<std::vector<size_t>> by_ring(std::max(rings, 1));
-  for (size_t i = 0; i < points.size(); ++i) {
-    const auto& q = points[i];
-    const float r = std::sqrt(q.x * q.x + q.y * q.y + q.z * q.z);
-    if (q.ring < 0 || r < p.min_range_m || r > p.max_range_m) continue;
-    by_ring[q.ring].push_back(i);
-  }
+namespace {
+
+// The features of rings [begin, end) of `by_ring` (point indices per ring), appended to f.
+void ringFeatures(const std::vector<LidarPoint>& points, std::vector<std::vector<size_t>>& by_ring, size_t begin,
+                  size_t end, const FeatureParams& p, Features& f) {
   std::vector<Eigen::Vector3f> ring;
   std::vector<float> range;
   std::vector<double> curv;
   std::vector<char> picked;
-  for (auto& idx : by_ring) {
+  for (size_t r = begin; r < end; ++r) {
+    auto& idx = by_ring[r];
     if (idx.size() < 30) continue;
     std::stable_sort(idx.begin(), idx.end(), [&](size_t a, size_t b) { return points[a].t < points[b].t; });
     const size_t n = idx.size();
@@ -103,6 +116,34 @@ Features extractFeatures(const std::vector<LidarPoint>& points, int num_rings, c
         if (!picked[k] && curv[k] < p.plane_threshold) f.planes.push_back(ring[k]);
     }
   }
+}
+
+}  // namespace
+
+Features extractFeatures(const std::vector<LidarPoint>& points, int num_rings, const FeatureParams& p,
+                         int threads) {
+  int rings = num_rings;
+  for (const auto& q : points) rings = std::max(rings, q.ring + 1);
+  std::vector<std::vector<size_t>> by_ring(std::max(rings, 1));
+  for (size_t i = 0; i < points.size(); ++i) {
+    const auto& q = points[i];
+    const float r = std::sqrt(q.x * q.x + q.y * q.y + q.z * q.z);
+    if (q.ring < 0 || r < p.min_range_m || r > p.max_range_m) continue;
+    by_ring[q.ring].push_back(i);
+  }
+  Features f;
+  if (threads < 2 || by_ring.size() < 2) {
+    ringFeatures(points, by_ring, 0, by_ring.size(), p, f);
+    return f;
+  }
+  // Two halves of the rings, each on its own thread; joined in ring order (deterministic).
+  const size_t half = by_ring.size() / 2;
+  Features upper;
+  std::thread worker([&] { ringFeatures(points, by_ring, half, by_ring.size(), p, upper); });
+  ringFeatures(points, by_ring, 0, half, p, f);
+  worker.join();
+  f.edges.insert(f.edges.end(), upper.edges.begin(), upper.edges.end());
+  f.planes.insert(f.planes.end(), upper.planes.begin(), upper.planes.end());
   return f;
 }
 

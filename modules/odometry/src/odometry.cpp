@@ -14,6 +14,7 @@ Params Params::fromYaml(const config::Section& s) {
   Params p;
   s.get("imu_min_rate_hz", p.imu_min_rate_hz).get("init_duration_s", p.init_duration_s)
       .get("gyro_noise", p.imu_noise.gyro).get("accel_noise", p.imu_noise.accel).get("deskew", p.deskew)
+      .get("threads", p.threads)
       .get("scan_plane_voxel_m", p.scan_plane_voxel_m).get("scan_edge_voxel_m", p.scan_edge_voxel_m)
       .get("map_keyframes", p.map_keyframes).get("map_edge_voxel_m", p.map_edge_voxel_m)
       .get("map_plane_voxel_m", p.map_plane_voxel_m).get("keyframe_distance_m", p.keyframe_distance_m)
@@ -38,6 +39,8 @@ Params Params::fromYaml(const config::Section& s) {
   s.checkNoUnknownKeys();
   if (p.velocity_gain <= 0 || p.velocity_gain > 1)
     throw config::ConfigError(s.path() + ".velocity_gain must be in (0, 1]");
+  if (p.threads < 1) throw config::ConfigError(s.path() + ".threads must be >= 1");
+  p.registration.threads = p.threads;
   if (p.map_keyframes < 1) throw config::ConfigError(s.path() + ".map_keyframes must be >= 1");
   if (p.gyro_bias_sigma <= 0 || p.gyro_bias_walk < 0)
     throw config::ConfigError(s.path() + ".gyro_bias_sigma must be > 0 and gyro_bias_walk >= 0");
@@ -198,7 +201,7 @@ Eigen::Matrix3d Odometry::integrateGyro(double t0, double t1) const {
 }
 
 Features Odometry::bodyFeatures(const std::vector<LidarPoint>& pts, const LidarScan& scan) const {
-  Features f = extractFeatures(pts, scan.num_rings, p_.features);
+  Features f = extractFeatures(pts, scan.num_rings, p_.features, p_.threads);
   const Eigen::Matrix3f Rbl = scan.T_body_lidar.linear().cast<float>();
   const Eigen::Vector3f tbl = scan.T_body_lidar.translation().cast<float>();
   for (auto& x : f.edges) x = Rbl * x + tbl;
@@ -339,6 +342,8 @@ Result Odometry::process(LidarScan& scan) {
     res.degenerate = r.degenerate;
     res.covariance = r.covariance;
     res.rms_residual_m = r.rms_residual_m;
+    res.search_ms = r.search_ms;
+    res.solve_ms = r.solve_ms;
     res.health = r.edges_used + r.planes_used < 50 ? Health::Lost : r.degenerate ? Health::Degraded : Health::Ok;
     if (res.health == Health::Lost) T = T_pred;
   }
@@ -376,6 +381,7 @@ Result Odometry::process(LidarScan& scan) {
     t_stage = Clock::now();
     map_.add(T, f.edges, f.planes);
     res.map_ms = ms(t_stage);
+    t_stage = Clock::now();
     Keyframe kf;
     kf.id = next_kf_id_++;
     kf.utime = scan.utime;
@@ -388,6 +394,7 @@ Result Odometry::process(LidarScan& scan) {
     for (const auto& q : pts) cloud.push_back(Rbl * Eigen::Vector3f(q.x, q.y, q.z) + tbl);
     kf.cloud = voxelDownsample(cloud, p_.keyframe_cloud_voxel_m);
     res.keyframe = std::move(kf);
+    res.keyframe_ms = ms(t_stage);
     T_last_kf_ = T;
     t_last_kf_ = scan.utime;
   }

@@ -3,7 +3,9 @@
 #include <ceres/ceres.h>
 
 #include <Eigen/Eigenvalues>
+#include <algorithm>
 #include <cmath>
+#include <chrono>
 #include <thread>
 
 #include "gcslam/odometry/preintegration.hpp"
@@ -11,41 +13,60 @@
 namespace gcslam::odometry {
 namespace {
 
+// Rotation of p by the unit quaternion q = (x y z w) and its Jacobian with respect to those four
+// coordinates (Ceres' EigenQuaternionManifold order), from R p = p + 2 w (v x p) + 2 v x (v x p):
+//   d/dv = -2 w [p]x + 2 (v p^T + (v . p) I - 2 p v^T),  d/dw = 2 v x p.
+// Analytic: automatic differentiation made the solving 1.3 to 1.6 times slower.
+Eigen::Vector3d rotateWithJacobian(const double* q, const Eigen::Vector3d& p, Eigen::Matrix<double, 3, 4>* J) {
+  const Eigen::Vector3d v(q[0], q[1], q[2]);
+  const double w = q[3];
+  const Eigen::Vector3d vxp = v.cross(p);
+  if (J) {
+    J->leftCols<3>() = -2 * w * skew(p) +
+                       2 * (v * p.transpose() + v.dot(p) * Eigen::Matrix3d::Identity() - 2 * p * v.transpose());
+    J->col(3) = 2 * vxp;
+  }
+  return p + 2 * w * vxp + 2 * v.cross(vxp);
+}
+
 // r = n . (R p + t) + d: signed distance of the transformed point to the map plane.
-struct PlaneCost {
+class PlaneCost : public ceres::SizedCostFunction<1, 4, 3> {
+ public:
   PlaneCost(const Eigen::Vector3d& p, const Eigen::Vector3d& n, double d) : p_(p), n_(n), d_(d) {}
-  template <class T>
-  bool operator()(const T* q, const T* t, T* r) const {
-    const Eigen::Quaternion<T> R(q[3], q[0], q[1], q[2]);
-    const Eigen::Matrix<T, 3, 1> pw = R * p_.cast<T>() + Eigen::Map<const Eigen::Matrix<T, 3, 1>>(t);
-    r[0] = n_.cast<T>().dot(pw) + T(d_);
+  bool Evaluate(double const* const* x, double* r, double** J) const override {
+    Eigen::Matrix<double, 3, 4> Jq;
+    const Eigen::Vector3d pw = rotateWithJacobian(x[0], p_, J && J[0] ? &Jq : nullptr) +
+                               Eigen::Map<const Eigen::Vector3d>(x[1]);
+    r[0] = n_.dot(pw) + d_;
+    if (J && J[0]) Eigen::Map<Eigen::Matrix<double, 1, 4>>{J[0]} = n_.transpose() * Jq;
+    if (J && J[1]) Eigen::Map<Eigen::Matrix<double, 1, 3>>{J[1]} = n_.transpose();
     return true;
   }
-  static ceres::CostFunction* Create(const Eigen::Vector3d& p, const Eigen::Vector3d& n, double d) {
-    return new ceres::AutoDiffCostFunction<PlaneCost, 1, 4, 3>(new PlaneCost(p, n, d));
-  }
+
+ private:
   Eigen::Vector3d p_, n_;
   double d_;
 };
 
-// r = (R p + t - c) x u: the distance vector of the transformed point to the map line through c
-// with unit direction u.
-struct LineCost {
-  LineCost(const Eigen::Vector3d& p, const Eigen::Vector3d& c, const Eigen::Vector3d& u) : p_(p), c_(c), u_(u) {}
-  template <class T>
-  bool operator()(const T* q, const T* t, T* r) const {
-    const Eigen::Quaternion<T> R(q[3], q[0], q[1], q[2]);
-    const Eigen::Matrix<T, 3, 1> pw = R * p_.cast<T>() + Eigen::Map<const Eigen::Matrix<T, 3, 1>>(t);
-    const Eigen::Matrix<T, 3, 1> e = (pw - c_.cast<T>()).cross(u_.cast<T>());
-    r[0] = e[0];
-    r[1] = e[1];
-    r[2] = e[2];
+// r = (R p + t - c) x u = -[u]x (R p + t - c): the distance vector of the transformed point to
+// the map line through c with unit direction u.
+class LineCost : public ceres::SizedCostFunction<3, 4, 3> {
+ public:
+  LineCost(const Eigen::Vector3d& p, const Eigen::Vector3d& c, const Eigen::Vector3d& u)
+      : p_(p), c_(c), U_(-skew(u)) {}
+  bool Evaluate(double const* const* x, double* r, double** J) const override {
+    Eigen::Matrix<double, 3, 4> Jq;
+    const Eigen::Vector3d pw = rotateWithJacobian(x[0], p_, J && J[0] ? &Jq : nullptr) +
+                               Eigen::Map<const Eigen::Vector3d>(x[1]);
+    Eigen::Map<Eigen::Vector3d>{r} = U_ * (pw - c_);
+    if (J && J[0]) Eigen::Map<Eigen::Matrix<double, 3, 4, Eigen::RowMajor>>{J[0]} = U_ * Jq;
+    if (J && J[1]) Eigen::Map<Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>{J[1]} = U_;
     return true;
   }
-  static ceres::CostFunction* Create(const Eigen::Vector3d& p, const Eigen::Vector3d& c, const Eigen::Vector3d& u) {
-    return new ceres::AutoDiffCostFunction<LineCost, 3, 4, 3>(new LineCost(p, c, u));
-  }
-  Eigen::Vector3d p_, c_, u_;
+
+ private:
+  Eigen::Vector3d p_, c_;
+  Eigen::Matrix3d U_;
 };
 
 struct PlaneCorr {
@@ -70,6 +91,7 @@ RegistrationResult registerScan(const Features& body, const LocalMap& map, const
   std::vector<PlaneCorr> planes;
   std::vector<LineCorr> lines;
   for (int outer = 0; outer < prm.outer_iterations; ++outer) {
+    const auto c0 = std::chrono::steady_clock::now();
     const Eigen::Quaterniond qc(qa[3], qa[0], qa[1], qa[2]);
     const Eigen::Matrix3d R = qc.toRotationMatrix();
     const Eigen::Vector3d tc(ta[0], ta[1], ta[2]);
@@ -107,16 +129,23 @@ RegistrationResult registerScan(const Features& body, const LocalMap& map, const
     };
     std::vector<PlaneCorr> planes2;
     std::vector<LineCorr> lines2;
-    const size_t half = body.planes.size() / 2;
-    std::thread worker([&] {
-      search(half, body.planes.size(), false, &planes2, nullptr);
-      search(0, body.edges.size() / 2, true, nullptr, &lines2);
-    });
-    search(0, half, false, &planes, nullptr);
-    search(body.edges.size() / 2, body.edges.size(), true, nullptr, &lines);
-    worker.join();
+    if (prm.threads >= 2) {
+      const size_t half = body.planes.size() / 2;
+      std::thread worker([&] {
+        search(half, body.planes.size(), false, &planes2, nullptr);
+        search(0, body.edges.size() / 2, true, nullptr, &lines2);
+      });
+      search(0, half, false, &planes, nullptr);
+      search(body.edges.size() / 2, body.edges.size(), true, nullptr, &lines);
+      worker.join();
+    } else {
+      search(0, body.planes.size(), false, &planes, nullptr);
+      search(0, body.edges.size(), true, nullptr, &lines);
+    }
     planes.insert(planes.end(), planes2.begin(), planes2.end());
     lines.insert(lines.end(), lines2.begin(), lines2.end());
+    const auto c1 = std::chrono::steady_clock::now();
+    res.search_ms += std::chrono::duration<double, std::milli>(c1 - c0).count();
     if (planes.size() + lines.size() < 20) break;
     // One loss object for all residuals, owned here (declared before the problem, so that it
     // outlives it).
@@ -126,15 +155,18 @@ RegistrationResult registerScan(const Features& body, const LocalMap& map, const
     ceres::Problem problem(po);
     problem.AddParameterBlock(qa, 4, new ceres::EigenQuaternionManifold());
     problem.AddParameterBlock(ta, 3);
-    for (const auto& c : planes) problem.AddResidualBlock(PlaneCost::Create(c.p, c.n, c.d), &loss, qa, ta);
-    for (const auto& c : lines) problem.AddResidualBlock(LineCost::Create(c.p, c.c, c.u), &loss, qa, ta);
+    for (const auto& c : planes) problem.AddResidualBlock(new PlaneCost(c.p, c.n, c.d), &loss, qa, ta);
+    for (const auto& c : lines) problem.AddResidualBlock(new LineCost(c.p, c.c, c.u), &loss, qa, ta);
     ceres::Solver::Options so;
-    so.linear_solver_type = ceres::DENSE_QR;
+    so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
     so.max_num_iterations = prm.solver_iterations;
-    so.num_threads = 2;
+    // One thread: on a few thousand residuals Ceres' thread pool costs more than it saves
+    // (KITTI 0013: 13 ms of solving per scan on two threads, 6.6 ms on one).
+    so.num_threads = 1;
     so.logging_type = ceres::SILENT;
     ceres::Solver::Summary summary;
     ceres::Solve(so, &problem, &summary);
+    res.solve_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - c1).count();
   }
   const Eigen::Quaterniond qr = Eigen::Quaterniond(qa[3], qa[0], qa[1], qa[2]).normalized();
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();

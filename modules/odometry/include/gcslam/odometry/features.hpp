@@ -26,8 +26,10 @@ struct Features {
   std::vector<Eigen::Vector3f> edges, planes;  ///< in the frame of the input points
 };
 
-/// Points must carry rings; within a ring they are ordered by their time.
-Features extractFeatures(const std::vector<LidarPoint>& points, int num_rings, const FeatureParams& p);
+/// Points must carry rings; within a ring they are ordered by their time. With `threads` >= 2
+/// the two halves of the rings run on two threads (the same result).
+Features extractFeatures(const std::vector<LidarPoint>& points, int num_rings, const FeatureParams& p,
+                         int threads = 1);
 
 /// Squared curvature of point i of a ring (exposed for tests): |sum_j (X_j - X_i)|^2 over five
 /// neighbours each side (A-LOAM's form of the LOAM curvature).

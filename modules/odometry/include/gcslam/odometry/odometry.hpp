@@ -21,6 +21,7 @@ struct Params {
   double init_duration_s = 1.0;    ///< [s] of IMU averaged for the initial attitude
   ImuNoise imu_noise;
   bool deskew = true;
+  int threads = 2;                 ///< for features and the correspondence search (1 or 2)
   FeatureParams features;
   double scan_plane_voxel_m = 0.5;  ///< [m] planar features of a scan
   double scan_edge_voxel_m = 0.2;   ///< [m]
@@ -57,7 +58,8 @@ struct Result {
   int edges = 0, planes = 0;
   double rms_residual_m = 0;
   Eigen::Vector3d gyro_bias = Eigen::Vector3d::Zero();  ///< [rad/s] estimate after this scan
-  double deskew_ms = 0, features_ms = 0, registration_ms = 0, map_ms = 0;  ///< [ms] where the time went
+  double deskew_ms = 0, features_ms = 0, registration_ms = 0, map_ms = 0, keyframe_ms = 0;  ///< [ms] where the time went
+  double search_ms = 0, solve_ms = 0;  ///< [ms] the two parts of registration_ms
   double total_ms = 0;  ///< [ms] the whole scan
   std::optional<Keyframe> keyframe;
 };

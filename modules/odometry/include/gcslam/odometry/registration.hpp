@@ -21,6 +21,7 @@ struct RegistrationParams {
   double residual_sigma_m = 0.05;   ///< [m] assumed residual noise, for the covariance
   double line_ratio = 10.0;         ///< a map line: largest eigenvalue / second of its 5 points
   double plane_ratio = 0.05;        ///< a map plane: smallest eigenvalue / second
+  int threads = 2;                  ///< correspondence search (odometry.threads); Ceres runs on one
 };
 
 struct RegistrationResult {
@@ -30,6 +31,7 @@ struct RegistrationResult {
   Eigen::Matrix<double, 6, 1> eigenvalues = Eigen::Matrix<double, 6, 1>::Zero();  ///< of the Hessian, ascending
   Eigen::Matrix<double, 6, 6> covariance = Eigen::Matrix<double, 6, 6>::Identity();  ///< (x y z rx ry rz), body
   double rms_residual_m = 0;
+  double search_ms = 0, solve_ms = 0;  ///< [ms] correspondence search and Ceres, all passes
 };
 
 RegistrationResult registerScan(const Features& body, const LocalMap& map, const Eigen::Isometry3d& T_init,
