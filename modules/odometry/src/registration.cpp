@@ -11,10 +11,8 @@
 #include "gcslam/odometry/preintegration.hpp"
 
 namespace gcslam::odometry {
-namespace {
 
-// Rotation of p by the unit quaternion q = (x y z w) and its Jacobian with respect to those four
-// coordinates (Ceres' EigenQuaternionManifold order), from R p = p + 2 w (v x p) + 2 v x (v x p):
+// From R p = p + 2 w (v x p) + 2 v x (v x p):
 //   d/dv = -2 w [p]x + 2 (v p^T + (v . p) I - 2 p v^T),  d/dw = 2 v x p.
 // Analytic: automatic differentiation made the solving 1.3 to 1.6 times slower.
 Eigen::Vector3d rotateWithJacobian(const double* q, const Eigen::Vector3d& p, Eigen::Matrix<double, 3, 4>* J) {
@@ -28,6 +26,8 @@ Eigen::Vector3d rotateWithJacobian(const double* q, const Eigen::Vector3d& p, Ei
   }
   return p + 2 * w * vxp + 2 * v.cross(vxp);
 }
+
+namespace {
 
 // r = n . (R p + t) + d: signed distance of the transformed point to the map plane.
 class PlaneCost : public ceres::SizedCostFunction<1, 4, 3> {

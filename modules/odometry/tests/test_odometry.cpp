@@ -197,6 +197,22 @@ TEST(Registration, RecoversAKnownTransformOfARealKittiScan) {
   EXPECT_GT(r.planes_used, 500);
 }
 
+TEST(Registration, AnalyticQuaternionJacobianMatchesFiniteDifferences) {
+  const Eigen::Quaterniond q = Eigen::Quaterniond(0.9, 0.2, -0.3, 0.25).normalized();
+  const double x[4] = {q.x(), q.y(), q.z(), q.w()};
+  const Eigen::Vector3d p(3.0, -1.5, 0.7);
+  Eigen::Matrix<double, 3, 4> J;
+  const Eigen::Vector3d r = rotateWithJacobian(x, p, &J);
+  EXPECT_LT((r - q * p).norm(), 1e-12);
+  for (int k = 0; k < 4; ++k) {
+    double a[4] = {x[0], x[1], x[2], x[3]}, b[4] = {x[0], x[1], x[2], x[3]};
+    a[k] += 1e-6;
+    b[k] -= 1e-6;
+    const Eigen::Vector3d d = (rotateWithJacobian(a, p, nullptr) - rotateWithJacobian(b, p, nullptr)) / 2e-6;
+    EXPECT_LT((d - J.col(k)).norm(), 1e-6) << "column " << k;
+  }
+}
+
 TEST(Odometry, SimulatedDemoLoopDriftsLittle) {
   auto sp = sim::ScenarioParams::preset("demo");
   sp.duration_s = 40;

@@ -34,6 +34,10 @@ struct RegistrationResult {
   double search_ms = 0, solve_ms = 0;  ///< [ms] correspondence search and Ceres, all passes
 };
 
+/// R(q) p for a unit quaternion q = (x y z w) (Ceres' EigenQuaternionManifold order) and, if J is
+/// given, its Jacobian with respect to those four coordinates (for the analytic residuals).
+Eigen::Vector3d rotateWithJacobian(const double* q, const Eigen::Vector3d& p, Eigen::Matrix<double, 3, 4>* J);
+
 RegistrationResult registerScan(const Features& body, const LocalMap& map, const Eigen::Isometry3d& T_init,
                                 const RegistrationParams& p);
 
