@@ -247,7 +247,8 @@ void Odometry::updateGyroBias(const Preintegration& pre, const Eigen::Matrix3d& 
   // noise = the pre-integration's rotation covariance + the matching covariance of this pose
   // and, as much again, of the previous one (3e-4 rad floor: matching errors are correlated
   // through the map, the Hessian is optimistic). Random walk between scans; an innovation
-  // beyond the 99.9 % chi-square gate (a bad match) is not used.
+  // beyond the 99.9 % chi-square gate (a bad match) is not used; 20 in a row reset the
+  // covariance to the prior.
   const double dt = pre.dt();
   Pbg_ += Eigen::Matrix3d::Identity() * p_.gyro_bias_walk * p_.gyro_bias_walk * dt;
   const Eigen::Vector3d r = logSO3(pre.dR().transpose() * dR_matched);
@@ -256,7 +257,16 @@ void Odometry::updateGyroBias(const Preintegration& pre, const Eigen::Matrix3d& 
                              Eigen::Matrix3d::Identity() * 9e-8;
   const Eigen::Matrix3d S = H * Pbg_ * H.transpose() + Rm;
   const Eigen::Matrix3d Sinv = S.inverse();
-  if (r.dot(Sinv * r) > 16.27) return;
+  if (r.dot(Sinv * r) > 16.27) {
+    // Many rejections in a row: the bias has moved more than its model allows (a temperature
+    // step, an overconfident static start); start again from the prior.
+    if (++bias_rejections_ >= 20) {
+      Pbg_ = Eigen::Matrix3d::Identity() * p_.gyro_bias_sigma * p_.gyro_bias_sigma;
+      bias_rejections_ = 0;
+    }
+    return;
+  }
+  bias_rejections_ = 0;
   const Eigen::Matrix3d K = Pbg_ * H.transpose() * Sinv;
   bg_ += K * r;
   Pbg_ = (Eigen::Matrix3d::Identity() - K * H) * Pbg_;

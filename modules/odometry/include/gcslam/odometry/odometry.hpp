@@ -34,7 +34,7 @@ struct Params {
   bool use_wheel = true;           ///< fuse wheel odometry into the prediction (with a fast IMU)
   bool estimate_gyro_bias = true;  ///< update the gyro bias from the matched rotations (fast IMU)
   double gyro_bias_sigma = 3.5e-3; ///< [rad/s] prior when the start is not static (0.2 deg/s)
-  double gyro_bias_walk = 1e-4;    ///< [rad/s/sqrt(s)] random walk of the gyro bias
+  double gyro_bias_walk = 1e-5;    ///< [rad/s/sqrt(s)] random walk of the gyro bias
 
   static Params fromYaml(const config::Section& s);
 };
@@ -101,6 +101,7 @@ class Odometry {
   double gravity_ = 9.80665;
   Eigen::Vector3d bg_ = Eigen::Vector3d::Zero(), ba_ = Eigen::Vector3d::Zero();
   Eigen::Matrix3d Pbg_ = Eigen::Matrix3d::Identity() * 1e-5;  ///< [rad^2/s^2] covariance of bg_
+  int bias_rejections_ = 0;  ///< gated bias innovations in a row
   Eigen::Isometry3d T_ = Eigen::Isometry3d::Identity();
   Eigen::Matrix<double, 6, 1> twist_ = Eigen::Matrix<double, 6, 1>::Zero();  ///< body (v, w), constant-velocity mode
   Eigen::Vector3d v_ = Eigen::Vector3d::Zero();
