@@ -284,11 +284,12 @@ TEST(Odometry, KittiDrive0013) {
   const auto gt = *src.groundTruth();
   const auto e = eval::evaluate(gt, est, false, eval::EvalOptions{});
   const double end_err = (e.matched.est.back().T.translation() - e.matched.gt.back().T.translation()).norm();
-  // Measured 2026-12-12: ATE 0.36 m, t_rel 1.08 % (see docs/BENCHMARKS.md); the tolerances catch
-  // a broken front-end (4-15 % with the noise edges, divergence without edges).
-  EXPECT_LT(e.ate.stats.rmse, 0.6);
-  EXPECT_LT(e.kitti.t_rel_pct, 2.0);
-  EXPECT_LT(end_err / e.path_length_m, 0.02);
+  // Measured 2026-12-12 with the defaults: ATE 0.335 m, t_rel 0.60 %, end-point 0.30 m after
+  // alignment (docs/BENCHMARKS.md). A broken front-end gives 4-15 % (noise edges), diverges
+  // (no edges), or 1.1 % t_rel (no translation de-skewing).
+  EXPECT_LT(e.ate.stats.rmse, 0.45);
+  EXPECT_LT(e.kitti.t_rel_pct, 0.9);
+  EXPECT_LT(end_err / e.path_length_m, 0.01);
   // The car is moving at 12 m/s from the first scan: the bootstrap (the second scan registered
   // against the first) gives the first step its length; without it the start is 0.8 m of 1.2.
   const double step_est = (est[1].T.translation() - est[0].T.translation()).norm();
