@@ -235,7 +235,10 @@ void Odometry::bootstrap(const LidarScan& first, const LidarScan& second) {
   if (fast) init.linear() = T_.linear() * integrateGyro(utimeToSeconds(first.utime), utimeToSeconds(second.utime));
   const RegistrationResult r = registerScan(f1, map, init, p_.registration);
   if (r.edges_used + r.planes_used < 50) return;  // too little overlap: start from rest
-  twist_ = twistLog(T_.inverse() * r.T) / dt;
+  const Eigen::Matrix<double, 6, 1> twist = twistLog(T_.inverse() * r.T) / dt;
+  // Beyond any ground vehicle (250 km/h, 5 rad/s) the match has failed: start from rest.
+  if (twist.head<3>().norm() > 70 || twist.tail<3>().norm() > 5) return;
+  twist_ = twist;
   v_ = T_.linear() * twist_.head<3>();
 }
 
