@@ -2,10 +2,13 @@
 // competes with it for the second core), per-stage medians, p99, and the errors against the
 // input's ground truth. Usage:
 //   bench_odometry [KITTI_DRIVE | sim:SCENARIO[?duration=S]] [--set key=value]... [--tum FILE]
-// --tum writes the estimate to FILE and the ground truth to FILE.gt (TUM format).
+//                  [--vertical-correction-deg D]
+// --tum writes the estimate to FILE and the ground truth to FILE.gt (TUM format);
+// --vertical-correction-deg replaces KITTI's default 0.205 deg correction.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <memory>
 
@@ -32,9 +35,11 @@ int main(int argc, char** argv) {
   std::string input = testdata::kittiDrive0013().string();
   config::Config cfg;
   std::string tum_out;
+  double vcorr = io::kKittiVerticalCorrectionDeg;
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--set") && i + 1 < argc) cfg.applyOverride(argv[++i]);
     else if (!std::strcmp(argv[i], "--tum") && i + 1 < argc) tum_out = argv[++i];
+    else if (!std::strcmp(argv[i], "--vertical-correction-deg") && i + 1 < argc) vcorr = std::atof(argv[++i]);
     else input = argv[i];
   }
   std::unique_ptr<io::EventSource> src;
@@ -46,7 +51,7 @@ int main(int argc, char** argv) {
     if (duration) p.duration_s = *duration;
     src = std::make_unique<sim::Simulator>(p);
   } else {
-    src = std::make_unique<io::KittiSource>(input);
+    src = std::make_unique<io::KittiSource>(input, vcorr);
   }
   std::vector<SensorEvent> events;
   while (auto e = src->next()) events.push_back(std::move(*e));

@@ -86,9 +86,10 @@ void ringFeatures(const std::vector<LidarPoint>& points, std::vector<std::vector
       // behind the nearer one from other viewpoints.
       const float d = range[k + 1] - range[k];
       if (std::abs(d) > p.occlusion_jump_m) {
-        if (d > 0) {
+        if (d > 0 || p.reject_silhouettes) {
           for (size_t j = k + 1; j <= k + 5; ++j) picked[j] = 1;
-        } else {
+        }
+        if (d < 0 || p.reject_silhouettes) {
           for (size_t j = k - 4; j <= k; ++j) picked[j] = 1;
         }
       }

@@ -26,6 +26,7 @@ Params Params::fromYaml(const config::Section& s) {
   f.get("sectors", p.features.sectors).get("edges_per_sector", p.features.edges_per_sector)
       .get("edge_threshold", p.features.edge_threshold).get("plane_threshold", p.features.plane_threshold)
       .get("occlusion_jump_m", p.features.occlusion_jump_m).get("parallel_ratio", p.features.parallel_ratio)
+      .get("reject_silhouettes", p.features.reject_silhouettes)
       .get("min_range_m", p.features.min_range_m).get("max_range_m", p.features.max_range_m);
   f.checkNoUnknownKeys();
   const auto r = s.sub("registration");
@@ -212,32 +213,40 @@ Features Odometry::bodyFeatures(const std::vector<LidarPoint>& pts, const LidarS
 }
 
 void Odometry::bootstrap(const LidarScan& first, const LidarScan& second) {
-  // The second scan registered against the first, both de-skewed for rotation only (the gyro
-  // with a fast IMU, nothing otherwise): the body motion between them gives the initial
-  // twist (and velocity), taken whole since there is no earlier estimate to blend with.
+  // The second scan registered against the first gives the body motion between them: the
+  // initial twist (and velocity), taken whole since there is no earlier estimate to blend
+  // with. Two passes: de-skewed for rotation only (the gyro with a fast IMU, nothing
+  // otherwise), then again with the motion found (the first pass comes out ~6 % short on KITTI,
+  // both clouds smeared by the car's 1.2 m per sweep).
   const double dt = utimeToSeconds(second.utime - first.utime);
   if (dt <= 0 || dt > 1.0) return;
   const bool fast = imuFast();
-  auto rotationOnly = [&](const LidarScan& s) {
-    std::vector<LidarPoint> pts = s.points;
-    if (p_.deskew && fast && s.sweep_duration > 0) {
-      Eigen::Isometry3d d = Eigen::Isometry3d::Identity();
-      const double t0 = utimeToSeconds(s.utime);
-      d.linear() = integrateGyro(t0, t0 + s.sweep_duration);
-      deskew(pts, s.T_body_lidar, d, s.sweep_duration);
-    }
-    return bodyFeatures(pts, s);
-  };
-  const Features f0 = rotationOnly(first), f1 = rotationOnly(second);
-  LocalMap map(1, p_.map_edge_voxel_m, p_.map_plane_voxel_m);
-  map.add(T_, f0.edges, f0.planes);
   Eigen::Isometry3d init = T_;
   if (fast) init.linear() = T_.linear() * integrateGyro(utimeToSeconds(first.utime), utimeToSeconds(second.utime));
-  const RegistrationResult r = registerScan(f1, map, init, p_.registration);
-  if (r.edges_used + r.planes_used < 50) return;  // too little overlap: start from rest
-  const Eigen::Matrix<double, 6, 1> twist = twistLog(T_.inverse() * r.T) / dt;
-  // Beyond any ground vehicle (250 km/h, 5 rad/s) the match has failed: start from rest.
-  if (twist.head<3>().norm() > 70 || twist.tail<3>().norm() > 5) return;
+  Eigen::Matrix<double, 6, 1> twist = Eigen::Matrix<double, 6, 1>::Zero();
+  for (int pass = 0; pass < 2; ++pass) {
+    auto deskewed = [&](const LidarScan& s) {
+      std::vector<LidarPoint> pts = s.points;
+      if (p_.deskew && s.sweep_duration > 0) {
+        Eigen::Isometry3d d = twistExp(twist * s.sweep_duration);
+        if (fast) {
+          const double t0 = utimeToSeconds(s.utime);
+          d.linear() = integrateGyro(t0, t0 + s.sweep_duration);
+        }
+        deskew(pts, s.T_body_lidar, d, s.sweep_duration);
+      }
+      return bodyFeatures(pts, s);
+    };
+    const Features f0 = deskewed(first), f1 = deskewed(second);
+    LocalMap map(1, p_.map_edge_voxel_m, p_.map_plane_voxel_m);
+    map.add(T_, f0.edges, f0.planes);
+    const RegistrationResult r = registerScan(f1, map, init, p_.registration);
+    if (r.edges_used + r.planes_used < 50) return;  // too little overlap: start from rest
+    twist = twistLog(T_.inverse() * r.T) / dt;
+    // Beyond any ground vehicle (250 km/h, 5 rad/s) the match has failed: start from rest.
+    if (twist.head<3>().norm() > 70 || twist.tail<3>().norm() > 5) return;
+    init = r.T;
+  }
   twist_ = twist;
   v_ = T_.linear() * twist_.head<3>();
 }

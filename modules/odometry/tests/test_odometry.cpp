@@ -174,6 +174,42 @@ TEST(Features, EdgesOnTheBoxCornersAndPlanesOnItsFaces) {
   EXPECT_GT(f.planes.size(), 1000u);
 }
 
+TEST(Features, SilhouettesOfAPostAreRejectedOnRequest) {
+  // A 0.3 m post 6 m ahead of a wall: its sides are the near side of range steps (silhouettes,
+  // which move over a round object as the viewpoint moves). LOAM keeps them as edges
+  // (reject_silhouettes false); by default every feature within five points of such a step
+  // is dropped.
+  auto world = sim::makeBoxWorld({{{5.85, -0.15, -1.5}, {6.15, 0.15, 3}, sim::Material::Pole},
+                                  {{15, -10, -5}, {16, 10, 5}, sim::Material::Building}},
+                                 -1.5);
+  std::vector<sim::PoseSample> samples;
+  for (int k = 0; k < 10; ++k) {
+    sim::PoseSample p;
+    p.t = 0.05 * k;
+    samples.push_back(p);
+  }
+  sim::LidarSim lidar(sim::LidarParams::noiseFree(), 1);
+  const sim::SplineTrajectory traj(samples, 0.05);
+  const LidarScan scan = lidar.scan(*world, traj, 0.1, 0);
+  const Eigen::Isometry3d T = traj.pose(0.1);
+  auto onPostSides = [&](const std::vector<Eigen::Vector3f>& pts) {
+    int n = 0;
+    for (const auto& e : pts) {
+      const Eigen::Vector3d w = T * e.cast<double>();
+      // On the post (not the ground), in the outer 3 cm of its 0.3 m face.
+      n += w.x() > 5.8 && w.x() < 6.2 && w.z() > -1.3 && std::abs(w.y()) > 0.12 && std::abs(w.y()) < 0.2;
+    }
+    return n;
+  };
+  FeatureParams p;
+  p.reject_silhouettes = false;
+  const Features kept = extractFeatures(scan.points, 16, p);
+  const Features rejected = extractFeatures(scan.points, 16, FeatureParams{});
+  EXPECT_GE(onPostSides(kept.edges), 5);
+  EXPECT_EQ(onPostSides(rejected.edges) + onPostSides(rejected.planes), 0);
+  EXPECT_GT(rejected.planes.size(), 500u);  // the wall and the ground stay
+}
+
 TEST(Registration, RecoversAKnownTransformOfARealKittiScan) {
   const auto drive = testdata::kittiDrive0013();
   GCSLAM_REQUIRE_DATA(drive);
