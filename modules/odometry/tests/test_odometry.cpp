@@ -137,14 +137,16 @@ TEST(Deskew, RotatingSweepOfAWallBecomesStraight) {
 }
 
 TEST(Features, EdgesOnTheBoxCornersAndPlanesOnItsFaces) {
-  // A 6 m box seen from 12 m: edge features on its vertical corners, planar ones on faces.
+  // A 6 m box seen from 10 m, two faces in view: edge features on the vertical corner between
+  // them (the corners against the background are silhouettes, rejected by default), planar
+  // ones on the faces.
   auto world = sim::makeBoxWorld({{{9, -3, -5}, {15, 3, 5}, sim::Material::Building}}, -1.5);
   std::vector<sim::PoseSample> samples;
   for (int k = 0; k < 10; ++k) {
     sim::PoseSample p;
     p.t = 0.05 * k;
-    p.p = Eigen::Vector3d(0, 2, 0);
-    p.ypr = Eigen::Vector3d(0.3, 0, 0);
+    p.p = Eigen::Vector3d(0, 6, 0);
+    p.ypr = Eigen::Vector3d(-0.46, 0, 0);
     samples.push_back(p);
   }
   sim::LidarSim lidar(sim::LidarParams::noiseFree(), 1);
@@ -174,7 +176,7 @@ TEST(Features, EdgesOnTheBoxCornersAndPlanesOnItsFaces) {
   EXPECT_GT(f.planes.size(), 1000u);
 }
 
-TEST(Features, SilhouettesOfAPostAreRejectedOnRequest) {
+TEST(Features, SilhouettesOfAPostAreRejected) {
   // A 0.3 m post 6 m ahead of a wall: its sides are the near side of range steps (silhouettes,
   // which move over a round object as the viewpoint moves). LOAM keeps them as edges
   // (reject_silhouettes false); by default every feature within five points of such a step
