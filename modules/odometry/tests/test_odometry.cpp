@@ -137,9 +137,9 @@ TEST(Deskew, RotatingSweepOfAWallBecomesStraight) {
 }
 
 TEST(Features, EdgesOnTheBoxCornersAndPlanesOnItsFaces) {
-  // A 6 m box seen from 10 m, two faces in view: edge features on the vertical corner between
-  // them (the corners against the background are silhouettes, rejected by default), planar
-  // ones on the faces.
+  // A 6 m box seen from 10 m, two faces in view: edge features on its vertical corners (the
+  // one between the faces, and the silhouettes against the background), planar ones on the
+  // faces.
   auto world = sim::makeBoxWorld({{{9, -3, -5}, {15, 3, 5}, sim::Material::Building}}, -1.5);
   std::vector<sim::PoseSample> samples;
   for (int k = 0; k < 10; ++k) {
@@ -176,11 +176,10 @@ TEST(Features, EdgesOnTheBoxCornersAndPlanesOnItsFaces) {
   EXPECT_GT(f.planes.size(), 1000u);
 }
 
-TEST(Features, SilhouettesOfAPostAreRejected) {
+TEST(Features, SilhouettesOfAPostAreRejectedOnRequest) {
   // A 0.3 m post 6 m ahead of a wall: its sides are the near side of range steps (silhouettes,
-  // which move over a round object as the viewpoint moves). LOAM keeps them as edges
-  // (reject_silhouettes false); by default every feature within five points of such a step
-  // is dropped.
+  // which move over a round object as the viewpoint moves). LOAM, and the default, keep them as
+  // edges; reject_silhouettes drops every feature within five points of such a step.
   auto world = sim::makeBoxWorld({{{5.85, -0.15, -1.5}, {6.15, 0.15, 3}, sim::Material::Pole},
                                   {{15, -10, -5}, {16, 10, 5}, sim::Material::Building}},
                                  -1.5);
@@ -204,9 +203,9 @@ TEST(Features, SilhouettesOfAPostAreRejected) {
     return n;
   };
   FeatureParams p;
-  p.reject_silhouettes = false;
   const Features kept = extractFeatures(scan.points, 16, p);
-  const Features rejected = extractFeatures(scan.points, 16, FeatureParams{});
+  p.reject_silhouettes = true;
+  const Features rejected = extractFeatures(scan.points, 16, p);
   EXPECT_GE(onPostSides(kept.edges), 5);
   EXPECT_EQ(onPostSides(rejected.edges) + onPostSides(rejected.planes), 0);
   EXPECT_GT(rejected.planes.size(), 500u);  // the wall and the ground stay

@@ -18,7 +18,7 @@ struct FeatureParams {
   double edge_threshold = 1.0;
   double plane_threshold = 0.1;    ///< [m^2] below which it is planar
   double occlusion_jump_m = 0.3;   ///< range step to a neighbour that marks an occlusion edge
-  bool reject_silhouettes = true;  ///< also no feature on the near side of such a step
+  bool reject_silhouettes = false; ///< also no feature on the near side of such a step
   double parallel_ratio = 0.02;    ///< range step to both neighbours, relative: beam-parallel
   double min_range_m = 1.0, max_range_m = 120.0;
 };
