@@ -1,8 +1,9 @@
 // Odometry speed and accuracy: the core alone over a preloaded input (so that decoding never
 // competes with it for the second core), per-stage medians, p99, and the errors against the
 // input's ground truth. Usage:
-//   bench_odometry [KITTI_DRIVE | sim:SCENARIO[?duration=S]] [--set key=value]... [--tum FILE]
-//                  [--vertical-correction-deg D]
+//   bench_odometry [KITTI_DRIVE | sim:SCENARIO[?duration=S]] [--config FILE] [--set key=value]...
+//                  [--tum FILE] [--vertical-correction-deg D]
+// --config takes the odometry section of a config file (as gcslam run does);
 // --tum writes the estimate to FILE and the ground truth to FILE.gt (TUM format);
 // --vertical-correction-deg replaces KITTI's default 0.205 deg correction.
 #include <algorithm>
@@ -11,6 +12,8 @@
 #include <cstdlib>
 #include <cstring>
 #include <memory>
+#include <string>
+#include <vector>
 
 #include "data_dir.hpp"
 #include "gcslam/common/config.hpp"
@@ -36,12 +39,15 @@ int main(int argc, char** argv) {
   config::Config cfg;
   std::string tum_out;
   double vcorr = io::kKittiVerticalCorrectionDeg;
+  std::vector<std::string> overrides;
   for (int i = 1; i < argc; ++i) {
-    if (!std::strcmp(argv[i], "--set") && i + 1 < argc) cfg.applyOverride(argv[++i]);
+    if (!std::strcmp(argv[i], "--set") && i + 1 < argc) overrides.push_back(argv[++i]);
+    else if (!std::strcmp(argv[i], "--config") && i + 1 < argc) cfg = config::Config::fromFile(argv[++i]);
     else if (!std::strcmp(argv[i], "--tum") && i + 1 < argc) tum_out = argv[++i];
     else if (!std::strcmp(argv[i], "--vertical-correction-deg") && i + 1 < argc) vcorr = std::atof(argv[++i]);
     else input = argv[i];
   }
+  for (const auto& o : overrides) cfg.applyOverride(o);  // after --config, wherever given
   std::unique_ptr<io::EventSource> src;
   std::string name;
   std::optional<uint32_t> seed;
