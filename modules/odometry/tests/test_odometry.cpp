@@ -321,7 +321,7 @@ TEST(Odometry, KittiDrive0013) {
   const auto gt = *src.groundTruth();
   const auto e = eval::evaluate(gt, est, false, eval::EvalOptions{});
   const double end_err = (e.matched.est.back().T.translation() - e.matched.gt.back().T.translation()).norm();
-  // Measured 2026-12-12 with the defaults: ATE 0.335 m, t_rel 0.60 %, end-point 0.30 m after
+  // Measured 2026-12-12 with the defaults: ATE 0.331 m, t_rel 0.60 %, end-point 0.30 m after
   // alignment (docs/BENCHMARKS.md). A broken front-end gives 4-15 % (noise edges), diverges
   // (no edges), or 1.1 % t_rel (no translation de-skewing).
   EXPECT_LT(e.ate.stats.rmse, 0.45);
