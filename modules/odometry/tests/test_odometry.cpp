@@ -2,6 +2,7 @@
 
 #include <Eigen/Eigenvalues>
 #include <cmath>
+#include <functional>
 #include <cstdio>
 
 #include "data_dir.hpp"
@@ -17,21 +18,35 @@ using namespace gcslam::odometry;
 namespace {
 
 
-// Runs the odometry core over a simulated or KITTI source, returning its trajectory.
-std::vector<StampedPose> runCore(io::EventSource& src, const Params& p) {
+// Runs the odometry core over a simulated or KITTI source, returning every scan's result;
+// `imu_hook`, if given, may change each IMU sample before the core sees it.
+std::vector<Result> runResults(io::EventSource& src, const Params& p,
+                               const std::function<void(ImuSample&)>& imu_hook = {}) {
   Odometry odo(p);
-  std::vector<StampedPose> out;
-  auto take = [&](const std::vector<Result>& rs) {
-    for (const auto& r : rs) out.push_back({r.utime, r.T_odom_body});
-  };
+  std::vector<Result> out;
+  auto take = [&](std::vector<Result> rs) { out.insert(out.end(), rs.begin(), rs.end()); };
   while (auto e = src.next()) {
-    if (auto* s = std::get_if<LidarScan>(&*e)) take(odo.addScan(*s));
-    else if (auto* i = std::get_if<ImuSample>(&*e)) take(odo.addImu(*i));
-    else if (auto* w = std::get_if<WheelOdom>(&*e)) take(odo.addWheel(*w));
+    if (auto* s = std::get_if<LidarScan>(&*e)) {
+      take(odo.addScan(*s));
+    } else if (auto* i = std::get_if<ImuSample>(&*e)) {
+      if (imu_hook) imu_hook(*i);
+      take(odo.addImu(*i));
+    } else if (auto* w = std::get_if<WheelOdom>(&*e)) {
+      take(odo.addWheel(*w));
+    }
   }
   take(odo.flush());
   return out;
 }
+
+std::vector<StampedPose> poses(const std::vector<Result>& rs) {
+  std::vector<StampedPose> out;
+  for (const auto& r : rs) out.push_back({r.utime, r.T_odom_body});
+  return out;
+}
+
+// The trajectory alone.
+std::vector<StampedPose> runCore(io::EventSource& src, const Params& p) { return poses(runResults(src, p)); }
 
 }  // namespace
 
@@ -277,27 +292,13 @@ TEST(Odometry, GyroBiasStepIsEstimatedFromTheMatchedRotations) {
     sim::Simulator s(sp);
     Params p;
     p.estimate_gyro_bias = estimate;
-    Odometry odo(p);
-    Eigen::Vector3d last = Eigen::Vector3d::Zero();
-    auto take = [&](const std::vector<Result>& rs) {
-      for (const auto& r : rs) {
-        est->push_back({r.utime, r.T_odom_body});
-        last = r.gyro_bias;
-      }
-    };
     int64_t t0 = -1;
-    while (auto e = s.next()) {
-      if (auto* sc = std::get_if<LidarScan>(&*e)) take(odo.addScan(*sc));
-      else if (auto* w = std::get_if<WheelOdom>(&*e)) take(odo.addWheel(*w));
-      else if (auto* i = std::get_if<ImuSample>(&*e)) {
-        if (t0 < 0) t0 = i->utime;
-        ImuSample m = *i;
-        if (m.utime - t0 > 3'000'000) m.angular_velocity += step;
-        take(odo.addImu(m));
-      }
-    }
-    take(odo.flush());
-    return last;
+    const auto rs = runResults(s, p, [&](ImuSample& m) {
+      if (t0 < 0) t0 = m.utime;
+      if (m.utime - t0 > 3'000'000) m.angular_velocity += step;
+    });
+    *est = poses(rs);
+    return rs.back().gyro_bias;
   };
   std::vector<StampedPose> with, without;
   const Eigen::Vector3d bg = run(true, &with), bg_off = run(false, &without);
