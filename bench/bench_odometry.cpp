@@ -6,6 +6,8 @@
 // --config takes the odometry section of a config file (as gcslam run does);
 // --tum writes the estimate to FILE and the ground truth to FILE.gt (TUM format);
 // --vertical-correction-deg replaces KITTI's default 0.205 deg correction.
+// On KITTI it also prints the errors against the OXTS velocity track (io/kitti.hpp) and that
+// track's own ATE against the OXTS positions: how far the reference agrees with itself.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -34,7 +36,7 @@ double pct(std::vector<double> v, double p) {
 }
 }  // namespace
 
-int main(int argc, char** argv) {
+int run(int argc, char** argv) {
   std::string input = testdata::kittiDrive0013().string();
   config::Config cfg;
   std::string tum_out;
@@ -49,6 +51,7 @@ int main(int argc, char** argv) {
   }
   for (const auto& o : overrides) cfg.applyOverride(o);  // after --config, wherever given
   std::unique_ptr<io::EventSource> src;
+  const io::KittiSource* kitti = nullptr;
   std::string name;
   std::optional<uint32_t> seed;
   std::optional<double> duration;
@@ -57,7 +60,9 @@ int main(int argc, char** argv) {
     if (duration) p.duration_s = *duration;
     src = std::make_unique<sim::Simulator>(p);
   } else {
-    src = std::make_unique<io::KittiSource>(input, vcorr);
+    auto k = std::make_unique<io::KittiSource>(input, vcorr);
+    kitti = k.get();
+    src = std::move(k);
   }
   std::vector<SensorEvent> events;
   while (auto e = src->next()) events.push_back(std::move(*e));
@@ -117,5 +122,27 @@ int main(int argc, char** argv) {
                 e.path_length_m, e.ate.stats.rmse, end, 100 * end / e.path_length_m, dz, e.kitti.t_rel_pct,
                 e.kitti.r_rel_deg_per_100m, static_cast<long long>(e.kitti.segments));
   }
+  if (kitti) {
+    const auto vel = kitti->velocityReference();
+    // Positions only (ATE, SE(3)-aligned, and path length): the track shares the OXTS
+    // attitude, whose yaw differs from its own velocity's heading by up to a degree here, so
+    // the segment and first-pose metrics against it would measure that instead.
+    const auto ev = eval::evaluate(vel, est, false, eval::EvalOptions{});
+    std::printf("  against the OXTS velocity track (%.2f m long; the estimate %.2f m): ATE RMSE %.3f m\n",
+                pathLength(vel), pathLength(est), ev.ate.stats.rmse);
+    if (gt) {
+      const auto eg = eval::evaluate(*gt, vel, false, eval::EvalOptions{});
+      std::printf("  the velocity track itself against the OXTS positions: ATE RMSE %.3f m\n", eg.ate.stats.rmse);
+    }
+  }
   return 0;
+}
+
+int main(int argc, char** argv) {
+  try {
+    return run(argc, argv);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "bench_odometry: %s\n", e.what());
+    return 1;
+  }
 }

@@ -365,6 +365,17 @@ std::vector<StampedPose> KittiDrive::referenceTrajectory() const {
   return out;
 }
 
+std::vector<StampedPose> KittiDrive::velocityTrack() const {
+  std::vector<StampedPose> out = referenceTrajectory();
+  // ENU velocity of record i: (ve, vn, vu) = fields 7, 6, 10.
+  auto v = [&](size_t i) { return Eigen::Vector3d(oxts_[i].f[7], oxts_[i].f[6], oxts_[i].f[10]); };
+  for (size_t i = 1; i < out.size(); ++i) {
+    const double dt = utimeToSeconds(oxts_[i].utime - oxts_[i - 1].utime);
+    out[i].T.translation() = out[i - 1].T.translation() + 0.5 * (v(i - 1) + v(i)) * dt;
+  }
+  return out;
+}
+
 KittiSource::KittiSource(const fs::path& drive_dir, double vertical_correction_deg)
     : drive_(drive_dir, vertical_correction_deg) {
   for (size_t i = 0; i < drive_.numScans(); ++i)
@@ -427,13 +438,20 @@ StampedPose interpolatePose(const std::vector<StampedPose>& traj, int64_t utime)
   return out;
 }
 
-std::optional<std::vector<StampedPose>> KittiSource::groundTruth() const {
-  const auto ref = drive_.referenceTrajectory();
-  if (ref.empty()) return std::nullopt;
+std::vector<StampedPose> KittiSource::atScanStarts(const std::vector<StampedPose>& traj) const {
   std::vector<StampedPose> out;
-  for (size_t i = 0; i < drive_.numScans(); ++i) out.push_back(interpolatePose(ref, drive_.scanStartUtime(i)));
+  if (traj.empty()) return out;
+  for (size_t i = 0; i < drive_.numScans(); ++i) out.push_back(interpolatePose(traj, drive_.scanStartUtime(i)));
   return out;
 }
+
+std::optional<std::vector<StampedPose>> KittiSource::groundTruth() const {
+  auto out = atScanStarts(drive_.referenceTrajectory());
+  if (out.empty()) return std::nullopt;
+  return out;
+}
+
+std::vector<StampedPose> KittiSource::velocityReference() const { return atScanStarts(drive_.velocityTrack()); }
 
 double KittiSource::progress() const {
   return order_.empty() ? 1.0 : static_cast<double>(pos_) / order_.size();

@@ -154,6 +154,28 @@ TEST(Kitti, GroundTruthAtScanTimes) {
   EXPECT_NEAR(io::interpolatePose(t, 900).T.translation().x(), 4.0, 1e-12);
 }
 
+TEST(Kitti, VelocityTrackFollowsThePositions) {
+  const fs::path drive = testdata::kittiDrive0013();
+  GCSLAM_REQUIRE_DATA(drive);
+  io::KittiDrive d(drive);
+  const auto ref = d.referenceTrajectory();
+  const auto vel = d.velocityTrack();
+  ASSERT_EQ(vel.size(), ref.size());
+  for (size_t i = 0; i < vel.size(); i += 20) {
+    EXPECT_EQ(vel[i].utime, ref[i].utime);
+    EXPECT_TRUE(vel[i].T.linear().isApprox(ref[i].T.linear(), 1e-12));
+  }
+  // Measured: 172.52 m against the positions' 172.87 m, and 0.4 m apart at the end (after
+  // 173 m); east/north swapped or a sign wrong would put it tens of metres off.
+  EXPECT_LT(vel.front().T.translation().norm(), 1e-9);
+  EXPECT_NEAR(pathLength(vel), pathLength(ref), 0.01 * pathLength(ref));
+  EXPECT_LT((vel.back().T.translation() - ref.back().T.translation()).norm(), 1.0);
+  io::KittiSource src(drive);
+  const auto at_scans = src.velocityReference();
+  ASSERT_EQ(at_scans.size(), 144u);
+  EXPECT_EQ(at_scans[5].utime, src.drive().scanStartUtime(5));
+}
+
 TEST(Kitti, VerticalAngleCorrectionRaisesEveryPoint) {
   std::vector<LidarPoint> pts = {{10, 0, 0, 0, 0, 0}, {0, -5, -1, 0, 0, 0}, {3, 4, 2, 0, 0, 0}};
   auto before = pts;

@@ -328,6 +328,11 @@ TEST(Odometry, KittiDrive0013) {
   EXPECT_LT(e.ate.stats.rmse, 0.45);
   EXPECT_LT(e.kitti.t_rel_pct, 0.9);
   EXPECT_LT(end_err / e.path_length_m, 0.01);
+  // Against the OXTS's integrated velocity, whose positions do not share the GPS's few
+  // decimetres of wander (the two OXTS tracks differ by ATE 0.31 m): measured 0.174 m with the
+  // defaults, 0.143 m with configs/kitti.yaml.
+  const auto ev = eval::evaluate(src.velocityReference(), est, false, eval::EvalOptions{});
+  EXPECT_LT(ev.ate.stats.rmse, 0.25);
   // The car is moving at 12 m/s from the first scan: the bootstrap (the second scan registered
   // against the first) gives the first step its length; without it the start is 0.8 m of 1.2.
   const double step_est = (est[1].T.translation() - est[0].T.translation()).norm();

@@ -16,6 +16,10 @@
 //   receiver's position mode and whose sigma is pos_accuracy (vertical: twice that).
 // - Reference trajectory: IMU poses from the OXTS by the KITTI devkit's Mercator projection,
 //   translated so the first pose is at the origin, rotation R = Rz(yaw) Ry(pitch) Rx(roll).
+// - Velocity track: the same attitudes, positions from the OXTS's own east/north/up velocity
+//   integrated from the origin. A second reference for odometry: the GPS positions wander
+//   against it by a few decimetres (drive 0013: ATE 0.31 m between the two, docs/BENCHMARKS.md),
+//   while over a drive of seconds the integrated velocity drifts by centimetres.
 // - Scans are corrected by kKittiVerticalCorrectionDeg after their times and rings are found.
 #include <filesystem>
 #include <future>
@@ -55,6 +59,8 @@ class KittiDrive {
   /// T_imu_velo: maps Velodyne coordinates into the IMU (body) frame.
   const Eigen::Isometry3d& T_body_lidar() const { return T_body_lidar_; }
   std::vector<StampedPose> referenceTrajectory() const;
+  /// The OXTS attitudes with positions integrated from its velocity (ve vn vu, trapezoid rule).
+  std::vector<StampedPose> velocityTrack() const;
   const std::filesystem::path& dir() const { return dir_; }
 
  private:
@@ -90,6 +96,8 @@ class KittiSource : public EventSource {
   std::string describe() const override;
   /// The OXTS reference interpolated at every scan's start (the time of the scans' poses).
   std::optional<std::vector<StampedPose>> groundTruth() const override;
+  /// The drive's velocity track (KittiDrive::velocityTrack) at every scan's start.
+  std::vector<StampedPose> velocityReference() const;
   const KittiDrive& drive() const { return drive_; }
 
  private:
@@ -99,6 +107,7 @@ class KittiSource : public EventSource {
     size_t index;
   };
   void prefetchFrom(size_t pos);
+  std::vector<StampedPose> atScanStarts(const std::vector<StampedPose>& traj) const;
   KittiDrive drive_;
   std::vector<Item> order_;
   size_t pos_ = 0;
