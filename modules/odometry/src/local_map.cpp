@@ -1,6 +1,7 @@
 #include "gcslam/odometry/local_map.hpp"
 
 #include <nanoflann.hpp>
+#include <thread>
 
 #include "gcslam/odometry/features.hpp"
 
@@ -44,8 +45,8 @@ int PointTree::nearest(const Eigen::Vector3f& q, int k, float max_dist, std::vec
   return static_cast<int>(out->size());
 }
 
-LocalMap::LocalMap(int max_keyframes, double edge_voxel, double plane_voxel)
-    : max_keyframes_(max_keyframes), edge_voxel_(edge_voxel), plane_voxel_(plane_voxel) {}
+LocalMap::LocalMap(int max_keyframes, double edge_voxel, double plane_voxel, int threads)
+    : max_keyframes_(max_keyframes), threads_(threads), edge_voxel_(edge_voxel), plane_voxel_(plane_voxel) {}
 
 void LocalMap::add(const Eigen::Isometry3d& T, const std::vector<Eigen::Vector3f>& edges,
                    const std::vector<Eigen::Vector3f>& planes) {
@@ -56,14 +57,21 @@ void LocalMap::add(const Eigen::Isometry3d& T, const std::vector<Eigen::Vector3f
   for (const auto& p : planes) f.planes.push_back(R * p + t);
   frames_.push_front(std::move(f));
   while (static_cast<int>(frames_.size()) > max_keyframes_) frames_.pop_back();
-  // Newest first, so that a voxel keeps the most recent observation.
-  std::vector<Eigen::Vector3f> e, p;
-  for (const auto& fr : frames_) {
-    e.insert(e.end(), fr.edges.begin(), fr.edges.end());
-    p.insert(p.end(), fr.planes.begin(), fr.planes.end());
+  // Newest first, so that a voxel keeps the most recent observation. The edge tree is built on
+  // a second thread while this one builds the (larger) plane tree.
+  auto build = [this](std::vector<Eigen::Vector3f> Frame::*member, double voxel) {
+    std::vector<Eigen::Vector3f> all;
+    for (const auto& fr : frames_) all.insert(all.end(), (fr.*member).begin(), (fr.*member).end());
+    return std::make_unique<PointTree>(voxelDownsample(all, voxel));
+  };
+  if (threads_ >= 2) {
+    std::thread worker([&] { edges_ = build(&Frame::edges, edge_voxel_); });
+    planes_ = build(&Frame::planes, plane_voxel_);
+    worker.join();
+  } else {
+    edges_ = build(&Frame::edges, edge_voxel_);
+    planes_ = build(&Frame::planes, plane_voxel_);
   }
-  edges_ = std::make_unique<PointTree>(voxelDownsample(e, edge_voxel_));
-  planes_ = std::make_unique<PointTree>(voxelDownsample(p, plane_voxel_));
 }
 
 }  // namespace gcslam::odometry

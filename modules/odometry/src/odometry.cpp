@@ -98,7 +98,7 @@ void deskew(std::vector<LidarPoint>& pts, const Eigen::Isometry3d& T_bl, const E
 }
 
 Odometry::Odometry(const Params& p)
-    : p_(p), map_(p.map_keyframes, p.map_edge_voxel_m, p.map_plane_voxel_m) {}
+    : p_(p), map_(p.map_keyframes, p.map_edge_voxel_m, p.map_plane_voxel_m, p.threads) {}
 
 bool Odometry::imuFast() const {
   if (imu_.size() < 3) return false;

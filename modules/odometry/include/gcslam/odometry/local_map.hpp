@@ -24,7 +24,8 @@ class PointTree {
 
 class LocalMap {
  public:
-  LocalMap(int max_keyframes, double edge_voxel, double plane_voxel);
+  /// `threads` >= 2 builds the edge and plane trees side by side.
+  LocalMap(int max_keyframes, double edge_voxel, double plane_voxel, int threads = 1);
   /// Adds a keyframe's features (body frame) at T_odom_body and rebuilds the trees.
   void add(const Eigen::Isometry3d& T_odom_body, const std::vector<Eigen::Vector3f>& edges,
            const std::vector<Eigen::Vector3f>& planes);
@@ -36,7 +37,7 @@ class LocalMap {
   struct Frame {
     std::vector<Eigen::Vector3f> edges, planes;  ///< odom frame
   };
-  int max_keyframes_;
+  int max_keyframes_, threads_;
   double edge_voxel_, plane_voxel_;
   std::deque<Frame> frames_;
   std::unique_ptr<PointTree> edges_, planes_;
