@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <random>
+
 #include <Eigen/Eigenvalues>
 #include <cmath>
 #include <functional>
@@ -224,6 +226,40 @@ TEST(Features, SilhouettesOfAPostAreRejectedOnRequest) {
   EXPECT_GE(onPostSides(kept.edges), 5);
   EXPECT_EQ(onPostSides(rejected.edges) + onPostSides(rejected.planes), 0);
   EXPECT_GT(rejected.planes.size(), 500u);  // the wall and the ground stay
+}
+
+TEST(LocalMap, SlidingWindowIsTheSameOnOneAndTwoThreads) {
+  // Five keyframes of random features into a window of three: each voxel keeps the newest
+  // keyframe's point, and the trees built side by side equal the ones built one after another.
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> u(-10, 10);
+  LocalMap one(3, 0.2, 0.4, 1), two(3, 0.2, 0.4, 2);
+  for (int k = 0; k < 5; ++k) {
+    std::vector<Eigen::Vector3f> edges(500), planes(2000);
+    for (auto& p : edges) p = {u(rng), u(rng), u(rng)};
+    for (auto& p : planes) p = {u(rng), u(rng), u(rng)};
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    T.translation() << 0.5 * k, 0, 0;
+    one.add(T, edges, planes);
+    two.add(T, edges, planes);
+    ASSERT_EQ(one.edges()->size(), two.edges()->size());
+    ASSERT_EQ(one.planes()->size(), two.planes()->size());
+    // The newest keyframe's points (those its own voxel filter keeps) are all in the map.
+    std::vector<Eigen::Vector3f> world;
+    for (const auto& p : planes) world.push_back(p + Eigen::Vector3f(0.5f * k, 0, 0));
+    world = voxelDownsample(world, 0.4);
+    std::vector<Eigen::Vector3f> a, b;
+    for (size_t i = 0; i < world.size(); i += 37) {
+      const Eigen::Vector3f& q = world[i];
+      ASSERT_EQ(two.planes()->nearest(q, 1, 1e-4f, &b), 1) << "keyframe " << k << " point " << i;
+      one.planes()->nearest(q + Eigen::Vector3f(0.05f, 0, 0), 5, 1.0f, &a);
+      two.planes()->nearest(q + Eigen::Vector3f(0.05f, 0, 0), 5, 1.0f, &b);
+      EXPECT_EQ(a, b);
+    }
+  }
+  // Three keyframes of at most 2000 plane points each, after voxel merging.
+  EXPECT_LE(two.planes()->size(), 6000u);
+  EXPECT_GT(two.planes()->size(), 4000u);
 }
 
 TEST(Registration, RecoversAKnownTransformOfARealKittiScan) {
