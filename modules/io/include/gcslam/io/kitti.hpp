@@ -17,9 +17,9 @@
 // - Reference trajectory: IMU poses from the OXTS by the KITTI devkit's Mercator projection,
 //   translated so the first pose is at the origin, rotation R = Rz(yaw) Ry(pitch) Rx(roll).
 // - Velocity track: the same attitudes, positions from the OXTS's own east/north/up velocity
-//   integrated from the origin. A second reference for odometry: the GPS positions wander
-//   against it by a few decimetres (drive 0013: ATE 0.31 m between the two, docs/BENCHMARKS.md),
-//   while over a drive of seconds the integrated velocity drifts by centimetres.
+//   integrated from the origin. A second reference for odometry: free of the GPS positions'
+//   wander (drive 0013: ATE 0.31 m between the two, docs/BENCHMARKS.md), but drifting with
+//   any bias of the velocity (the OXTS reports 0.03-0.05 m/s velocity accuracy there).
 // - Scans are corrected by kKittiVerticalCorrectionDeg after their times and rings are found.
 #include <filesystem>
 #include <future>
