@@ -55,6 +55,7 @@ void ringFeatures(const std::vector<LidarPoint>& points, std::vector<std::vector
   std::vector<float> range;
   std::vector<double> curv;
   std::vector<char> picked;
+  std::vector<float> steps, sorted;
   for (size_t r = begin; r < end; ++r) {
     auto& idx = by_ring[r];
     if (idx.size() < 30) continue;
@@ -73,9 +74,9 @@ void ringFeatures(const std::vector<LidarPoint>& points, std::vector<std::vector
     // Missing returns: neighbours across a gap in the ring are not neighbours, so no feature
     // within five points of a gap (a single missing return: 1.5 times the median time step;
     // it skews the neighbour sum by five point spacings and passes for an edge).
-    std::vector<float> steps(n - 1);
+    steps.resize(n - 1);
     for (size_t k = 0; k + 1 < n; ++k) steps[k] = points[idx[k + 1]].t - points[idx[k]].t;
-    std::vector<float> sorted = steps;
+    sorted = steps;
     std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
     const float gap = 1.5f * std::max(sorted[sorted.size() / 2], 1e-7f);
     for (size_t k = 0; k + 1 < n; ++k)

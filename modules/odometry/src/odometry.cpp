@@ -201,6 +201,19 @@ Eigen::Matrix3d Odometry::integrateGyro(double t0, double t1) const {
   return R;
 }
 
+void Odometry::deskewScan(std::vector<LidarPoint>& pts, const LidarScan& scan,
+                          const Eigen::Matrix<double, 6, 1>& twist, bool fast) const {
+  if (!p_.deskew || scan.sweep_duration <= 0) return;
+  // Body motion over the sweep: the twist's, with the rotation from the gyro when it is fast.
+  const double sweep = scan.sweep_duration;
+  Eigen::Isometry3d d = twistExp(twist * sweep);
+  if (fast) {
+    const double t0 = utimeToSeconds(scan.utime);
+    d.linear() = integrateGyro(t0, t0 + sweep);
+  }
+  deskew(pts, scan.T_body_lidar, d, sweep);
+}
+
 Features Odometry::bodyFeatures(const std::vector<LidarPoint>& pts, const LidarScan& scan) const {
   Features f = extractFeatures(pts, scan.num_rings, p_.features, p_.threads);
   const Eigen::Matrix3f Rbl = scan.T_body_lidar.linear().cast<float>();
@@ -227,14 +240,7 @@ void Odometry::bootstrap(const LidarScan& first, const LidarScan& second) {
   for (int pass = 0; pass < 2; ++pass) {
     auto deskewed = [&](const LidarScan& s) {
       std::vector<LidarPoint> pts = s.points;
-      if (p_.deskew && s.sweep_duration > 0) {
-        Eigen::Isometry3d d = twistExp(twist * s.sweep_duration);
-        if (fast) {
-          const double t0 = utimeToSeconds(s.utime);
-          d.linear() = integrateGyro(t0, t0 + s.sweep_duration);
-        }
-        deskew(pts, s.T_body_lidar, d, s.sweep_duration);
-      }
+      deskewScan(pts, s, twist, fast);
       return bodyFeatures(pts, s);
     };
     const Features f0 = deskewed(first), f1 = deskewed(second);
@@ -335,18 +341,12 @@ Result Odometry::process(LidarScan& scan) {
   // 2. De-skew every point to the sweep start, in the LiDAR frame at that time.
   const Eigen::Isometry3d& T_bl = scan.T_body_lidar;
   std::vector<LidarPoint>& pts = scan.points;  // the pending scan is dropped after this
-  if (p_.deskew && scan.sweep_duration > 0) {
-    // Body motion over the sweep: rotation from the gyro (fast IMU) or the constant-velocity
-    // model, translation from the velocity; interpolated per point on 16 knots.
-    const double sweep = scan.sweep_duration;
-    Eigen::Isometry3d d_sweep = Eigen::Isometry3d::Identity();
-    if (fast) {
-      d_sweep.linear() = integrateGyro(t_cur, t_cur + sweep);
-      d_sweep.translation() = T_pred.linear().transpose() * v_pred * sweep;
-    } else {
-      d_sweep = twistExp(twist_ * sweep);  // zero until the bootstrap or the first match
-    }
-    deskew(pts, T_bl, d_sweep, sweep);
+  if (fast) {
+    Eigen::Matrix<double, 6, 1> twist = Eigen::Matrix<double, 6, 1>::Zero();
+    twist.head<3>() = T_pred.linear().transpose() * v_pred;
+    deskewScan(pts, scan, twist, true);
+  } else {
+    deskewScan(pts, scan, twist_, false);  // zero until the bootstrap or the first match
   }
   res.deskew_ms = ms(t_stage);
   t_stage = Clock::now();

@@ -86,6 +86,10 @@ class Odometry {
   bool imuFast() const;
   void initialise();
   Eigen::Matrix3d integrateGyro(double t0, double t1) const;
+  /// De-skews the points of `scan` in place (when enabled) with the body twist (v, w) over its
+  /// sweep; with a fast IMU the rotation comes from the gyro instead of w.
+  void deskewScan(std::vector<LidarPoint>& pts, const LidarScan& scan, const Eigen::Matrix<double, 6, 1>& twist,
+                  bool fast) const;
   /// Features of de-skewed points, in the body frame, downsampled.
   Features bodyFeatures(const std::vector<LidarPoint>& pts, const LidarScan& scan) const;
   void updateGyroBias(const Preintegration& pre, const Eigen::Matrix3d& dR_matched,
