@@ -28,7 +28,7 @@ int main(int argc, char** argv) {
     while (lcm.handleTimeout(0) > 0) {
     }
   };
-  const auto s = runtime::play(lcm, o, runtime::Channels{}, runtime::RuntimeParams{}, config::Config{});
+  const auto s = runtime::play(lcm, o, loadStackConfig({}));
   std::printf("player, memq://, as fast as possible: %lld messages (%lld scans), %.1f MB in %.2f s"
               " = %.1f MB/s, %.1f scans/s; %lld delivered\n",
               static_cast<long long>(s.messages), static_cast<long long>(s.scans), s.bytes / 1e6,

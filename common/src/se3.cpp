@@ -3,7 +3,6 @@
 #include <mrpt/math/CMatrixFixed.h>
 #include <mrpt/poses/CPose3D.h>
 
-#include <algorithm>
 #include <cmath>
 
 namespace gcslam {
@@ -48,18 +47,6 @@ Eigen::Isometry3d fromPositionQwxyz(const double position[3], const double q_wxy
 void toPositionQwxyz(const Eigen::Isometry3d& T, double position[3], double q_wxyz[4]) {
   for (int i = 0; i < 3; ++i) position[i] = T.translation()[i];
   toQwxyz(Eigen::Quaterniond(T.linear()), q_wxyz);
-}
-
-Eigen::Matrix3d rotationYpr(double yaw, double pitch, double roll) {
-  return (Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) *
-          Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitY()) *
-          Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitX()))
-      .toRotationMatrix();
-}
-
-double rotationAngle(const Eigen::Matrix3d& R) {
-  const double c = std::clamp((R.trace() - 1.0) / 2.0, -1.0, 1.0);
-  return std::acos(c);
 }
 
 bool isFinite(const Eigen::Isometry3d& T) { return T.matrix().allFinite(); }

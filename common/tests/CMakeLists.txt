@@ -1,22 +1,13 @@
-add_executable(gcslam_common_tests
-  test_config.cpp
-  test_se3_time.cpp
-  test_trajectory.cpp
-  test_validate.cpp)
-gcslam_set_target_options(gcslam_common_tests)
-target_link_libraries(gcslam_common_tests PRIVATE gcslam::common GTest::gtest_main)
-gtest_discover_tests(gcslam_common_tests)
+gcslam_add_test(gcslam_common_tests
+  SOURCES test_config.cpp test_se3_time.cpp test_trajectory.cpp test_validate.cpp
+  LIBS gcslam::common)
 
-add_executable(gcslam_lcm_tests
-  test_lcm_wire.cpp
-  test_lcm_convert.cpp
-  test_node.cpp
-  test_fixture_log.cpp)
-gcslam_set_target_options(gcslam_lcm_tests)
-target_link_libraries(gcslam_lcm_tests PRIVATE gcslam::lcm gcslam_fixture GTest::gtest_main)
+gcslam_add_test(gcslam_lcm_tests
+  SOURCES test_lcm_wire.cpp test_lcm_convert.cpp test_node.cpp test_fixture_log.cpp
+          test_stack_config.cpp
+  LIBS gcslam::lcm gcslam_fixture)
 target_compile_definitions(gcslam_lcm_tests PRIVATE
   GCSLAM_FIXTURE_LOG="${CMAKE_SOURCE_DIR}/tests/data/lcmtypes_v1.lcmlog")
-gtest_discover_tests(gcslam_lcm_tests)
 
 # The fixture messages, and the tool that writes the committed fixture log from them.
 add_library(gcslam_fixture STATIC fixture_messages.cpp)

@@ -1,4 +1,2 @@
-add_executable(gcslam_eval_tests test_metrics.cpp test_significance.cpp test_report.cpp)
-gcslam_set_target_options(gcslam_eval_tests)
-target_link_libraries(gcslam_eval_tests PRIVATE gcslam::eval GTest::gtest_main)
-gtest_discover_tests(gcslam_eval_tests)
+gcslam_add_test(gcslam_eval_tests SOURCES test_metrics.cpp test_significance.cpp test_report.cpp
+  LIBS gcslam::eval)

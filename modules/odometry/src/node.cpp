@@ -8,7 +8,7 @@
 
 namespace gcslam::odometry {
 
-OdometryNode::OdometryNode(lcm::LCM& lcm, const Params& p, const runtime::Channels& ch, const NodeOptions& o)
+OdometryNode::OdometryNode(lcm::LCM& lcm, const Params& p, const Channels& ch, const NodeOptions& o)
     : Node(lcm, "odometry", o), core_(p), ch_(ch) {
   subscribe<gcslam::lidar_scan_t>(ch.lidar, [this](const gcslam::lidar_scan_t& m) {
     LidarScan s = fromLcm(m);
@@ -32,6 +32,10 @@ OdometryNode::OdometryNode(lcm::LCM& lcm, const Params& p, const runtime::Channe
 }
 
 void OdometryNode::finish() { publishAll(core_.flush()); }
+
+std::unique_ptr<Node> makeNode(lcm::LCM& lcm, const StackConfig& sc, const NodeOptions& o) {
+  return std::make_unique<OdometryNode>(lcm, Params::fromYaml(sc.config.section("odometry")), sc.channels, o);
+}
 
 void OdometryNode::publishAll(const std::vector<Result>& results) {
   for (const auto& r : results) {

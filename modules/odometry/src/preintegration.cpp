@@ -4,30 +4,6 @@
 
 namespace gcslam::odometry {
 
-Eigen::Matrix3d skew(const Eigen::Vector3d& v) {
-  Eigen::Matrix3d S;
-  S << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
-  return S;
-}
-
-Eigen::Matrix3d expSO3(const Eigen::Vector3d& w) {
-  const double a = w.norm();
-  if (a < 1e-10) return Eigen::Matrix3d::Identity() + skew(w);
-  return Eigen::AngleAxisd(a, w / a).toRotationMatrix();
-}
-
-Eigen::Vector3d logSO3(const Eigen::Matrix3d& R) {
-  const Eigen::AngleAxisd aa(R);
-  return aa.angle() * aa.axis();
-}
-
-Eigen::Matrix3d rightJacobianSO3(const Eigen::Vector3d& w) {
-  const double a = w.norm();
-  if (a < 1e-6) return Eigen::Matrix3d::Identity() - 0.5 * skew(w);
-  const Eigen::Matrix3d W = skew(w);
-  return Eigen::Matrix3d::Identity() - (1 - std::cos(a)) / (a * a) * W + (a - std::sin(a)) / (a * a * a) * W * W;
-}
-
 Preintegration::Preintegration(const Eigen::Vector3d& bg, const Eigen::Vector3d& ba, const ImuNoise& n)
     : bg_(bg), ba_(ba), noise_(n) {}
 

@@ -1,6 +1,2 @@
-add_executable(gcslam_odometry_tests test_odometry.cpp)
-gcslam_set_target_options(gcslam_odometry_tests)
-target_link_libraries(gcslam_odometry_tests PRIVATE gcslam::odometry gcslam::simulator gcslam::eval gcslam::io GTest::gtest_main)
-target_include_directories(gcslam_odometry_tests PRIVATE ${CMAKE_SOURCE_DIR}/tests/common)
-target_compile_definitions(gcslam_odometry_tests PRIVATE GCSLAM_DATA_DIR_DEFAULT="${GCSLAM_DATA_DIR_DEFAULT}")
-gtest_discover_tests(gcslam_odometry_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+gcslam_add_test(gcslam_odometry_tests SOURCES test_odometry.cpp
+  LIBS gcslam::odometry gcslam::simulator gcslam::eval gcslam::io TIMEOUT 600)

@@ -98,14 +98,14 @@ bool isLcmLog(const fs::path& path) {
   return b[0] == 0xED && b[1] == 0xA1 && b[2] == 0xDA && b[3] == 0x01;
 }
 
-std::unique_ptr<InputStream> openInput(const std::string& spec, const Channels& channels,
-                                       const RuntimeParams& params, const config::Config& cfg) {
-  const int64_t gap = secondsToUtime(params.max_input_gap_s);
+std::unique_ptr<InputStream> openInput(const std::string& spec, const StackConfig& stack) {
+  const Channels& channels = stack.channels;
+  const int64_t gap = secondsToUtime(stack.runtime.max_input_gap_s);
   std::string scenario;
   std::optional<uint32_t> seed;
   std::optional<double> duration;
   if (sim::parseSimSpec(spec, &scenario, &seed, &duration)) {
-    auto p = sim::ScenarioParams::fromYaml(cfg.section("simulator"), scenario);
+    auto p = sim::ScenarioParams::fromYaml(stack.config.section("simulator"), scenario);
     if (seed) p.seed = *seed;
     if (duration) p.duration_s = *duration;
     return std::make_unique<EventInput>(std::make_unique<sim::Simulator>(p), channels, gap);
@@ -223,6 +223,16 @@ void Progress::finish(int64_t scans) {
   std::fprintf(stderr, "%s%s: done, %lld scans in %s (%.1f scans/s)\n", tty_ ? "\r\033[K" : "",
                label_.c_str(), static_cast<long long>(scans), formatDuration(elapsed).c_str(),
                elapsed > 0 ? scans / elapsed : 0.0);
+}
+
+io::ImportSummary writeRawlogWithProgress(io::EventSource& src, const fs::path& out,
+                                          const std::string& label, bool show_progress) {
+  Progress progress(label, src.totalScans());
+  auto summary = io::writeRawlog(src, out, [&](int64_t scans, double fraction) {
+    if (show_progress) progress.update(scans, fraction);
+  });
+  if (show_progress) progress.finish(summary.scans);
+  return summary;
 }
 
 }  // namespace gcslam::runtime

@@ -12,17 +12,21 @@
 #include <ctime>
 #include <thread>
 
-#include "gcslam/common/config.hpp"
 #include "gcslam/common/fs.hpp"
 #include "gcslam/common/log.hpp"
 #include "gcslam/eval/resources.hpp"
 #include "gcslam/runtime/modules.hpp"
-#include "gcslam/runtime/params.hpp"
+#include "gcslam/common/stack_config.hpp"
 
 namespace gcslam::runtime {
 namespace fs = std::filesystem;
 
 namespace {
+
+constexpr auto kStopGrace = std::chrono::seconds(5);            ///< from SIGINT to SIGKILL
+constexpr auto kReceiversHeadStart = std::chrono::milliseconds(500);  ///< before the source starts
+constexpr auto kSupervisePeriod = std::chrono::milliseconds(50);
+constexpr auto kResourceSamplePeriod = std::chrono::milliseconds(500);
 
 volatile sig_atomic_t g_stop = 0;
 void onSignal(int) { g_stop = 1; }
@@ -99,14 +103,14 @@ bool anyRunning(const std::vector<Child>& children) {
 void stopAll(std::vector<Child>& children) {
   for (auto& c : children)
     if (c.running) ::kill(c.pid, SIGINT);
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+  const auto deadline = std::chrono::steady_clock::now() + kStopGrace;
   while (anyRunning(children) && std::chrono::steady_clock::now() < deadline) {
     reap(children);
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
   }
   for (auto& c : children)
     if (c.running) {
-      GCSLAM_WARN("launch", c.name << " did not stop within 5 s after SIGINT: killed");
+      GCSLAM_WARN("launch", c.name << " did not stop within " << kStopGrace.count() << " s after SIGINT: killed");
       ::kill(c.pid, SIGKILL);
     }
   while (anyRunning(children)) {
@@ -134,29 +138,10 @@ std::string localRunName() {
   return buf;
 }
 
-}  // namespace
 
-int launch(const LaunchOptions& o) {
-  auto cfg = config::Config::fromFile(o.config);
-  for (const auto& kv : o.overrides) cfg.applyOverride(kv);
-  cfg.checkTopLevelKeys(knownTopLevelKeys());
-  Channels::fromYaml(cfg.section("channels"));
-  const RuntimeParams params = RuntimeParams::fromYaml(cfg.section("runtime"));
-  const std::string url = o.lcm_url.empty() ? params.lcm_url : o.lcm_url;
-  const std::vector<std::string> modules = o.modules_given ? o.modules : modulesOf(cfg);
-  for (const auto& m : modules) findModule(m);
-  if (!o.replay.empty() && !o.input.empty())
-    throw std::runtime_error("--replay and --input are exclusive: give one source");
-  if (modules.empty() && o.replay.empty() && o.input.empty() && !o.record)
-    throw std::runtime_error("nothing to launch: no modules configured, and no --replay, "
-                             "--input or --record");
-
-  const std::string run = o.run_name.empty() ? localRunName() : o.run_name;
-  const fs::path dir = o.logs_dir / run;
-  fs::create_directories(dir);
-  const fs::path cfg_used = dir / "config_used.yaml";
-  writeFileAtomic(cfg_used, cfg.toYaml());
-
+/// The processes of a launch, receivers first: lcm-logger, one per module, then the source.
+std::vector<Child> planChildren(const LaunchOptions& o, const std::vector<std::string>& modules,
+                                const std::string& url, const fs::path& dir, const fs::path& cfg_used) {
   std::vector<Child> children;
   if (o.record) {
     const fs::path log = dir / "run.lcmlog";
@@ -184,49 +169,49 @@ int launch(const LaunchOptions& o) {
                          "--speed", std::to_string(o.speed)},
                         dir / "player.log", true});
   }
+  return children;
+}
 
-  struct sigaction sa {};
-  sa.sa_handler = onSignal;
-  ::sigaction(SIGINT, &sa, nullptr);
-  ::sigaction(SIGTERM, &sa, nullptr);
-  g_stop = 0;
-
+/// Starts the receivers, gives them time to subscribe, then the source; writes launch.json.
+void startAll(std::vector<Child>& children, const std::string& run, const std::string& url,
+              const fs::path& dir) {
+  auto start = [&](bool sources) {
+    for (auto& c : children) {
+      if (c.is_source != sources) continue;
+      spawn(c);
+      GCSLAM_INFO("launch", "started " << c.name << " (pid " << c.pid << "), log " << c.log.string());
+    }
+  };
+  start(false);
+  std::this_thread::sleep_for(kReceiversHeadStart);
+  start(true);
   nlohmann::ordered_json manifest;
   manifest["run"] = run;
   manifest["lcm_url"] = url;
-  // Receivers first, so that the source's first messages find them subscribed.
-  for (auto& c : children) {
-    if (c.is_source) continue;
-    spawn(c);
-    GCSLAM_INFO("launch", "started " << c.name << " (pid " << c.pid << "), log " << c.log.string());
-  }
-  std::this_thread::sleep_for(std::chrono::milliseconds(500));
-  for (auto& c : children) {
-    if (!c.is_source) continue;
-    spawn(c);
-    GCSLAM_INFO("launch", "started " << c.name << " (pid " << c.pid << "), log " << c.log.string());
-  }
   for (const auto& c : children)
     manifest["processes"].push_back({{"name", c.name}, {"pid", c.pid}, {"argv", c.argv},
                                      {"log", c.log.string()}});
   writeFileAtomic(dir / "launch.json", manifest.dump(2) + "\n");
+}
 
+struct Outcome {
   int rc = 0;
   std::string reason;
+};
+
+/// Waits until a signal, a failed process, or `linger_s` after the source ended cleanly.
+Outcome supervise(std::vector<Child>& children, double linger_s) {
   std::chrono::steady_clock::time_point source_done{};
   bool source_finished = false;
   auto last_sample = std::chrono::steady_clock::now();
   while (true) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    if (std::chrono::steady_clock::now() - last_sample > std::chrono::milliseconds(500)) {
+    std::this_thread::sleep_for(kSupervisePeriod);
+    if (std::chrono::steady_clock::now() - last_sample > kResourceSamplePeriod) {
       sampleChildren(children);
       last_sample = std::chrono::steady_clock::now();
     }
     reap(children);
-    if (g_stop) {
-      reason = "interrupted";
-      break;
-    }
+    if (g_stop) return {0, "interrupted"};
     bool failed = false;
     for (const auto& c : children) {
       if (c.running) continue;
@@ -234,7 +219,7 @@ int launch(const LaunchOptions& o) {
         if (!source_finished) {
           source_finished = true;
           source_done = std::chrono::steady_clock::now();
-          GCSLAM_INFO("launch", c.name << " finished; stopping in " << o.linger_s << " s");
+          GCSLAM_INFO("launch", c.name << " finished; stopping in " << linger_s << " s");
         }
         continue;
       }
@@ -242,21 +227,16 @@ int launch(const LaunchOptions& o) {
                                     << "); see " << c.log.string());
       failed = true;
     }
-    if (failed) {
-      rc = 1;
-      reason = "a process failed";
-      break;
-    }
+    if (failed) return {1, "a process failed"};
     if (source_finished &&
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - source_done).count() >=
-            o.linger_s) {
-      reason = "source finished";
-      break;
-    }
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - source_done).count() >= linger_s)
+      return {0, "source finished"};
   }
-  sampleChildren(children);
-  const auto stop_time = std::chrono::steady_clock::now();
-  stopAll(children);
+}
+
+/// resources.json: per process, from the /proc samples taken while it ran.
+void writeResources(const std::vector<Child>& children, std::chrono::steady_clock::time_point stop_time,
+                    const fs::path& dir) {
   nlohmann::ordered_json res;
   for (const auto& c : children) {
     eval::Resources r;
@@ -270,14 +250,47 @@ int launch(const LaunchOptions& o) {
     res[c.name] = eval::toJson(r);
   }
   writeFileAtomic(dir / "resources.json", res.dump(2) + "\n");
+}
+
+}  // namespace
+
+int launch(const LaunchOptions& o) {
+  const StackConfig sc = loadStackConfig(o.config, o.overrides);
+  const std::string url = o.lcm_url.empty() ? sc.runtime.lcm_url : o.lcm_url;
+  const std::vector<std::string> modules = o.modules_given ? o.modules : sc.modules;
+  for (const auto& m : modules) findModule(m);
+  if (!o.replay.empty() && !o.input.empty())
+    throw std::runtime_error("--replay and --input are exclusive: give one source");
+  if (modules.empty() && o.replay.empty() && o.input.empty() && !o.record)
+    throw std::runtime_error("nothing to launch: no modules configured, and no --replay, "
+                             "--input or --record");
+
+  const std::string run = o.run_name.empty() ? localRunName() : o.run_name;
+  const fs::path dir = o.logs_dir / run;
+  fs::create_directories(dir);
+  const fs::path cfg_used = dir / "config_used.yaml";
+  writeFileAtomic(cfg_used, sc.config.toYaml());
+  std::vector<Child> children = planChildren(o, modules, url, dir, cfg_used);
+
+  struct sigaction sa {};
+  sa.sa_handler = onSignal;
+  ::sigaction(SIGINT, &sa, nullptr);
+  ::sigaction(SIGTERM, &sa, nullptr);
+  g_stop = 0;
+  startAll(children, run, url, dir);
+  Outcome outcome = supervise(children, o.linger_s);
+  sampleChildren(children);
+  const auto stop_time = std::chrono::steady_clock::now();
+  stopAll(children);
+  writeResources(children, stop_time, dir);
   for (const auto& c : children)
     if (!cleanExit(c.status)) {
       GCSLAM_WARN("launch", c.name << " ended with " << describeStatus(c.status) << "; see "
                                    << c.log.string());
-      rc = 1;
+      outcome.rc = 1;
     }
-  GCSLAM_INFO("launch", "stopped (" << reason << "); logs in " << dir.string());
-  return rc;
+  GCSLAM_INFO("launch", "stopped (" << outcome.reason << "); logs in " << dir.string());
+  return outcome.rc;
 }
 
 }  // namespace gcslam::runtime

@@ -7,11 +7,7 @@ namespace gcslam::runtime {
 const std::vector<ModuleInfo>& availableModules() {
   // In pipeline order; scancontext, gravity and graph join as they land.
   static const std::vector<ModuleInfo> modules = {
-      {"odometry",
-       [](lcm::LCM& lcm, const config::Config& cfg, const Channels& ch, const NodeOptions& o) {
-         return std::unique_ptr<Node>(new odometry::OdometryNode(
-             lcm, odometry::Params::fromYaml(cfg.section("odometry")), ch, o));
-       }},
+      {"odometry", &odometry::makeNode},
   };
   return modules;
 }
@@ -23,12 +19,6 @@ const ModuleInfo& findModule(const std::string& name) {
   for (const auto& m : availableModules()) list += (list.empty() ? "" : ", ") + m.name;
   throw config::ConfigError("module '" + name + "' is not part of this build (available: " +
                             (list.empty() ? std::string("none yet") : list) + ")");
-}
-
-std::set<std::string> knownTopLevelKeys() {
-  std::set<std::string> keys = {"modules", "channels", "runtime", "simulator"};
-  for (const auto& m : availableModules()) keys.insert(m.name);
-  return keys;
 }
 
 }  // namespace gcslam::runtime

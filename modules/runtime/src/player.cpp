@@ -9,12 +9,12 @@
 
 namespace gcslam::runtime {
 
-PlayerSummary play(lcm::LCM& lcm, const PlayerOptions& o, const Channels& channels,
-                   const RuntimeParams& params, const config::Config& cfg, const volatile bool* stop) {
+PlayerSummary play(lcm::LCM& lcm, const PlayerOptions& o, const StackConfig& stack,
+                   const volatile bool* stop) {
   if (o.speed < 0) throw std::invalid_argument("--speed must be >= 0 (0: as fast as possible)");
   if (o.start_s < 0 || o.duration_s < 0)
     throw std::invalid_argument("--start and --duration must be >= 0");
-  auto input = openInput(o.input, channels, params, cfg);
+  auto input = openInput(o.input, stack);
   PlayerSummary s;
   Progress progress("gcslam-player", input->totalScans());
   const auto wall0 = std::chrono::steady_clock::now();

@@ -2,7 +2,6 @@
 
 #include <nlohmann/json.hpp>
 
-#include <chrono>
 #include <cstdio>
 #include <map>
 #include <sstream>
@@ -12,6 +11,7 @@
 #include "gcslam/common/log.hpp"
 #include "gcslam/common/node.hpp"
 #include "gcslam/common/se3.hpp"
+#include "gcslam/common/timer.hpp"
 #include "gcslam/common/trajectory.hpp"
 #include "gcslam/eval/evaluation.hpp"
 #include "gcslam/eval/plots.hpp"
@@ -65,124 +65,124 @@ void drain(lcm::LCM& lcm) {
   }
 }
 
-}  // namespace
+/// timing.csv: per scan, the input time (reading, validating, encoding) and each module's
+/// handler time. A module may do a scan's work later than its arrival (the odometry waits for
+/// the IMU to cover the sweep): each row holds what the modules did from this scan to the next.
+class TimingTable {
+ public:
+  TimingTable(const std::vector<std::string>& modules, const std::vector<std::unique_ptr<Node>>& nodes)
+      : nodes_(nodes), busy_at_scan_(nodes.size(), 0.0) {
+    csv_ << "scan,utime,input_ms";
+    for (const auto& m : modules) csv_ << "," << m << "_ms";
+    csv_ << ",total_ms\n";
+  }
+  /// A new scan begins a new row (and closes the previous one).
+  void beginScan(int64_t scan, int64_t utime) {
+    closeRow();
+    row_scan_ = scan;
+    row_utime_ = utime;
+    row_input_ms_ = 0;
+    for (size_t i = 0; i < nodes_.size(); ++i) busy_at_scan_[i] = nodes_[i]->busyMs();
+  }
+  void addInput(double ms) { row_input_ms_ += ms; }
+  /// The finished table (the last row closed).
+  std::string finish() {
+    closeRow();
+    return csv_.str();
+  }
 
-RunSummary runOffline(const RunOptions& o) {
-  auto cfg = config::Config::fromFile(o.config);
-  for (const auto& kv : o.overrides) cfg.applyOverride(kv);
-  cfg.checkTopLevelKeys(knownTopLevelKeys());
-  const Channels channels = Channels::fromYaml(cfg.section("channels"));
-  const RuntimeParams params = RuntimeParams::fromYaml(cfg.section("runtime"));
-  log::setLevel(log::parseLevel(params.log_level));
-  const std::vector<std::string> module_names = o.modules_given ? o.modules : modulesOf(cfg);
-  for (const auto& m : module_names) findModule(m);  // fail before any work on a bad name
+ private:
+  void closeRow() {
+    if (row_scan_ < 0) return;
+    char b[64];
+    std::snprintf(b, sizeof b, "%lld,%lld,%.3f", static_cast<long long>(row_scan_),
+                  static_cast<long long>(row_utime_), row_input_ms_);
+    csv_ << b;
+    double total = row_input_ms_;
+    for (size_t i = 0; i < nodes_.size(); ++i) {
+      const double ms = nodes_[i]->busyMs() - busy_at_scan_[i];
+      total += ms;
+      std::snprintf(b, sizeof b, ",%.3f", ms);
+      csv_ << b;
+    }
+    std::snprintf(b, sizeof b, ",%.3f\n", total);
+    csv_ << b;
+    row_scan_ = -1;
+  }
+
+  const std::vector<std::unique_ptr<Node>>& nodes_;
+  std::vector<double> busy_at_scan_;
+  std::ostringstream csv_;
+  int64_t row_scan_ = -1, row_utime_ = 0;
+  double row_input_ms_ = 0;
+};
+
+/// Everything a run sets up before the first input message.
+struct Stack {
+  StackConfig config;
+  std::vector<std::string> modules;
+  lcm::LCM lcm{"memq://"};
+  std::vector<std::unique_ptr<Node>> nodes;
+};
+
+void setUp(const RunOptions& o, Stack& s) {
+  s.config = loadStackConfig(o.config, o.overrides);
+  log::setLevel(s.config.runtime.logLevel());
+  s.modules = o.modules_given ? o.modules : s.config.modules;
+  for (const auto& m : s.modules) findModule(m);  // fail before any work on a bad name
   if (o.input.empty()) throw std::runtime_error("no --input given");
   if (o.out_dir.empty()) throw std::runtime_error("no --out directory given");
   if (!o.gt.empty()) eval::detectFormat(o.gt);  // a bad ground truth fails before the run
-
-  lcm::LCM lcm("memq://");
-  if (!lcm.good()) throw std::runtime_error("cannot create the in-process memq:// LCM");
+  if (!s.lcm.good()) throw std::runtime_error("cannot create the in-process memq:// LCM");
   // Status only on demand (period 0): wall-clock reports would make runs differ.
-  const NodeOptions node_options{channels.status, 0};
-  std::vector<std::unique_ptr<Node>> nodes;
-  for (const auto& m : module_names)
-    nodes.push_back(findModule(m).create(lcm, cfg, channels, node_options));
-  Recorder recorder(lcm, channels);
+  const NodeOptions node_options{s.config.channels.status, 0};
+  for (const auto& m : s.modules) s.nodes.push_back(findModule(m).create(s.lcm, s.config, node_options));
+}
 
-  auto input = openInput(o.input, channels, params, cfg);
-  GCSLAM_INFO("run", "input: " << input->describe() << "; modules: "
-                               << (module_names.empty() ? std::string("none")
-                                                        : [&] {
-                                                            std::string s;
-                                                            for (auto& m : module_names)
-                                                              s += (s.empty() ? "" : ",") + m;
-                                                            return s;
-                                                          }()));
-  fs::create_directories(o.out_dir);
-
-  RunSummary summary;
-  Progress progress("gcslam run", input->totalScans());
-  eval::ResourceMonitor resources;
-  // timing.csv: per scan, the input time (reading, validating, encoding) and each module's
-  // handler time.
-  std::ostringstream timing;
-  timing << "scan,utime,input_ms";
-  for (const auto& m : module_names) timing << "," << m << "_ms";
-  timing << ",total_ms\n";
-  // A module may do a scan's work later than its arrival (the odometry waits for the IMU to
-  // cover the sweep): each row holds what the modules did from this scan to the next one.
-  std::vector<double> busy_at_scan(nodes.size(), 0.0);
-  int64_t row_scan = -1, row_utime = 0;
-  double row_input_ms = 0;
-  auto closeRow = [&]() {
-    if (row_scan < 0) return;
-    char b[64];
-    std::snprintf(b, sizeof b, "%lld,%lld,%.3f", static_cast<long long>(row_scan),
-                  static_cast<long long>(row_utime), row_input_ms);
-    timing << b;
-    double total = row_input_ms;
-    for (size_t i = 0; i < nodes.size(); ++i) {
-      const double ms = nodes[i]->busyMs() - busy_at_scan[i];
-      total += ms;
-      std::snprintf(b, sizeof b, ",%.3f", ms);
-      timing << b;
-    }
-    std::snprintf(b, sizeof b, ",%.3f\n", total);
-    timing << b;
-  };
-  using Clock = std::chrono::steady_clock;
+/// Publishes every input message, draining the queue after each (deterministic), then lets
+/// every node finish and report its status.
+void feedInput(InputStream& input, Stack& s, const RunOptions& o, TimingTable& timing,
+               eval::ResourceMonitor& resources, RunSummary& summary) {
+  Progress progress("gcslam run", input.totalScans());
   while (true) {
-    const auto t_in = Clock::now();
-    auto msg = input->next();
+    double input_ms = 0;
+    std::optional<Encoded> msg;
+    {
+      ScopedTimer t(&input_ms);
+      msg = input.next();
+    }
     if (!msg) break;
-    const double input_ms = std::chrono::duration<double, std::milli>(Clock::now() - t_in).count();
     if (msg->is_scan) {
-      closeRow();
-      row_scan = summary.scans;
-      row_utime = msg->utime;
-      row_input_ms = 0;
-      for (size_t i = 0; i < nodes.size(); ++i) busy_at_scan[i] = nodes[i]->busyMs();
+      timing.beginScan(summary.scans, msg->utime);
       ++summary.scans;
       resources.sample();
     }
-    row_input_ms += input_ms;
-    lcm.publish(msg->channel, msg->bytes.data(), static_cast<unsigned>(msg->bytes.size()));
-    drain(lcm);
+    timing.addInput(input_ms);
+    s.lcm.publish(msg->channel, msg->bytes.data(), static_cast<unsigned>(msg->bytes.size()));
+    drain(s.lcm);
     ++summary.messages_in;
-    if (o.progress) progress.update(summary.scans, input->progress());
+    if (o.progress) progress.update(summary.scans, input.progress());
   }
-  for (auto& n : nodes) {
+  for (auto& n : s.nodes) {
     n->finish();
-    drain(lcm);
+    drain(s.lcm);
   }
-  closeRow();
-  for (auto& n : nodes) n->publishStatus();
-  drain(lcm);
+  for (auto& n : s.nodes) n->publishStatus();
+  drain(s.lcm);
   if (o.progress) progress.finish(summary.scans);
+}
 
-  // Outputs: every file written atomically, only after the whole input was processed.
-  writeFileAtomic(o.out_dir / "config_used.yaml", cfg.toYaml());
-  const auto [source, traj] = recorder.trajectory();
-  summary.trajectory_source = source;
-  if (traj) {
-    writeTum(o.out_dir / "trajectory.tum", *traj);
-    writeKitti(o.out_dir / "trajectory_kitti.txt", *traj);
-    summary.trajectory_poses = static_cast<int64_t>(traj->size());
-  } else {
-    GCSLAM_WARN("run", "no module published poses (" << channels.path << ", " << channels.pose
-                                                     << " or " << channels.odometry
-                                                     << "): no trajectory written");
-  }
-
+nlohmann::ordered_json statusJson(const InputStream& input, const std::vector<std::string>& modules,
+                                  const Recorder& recorder, const RunSummary& summary) {
   nlohmann::ordered_json st;
-  st["input"]["source"] = input->describe();
+  st["input"]["source"] = input.describe();
   st["input"]["messages"] = summary.messages_in;
   st["input"]["scans"] = summary.scans;
-  st["input"]["per_kind"] = input->counts();
-  st["input"]["rejected"] = input->rejected();
-  st["input"]["timestamps"] = input->timing();
+  st["input"]["per_kind"] = input.counts();
+  st["input"]["rejected"] = input.rejected();
+  st["input"]["timestamps"] = input.timing();
   st["modules"] = nlohmann::ordered_json::object();
-  for (const auto& name : module_names) {
+  for (const auto& name : modules) {
     auto it = recorder.statuses().find(name);
     if (it == recorder.statuses().end()) continue;
     const auto& s = it->second;
@@ -190,39 +190,60 @@ RunSummary runOffline(const RunOptions& o) {
                            {"drops", s.drops},             {"errors", s.errors},
                            {"health", s.health},           {"last_message", s.message}};
   }
-  st["trajectory"] = {{"source", source}, {"poses", summary.trajectory_poses}};
-  writeFileAtomic(o.out_dir / "status.json", st.dump(2) + "\n");
-  writeFileAtomic(o.out_dir / "timing.csv", timing.str());
-  writeFileAtomic(o.out_dir / "resources.json", eval::toJson(resources.finish()).dump(2) + "\n");
+  st["trajectory"] = {{"source", summary.trajectory_source}, {"poses", summary.trajectory_poses}};
+  return st;
+}
 
-  // Ground truth: --gt, else the input's own (the simulator's, a dataset's reference), which
-  // is also written as gt.tum.
+/// Ground truth: --gt, else the input's own (the simulator's, a dataset's reference), which is
+/// also written as gt.tum; with a trajectory, metrics.json and the plots.
+void writeEvaluation(const RunOptions& o, const InputStream& input,
+                     const std::vector<StampedPose>* traj, RunSummary& summary) {
   std::vector<StampedPose> gt;
   bool gt_by_index = false;
   if (!o.gt.empty()) {
     eval::TrajectoryFormat fmt;
     gt = eval::readTrajectory(o.gt, &fmt);
     gt_by_index = fmt == eval::TrajectoryFormat::Kitti;
-  } else if (auto own = input->groundTruth()) {
+  } else if (auto own = input.groundTruth()) {
     gt = std::move(*own);
     writeTum(o.out_dir / "gt.tum", gt);
     summary.gt_written = true;
   }
-  if (!gt.empty()) {
-    if (!traj) {
-      if (!o.gt.empty()) GCSLAM_WARN("run", "--gt given but no trajectory was produced: no metrics.json");
-    } else {
-      const auto e = eval::evaluate(gt, *traj, gt_by_index, {});
-      writeFileAtomic(o.out_dir / "metrics.json", eval::toJson(e).dump(2) + "\n");
-      summary.metrics_written = true;
-      for (const auto& w : e.warnings) GCSLAM_WARN("eval", w);
-      try {
-        eval::writeTrajectoryPlots(e, o.out_dir / "plots", o.out_dir.filename().string());
-      } catch (const std::exception& ex) {
-        GCSLAM_WARN("run", "plots not written: " << ex.what());
-      }
-    }
+  if (gt.empty()) return;
+  if (!traj) {
+    if (!o.gt.empty()) GCSLAM_WARN("run", "--gt given but no trajectory was produced: no metrics.json");
+    return;
   }
+  const auto e = eval::evaluate(gt, *traj, gt_by_index, {});
+  writeFileAtomic(o.out_dir / "metrics.json", eval::toJson(e).dump(2) + "\n");
+  summary.metrics_written = true;
+  for (const auto& w : e.warnings) GCSLAM_WARN("eval", w);
+  try {
+    eval::writeTrajectoryPlots(e, o.out_dir / "plots", o.out_dir.filename().string());
+  } catch (const std::exception& ex) {
+    GCSLAM_WARN("run", "plots not written: " << ex.what());
+  }
+}
+
+/// Every output, each written atomically, only after the whole input was processed.
+void writeOutputs(const RunOptions& o, const Stack& s, const InputStream& input, const Recorder& recorder,
+                  const std::string& timing_csv, const eval::Resources& resources, RunSummary& summary) {
+  writeFileAtomic(o.out_dir / "config_used.yaml", s.config.config.toYaml());
+  const auto [source, traj] = recorder.trajectory();
+  summary.trajectory_source = source;
+  if (traj) {
+    writeTum(o.out_dir / "trajectory.tum", *traj);
+    writeKitti(o.out_dir / "trajectory_kitti.txt", *traj);
+    summary.trajectory_poses = static_cast<int64_t>(traj->size());
+  } else {
+    const Channels& ch = s.config.channels;
+    GCSLAM_WARN("run", "no module published poses (" << ch.path << ", " << ch.pose << " or "
+                                                     << ch.odometry << "): no trajectory written");
+  }
+  writeFileAtomic(o.out_dir / "status.json", statusJson(input, s.modules, recorder, summary).dump(2) + "\n");
+  writeFileAtomic(o.out_dir / "timing.csv", timing_csv);
+  writeFileAtomic(o.out_dir / "resources.json", eval::toJson(resources).dump(2) + "\n");
+  writeEvaluation(o, input, traj, summary);
   if (summary.scans > 0) {
     try {
       eval::writeTimingPlot(o.out_dir / "timing.csv", o.out_dir / "plots");
@@ -230,6 +251,28 @@ RunSummary runOffline(const RunOptions& o) {
       GCSLAM_WARN("run", "timing plot not written: " << ex.what());
     }
   }
+}
+
+}  // namespace
+
+RunSummary runOffline(const RunOptions& o) {
+  Stack stack;
+  setUp(o, stack);
+  Recorder recorder(stack.lcm, stack.config.channels);
+  auto input = openInput(o.input, stack.config);
+  const std::string names = stack.modules.empty() ? std::string("none") : [&] {
+    std::string s;
+    for (const auto& m : stack.modules) s += (s.empty() ? "" : ",") + m;
+    return s;
+  }();
+  GCSLAM_INFO("run", "input: " << input->describe() << "; modules: " << names);
+  fs::create_directories(o.out_dir);
+
+  RunSummary summary;
+  eval::ResourceMonitor resources;
+  TimingTable timing(stack.modules, stack.nodes);
+  feedInput(*input, stack, o, timing, resources, summary);
+  writeOutputs(o, stack, *input, recorder, timing.finish(), resources.finish(), summary);
   return summary;
 }
 

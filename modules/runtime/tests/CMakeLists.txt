@@ -1,4 +1,1 @@
-add_executable(gcslam_runtime_tests test_input.cpp)
-gcslam_set_target_options(gcslam_runtime_tests)
-target_link_libraries(gcslam_runtime_tests PRIVATE gcslam::runtime GTest::gtest_main)
-gtest_discover_tests(gcslam_runtime_tests)
+gcslam_add_test(gcslam_runtime_tests SOURCES test_input.cpp LIBS gcslam::runtime)

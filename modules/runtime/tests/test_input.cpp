@@ -5,6 +5,7 @@
 
 #include "gcslam/imu_t.hpp"
 #include "gcslam/runtime/input.hpp"
+#include "gcslam/runtime/modules.hpp"
 
 using namespace gcslam;
 
@@ -52,7 +53,7 @@ TEST(EventInput, RejectsBadSamplesAndTimestampRewinds) {
   empty.points = {{NAN, 0, 0, 0, 0, 0}};
   ev.push_back(empty);
 
-  runtime::EventInput in(std::make_unique<FakeSource>(ev), runtime::Channels{}, 1000000);
+  runtime::EventInput in(std::make_unique<FakeSource>(ev), Channels{}, 1000000);
   std::vector<runtime::Encoded> out;
   while (auto m = in.next()) out.push_back(*m);
   ASSERT_EQ(out.size(), 4u);  // imu 1000, 3000, 4000 and the scan
@@ -72,11 +73,12 @@ TEST(EventInput, RejectsBadSamplesAndTimestampRewinds) {
   EXPECT_EQ(in.timing().at("imu").at("rewinds"), 1);
 }
 
-TEST(Channels, RejectDotsAndUnknownKeys) {
-  auto c = config::Config::fromText("channels:\n  lidar: A.B\n", "t");
-  EXPECT_THROW(runtime::Channels::fromYaml(c.section("channels")), config::ConfigError);
-  auto d = config::Config::fromText("channels:\n  lidr: X\n", "t");
-  EXPECT_THROW(runtime::Channels::fromYaml(d.section("channels")), config::ConfigError);
-  auto e = config::Config::fromText("channels:\n  lidar: MY_LIDAR\n", "t");
-  EXPECT_EQ(runtime::Channels::fromYaml(e.section("channels")).lidar, "MY_LIDAR");
+TEST(Modules, TheRegistryHoldsEveryModuleOfThisBuildInPipelineOrder) {
+  // gcslam run's registry (factories) and the config sections every process accepts (from
+  // CMake) name the same modules, in the same order.
+  std::vector<std::string> registered;
+  for (const auto& m : runtime::availableModules()) registered.push_back(m.name);
+  EXPECT_EQ(registered, stackModules());
+  EXPECT_FALSE(registered.empty());
+  EXPECT_THROW(runtime::findModule("nosuchmodule"), config::ConfigError);
 }

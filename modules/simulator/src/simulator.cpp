@@ -5,6 +5,7 @@
 #include <stdexcept>
 
 #include "gcslam/common/time.hpp"
+#include "gcslam/common/trajectory.hpp"
 
 namespace gcslam::sim {
 
@@ -269,6 +270,23 @@ std::vector<StampedPose> Simulator::groundTruthAtImuRate() const {
     v.push_back({p_.start_utime + secondsToUtime(t), traj_.pose(t)});
   }
   return v;
+}
+
+std::filesystem::path imuRateGroundTruthPath(const std::filesystem::path& gt_tum) {
+  std::string s = gt_tum.string();
+  const std::string suffix = ".gt.tum";
+  if (s.size() > suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0)
+    s.resize(s.size() - suffix.size());
+  else if (gt_tum.extension() == ".tum")
+    s.resize(s.size() - 4);
+  return s + ".gt_imu.tum";
+}
+
+std::filesystem::path writeGroundTruth(const Simulator& sim, const std::filesystem::path& gt_tum) {
+  writeTum(gt_tum, sim.groundTruthAtScans());
+  const auto imu_path = imuRateGroundTruthPath(gt_tum);
+  writeTum(imu_path, sim.groundTruthAtImuRate());
+  return imu_path;
 }
 
 }  // namespace gcslam::sim

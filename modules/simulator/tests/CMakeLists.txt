@@ -1,4 +1,2 @@
-add_executable(gcslam_simulator_tests test_simulator.cpp)
-gcslam_set_target_options(gcslam_simulator_tests)
-target_link_libraries(gcslam_simulator_tests PRIVATE gcslam::simulator mrpt::topography GTest::gtest_main)
-gtest_discover_tests(gcslam_simulator_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+gcslam_add_test(gcslam_simulator_tests SOURCES test_simulator.cpp
+  LIBS gcslam::simulator mrpt::topography)

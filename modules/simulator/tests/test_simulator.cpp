@@ -3,7 +3,7 @@
 
 #include <cmath>
 
-#include "gcslam/common/se3.hpp"
+#include "gcslam/common/so3.hpp"
 #include "gcslam/common/trajectory.hpp"
 #include "gcslam/simulator/simulator.hpp"
 
@@ -11,12 +11,6 @@ using namespace gcslam;
 using namespace gcslam::sim;
 
 namespace {
-
-Eigen::Matrix3d expSO3(const Eigen::Vector3d& w) {
-  const double a = w.norm();
-  if (a < 1e-15) return Eigen::Matrix3d::Identity();
-  return Eigen::AngleAxisd(a, w / a).toRotationMatrix();
-}
 
 // A straight, level trajectory at constant velocity (the B-spline reproduces it exactly).
 SplineTrajectory straightLine(double v, double yaw = 0) {

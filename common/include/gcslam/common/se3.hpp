@@ -1,7 +1,9 @@
 #pragma once
 // SE(3) conversions between mrpt::poses::CPose3D, Eigen and the `position[3]` + `q_wxyz[4]`
-// layout of our LCM messages.
+// layout of our LCM messages. Rotation helpers: so3.hpp.
 #include <Eigen/Geometry>
+
+#include "gcslam/common/so3.hpp"
 
 namespace mrpt::poses {
 class CPose3D;
@@ -18,12 +20,6 @@ void toPositionQwxyz(const Eigen::Isometry3d& T, double position[3], double q_wx
 
 Eigen::Quaterniond fromQwxyz(const double q_wxyz[4]);
 void toQwxyz(const Eigen::Quaterniond& q, double q_wxyz[4]);
-
-/// Rotation from yaw, pitch, roll [rad], applied as R = Rz(yaw) Ry(pitch) Rx(roll).
-Eigen::Matrix3d rotationYpr(double yaw, double pitch, double roll);
-
-/// Rotation angle [rad] of R in [0, pi].
-double rotationAngle(const Eigen::Matrix3d& R);
 
 /// True if every coefficient is finite.
 bool isFinite(const Eigen::Isometry3d& T);

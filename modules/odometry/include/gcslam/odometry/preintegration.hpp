@@ -6,12 +6,9 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
-namespace gcslam::odometry {
+#include "gcslam/common/so3.hpp"
 
-Eigen::Matrix3d skew(const Eigen::Vector3d& v);
-Eigen::Matrix3d expSO3(const Eigen::Vector3d& w);
-Eigen::Vector3d logSO3(const Eigen::Matrix3d& R);
-Eigen::Matrix3d rightJacobianSO3(const Eigen::Vector3d& w);
+namespace gcslam::odometry {
 
 struct ImuNoise {
   double gyro = 1.2e-4;    ///< [rad/s/sqrt(Hz)] white noise density

@@ -16,7 +16,8 @@
 #include "gcslam/common/log.hpp"
 #include "gcslam/common/validate.hpp"
 #include "gcslam/io/event_source.hpp"
-#include "gcslam/runtime/params.hpp"
+#include "gcslam/common/stack_config.hpp"
+#include "gcslam/io/import.hpp"
 
 namespace gcslam::runtime {
 
@@ -50,10 +51,9 @@ class InputStream {
 bool isLcmLog(const std::filesystem::path& path);
 
 /// Opens `sim:NAME[?seed=N&duration=S]` (the simulator, with the config's `simulator`
-/// section), a KITTI drive directory, an LCM log or a rawlog (by content, not by name).
-/// Throws std::runtime_error naming the input when it is none of these.
-std::unique_ptr<InputStream> openInput(const std::string& spec, const Channels& channels,
-                                       const RuntimeParams& params, const config::Config& cfg);
+/// section), a KITTI drive directory, an LCM log or a rawlog (by content, not by name), for the
+/// stack's channels. Throws std::runtime_error naming the input when it is none of these.
+std::unique_ptr<InputStream> openInput(const std::string& spec, const StackConfig& stack);
 
 /// Validates and encodes the events of any EventSource.
 class EventInput : public InputStream {
@@ -93,5 +93,10 @@ class Progress {
   std::chrono::steady_clock::time_point start_, last_;
   double last_plain_fraction_ = 0;
 };
+
+/// Writes `src` into the rawlog `out` (atomically), with a progress display labelled `label`
+/// when `show_progress` (the `gcslam sim` and `gcslam import` commands).
+io::ImportSummary writeRawlogWithProgress(io::EventSource& src, const std::filesystem::path& out,
+                                          const std::string& label, bool show_progress);
 
 }  // namespace gcslam::runtime

@@ -1,30 +1,22 @@
 #pragma once
-// The modules the stack can run, by name. A module lands here when it exists: its node is
-// created from the LCM handle and the whole config (it reads its own section).
-#include <functional>
-#include <memory>
+// The modules `gcslam run` can carry in one process, by name. A module lands here when it
+// exists: its node factory (the same one its own executable's main uses) under the name of its
+// config section.
 #include <string>
 #include <vector>
 
-#include "gcslam/common/config.hpp"
-#include "gcslam/common/node.hpp"
-#include "gcslam/runtime/params.hpp"
+#include "gcslam/common/module_main.hpp"
 
 namespace gcslam::runtime {
 
 struct ModuleInfo {
-  std::string name;  ///< config section and `gcslam-<name>` executable
-  std::function<std::unique_ptr<Node>(lcm::LCM&, const config::Config&, const Channels&,
-                                      const NodeOptions&)>
-      create;
+  std::string name;     ///< config section and `gcslam-<name>` executable
+  NodeFactory create;
 };
 
-/// Every module built into this version, in pipeline order.
+/// Every module built into this version, in pipeline order (the same names as stackModules()).
 const std::vector<ModuleInfo>& availableModules();
 /// Throws config::ConfigError naming the unknown module and listing the available ones.
 const ModuleInfo& findModule(const std::string& name);
-
-/// Top-level config keys every process accepts: modules, channels, runtime and each module.
-std::set<std::string> knownTopLevelKeys();
 
 }  // namespace gcslam::runtime

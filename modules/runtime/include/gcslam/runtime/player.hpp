@@ -6,8 +6,7 @@
 #include <functional>
 #include <string>
 
-#include "gcslam/common/config.hpp"
-#include "gcslam/runtime/params.hpp"
+#include "gcslam/common/stack_config.hpp"
 
 namespace gcslam::runtime {
 
@@ -27,8 +26,7 @@ struct PlayerSummary {
 };
 
 /// Stops early (returning what was done) when `stop` becomes true.
-PlayerSummary play(lcm::LCM& lcm, const PlayerOptions& o, const Channels& channels,
-                   const RuntimeParams& params, const config::Config& cfg,
+PlayerSummary play(lcm::LCM& lcm, const PlayerOptions& o, const StackConfig& stack,
                    const volatile bool* stop = nullptr);
 
 }  // namespace gcslam::runtime

@@ -1,6 +1,7 @@
 #pragma once
 // The simulator as an EventSource: a scenario's world, trajectory and sensors, streamed in
 // timestamp order (scans stamped at their sweep start), deterministic for a seed.
+#include <filesystem>
 #include <memory>
 #include <string>
 
@@ -66,5 +67,13 @@ class Simulator : public io::EventSource {
   double t_begin_, t_end_;
   int64_t k_scan_ = 0, k_imu_ = 0, k_wheel_ = 0, k_gps_ = 0, total_scans_ = 0;
 };
+
+/// Where the IMU-rate ground truth goes beside the scan-rate one: `OUT.gt.tum` ->
+/// `OUT.gt_imu.tum`, `X.tum` -> `X.gt_imu.tum`, anything else gets `.gt_imu.tum` appended.
+std::filesystem::path imuRateGroundTruthPath(const std::filesystem::path& gt_tum);
+
+/// Writes the simulation's ground truth at every scan to `gt_tum` and at the IMU rate to
+/// imuRateGroundTruthPath(gt_tum) (TUM files, atomically); returns the second path.
+std::filesystem::path writeGroundTruth(const Simulator& sim, const std::filesystem::path& gt_tum);
 
 }  // namespace gcslam::sim

@@ -1,11 +1,9 @@
-// gcslam-player: publishes a rawlog, LCM log or KITTI drive on the input channels.
+// gcslam-player: publishes a rawlog, LCM log, KITTI drive or simulation on the input channels.
 #include <CLI/CLI.hpp>
 #include <signal.h>
 
 #include <cstdio>
 
-#include "gcslam/common/config.hpp"
-#include "gcslam/runtime/modules.hpp"
 #include "gcslam/runtime/player.hpp"
 
 namespace {
@@ -28,17 +26,13 @@ int main(int argc, char** argv) {
   app.add_flag("!--no-progress", o.progress, "no progress output");
   CLI11_PARSE(app, argc, argv);
   try {
-    auto cfg = config_path.empty() ? gcslam::config::Config()
-                                   : gcslam::config::Config::fromFile(config_path);
-    for (const auto& kv : overrides) cfg.applyOverride(kv);
-    cfg.checkTopLevelKeys(gcslam::runtime::knownTopLevelKeys());
-    const auto channels = gcslam::runtime::Channels::fromYaml(cfg.section("channels"));
-    const auto params = gcslam::runtime::RuntimeParams::fromYaml(cfg.section("runtime"));
-    lcm::LCM lcm(url.empty() ? params.lcm_url : url);
-    if (!lcm.good()) throw std::runtime_error("cannot open LCM " + (url.empty() ? params.lcm_url : url));
+    const auto stack = gcslam::loadStackConfig(config_path, overrides);
+    if (url.empty()) url = stack.runtime.lcm_url;
+    lcm::LCM lcm(url);
+    if (!lcm.good()) throw std::runtime_error("cannot open LCM " + url);
     signal(SIGINT, onSignal);
     signal(SIGTERM, onSignal);
-    const auto s = gcslam::runtime::play(lcm, o, channels, params, cfg, &g_stop);
+    const auto s = gcslam::runtime::play(lcm, o, stack, &g_stop);
     std::printf("published %lld messages (%lld scans), %.1f MB in %.2f s: %.1f MB/s\n",
                 static_cast<long long>(s.messages), static_cast<long long>(s.scans), s.bytes / 1e6,
                 s.wall_s, s.wall_s > 0 ? s.bytes / 1e6 / s.wall_s : 0.0);

@@ -1,0 +1,45 @@
+#include "gcslam/common/module_main.hpp"
+
+#include <CLI/CLI.hpp>
+
+#include <csignal>
+#include <cstdio>
+
+namespace gcslam {
+namespace {
+volatile std::sig_atomic_t g_stop = 0;
+void onSignal(int) { g_stop = 1; }
+constexpr int kHandleTimeoutMs = 100;  ///< [ms] how often the stop flag is looked at
+}  // namespace
+
+int runModuleMain(int argc, char** argv, const std::string& module, const std::string& description,
+                  const NodeFactory& factory) {
+  CLI::App app{description};
+  std::string config, url;
+  std::vector<std::string> overrides;
+  app.add_option("--config", config, "YAML config")->required()->check(CLI::ExistingFile);
+  app.add_option("--lcm-url", url, "LCM URL (default: runtime.lcm_url)");
+  app.add_option("--set", overrides, "override a config value, key=value (repeatable)");
+  CLI11_PARSE(app, argc, argv);
+  const std::string name = "gcslam-" + module;
+  try {
+    const StackConfig sc = loadStackConfig(config, overrides);
+    log::setLevel(sc.runtime.logLevel());
+    if (url.empty()) url = sc.runtime.lcm_url;
+    lcm::LCM lcm(url);
+    if (!lcm.good()) throw std::runtime_error("cannot open LCM " + url);
+    const std::unique_ptr<Node> node = factory(lcm, sc, sc.nodeOptions());
+    std::signal(SIGINT, onSignal);
+    std::signal(SIGTERM, onSignal);
+    GCSLAM_INFO(module, "running on " << url);
+    while (!g_stop) lcm.handleTimeout(kHandleTimeoutMs);
+    node->finish();
+    node->publishStatus();
+    return 0;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "%s: %s\n", name.c_str(), e.what());
+    return 1;
+  }
+}
+
+}  // namespace gcslam
