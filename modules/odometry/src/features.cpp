@@ -3,13 +3,21 @@
 #include <algorithm>
 #include <cmath>
 #include <numeric>
-#include <thread>
+
+#include "gcslam/common/parallel.hpp"
 
 namespace gcslam::odometry {
 
+namespace {
+constexpr size_t kMinRingPoints = 30;  ///< shorter rings give no features
+/// A time step along a ring beyond this many median steps is a gap of missing returns.
+constexpr float kGapMedianSteps = 1.5f;
+constexpr float kMinTimeStepS = 1e-7f;  ///< [s] floor of the median step (rings without times)
+}  // namespace
+
 double ringCurvature(const std::vector<Eigen::Vector3f>& ring, size_t i) {
   Eigen::Vector3f d = Eigen::Vector3f::Zero();
-  for (int k = 1; k <= 5; ++k) d += ring[i - k] + ring[i + k] - 2 * ring[i];
+  for (int k = 1; k <= kCurvatureNeighbours; ++k) d += ring[i - k] + ring[i + k] - 2 * ring[i];
   return d.squaredNorm();
 }
 
@@ -48,17 +56,80 @@ std::vector<Eigen::Vector3f> voxelDownsample(const std::vector<Eigen::Vector3f>&
 
 namespace {
 
+constexpr size_t K = kCurvatureNeighbours;
+
+/// Missing returns: neighbours across a gap in the ring are not neighbours, so no feature
+/// within K points of a gap (a single missing return: 1.5 times the median time step; it
+/// skews the neighbour sum by K point spacings and passes for an edge).
+void markGaps(const std::vector<LidarPoint>& points, const std::vector<size_t>& idx, std::vector<float>& steps,
+              std::vector<float>& sorted, std::vector<char>& picked) {
+  const size_t n = idx.size();
+  steps.resize(n - 1);
+  for (size_t k = 0; k + 1 < n; ++k) steps[k] = points[idx[k + 1]].t - points[idx[k]].t;
+  sorted = steps;
+  std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+  const float gap = kGapMedianSteps * std::max(sorted[sorted.size() / 2], kMinTimeStepS);
+  for (size_t k = 0; k + 1 < n; ++k)
+    if (steps[k] > gap)
+      for (size_t j = (k >= K - 1 ? k - (K - 1) : 0); j <= std::min(n - 1, k + K); ++j) picked[j] = 1;
+}
+
+/// Occlusion boundaries (a large range step to the next point: the farther side is hidden
+/// behind the nearer one from other viewpoints; with reject_silhouettes the nearer side too)
+/// and beams nearly parallel to the surface (both neighbours far in range).
+void markOcclusions(const std::vector<float>& range, const FeatureParams& p, std::vector<char>& picked) {
+  const size_t n = range.size();
+  for (size_t k = K; k + K + 1 < n; ++k) {
+    const float d = range[k + 1] - range[k];
+    if (std::abs(d) > p.occlusion_jump_m) {
+      if (d > 0 || p.reject_silhouettes) {
+        for (size_t j = k + 1; j <= k + K; ++j) picked[j] = 1;
+      }
+      if (d < 0 || p.reject_silhouettes) {
+        for (size_t j = k - (K - 1); j <= k; ++j) picked[j] = 1;
+      }
+    }
+    const float dl = std::abs(range[k] - range[k - 1]), dr = std::abs(range[k + 1] - range[k]);
+    if (dl > p.parallel_ratio * range[k] && dr > p.parallel_ratio * range[k]) picked[k] = 1;
+  }
+}
+
+/// Per sector: up to edges_per_sector sharpest points above edge_threshold (kept K points
+/// apart), every point below plane_threshold as planar.
+void selectInSectors(const std::vector<Eigen::Vector3f>& ring, const std::vector<double>& curv,
+                     std::vector<char>& picked, const FeatureParams& p, Features& f) {
+  const size_t n = ring.size();
+  std::vector<size_t> order;
+  for (int s = 0; s < p.sectors; ++s) {
+    const size_t b = K + (n - 2 * K) * s / p.sectors, e = K + (n - 2 * K) * (s + 1) / p.sectors;
+    if (e <= b) continue;
+    order.resize(e - b);
+    std::iota(order.begin(), order.end(), b);
+    std::sort(order.begin(), order.end(), [&](size_t a, size_t c) { return curv[a] > curv[c]; });
+    int taken = 0;
+    for (size_t k : order) {
+      if (taken >= p.edges_per_sector || curv[k] <= p.edge_threshold) break;
+      if (picked[k]) continue;
+      f.edges.push_back(ring[k]);
+      ++taken;
+      for (size_t j = k - K; j <= k + K; ++j) picked[j] = 1;
+    }
+    for (size_t k = b; k < e; ++k)
+      if (!picked[k] && curv[k] < p.plane_threshold) f.planes.push_back(ring[k]);
+  }
+}
+
 // The features of rings [begin, end) of `by_ring` (point indices per ring), appended to f.
 void ringFeatures(const std::vector<LidarPoint>& points, std::vector<std::vector<size_t>>& by_ring, size_t begin,
                   size_t end, const FeatureParams& p, Features& f) {
+  // Buffers reused from ring to ring.
   std::vector<Eigen::Vector3f> ring;
-  std::vector<float> range;
+  std::vector<float> range, steps, sorted;
   std::vector<double> curv;
   std::vector<char> picked;
-  std::vector<float> steps, sorted;
   for (size_t r = begin; r < end; ++r) {
     auto& idx = by_ring[r];
-    if (idx.size() < 30) continue;
+    if (idx.size() < kMinRingPoints) continue;
     std::stable_sort(idx.begin(), idx.end(), [&](size_t a, size_t b) { return points[a].t < points[b].t; });
     const size_t n = idx.size();
     ring.resize(n);
@@ -69,54 +140,11 @@ void ringFeatures(const std::vector<LidarPoint>& points, std::vector<std::vector
     }
     curv.assign(n, 0);
     picked.assign(n, 0);
-    for (size_t k = 5; k + 5 < n; ++k) curv[k] = ringCurvature(ring, k);
-    for (size_t k = 0; k < 5 && k < n; ++k) picked[k] = picked[n - 1 - k] = 1;
-    // Missing returns: neighbours across a gap in the ring are not neighbours, so no feature
-    // within five points of a gap (a single missing return: 1.5 times the median time step;
-    // it skews the neighbour sum by five point spacings and passes for an edge).
-    steps.resize(n - 1);
-    for (size_t k = 0; k + 1 < n; ++k) steps[k] = points[idx[k + 1]].t - points[idx[k]].t;
-    sorted = steps;
-    std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
-    const float gap = 1.5f * std::max(sorted[sorted.size() / 2], 1e-7f);
-    for (size_t k = 0; k + 1 < n; ++k)
-      if (steps[k] > gap)
-        for (size_t j = (k >= 4 ? k - 4 : 0); j <= std::min(n - 1, k + 5); ++j) picked[j] = 1;
-    for (size_t k = 5; k + 6 < n; ++k) {
-      // Occlusion boundary: a large range step to the next point; the farther side is hidden
-      // behind the nearer one from other viewpoints.
-      const float d = range[k + 1] - range[k];
-      if (std::abs(d) > p.occlusion_jump_m) {
-        if (d > 0 || p.reject_silhouettes) {
-          for (size_t j = k + 1; j <= k + 5; ++j) picked[j] = 1;
-        }
-        if (d < 0 || p.reject_silhouettes) {
-          for (size_t j = k - 4; j <= k; ++j) picked[j] = 1;
-        }
-      }
-      // Beam nearly parallel to the surface: both neighbours far in range.
-      const float dl = std::abs(range[k] - range[k - 1]), dr = std::abs(range[k + 1] - range[k]);
-      if (dl > p.parallel_ratio * range[k] && dr > p.parallel_ratio * range[k]) picked[k] = 1;
-    }
-    std::vector<size_t> order;
-    for (int s = 0; s < p.sectors; ++s) {
-      const size_t b = 5 + (n - 10) * s / p.sectors, e = 5 + (n - 10) * (s + 1) / p.sectors;
-      if (e <= b) continue;
-      order.resize(e - b);
-      std::iota(order.begin(), order.end(), b);
-      std::sort(order.begin(), order.end(), [&](size_t a, size_t c) { return curv[a] > curv[c]; });
-      int taken = 0;
-      for (size_t k : order) {
-        if (taken >= p.edges_per_sector || curv[k] <= p.edge_threshold) break;
-        if (picked[k]) continue;
-        f.edges.push_back(ring[k]);
-        ++taken;
-        // Keep edges apart: the neighbours of a chosen point are not chosen.
-        for (int j = -5; j <= 5; ++j) picked[k + j] = 1;
-      }
-      for (size_t k = b; k < e; ++k)
-        if (!picked[k] && curv[k] < p.plane_threshold) f.planes.push_back(ring[k]);
-    }
+    for (size_t k = K; k + K < n; ++k) curv[k] = ringCurvature(ring, k);
+    for (size_t k = 0; k < K && k < n; ++k) picked[k] = picked[n - 1 - k] = 1;
+    markGaps(points, idx, steps, sorted, picked);
+    markOcclusions(range, p, picked);
+    selectInSectors(ring, curv, picked, p, f);
   }
 }
 
@@ -133,17 +161,13 @@ Features extractFeatures(const std::vector<LidarPoint>& points, int num_rings, c
     if (q.ring < 0 || r < p.min_range_m || r > p.max_range_m) continue;
     by_ring[q.ring].push_back(i);
   }
-  Features f;
-  if (threads < 2 || by_ring.size() < 2) {
-    ringFeatures(points, by_ring, 0, by_ring.size(), p, f);
-    return f;
-  }
-  // Two halves of the rings, each on its own thread; joined in ring order (deterministic).
-  const size_t half = by_ring.size() / 2;
-  Features upper;
-  std::thread worker([&] { ringFeatures(points, by_ring, half, by_ring.size(), p, upper); });
-  ringFeatures(points, by_ring, 0, half, p, f);
-  worker.join();
+  // Two halves of the rings side by side (or all on this thread); joined in ring order, the
+  // same result on one or two threads.
+  const size_t half = threads >= 2 && by_ring.size() >= 2 ? by_ring.size() / 2 : by_ring.size();
+  Features f, upper;
+  runSideBySide(
+      threads, [&] { ringFeatures(points, by_ring, 0, half, p, f); },
+      [&] { ringFeatures(points, by_ring, half, by_ring.size(), p, upper); });
   f.edges.insert(f.edges.end(), upper.edges.begin(), upper.edges.end());
   f.planes.insert(f.planes.end(), upper.planes.begin(), upper.planes.end());
   return f;

@@ -1,7 +1,8 @@
 #include "gcslam/odometry/local_map.hpp"
 
 #include <nanoflann.hpp>
-#include <thread>
+
+#include "gcslam/common/parallel.hpp"
 
 #include "gcslam/odometry/features.hpp"
 
@@ -15,6 +16,7 @@ struct CloudAdaptor {
   template <class BBox>
   bool kdtree_get_bbox(BBox&) const { return false; }
 };
+constexpr size_t kLeafSize = 10;  ///< points per k-d tree leaf (nanoflann's default)
 using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, CloudAdaptor>,
                                                  CloudAdaptor, 3, size_t>;
 }  // namespace
@@ -23,7 +25,7 @@ struct PointTree::Impl {
   CloudAdaptor cloud;
   Tree tree;
   explicit Impl(const std::vector<Eigen::Vector3f>* p)
-      : cloud{p}, tree(3, cloud, nanoflann::KDTreeSingleIndexAdaptorParams(10)) {
+      : cloud{p}, tree(3, cloud, nanoflann::KDTreeSingleIndexAdaptorParams(kLeafSize)) {
     tree.buildIndex();
   }
 };
@@ -36,9 +38,9 @@ PointTree::~PointTree() = default;
 int PointTree::nearest(const Eigen::Vector3f& q, int k, float max_dist, std::vector<Eigen::Vector3f>* out) const {
   out->clear();
   if (pts_.empty()) return 0;
-  size_t idx[16];
-  float d2[16];
-  k = std::min(k, 16);
+  size_t idx[kMaxNeighbours];
+  float d2[kMaxNeighbours];
+  k = std::min(k, kMaxNeighbours);
   const size_t found = impl_->tree.knnSearch(q.data(), static_cast<size_t>(k), idx, d2);
   for (size_t i = 0; i < found; ++i)
     if (d2[i] <= max_dist * max_dist) out->push_back(pts_[idx[i]]);
@@ -64,14 +66,9 @@ void LocalMap::add(const Eigen::Isometry3d& T, const std::vector<Eigen::Vector3f
     for (const auto& fr : frames_) all.insert(all.end(), (fr.*member).begin(), (fr.*member).end());
     return std::make_unique<PointTree>(voxelDownsample(all, voxel));
   };
-  if (threads_ >= 2) {
-    std::thread worker([&] { edges_ = build(&Frame::edges, edge_voxel_); });
-    planes_ = build(&Frame::planes, plane_voxel_);
-    worker.join();
-  } else {
-    edges_ = build(&Frame::edges, edge_voxel_);
-    planes_ = build(&Frame::planes, plane_voxel_);
-  }
+  runSideBySide(
+      threads_, [&] { planes_ = build(&Frame::planes, plane_voxel_); },
+      [&] { edges_ = build(&Frame::edges, edge_voxel_); });
 }
 
 }  // namespace gcslam::odometry

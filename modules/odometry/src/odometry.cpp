@@ -1,14 +1,56 @@
 #include "gcslam/odometry/odometry.hpp"
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <optional>
 
 #include "gcslam/common/se3.hpp"
 #include "gcslam/common/time.hpp"
+#include "gcslam/common/timer.hpp"
 
 namespace gcslam::odometry {
+
+namespace {
+
+// Buffers: a few seconds, enough for initialisation and the longest gap between scans.
+constexpr int64_t kImuBufferUs = 5'000'000;    ///< [us]
+constexpr int64_t kWheelBufferUs = 5'000'000;  ///< [us]
+constexpr size_t kMinImuSamplesForRate = 3;    ///< samples before the IMU rate is judged
+// A static start (all four hold over init_duration_s) also gives the gyro bias.
+constexpr int kStaticMinSamples = 10;
+constexpr double kStaticMaxMeanRateRadps = 0.02;  ///< [rad/s] |mean gyro|
+constexpr double kStaticMaxRateStdRadps = 0.01;   ///< [rad/s] gyro spread
+constexpr double kStaticMaxForceStdMps2 = 0.2;    ///< [m/s^2] accelerometer spread
+constexpr double kMinGyroBiasVariance = 1e-10;    ///< [rad^2/s^2] floor of the static estimate's
+// The bootstrap: the first two scans further apart than this are not one motion.
+constexpr double kBootstrapMaxGapS = 1.0;  ///< [s]
+// Gyro bias filter (updateGyroBias).
+constexpr double kMatchRotationFloorVar = 9e-8;  ///< [rad^2] (3e-4 rad)^2 added to the noise
+constexpr double kChi2Gate3Dof999 = 16.27;       ///< 99.9 % quantile of chi-square, 3 DoF
+constexpr int kBiasResetAfterRejections = 20;    ///< gated innovations in a row
+constexpr double kMinWheelVariance = 1e-6;       ///< [m^2/s^2] floor of a wheel speed variance
+
+// exp and log on SO(3) x R^3 (rotation through the SO(3) exponential, translation taken as
+// it is): not the SE(3) exponential, whose translation couples with the rotation. First order
+// in the translation, which is fine over one sweep.
+Eigen::Isometry3d expSO3xR3(const Eigen::Matrix<double, 6, 1>& xi) {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = expSO3(xi.tail<3>());
+  T.translation() = xi.head<3>();
+  return T;
+}
+Eigen::Matrix<double, 6, 1> logSO3xR3(const Eigen::Isometry3d& T) {
+  Eigen::Matrix<double, 6, 1> xi;
+  xi.head<3>() = T.translation();
+  xi.tail<3>() = logSO3(T.linear());
+  return xi;
+}
+
+void requirePositive(const config::Section& s, const std::string& key, double v) {
+  if (!(v > 0)) throw config::ConfigError(s.path() + "." + key + " must be positive");
+}
+
+}  // namespace
 
 Params Params::fromYaml(const config::Section& s) {
   Params p;
@@ -20,8 +62,12 @@ Params Params::fromYaml(const config::Section& s) {
       .get("map_plane_voxel_m", p.map_plane_voxel_m).get("keyframe_distance_m", p.keyframe_distance_m)
       .get("keyframe_angle_deg", p.keyframe_angle_deg).get("keyframe_time_s", p.keyframe_time_s)
       .get("keyframe_cloud_voxel_m", p.keyframe_cloud_voxel_m).get("velocity_gain", p.velocity_gain)
-      .get("use_wheel", p.use_wheel).get("gyro_bias_sigma", p.gyro_bias_sigma)
-      .get("gyro_bias_walk", p.gyro_bias_walk).get("estimate_gyro_bias", p.estimate_gyro_bias);
+      .get("use_wheel", p.use_wheel).get("wheel_max_age_s", p.wheel_max_age_s)
+      .get("gyro_bias_sigma", p.gyro_bias_sigma)
+      .get("gyro_bias_walk", p.gyro_bias_walk).get("estimate_gyro_bias", p.estimate_gyro_bias)
+      .get("lost_below_correspondences", p.lost_below_correspondences)
+      .get("bootstrap_max_speed_mps", p.bootstrap_max_speed_mps)
+      .get("bootstrap_max_rate_radps", p.bootstrap_max_rate_radps);
   const auto f = s.sub("features");
   f.get("sectors", p.features.sectors).get("edges_per_sector", p.features.edges_per_sector)
       .get("edge_threshold", p.features.edge_threshold).get("plane_threshold", p.features.plane_threshold)
@@ -35,7 +81,10 @@ Params Params::fromYaml(const config::Section& s) {
       .get("max_corr_dist_m", p.registration.max_corr_dist_m).get("huber_m", p.registration.huber_m)
       .get("degeneracy_eigen", p.registration.degeneracy_eigen)
       .get("residual_sigma_m", p.registration.residual_sigma_m)
-      .get("line_ratio", p.registration.line_ratio).get("plane_ratio", p.registration.plane_ratio);
+      .get("line_ratio", p.registration.line_ratio).get("plane_ratio", p.registration.plane_ratio)
+      .get("neighbours", p.registration.neighbours)
+      .get("plane_max_offset_m", p.registration.plane_max_offset_m)
+      .get("min_correspondences", p.registration.min_correspondences);
   r.checkNoUnknownKeys();
   s.checkNoUnknownKeys();
   if (p.velocity_gain <= 0 || p.velocity_gain > 1)
@@ -45,25 +94,14 @@ Params Params::fromYaml(const config::Section& s) {
   if (p.map_keyframes < 1) throw config::ConfigError(s.path() + ".map_keyframes must be >= 1");
   if (p.gyro_bias_sigma <= 0 || p.gyro_bias_walk < 0)
     throw config::ConfigError(s.path() + ".gyro_bias_sigma must be > 0 and gyro_bias_walk >= 0");
+  if (p.registration.neighbours < 3 || p.registration.neighbours > kMaxNeighbours)
+    throw config::ConfigError(s.path() + ".registration.neighbours must be in [3, " +
+                              std::to_string(kMaxNeighbours) + "]");
+  requirePositive(s, "bootstrap_max_speed_mps", p.bootstrap_max_speed_mps);
+  requirePositive(s, "bootstrap_max_rate_radps", p.bootstrap_max_rate_radps);
+  requirePositive(s, "wheel_max_age_s", p.wheel_max_age_s);
   return p;
 }
-
-namespace {
-// SE(3) exponential and logarithm with the (translation, rotation) split used here: translation
-// linear in the twist (first order, fine over one sweep).
-Eigen::Isometry3d twistExp(const Eigen::Matrix<double, 6, 1>& xi) {
-  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  T.linear() = expSO3(xi.tail<3>());
-  T.translation() = xi.head<3>();
-  return T;
-}
-Eigen::Matrix<double, 6, 1> twistLog(const Eigen::Isometry3d& T) {
-  Eigen::Matrix<double, 6, 1> xi;
-  xi.head<3>() = T.translation();
-  xi.tail<3>() = logSO3(T.linear());
-  return xi;
-}
-}  // namespace
 
 void deskew(std::vector<LidarPoint>& pts, const Eigen::Isometry3d& T_bl, const Eigen::Isometry3d& d_sweep,
             double sweep, int knots) {
@@ -101,7 +139,7 @@ Odometry::Odometry(const Params& p)
     : p_(p), map_(p.map_keyframes, p.map_edge_voxel_m, p.map_plane_voxel_m, p.threads) {}
 
 bool Odometry::imuFast() const {
-  if (imu_.size() < 3) return false;
+  if (imu_.size() < kMinImuSamplesForRate) return false;
   const double span = utimeToSeconds(imu_.back().utime - imu_.front().utime);
   return span > 0 && (imu_.size() - 1) / span >= p_.imu_min_rate_hz;
 }
@@ -109,14 +147,13 @@ bool Odometry::imuFast() const {
 std::vector<Result> Odometry::addImu(const ImuSample& s) {
   if (!imu_.empty() && s.utime <= imu_.back().utime) return {};
   imu_.push_back(s);
-  // Keep a few seconds: enough for initialisation and the longest gap between scans.
-  while (imu_.size() > 2 && imu_.back().utime - imu_.front().utime > 5'000'000) imu_.pop_front();
+  while (imu_.size() > 2 && imu_.back().utime - imu_.front().utime > kImuBufferUs) imu_.pop_front();
   return drain(false, false);
 }
 
 std::vector<Result> Odometry::addWheel(const WheelOdom& w) {
   wheel_.push_back(w);
-  while (wheel_.size() > 2 && wheel_.back().utime - wheel_.front().utime > 5'000'000) wheel_.pop_front();
+  while (wheel_.size() > 2 && wheel_.back().utime - wheel_.front().utime > kWheelBufferUs) wheel_.pop_front();
   return {};
 }
 
@@ -174,30 +211,36 @@ void Odometry::initialise() {
   }
   wvar /= n;
   fvar /= n;
-  gravity_ = f.norm();
+  gravity_mps2_ = f.norm();
   const double roll = std::atan2(f.y(), f.z());
   const double pitch = std::atan2(-f.x(), std::hypot(f.y(), f.z()));
-  // A static start also gives the gyro bias.
-  const bool is_static = n >= 10 && w.norm() < 0.02 && std::sqrt(wvar) < 0.01 && std::sqrt(fvar) < 0.2;
-  // Its uncertainty: the sample variance over n samples, or the turn-on prior otherwise.
-  Pbg_ = Eigen::Matrix3d::Identity() * p_.gyro_bias_sigma * p_.gyro_bias_sigma;
+  const bool is_static = n >= kStaticMinSamples && w.norm() < kStaticMaxMeanRateRadps &&
+                         std::sqrt(wvar) < kStaticMaxRateStdRadps && std::sqrt(fvar) < kStaticMaxForceStdMps2;
+  // The bias's uncertainty: the sample variance over n samples, or the turn-on prior otherwise.
+  P_gyro_bias_ = Eigen::Matrix3d::Identity() * p_.gyro_bias_sigma * p_.gyro_bias_sigma;
   if (is_static) {
-    bg_ = w;
-    Pbg_ = Eigen::Matrix3d::Identity() * std::max(wvar / 3 / n, 1e-10);
+    gyro_bias_ = w;
+    P_gyro_bias_ = Eigen::Matrix3d::Identity() * std::max(wvar / 3 / n, kMinGyroBiasVariance);
   }
-  T_.linear() = rotationYpr(0, pitch, roll);
+  T_odom_body_.linear() = rotationYpr(0, pitch, roll);
 }
 
-Eigen::Matrix3d Odometry::integrateGyro(double t0, double t1) const {
-  // Rotation from the body at t0 to the body at t1 from the buffered gyro samples.
-  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
+template <class Fn>
+void Odometry::forEachImuInterval(double t0, double t1, Fn&& fn) const {
   for (size_t i = 0; i + 1 < imu_.size(); ++i) {
     const double a = utimeToSeconds(imu_[i].utime), b = utimeToSeconds(imu_[i + 1].utime);
     const double lo = std::max(a, t0), hi = std::min(b, t1);
     if (hi <= lo) continue;
-    const Eigen::Vector3d w = 0.5 * (imu_[i].angular_velocity + imu_[i + 1].angular_velocity) - bg_;
-    R = R * expSO3(w * (hi - lo));
+    fn(i, hi - lo);
   }
+}
+
+Eigen::Matrix3d Odometry::integrateGyro(double t0, double t1) const {
+  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
+  forEachImuInterval(t0, t1, [&](size_t i, double dt) {
+    const Eigen::Vector3d w = 0.5 * (imu_[i].angular_velocity + imu_[i + 1].angular_velocity) - gyro_bias_;
+    R = R * expSO3(w * dt);
+  });
   return R;
 }
 
@@ -206,7 +249,7 @@ void Odometry::deskewScan(std::vector<LidarPoint>& pts, const LidarScan& scan,
   if (!p_.deskew || scan.sweep_duration <= 0) return;
   // Body motion over the sweep: the twist's, with the rotation from the gyro when it is fast.
   const double sweep = scan.sweep_duration;
-  Eigen::Isometry3d d = twistExp(twist * sweep);
+  Eigen::Isometry3d d = expSO3xR3(twist * sweep);
   if (fast) {
     const double t0 = utimeToSeconds(scan.utime);
     d.linear() = integrateGyro(t0, t0 + sweep);
@@ -216,10 +259,10 @@ void Odometry::deskewScan(std::vector<LidarPoint>& pts, const LidarScan& scan,
 
 Features Odometry::bodyFeatures(const std::vector<LidarPoint>& pts, const LidarScan& scan) const {
   Features f = extractFeatures(pts, scan.num_rings, p_.features, p_.threads);
-  const Eigen::Matrix3f Rbl = scan.T_body_lidar.linear().cast<float>();
-  const Eigen::Vector3f tbl = scan.T_body_lidar.translation().cast<float>();
-  for (auto& x : f.edges) x = Rbl * x + tbl;
-  for (auto& x : f.planes) x = Rbl * x + tbl;
+  const Eigen::Matrix3f R_body_lidar = scan.T_body_lidar.linear().cast<float>();
+  const Eigen::Vector3f t_body_lidar = scan.T_body_lidar.translation().cast<float>();
+  for (auto& x : f.edges) x = R_body_lidar * x + t_body_lidar;
+  for (auto& x : f.planes) x = R_body_lidar * x + t_body_lidar;
   f.edges = voxelDownsample(f.edges, p_.scan_edge_voxel_m);
   f.planes = voxelDownsample(f.planes, p_.scan_plane_voxel_m);
   return f;
@@ -232,10 +275,11 @@ void Odometry::bootstrap(const LidarScan& first, const LidarScan& second) {
   // otherwise), then again with the motion found (the first pass comes out ~6 % short on KITTI,
   // both clouds smeared by the car's 1.2 m per sweep).
   const double dt = utimeToSeconds(second.utime - first.utime);
-  if (dt <= 0 || dt > 1.0) return;
+  if (dt <= 0 || dt > kBootstrapMaxGapS) return;
   const bool fast = imuFast();
-  Eigen::Isometry3d init = T_;
-  if (fast) init.linear() = T_.linear() * integrateGyro(utimeToSeconds(first.utime), utimeToSeconds(second.utime));
+  Eigen::Isometry3d T_init = T_odom_body_;
+  if (fast)
+    T_init.linear() = T_odom_body_.linear() * integrateGyro(utimeToSeconds(first.utime), utimeToSeconds(second.utime));
   Eigen::Matrix<double, 6, 1> twist = Eigen::Matrix<double, 6, 1>::Zero();
   for (int pass = 0; pass < 2; ++pass) {
     auto deskewed = [&](const LidarScan& s) {
@@ -245,16 +289,16 @@ void Odometry::bootstrap(const LidarScan& first, const LidarScan& second) {
     };
     const Features f0 = deskewed(first), f1 = deskewed(second);
     LocalMap map(1, p_.map_edge_voxel_m, p_.map_plane_voxel_m);
-    map.add(T_, f0.edges, f0.planes);
-    const RegistrationResult r = registerScan(f1, map, init, p_.registration);
-    if (r.edges_used + r.planes_used < 50) return;  // too little overlap: start from rest
-    twist = twistLog(T_.inverse() * r.T) / dt;
-    // Beyond any ground vehicle (250 km/h, 5 rad/s) the match has failed: start from rest.
-    if (twist.head<3>().norm() > 70 || twist.tail<3>().norm() > 5) return;
-    init = r.T;
+    map.add(T_odom_body_, f0.edges, f0.planes);
+    const RegistrationResult r = registerScan(f1, map, T_init, p_.registration);
+    if (r.edges_used + r.planes_used < p_.lost_below_correspondences) return;  // too little overlap: start from rest
+    twist = logSO3xR3(T_odom_body_.inverse() * r.T) / dt;
+    if (twist.head<3>().norm() > p_.bootstrap_max_speed_mps || twist.tail<3>().norm() > p_.bootstrap_max_rate_radps)
+      return;  // the match has failed: start from rest
+    T_init = r.T;
   }
-  twist_ = twist;
-  v_ = T_.linear() * twist_.head<3>();
+  twist_body_ = twist;
+  v_odom_ = T_odom_body_.linear() * twist_body_.head<3>();
 }
 
 void Odometry::updateGyroBias(const Preintegration& pre, const Eigen::Matrix3d& dR_matched,
@@ -268,160 +312,179 @@ void Odometry::updateGyroBias(const Preintegration& pre, const Eigen::Matrix3d& 
   // beyond the 99.9 % chi-square gate (a bad match) is not used; 20 in a row reset the
   // covariance to the prior.
   const double dt = pre.dt();
-  Pbg_ += Eigen::Matrix3d::Identity() * p_.gyro_bias_walk * p_.gyro_bias_walk * dt;
+  P_gyro_bias_ += Eigen::Matrix3d::Identity() * p_.gyro_bias_walk * p_.gyro_bias_walk * dt;
   const Eigen::Vector3d r = logSO3(pre.dR().transpose() * dR_matched);
   const Eigen::Matrix3d& H = pre.dRdBg();
   const Eigen::Matrix3d Rm = pre.covariance().topLeftCorner<3, 3>() + 2 * match_cov +
-                             Eigen::Matrix3d::Identity() * 9e-8;
-  const Eigen::Matrix3d S = H * Pbg_ * H.transpose() + Rm;
+                             Eigen::Matrix3d::Identity() * kMatchRotationFloorVar;
+  const Eigen::Matrix3d S = H * P_gyro_bias_ * H.transpose() + Rm;
   const Eigen::Matrix3d Sinv = S.inverse();
-  if (r.dot(Sinv * r) > 16.27) {
+  if (r.dot(Sinv * r) > kChi2Gate3Dof999) {
     // Many rejections in a row: the bias has moved more than its model allows (a temperature
     // step, an overconfident static start); start again from the prior.
-    if (++bias_rejections_ >= 20) {
-      Pbg_ = Eigen::Matrix3d::Identity() * p_.gyro_bias_sigma * p_.gyro_bias_sigma;
+    if (++bias_rejections_ >= kBiasResetAfterRejections) {
+      P_gyro_bias_ = Eigen::Matrix3d::Identity() * p_.gyro_bias_sigma * p_.gyro_bias_sigma;
       bias_rejections_ = 0;
     }
     return;
   }
   bias_rejections_ = 0;
-  const Eigen::Matrix3d K = Pbg_ * H.transpose() * Sinv;
-  bg_ += K * r;
-  Pbg_ = (Eigen::Matrix3d::Identity() - K * H) * Pbg_;
-  Pbg_ = 0.5 * (Pbg_ + Pbg_.transpose());
+  const Eigen::Matrix3d K = P_gyro_bias_ * H.transpose() * Sinv;
+  gyro_bias_ += K * r;
+  P_gyro_bias_ = (Eigen::Matrix3d::Identity() - K * H) * P_gyro_bias_;
+  P_gyro_bias_ = 0.5 * (P_gyro_bias_ + P_gyro_bias_.transpose());
 }
 
 Result Odometry::process(LidarScan& scan) {
-  const auto t_start = std::chrono::steady_clock::now();
   Result res;
+  {
+    ScopedTimer total(&res.total_ms);
+    processStages(scan, res);
+  }
+  return res;
+}
+
+void Odometry::processStages(LidarScan& scan, Result& res) {
   res.utime = scan.utime;
-  const double t_cur = utimeToSeconds(scan.utime);
   const bool fast = imuFast();
-  // 1. Prediction of T_odom_body at the sweep start.
-  Eigen::Isometry3d T_pred = T_;
-  Eigen::Vector3d v_pred = v_;
-  const double dt = have_prev_ ? utimeToSeconds(scan.utime - t_prev_) : 0.0;
-  std::optional<Preintegration> pre_opt;
-  if (have_prev_ && fast && dt > 0) {
-    Preintegration& pre = pre_opt.emplace(bg_, ba_, p_.imu_noise);
-    const double t_prev = utimeToSeconds(t_prev_);
-    for (size_t i = 0; i + 1 < imu_.size(); ++i) {
-      const double a = utimeToSeconds(imu_[i].utime), b = utimeToSeconds(imu_[i + 1].utime);
-      const double lo = std::max(a, t_prev), hi = std::min(b, t_cur);
-      if (hi <= lo) continue;
-      pre.integrate(0.5 * (imu_[i].angular_velocity + imu_[i + 1].angular_velocity),
-                    0.5 * (imu_[i].specific_force + imu_[i + 1].specific_force), hi - lo);
+  const Prediction pred = predict(scan, fast, res);
+  {
+    // De-skew every point to the sweep start, in the LiDAR frame at that time (in place: the
+    // pending scan is dropped after this).
+    ScopedTimer t(&res.deskew_ms);
+    if (fast) {
+      Eigen::Matrix<double, 6, 1> twist = Eigen::Matrix<double, 6, 1>::Zero();
+      twist.head<3>() = pred.T_odom_body.linear().transpose() * pred.v_odom;
+      deskewScan(scan.points, scan, twist, true);
+    } else {
+      deskewScan(scan.points, scan, twist_body_, false);  // zero until the bootstrap or the first match
     }
-    // Wheel odometry at this scan (the nearest sample within 0.1 s), if any.
-    std::optional<WheelVelocity> wheel;
-    if (p_.use_wheel) {
-      const WheelOdom* best = nullptr;
-      for (const auto& w : wheel_)
-        if (!best || std::llabs(w.utime - scan.utime) < std::llabs(best->utime - scan.utime)) best = &w;
-      if (best && std::llabs(best->utime - scan.utime) <= 100000) {
-        WheelVelocity wv;
-        wv.v_body = best->linear_velocity;
-        for (int i = 0; i < 3; ++i) wv.sigma[i] = std::sqrt(std::max(best->velocity_variance[i], 1e-6));
-        wheel = wv;
-      }
-    }
-    const PredictionResult pr = predictState(T_.linear(), T_.translation(), v_, pre, gravity_, wheel);
-    T_pred.linear() = Eigen::Quaterniond(pr.R).normalized().toRotationMatrix();
-    T_pred.translation() = pr.p;
-    v_pred = pr.v;
-    res.imu_prediction = true;
-    res.wheel_prediction = pr.used_wheel;
-  } else if (have_prev_ && dt > 0) {
-    // Constant velocity: the body twist estimated so far, over this interval.
-    T_pred = T_ * twistExp(twist_ * dt);
   }
-  using Clock = std::chrono::steady_clock;
-  auto ms = [](Clock::time_point a) { return std::chrono::duration<double, std::milli>(Clock::now() - a).count(); };
-  auto t_stage = Clock::now();
-  // 2. De-skew every point to the sweep start, in the LiDAR frame at that time.
-  const Eigen::Isometry3d& T_bl = scan.T_body_lidar;
-  std::vector<LidarPoint>& pts = scan.points;  // the pending scan is dropped after this
-  if (fast) {
-    Eigen::Matrix<double, 6, 1> twist = Eigen::Matrix<double, 6, 1>::Zero();
-    twist.head<3>() = T_pred.linear().transpose() * v_pred;
-    deskewScan(pts, scan, twist, true);
-  } else {
-    deskewScan(pts, scan, twist_, false);  // zero until the bootstrap or the first match
+  Features f;
+  {
+    ScopedTimer t(&res.features_ms);
+    f = bodyFeatures(scan.points, scan);
+    res.edges = static_cast<int>(f.edges.size());
+    res.planes = static_cast<int>(f.planes.size());
   }
-  res.deskew_ms = ms(t_stage);
-  t_stage = Clock::now();
-  // 3. Features, moved into the body frame.
-  const Features f = bodyFeatures(pts, scan);
-  res.edges = static_cast<int>(f.edges.size());
-  res.planes = static_cast<int>(f.planes.size());
-  res.features_ms = ms(t_stage);
-  t_stage = Clock::now();
-  // 4. Scan-to-map matching from the prediction.
-  Eigen::Isometry3d T = T_pred;
-  if (!map_.empty()) {
-    const RegistrationResult r = registerScan(f, map_, T_pred, p_.registration);
-    T = r.T;
-    res.degenerate = r.degenerate;
-    res.covariance = r.covariance;
-    res.rms_residual_m = r.rms_residual_m;
-    res.search_ms = r.search_ms;
-    res.solve_ms = r.solve_ms;
-    res.health = r.edges_used + r.planes_used < 50 ? Health::Lost : r.degenerate ? Health::Degraded : Health::Ok;
-    if (res.health == Health::Lost) T = T_pred;
+  Eigen::Isometry3d T = pred.T_odom_body;
+  {
+    ScopedTimer t(&res.registration_ms);
+    T = match(f, pred.T_odom_body, res);
   }
-  res.registration_ms = ms(t_stage);
-  // 4b. Gyro bias from the matched rotation (see updateGyroBias).
-  if (pre_opt && p_.estimate_gyro_bias && res.health != Health::Lost && !res.degenerate)
-    updateGyroBias(*pre_opt, T_.linear().transpose() * T.linear(), res.covariance.bottomRightCorner<3, 3>());
-  res.gyro_bias = bg_;
-  // 5. State update (loosely coupled: the matched pose is final, the IMU only predicts).
-  // The de-skewing uses these velocities and a wrong velocity shifts the de-skewed cloud, which
-  // the matching then moves the pose against: taking the whole correction into the velocity
-  // closes a loop of gain -1 (an oscillation that grows). A fraction `velocity_gain` < 1 of it
-  // makes the loop contract (a complementary filter of prediction and matching).
+  if (pred.preintegration && p_.estimate_gyro_bias && res.health != Health::Lost && !res.degenerate)
+    updateGyroBias(*pred.preintegration, T_odom_body_.linear().transpose() * T.linear(),
+                   res.covariance.bottomRightCorner<3, 3>());
+  res.gyro_bias = gyro_bias_;
+  updateState(T, pred, scan.utime, res);
+  if (isKeyframe(T, scan.utime)) addKeyframe(scan, f, res);
+}
+
+std::optional<WheelVelocity> Odometry::wheelAt(int64_t utime) const {
+  if (!p_.use_wheel) return std::nullopt;
+  const WheelOdom* best = nullptr;
+  for (const auto& w : wheel_)
+    if (!best || std::llabs(w.utime - utime) < std::llabs(best->utime - utime)) best = &w;
+  if (!best || std::llabs(best->utime - utime) > secondsToUtime(p_.wheel_max_age_s)) return std::nullopt;
+  WheelVelocity wv;
+  wv.v_body = best->linear_velocity;
+  for (int i = 0; i < 3; ++i) wv.sigma[i] = std::sqrt(std::max(best->velocity_variance[i], kMinWheelVariance));
+  return wv;
+}
+
+Odometry::Prediction Odometry::predict(const LidarScan& scan, bool fast, Result& res) const {
+  // T_odom_body at the sweep start: the IMU pre-integration (fused with the wheels) with a fast
+  // IMU, else the constant-velocity model on the body twist.
+  Prediction pred;
+  pred.T_odom_body = T_odom_body_;
+  pred.v_odom = v_odom_;
+  pred.dt_s = have_prev_ ? utimeToSeconds(scan.utime - utime_prev_) : 0.0;
+  if (!have_prev_ || pred.dt_s <= 0) return pred;
+  if (!fast) {
+    pred.T_odom_body = T_odom_body_ * expSO3xR3(twist_body_ * pred.dt_s);
+    return pred;
+  }
+  Preintegration& pre = pred.preintegration.emplace(gyro_bias_, accel_bias_, p_.imu_noise);
+  forEachImuInterval(utimeToSeconds(utime_prev_), utimeToSeconds(scan.utime), [&](size_t i, double dt) {
+    pre.integrate(0.5 * (imu_[i].angular_velocity + imu_[i + 1].angular_velocity),
+                  0.5 * (imu_[i].specific_force + imu_[i + 1].specific_force), dt);
+  });
+  const PredictionResult pr = predictState(T_odom_body_.linear(), T_odom_body_.translation(), v_odom_, pre,
+                                           gravity_mps2_, wheelAt(scan.utime));
+  pred.T_odom_body.linear() = Eigen::Quaterniond(pr.R).normalized().toRotationMatrix();
+  pred.T_odom_body.translation() = pr.p;
+  pred.v_odom = pr.v;
+  res.imu_prediction = true;
+  res.wheel_prediction = pr.used_wheel;
+  return pred;
+}
+
+Eigen::Isometry3d Odometry::match(const Features& f, const Eigen::Isometry3d& T_pred, Result& res) const {
+  if (map_.empty()) return T_pred;
+  const RegistrationResult r = registerScan(f, map_, T_pred, p_.registration);
+  res.degenerate = r.degenerate;
+  res.covariance = r.covariance;
+  res.rms_residual_m = r.rms_residual_m;
+  res.search_ms = r.search_ms;
+  res.solve_ms = r.solve_ms;
+  const bool lost = r.edges_used + r.planes_used < p_.lost_below_correspondences;
+  res.health = lost ? Health::Lost : r.degenerate ? Health::Degraded : Health::Ok;
+  return lost ? T_pred : r.T;
+}
+
+void Odometry::updateState(const Eigen::Isometry3d& T, const Prediction& pred, int64_t utime, Result& res) {
+  // Loosely coupled: the matched pose is final, the IMU only predicts. The de-skewing uses
+  // these velocities and a wrong velocity shifts the de-skewed cloud, which the matching then
+  // moves the pose against: taking the whole correction into the velocity closes a loop of
+  // gain -1 (an oscillation that grows). A fraction `velocity_gain` < 1 of it makes the loop
+  // contract (a complementary filter of prediction and matching).
+  const double dt = pred.dt_s;
   if (have_prev_ && dt > 0) {
     const double k = p_.velocity_gain;
     if (res.imu_prediction) {
-      v_ = v_pred + k * (T.translation() - T_pred.translation()) / dt;
+      v_odom_ = pred.v_odom + k * (T.translation() - pred.T_odom_body.translation()) / dt;
     } else {
-      twist_ += k * twistLog(T_pred.inverse() * T) / dt;
-      v_ = T.linear() * twist_.head<3>();
+      twist_body_ += k * logSO3xR3(pred.T_odom_body.inverse() * T) / dt;
+      v_odom_ = T.linear() * twist_body_.head<3>();
     }
-    res.w_body = res.imu_prediction ? logSO3((T_.inverse() * T).linear()) / dt : Eigen::Vector3d(twist_.tail<3>());
+    res.w_body = res.imu_prediction ? logSO3((T_odom_body_.inverse() * T).linear()) / dt
+                                    : Eigen::Vector3d(twist_body_.tail<3>());
   }
-  res.v_body = T.linear().transpose() * v_;
-  T_ = T;
-  t_prev_ = scan.utime;
+  res.v_body = T.linear().transpose() * v_odom_;
+  T_odom_body_ = T;
+  utime_prev_ = utime;
   have_prev_ = true;
   res.T_odom_body = T;
-  // 6. Keyframe.
-  const Eigen::Isometry3d d = T_last_kf_.inverse() * T;
-  const bool first = next_kf_id_ == 0;
-  if (first || d.translation().norm() > p_.keyframe_distance_m ||
-      rotationAngle(d.linear()) > p_.keyframe_angle_deg * M_PI / 180 ||
-      utimeToSeconds(scan.utime - t_last_kf_) > p_.keyframe_time_s) {
-    t_stage = Clock::now();
+}
+
+bool Odometry::isKeyframe(const Eigen::Isometry3d& T_odom_body, int64_t utime) const {
+  const Eigen::Isometry3d d = T_odom_last_keyframe_.inverse() * T_odom_body;
+  return next_keyframe_id_ == 0 || d.translation().norm() > p_.keyframe_distance_m ||
+         rotationAngle(d.linear()) > p_.keyframe_angle_deg * M_PI / 180 ||
+         utimeToSeconds(utime - utime_last_keyframe_) > p_.keyframe_time_s;
+}
+
+void Odometry::addKeyframe(const LidarScan& scan, const Features& f, Result& res) {
+  const Eigen::Isometry3d& T = res.T_odom_body;
+  {
+    ScopedTimer t(&res.map_ms);
     map_.add(T, f.edges, f.planes);
-    res.map_ms = ms(t_stage);
-    t_stage = Clock::now();
-    Keyframe kf;
-    kf.id = next_kf_id_++;
-    kf.utime = scan.utime;
-    kf.T_odom_body = T;
-    kf.rel_covariance = res.covariance;
-    std::vector<Eigen::Vector3f> cloud;
-    cloud.reserve(pts.size());
-    const Eigen::Matrix3f Rbl = T_bl.linear().cast<float>();
-    const Eigen::Vector3f tbl = T_bl.translation().cast<float>();
-    for (const auto& q : pts) cloud.push_back(Rbl * Eigen::Vector3f(q.x, q.y, q.z) + tbl);
-    kf.cloud = voxelDownsample(cloud, p_.keyframe_cloud_voxel_m);
-    res.keyframe = std::move(kf);
-    res.keyframe_ms = ms(t_stage);
-    T_last_kf_ = T;
-    t_last_kf_ = scan.utime;
   }
-  res.total_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_start).count();
-  return res;
+  ScopedTimer t(&res.keyframe_ms);
+  Keyframe kf;
+  kf.id = next_keyframe_id_++;
+  kf.utime = scan.utime;
+  kf.T_odom_body = T;
+  kf.rel_covariance = res.covariance;
+  std::vector<Eigen::Vector3f> cloud;
+  cloud.reserve(scan.points.size());
+  const Eigen::Matrix3f R_body_lidar = scan.T_body_lidar.linear().cast<float>();
+  const Eigen::Vector3f t_body_lidar = scan.T_body_lidar.translation().cast<float>();
+  for (const auto& q : scan.points) cloud.push_back(R_body_lidar * Eigen::Vector3f(q.x, q.y, q.z) + t_body_lidar);
+  kf.cloud = voxelDownsample(cloud, p_.keyframe_cloud_voxel_m);
+  res.keyframe = std::move(kf);
+  T_odom_last_keyframe_ = T;
+  utime_last_keyframe_ = scan.utime;
 }
 
 }  // namespace gcslam::odometry

@@ -8,6 +8,9 @@
 namespace gcslam::odometry {
 namespace {
 
+constexpr int kMaxIterations = 10;  ///< Gauss-Newton steps of the prediction problem
+constexpr double kCovarianceRegularisation = 1e-12;  ///< added to the increments' covariance
+
 // Pre-integration residual (Forster eq. (45)), whitened by the square-root information of the
 // increments: r = L^T [ log(dR^T R_i^T R_j) ; R_i^T (v_j - v_i - g dt) - dV ;
 //                       R_i^T (p_j - p_i - v_i dt - g dt^2 / 2) - dP ].
@@ -16,7 +19,7 @@ struct ImuCost {
   ImuCost(const Eigen::Matrix3d& R_i, const Eigen::Vector3d& p_i, const Preintegration& pre, double g)
       : R_i_(R_i), p_i_(p_i), dR_(pre.dR()), dV_(pre.dV()), dP_(pre.dP()), dt_(pre.dt()), g_(0, 0, -g) {
     const Eigen::Matrix<double, 9, 9> info =
-        (pre.covariance() + 1e-12 * Eigen::Matrix<double, 9, 9>::Identity()).inverse();
+        (pre.covariance() + kCovarianceRegularisation * Eigen::Matrix<double, 9, 9>::Identity()).inverse();
     sqrt_info_ = Eigen::LLT<Eigen::Matrix<double, 9, 9>>(info).matrixU();
   }
   template <class T>
@@ -95,7 +98,7 @@ PredictionResult predictState(const Eigen::Matrix3d& R_i, const Eigen::Vector3d&
                            nullptr, vi);
   ceres::Solver::Options so;
   so.linear_solver_type = ceres::DENSE_QR;
-  so.max_num_iterations = 10;
+  so.max_num_iterations = kMaxIterations;
   so.num_threads = 1;
   so.logging_type = ceres::SILENT;
   ceres::Solver::Summary summary;

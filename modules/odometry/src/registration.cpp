@@ -5,8 +5,9 @@
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
-#include <chrono>
-#include <thread>
+
+#include "gcslam/common/parallel.hpp"
+#include "gcslam/common/timer.hpp"
 
 #include "gcslam/odometry/preintegration.hpp"
 
@@ -70,140 +71,141 @@ class LineCost : public ceres::SizedCostFunction<3, 4, 3> {
 };
 
 struct PlaneCorr {
-  Eigen::Vector3d p, n;
-  double d;
+  Eigen::Vector3d p, n;  ///< feature (body frame), map plane normal
+  double d;              ///< plane offset: n . x + d = 0
 };
 struct LineCorr {
-  Eigen::Vector3d p, c, u;
+  Eigen::Vector3d p, c, u;  ///< feature (body frame), a map line point, its unit direction
 };
-
-}  // namespace
-
-RegistrationResult registerScan(const Features& body, const LocalMap& map, const Eigen::Isometry3d& T_init,
-                                const RegistrationParams& prm) {
-  RegistrationResult res;
-  res.T = T_init;
-  if (map.empty()) return res;
-  Eigen::Quaterniond q(T_init.linear());
-  Eigen::Vector3d t = T_init.translation();
-  double qa[4] = {q.x(), q.y(), q.z(), q.w()};
-  double ta[3] = {t.x(), t.y(), t.z()};
+struct Correspondences {
   std::vector<PlaneCorr> planes;
   std::vector<LineCorr> lines;
-  for (int outer = 0; outer < prm.outer_iterations; ++outer) {
-    const auto c0 = std::chrono::steady_clock::now();
-    const Eigen::Quaterniond qc(qa[3], qa[0], qa[1], qa[2]);
-    const Eigen::Matrix3d R = qc.toRotationMatrix();
-    const Eigen::Vector3d tc(ta[0], ta[1], ta[2]);
-    planes.clear();
-    lines.clear();
-    // Correspondences for each feature, on both cores (each thread fills its own lists).
-    auto search = [&](size_t begin, size_t end, bool edges_pass, std::vector<PlaneCorr>* pl,
-                      std::vector<LineCorr>* ln) {
-      std::vector<Eigen::Vector3f> nbr;
-      const auto& feats = edges_pass ? body.edges : body.planes;
-      const PointTree* tree = edges_pass ? map.edges() : map.planes();
-      if (!tree) return;
-      for (size_t i = begin; i < end; ++i) {
-        const Eigen::Vector3d pb = feats[i].cast<double>();
-        const Eigen::Vector3f pw = (R * pb + tc).cast<float>();
-        if (tree->nearest(pw, 5, static_cast<float>(prm.max_corr_dist_m), &nbr) < 5) continue;
-        Eigen::Vector3d c = Eigen::Vector3d::Zero();
-        for (const auto& x : nbr) c += x.cast<double>();
-        c /= nbr.size();
-        Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
-        for (const auto& x : nbr) C += (x.cast<double>() - c) * (x.cast<double>() - c).transpose();
-        const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(C);
-        if (edges_pass) {
-          // A line: one dominant direction.
-          if (es.eigenvalues()[2] < prm.line_ratio * es.eigenvalues()[1]) continue;
-          ln->push_back({pb, c, es.eigenvectors().col(2)});
-        } else {
-          const Eigen::Vector3d n = es.eigenvectors().col(0);
-          bool flat = true;
-          for (const auto& x : nbr) flat &= std::abs(n.dot(x.cast<double>() - c)) < 0.2;
-          if (!flat || es.eigenvalues()[0] > prm.plane_ratio * es.eigenvalues()[1]) continue;
-          pl->push_back({pb, n, -n.dot(c)});
-        }
-      }
-    };
-    std::vector<PlaneCorr> planes2;
-    std::vector<LineCorr> lines2;
-    if (prm.threads >= 2) {
-      const size_t half = body.planes.size() / 2;
-      std::thread worker([&] {
-        search(half, body.planes.size(), false, &planes2, nullptr);
-        search(0, body.edges.size() / 2, true, nullptr, &lines2);
-      });
-      search(0, half, false, &planes, nullptr);
-      search(body.edges.size() / 2, body.edges.size(), true, nullptr, &lines);
-      worker.join();
-    } else {
-      search(0, body.planes.size(), false, &planes, nullptr);
-      search(0, body.edges.size(), true, nullptr, &lines);
-    }
-    planes.insert(planes.end(), planes2.begin(), planes2.end());
-    lines.insert(lines.end(), lines2.begin(), lines2.end());
-    const auto c1 = std::chrono::steady_clock::now();
-    res.search_ms += std::chrono::duration<double, std::milli>(c1 - c0).count();
-    if (planes.size() + lines.size() < 20) break;
-    // One loss object for all residuals, owned here (declared before the problem, so that it
-    // outlives it).
-    ceres::HuberLoss loss(prm.huber_m);
-    ceres::Problem::Options po;
-    po.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-    ceres::Problem problem(po);
-    problem.AddParameterBlock(qa, 4, new ceres::EigenQuaternionManifold());
-    problem.AddParameterBlock(ta, 3);
-    for (const auto& c : planes) problem.AddResidualBlock(new PlaneCost(c.p, c.n, c.d), &loss, qa, ta);
-    for (const auto& c : lines) problem.AddResidualBlock(new LineCost(c.p, c.c, c.u), &loss, qa, ta);
-    ceres::Solver::Options so;
-    so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
-    so.max_num_iterations = prm.solver_iterations;
-    // One thread: on a few thousand residuals Ceres' thread pool costs more than it saves
-    // (KITTI 0013: 13 ms of solving per scan on two threads, 6.6 ms on one).
-    so.num_threads = 1;
-    so.logging_type = ceres::SILENT;
-    ceres::Solver::Summary summary;
-    ceres::Solve(so, &problem, &summary);
-    res.solve_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - c1).count();
+  size_t size() const { return planes.size() + lines.size(); }
+  void append(const Correspondences& o) {
+    planes.insert(planes.end(), o.planes.begin(), o.planes.end());
+    lines.insert(lines.end(), o.lines.begin(), o.lines.end());
   }
-  const Eigen::Quaterniond qr = Eigen::Quaterniond(qa[3], qa[0], qa[1], qa[2]).normalized();
-  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  T.linear() = qr.toRotationMatrix();
-  T.translation() = Eigen::Vector3d(ta[0], ta[1], ta[2]);
-  res.edges_used = static_cast<int>(lines.size());
-  res.planes_used = static_cast<int>(planes.size());
-  // Gauss-Newton Hessian in the body-frame tangent (dt, dtheta): p_w = R exp(dtheta) p + t + R dt.
+};
+
+// Information given to a degenerate direction of the Hessian, so that its covariance is large
+// but finite ([1/m^2] or [1/rad^2], as the Hessian), and a regularisation of the inverse.
+constexpr double kDegenerateDirectionInfo = 1e-2;
+constexpr double kHessianRegularisation = 1e-9;
+
+/// Correspondences of features [begin, end) of `feats` (edges or planes) at pose (R, t): each
+/// feature's nearest map points, a line (one dominant direction) or a plane (flat) by PCA.
+void searchRange(const std::vector<Eigen::Vector3f>& feats, bool edges, const PointTree* tree, size_t begin,
+                 size_t end, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, const RegistrationParams& prm,
+                 Correspondences& out) {
+  if (!tree) return;
+  std::vector<Eigen::Vector3f> nbr;
+  for (size_t i = begin; i < end; ++i) {
+    const Eigen::Vector3d pb = feats[i].cast<double>();
+    const Eigen::Vector3f pw = (R * pb + t).cast<float>();
+    if (tree->nearest(pw, prm.neighbours, static_cast<float>(prm.max_corr_dist_m), &nbr) < prm.neighbours) continue;
+    Eigen::Vector3d c = Eigen::Vector3d::Zero();
+    for (const auto& x : nbr) c += x.cast<double>();
+    c /= nbr.size();
+    Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
+    for (const auto& x : nbr) C += (x.cast<double>() - c) * (x.cast<double>() - c).transpose();
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(C);
+    if (edges) {
+      if (es.eigenvalues()[2] < prm.line_ratio * es.eigenvalues()[1]) continue;
+      out.lines.push_back({pb, c, es.eigenvectors().col(2)});
+    } else {
+      const Eigen::Vector3d n = es.eigenvectors().col(0);
+      bool flat = true;
+      for (const auto& x : nbr) flat &= std::abs(n.dot(x.cast<double>() - c)) < prm.plane_max_offset_m;
+      if (!flat || es.eigenvalues()[0] > prm.plane_ratio * es.eigenvalues()[1]) continue;
+      out.planes.push_back({pb, n, -n.dot(c)});
+    }
+  }
+}
+
+/// Correspondences of every feature at pose (R, t), on `prm.threads` threads. The split keeps
+/// the order of the joined lists fixed for a thread count (it sets the order of Ceres' sums).
+Correspondences searchCorrespondences(const Features& body, const LocalMap& map, const Eigen::Matrix3d& R,
+                                      const Eigen::Vector3d& t, const RegistrationParams& prm) {
+  const bool two = prm.threads >= 2;
+  const size_t plane_split = two ? body.planes.size() / 2 : body.planes.size();
+  const size_t edge_split = two ? body.edges.size() / 2 : 0;
+  Correspondences here, there;
+  runSideBySide(
+      prm.threads,
+      [&] {
+        searchRange(body.planes, false, map.planes(), 0, plane_split, R, t, prm, here);
+        searchRange(body.edges, true, map.edges(), edge_split, body.edges.size(), R, t, prm, here);
+      },
+      [&] {
+        searchRange(body.planes, false, map.planes(), plane_split, body.planes.size(), R, t, prm, there);
+        searchRange(body.edges, true, map.edges(), 0, edge_split, R, t, prm, there);
+      });
+  here.append(there);
+  return here;
+}
+
+/// A few Ceres iterations of the point-to-plane and point-to-line residuals from (q, t).
+void solve(const Correspondences& c, double* q_xyzw, double* t, const RegistrationParams& prm) {
+  // One loss object for all residuals, owned here (declared before the problem, so that it
+  // outlives it).
+  ceres::HuberLoss loss(prm.huber_m);
+  ceres::Problem::Options po;
+  po.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  ceres::Problem problem(po);
+  problem.AddParameterBlock(q_xyzw, 4, new ceres::EigenQuaternionManifold());
+  problem.AddParameterBlock(t, 3);
+  for (const auto& pc : c.planes) problem.AddResidualBlock(new PlaneCost(pc.p, pc.n, pc.d), &loss, q_xyzw, t);
+  for (const auto& lc : c.lines) problem.AddResidualBlock(new LineCost(lc.p, lc.c, lc.u), &loss, q_xyzw, t);
+  ceres::Solver::Options so;
+  so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
+  so.max_num_iterations = prm.solver_iterations;
+  // One thread: on a few thousand residuals Ceres' thread pool costs more than it saves
+  // (KITTI 0013: 13 ms of solving per scan on two threads, 6.6 ms on one).
+  so.num_threads = 1;
+  so.logging_type = ceres::SILENT;
+  ceres::Solver::Summary summary;
+  ceres::Solve(so, &problem, &summary);
+}
+
+/// The Gauss-Newton Hessian of the residuals at T, in the body-frame tangent (dt, dtheta):
+/// p_w = R exp(dtheta) p + t + R dt; and the sum of the squared residuals.
+Eigen::Matrix<double, 6, 6> hessianAt(const Correspondences& c, const Eigen::Isometry3d& T, double* sum_sq) {
   Eigen::Matrix<double, 6, 6> H = Eigen::Matrix<double, 6, 6>::Zero();
   double sq = 0;
   const Eigen::Matrix3d R = T.linear();
-  for (const auto& c : planes) {
+  for (const auto& pc : c.planes) {
     Eigen::Matrix<double, 1, 6> J;
-    J.head<3>() = c.n.transpose() * R;
-    J.tail<3>() = -c.n.transpose() * R * skew(c.p);
+    J.head<3>() = pc.n.transpose() * R;
+    J.tail<3>() = -pc.n.transpose() * R * skew(pc.p);
     H += J.transpose() * J;
-    const double r = c.n.dot(R * c.p + T.translation()) + c.d;
+    const double r = pc.n.dot(R * pc.p + T.translation()) + pc.d;
     sq += r * r;
   }
-  for (const auto& c : lines) {
-    const Eigen::Matrix3d U = -skew(c.u);  // e = (p_w - c) x u = -u x (p_w - c)
+  for (const auto& lc : c.lines) {
+    const Eigen::Matrix3d U = -skew(lc.u);  // e = (p_w - c) x u = -u x (p_w - c)
     Eigen::Matrix<double, 3, 6> J;
     J.leftCols<3>() = U * R;
-    J.rightCols<3>() = -U * R * skew(c.p);
+    J.rightCols<3>() = -U * R * skew(lc.p);
     H += J.transpose() * J;
-    sq += ((R * c.p + T.translation() - c.c).cross(c.u)).squaredNorm();
+    sq += ((R * lc.p + T.translation() - lc.c).cross(lc.u)).squaredNorm();
   }
-  const int n = static_cast<int>(planes.size() + lines.size());
-  res.rms_residual_m = n ? std::sqrt(sq / n) : 0;
+  *sum_sq = sq;
+  return H;
+}
+
+/// Degeneracy and covariance from the Hessian (Zhang et al. 2016): along eigenvectors below
+/// `degeneracy_eigen` the prediction T_init is kept; the covariance is sigma^2 H^-1 with the
+/// degenerate directions given a large variance.
+void degeneracyAndCovariance(const Eigen::Matrix<double, 6, 6>& H, const Eigen::Isometry3d& T_init,
+                             const RegistrationParams& prm, RegistrationResult& res) {
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> es(H);
   res.eigenvalues = es.eigenvalues();
-  // Keep the prediction along degenerate directions (Zhang et al. 2016).
   Eigen::Matrix<double, 6, 6> P = Eigen::Matrix<double, 6, 6>::Zero();
   for (int i = 0; i < 6; ++i) {
     if (es.eigenvalues()[i] >= prm.degeneracy_eigen) P += es.eigenvectors().col(i) * es.eigenvectors().col(i).transpose();
     else res.degenerate = true;
   }
+  Eigen::Isometry3d& T = res.T;
   if (res.degenerate) {
     Eigen::Matrix<double, 6, 1> d;
     d.head<3>() = T_init.linear().transpose() * (T.translation() - T_init.translation());
@@ -212,13 +214,45 @@ RegistrationResult registerScan(const Features& body, const LocalMap& map, const
     T.translation() = T_init.translation() + T_init.linear() * dp.head<3>();
     T.linear() = T_init.linear() * expSO3(dp.tail<3>());
   }
-  res.T = T;
-  // Covariance: sigma^2 H^-1, with degenerate directions given a large variance.
   Eigen::Matrix<double, 6, 6> Hr = H;
   for (int i = 0; i < 6; ++i)
-    if (es.eigenvalues()[i] < prm.degeneracy_eigen) Hr += 1e-2 * es.eigenvectors().col(i) * es.eigenvectors().col(i).transpose();
-  Hr += 1e-9 * Eigen::Matrix<double, 6, 6>::Identity();
+    if (es.eigenvalues()[i] < prm.degeneracy_eigen)
+      Hr += kDegenerateDirectionInfo * es.eigenvectors().col(i) * es.eigenvectors().col(i).transpose();
+  Hr += kHessianRegularisation * Eigen::Matrix<double, 6, 6>::Identity();
   res.covariance = prm.residual_sigma_m * prm.residual_sigma_m * Hr.inverse();
+}
+
+}  // namespace
+
+RegistrationResult registerScan(const Features& body, const LocalMap& map, const Eigen::Isometry3d& T_init,
+                                const RegistrationParams& prm) {
+  RegistrationResult res;
+  res.T = T_init;
+  if (map.empty()) return res;
+  const Eigen::Quaterniond q(T_init.linear());
+  double qa[4] = {q.x(), q.y(), q.z(), q.w()};
+  double ta[3] = {T_init.translation().x(), T_init.translation().y(), T_init.translation().z()};
+  Correspondences corr;
+  for (int outer = 0; outer < prm.outer_iterations; ++outer) {
+    {
+      ScopedTimer t(&res.search_ms);
+      const Eigen::Matrix3d R = Eigen::Quaterniond(qa[3], qa[0], qa[1], qa[2]).toRotationMatrix();
+      corr = searchCorrespondences(body, map, R, Eigen::Vector3d(ta[0], ta[1], ta[2]), prm);
+    }
+    if (static_cast<int>(corr.size()) < prm.min_correspondences) break;
+    ScopedTimer t(&res.solve_ms);
+    solve(corr, qa, ta, prm);
+  }
+  res.T = Eigen::Isometry3d::Identity();
+  res.T.linear() = Eigen::Quaterniond(qa[3], qa[0], qa[1], qa[2]).normalized().toRotationMatrix();
+  res.T.translation() = Eigen::Vector3d(ta[0], ta[1], ta[2]);
+  res.edges_used = static_cast<int>(corr.lines.size());
+  res.planes_used = static_cast<int>(corr.planes.size());
+  double sq = 0;
+  const Eigen::Matrix<double, 6, 6> H = hessianAt(corr, res.T, &sq);
+  const int n = static_cast<int>(corr.size());
+  res.rms_residual_m = n ? std::sqrt(sq / n) : 0;
+  degeneracyAndCovariance(H, T_init, prm, res);
   return res;
 }
 

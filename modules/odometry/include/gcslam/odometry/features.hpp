@@ -9,6 +9,10 @@
 
 namespace gcslam::odometry {
 
+/// Neighbours each side of a point in its curvature (LOAM), and the spacing kept around gaps,
+/// occlusions and chosen edges.
+constexpr int kCurvatureNeighbours = 5;
+
 struct FeatureParams {
   int sectors = 6;                 ///< per ring
   int edges_per_sector = 20;       ///< at most

@@ -8,12 +8,16 @@
 
 namespace gcslam::odometry {
 
+/// Most neighbours a PointTree query returns.
+constexpr int kMaxNeighbours = 16;
+
 class PointTree {
  public:
   explicit PointTree(std::vector<Eigen::Vector3f> pts);
   ~PointTree();
   size_t size() const { return pts_.size(); }
-  /// Up to k nearest points within max_dist [m]; returns how many were found.
+  /// Up to k (at most kMaxNeighbours) nearest points within max_dist [m]; returns how many
+  /// were found.
   int nearest(const Eigen::Vector3f& q, int k, float max_dist, std::vector<Eigen::Vector3f>* out) const;
 
  private:

@@ -28,13 +28,20 @@ struct Params {
   int map_keyframes = 20;           ///< keyframes in the local map
   double map_edge_voxel_m = 0.2, map_plane_voxel_m = 0.4;  ///< [m]
   RegistrationParams registration;
+  /// Below this many correspondences (lines + planes) a match is lost: the prediction is kept.
+  int lost_below_correspondences = 50;
   double keyframe_distance_m = 1.0, keyframe_angle_deg = 10.0, keyframe_time_s = 2.0;
   double keyframe_cloud_voxel_m = 0.3;  ///< [m] of the cloud published with a keyframe
   double velocity_gain = 0.5;      ///< share of the matching correction taken into the velocity
   bool use_wheel = true;           ///< fuse wheel odometry into the prediction (with a fast IMU)
+  double wheel_max_age_s = 0.1;    ///< [s] the wheel sample nearest a scan is used within this
   bool estimate_gyro_bias = true;  ///< update the gyro bias from the matched rotations (fast IMU)
   double gyro_bias_sigma = 3.5e-3; ///< [rad/s] prior when the start is not static (0.2 deg/s)
   double gyro_bias_walk = 1e-5;    ///< [rad/s/sqrt(s)] random walk of the gyro bias
+  /// The bootstrap's motion between the first two scans beyond these is a failed match (start
+  /// from rest): faster than any ground vehicle, 250 km/h and 5 rad/s.
+  double bootstrap_max_speed_mps = 70.0;     ///< [m/s]
+  double bootstrap_max_rate_radps = 5.0;     ///< [rad/s]
 
   static Params fromYaml(const config::Section& s);
 };
@@ -64,10 +71,13 @@ struct Result {
   std::optional<Keyframe> keyframe;
 };
 
+/// Knots over a sweep on which de-skewing tabulates the body motion.
+constexpr int kDeskewKnots = 64;
+
 /// Moves every point to the LiDAR frame at the sweep start, given the body motion over the
 /// whole sweep `d_sweep` = T_b(start)_b(end) (interpolated per point on `knots` steps).
 void deskew(std::vector<LidarPoint>& pts, const Eigen::Isometry3d& T_body_lidar,
-            const Eigen::Isometry3d& d_sweep, double sweep_s, int knots = 64);
+            const Eigen::Isometry3d& d_sweep, double sweep_s, int knots = kDeskewKnots);
 
 class Odometry {
  public:
@@ -81,10 +91,33 @@ class Odometry {
   bool initialised() const { return initialised_; }
 
  private:
+  /// The pose predicted for a scan's sweep start, and what the update after matching needs.
+  struct Prediction {
+    Eigen::Isometry3d T_odom_body = Eigen::Isometry3d::Identity();
+    Eigen::Vector3d v_odom = Eigen::Vector3d::Zero();  ///< [m/s]
+    double dt_s = 0;  ///< [s] since the previous scan; 0 for the first
+    std::optional<Preintegration> preintegration;  ///< with a fast IMU
+  };
+
   std::vector<Result> drain(bool force_all_but_newest, bool force_all);
-  Result process(LidarScan& scan);  ///< de-skews the scan's points in place
+  /// One scan, timed whole (Result::total_ms); de-skews the scan's points in place.
+  Result process(LidarScan& scan);
+  void processStages(LidarScan& scan, Result& res);
+  Prediction predict(const LidarScan& scan, bool fast, Result& res) const;
+  std::optional<WheelVelocity> wheelAt(int64_t utime) const;
+  /// Scan-to-map matching from the prediction: the matched T_odom_body (the prediction if lost).
+  Eigen::Isometry3d match(const Features& f, const Eigen::Isometry3d& T_pred, Result& res) const;
+  /// Velocity (or twist) and pose after matching T_odom_body = T.
+  void updateState(const Eigen::Isometry3d& T, const Prediction& pred, int64_t utime, Result& res);
+  bool isKeyframe(const Eigen::Isometry3d& T_odom_body, int64_t utime) const;
+  void addKeyframe(const LidarScan& scan, const Features& f, Result& res);
   bool imuFast() const;
   void initialise();
+  /// Calls fn(i, dt) for every interval between buffered IMU samples i and i + 1 that overlaps
+  /// [t0, t1] [s], with dt [s] the length of the overlap.
+  template <class Fn>
+  void forEachImuInterval(double t0, double t1, Fn&& fn) const;
+  /// Rotation from the body at t0 to the body at t1 [s] from the buffered gyro samples.
   Eigen::Matrix3d integrateGyro(double t0, double t1) const;
   /// De-skews the points of `scan` in place (when enabled) with the body twist (v, w) over its
   /// sweep; with a fast IMU the rotation comes from the gyro instead of w.
@@ -102,17 +135,19 @@ class Odometry {
   std::deque<WheelOdom> wheel_;
   std::deque<LidarScan> pending_;
   bool initialised_ = false, have_prev_ = false, bootstrapped_ = false;
-  double gravity_ = 9.80665;
-  Eigen::Vector3d bg_ = Eigen::Vector3d::Zero(), ba_ = Eigen::Vector3d::Zero();
-  Eigen::Matrix3d Pbg_ = Eigen::Matrix3d::Identity() * 1e-5;  ///< [rad^2/s^2] covariance of bg_
+  double gravity_mps2_ = 9.80665;  ///< [m/s^2] magnitude measured at initialisation
+  Eigen::Vector3d gyro_bias_ = Eigen::Vector3d::Zero();   ///< [rad/s] body frame
+  Eigen::Vector3d accel_bias_ = Eigen::Vector3d::Zero();  ///< [m/s^2] body frame (left to the graph)
+  Eigen::Matrix3d P_gyro_bias_ = Eigen::Matrix3d::Identity() * 1e-5;  ///< [rad^2/s^2] covariance of gyro_bias_
   int bias_rejections_ = 0;  ///< gated bias innovations in a row
-  Eigen::Isometry3d T_ = Eigen::Isometry3d::Identity();
-  Eigen::Matrix<double, 6, 1> twist_ = Eigen::Matrix<double, 6, 1>::Zero();  ///< body (v, w), constant-velocity mode
-  Eigen::Vector3d v_ = Eigen::Vector3d::Zero();
-  int64_t t_prev_ = 0;
+  Eigen::Isometry3d T_odom_body_ = Eigen::Isometry3d::Identity();  ///< at the last scan's sweep start
+  /// Body-frame (v [m/s], w [rad/s]) of the constant-velocity mode (no fast IMU).
+  Eigen::Matrix<double, 6, 1> twist_body_ = Eigen::Matrix<double, 6, 1>::Zero();
+  Eigen::Vector3d v_odom_ = Eigen::Vector3d::Zero();  ///< [m/s] velocity in the odom frame
+  int64_t utime_prev_ = 0;  ///< [us] the last scan's sweep start
   LocalMap map_;
-  Eigen::Isometry3d T_last_kf_ = Eigen::Isometry3d::Identity();
-  int64_t t_last_kf_ = 0, next_kf_id_ = 0;
+  Eigen::Isometry3d T_odom_last_keyframe_ = Eigen::Isometry3d::Identity();
+  int64_t utime_last_keyframe_ = 0, next_keyframe_id_ = 0;
 };
 
 }  // namespace gcslam::odometry

@@ -19,8 +19,11 @@ struct RegistrationParams {
   double huber_m = 0.1;             ///< [m] robust loss scale
   double degeneracy_eigen = 3.0;    ///< [1/m^2] Hessian eigenvalue below which a direction is degenerate (30 froze open park areas)
   double residual_sigma_m = 0.05;   ///< [m] assumed residual noise, for the covariance
-  double line_ratio = 10.0;         ///< a map line: largest eigenvalue / second of its 5 points
+  int neighbours = 5;               ///< map points whose PCA makes a feature's line or plane
+  double line_ratio = 10.0;         ///< a map line: largest eigenvalue / second of its neighbours
   double plane_ratio = 0.05;        ///< a map plane: smallest eigenvalue / second
+  double plane_max_offset_m = 0.2;  ///< [m] every neighbour of a map plane within this of it
+  int min_correspondences = 20;     ///< fewer (lines + planes) in a search: no solve, stop
   int threads = 2;                  ///< correspondence search (odometry.threads); Ceres runs on one
 };
 
