@@ -118,6 +118,94 @@ std::string relativeTo(const fs::path& target, const fs::path& report) {
   return fs::relative(fs::absolute(target), fs::absolute(report).parent_path()).string();
 }
 
+using Variants = std::vector<std::pair<std::string, std::vector<Run>>>;
+
+/// The table of runs side by side, then one section per run with its warnings and plots.
+void writeRunsSection(const std::vector<Run>& runs, const fs::path& output, std::ostringstream& md) {
+  md << "## Runs\n\n| run | path [m] |";
+  for (const auto& m : metricList()) md << " " << m.label << " |";
+  md << " scans | median ms/scan | CPU [%] | peak RSS [MiB] |\n|---|---|";
+  for (size_t i = 0; i < metricList().size(); ++i) md << "---|";
+  md << "---|---|---|---|\n";
+  for (const auto& r : runs) {
+    md << "| " << r.name << " | " << fmt(at(r.metrics, {"path_length_m"}), 1) << " |";
+    for (const auto& m : metricList()) md << " " << fmt(at(r.metrics, m.path), m.decimals) << " |";
+    md << " " << fmt(at(r.status, {"input", "scans"}), 0) << " | "
+       << (r.scan_ms.empty() ? "-" : fmt(median(r.scan_ms), 2)) << " | "
+       << fmt(at(r.resources, {"cpu_percent"}), 0) << " | "
+       << fmt(at(r.resources, {"peak_rss_mib"}), 0) << " |\n";
+  }
+  for (const auto& r : runs) {
+    md << "\n## " << r.name << "\n\n";
+    if (r.status.contains("input")) {
+      md << "- input: " << r.status["input"].value("source", "?") << "\n";
+      if (r.status.contains("trajectory"))
+        md << "- trajectory from: "
+           << (r.status["trajectory"].value("source", "").empty()
+                   ? std::string("none")
+                   : r.status["trajectory"].value("source", ""))
+           << "\n";
+    }
+    if (r.metrics.is_null()) md << "- no metrics.json (run without --gt)\n";
+    if (r.metrics.contains("warnings"))
+      for (const auto& w : r.metrics["warnings"]) md << "- **warning**: " << w.get<std::string>() << "\n";
+    for (const char* png : {"trajectory_top.png", "z_vs_distance.png", "ate_over_time.png",
+                            "processing_time.png"}) {
+      const fs::path p = r.dir / "plots" / png;
+      if (fs::exists(p)) md << "\n![" << png << "](" << relativeTo(p, output) << ")\n";
+    }
+  }
+}
+
+/// One table row: mean +- sample std of each variant, and the paired tests against the first.
+void writeVariantRow(const Variants& variants, const Metric& m, std::ostringstream& md) {
+  std::vector<std::vector<double>> values;
+  bool complete = true;
+  for (const auto& [name, rs] : variants) {
+    std::vector<double> v;
+    for (const auto& r : rs) {
+      const auto x = at(r.metrics, m.path);
+      if (!x) complete = false;
+      else v.push_back(*x);
+    }
+    values.push_back(v);
+  }
+  md << "| " << m.label << " |";
+  for (const auto& v : values) {
+    const Stats s = statsOf(v);
+    // Sample standard deviation across seeds.
+    const double sd = v.size() > 1 ? s.std * std::sqrt(v.size() / (v.size() - 1.0)) : 0;
+    md << " " << (v.empty() ? "-" : fmt(s.mean, m.decimals) + " +- " + fmt(sd, m.decimals)) << " |";
+  }
+  for (size_t i = 1; i < values.size(); ++i) {
+    if (!complete || values[i].size() != values[0].size()) {
+      md << " - | - |";
+      continue;
+    }
+    const auto w = wilcoxonSignedRank(values[i], values[0]);
+    const auto t = pairedTTest(values[i], values[0]);
+    md << " " << fmt(w.p_value, 4) << " | " << fmt(t.p_value, 4) << " |";
+  }
+  md << "\n";
+}
+
+/// Variants over seeds: one row per metric.
+void writeVariantsSection(const Variants& variants, std::ostringstream& md) {
+  const size_t seeds = variants[0].second.size();
+  md << "\n## Variants over " << seeds << " seed" << (seeds == 1 ? "" : "s")
+     << "\n\nmean +- std per metric; p-values of paired tests (same seed) of each variant "
+        "against "
+     << variants[0].first << ": Wilcoxon signed-rank (exact without ties) and paired t.\n\n";
+  md << "| metric |";
+  for (const auto& [name, rs] : variants) md << " " << name << " |";
+  for (size_t i = 1; i < variants.size(); ++i) md << " p Wilcoxon " << variants[i].first << " | p t " << variants[i].first << " |";
+  md << "\n|---|";
+  for (size_t i = 0; i < variants.size(); ++i) md << "---|";
+  for (size_t i = 1; i < variants.size(); ++i) md << "---|---|";
+  md << "\n";
+  for (const auto& m : metricList()) writeVariantRow(variants, m, md);
+}
+
 }  // namespace
 
 ReportOptions::Variant parseVariant(const std::string& text) {
@@ -135,7 +223,7 @@ ReportOptions::Variant parseVariant(const std::string& text) {
 int writeReport(const ReportOptions& o) {
   std::vector<Run> runs;
   for (const auto& d : o.runs) runs.push_back(loadRun(d));
-  std::vector<std::pair<std::string, std::vector<Run>>> variants;
+  Variants variants;
   for (const auto& v : o.variants) {
     std::vector<Run> rs;
     for (const auto& d : v.runs) rs.push_back(loadRun(d));
@@ -149,88 +237,10 @@ int writeReport(const ReportOptions& o) {
                                variants[0].first + " has " +
                                std::to_string(variants[0].second.size()) +
                                ": paired tests need one run per seed in each");
-
   std::ostringstream md;
   md << "# GC-SLAM run report\n\n";
-  if (!runs.empty()) {
-    md << "## Runs\n\n| run | path [m] |";
-    for (const auto& m : metricList()) md << " " << m.label << " |";
-    md << " scans | median ms/scan | CPU [%] | peak RSS [MiB] |\n|---|---|";
-    for (size_t i = 0; i < metricList().size(); ++i) md << "---|";
-    md << "---|---|---|---|\n";
-    for (const auto& r : runs) {
-      md << "| " << r.name << " | " << fmt(at(r.metrics, {"path_length_m"}), 1) << " |";
-      for (const auto& m : metricList()) md << " " << fmt(at(r.metrics, m.path), m.decimals) << " |";
-      md << " " << fmt(at(r.status, {"input", "scans"}), 0) << " | "
-         << (r.scan_ms.empty() ? "-" : fmt(median(r.scan_ms), 2)) << " | "
-         << fmt(at(r.resources, {"cpu_percent"}), 0) << " | "
-         << fmt(at(r.resources, {"peak_rss_mib"}), 0) << " |\n";
-    }
-    for (const auto& r : runs) {
-      md << "\n## " << r.name << "\n\n";
-      if (r.status.contains("input")) {
-        md << "- input: " << r.status["input"].value("source", "?") << "\n";
-        if (r.status.contains("trajectory"))
-          md << "- trajectory from: "
-             << (r.status["trajectory"].value("source", "").empty()
-                     ? std::string("none")
-                     : r.status["trajectory"].value("source", ""))
-             << "\n";
-      }
-      if (r.metrics.is_null()) md << "- no metrics.json (run without --gt)\n";
-      if (r.metrics.contains("warnings"))
-        for (const auto& w : r.metrics["warnings"]) md << "- **warning**: " << w.get<std::string>() << "\n";
-      for (const char* png : {"trajectory_top.png", "z_vs_distance.png", "ate_over_time.png",
-                              "processing_time.png"}) {
-        const fs::path p = r.dir / "plots" / png;
-        if (fs::exists(p)) md << "\n![" << png << "](" << relativeTo(p, o.output) << ")\n";
-      }
-    }
-  }
-  if (!variants.empty()) {
-    const size_t seeds = variants[0].second.size();
-    md << "\n## Variants over " << seeds << " seed" << (seeds == 1 ? "" : "s")
-       << "\n\nmean +- std per metric; p-values of paired tests (same seed) of each variant "
-          "against "
-       << variants[0].first << ": Wilcoxon signed-rank (exact without ties) and paired t.\n\n";
-    md << "| metric |";
-    for (const auto& [name, rs] : variants) md << " " << name << " |";
-    for (size_t i = 1; i < variants.size(); ++i) md << " p Wilcoxon " << variants[i].first << " | p t " << variants[i].first << " |";
-    md << "\n|---|";
-    for (size_t i = 0; i < variants.size(); ++i) md << "---|";
-    for (size_t i = 1; i < variants.size(); ++i) md << "---|---|";
-    md << "\n";
-    for (const auto& m : metricList()) {
-      std::vector<std::vector<double>> values;
-      bool complete = true;
-      for (const auto& [name, rs] : variants) {
-        std::vector<double> v;
-        for (const auto& r : rs) {
-          const auto x = at(r.metrics, m.path);
-          if (!x) complete = false;
-          else v.push_back(*x);
-        }
-        values.push_back(v);
-      }
-      md << "| " << m.label << " |";
-      for (const auto& v : values) {
-        const Stats s = statsOf(v);
-        // Sample standard deviation across seeds.
-        const double sd = v.size() > 1 ? s.std * std::sqrt(v.size() / (v.size() - 1.0)) : 0;
-        md << " " << (v.empty() ? "-" : fmt(s.mean, m.decimals) + " +- " + fmt(sd, m.decimals)) << " |";
-      }
-      for (size_t i = 1; i < values.size(); ++i) {
-        if (!complete || values[i].size() != values[0].size()) {
-          md << " - | - |";
-          continue;
-        }
-        const auto w = wilcoxonSignedRank(values[i], values[0]);
-        const auto t = pairedTTest(values[i], values[0]);
-        md << " " << fmt(w.p_value, 4) << " | " << fmt(t.p_value, 4) << " |";
-      }
-      md << "\n";
-    }
-  }
+  if (!runs.empty()) writeRunsSection(runs, o.output, md);
+  if (!variants.empty()) writeVariantsSection(variants, md);
   writeFileAtomic(o.output, md.str());
   size_t n = runs.size();
   for (const auto& v : variants) n += v.second.size();

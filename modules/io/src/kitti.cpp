@@ -20,6 +20,9 @@ namespace fs = std::filesystem;
 namespace {
 
 constexpr double kEarthRadius = 6378137.0;  // [m] WGS84 semi-major axis, as in the KITTI devkit
+// GPS fixes from OXTS: pos_accuracy is the horizontal sigma (floored), the vertical one twice it.
+constexpr double kMinPosAccuracyM = 0.01;
+constexpr double kVerticalSigmaFactor = 2.0;
 constexpr int kHdl64Rings = 64;
 // Median elevation [deg] of each HDL-64E laser in KITTI drive 0013, ring 0 = lowest, measured
 // from the sensor origin on scans where all 64 segments were found (spread about 0.2 deg).
@@ -119,6 +122,93 @@ std::vector<uint8_t> readXzFile(const fs::path& path) {
   return out;
 }
 
+namespace {
+
+// The ring cut (kittiPointTimesAndRings): consecutive points that jump in elevation by more
+// than a quarter of the HDL-64E's ~0.4 deg spacing while barely moving in azimuth, in a
+// histogram of kRingCutBins azimuth bins.
+constexpr int kRingCutBins = 720;
+constexpr float kRingJumpElevationRad = 0.1f * static_cast<float>(M_PI) / 180.0f;
+constexpr float kRingJumpMaxAzimuthStepRad = 0.02f;
+
+bool isRingJump(const std::vector<float>& az, const std::vector<float>& el, size_t i) {
+  float daz = az[i] - az[i - 1];
+  if (daz < -M_PI) daz += 2 * M_PI;
+  return std::abs(el[i] - el[i - 1]) > kRingJumpElevationRad && daz >= 0 && daz < kRingJumpMaxAzimuthStepRad;
+}
+
+/// The azimuth [rad] where KITTI cut every laser's points. Near objects also make elevation
+/// jumps, but at scattered azimuths; the cut shows as the histogram's peak. Each ring's first
+/// point lies just past the cut and the previous ring's last point just before it: threshold at
+/// the smallest jump azimuth in the peak bin and its neighbours.
+double ringCutAzimuth(const std::vector<float>& az, const std::vector<float>& el) {
+  std::vector<int> hist(kRingCutBins, 0);
+  for (size_t i = 1; i < az.size(); ++i)
+    if (isRingJump(az, el, i))
+      ++hist[std::clamp(static_cast<int>((az[i] + M_PI) / (2 * M_PI) * kRingCutBins), 0, kRingCutBins - 1)];
+  const int peak = static_cast<int>(std::max_element(hist.begin(), hist.end()) - hist.begin());
+  const double bin_w = 2 * M_PI / kRingCutBins;
+  double cut = (peak + 2) * bin_w - M_PI;
+  for (size_t i = 1; i < az.size(); ++i)
+    if (isRingJump(az, el, i) && std::abs(az[i] - ((peak + 0.5) * bin_w - M_PI)) <= 1.5 * bin_w)
+      cut = std::min<double>(cut, az[i]);
+  return cut;
+}
+
+/// Ring index in storage order (0 = the first laser stored): the unwrapped azimuth passing
+/// cut + 2 pi k. Returns the last index reached.
+int ringsInStorageOrder(std::vector<LidarPoint>& pts, const std::vector<float>& az, double cut) {
+  double unwrapped = az[0];
+  double prev = az[0];
+  double next_cut = cut;
+  while (next_cut <= unwrapped) next_cut += 2 * M_PI;
+  int ring_in_order = 0;
+  pts[0].ring = 0;
+  for (size_t i = 1; i < pts.size(); ++i) {
+    double d = az[i] - prev;
+    if (d < -M_PI) d += 2 * M_PI;
+    if (d > M_PI) d -= 2 * M_PI;
+    prev = az[i];
+    unwrapped += d;
+    while (unwrapped >= next_cut) {
+      ++ring_in_order;
+      next_cut += 2 * M_PI;
+    }
+    pts[i].ring = static_cast<int16_t>(std::min(ring_in_order, kHdl64Rings - 1));
+  }
+  return ring_in_order;
+}
+
+/// A scan may lack whole lasers (no returns, occlusion), so the `segments` found are matched
+/// to lasers by elevation: the number of missing lasers at the top that best fits
+/// kHdl64ElevationDeg.
+int missingTopLasers(const std::vector<LidarPoint>& pts, const std::vector<float>& el, int segments) {
+  if (segments >= kHdl64Rings) return 0;
+  std::vector<std::vector<float>> seg_el(segments);
+  for (size_t i = 0; i < pts.size(); ++i) seg_el[pts[i].ring].push_back(el[i]);
+  std::vector<double> med(segments, 0);
+  for (int j = 0; j < segments; ++j) {
+    auto& v = seg_el[j];
+    if (v.empty()) continue;
+    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+    med[j] = v[v.size() / 2] * 180.0 / M_PI;
+  }
+  int missing_top = 0;
+  double best = std::numeric_limits<double>::max();
+  for (int k = 0; k <= kHdl64Rings - segments; ++k) {
+    double cost = 0;
+    for (int j = 0; j < segments; ++j)
+      if (!seg_el[j].empty()) cost += std::abs(med[j] - kHdl64ElevationDeg[kHdl64Rings - 1 - j - k]);
+    if (cost < best) {
+      best = cost;
+      missing_top = k;
+    }
+  }
+  return missing_top;
+}
+
+}  // namespace
+
 void kittiPointTimesAndRings(std::vector<LidarPoint>& pts, float sweep_duration) {
   const size_t n = pts.size();
   if (n == 0) return;
@@ -131,77 +221,9 @@ void kittiPointTimesAndRings(std::vector<LidarPoint>& pts, float sweep_duration)
     double frac = (M_PI - az[i]) / (2.0 * M_PI);
     pts[i].t = static_cast<float>(std::clamp(frac, 0.0, 1.0) * sweep_duration);
   }
-  // The ring cut: azimuth where consecutive points jump in elevation by more than a quarter of
-  // the HDL-64E's ~0.4 deg spacing while barely moving in azimuth. Near objects also make such
-  // jumps, but at scattered azimuths; the cut shows as the histogram's peak.
-  constexpr int kBins = 720;
-  std::vector<int> hist(kBins, 0);
-  const float jump = 0.1f * static_cast<float>(M_PI) / 180.0f;
-  for (size_t i = 1; i < n; ++i) {
-    float daz = az[i] - az[i - 1];
-    if (daz < -M_PI) daz += 2 * M_PI;
-    if (std::abs(el[i] - el[i - 1]) > jump && daz >= 0 && daz < 0.02f) {
-      const int b = std::clamp(static_cast<int>((az[i] + M_PI) / (2 * M_PI) * kBins), 0, kBins - 1);
-      ++hist[b];
-    }
-  }
-  const int peak = static_cast<int>(std::max_element(hist.begin(), hist.end()) - hist.begin());
-  // Each ring's first point lies just past the cut and the previous ring's last point just
-  // before it: threshold at the smallest jump azimuth in the peak bin and its neighbours.
-  const double bin_w = 2 * M_PI / kBins;
-  double cut = (peak + 2) * bin_w - M_PI;
-  for (size_t i = 1; i < n; ++i) {
-    float daz = az[i] - az[i - 1];
-    if (daz < -M_PI) daz += 2 * M_PI;
-    if (std::abs(el[i] - el[i - 1]) > jump && daz >= 0 && daz < 0.02f &&
-        std::abs(az[i] - ((peak + 0.5) * bin_w - M_PI)) <= 1.5 * bin_w)
-      cut = std::min<double>(cut, az[i]);
-  }
-  // Unwrap azimuth along storage order and count passes of cut + 2 pi k.
-  double unwrapped = az[0];
-  double prev = az[0];
-  double next_cut = cut;
-  while (next_cut <= unwrapped) next_cut += 2 * M_PI;
-  int ring_in_order = 0;
-  pts[0].ring = 0;
-  for (size_t i = 1; i < n; ++i) {
-    double d = az[i] - prev;
-    if (d < -M_PI) d += 2 * M_PI;
-    if (d > M_PI) d -= 2 * M_PI;
-    prev = az[i];
-    unwrapped += d;
-    while (unwrapped >= next_cut) {
-      ++ring_in_order;
-      next_cut += 2 * M_PI;
-    }
-    pts[i].ring = static_cast<int16_t>(std::min(ring_in_order, kHdl64Rings - 1));
-  }
-  // KITTI stores the top laser first; our ring 0 is the lowest beam. A scan may lack whole
-  // lasers (no returns, occlusion), so segments are matched to lasers by elevation: the offset
-  // of the missing lasers at the top is the one that best fits kHdl64ElevationDeg.
-  const int segments = std::min(ring_in_order + 1, kHdl64Rings);
-  int missing_top = 0;
-  if (segments < kHdl64Rings) {
-    std::vector<std::vector<float>> seg_el(segments);
-    for (size_t i = 0; i < n; ++i) seg_el[pts[i].ring].push_back(el[i]);
-    std::vector<double> med(segments, 0);
-    for (int j = 0; j < segments; ++j) {
-      auto& v = seg_el[j];
-      if (v.empty()) continue;
-      std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-      med[j] = v[v.size() / 2] * 180.0 / M_PI;
-    }
-    double best = std::numeric_limits<double>::max();
-    for (int k = 0; k <= kHdl64Rings - segments; ++k) {
-      double cost = 0;
-      for (int j = 0; j < segments; ++j)
-        if (!seg_el[j].empty()) cost += std::abs(med[j] - kHdl64ElevationDeg[kHdl64Rings - 1 - j - k]);
-      if (cost < best) {
-        best = cost;
-        missing_top = k;
-      }
-    }
-  }
+  const int last_ring = ringsInStorageOrder(pts, az, ringCutAzimuth(az, el));
+  // KITTI stores the top laser first; our ring 0 is the lowest beam.
+  const int missing_top = missingTopLasers(pts, el, std::min(last_ring + 1, kHdl64Rings));
   for (auto& p : pts) p.ring = static_cast<int16_t>(kHdl64Rings - 1 - missing_top - p.ring);
 }
 
@@ -272,8 +294,8 @@ KittiDrive::KittiDrive(const fs::path& drive_dir, double vertical_correction_deg
       OxtsRecord r;
       r.utime = ts[i];
       int k = 0;
-      for (double v; k < 30 && in >> v; ++k) r.f[k] = v;
-      if (k != 30)
+      for (double v; k < OxtsRecord::kNumFields && in >> v; ++k) r.f[k] = v;
+      if (k != OxtsRecord::kNumFields)
         throw std::runtime_error(files[i].string() + ": expected 30 numbers, read " +
                                  std::to_string(k));
       oxts_.push_back(r);
@@ -324,9 +346,9 @@ ImuSample KittiDrive::imu(size_t i) const {
   ImuSample s;
   s.utime = r.utime;
   s.frame_id = "body";
-  s.specific_force = Eigen::Vector3d(r.f[11], r.f[12], r.f[13]);
-  s.angular_velocity = Eigen::Vector3d(r.f[17], r.f[18], r.f[19]);
-  s.q_world_body = Eigen::Quaterniond(rotationYpr(r.f[5], r.f[4], r.f[3]));
+  s.specific_force = r.specificForceBody();
+  s.angular_velocity = r.angularVelocityBody();
+  s.q_world_body = Eigen::Quaterniond(r.attitude());
   return s;
 }
 
@@ -335,12 +357,12 @@ GpsFix KittiDrive::gps(size_t i) const {
   GpsFix f;
   f.utime = r.utime;
   f.frame_id = "gps";
-  f.latitude_deg = r.f[0];
-  f.longitude_deg = r.f[1];
-  f.altitude_m = r.f[2];
-  f.fix_type = fixFromOxtsPosMode(static_cast<int>(r.f[27]));
-  f.num_satellites = static_cast<int>(r.f[26]);
-  const double sh = std::max(r.f[23], 0.01), sv = 2.0 * sh;
+  f.latitude_deg = r.f[OxtsRecord::kLatDeg];
+  f.longitude_deg = r.f[OxtsRecord::kLonDeg];
+  f.altitude_m = r.f[OxtsRecord::kAltM];
+  f.fix_type = fixFromOxtsPosMode(static_cast<int>(r.f[OxtsRecord::kPosMode]));
+  f.num_satellites = static_cast<int>(r.f[OxtsRecord::kNumSats]);
+  const double sh = std::max(r.f[OxtsRecord::kPosAccuracy], kMinPosAccuracyM), sv = kVerticalSigmaFactor * sh;
   f.cov_enu = Eigen::Vector3d(sh * sh, sh * sh, sv * sv).asDiagonal();
   return f;
 }
@@ -348,17 +370,18 @@ GpsFix KittiDrive::gps(size_t i) const {
 std::vector<StampedPose> KittiDrive::referenceTrajectory() const {
   std::vector<StampedPose> out;
   if (oxts_.empty()) return out;
-  const double scale = std::cos(oxts_[0].f[0] * M_PI / 180.0);
+  const double scale = std::cos(oxts_[0].f[OxtsRecord::kLatDeg] * M_PI / 180.0);
   Eigen::Vector3d origin;
   for (size_t i = 0; i < oxts_.size(); ++i) {
     const auto& r = oxts_[i];
-    const Eigen::Vector3d t(scale * kEarthRadius * r.f[1] * M_PI / 180.0,
-                            scale * kEarthRadius * std::log(std::tan((90.0 + r.f[0]) * M_PI / 360.0)),
-                            r.f[2]);
+    const double lat = r.f[OxtsRecord::kLatDeg], lon = r.f[OxtsRecord::kLonDeg];
+    const Eigen::Vector3d t(scale * kEarthRadius * lon * M_PI / 180.0,
+                            scale * kEarthRadius * std::log(std::tan((90.0 + lat) * M_PI / 360.0)),
+                            r.f[OxtsRecord::kAltM]);
     if (i == 0) origin = t;
     StampedPose p;
     p.utime = r.utime;
-    p.T.linear() = rotationYpr(r.f[5], r.f[4], r.f[3]);
+    p.T.linear() = r.attitude();
     p.T.translation() = t - origin;
     out.push_back(p);
   }
@@ -367,8 +390,7 @@ std::vector<StampedPose> KittiDrive::referenceTrajectory() const {
 
 std::vector<StampedPose> KittiDrive::velocityTrack() const {
   std::vector<StampedPose> out = referenceTrajectory();
-  // ENU velocity of record i: (ve, vn, vu) = fields 7, 6, 10.
-  auto v = [&](size_t i) { return Eigen::Vector3d(oxts_[i].f[7], oxts_[i].f[6], oxts_[i].f[10]); };
+  auto v = [&](size_t i) { return oxts_[i].velocityEnu(); };
   for (size_t i = 1; i < out.size(); ++i) {
     const double dt = utimeToSeconds(oxts_[i].utime - oxts_[i - 1].utime);
     out[i].T.translation() = out[i - 1].T.translation() + 0.5 * (v(i - 1) + v(i)) * dt;

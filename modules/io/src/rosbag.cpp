@@ -126,122 +126,153 @@ RosbagSource::RosbagSource(const std::filesystem::path& bag, const RosbagTopics&
 
 RosbagSource::~RosbagSource() = default;
 
+namespace {
+
+// Per-point time fields: integers are nanoseconds after the stamp, floats seconds after it,
+// and a float above this is an absolute time [s] (Hesai's `timestamp`).
+constexpr double kAbsoluteTimeAboveS = 1e6;
+// A GBAS (RTK) NavSatFix is fixed below this horizontal sigma, float below the second.
+constexpr double kRtkFixedBelowSigmaM = 0.05, kRtkFloatBelowSigmaM = 0.5;
+
+struct CloudCounts {
+  int64_t dropped_points = 0;
+  bool had_time = true;
+};
+
+LidarScan fromPointCloud2(const sensor_msgs::PointCloud2& pc, const Eigen::Isometry3d& T_body_lidar,
+                          CloudCounts* counts) {
+  const size_t n = static_cast<size_t>(pc.width) * pc.height;
+  if (pc.point_step == 0 || pc.data.size() < n * pc.point_step)
+    throw std::runtime_error("data size " + std::to_string(pc.data.size()) +
+                             " smaller than width*height*point_step");
+  const FieldReader fx = findField(pc, {"x"}), fy = findField(pc, {"y"}), fz = findField(pc, {"z"});
+  if (!fx.valid() || !fy.valid() || !fz.valid()) throw std::runtime_error("cloud without x, y, z fields");
+  const FieldReader fi = findField(pc, {"intensity", "reflectivity"});
+  const FieldReader fr = findField(pc, {"ring", "laser_id", "channel"});
+  const FieldReader ft = findField(pc, {"time", "t", "timestamp", "offset_time"});
+  const int64_t stamp = rosUtime(pc.header.stamp);
+  std::vector<double> abs_t;
+  LidarScan s;
+  s.frame_id = pc.header.frame_id.empty() ? "lidar" : pc.header.frame_id;
+  s.T_body_lidar = T_body_lidar;
+  s.points.reserve(n);
+  abs_t.reserve(n);
+  int max_ring = -1;
+  const bool be = pc.is_bigendian;
+  for (size_t i = 0; i < n; ++i) {
+    const uint8_t* p = pc.data.data() + i * pc.point_step;
+    LidarPoint q;
+    q.x = static_cast<float>(fx.read(p, be));
+    q.y = static_cast<float>(fy.read(p, be));
+    q.z = static_cast<float>(fz.read(p, be));
+    if (!std::isfinite(q.x) || !std::isfinite(q.y) || !std::isfinite(q.z) || (q.x == 0 && q.y == 0 && q.z == 0)) {
+      ++counts->dropped_points;
+      continue;
+    }
+    q.intensity = fi.valid() ? static_cast<float>(fi.read(p, be)) : 0.0f;
+    q.ring = fr.valid() ? static_cast<int16_t>(fr.read(p, be)) : int16_t{-1};
+    max_ring = std::max<int>(max_ring, q.ring);
+    double t_abs = utimeToSeconds(stamp);
+    if (ft.valid()) {
+      const double v = ft.read(p, be);
+      if (ft.isInteger()) t_abs += v * 1e-9;
+      else if (v > kAbsoluteTimeAboveS) t_abs = v;
+      else t_abs += v;
+    }
+    s.points.push_back(q);
+    abs_t.push_back(t_abs);
+  }
+  counts->had_time = ft.valid();
+  // The sweep starts at its earliest point.
+  const double t0 = abs_t.empty() ? utimeToSeconds(stamp) : *std::min_element(abs_t.begin(), abs_t.end());
+  const double t1 = abs_t.empty() ? t0 : *std::max_element(abs_t.begin(), abs_t.end());
+  s.utime = static_cast<int64_t>(std::llround(t0 * 1e6));
+  const double t0_exact = utimeToSeconds(s.utime);
+  for (size_t i = 0; i < s.points.size(); ++i) s.points[i].t = static_cast<float>(std::max(0.0, abs_t[i] - t0_exact));
+  s.sweep_duration = ft.valid() ? static_cast<float>(t1 - t0) : 0.0f;
+  s.num_rings = max_ring + 1;
+  return s;
+}
+
+ImuSample fromImu(const sensor_msgs::Imu& msg) {
+  ImuSample s;
+  s.utime = rosUtime(msg.header.stamp);
+  s.frame_id = msg.header.frame_id.empty() ? "body" : msg.header.frame_id;
+  s.angular_velocity = {msg.angular_velocity.x, msg.angular_velocity.y, msg.angular_velocity.z};
+  s.specific_force = {msg.linear_acceleration.x, msg.linear_acceleration.y, msg.linear_acceleration.z};
+  // REP 145: orientation_covariance[0] == -1 means no orientation.
+  if (msg.orientation_covariance[0] != -1.0) {
+    Eigen::Quaterniond q(msg.orientation.w, msg.orientation.x, msg.orientation.y, msg.orientation.z);
+    if (q.norm() > 0.5) s.q_world_body = q.normalized();
+  }
+  return s;
+}
+
+GpsFix fromNavSatFix(const sensor_msgs::NavSatFix& msg) {
+  GpsFix f;
+  f.utime = rosUtime(msg.header.stamp);
+  f.frame_id = msg.header.frame_id.empty() ? "gps" : msg.header.frame_id;
+  f.latitude_deg = msg.latitude;
+  f.longitude_deg = msg.longitude;
+  f.altitude_m = msg.altitude;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) f.cov_enu(r, c) = msg.position_covariance[3 * r + c];
+  const double sigma_h = std::sqrt(std::max(0.0, 0.5 * (f.cov_enu(0, 0) + f.cov_enu(1, 1))));
+  switch (msg.status.status) {
+    case sensor_msgs::NavSatStatus::STATUS_NO_FIX: f.fix_type = FixType::None; break;
+    case sensor_msgs::NavSatStatus::STATUS_FIX: f.fix_type = FixType::Single; break;
+    case sensor_msgs::NavSatStatus::STATUS_SBAS_FIX: f.fix_type = FixType::Dgps; break;
+    case sensor_msgs::NavSatStatus::STATUS_GBAS_FIX:
+      f.fix_type = sigma_h > 0 && sigma_h < kRtkFixedBelowSigmaM  ? FixType::Fixed
+                   : sigma_h > 0 && sigma_h < kRtkFloatBelowSigmaM ? FixType::Float
+                                                                   : FixType::Dgps;
+      break;
+    default: f.fix_type = FixType::None;
+  }
+  return f;
+}
+
+WheelOdom fromOdometry(const nav_msgs::Odometry& msg) {
+  WheelOdom w;
+  w.utime = rosUtime(msg.header.stamp);
+  w.frame_id = msg.child_frame_id.empty() ? "body" : msg.child_frame_id;
+  const auto& tw = msg.twist.twist;
+  w.linear_velocity = {tw.linear.x, tw.linear.y, tw.linear.z};
+  w.angular_velocity = {tw.angular.x, tw.angular.y, tw.angular.z};
+  for (int i = 0; i < 6; ++i) {
+    const double v = msg.twist.covariance[7 * i];  // the diagonal of the 6x6
+    if (v > 0 && std::isfinite(v)) w.velocity_variance[i] = v;
+  }
+  return w;
+}
+
+template <class Msg>
+boost::shared_ptr<Msg> instantiate(const rosbag::MessageInstance& m, const char* type) {
+  auto msg = m.instantiate<Msg>();
+  if (!msg) throw std::runtime_error(std::string("not a ") + type);
+  return msg;
+}
+
+}  // namespace
+
 bool RosbagSource::readOne() {
   if (impl_->it == impl_->view->end()) return false;
   const rosbag::MessageInstance& m = *impl_->it;
   const std::string& topic = m.getTopic();
+  const RosbagTopics& topics = impl_->topics;
   std::optional<SensorEvent> ev;
   try {
-    if (topic == impl_->topics.lidar) {
-      auto pc = m.instantiate<sensor_msgs::PointCloud2>();
-      if (!pc) throw std::runtime_error("not a PointCloud2");
-      const size_t n = static_cast<size_t>(pc->width) * pc->height;
-      if (pc->point_step == 0 || pc->data.size() < n * pc->point_step)
-        throw std::runtime_error("data size " + std::to_string(pc->data.size()) +
-                                 " smaller than width*height*point_step");
-      const FieldReader fx = findField(*pc, {"x"}), fy = findField(*pc, {"y"}),
-                        fz = findField(*pc, {"z"});
-      if (!fx.valid() || !fy.valid() || !fz.valid())
-        throw std::runtime_error("cloud without x, y, z fields");
-      const FieldReader fi = findField(*pc, {"intensity", "reflectivity"});
-      const FieldReader fr = findField(*pc, {"ring", "laser_id", "channel"});
-      const FieldReader ft = findField(*pc, {"time", "t", "timestamp", "offset_time"});
-      const int64_t stamp = rosUtime(pc->header.stamp);
-      std::vector<double> abs_t;
-      LidarScan s;
-      s.frame_id = pc->header.frame_id.empty() ? "lidar" : pc->header.frame_id;
-      s.T_body_lidar = impl_->T_body_lidar;
-      s.points.reserve(n);
-      abs_t.reserve(n);
-      int max_ring = -1;
-      const bool be = pc->is_bigendian;
-      for (size_t i = 0; i < n; ++i) {
-        const uint8_t* p = pc->data.data() + i * pc->point_step;
-        LidarPoint q;
-        q.x = static_cast<float>(fx.read(p, be));
-        q.y = static_cast<float>(fy.read(p, be));
-        q.z = static_cast<float>(fz.read(p, be));
-        if (!std::isfinite(q.x) || !std::isfinite(q.y) || !std::isfinite(q.z) ||
-            (q.x == 0 && q.y == 0 && q.z == 0)) {
-          ++dropped_points_;
-          continue;
-        }
-        q.intensity = fi.valid() ? static_cast<float>(fi.read(p, be)) : 0.0f;
-        q.ring = fr.valid() ? static_cast<int16_t>(fr.read(p, be)) : int16_t{-1};
-        max_ring = std::max<int>(max_ring, q.ring);
-        double t_abs = utimeToSeconds(stamp);
-        if (ft.valid()) {
-          const double v = ft.read(p, be);
-          if (ft.isInteger()) t_abs += v * 1e-9;
-          else if (v > 1e6) t_abs = v;
-          else t_abs += v;
-        }
-        s.points.push_back(q);
-        abs_t.push_back(t_abs);
-      }
-      if (!ft.valid()) ++scans_without_time_;
-      double t0 = abs_t.empty() ? utimeToSeconds(stamp) : *std::min_element(abs_t.begin(), abs_t.end());
-      double t1 = abs_t.empty() ? t0 : *std::max_element(abs_t.begin(), abs_t.end());
-      s.utime = static_cast<int64_t>(std::llround(t0 * 1e6));
-      const double t0_exact = utimeToSeconds(s.utime);
-      for (size_t i = 0; i < s.points.size(); ++i)
-        s.points[i].t = static_cast<float>(std::max(0.0, abs_t[i] - t0_exact));
-      s.sweep_duration = ft.valid() ? static_cast<float>(t1 - t0) : 0.0f;
-      s.num_rings = max_ring + 1;
-      ev = std::move(s);
-    } else if (topic == impl_->topics.imu) {
-      auto msg = m.instantiate<sensor_msgs::Imu>();
-      if (!msg) throw std::runtime_error("not an Imu");
-      ImuSample s;
-      s.utime = rosUtime(msg->header.stamp);
-      s.frame_id = msg->header.frame_id.empty() ? "body" : msg->header.frame_id;
-      s.angular_velocity = {msg->angular_velocity.x, msg->angular_velocity.y, msg->angular_velocity.z};
-      s.specific_force = {msg->linear_acceleration.x, msg->linear_acceleration.y,
-                          msg->linear_acceleration.z};
-      if (msg->orientation_covariance[0] != -1.0) {
-        Eigen::Quaterniond q(msg->orientation.w, msg->orientation.x, msg->orientation.y,
-                             msg->orientation.z);
-        if (q.norm() > 0.5) s.q_world_body = q.normalized();
-      }
-      ev = s;
-    } else if (topic == impl_->topics.gps) {
-      auto msg = m.instantiate<sensor_msgs::NavSatFix>();
-      if (!msg) throw std::runtime_error("not a NavSatFix");
-      GpsFix f;
-      f.utime = rosUtime(msg->header.stamp);
-      f.frame_id = msg->header.frame_id.empty() ? "gps" : msg->header.frame_id;
-      f.latitude_deg = msg->latitude;
-      f.longitude_deg = msg->longitude;
-      f.altitude_m = msg->altitude;
-      for (int r = 0; r < 3; ++r)
-        for (int c = 0; c < 3; ++c) f.cov_enu(r, c) = msg->position_covariance[3 * r + c];
-      const double sigma_h = std::sqrt(std::max(0.0, 0.5 * (f.cov_enu(0, 0) + f.cov_enu(1, 1))));
-      switch (msg->status.status) {
-        case sensor_msgs::NavSatStatus::STATUS_NO_FIX: f.fix_type = FixType::None; break;
-        case sensor_msgs::NavSatStatus::STATUS_FIX: f.fix_type = FixType::Single; break;
-        case sensor_msgs::NavSatStatus::STATUS_SBAS_FIX: f.fix_type = FixType::Dgps; break;
-        case sensor_msgs::NavSatStatus::STATUS_GBAS_FIX:
-          f.fix_type = sigma_h > 0 && sigma_h < 0.05  ? FixType::Fixed
-                       : sigma_h > 0 && sigma_h < 0.5 ? FixType::Float
-                                                      : FixType::Dgps;
-          break;
-        default: f.fix_type = FixType::None;
-      }
-      ev = f;
-    } else if (topic == impl_->topics.odom) {
-      auto msg = m.instantiate<nav_msgs::Odometry>();
-      if (!msg) throw std::runtime_error("not an Odometry");
-      WheelOdom w;
-      w.utime = rosUtime(msg->header.stamp);
-      w.frame_id = msg->child_frame_id.empty() ? "body" : msg->child_frame_id;
-      const auto& tw = msg->twist.twist;
-      w.linear_velocity = {tw.linear.x, tw.linear.y, tw.linear.z};
-      w.angular_velocity = {tw.angular.x, tw.angular.y, tw.angular.z};
-      for (int i = 0; i < 6; ++i) {
-        const double v = msg->twist.covariance[7 * i];
-        if (v > 0 && std::isfinite(v)) w.velocity_variance[i] = v;
-      }
-      ev = w;
+    if (topic == topics.lidar) {
+      CloudCounts counts;
+      ev = fromPointCloud2(*instantiate<sensor_msgs::PointCloud2>(m, "PointCloud2"), impl_->T_body_lidar, &counts);
+      dropped_points_ += counts.dropped_points;
+      if (!counts.had_time) ++scans_without_time_;
+    } else if (topic == topics.imu) {
+      ev = fromImu(*instantiate<sensor_msgs::Imu>(m, "Imu"));
+    } else if (topic == topics.gps) {
+      ev = fromNavSatFix(*instantiate<sensor_msgs::NavSatFix>(m, "NavSatFix"));
+    } else if (topic == topics.odom) {
+      ev = fromOdometry(*instantiate<nav_msgs::Odometry>(m, "Odometry"));
     }
   } catch (const std::exception& e) {
     throw std::runtime_error("bag " + impl_->path.string() + ", topic " + topic + " at " +

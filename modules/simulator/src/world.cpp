@@ -183,6 +183,169 @@ struct World::Impl {
   }
 };
 
+namespace {
+
+/// Builds a World's geometry in a fixed order of random draws (the same seed, the same world):
+/// terrain mesh, scattered buildings, trees and bushes, objects along the route, crop rows.
+class WorldBuilder {
+ public:
+  WorldBuilder(const WorldParams& p, const std::vector<Eigen::Vector2d>& route, std::mt19937& rng,
+               const Terrain& terrain)
+      : p_(p), route_(route), rng_(rng), terrain_(terrain), near_(route),
+        ux_(-p.size_x / 2, p.size_x / 2), uy_(-p.size_y / 2, p.size_y / 2), u01_(0, 1),
+        area_ha_(p.size_x * p.size_y / 1e4) {}
+
+  /// Terrain mesh over the whole extent.
+  Mesh ground() const {
+    Mesh ground;
+    const int nx = static_cast<int>(std::ceil(p_.size_x / p_.grid_m)) + 1;
+    const int ny = static_cast<int>(std::ceil(p_.size_y / p_.grid_m)) + 1;
+    ground.v.reserve(3 * size_t(nx) * ny);
+    for (int j = 0; j < ny; ++j)
+      for (int i = 0; i < nx; ++i) {
+        const double x = -p_.size_x / 2 + i * p_.grid_m, y = -p_.size_y / 2 + j * p_.grid_m;
+        ground.vertex({x, y, terrain_.height(x, y)});
+      }
+    ground.i.reserve(6 * size_t(nx) * ny);
+    for (int j = 0; j + 1 < ny; ++j)
+      for (int i = 0; i + 1 < nx; ++i) {
+        const uint32_t a = j * nx + i;
+        ground.quad(a, a + 1, a + nx + 1, a + nx);
+      }
+    return ground;
+  }
+
+  /// Buildings scattered over the area.
+  void scatterBuildings(std::vector<Circle>& footprints) {
+    const int n_buildings = static_cast<int>(std::round(p_.buildings_per_ha * area_ha_));
+    for (int k = 0; k < n_buildings; ++k) {
+      const double x = ux_(rng_), y = uy_(rng_), l = uni(8, 25), w = uni(8, 20), h = uni(4, 15);
+      const double yaw = uni(0, M_PI);
+      if (!clear(x, y, 0.5 * std::hypot(l, w))) continue;
+      buildings.box(x, y, terrain_.height(x, y) - 1, l, w, h + 1, yaw);
+      footprints.push_back({x, y, 0.5 * std::hypot(l, w)});
+    }
+  }
+
+  /// Trees: trunk (cylinder) and a canopy of a few spheres.
+  void scatterTrees(std::vector<Circle>& canopies) {
+    const int n_trees = static_cast<int>(std::round(p_.trees_per_ha * area_ha_));
+    for (int k = 0; k < n_trees; ++k) {
+      const double x = ux_(rng_), y = uy_(rng_), crown = uni(1.5, 3.0);
+      if (!clear(x, y, crown)) continue;
+      const double z0 = terrain_.height(x, y), trunk_h = uni(2.0, 5.0), r = uni(0.12, 0.3);
+      trunks.insert(trunks.end(), {float(x), float(y), float(z0 - 0.5), float(r), float(x), float(y),
+                                   float(z0 + trunk_h + crown * 0.5), float(r * 0.7)});
+      const int blobs = 3 + static_cast<int>(u01_(rng_) * 4);
+      for (int b = 0; b < blobs; ++b) {
+        const double a = uni(0, 2 * M_PI), d = uni(0, crown * 0.6);
+        foliage.insert(foliage.end(), {float(x + d * std::cos(a)), float(y + d * std::sin(a)),
+                                       float(z0 + trunk_h + crown * uni(0.6, 1.2)), float(crown * uni(0.5, 0.8))});
+      }
+      canopies.push_back({x, y, crown});
+    }
+  }
+
+  void scatterBushes() {
+    const int n_bushes = static_cast<int>(std::round(p_.bushes_per_ha * area_ha_));
+    for (int k = 0; k < n_bushes; ++k) {
+      const double x = ux_(rng_), y = uy_(rng_), r = uni(0.4, 1.0);
+      if (!clear(x, y, r)) continue;
+      foliage.insert(foliage.end(), {float(x), float(y), float(terrain_.height(x, y) + 0.6 * r), float(r)});
+    }
+  }
+
+  /// Objects along the route: poles, parked cars, fences, street buildings.
+  void alongRoute(std::vector<Circle>& footprints) {
+    double travelled = 0;
+    Next next;
+    for (size_t i = 0; i + 1 < route_.size(); ++i) {
+      const Eigen::Vector2d a = route_[i], b = route_[i + 1];
+      const double len = (b - a).norm();
+      if (len <= 0) continue;
+      travelled += len;
+      segmentObjects(a, (b - a) / len, travelled, next, footprints);
+    }
+  }
+
+  /// Crop rows: plants every 0.4 m on rows 0.75 m apart, kept off the walked path.
+  void cropRows() {
+    if (!p_.crop_rows) return;
+    for (double y = -p_.size_y / 2 + 2; y < p_.size_y / 2 - 2; y += 0.75)
+      for (double x = -p_.size_x / 2 + 2; x < p_.size_x / 2 - 2; x += 0.4) {
+        if (near_.distance({x, y}, 1.5) < 1.0) continue;
+        const double r = uni(0.15, 0.35);
+        plants.insert(plants.end(), {float(x + uni(-0.05, 0.05)), float(y + uni(-0.05, 0.05)),
+                                     float(terrain_.height(x, y) + r * uni(0.8, 1.6)), float(r)});
+      }
+  }
+
+  Mesh buildings, cars, fences;
+  std::vector<float> trunks, poles, foliage, plants;  ///< x y z r records (see World::Impl::addRound)
+
+ private:
+  /// [m] along the route where the next object of each kind goes.
+  struct Next {
+    double pole = 0, car = 0, fence = 0, house = 0;
+  };
+
+  double uni(double a, double b) { return a + (b - a) * u01_(rng_); }
+  bool clear(double x, double y, double radius) const {
+    return near_.distance({x, y}, p_.clearance_m + radius + 1) > p_.clearance_m + radius;
+  }
+
+  /// The objects of one route segment from `a` along the unit direction `t`.
+  void segmentObjects(const Eigen::Vector2d& a, const Eigen::Vector2d& t, double travelled, Next& next,
+                      std::vector<Circle>& footprints) {
+    const double pole_step = p_.poles_per_km > 0 ? 1000 / p_.poles_per_km : 1e18;
+    const double car_step = p_.cars_per_km > 0 ? 1000 / p_.cars_per_km : 1e18;
+    const Eigen::Vector2d n(-t.y(), t.x());
+    const double yaw = std::atan2(t.y(), t.x());
+    const double side = u01_(rng_) < 0.5 ? -1 : 1;
+    if (travelled >= next.pole) {
+      next.pole = travelled + pole_step * uni(0.7, 1.3);
+      const Eigen::Vector2d q = a + n * side * uni(4, 6);
+      if (near_.distance(q, 4) >= 3.5) {
+        const double z0 = terrain_.height(q.x(), q.y());
+        poles.insert(poles.end(), {float(q.x()), float(q.y()), float(z0 - 0.5), 0.12f, float(q.x()),
+                                   float(q.y()), float(z0 + 6), 0.08f});
+      }
+    }
+    if (travelled >= next.car) {
+      next.car = travelled + car_step * uni(0.5, 1.5);
+      const Eigen::Vector2d q = a + n * side * uni(3.8, 4.5);
+      if (near_.distance(q, 4) >= 3.3) cars.box(q.x(), q.y(), terrain_.height(q.x(), q.y()) + 0.25, 4.5, 1.8, 1.25, yaw);
+    }
+    if (p_.fences && travelled >= next.fence) {
+      next.fence = travelled + uni(30, 80);
+      const Eigen::Vector2d q = a + n * side * uni(6, 8) + t * 5;
+      if (near_.distance(q, 6) >= 5.5)
+        fences.box(q.x(), q.y(), terrain_.height(q.x(), q.y()) - 0.3, 10, 0.06, 1.5, yaw);
+    }
+    if (p_.streets && travelled >= next.house) {
+      const double l = uni(12, 30), depth = uni(10, 18), h = uni(8, 25);
+      next.house = travelled + l + uni(2, 10);
+      for (double sd : {-1.0, 1.0}) {
+        const Eigen::Vector2d q = a + t * (l / 2) + n * sd * (uni(10, 13) + depth / 2);
+        if (near_.distance(q, depth / 2 + 12) < depth / 2 + 6) continue;
+        if (!clear(q.x(), q.y(), 0.5 * std::hypot(l, depth))) continue;
+        buildings.box(q.x(), q.y(), terrain_.height(q.x(), q.y()) - 1, l, depth, h + 1, yaw);
+        footprints.push_back({q.x(), q.y(), 0.5 * std::hypot(l, depth)});
+      }
+    }
+  }
+
+  const WorldParams& p_;
+  const std::vector<Eigen::Vector2d>& route_;
+  std::mt19937& rng_;
+  const Terrain& terrain_;
+  const RouteIndex near_;
+  std::uniform_real_distribution<double> ux_, uy_, u01_;
+  double area_ha_;
+};
+
+}  // namespace
+
 World::World(const WorldParams& p, const std::vector<Eigen::Vector2d>& route, uint32_t seed,
              const std::vector<Box>& extra, const Terrain* terrain)
     : impl_(std::make_unique<Impl>()) {
@@ -193,135 +356,25 @@ World::World(const WorldParams& p, const std::vector<Eigen::Vector2d>& route, ui
   impl_->device = rtcNewDevice("threads=1");
   if (!impl_->device) throw std::runtime_error("cannot create an Embree device");
   impl_->scene = rtcNewScene(impl_->device);
-  const RouteIndex near(route);
-  std::uniform_real_distribution<double> ux(-p.size_x / 2, p.size_x / 2), uy(-p.size_y / 2, p.size_y / 2);
-  std::uniform_real_distribution<double> u01(0, 1);
-  auto uni = [&](double a, double b) { return a + (b - a) * u01(rng); };
-  const double area_ha = p.size_x * p.size_y / 1e4;
-
-  // Terrain mesh over the whole extent.
-  Mesh ground;
-  const int nx = static_cast<int>(std::ceil(p.size_x / p.grid_m)) + 1;
-  const int ny = static_cast<int>(std::ceil(p.size_y / p.grid_m)) + 1;
-  ground.v.reserve(3 * size_t(nx) * ny);
-  for (int j = 0; j < ny; ++j)
-    for (int i = 0; i < nx; ++i) {
-      const double x = -p.size_x / 2 + i * p.grid_m, y = -p.size_y / 2 + j * p.grid_m;
-      ground.vertex({x, y, terrain_.height(x, y)});
-    }
-  ground.i.reserve(6 * size_t(nx) * ny);
-  for (int j = 0; j + 1 < ny; ++j)
-    for (int i = 0; i + 1 < nx; ++i) {
-      const uint32_t a = j * nx + i;
-      ground.quad(a, a + 1, a + nx + 1, a + nx);
-    }
-  impl_->addMesh(ground, Material::Ground);
-
-  Mesh buildings, cars, fences;
-  std::vector<float> trunks, poles, foliage, plants;
-  auto clear = [&](double x, double y, double radius) {
-    return near.distance({x, y}, p.clearance_m + radius + 1) > p.clearance_m + radius;
-  };
-  // Buildings scattered over the area.
-  const int n_buildings = static_cast<int>(std::round(p.buildings_per_ha * area_ha));
-  for (int k = 0; k < n_buildings; ++k) {
-    const double x = ux(rng), y = uy(rng), l = uni(8, 25), w = uni(8, 20), h = uni(4, 15);
-    const double yaw = uni(0, M_PI);
-    if (!clear(x, y, 0.5 * std::hypot(l, w))) continue;
-    buildings.box(x, y, terrain_.height(x, y) - 1, l, w, h + 1, yaw);
-    impl_->buildings.push_back({x, y, 0.5 * std::hypot(l, w)});
-  }
-  // Trees: trunk (cylinder) and a canopy of a few spheres.
-  const int n_trees = static_cast<int>(std::round(p.trees_per_ha * area_ha));
-  for (int k = 0; k < n_trees; ++k) {
-    const double x = ux(rng), y = uy(rng), crown = uni(1.5, 3.0);
-    if (!clear(x, y, crown)) continue;
-    const double z0 = terrain_.height(x, y), trunk_h = uni(2.0, 5.0), r = uni(0.12, 0.3);
-    trunks.insert(trunks.end(), {float(x), float(y), float(z0 - 0.5), float(r), float(x), float(y),
-                                 float(z0 + trunk_h + crown * 0.5), float(r * 0.7)});
-    const int blobs = 3 + static_cast<int>(u01(rng) * 4);
-    for (int b = 0; b < blobs; ++b) {
-      const double a = uni(0, 2 * M_PI), d = uni(0, crown * 0.6);
-      foliage.insert(foliage.end(), {float(x + d * std::cos(a)), float(y + d * std::sin(a)),
-                                     float(z0 + trunk_h + crown * uni(0.6, 1.2)), float(crown * uni(0.5, 0.8))});
-    }
-    impl_->canopies.push_back({x, y, crown});
-  }
-  // Bushes.
-  const int n_bushes = static_cast<int>(std::round(p.bushes_per_ha * area_ha));
-  for (int k = 0; k < n_bushes; ++k) {
-    const double x = ux(rng), y = uy(rng), r = uni(0.4, 1.0);
-    if (!clear(x, y, r)) continue;
-    foliage.insert(foliage.end(), {float(x), float(y), float(terrain_.height(x, y) + 0.6 * r), float(r)});
-  }
-  // Objects along the route: poles, parked cars, fences, street buildings.
-  double travelled = 0, next_pole = 0, next_car = 0, next_fence = 0, next_house = 0;
-  const double pole_step = p.poles_per_km > 0 ? 1000 / p.poles_per_km : 1e18;
-  const double car_step = p.cars_per_km > 0 ? 1000 / p.cars_per_km : 1e18;
-  for (size_t i = 0; i + 1 < route.size(); ++i) {
-    const Eigen::Vector2d a = route[i], b = route[i + 1];
-    const double len = (b - a).norm();
-    if (len <= 0) continue;
-    const Eigen::Vector2d t = (b - a) / len, n(-t.y(), t.x());
-    const double yaw = std::atan2(t.y(), t.x());
-    travelled += len;
-    const double side = u01(rng) < 0.5 ? -1 : 1;
-    if (travelled >= next_pole) {
-      next_pole = travelled + pole_step * uni(0.7, 1.3);
-      const Eigen::Vector2d q = a + n * side * uni(4, 6);
-      if (near.distance(q, 4) >= 3.5) {
-        const double z0 = terrain_.height(q.x(), q.y());
-        poles.insert(poles.end(), {float(q.x()), float(q.y()), float(z0 - 0.5), 0.12f, float(q.x()),
-                                   float(q.y()), float(z0 + 6), 0.08f});
-      }
-    }
-    if (travelled >= next_car) {
-      next_car = travelled + car_step * uni(0.5, 1.5);
-      const Eigen::Vector2d q = a + n * side * uni(3.8, 4.5);
-      if (near.distance(q, 4) >= 3.3) {
-        cars.box(q.x(), q.y(), terrain_.height(q.x(), q.y()) + 0.25, 4.5, 1.8, 1.25, yaw);
-      }
-    }
-    if (p.fences && travelled >= next_fence) {
-      next_fence = travelled + uni(30, 80);
-      const Eigen::Vector2d q = a + n * side * uni(6, 8) + t * 5;
-      if (near.distance(q, 6) >= 5.5)
-        fences.box(q.x(), q.y(), terrain_.height(q.x(), q.y()) - 0.3, 10, 0.06, 1.5, yaw);
-    }
-    if (p.streets && travelled >= next_house) {
-      const double l = uni(12, 30), depth = uni(10, 18), h = uni(8, 25);
-      next_house = travelled + l + uni(2, 10);
-      for (double sd : {-1.0, 1.0}) {
-        const Eigen::Vector2d q = a + t * (l / 2) + n * sd * (uni(10, 13) + depth / 2);
-        if (near.distance(q, depth / 2 + 12) < depth / 2 + 6) continue;
-        if (!clear(q.x(), q.y(), 0.5 * std::hypot(l, depth))) continue;
-        buildings.box(q.x(), q.y(), terrain_.height(q.x(), q.y()) - 1, l, depth, h + 1, yaw);
-        impl_->buildings.push_back({q.x(), q.y(), 0.5 * std::hypot(l, depth)});
-      }
-    }
-  }
-  // Crop rows: plants every 0.4 m on rows 0.75 m apart, kept off the walked path.
-  if (p.crop_rows) {
-    for (double y = -p.size_y / 2 + 2; y < p.size_y / 2 - 2; y += 0.75)
-      for (double x = -p.size_x / 2 + 2; x < p.size_x / 2 - 2; x += 0.4) {
-        if (near.distance({x, y}, 1.5) < 1.0) continue;
-        const double r = uni(0.15, 0.35);
-        plants.insert(plants.end(), {float(x + uni(-0.05, 0.05)), float(y + uni(-0.05, 0.05)),
-                                     float(terrain_.height(x, y) + r * uni(0.8, 1.6)), float(r)});
-      }
-  }
-  for (const auto& b : extra) {
+  WorldBuilder b(p, route, rng, terrain_);
+  impl_->addMesh(b.ground(), Material::Ground);
+  b.scatterBuildings(impl_->buildings);
+  b.scatterTrees(impl_->canopies);
+  b.scatterBushes();
+  b.alongRoute(impl_->buildings);
+  b.cropRows();
+  for (const auto& box : extra) {
     Mesh m;
-    m.aabb(b.min, b.max);
-    impl_->addMesh(m, b.material);
+    m.aabb(box.min, box.max);
+    impl_->addMesh(m, box.material);
   }
-  impl_->addMesh(buildings, Material::Building);
-  impl_->addMesh(cars, Material::Metal);
-  impl_->addMesh(fences, Material::Fence);
-  impl_->addRound(trunks, Material::Trunk, true);
-  impl_->addRound(poles, Material::Pole, true);
-  impl_->addRound(foliage, Material::Foliage, false);
-  impl_->addRound(plants, Material::Plant, false);
+  impl_->addMesh(b.buildings, Material::Building);
+  impl_->addMesh(b.cars, Material::Metal);
+  impl_->addMesh(b.fences, Material::Fence);
+  impl_->addRound(b.trunks, Material::Trunk, true);
+  impl_->addRound(b.poles, Material::Pole, true);
+  impl_->addRound(b.foliage, Material::Foliage, false);
+  impl_->addRound(b.plants, Material::Plant, false);
   rtcCommitScene(impl_->scene);
   for (const auto& [id, m] : impl_->material_of) {
     if (id >= impl_->material_by_id.size()) impl_->material_by_id.resize(id + 1, Material::Ground);

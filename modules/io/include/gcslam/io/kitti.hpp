@@ -25,14 +25,35 @@
 #include <future>
 #include <vector>
 
+#include "gcslam/common/so3.hpp"
 #include "gcslam/common/types.hpp"
 #include "gcslam/io/event_source.hpp"
 
 namespace gcslam::io {
 
+/// One OXTS record: the 30 numbers of KITTI's dataformat.txt, in its order, by name.
 struct OxtsRecord {
+  enum Field {
+    kLatDeg, kLonDeg, kAltM,          ///< WGS84 [deg], [deg], [m]
+    kRoll, kPitch, kYaw,              ///< [rad] attitude, yaw 0 = east, counter-clockwise
+    kVn, kVe, kVf, kVl, kVu,          ///< [m/s] north, east, forward, left, up
+    kAx, kAy, kAz, kAf, kAl, kAu,     ///< [m/s^2] specific force, IMU frame; then f, l, u axes
+    kWx, kWy, kWz, kWf, kWl, kWu,     ///< [rad/s] angular rate, IMU frame; then f, l, u axes
+    kPosAccuracy, kVelAccuracy,       ///< [m], [m/s] reported 1-sigma
+    kNavStat, kNumSats, kPosMode, kVelMode, kOriMode,
+    kNumFields
+  };
   int64_t utime = 0;
-  double f[30] = {};  ///< the 30 fields in dataformat.txt order
+  double f[kNumFields] = {};
+
+  /// [m/s^2] accelerometer (x forward, y left, z up).
+  Eigen::Vector3d specificForceBody() const { return {f[kAx], f[kAy], f[kAz]}; }
+  /// [rad/s] gyro, same axes.
+  Eigen::Vector3d angularVelocityBody() const { return {f[kWx], f[kWy], f[kWz]}; }
+  /// [m/s] east, north, up.
+  Eigen::Vector3d velocityEnu() const { return {f[kVe], f[kVn], f[kVu]}; }
+  /// R_world_body = Rz(yaw) Ry(pitch) Rx(roll).
+  Eigen::Matrix3d attitude() const { return rotationYpr(f[kYaw], f[kPitch], f[kRoll]); }
 };
 
 /// KITTI's HDL-64E scans sit 0.205 deg too low in elevation (an intrinsic calibration offset
