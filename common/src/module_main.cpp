@@ -35,6 +35,8 @@ int runModuleMain(int argc, char** argv, const std::string& module, const std::s
     while (!g_stop) lcm.handleTimeout(kHandleTimeoutMs);
     node->finish();
     node->publishStatus();
+    GCSLAM_INFO(module, "stopped: " << node->messagesIn() << " messages in, " << node->messagesOut() << " out, "
+                                    << node->drops() << " dropped, " << node->errors() << " errors");
     return 0;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "%s: %s\n", name.c_str(), e.what());

@@ -3,6 +3,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "gcslam/common/fs.hpp"
 #include "gcslam/common/se3.hpp"
 #include "gcslam/common/trajectory.hpp"
 
@@ -63,10 +64,47 @@ TEST(Trajectory, MalformedLinesNameFileAndLine) {
 TEST(Trajectory, WriteIsAtomic) {
   const auto target = tmp("atomic.tum");
   writeTum(target, sample());
-  const auto before = fs::file_size(target);
-  // A failing write (directory missing) must leave nothing behind and not touch other files.
-  EXPECT_THROW(writeTum(tmp("missing_dir") / "x.tum", sample()), std::runtime_error);
-  EXPECT_EQ(fs::file_size(target), before);
+  const std::string before = readFile(target);
+  auto noTempLeft = [&] {
+    for (const auto& e : fs::directory_iterator(fs::temp_directory_path()))
+      if (e.path().filename().string().find("gcslam_atomic.tum.tmp") != std::string::npos) return false;
+    return true;
+  };
+  // While a new version is being written the old one stays whole; a writer that stops before
+  // commit() (an exception mid-write) leaves the old one and no temporary file.
+  {
+    AtomicFile f(target);
+    f.stream() << "half a line";
+    f.stream().flush();
+    EXPECT_EQ(readFile(target), before);
+  }
+  EXPECT_EQ(readFile(target), before);
+  EXPECT_TRUE(noTempLeft());
+  // A rename that fails (the target is a non-empty directory) throws, naming the target, and
+  // leaves nothing behind.
+  const auto dir_target = tmp("atomic_dir.tum");
+  fs::remove_all(dir_target);
+  fs::create_directories(dir_target / "inside");
+  try {
+    writeTum(dir_target, sample());
+    FAIL() << "renaming over a directory must fail";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("atomic_dir.tum"), std::string::npos) << e.what();
+  }
+  EXPECT_TRUE(fs::is_directory(dir_target / "inside"));
   for (const auto& e : fs::directory_iterator(fs::temp_directory_path()))
-    EXPECT_EQ(e.path().filename().string().find("gcslam_atomic.tum.tmp"), std::string::npos);
+    EXPECT_EQ(e.path().filename().string().find("gcslam_atomic_dir.tum.tmp"), std::string::npos);
+  // A missing folder is named before anything is written.
+  try {
+    writeTum(tmp("missing_dir") / "x.tum", sample());
+    FAIL() << "writing into a missing folder must fail";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("missing_dir"), std::string::npos) << e.what();
+  }
+  // A successful write replaces the old version whole.
+  auto shorter = sample();
+  shorter.resize(3);
+  writeTum(target, shorter);
+  EXPECT_EQ(readTum(target).size(), 3u);
+  EXPECT_TRUE(noTempLeft());
 }

@@ -6,6 +6,8 @@
 
 #include <map>
 
+#include <nlohmann/json.hpp>
+
 #include "gcslam/common/fs.hpp"
 #include "gcslam/io/rawlog.hpp"
 #include "process.hpp"
@@ -59,6 +61,18 @@ fs::path writeRawlog(const fs::path& dir, int scans, int points) {
   return p;
 }
 
+/// The processes a launch started (launch.json) that still exist: none may outlive it.
+std::vector<std::string> survivors(const fs::path& run_dir) {
+  std::vector<std::string> alive;
+  const auto manifest = nlohmann::json::parse(readFile(run_dir / "launch.json"));
+  for (const auto& p : manifest["processes"]) {
+    const int pid = p["pid"].get<int>();
+    EXPECT_GT(pid, 0) << p.dump();
+    if (fs::exists("/proc/" + std::to_string(pid))) alive.push_back(p["name"].get<std::string>());
+  }
+  return alive;
+}
+
 std::map<std::string, int> channelCounts(const fs::path& log) {
   std::map<std::string, int> out;
   lcm::LogFile f(log.string(), "r");
@@ -84,8 +98,16 @@ TEST(MultiProcess, PlayerToLoggerKeepsEveryMessage) {
   EXPECT_EQ(counts.count("GCSLAM_IMU") ? counts.at("GCSLAM_IMU") : 0, 200);
   EXPECT_EQ(counts.count("GCSLAM_GPS") ? counts.at("GCSLAM_GPS") : 0, 4);
   EXPECT_TRUE(fs::exists(dir / "mp/player.log"));
-  EXPECT_TRUE(fs::exists(dir / "mp/launch.json"));
   EXPECT_TRUE(fs::exists(dir / "mp/config_used.yaml"));
+  // Every process (logger, odometry, player) ended when the launch did, each cleanly: the
+  // launch says why it stopped, the odometry that it stopped after handling its input.
+  EXPECT_NE(r.output.find("stopped (source finished)"), std::string::npos) << r.output;
+  const auto manifest = nlohmann::json::parse(readFile(dir / "mp/launch.json"));
+  EXPECT_EQ(manifest["processes"].size(), 3u) << manifest.dump();
+  EXPECT_TRUE(survivors(dir / "mp").empty());
+  const std::string odometry_log = readFile(dir / "mp/odometry.log");
+  // It subscribes to the scans and the IMU (and wheels, absent here): 20 + 200 messages.
+  EXPECT_NE(odometry_log.find("odometry: stopped: 220 messages in"), std::string::npos) << odometry_log;
   // Per-process resources from /proc.
   const std::string res = readFile(dir / "mp/resources.json");
   EXPECT_NE(res.find("\"player\""), std::string::npos) << res;
@@ -107,9 +129,13 @@ TEST(MultiProcess, CtrlCStopsEveryProcessCleanly) {
                              rawlog.string() + " --record --run-name c --logs-dir " +
                              dir.string() + " --speed 1";
   const auto r = runCmd(inNetns(launch + " & pid=$!; sleep 2; kill -INT $pid; wait $pid; "
-                                         "echo launch_rc=$?; ps -eo comm | grep -c gcslam-player"));
+                                         "echo launch_rc=$?"));
   EXPECT_NE(r.output.find("launch_rc=0"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("stopped (interrupted)"), std::string::npos) << r.output;
+  // Nothing the launch started outlives it, and none had to be killed.
+  EXPECT_TRUE(survivors(dir / "c").empty());
+  EXPECT_EQ(r.output.find("killed"), std::string::npos) << r.output;
+  EXPECT_NE(readFile(dir / "c/odometry.log").find("odometry: stopped: "), std::string::npos);
   const auto counts = channelCounts(dir / "c/run.lcmlog");
   ASSERT_TRUE(counts.count("GCSLAM_IMU")) << "the logger recorded until the stop";
   EXPECT_LT(counts.at("GCSLAM_IMU"), 1000) << "stopped before the end of the input";

@@ -83,7 +83,11 @@ TEST(Run, TwiceGivesByteIdenticalOutputs) {
     EXPECT_EQ(readFile(e.path()), readFile(other)) << name;
     ++compared;
   }
-  EXPECT_GE(compared, 2);  // config_used.yaml, status.json (+ trajectories once modules run)
+  // config_used.yaml, status.json and the odometry's trajectory in both formats.
+  EXPECT_EQ(compared, 4);
+  for (const char* f : {"trajectory.tum", "trajectory_kitti.txt"})
+    EXPECT_TRUE(fs::exists(dir / "a" / f) && fs::exists(dir / "b" / f)) << f;
+  EXPECT_EQ(readTum(dir / "a/trajectory.tum").size(), 20u);
   // The measurements are there: one timing row per scan, and resources.
   const std::string timing = readFile(dir / "a/timing.csv");
   EXPECT_EQ(std::count(timing.begin(), timing.end(), '\n'), 21) << timing.substr(0, 200);
@@ -236,8 +240,11 @@ TEST(Sim, RunOnASimulatedInputIsDeterministicAndWritesItsGroundTruth) {
   for (const char* out : {"a", "b"})
     runGcslam("run --no-progress --config " + cfg + " --input 'sim:demo?seed=5&duration=4' --out " +
               (dir / out).string());
-  for (const char* f : {"status.json", "gt.tum", "config_used.yaml"})
+  for (const char* f : {"status.json", "gt.tum", "config_used.yaml", "trajectory.tum", "metrics.json"}) {
+    ASSERT_TRUE(fs::exists(dir / "a" / f) && fs::exists(dir / "b" / f)) << f;
     EXPECT_EQ(readFile(dir / "a" / f), readFile(dir / "b" / f)) << f;
+  }
+  EXPECT_EQ(readTum(dir / "a/trajectory.tum").size(), 40u);
   const auto st = nlohmann::json::parse(readFile(dir / "a/status.json"));
   EXPECT_EQ(st["input"]["scans"], 40);
   EXPECT_EQ(st["input"]["per_kind"]["imu"], 801);

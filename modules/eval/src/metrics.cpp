@@ -270,6 +270,11 @@ KittiResult kittiMetric(const std::vector<StampedPose>& gt, const Matched& m,
   return r;
 }
 
+// A route whose ground truth ends within this of its start (horizontally) is closed, and a
+// closed route whose estimate ends more than the paper's "unusable" height apart is warped.
+constexpr double kClosedRouteWithinM = 5.0;
+constexpr double kWarpedAboveM = 2.0;
+
 VerticalResult vertical(const Matched& m) {
   VerticalResult v;
   std::vector<double> e;
@@ -280,8 +285,8 @@ VerticalResult vertical(const Matched& m) {
   v.start_end_height_m = m.est.back().T.translation().z() - m.est.front().T.translation().z();
   v.gt_start_end_height_m = m.gt.back().T.translation().z() - m.gt.front().T.translation().z();
   const Eigen::Vector3d d = m.gt.back().T.translation() - m.gt.front().T.translation();
-  v.closed_route = d.head<2>().norm() < 5.0;
-  v.warped = v.closed_route && std::abs(v.start_end_height_m) > 2.0;
+  v.closed_route = d.head<2>().norm() < kClosedRouteWithinM;
+  v.warped = v.closed_route && std::abs(v.start_end_height_m) > kWarpedAboveM;
   return v;
 }
 

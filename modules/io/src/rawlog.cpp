@@ -188,10 +188,12 @@ CObservation::Ptr toObservation(const GpsFix& f) {
 
 CObservation::Ptr toObservation(const WheelOdom& w, mrpt::poses::CPose2D& dead_reckoning,
                                 std::optional<int64_t>& last_utime) {
-  // CObservationOdometry wants an accumulated 2D pose: integrate the planar velocities.
+  // CObservationOdometry wants an accumulated 2D pose: integrate the planar velocities (not
+  // across a gap of a second or more, where the velocities say nothing of the motion).
+  constexpr double kMaxIntegrationStepS = 1.0;
   if (last_utime) {
     const double dt = utimeToSeconds(w.utime - *last_utime);
-    if (dt > 0 && dt < 1.0) {
+    if (dt > 0 && dt < kMaxIntegrationStepS) {
       const mrpt::poses::CPose2D step(w.linear_velocity.x() * dt, w.linear_velocity.y() * dt,
                                       w.angular_velocity.z() * dt);
       dead_reckoning = dead_reckoning + step;

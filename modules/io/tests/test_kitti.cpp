@@ -69,16 +69,29 @@ TEST(Kitti, Drive0013ScansOxtsAndReference) {
     std::vector<std::vector<double>> el(64);
     for (const auto& p : s.points)
       el[p.ring].push_back(std::atan2(p.z, std::hypot(p.x, p.y)) * 180 / M_PI);
-    int matched = 0, checked = 0;
+    // Each ring is the right laser. The tolerance, 0.25 deg, is half the lower block's beam
+    // spacing (0.5 deg) and three quarters of the upper block's (0.33 deg): a ring assigned
+    // one laser off fails it. Measured: 100 %, 98 % and 100 % of the rings of scans 0, 71 and
+    // 143 within it; 80 % of scan 120's, whose top lasers see trees at short range and sit up
+    // to 0.95 deg high (the lasers' parallax on the sensor head). And the rings are in
+    // elevation order: each checked ring's median above the one below it.
+    int matched = 0, checked = 0, ordered = 0, pairs = 0;
+    double prev_median = -90;
     for (int r = 0; r < 64; ++r) {
       if (el[r].size() < 500) continue;
       std::nth_element(el[r].begin(), el[r].begin() + el[r].size() / 2, el[r].end());
+      const double median = el[r][el[r].size() / 2];
       ++checked;
       // The table was measured on the stored points; readScan raises them by 0.205 deg.
-      if (std::abs(el[r][el[r].size() / 2] - io::kKittiVerticalCorrectionDeg - kElev[r]) < 0.6) ++matched;
+      if (std::abs(median - io::kKittiVerticalCorrectionDeg - kElev[r]) < 0.25) ++matched;
+      if (checked > 1) {
+        ++pairs;
+        ordered += median > prev_median;
+      }
+      prev_median = median;
     }
-    // Scan 120's ten top lasers sit 0.7 deg above the table (trees at short range): 84 % match.
-    EXPECT_GE(matched, checked * 8 / 10) << "scan " << i;
+    EXPECT_GE(matched, checked * 3 / 4) << "scan " << i;
+    EXPECT_GE(ordered, pairs - 1) << "scan " << i;  // measured: all, and 62 of 63 on scan 120
   }
 
   const ImuSample imu = d.imu(0);

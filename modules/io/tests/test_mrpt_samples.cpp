@@ -1,6 +1,8 @@
 // Reading rawlogs that MRPT itself wrote (Debian's mrpt-common samples): Velodyne scans held as
-// raw packets, RTK GPS, and records we do not use.
+// raw packets, RTK GPS, and records we do not use. The figures asserted are those of the files.
 #include <gtest/gtest.h>
+
+#include <map>
 
 #include "data_dir.hpp"
 #include "gcslam/io/rawlog.hpp"
@@ -11,24 +13,35 @@ TEST(MrptSamples, VelodyneVlp16PacketsBecomePointsWithRingsAndTimes) {
   const auto path = testdata::dataDir() / "mrpt_common_samples/test_velodyne_VLP16.rawlog";
   GCSLAM_REQUIRE_DATA(path);
   io::RawlogReader r(path);
-  int scans = 0;
-  while (auto e = r.next()) {
-    auto* s = std::get_if<LidarScan>(&*e);
-    if (!s) continue;
-    ++scans;
-    ASSERT_GT(s->points.size(), 1000u);
-    EXPECT_EQ(s->num_rings, 16);
-    float tmax = 0;
-    for (const auto& p : s->points) {
-      EXPECT_GE(p.ring, 0);
-      EXPECT_LT(p.ring, 16);
-      EXPECT_GE(p.t, 0.0f);
-      tmax = std::max(tmax, p.t);
-    }
-    EXPECT_GT(tmax, 0.01f) << "per-point times span the sweep";
-    EXPECT_LT(tmax, 0.2f);
+  std::vector<LidarScan> scans;
+  while (auto e = r.next())
+    if (auto* s = std::get_if<LidarScan>(&*e)) scans.push_back(*s);
+  // One sweep recorded on 2018-02-26, decoded from its packets into 11,305 returns.
+  ASSERT_EQ(scans.size(), 1u);
+  const LidarScan& s = scans[0];
+  EXPECT_EQ(s.utime, 1519637061085268);
+  EXPECT_EQ(s.points.size(), 11305u);
+  EXPECT_EQ(s.num_rings, 16);
+  EXPECT_NEAR(s.sweep_duration, 0.098, 0.002);
+  std::vector<int> per_ring(16, 0);
+  float tmax = 0, rmin = 1e9f, rmax = 0;
+  for (const auto& p : s.points) {
+    ASSERT_GE(p.ring, 0);
+    ASSERT_LT(p.ring, 16);
+    ++per_ring[p.ring];
+    EXPECT_GE(p.t, 0.0f);
+    tmax = std::max(tmax, p.t);
+    const float range = std::sqrt(p.x * p.x + p.y * p.y + p.z * p.z);
+    rmin = std::min(rmin, range);
+    rmax = std::max(rmax, range);
   }
-  EXPECT_GE(scans, 1);
+  // Every laser returns (measured 506 to 780 points each); times span the sweep; ranges within
+  // the VLP-16's (measured 2.4 to 108.3 m).
+  for (int ring = 0; ring < 16; ++ring) EXPECT_GT(per_ring[ring], 450) << "ring " << ring;
+  EXPECT_GT(tmax, 0.9f * s.sweep_duration);
+  EXPECT_LE(tmax, s.sweep_duration + 1e-4f);
+  EXPECT_GT(rmin, 2.0f);
+  EXPECT_LT(rmax, 110.0f);
 }
 
 TEST(MrptSamples, RtkPathGivesGpsFixes) {
@@ -36,21 +49,39 @@ TEST(MrptSamples, RtkPathGivesGpsFixes) {
   GCSLAM_REQUIRE_DATA(path);
   io::RawlogReader r(path);
   int fixes = 0;
+  std::map<FixType, int> by_type;
+  int64_t first = 0, last = 0;
   while (auto e = r.next()) {
-    if (auto* g = std::get_if<GpsFix>(&*e)) {
-      ++fixes;
-      EXPECT_TRUE(std::abs(g->latitude_deg) <= 90 && std::abs(g->latitude_deg) > 1e-6);
-      EXPECT_GT(g->cov_enu(0, 0), 0) << "a covariance is always set";
+    auto* g = std::get_if<GpsFix>(&*e);
+    if (!g) continue;
+    if (fixes++ == 0) first = g->utime;
+    last = g->utime;
+    ++by_type[g->fix_type];
+    // A vehicle with RTK receivers in Malaga (2008-11-09).
+    EXPECT_NEAR(g->latitude_deg, 36.716, 0.01);
+    EXPECT_NEAR(g->longitude_deg, -4.474, 0.01);
+    EXPECT_NEAR(g->altitude_m, 48.5, 5.0);
+    // The covariance comes from the fix type (RTK fixed: 2 cm horizontal, 4 cm vertical).
+    if (g->fix_type == FixType::Fixed) {
+      EXPECT_DOUBLE_EQ(g->cov_enu(0, 0), 0.0004);
+      EXPECT_DOUBLE_EQ(g->cov_enu(2, 2), 0.0016);
     }
+    EXPECT_GT(g->cov_enu(0, 0), 0) << "a covariance is always set";
   }
-  EXPECT_GT(fixes, 10);
+  EXPECT_EQ(fixes, 691);
+  EXPECT_GT(by_type[FixType::Fixed], fixes / 2);
+  EXPECT_GT(last - first, 60'000'000) << "more than a minute of fixes";
 }
 
 TEST(MrptSamples, UnusedObservationTypesAreSkippedNotFatal) {
+  // One record, a rotating-scan observation this version does not read: skipped and counted,
+  // no event, no error.
   const auto path = testdata::dataDir() / "mrpt_common_samples/rot_scan_velodyne.rawlog";
   GCSLAM_REQUIRE_DATA(path);
   io::RawlogReader r(path);
-  while (r.next()) {
-  }
-  EXPECT_GT(r.recordIndex(), 0);
+  int events = 0;
+  while (r.next()) ++events;
+  EXPECT_EQ(events, 0);
+  EXPECT_EQ(r.recordIndex(), 1);
+  EXPECT_EQ(r.skipped(), 1);
 }

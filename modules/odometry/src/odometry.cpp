@@ -372,6 +372,7 @@ void Odometry::processStages(LidarScan& scan, Result& res) {
     ScopedTimer t(&res.registration_ms);
     T = match(f, pred.T_odom_body, res);
   }
+  res.prediction_error_rad = rotationAngle(pred.T_odom_body.linear().transpose() * T.linear());
   if (pred.preintegration && p_.estimate_gyro_bias && res.health != Health::Lost && !res.degenerate)
     updateGyroBias(*pred.preintegration, T_odom_body_.linear().transpose() * T.linear(),
                    res.covariance.bottomRightCorner<3, 3>());

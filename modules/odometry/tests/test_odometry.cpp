@@ -310,10 +310,11 @@ TEST(Odometry, SimulatedDemoLoopDriftsLittle) {
   eval::EvalOptions o;
   o.segments = {20, 40};
   const auto e = eval::evaluate(*s.groundTruth(), est, false, o);
-  // Measured: ATE 0.01 m, t_rel 0.04 % (full loop); broken matching gives metres.
-  EXPECT_LT(e.ate.stats.rmse, 0.10);
-  EXPECT_LT(e.kitti.t_rel_pct, 0.5);
-  EXPECT_LT(e.z.abs_err.max, 0.10);
+  // Measured 2026-12-15 (40 s, seed 1): ATE 0.021 m, t_rel 0.254 %, worst height error
+  // 0.025 m; broken matching gives metres.
+  EXPECT_LT(e.ate.stats.rmse, 0.03);
+  EXPECT_LT(e.kitti.t_rel_pct, 0.35);
+  EXPECT_LT(e.z.abs_err.max, 0.035);
 }
 
 // A gyro bias that appears after the static start (a temperature step): the initial static
@@ -324,7 +325,7 @@ TEST(Odometry, GyroBiasStepIsEstimatedFromTheMatchedRotations) {
   sp.imu.gyro_turn_on_bias = 0;
   sp.imu.gyro_bias_rw = 0;
   const Eigen::Vector3d step(0.002, -0.003, 0.006);  // [rad/s], 0.38 deg/s in all
-  auto run = [&](bool estimate, std::vector<StampedPose>* est) {
+  auto run = [&](bool estimate, std::vector<StampedPose>* est, double* median_pred_err = nullptr) {
     sim::Simulator s(sp);
     Params p;
     p.estimate_gyro_bias = estimate;
@@ -334,19 +335,32 @@ TEST(Odometry, GyroBiasStepIsEstimatedFromTheMatchedRotations) {
       if (m.utime - t0 > 3'000'000) m.angular_velocity += step;
     });
     *est = poses(rs);
+    std::vector<double> errs;
+    for (const auto& r : rs)
+      if (r.utime - rs.front().utime > 10'000'000) errs.push_back(r.prediction_error_rad);
+    std::nth_element(errs.begin(), errs.begin() + errs.size() / 2, errs.end());
+    if (median_pred_err) *median_pred_err = errs[errs.size() / 2];
     return rs.back().gyro_bias;
   };
   std::vector<StampedPose> with, without;
-  const Eigen::Vector3d bg = run(true, &with), bg_off = run(false, &without);
+  double pred_with = 0, pred_without = 0;
+  const Eigen::Vector3d bg = run(true, &with, &pred_with), bg_off = run(false, &without, &pred_without);
   EXPECT_LT((bg - step).norm(), 0.25 * step.norm()) << "estimate " << bg.transpose();
   EXPECT_LT(bg_off.norm(), 1e-3);  // the static start saw no bias
   eval::EvalOptions o;
   o.segments = {20, 40};
   const auto gt = *sim::Simulator(sp).groundTruth();
   const auto e_with = eval::evaluate(gt, with, false, o), e_without = eval::evaluate(gt, without, false, o);
-  EXPECT_LT(e_with.ate.stats.rmse, 0.10);
-  std::printf("gyro bias estimate %.4f %.4f %.4f rad/s (true %.4f %.4f %.4f); ATE %.3f m (%.3f m without)\n",
-              bg.x(), bg.y(), bg.z(), step.x(), step.y(), step.z(), e_with.ate.stats.rmse, e_without.ate.stats.rmse);
+  // Estimating the bias does better where it matters, in the prediction the matching starts
+  // from (0.72 mrad of unmodelled rotation per scan): median attitude error of the prediction
+  // after the first 10 s measured 0.45 mrad with the estimate and 0.81 mrad without; the
+  // trajectory, which the matching corrects either way, only a little (ATE 0.017 m, 0.018 m).
+  EXPECT_LT(pred_with, 0.7 * pred_without);
+  EXPECT_LT(e_with.ate.stats.rmse, 0.025);
+  std::printf("gyro bias estimate %.4f %.4f %.4f rad/s (true %.4f %.4f %.4f); prediction error %.2f mrad "
+              "(%.2f without); ATE %.3f m (%.3f m without)\n",
+              bg.x(), bg.y(), bg.z(), step.x(), step.y(), step.z(), 1e3 * pred_with, 1e3 * pred_without,
+              e_with.ate.stats.rmse, e_without.ate.stats.rmse);
 }
 
 TEST(Odometry, KittiDrive0013) {
@@ -358,12 +372,12 @@ TEST(Odometry, KittiDrive0013) {
   const auto gt = *src.groundTruth();
   const auto e = eval::evaluate(gt, est, false, eval::EvalOptions{});
   const double end_err = (e.matched.est.back().T.translation() - e.matched.gt.back().T.translation()).norm();
-  // Measured 2026-12-12 with the defaults: ATE 0.331 m, t_rel 0.60 %, end-point 0.30 m after
+  // Measured with the defaults: ATE 0.331 m, t_rel 0.601 %, end-point 0.30 m = 0.17 % after
   // alignment (docs/BENCHMARKS.md). A broken front-end gives 4-15 % (noise edges), diverges
   // (no edges), or 1.1 % t_rel (no translation de-skewing).
-  EXPECT_LT(e.ate.stats.rmse, 0.45);
-  EXPECT_LT(e.kitti.t_rel_pct, 0.9);
-  EXPECT_LT(end_err / e.path_length_m, 0.01);
+  EXPECT_LT(e.ate.stats.rmse, 0.40);
+  EXPECT_LT(e.kitti.t_rel_pct, 0.75);
+  EXPECT_LT(end_err / e.path_length_m, 0.0025);
   // Against the OXTS's integrated velocity, whose positions do not share the GPS's few
   // decimetres of wander (the two OXTS tracks differ by ATE 0.31 m): measured 0.174 m with the
   // defaults, 0.143 m with configs/kitti.yaml.

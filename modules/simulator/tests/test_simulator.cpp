@@ -2,6 +2,7 @@
 #include <mrpt/topography/conversions.h>
 
 #include <cmath>
+#include <numeric>
 
 #include "gcslam/common/so3.hpp"
 #include "gcslam/common/trajectory.hpp"
@@ -121,14 +122,60 @@ TEST(Simulator, ElevationAndExtrinsicErrorsAreApplied) {
   const Eigen::Isometry3d d = lidar.nominalExtrinsic().inverse() * lidar.trueExtrinsic();
   EXPECT_NEAR(rotationAngle(d.linear()) * 180 / M_PI, 0.1, 1e-6);
   EXPECT_NEAR((lidar.trueExtrinsic().translation() - lidar.nominalExtrinsic().translation()).norm(), 0.01, 1e-9);
-  // A flat floor 1 m below, static: with the errors the measured heights spread; without, not.
+  // A flat floor 1 m below the body, static, without range noise or dropouts, so that only the
+  // calibration errors move the points. Heights of the floor points in the body frame, through
+  // the nominal extrinsic or another.
   auto world = makeBoxWorld({}, 0.0);
   const auto traj = straightLine(0.0);
-  LidarSim perfect(LidarParams::noiseFree(), 7);
-  const auto a = perfect.scan(*world, traj, 1.0, 0);
-  double max_dev = 0;
-  for (const auto& q : a.points) max_dev = std::max(max_dev, std::abs(q.z + 1.0));
-  EXPECT_LT(max_dev, 1e-3);
+  auto floorHeights = [&](const LidarParams& lp, const Eigen::Isometry3d* T_body_lidar) {
+    LidarSim sim(lp, 7);
+    const LidarScan s = sim.scan(*world, traj, 1.0, 0);
+    const Eigen::Isometry3d T = T_body_lidar ? *T_body_lidar : sim.nominalExtrinsic();
+    std::vector<std::vector<double>> by_ring(16);
+    for (const auto& q : s.points) by_ring[q.ring].push_back((T * Eigen::Vector3d(q.x, q.y, q.z)).z() + 1.0);
+    return by_ring;
+  };
+  auto worst = [](const std::vector<std::vector<double>>& by_ring) {
+    double w = 0;
+    for (const auto& r : by_ring)
+      for (double e : r) w = std::max(w, std::abs(e));
+    return w;
+  };
+  LidarParams clean = p;
+  clean.range_sigma_m = 0;
+  clean.dropout_prob = 0;
+  // No error at all: every floor point on the floor (measured: within float rounding).
+  LidarParams none = clean;
+  none.elevation_error_deg = none.extrinsic_rot_error_deg = none.extrinsic_trans_error_m = 0;
+  EXPECT_LT(worst(floorHeights(none, nullptr)), 1e-4);
+  // The extrinsic error alone: through the nominal extrinsic the floor tilts (measured 0.102 m
+  // at the far end of the flattest ring), through the true one it is flat again.
+  LidarParams ext = clean;
+  ext.elevation_error_deg = 0;
+  LidarSim ext_sim(ext, 7);
+  const Eigen::Isometry3d T_true = ext_sim.trueExtrinsic();
+  EXPECT_GT(worst(floorHeights(ext, nullptr)), 0.09);
+  EXPECT_LT(worst(floorHeights(ext, &T_true)), 1e-4);
+  // The elevation error alone: each ring is a cone whose points stay at one height on a flat
+  // floor, but the rings' heights differ (the range is the true beam's, the point is put on the
+  // nominal one); measured with seed 7: the worst of the 8 floor rings 0.0142 m off, the points
+  // of a ring at one height to float rounding.
+  LidarParams elev = clean;
+  elev.extrinsic_rot_error_deg = elev.extrinsic_trans_error_m = 0;
+  const auto rings = floorHeights(elev, nullptr);
+  double worst_ring = 0;
+  int floor_rings = 0;
+  for (const auto& r : rings) {
+    if (r.size() < 100) continue;
+    ++floor_rings;
+    const double mean = std::accumulate(r.begin(), r.end(), 0.0) / r.size();
+    double spread = 0;
+    for (double e : r) spread = std::max(spread, std::abs(e - mean));
+    EXPECT_LT(spread, 1e-4);
+    worst_ring = std::max(worst_ring, std::abs(mean));
+  }
+  EXPECT_EQ(floor_rings, 8);
+  EXPECT_GT(worst_ring, 0.012);
 }
 
 TEST(Simulator, SameSeedSameOutputOtherSeedDifferent) {

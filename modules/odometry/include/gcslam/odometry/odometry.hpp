@@ -64,6 +64,8 @@ struct Result {
   bool degenerate = false, imu_prediction = false, wheel_prediction = false;
   int edges = 0, planes = 0;
   double rms_residual_m = 0;
+  /// [rad] rotation between the predicted and the matched attitude (how good the prediction was)
+  double prediction_error_rad = 0;
   Eigen::Vector3d gyro_bias = Eigen::Vector3d::Zero();  ///< [rad/s] estimate after this scan
   double deskew_ms = 0, features_ms = 0, registration_ms = 0, map_ms = 0, keyframe_ms = 0;  ///< [ms] where the time went
   double search_ms = 0, solve_ms = 0;  ///< [ms] the two parts of registration_ms
