@@ -11,6 +11,7 @@
 #include "gcslam/common/fs.hpp"
 #include "gcslam/io/rawlog.hpp"
 #include "process.hpp"
+#include "synthetic_rawlog.hpp"
 
 using namespace gcslam;
 using namespace gcslam::testdata;
@@ -32,33 +33,13 @@ std::string inNetns(const std::string& cmd) {
 }
 
 fs::path writeRawlog(const fs::path& dir, int scans, int points) {
-  const fs::path p = dir / "mp.rawlog";
-  io::RawlogWriter w(p);
-  const int64_t t0 = 1600000000000000;
-  for (int k = 0; k < scans * 10; ++k) {
-    ImuSample imu;
-    imu.utime = t0 + k * 10000;
-    imu.specific_force << 0, 0, 9.81;
-    w.write(imu);
-    if (k % 10 == 5) {
-      LidarScan s;
-      s.utime = t0 + k * 10000;
-      for (int i = 0; i < points; ++i)
-        s.points.push_back({1.0f + i * 1e-3f, 2, 3, 7, static_cast<int16_t>(i % 16), 1e-5f * i});
-      w.write(s);
-    }
-    if (k % 50 == 0) {
-      GpsFix g;
-      g.utime = t0 + k * 10000 + 1;
-      g.fix_type = FixType::Single;
-      g.latitude_deg = 49;
-      g.longitude_deg = 8;
-      g.cov_enu = Eigen::Matrix3d::Identity();
-      w.write(g);
-    }
-  }
-  w.close();
-  return p;
+  SyntheticLog o;
+  o.scans = scans;
+  o.points_per_scan = points;
+  o.imu_per_gps = 50;
+  o.fix = FixType::Single;
+  o.gps_variance_m2 = 1.0;
+  return writeSyntheticRawlog(dir / "mp.rawlog", o);
 }
 
 /// The processes a launch started (launch.json) that still exist: none may outlive it.

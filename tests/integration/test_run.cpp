@@ -13,6 +13,7 @@
 #include "gcslam/common/trajectory.hpp"
 #include "gcslam/io/rawlog.hpp"
 #include "process.hpp"
+#include "synthetic_rawlog.hpp"
 
 using namespace gcslam;
 using namespace gcslam::testdata;
@@ -22,41 +23,7 @@ namespace {
 
 const std::string kConfig = std::string(GCSLAM_SOURCE_DIR) + "/configs/kitti.yaml";
 
-// A short synthetic recording: 20 scans of 2000 points, IMU at 100 Hz, GPS at 1 Hz.
-fs::path writeSmallRawlog(const fs::path& dir) {
-  const fs::path p = dir / "small.rawlog";
-  io::RawlogWriter w(p);
-  const int64_t t0 = 1600000000000000;
-  for (int k = 0; k < 200; ++k) {
-    ImuSample imu;
-    imu.utime = t0 + k * 10000;
-    imu.specific_force << 0.01 * k, 0, 9.81;
-    imu.angular_velocity << 0, 0, 0.1;
-    w.write(imu);
-    if (k % 10 == 0) {
-      LidarScan s;
-      s.utime = t0 + k * 10000 + 500;
-      s.frame_id = "lidar";
-      for (int i = 0; i < 2000; ++i)
-        s.points.push_back({static_cast<float>(10 * std::cos(i * 0.00314)),
-                            static_cast<float>(10 * std::sin(i * 0.00314)),
-                            static_cast<float>(i % 16) * 0.1f, 5, static_cast<int16_t>(i % 16),
-                            0.1f * i / 2000});
-      w.write(s);
-    }
-    if (k % 100 == 0) {
-      GpsFix g;
-      g.utime = t0 + k * 10000 + 700;
-      g.fix_type = FixType::Fixed;
-      g.latitude_deg = 49;
-      g.longitude_deg = 8;
-      g.cov_enu = Eigen::Matrix3d::Identity() * 1e-4;
-      w.write(g);
-    }
-  }
-  w.close();
-  return p;
-}
+fs::path writeSmallRawlog(const fs::path& dir) { return writeSyntheticRawlog(dir / "small.rawlog"); }
 
 std::string runGcslam(const std::string& args) {
   const auto r = runCmd(bin("gcslam") + " " + args);

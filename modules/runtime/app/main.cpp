@@ -65,11 +65,19 @@ void printImport(const io::ImportSummary& s) {
   if (!s.reference.empty()) std::printf("reference trajectory: %s\n", s.reference.c_str());
 }
 
+/// `--modules a,b`: overrides the config's list when given (even empty).
+struct ModulesOption {
+  std::string list;
+  CLI::Option* option = nullptr;
+  void addTo(CLI::App* cmd, const std::string& help) { option = cmd->add_option("--modules", list, help); }
+  bool given() const { return option->count() > 0; }
+  std::vector<std::string> names() const { return splitList(list); }
+};
+
 Command addRun(CLI::App& app) {
   struct Args {
     runtime::RunOptions run;
-    std::string modules;
-    CLI::Option* modules_opt = nullptr;
+    ModulesOption modules;
   };
   auto a = std::make_shared<Args>();
   auto* cmd = app.add_subcommand("run", "run the stack offline, deterministically");
@@ -77,13 +85,13 @@ Command addRun(CLI::App& app) {
   cmd->add_option("--input", a->run.input, "rawlog, LCM log or KITTI raw drive folder")->required();
   cmd->add_option("--out", a->run.out_dir, "output directory")->required();
   cmd->add_option("--set", a->run.overrides, "override a config value, key=value (repeatable)");
-  a->modules_opt = cmd->add_option("--modules", a->modules, "comma-separated modules, overrides the config's list");
+  a->modules.addTo(cmd, "comma-separated modules, overrides the config's list");
   cmd->add_flag("!--no-progress", a->run.progress, "no progress output");
   cmd->add_option("--gt", a->run.gt, "ground truth (TUM or KITTI): writes metrics.json and plots")
       ->check(CLI::ExistingFile);
   return {cmd, [a] {
-            a->run.modules_given = a->modules_opt->count() > 0;
-            a->run.modules = splitList(a->modules);
+            a->run.modules_given = a->modules.given();
+            a->run.modules = a->modules.names();
             const auto s = runtime::runOffline(a->run);
             std::printf("gcslam run: %lld input messages, %lld scans\n",
                         static_cast<long long>(s.messages_in), static_cast<long long>(s.scans));
@@ -263,8 +271,7 @@ Command addImportRosbag(CLI::App& import) {
 Command addLaunch(CLI::App& app) {
   struct Args {
     runtime::LaunchOptions launch;
-    std::string modules;
-    CLI::Option* modules_opt = nullptr;
+    ModulesOption modules;
   };
   auto a = std::make_shared<Args>();
   auto& l = a->launch;
@@ -279,10 +286,10 @@ Command addLaunch(CLI::App& app) {
   cmd->add_option("--run-name", l.run_name, "run folder name (default: local time)");
   cmd->add_option("--linger", l.linger_s, "seconds to keep running after the source ends")->capture_default_str();
   cmd->add_option("--set", l.overrides, "override a config value, key=value");
-  a->modules_opt = cmd->add_option("--modules", a->modules, "comma-separated modules");
+  a->modules.addTo(cmd, "comma-separated modules, overrides the config's list");
   return {cmd, [a] {
-            a->launch.modules_given = a->modules_opt->count() > 0;
-            a->launch.modules = splitList(a->modules);
+            a->launch.modules_given = a->modules.given();
+            a->launch.modules = a->modules.names();
             a->launch.bin_dir = selfDir();
             return runtime::launch(a->launch);
           }};
