@@ -2,7 +2,7 @@
 # `gcslam` command and `gcslam-player`. The top of the layering: it links every module's node.
 gcslam_add_library(runtime
   SOURCES src/input.cpp src/launch.cpp src/modules.cpp src/player.cpp src/runner.cpp
-  PUBLIC gcslam::lcm gcslam::io gcslam::eval gcslam::simulator gcslam::odometry_node
+  PUBLIC gcslam::lcm gcslam::io gcslam::eval gcslam::simulator gcslam::odometry_node gcslam::gravity_node
   PRIVATE nlohmann_json::nlohmann_json)
 
 add_executable(gcslam app/main.cpp)

@@ -1,5 +1,6 @@
 #include "gcslam/runtime/modules.hpp"
 
+#include "gcslam/gravity/node.hpp"
 #include "gcslam/odometry/node.hpp"
 
 namespace gcslam::runtime {
@@ -8,6 +9,7 @@ const std::vector<ModuleInfo>& availableModules() {
   // In pipeline order; scancontext, gravity and graph join as they land.
   static const std::vector<ModuleInfo> modules = {
       {"odometry", &odometry::makeNode},
+      {"gravity", &gravity::makeNode},
   };
   return modules;
 }
