@@ -1,0 +1,11 @@
+# gcslam::graph (core, no LCM), gcslam::graph_node and gcslam-graph.
+find_package(Ceres 2 REQUIRED)
+
+gcslam_add_library(graph
+  SOURCES src/backend.cpp src/g2o.cpp src/graph.cpp
+  PUBLIC gcslam::common Ceres::ceres
+  PRIVATE mrpt::topography)
+
+if(GCSLAM_BUILD_TESTS)
+  add_subdirectory(tests)
+endif()

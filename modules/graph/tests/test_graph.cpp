@@ -1,0 +1,211 @@
+// The pose graph on synthetic routes with known truth, and on a real 3D pose graph.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+
+#include "data_dir.hpp"
+#include "gcslam/graph/g2o.hpp"
+#include "gcslam/graph/graph.hpp"
+#include "synthetic_route.hpp"
+
+using namespace gcslam;
+using namespace gcslam::graph;
+using namespace gcslam::graph::testing;
+
+namespace {
+
+constexpr double kDeg = M_PI / 180;
+
+struct HeightErrors {
+  double rms = 0, worst = 0, end = 0;
+};
+
+HeightErrors heightErrors(const PoseGraph& g, const Route& r) {
+  HeightErrors e;
+  const auto traj = g.trajectory();
+  for (size_t k = 0; k < traj.size(); ++k) {
+    const double dz = traj[k].T.translation().z() - r.truth[k].translation().z();
+    e.rms += dz * dz;
+    e.worst = std::max(e.worst, std::abs(dz));
+  }
+  e.rms = std::sqrt(e.rms / traj.size());
+  e.end = traj.back().T.translation().z() - r.truth.back().translation().z();
+  return e;
+}
+
+double positionRmse(const PoseGraph& g, const Route& r) {
+  const auto traj = g.trajectory();
+  double s = 0;
+  for (size_t k = 0; k < traj.size(); ++k) s += (traj[k].T.translation() - r.truth[k].translation()).squaredNorm();
+  return std::sqrt(s / traj.size());
+}
+
+Params quiet() {
+  Params p;
+  p.gps = false;
+  p.loops = false;
+  return p;
+}
+
+}  // namespace
+
+TEST(Graph, GravityAloneLevelsADriftingOdometry) {
+  // 1.5 km on hills, the odometry pitching up by 2e-5 rad per metre: 16 m too low at the end
+  // without gravity. The gravity factors alone (no GPS, no loops; the tilt-offset block off,
+  // see the next test) keep the height.
+  RouteOptions o;
+  o.keyframes = 1500;
+  const Route r = makeRoute(o);
+  Params p = quiet();
+  p.tilt_offset = false;
+  PoseGraph without(p);
+  feed(without, r, false);
+  without.finish();
+  PoseGraph with(p);
+  feed(with, r, true);
+  with.finish();
+  const HeightErrors a = heightErrors(without, r), b = heightErrors(with, r);
+  std::printf("height error without gravity: rms %.2f m, worst %.2f m, end %.2f m; with: rms %.3f m, worst %.3f m, end %.3f m\n",
+              a.rms, a.worst, a.end, b.rms, b.worst, b.end);
+  // Measured: 16.1 m worst without; 0.114 m worst, 0.065 m at the end with.
+  EXPECT_GT(a.worst, 10.0);
+  EXPECT_LT(b.worst, 0.15);
+  EXPECT_LT(std::abs(b.end), 0.1);
+}
+
+TEST(Graph, TiltOffsetIsRecoveredWithTurnsAndRestsOnItsPriorWhenStraight) {
+  // A body-fixed tilt of (2, -1.5) mrad in the measured up (an accelerometer bias of about
+  // 0.02 m/s^2). Circles of 200 m make it observable; on a straight, level road it is not, and
+  // the block stays on its prior (0 +- 1 deg) instead of inventing a value.
+  RouteOptions o;
+  o.keyframes = 1200;
+  o.pitch_drift_rad_per_m = 0;
+  o.tilt_offset = Eigen::Vector2d(2e-3, -1.5e-3);
+  o.yaw_rate = [](double) { return 2 * M_PI / 200.0; };
+  const Route circles = makeRoute(o);
+  PoseGraph g(quiet());
+  feed(g, circles);
+  g.finish();
+  const TiltOffset t = g.tiltOffset();
+  std::printf("circles: tilt offset %.3f %.3f mrad (true 2.000 -1.500), sigma %.3f %.3f mrad; height rms %.3f m\n",
+              1e3 * t.d.x(), 1e3 * t.d.y(), 1e3 * t.sigma.x(), 1e3 * t.sigma.y(), heightErrors(g, circles).rms);
+  // Measured: (1.937, -1.564) mrad, sigma 0.278 mrad; height rms 0.038 m.
+  ASSERT_TRUE(t.sigma_known);
+  EXPECT_LT((t.d - o.tilt_offset).norm(), 0.15e-3);
+  EXPECT_LT(t.sigma.maxCoeff(), 0.35e-3);
+  EXPECT_LT(heightErrors(g, circles).rms, 0.06);
+  o.yaw_rate = [](double) { return 0.0; };
+  o.hill_amplitude_m = 0;
+  const Route straight = makeRoute(o);
+  PoseGraph s(quiet());
+  feed(s, straight);
+  s.finish();
+  const TiltOffset ts = s.tiltOffset();
+  std::printf("straight: tilt offset %.3f %.3f mrad, sigma %.3f %.3f mrad; height at the end %.2f m\n", 1e3 * ts.d.x(),
+              1e3 * ts.d.y(), 1e3 * ts.sigma.x(), 1e3 * ts.sigma.y(), heightErrors(s, straight).end);
+  // Measured: (-0.79, 0.07) mrad, sigma 17.0 mrad, the prior's. The unobserved 1.5 mrad of
+  // pitch costs 1.7 m of height over the 1.2 km, which the reported sigma says.
+  EXPECT_GT(ts.sigma.minCoeff(), 0.95 * 1.0 * kDeg);
+  EXPECT_LT(ts.d.norm(), 2e-3);
+}
+
+TEST(Graph, GpsAlignsTheMapToEnuAndRejectsBadFixes) {
+  // Fixes every 5 keyframes in an ENU frame yawed by 0.8 rad and shifted; the yaw is fitted
+  // once the route has spread over 20 m. A zero covariance, a NaN covariance and a fix 50 m off
+  // are rejected and counted, and the trajectory stays on the truth.
+  RouteOptions o;
+  o.keyframes = 600;
+  o.gps_every = 5;
+  Route r = makeRoute(o);
+  r.gps[40].cov_enu.setZero();
+  r.gps[41].cov_enu(1, 1) = std::numeric_limits<double>::quiet_NaN();
+  r.gps[42].p_enu.x() += 50;
+  Params p = quiet();
+  p.gps = true;
+  PoseGraph g(p);
+  const auto results = feed(g, r);
+  g.finish();
+  int rejected = 0;
+  for (const auto& res : results) rejected += res.gps_rejected;
+  const auto enu = g.enuAlignment();
+  ASSERT_TRUE(enu.has_value());
+  // The trajectory in ENU (through the fitted alignment) against the truth in ENU: what the
+  // fixes constrain. (In the map frame, whose yaw the first pose's prior sets, the route may
+  // turn about its start by the odometry's yaw uncertainty.)
+  const auto traj = g.trajectory();
+  auto enuOf = [](double yaw, const Eigen::Vector3d& t, const Eigen::Vector3d& p) -> Eigen::Vector3d {
+    const double c = std::cos(yaw), s = std::sin(yaw);
+    return Eigen::Vector3d(c * p.x() - s * p.y(), s * p.x() + c * p.y(), p.z()) + t;
+  };
+  double sum = 0;
+  for (size_t k = 0; k < traj.size(); ++k)
+    sum += (enuOf(enu->first, enu->second, traj[k].T.translation()) -
+            enuOf(o.enu_yaw_rad, o.enu_offset, r.truth[k].translation())).squaredNorm();
+  const double enu_rmse = std::sqrt(sum / traj.size());
+  std::printf("GPS: yaw %.4f rad (true 0.8), offset %.2f %.2f %.2f; %lld fixes added, %lld rejected; ENU rmse %.3f m\n",
+              enu->first, enu->second.x(), enu->second.y(), enu->second.z(), static_cast<long long>(g.counters().gps_added),
+              static_cast<long long>(g.counters().gps_rejected), enu_rmse);
+  EXPECT_NEAR(enu->first, o.enu_yaw_rad, 3e-3);
+  EXPECT_EQ(g.counters().gps_rejected, 3);
+  EXPECT_EQ(rejected, 3);
+  EXPECT_EQ(g.counters().gps_added, static_cast<int64_t>(r.gps.size()) - 3);
+  EXPECT_LT(enu_rmse, 0.05);
+}
+
+TEST(Graph, AWrongLoopIsRejectedOrRetractedAndTheMapDoesNotBend) {
+  // A route that comes back on itself, with true loop closures and one that is 8 m wrong.
+  RouteOptions o;
+  o.keyframes = 900;
+  o.yaw_rate = [](double) { return 2 * M_PI / 300.0; };
+  o.loop_radius_m = 3.0;
+  o.loop_min_separation = 150;
+  Route r = makeRoute(o);
+  ASSERT_GT(r.loops.size(), 10u);
+  Route r_clean = r;
+  LoopIn wrong = r.loops[r.loops.size() / 2];
+  wrong.T_from_to.translation() += Eigen::Vector3d(6, -5, 1);
+  r.loops.push_back(wrong);
+  Params p = quiet();
+  p.loops = true;
+  PoseGraph reference(p), with_wrong(p);
+  feed(reference, r_clean);
+  reference.finish();
+  feed(with_wrong, r);
+  with_wrong.finish();
+  const auto& c = with_wrong.counters();
+  std::printf("loops: %lld added, %lld rejected, %lld retracted; rmse %.3f m (%.3f m without the wrong loop)\n",
+              static_cast<long long>(c.loops_added), static_cast<long long>(c.loops_rejected),
+              static_cast<long long>(c.loops_retracted), positionRmse(with_wrong, r), positionRmse(reference, r));
+  EXPECT_EQ(c.loops_rejected + c.loops_retracted, 1);
+  EXPECT_EQ(reference.counters().loops_rejected + reference.counters().loops_retracted, 0);
+  EXPECT_LT(std::abs(positionRmse(with_wrong, r) - positionRmse(reference, r)), 0.01);
+}
+
+TEST(Graph, IncrementalAgreesWithBatch) {
+  // Odometry, gravity, GPS and loops: after the last global solve the incremental estimate is
+  // the batch one.
+  RouteOptions o;
+  o.keyframes = 600;
+  o.gps_every = 10;
+  o.loop_radius_m = 3.0;
+  o.loop_min_separation = 150;
+  o.yaw_rate = [](double) { return 2 * M_PI / 300.0; };
+  const Route r = makeRoute(o);
+  Params p;
+  PoseGraph incremental(p);
+  feed(incremental, r);
+  incremental.finish();
+  p.mode = "batch";
+  PoseGraph batch(p);
+  feed(batch, r);
+  batch.finish();
+  const auto a = incremental.trajectory(), b = batch.trajectory();
+  ASSERT_EQ(a.size(), b.size());
+  double worst = 0;
+  for (size_t k = 0; k < a.size(); ++k) worst = std::max(worst, (a[k].T.translation() - b[k].T.translation()).norm());
+  std::printf("incremental vs batch: worst %.2e m; cost %.6f vs %.6f\n", worst, incremental.cost(), batch.cost());
+  // Measured: 0.48 mm apart, costs within 4e-6 of each other (the solver's tolerance).
+  EXPECT_LT(worst, 2e-3);
+  EXPECT_NEAR(incremental.cost(), batch.cost(), 2e-5 * batch.cost());
+}
+
