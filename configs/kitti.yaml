@@ -3,7 +3,7 @@
 # as modules land. Unknown or mistyped keys are an error.
 
 # Modules that run, in pipeline order; `--modules a,b` overrides the list.
-modules: [odometry]
+modules: [odometry, gravity, graph]
 
 channels:
   lidar: GCSLAM_LIDAR        # gcslam/lidar_scan_t
@@ -38,3 +38,12 @@ odometry:
     # above 0.5 m. Drive 0013: ATE 0.315 m, end-point 0.63 % (LOAM's choice: 0.347 m, 0.47 %).
     reject_silhouettes: true
     occlusion_jump_m: 0.5
+
+# Gravity extractor (modules/gravity/README.md lists every key). KITTI's OXTS is 10 Hz: a
+# window of at least 3 s holds 30 samples.
+gravity: {}
+
+# Pose graph (modules/graph/README.md lists every key). The OXTS GPS/INS sits at the IMU: no
+# lever arm. Without GPS: --set graph.gps=false.
+graph:
+  gps_lever_arm: [0, 0, 0]

@@ -2,7 +2,7 @@
 # Run: gcslam run --config configs/sim_demo.yaml --input sim:demo --out DIR
 # (sim:demo?seed=N&duration=S picks another seed or a shorter run.)
 
-modules: [odometry]
+modules: [odometry, gravity, graph]
 
 channels:
   lidar: GCSLAM_LIDAR
@@ -32,3 +32,10 @@ simulator:
 
 # LiDAR-inertial odometry with its defaults (modules/odometry/README.md lists every key).
 odometry: {}
+
+# Gravity extractor with its defaults (modules/gravity/README.md lists every key).
+gravity: {}
+
+# Pose graph (modules/graph/README.md lists every key): gravity, tilt offset, GPS and loops on.
+graph:
+  gps_lever_arm: [0, 0, 0.5]   # [m] the simulated antenna, in the body frame

@@ -10,5 +10,6 @@ gcslam_lcm_generate(gcslam_lcmtypes gcslam
   gcslam_path_t.lcm
   gcslam_pose_t.lcm
   gcslam_octomap_t.lcm
-  gcslam_status_t.lcm)
+  gcslam_status_t.lcm
+  gcslam_status2_t.lcm)
 add_library(gcslam::lcmtypes ALIAS gcslam_lcmtypes)

@@ -222,7 +222,7 @@ void Config::checkTopLevelKeys(const std::set<std::string>& known) const {
 
 namespace {
 // MRPT writes an empty block sequence as a bare "key:", which its parser then rejects: write
-// every sequence in flow style ("[]", "[1, 2, 3]") instead.
+// every sequence in flow style ("[]", "[1, 2, 3]") instead. (Empty maps: emptyMapsAsBraces.)
 void flowSequences(node_t& n) {
   if (n.isSequence()) {
     n.printInShortFormat = true;
@@ -231,6 +231,32 @@ void flowSequences(node_t& n) {
     for (auto& kv : n.asMap()) flowSequences(kv.second);
   }
 }
+
+/// MRPT writes an empty map as a bare "key:" too, with no flow form: such a line, whose next
+/// line that is not a comment is not indented deeper, becomes "key: {}".
+std::string emptyMapsAsBraces(const std::string& text) {
+  std::vector<std::string> lines;
+  std::istringstream in(text);
+  for (std::string l; std::getline(in, l);) lines.push_back(l);
+  auto indent = [](const std::string& l) { return l.find_first_not_of(' '); };
+  auto isComment = [&](const std::string& l) {
+    const size_t i = indent(l);
+    return i == std::string::npos || l[i] == '#';
+  };
+  std::string out;
+  for (size_t i = 0; i < lines.size(); ++i) {
+    std::string l = lines[i];
+    const size_t last = l.find_last_not_of(' ');
+    if (!isComment(l) && last != std::string::npos && l[last] == ':') {
+      size_t j = i + 1;
+      while (j < lines.size() && isComment(lines[j])) ++j;
+      if (j == lines.size() || indent(lines[j]) <= indent(l)) l = l.substr(0, last + 1) + " {}";
+    }
+    out += l + "\n";
+  }
+  return out;
+}
+
 }  // namespace
 
 std::string Config::toYaml() const {
@@ -238,7 +264,7 @@ std::string Config::toYaml() const {
   flowSequences(copy.node());
   std::ostringstream ss;
   copy.printAsYAML(ss);
-  return ss.str();
+  return emptyMapsAsBraces(ss.str());
 }
 
 Section::Section(const node_t* node, std::string path, std::string source)

@@ -14,6 +14,7 @@
 #include "gcslam/odometry_t.hpp"
 #include "gcslam/path_t.hpp"
 #include "gcslam/pose_t.hpp"
+#include "gcslam/status2_t.hpp"
 #include "gcslam/status_t.hpp"
 #include "gcslam/wheel_odom_t.hpp"
 
@@ -22,7 +23,7 @@ namespace gcslam::lcmwire {
 // Layout language, one token per field separated by spaces:
 //   b h i q f d  scalar of 1, 2, 4, 8, 4, 8 bytes (int8/bool/byte, int16, int32, int64, float,
 //                double); a number after it is a fixed array length (d3 = double[3])
-//   s            string (int32 length including the NUL, then the bytes)
+//   s            string (int32 length including the NUL, then the bytes); s[k] an array of them
 //   N            int32 element count of later variable arrays, numbered 0, 1, ... in order
 //   x[k]         variable array of type x with count N number k; x[k]*m is [count][m]
 // The round-trip test in common/tests checks every layout against getEncodedSize().
@@ -46,6 +47,7 @@ template <> const char* layoutOf<gcslam::path_t>() {
 template <> const char* layoutOf<gcslam::pose_t>() { return "q s s d3 d4 d36"; }
 template <> const char* layoutOf<gcslam::octomap_t>() { return "q s d d3 d3 N b[0]"; }
 template <> const char* layoutOf<gcslam::status_t>() { return "q s q q q q d d d d b s"; }
+template <> const char* layoutOf<gcslam::status2_t>() { return "q s q q q q d d d d b s N s[0] d[0]"; }
 
 namespace {
 
@@ -84,15 +86,29 @@ Result check(const void* data, int64_t len, const char* layout, int64_t hash) {
     const char c = *p++;
     const std::string name = "field " + std::to_string(field++);
     if (c == 's') {
-      if (pos + 4 > len) return fail("truncated at " + name + " (string length)");
-      const int64_t n = readBigEndian(bytes + pos, 4);
-      pos += 4;
-      if (n <= 0) return fail(name + ": invalid string length " + std::to_string(n));
-      if (n > len - pos) return fail(name + ": string length " + std::to_string(n) +
-                                     " exceeds the remaining " + std::to_string(len - pos) +
-                                     " bytes");
-      if (bytes[pos + n - 1] != 0) return fail(name + ": string not NUL-terminated");
-      pos += n;
+      int64_t strings = 1;
+      if (*p == '[') {
+        ++p;
+        const int k = static_cast<int>(std::strtol(p, const_cast<char**>(&p), 10));
+        if (*p++ != ']' || k < 0 || k >= static_cast<int>(counts.size()))
+          return fail("internal: bad count reference in layout");
+        strings = counts[k];
+      }
+      // Every string takes at least 5 bytes: a forged count fails here, before any loop.
+      if (strings > (len - pos) / 5)
+        return fail(name + ": " + std::to_string(strings) + " strings cannot fit in the remaining " +
+                    std::to_string(len - pos) + " bytes");
+      for (int64_t i = 0; i < strings; ++i) {
+        if (pos + 4 > len) return fail("truncated at " + name + " (string length)");
+        const int64_t n = readBigEndian(bytes + pos, 4);
+        pos += 4;
+        if (n <= 0) return fail(name + ": invalid string length " + std::to_string(n));
+        if (n > len - pos) return fail(name + ": string length " + std::to_string(n) +
+                                       " exceeds the remaining " + std::to_string(len - pos) +
+                                       " bytes");
+        if (bytes[pos + n - 1] != 0) return fail(name + ": string not NUL-terminated");
+        pos += n;
+      }
       continue;
     }
     if (c == 'N') {

@@ -42,11 +42,11 @@ void Node::dispatch(const lcm::ReceiveBuffer* rbuf, const std::string&, RawHandl
     h->fn(rbuf);
   } catch (const std::exception& e) {
     ++n.errors_;
-    n.health_ = gcslam::status_t::HEALTH_WARN;
+    n.health_ = gcslam::status2_t::HEALTH_WARN;
     n.warn("error handling message on " + h->channel + ": " + e.what());
   } catch (...) {
     ++n.errors_;
-    n.health_ = gcslam::status_t::HEALTH_WARN;
+    n.health_ = gcslam::status2_t::HEALTH_WARN;
     n.warn("unknown error handling message on " + h->channel);
   }
   try {
@@ -79,8 +79,8 @@ void Node::warn(const std::string& text) {
   }
 }
 
-gcslam::status_t Node::status() const {
-  gcslam::status_t s;
+gcslam::status2_t Node::status() const {
+  gcslam::status2_t s;
   s.utime = wallUtimeNow();
   s.module = module_;
   s.messages_in = in_;
@@ -93,6 +93,11 @@ gcslam::status_t Node::status() const {
   s.latency_max_ms = latency_.max();
   s.health = health_;
   s.message = last_message_;
+  for (const auto& [name, value] : statusValues()) {
+    s.names.push_back(name);
+    s.values.push_back(value);
+  }
+  s.num_values = static_cast<int32_t>(s.names.size());
   return s;
 }
 

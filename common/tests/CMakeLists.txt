@@ -7,7 +7,7 @@ gcslam_add_test(gcslam_lcm_tests
           test_stack_config.cpp
   LIBS gcslam::lcm gcslam_fixture)
 target_compile_definitions(gcslam_lcm_tests PRIVATE
-  GCSLAM_FIXTURE_LOG="${CMAKE_SOURCE_DIR}/tests/data/lcmtypes_v1.lcmlog")
+  GCSLAM_FIXTURE_DIR="${CMAKE_SOURCE_DIR}/tests/data")
 
 # The fixture messages, and the tool that writes the committed fixture log from them.
 add_library(gcslam_fixture STATIC fixture_messages.cpp)

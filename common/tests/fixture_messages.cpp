@@ -10,6 +10,7 @@
 #include "gcslam/odometry_t.hpp"
 #include "gcslam/path_t.hpp"
 #include "gcslam/pose_t.hpp"
+#include "gcslam/status2_t.hpp"
 #include "gcslam/status_t.hpp"
 #include "gcslam/wheel_odom_t.hpp"
 
@@ -185,6 +186,31 @@ std::vector<Message> messages() {
     m.health = gcslam::status_t::HEALTH_WARN;
     m.message = "one scan dropped";
     v.push_back(enc("status_t", m));
+  }
+  return v;
+}
+
+std::vector<Message> messagesAddedIn(int release) {
+  if (release == 1) return messages();
+  std::vector<Message> v;
+  if (release == 2) {
+    gcslam::status2_t m{};
+    m.utime = 1000013;
+    m.module = "graph";
+    m.messages_in = 500;
+    m.messages_out = 480;
+    m.drops = 2;
+    m.errors = 0;
+    m.latency_mean_ms = 1.5;
+    m.latency_p50_ms = 1;
+    m.latency_p99_ms = 4;
+    m.latency_max_ms = 30;
+    m.health = gcslam::status2_t::HEALTH_OK;
+    m.message = "";
+    m.num_values = 2;
+    m.names = {"tilt_offset_x_rad", "gps_rejected"};
+    m.values = {0.002, 3};
+    v.push_back(enc("status2_t", m));
   }
   return v;
 }

@@ -1,7 +1,8 @@
 #pragma once
-// One message of every GC-SLAM LCM type with fixed contents. The committed log
-// tests/data/lcmtypes_v1.lcmlog holds exactly these (written by gcslam-write-fixture-log);
-// decoding it guards against silent changes of a released type.
+// One message of every GC-SLAM LCM type with fixed contents, in one committed log per release
+// of types: tests/data/lcmtypes_v<N>.lcmlog holds the types added in release N (written by
+// `gcslam-write-fixture-log OUT N`); decoding them guards against silent changes of a
+// released type.
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -13,6 +14,11 @@ struct Message {
   std::vector<uint8_t> bytes;
 };
 
+/// The types of the first release (tests/data/lcmtypes_v1.lcmlog).
 std::vector<Message> messages();
+/// The types added in release `release` (1: the first ones; 2: status2_t), one log each:
+/// tests/data/lcmtypes_v<release>.lcmlog.
+std::vector<Message> messagesAddedIn(int release);
+constexpr int kLatestRelease = 2;
 
 }  // namespace gcslam::fixture

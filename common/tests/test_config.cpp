@@ -97,7 +97,8 @@ TEST(Config, TopLevelKeysAreChecked) {
 }
 
 TEST(Config, EffectiveValuesAreRecordedAndRoundTrip) {
-  auto c = Config::fromText("modules: []\nodometry:\n  voxel: 0.25\n  lever: [1, 2, 3]\n", "t");
+  // Empty lists and empty sections too: MRPT writes both as a bare "key:", which it cannot read.
+  auto c = Config::fromText("modules: []\nodometry:\n  voxel: 0.25\n  lever: [1, 2, 3]\ngravity: {}\n", "t");
   const auto s = c.section("odometry");
   Params::fromYaml(s);
   bool found = false;
@@ -107,6 +108,8 @@ TEST(Config, EffectiveValuesAreRecordedAndRoundTrip) {
   EXPECT_DOUBLE_EQ(Params::fromYaml(again.section("odometry")).voxel, 0.25);
   EXPECT_DOUBLE_EQ(Params::fromYaml(again.section("odometry")).lever[2], 3);
   EXPECT_TRUE(again.root()["modules"].isSequence()) << c.toYaml();
+  EXPECT_TRUE(again.has("gravity")) << c.toYaml();
+  EXPECT_NO_THROW(again.section("gravity").checkNoUnknownKeys());
 }
 
 TEST(Config, MissingFileAndBadYamlAreClear) {

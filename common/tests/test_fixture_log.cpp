@@ -11,13 +11,15 @@
 #include "gcslam/gps_fix_t.hpp"
 #include "gcslam/lidar_scan_t.hpp"
 #include "gcslam/path_t.hpp"
+#include "gcslam/status2_t.hpp"
 #include "gcslam/status_t.hpp"
 
 namespace {
-std::map<std::string, std::vector<uint8_t>> readLog() {
+std::map<std::string, std::vector<uint8_t>> readLog(int release = 1) {
   std::map<std::string, std::vector<uint8_t>> out;
-  lcm::LogFile log(GCSLAM_FIXTURE_LOG, "r");
-  EXPECT_TRUE(log.good()) << "cannot open " << GCSLAM_FIXTURE_LOG;
+  const std::string path = std::string(GCSLAM_FIXTURE_DIR) + "/lcmtypes_v" + std::to_string(release) + ".lcmlog";
+  lcm::LogFile log(path, "r");
+  EXPECT_TRUE(log.good()) << "cannot open " << path;
   if (!log.good()) return out;
   while (const lcm::LogEvent* e = log.readNextEvent()) {
     const auto* d = static_cast<const uint8_t*>(e->data);
@@ -27,14 +29,16 @@ std::map<std::string, std::vector<uint8_t>> readLog() {
 }
 }  // namespace
 
-TEST(FixtureLog, EveryTypeDecodesToTheSameBytes) {
-  const auto logged = readLog();
-  const auto current = gcslam::fixture::messages();
-  ASSERT_EQ(logged.size(), current.size()) << "one message per type expected";
-  for (const auto& m : current) {
-    auto it = logged.find(m.type);
-    ASSERT_NE(it, logged.end()) << m.type << " missing from the fixture log";
-    EXPECT_EQ(it->second, m.bytes) << m.type << " encodes differently from the released type";
+TEST(FixtureLog, EveryTypeOfEveryReleaseDecodesToTheSameBytes) {
+  for (int release = 1; release <= gcslam::fixture::kLatestRelease; ++release) {
+    const auto logged = readLog(release);
+    const auto current = gcslam::fixture::messagesAddedIn(release);
+    ASSERT_EQ(logged.size(), current.size()) << "release " << release << ": one message per type expected";
+    for (const auto& m : current) {
+      auto it = logged.find(m.type);
+      ASSERT_NE(it, logged.end()) << m.type << " missing from the fixture log of release " << release;
+      EXPECT_EQ(it->second, m.bytes) << m.type << " encodes differently from the released type";
+    }
   }
 }
 
@@ -64,4 +68,13 @@ TEST(FixtureLog, FieldValuesSurvive) {
   const auto& s = logged.at("status_t");
   ASSERT_GT(st.decode(s.data(), 0, static_cast<int>(s.size())), 0);
   EXPECT_EQ(st.message, "one scan dropped");
+  const auto logged2 = readLog(2);
+  ASSERT_TRUE(logged2.count("status2_t"));
+  const auto& s2 = logged2.at("status2_t");
+  ASSERT_TRUE(gcslam::lcmwire::check<gcslam::status2_t>(s2.data(), s2.size()).ok);
+  gcslam::status2_t st2;
+  ASSERT_GT(st2.decode(s2.data(), 0, static_cast<int>(s2.size())), 0);
+  ASSERT_EQ(st2.num_values, 2);
+  EXPECT_EQ(st2.names[0], "tilt_offset_x_rad");
+  EXPECT_DOUBLE_EQ(st2.values[1], 3);
 }

@@ -14,6 +14,7 @@
 #include "gcslam/odometry_t.hpp"
 #include "gcslam/path_t.hpp"
 #include "gcslam/pose_t.hpp"
+#include "gcslam/status2_t.hpp"
 #include "gcslam/status_t.hpp"
 #include "gcslam/wheel_odom_t.hpp"
 
@@ -57,8 +58,9 @@ void exercise(const std::vector<uint8_t>& good) {
 }
 
 std::vector<uint8_t> fixtureOf(const std::string& type) {
-  for (auto& m : fixture::messages())
-    if (m.type == type) return m.bytes;
+  for (int release = 1; release <= fixture::kLatestRelease; ++release)
+    for (auto& m : fixture::messagesAddedIn(release))
+      if (m.type == type) return m.bytes;
   ADD_FAILURE() << "no fixture for " << type;
   return {};
 }
@@ -78,6 +80,7 @@ TEST(LcmWire, LayoutsMatchEveryType) {
   exercise<pose_t>(fixtureOf("pose_t"));
   exercise<octomap_t>(fixtureOf("octomap_t"));
   exercise<status_t>(fixtureOf("status_t"));
+  exercise<status2_t>(fixtureOf("status2_t"));
 }
 
 TEST(LcmWire, ForgedCountIsRejectedBeforeDecode) {

@@ -21,10 +21,10 @@ TEST(Node, DispatchesDropsAndSurvivesHandlerErrors) {
     ++handled;
     if (m.utime == 13) throw std::runtime_error("bad sample");
   });
-  std::vector<gcslam::status_t> statuses;
+  std::vector<gcslam::status2_t> statuses;
   Node listener(lcm, "listener", NodeOptions{"GCSLAM_STATUS", 0});
-  listener.subscribe<gcslam::status_t>("GCSLAM_STATUS",
-                                       [&](const gcslam::status_t& s) { statuses.push_back(s); });
+  listener.subscribe<gcslam::status2_t>("GCSLAM_STATUS",
+                                       [&](const gcslam::status2_t& s) { statuses.push_back(s); });
 
   ImuSample s;
   s.utime = 12;
@@ -56,7 +56,7 @@ TEST(Node, DispatchesDropsAndSurvivesHandlerErrors) {
   EXPECT_EQ(statuses[0].module, "test");
   EXPECT_EQ(statuses[0].drops, 2);
   EXPECT_EQ(statuses[0].errors, 1);
-  EXPECT_EQ(statuses[0].health, gcslam::status_t::HEALTH_WARN);
+  EXPECT_EQ(statuses[0].health, gcslam::status2_t::HEALTH_WARN);
   EXPECT_FALSE(statuses[0].message.empty());
 }
 

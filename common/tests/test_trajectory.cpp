@@ -3,6 +3,8 @@
 #include <filesystem>
 #include <fstream>
 
+#include <unistd.h>
+
 #include "gcslam/common/fs.hpp"
 #include "gcslam/common/se3.hpp"
 #include "gcslam/common/trajectory.hpp"
@@ -65,11 +67,9 @@ TEST(Trajectory, WriteIsAtomic) {
   const auto target = tmp("atomic.tum");
   writeTum(target, sample());
   const std::string before = readFile(target);
-  auto noTempLeft = [&] {
-    for (const auto& e : fs::directory_iterator(fs::temp_directory_path()))
-      if (e.path().filename().string().find("gcslam_atomic.tum.tmp") != std::string::npos) return false;
-    return true;
-  };
+  // The temporary file is the target's name + ".tmp." + this process's id.
+  auto tempOf = [](const fs::path& p) { return fs::path(p.string() + ".tmp." + std::to_string(::getpid())); };
+  auto noTempLeft = [&] { return !fs::exists(tempOf(target)); };
   // While a new version is being written the old one stays whole; a writer that stops before
   // commit() (an exception mid-write) leaves the old one and no temporary file.
   {
@@ -77,6 +77,7 @@ TEST(Trajectory, WriteIsAtomic) {
     f.stream() << "half a line";
     f.stream().flush();
     EXPECT_EQ(readFile(target), before);
+    EXPECT_TRUE(fs::exists(tempOf(target))) << "the new version goes to the temporary file";
   }
   EXPECT_EQ(readFile(target), before);
   EXPECT_TRUE(noTempLeft());
@@ -92,8 +93,7 @@ TEST(Trajectory, WriteIsAtomic) {
     EXPECT_NE(std::string(e.what()).find("atomic_dir.tum"), std::string::npos) << e.what();
   }
   EXPECT_TRUE(fs::is_directory(dir_target / "inside"));
-  for (const auto& e : fs::directory_iterator(fs::temp_directory_path()))
-    EXPECT_EQ(e.path().filename().string().find("gcslam_atomic_dir.tum.tmp"), std::string::npos);
+  EXPECT_FALSE(fs::exists(tempOf(dir_target)));
   // A missing folder is named before anything is written.
   try {
     writeTum(tmp("missing_dir") / "x.tum", sample());

@@ -1,14 +1,20 @@
-// Writes the LCM fixture log: one message of every type (see fixture_messages.hpp).
-// Usage: gcslam-write-fixture-log OUT.lcmlog
+// Writes an LCM fixture log: one message of every type added in a release (see
+// fixture_messages.hpp). Usage: gcslam-write-fixture-log OUT.lcmlog [RELEASE] (default 1).
 #include <lcm/lcm-cpp.hpp>
 
 #include <cstdio>
+#include <cstdlib>
 
 #include "fixture_messages.hpp"
 
 int main(int argc, char** argv) {
-  if (argc != 2) {
-    std::fprintf(stderr, "usage: %s OUT.lcmlog\n", argv[0]);
+  if (argc != 2 && argc != 3) {
+    std::fprintf(stderr, "usage: %s OUT.lcmlog [RELEASE 1..%d]\n", argv[0], gcslam::fixture::kLatestRelease);
+    return 2;
+  }
+  const int release = argc == 3 ? std::atoi(argv[2]) : 1;
+  if (release < 1 || release > gcslam::fixture::kLatestRelease) {
+    std::fprintf(stderr, "release must be 1..%d\n", gcslam::fixture::kLatestRelease);
     return 2;
   }
   lcm::LogFile log(argv[1], "w");
@@ -17,7 +23,7 @@ int main(int argc, char** argv) {
     return 1;
   }
   int64_t n = 0;
-  for (auto& m : gcslam::fixture::messages()) {
+  for (auto& m : gcslam::fixture::messagesAddedIn(release)) {
     lcm::LogEvent e;
     e.eventnum = n;
     e.timestamp = 1000000 + n;  // fixed, so the file is reproducible byte for byte

@@ -50,11 +50,13 @@ TEST(Run, TwiceGivesByteIdenticalOutputs) {
     EXPECT_EQ(readFile(e.path()), readFile(other)) << name;
     ++compared;
   }
-  // config_used.yaml, status.json and the odometry's trajectory in both formats.
-  EXPECT_EQ(compared, 4);
-  for (const char* f : {"trajectory.tum", "trajectory_kitti.txt"})
+  // config_used.yaml, status.json, the graph's keyframe trajectory in both formats and every
+  // corrected pose (odometry, gravity and graph run: kitti.yaml's modules).
+  EXPECT_EQ(compared, 5);
+  for (const char* f : {"trajectory.tum", "trajectory_kitti.txt", "pose.tum"})
     EXPECT_TRUE(fs::exists(dir / "a" / f) && fs::exists(dir / "b" / f)) << f;
-  EXPECT_EQ(readTum(dir / "a/trajectory.tum").size(), 20u);
+  EXPECT_EQ(readTum(dir / "a/pose.tum").size(), 20u);
+  EXPECT_GE(readTum(dir / "a/trajectory.tum").size(), 2u);
   // The measurements are there: one timing row per scan, and resources.
   const std::string timing = readFile(dir / "a/timing.csv");
   EXPECT_EQ(std::count(timing.begin(), timing.end(), '\n'), 21) << timing.substr(0, 200);
@@ -205,18 +207,23 @@ TEST(Sim, RunOnASimulatedInputIsDeterministicAndWritesItsGroundTruth) {
   const fs::path dir = freshDir("sim_run");
   const std::string cfg = std::string(GCSLAM_SOURCE_DIR) + "/configs/sim_demo.yaml";
   for (const char* out : {"a", "b"})
-    runGcslam("run --no-progress --config " + cfg + " --input 'sim:demo?seed=5&duration=4' --out " +
+    runGcslam("run --no-progress --config " + cfg + " --input 'sim:demo?seed=5&duration=10' --out " +
               (dir / out).string());
-  for (const char* f : {"status.json", "gt.tum", "config_used.yaml", "trajectory.tum", "metrics.json"}) {
+  // The whole stack (odometry, gravity, graph with its worker thread) twice, the same outputs.
+  for (const char* f : {"status.json", "gt.tum", "config_used.yaml", "trajectory.tum", "pose.tum", "metrics.json"}) {
     ASSERT_TRUE(fs::exists(dir / "a" / f) && fs::exists(dir / "b" / f)) << f;
     EXPECT_EQ(readFile(dir / "a" / f), readFile(dir / "b" / f)) << f;
   }
-  EXPECT_EQ(readTum(dir / "a/trajectory.tum").size(), 40u);
+  EXPECT_EQ(readTum(dir / "a/pose.tum").size(), 100u);
+  EXPECT_GE(readTum(dir / "a/trajectory.tum").size(), 8u);
   const auto st = nlohmann::json::parse(readFile(dir / "a/status.json"));
-  EXPECT_EQ(st["input"]["scans"], 40);
-  EXPECT_EQ(st["input"]["per_kind"]["imu"], 801);
+  EXPECT_EQ(st["input"]["scans"], 100);
+  EXPECT_EQ(st["input"]["per_kind"]["imu"], 2001);
+  // The simulator's truths are in status.json, beside the graph's estimate of the tilt.
+  EXPECT_TRUE(st["input"]["truth"].contains("tilt_offset_x_rad")) << st["input"].dump();
+  EXPECT_TRUE(st["modules"]["graph"]["values"].contains("tilt_offset_x_rad")) << st["modules"].dump();
   EXPECT_TRUE(st["input"]["rejected"].empty()) << st["input"]["rejected"].dump();
-  EXPECT_EQ(readTum(dir / "a/gt.tum").size(), 40u);
+  EXPECT_EQ(readTum(dir / "a/gt.tum").size(), 100u);
   // A config override reaches the simulator, and a mistyped key is refused.
   runGcslam("run --no-progress --config " + cfg + " --input 'sim:demo?duration=2' --out " +
             (dir / "c").string() + " --set simulator.imu.rate_hz=400");

@@ -16,8 +16,9 @@ Align parseAlign(const std::string& t) {
   if (t == "se3") return Align::SE3;
   if (t == "sim3") return Align::Sim3;
   if (t == "origin") return Align::Origin;
+  if (t == "origin-yaw") return Align::OriginYaw;
   if (t == "none") return Align::None;
-  throw std::invalid_argument("unknown alignment '" + t + "' (se3, sim3, origin, none)");
+  throw std::invalid_argument("unknown alignment '" + t + "' (se3, sim3, origin, origin-yaw, none)");
 }
 
 const char* toString(Align a) {
@@ -25,6 +26,7 @@ const char* toString(Align a) {
     case Align::SE3: return "se3";
     case Align::Sim3: return "sim3";
     case Align::Origin: return "origin";
+    case Align::OriginYaw: return "origin-yaw";
     case Align::None: return "none";
   }
   return "?";
@@ -131,6 +133,16 @@ Sim3 alignment(const Matched& m, Align mode) {
       Sim3 a;
       a.R = T.linear();
       a.t = T.translation();
+      return a;
+    }
+    case Align::OriginYaw: {
+      // Position and yaw of the first pose only: both frames are gravity-aligned (z up), so
+      // only those are arbitrary, and the estimate's own tilt stays in the comparison (the
+      // 4-DoF alignment of visual-inertial odometry; Zhang and Scaramuzza, IROS 2018).
+      auto yaw = [](const Eigen::Isometry3d& T) { return std::atan2(T.linear()(1, 0), T.linear()(0, 0)); };
+      Sim3 a;
+      a.R = Eigen::AngleAxisd(yaw(m.gt.front().T) - yaw(m.est.front().T), Eigen::Vector3d::UnitZ()).toRotationMatrix();
+      a.t = m.gt.front().T.translation() - a.R * m.est.front().T.translation();
       return a;
     }
     case Align::SE3:

@@ -20,6 +20,7 @@ constexpr double kDeg = M_PI / 180;
 constexpr int kDenseBelowKeyframes = 60;   ///< local problems this small: dense Cholesky
 constexpr double kHeadingGateChi2 = 10.83;  ///< 99.9 % of chi-square, 1 DoF
 constexpr double kHeadingDriftRadPerM = 1e-3;  ///< [rad/m] yaw growth since the last fix
+constexpr double kHeadingGateFloorRad = 0.02;   ///< [rad] the estimate's own yaw uncertainty
 constexpr int kEnuMinFixes = 5;
 
 std::string fmt(double v, int precision = 3) {
@@ -84,6 +85,7 @@ Params Params::fromYaml(const config::Section& s) {
       .get("gps_lever_arm", p.gps_lever_arm).get("gps_init_spread_m", p.gps_init_spread_m)
       .get("gps_sigma_floor_m", p.gps_sigma_floor_m).get("gps_gate_chi2", p.gps_gate_chi2)
       .get("gps_drift_per_m", p.gps_drift_per_m).get("gps_huber", p.gps_huber)
+      .get("gps_gate_floor_m", p.gps_gate_floor_m).get("gps_reacquire_after", p.gps_reacquire_after)
       .get("heading_sigma_floor_rad", p.heading_sigma_floor_rad)
       .get("loop_cauchy", p.loop_cauchy).get("loop_gate_chi2", p.loop_gate_chi2)
       .get("loop_drift_per_m", p.loop_drift_per_m).get("loop_drift_rad_per_m", p.loop_drift_rad_per_m)
@@ -101,6 +103,7 @@ Params Params::fromYaml(const config::Section& s) {
       {"tilt_offset_prior_deg", p.tilt_offset_prior_deg}, {"moved_threshold_m", p.moved_threshold_m},
       {"moved_threshold_rad", p.moved_threshold_rad}, {"gps_sigma_floor_m", p.gps_sigma_floor_m},
       {"gps_gate_chi2", p.gps_gate_chi2}, {"gps_huber", p.gps_huber}, {"gps_init_spread_m", p.gps_init_spread_m},
+      {"gps_gate_floor_m", p.gps_gate_floor_m},
       {"heading_sigma_floor_rad", p.heading_sigma_floor_rad}, {"loop_cauchy", p.loop_cauchy},
       {"loop_gate_chi2", p.loop_gate_chi2}, {"loop_retract_chi2", p.loop_retract_chi2}};
   for (const auto& [key, v] : positive)
@@ -326,15 +329,21 @@ void PoseGraph::addGpsFactor(const GpsIn& g, UpdateResult& res, bool gate) {
   const double since = last_gps_keyframe_ < 0 ? 0.0 : pathBetween(last_gps_keyframe_, k);
   Eigen::Matrix3d cov_gate = S.transpose() * S;
   cov_gate = cov_gate.inverse();
-  cov_gate.diagonal().array() += std::pow(p_.gps_drift_per_m * since, 2);
+  cov_gate.diagonal().array() += std::pow(p_.gps_gate_floor_m + p_.gps_drift_per_m * since, 2);
   const double chi2 = d.dot(cov_gate.inverse() * d);
   if (gate && chi2 > p_.gps_gate_chi2) {
-    ++res.gps_rejected;
-    ++counters_.gps_rejected;
-    res.notes.push_back("GPS fix at " + std::to_string(g.utime) + " rejected: " + fmt(d.norm()) +
-                        " m from the estimate (chi2 " + fmt(chi2) + ")");
-    return;
+    if (++gps_gated_in_a_row_ <= p_.gps_reacquire_after) {
+      ++res.gps_rejected;
+      ++counters_.gps_rejected;
+      res.notes.push_back("GPS fix at " + std::to_string(g.utime) + " rejected: " + fmt(d.norm()) +
+                          " m from the estimate (chi2 " + fmt(chi2) + ")");
+      return;
+    }
+    res.notes.push_back("GPS fix at " + std::to_string(g.utime) + " taken ungated after " +
+                        std::to_string(p_.gps_reacquire_after) + " rejected in a row (" + fmt(d.norm()) +
+                        " m from the estimate)");
   }
+  gps_gated_in_a_row_ = 0;
   Factor& f = newFactor(GpsCost::Create(g.p_enu, l, S), gps_loss_.get(), {k}, "gps");
   f.blocks = {{Block::P, k}, {Block::Q, k}, {Block::Enu, -1}};
   ++res.gps_added;
@@ -345,7 +354,7 @@ void PoseGraph::addGpsFactor(const GpsIn& g, UpdateResult& res, bool gate) {
   const Eigen::Quaterniond q_fix = Eigen::Quaterniond(T.linear() * g.T_keyframe_fix.linear());
   const double yaw_pred = enu_block_[0] + yawOf(q_fix);
   const double dyaw = angleDifference(yaw_pred, *g.heading_enu_rad);
-  const double gate_sigma = std::hypot(sigma, kHeadingDriftRadPerM * since);
+  const double gate_sigma = std::hypot(sigma, kHeadingGateFloorRad + kHeadingDriftRadPerM * since);
   if (gate && dyaw * dyaw > kHeadingGateChi2 * gate_sigma * gate_sigma) {
     res.notes.push_back("GPS heading at " + std::to_string(g.utime) + " rejected: " + fmt(dyaw / kDeg) +
                         " deg from the estimate");
@@ -409,7 +418,7 @@ bool PoseGraph::initialiseEnu(UpdateResult& res) {
   enu_block_[0] = psi;
   for (int i = 0; i < 3; ++i) enu_block_[1 + i] = t[i];
   enu_ready_ = true;
-  res.notes.push_back("map-to-ENU alignment from " + std::to_string(pending_gps_.size()) + " fixes over " +
+  res.info.push_back("map-to-ENU alignment from " + std::to_string(pending_gps_.size()) + " fixes over " +
                       fmt(spread) + " m: yaw " + fmt(psi / kDeg) + " deg");
   const std::vector<GpsIn> pending = std::move(pending_gps_);
   pending_gps_.clear();
@@ -704,6 +713,24 @@ UpdateResult PoseGraph::finish() {
     solveAll(res, p_.global_iterations);
     global_wanted_ = false;
   }
+  return res;
+}
+
+UpdateResult PoseGraph::solveFromOdometry(int iterations) {
+  UpdateResult res;
+  ScopedTimer timer(&res.ms);
+  if (job_) {
+    job_->done.wait();
+    job_.reset();
+  }
+  for (size_t k = 1; k < keyframes_.size(); ++k) {
+    const Keyframe& prev = keyframes_[k - 1];
+    const Eigen::Isometry3d T_rel = prev.T_odom_body.inverse() * keyframes_[k].T_odom_body;
+    fromIsometry(toIsometry(prev.p, prev.q) * T_rel, keyframes_[k].p, keyframes_[k].q);
+  }
+  tilt_block_[0] = tilt_block_[1] = 0;
+  res.keyframes = static_cast<int>(keyframes_.size());
+  solveAll(res, iterations);
   return res;
 }
 

@@ -89,6 +89,11 @@ Command addRun(CLI::App& app) {
   cmd->add_flag("!--no-progress", a->run.progress, "no progress output");
   cmd->add_option("--gt", a->run.gt, "ground truth (TUM or KITTI): writes metrics.json and plots")
       ->check(CLI::ExistingFile);
+  cmd->add_option("--record", a->run.record,
+                  "record every message of the run (inputs and modules' outputs) into this LCM log");
+  cmd->add_option("--record-channels", a->run.record_channels,
+                  "the channels --record keeps, as a regex (e.g. 'GCSLAM_(IMU|GPS|ODOMETRY|KEYFRAME)')")
+      ->capture_default_str();
   return {cmd, [a] {
             a->run.modules_given = a->modules.given();
             a->run.modules = a->modules.names();
@@ -98,12 +103,15 @@ Command addRun(CLI::App& app) {
             std::printf("results in %s: config_used.yaml, status.json, timing.csv, resources.json",
                         a->run.out_dir.c_str());
             if (s.gt_written) std::printf(", gt.tum");
+            if (s.pose_file_written) std::printf(", pose.tum");
             if (s.metrics_written) std::printf(", metrics.json");
             std::printf(", plots/");
             if (!s.trajectory_source.empty())
               std::printf(", trajectory.tum and trajectory_kitti.txt (%lld poses from %s)",
                           static_cast<long long>(s.trajectory_poses), s.trajectory_source.c_str());
             std::printf("\n");
+            if (s.recorded >= 0)
+              std::printf("recorded %lld messages into %s\n", static_cast<long long>(s.recorded), a->run.record.c_str());
             return 0;
           }};
 }
@@ -162,7 +170,7 @@ Command addEval(CLI::App& app) {
   auto* cmd = app.add_subcommand("eval", "compare a trajectory with ground truth");
   cmd->add_option("--gt", a->gt, "ground truth, TUM or KITTI")->required()->check(CLI::ExistingFile);
   cmd->add_option("--est", a->est, "estimate, TUM or KITTI")->required()->check(CLI::ExistingFile);
-  cmd->add_option("--align", a->align, "se3 (default), sim3, origin or none")->capture_default_str();
+  cmd->add_option("--align", a->align, "se3 (default), sim3, origin (the first pose), origin-yaw (its position and yaw) or none")->capture_default_str();
   cmd->add_option("--segments", a->segments, "KITTI segment lengths in m, e.g. 50,100 (default 100,...,800)");
   cmd->add_option("--max-dt", a->options.max_dt_s, "TUM association tolerance [s]")->capture_default_str();
   cmd->add_option("--rpe-delta", a->options.rpe.delta, "RPE pair spacing")->capture_default_str();

@@ -28,10 +28,11 @@ std::vector<uint8_t> encodeMsg(const Msg& m) {
 /// Replays the input channels of an LCM log in log order (other channels are skipped).
 class LcmLogInput : public InputStream {
  public:
-  LcmLogInput(const fs::path& path, const Channels& ch)
+  LcmLogInput(const fs::path& path, const Channels& ch, const std::map<std::string, std::string>& also)
       : path_(path), log_(path.string(), "r"), size_(fs::file_size(path)) {
     if (!log_.good()) throw std::runtime_error("cannot open LCM log " + path.string());
     kinds_ = {{ch.lidar, "lidar"}, {ch.imu, "imu"}, {ch.wheel, "wheel"}, {ch.gps, "gps"}};
+    kinds_.insert(also.begin(), also.end());
     scan_channel_ = ch.lidar;
   }
   std::optional<Encoded> next() override {
@@ -98,7 +99,8 @@ bool isLcmLog(const fs::path& path) {
   return b[0] == 0xED && b[1] == 0xA1 && b[2] == 0xDA && b[3] == 0x01;
 }
 
-std::unique_ptr<InputStream> openInput(const std::string& spec, const StackConfig& stack) {
+std::unique_ptr<InputStream> openInput(const std::string& spec, const StackConfig& stack,
+                                       const std::map<std::string, std::string>& also_from_logs) {
   const Channels& channels = stack.channels;
   const int64_t gap = secondsToUtime(stack.runtime.max_input_gap_s);
   std::string scenario;
@@ -116,7 +118,7 @@ std::unique_ptr<InputStream> openInput(const std::string& spec, const StackConfi
                              "a KITTI raw drive folder or sim:<scenario>)");
   if (fs::is_directory(p))
     return std::make_unique<EventInput>(std::make_unique<io::KittiSource>(p), channels, gap);
-  if (isLcmLog(p)) return std::make_unique<LcmLogInput>(p, channels);
+  if (isLcmLog(p)) return std::make_unique<LcmLogInput>(p, channels, also_from_logs);
   return std::make_unique<EventInput>(std::make_unique<io::RawlogReader>(p), channels, gap);
 }
 

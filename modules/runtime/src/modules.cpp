@@ -1,5 +1,6 @@
 #include "gcslam/runtime/modules.hpp"
 
+#include "gcslam/graph/node.hpp"
 #include "gcslam/gravity/node.hpp"
 #include "gcslam/odometry/node.hpp"
 
@@ -8,8 +9,9 @@ namespace gcslam::runtime {
 const std::vector<ModuleInfo>& availableModules() {
   // In pipeline order; scancontext, gravity and graph join as they land.
   static const std::vector<ModuleInfo> modules = {
-      {"odometry", &odometry::makeNode},
-      {"gravity", &gravity::makeNode},
+      {"odometry", &odometry::makeNode, [](const Channels& c) { return std::vector{c.odometry, c.keyframe}; }},
+      {"gravity", &gravity::makeNode, [](const Channels& c) { return std::vector{c.gravity}; }},
+      {"graph", &graph::makeNode, [](const Channels& c) { return std::vector{c.path, c.pose}; }},
   };
   return modules;
 }

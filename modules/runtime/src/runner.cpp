@@ -2,8 +2,10 @@
 
 #include <nlohmann/json.hpp>
 
+#include <cmath>
 #include <cstdio>
 #include <map>
+#include <optional>
 #include <sstream>
 
 #include "gcslam/common/fs.hpp"
@@ -42,7 +44,7 @@ class Recorder : public Node {
                                                                m.q_wxyz[i].data())});
       path_ = std::move(p);
     });
-    subscribe<gcslam::status_t>(ch.status, [this](const gcslam::status_t& m) {
+    subscribe<gcslam::status2_t>(ch.status, [this](const gcslam::status2_t& m) {
       if (m.module != "runner") status_[m.module] = m;
     });
   }
@@ -53,11 +55,13 @@ class Recorder : public Node {
     if (!odometry_.empty()) return {"odometry", &odometry_};
     return {"", nullptr};
   }
-  const std::map<std::string, gcslam::status_t>& statuses() const { return status_; }
+  const std::map<std::string, gcslam::status2_t>& statuses() const { return status_; }
+  /// Every corrected pose (GCSLAM_POSE), at the odometry's rate.
+  const std::vector<StampedPose>& poses() const { return poses_; }
 
  private:
   std::vector<StampedPose> odometry_, poses_, path_;
-  std::map<std::string, gcslam::status_t> status_;
+  std::map<std::string, gcslam::status2_t> status_;
 };
 
 void drain(lcm::LCM& lcm) {
@@ -117,6 +121,46 @@ class TimingTable {
   double row_input_ms_ = 0;
 };
 
+/// Every message of the run into an LCM log (`--record`), stamped with the input time of the
+/// message that caused it (so the log replays at the data's pace and is the same for the same
+/// run); written to a temporary file and renamed when the run ends, like every output.
+class LogRecorder {
+ public:
+  LogRecorder(lcm::LCM& lcm, const fs::path& path, const std::string& channels) : lcm_(lcm), file_(path) {
+    log_.emplace(file_.tempPath().string(), "w");
+    if (!log_->good()) throw std::runtime_error("cannot write the LCM log " + path.string());
+    subscription_ = lcm.subscribeFunction(channels, &LogRecorder::onMessage, this);
+  }
+  ~LogRecorder() {
+    if (subscription_) lcm_.unsubscribe(subscription_);
+  }
+  void setTime(int64_t utime) { utime_ = utime; }
+  /// Closes and renames the log; returns the messages recorded.
+  int64_t close() {
+    lcm_.unsubscribe(subscription_);
+    subscription_ = nullptr;
+    log_.reset();
+    file_.commit();
+    return events_;
+  }
+
+ private:
+  static void onMessage(const lcm::ReceiveBuffer* rbuf, const std::string& channel, LogRecorder* self) {
+    lcm::LogEvent e;
+    e.eventnum = self->events_++;
+    e.timestamp = self->utime_;
+    e.channel = channel;
+    e.datalen = static_cast<int32_t>(rbuf->data_size);
+    e.data = rbuf->data;
+    if (self->log_->writeEvent(&e) != 0) throw std::runtime_error("writing the LCM log failed");
+  }
+  lcm::LCM& lcm_;
+  AtomicFile file_;
+  std::optional<lcm::LogFile> log_;
+  lcm::Subscription* subscription_ = nullptr;
+  int64_t events_ = 0, utime_ = 0;
+};
+
 /// Everything a run sets up before the first input message.
 struct Stack {
   StackConfig config;
@@ -135,14 +179,25 @@ void setUp(const RunOptions& o, Stack& s) {
   if (!o.gt.empty()) eval::detectFormat(o.gt);  // a bad ground truth fails before the run
   if (!s.lcm.good()) throw std::runtime_error("cannot create the in-process memq:// LCM");
   // Status only on demand (period 0): wall-clock reports would make runs differ.
-  const NodeOptions node_options{s.config.channels.status, 0};
+  const NodeOptions node_options{s.config.channels.status, 0, true};
   for (const auto& m : s.modules) s.nodes.push_back(findModule(m).create(s.lcm, s.config, node_options));
+}
+
+/// Channels an LCM log input also replays: those of the modules that are not running (a
+/// recorded front-end feeding a back-end run).
+std::map<std::string, std::string> replayedOutputs(const Stack& s) {
+  std::map<std::string, std::string> out;
+  for (const auto& m : availableModules()) {
+    if (std::find(s.modules.begin(), s.modules.end(), m.name) != s.modules.end()) continue;
+    for (const auto& ch : m.publishes(s.config.channels)) out[ch] = m.name + ":" + ch;
+  }
+  return out;
 }
 
 /// Publishes every input message, draining the queue after each (deterministic), then lets
 /// every node finish and report its status.
 void feedInput(InputStream& input, Stack& s, const RunOptions& o, TimingTable& timing,
-               eval::ResourceMonitor& resources, RunSummary& summary) {
+               eval::ResourceMonitor& resources, RunSummary& summary, LogRecorder* log) {
   Progress progress("gcslam run", input.totalScans());
   while (true) {
     double input_ms = 0;
@@ -158,6 +213,7 @@ void feedInput(InputStream& input, Stack& s, const RunOptions& o, TimingTable& t
       resources.sample();
     }
     timing.addInput(input_ms);
+    if (log) log->setTime(msg->utime);
     s.lcm.publish(msg->channel, msg->bytes.data(), static_cast<unsigned>(msg->bytes.size()));
     drain(s.lcm);
     ++summary.messages_in;
@@ -181,6 +237,7 @@ nlohmann::ordered_json statusJson(const InputStream& input, const std::vector<st
   st["input"]["per_kind"] = input.counts();
   st["input"]["rejected"] = input.rejected();
   st["input"]["timestamps"] = input.timing();
+  if (const auto truth = input.truth(); !truth.empty()) st["input"]["truth"] = truth;
   st["modules"] = nlohmann::ordered_json::object();
   for (const auto& name : modules) {
     auto it = recorder.statuses().find(name);
@@ -189,6 +246,11 @@ nlohmann::ordered_json statusJson(const InputStream& input, const std::vector<st
     st["modules"][name] = {{"messages_in", s.messages_in}, {"messages_out", s.messages_out},
                            {"drops", s.drops},             {"errors", s.errors},
                            {"health", s.health},           {"last_message", s.message}};
+    // The module's own figures (JSON has no NaN: a figure not known yet is null).
+    for (int i = 0; i < s.num_values; ++i) {
+      if (std::isfinite(s.values[i])) st["modules"][name]["values"][s.names[i]] = s.values[i];
+      else st["modules"][name]["values"][s.names[i]] = nullptr;
+    }
   }
   st["trajectory"] = {{"source", summary.trajectory_source}, {"poses", summary.trajectory_poses}};
   return st;
@@ -214,7 +276,14 @@ void writeEvaluation(const RunOptions& o, const InputStream& input,
     if (!o.gt.empty()) GCSLAM_WARN("run", "--gt given but no trajectory was produced: no metrics.json");
     return;
   }
-  const auto e = eval::evaluate(gt, *traj, gt_by_index, {});
+  // A run too short to evaluate keeps its other outputs: the reason is a warning.
+  eval::Evaluation e;
+  try {
+    e = eval::evaluate(gt, *traj, gt_by_index, {});
+  } catch (const std::exception& ex) {
+    GCSLAM_WARN("run", "no metrics.json: " << ex.what());
+    return;
+  }
   writeFileAtomic(o.out_dir / "metrics.json", eval::toJson(e).dump(2) + "\n");
   summary.metrics_written = true;
   for (const auto& w : e.warnings) GCSLAM_WARN("eval", w);
@@ -235,6 +304,10 @@ void writeOutputs(const RunOptions& o, const Stack& s, const InputStream& input,
     writeTum(o.out_dir / "trajectory.tum", *traj);
     writeKitti(o.out_dir / "trajectory_kitti.txt", *traj);
     summary.trajectory_poses = static_cast<int64_t>(traj->size());
+    if (source == "path" && !recorder.poses().empty()) {
+      writeTum(o.out_dir / "pose.tum", recorder.poses());
+      summary.pose_file_written = true;
+    }
   } else {
     const Channels& ch = s.config.channels;
     GCSLAM_WARN("run", "no module published poses (" << ch.path << ", " << ch.pose << " or "
@@ -259,7 +332,9 @@ RunSummary runOffline(const RunOptions& o) {
   Stack stack;
   setUp(o, stack);
   Recorder recorder(stack.lcm, stack.config.channels);
-  auto input = openInput(o.input, stack.config);
+  auto input = openInput(o.input, stack.config, replayedOutputs(stack));
+  std::unique_ptr<LogRecorder> log;
+  if (!o.record.empty()) log = std::make_unique<LogRecorder>(stack.lcm, o.record, o.record_channels);
   const std::string names = stack.modules.empty() ? std::string("none") : [&] {
     std::string s;
     for (const auto& m : stack.modules) s += (s.empty() ? "" : ",") + m;
@@ -271,7 +346,8 @@ RunSummary runOffline(const RunOptions& o) {
   RunSummary summary;
   eval::ResourceMonitor resources;
   TimingTable timing(stack.modules, stack.nodes);
-  feedInput(*input, stack, o, timing, resources, summary);
+  feedInput(*input, stack, o, timing, resources, summary, log.get());
+  if (log) summary.recorded = log->close();
   writeOutputs(o, stack, *input, recorder, timing.finish(), resources.finish(), summary);
   return summary;
 }

@@ -149,6 +149,8 @@ ImuSim::ImuSim(const ImuParams& p, uint32_t seed) : p_(p), rng_(seed ^ 0x1a1au) 
   ba_ = p.accel_turn_on_bias * Eigen::Vector3d(n(rng_), n(rng_), n(rng_));
   sg_ = p.gyro_scale_error * Eigen::Vector3d(n(rng_), n(rng_), n(rng_));
   sa_ = p.accel_scale_error * Eigen::Vector3d(n(rng_), n(rng_), n(rng_));
+  bg0_ = bg_;
+  ba0_ = ba_;
 }
 
 ImuSample ImuSim::ideal(const SplineTrajectory& traj, double t, double gravity) {

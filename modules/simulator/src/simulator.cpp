@@ -4,6 +4,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "gcslam/common/so3.hpp"
 #include "gcslam/common/time.hpp"
 #include "gcslam/common/trajectory.hpp"
 
@@ -270,6 +271,24 @@ std::vector<StampedPose> Simulator::groundTruthAtImuRate() const {
     v.push_back({p_.start_utime + secondsToUtime(t), traj_.pose(t)});
   }
   return v;
+}
+
+std::map<std::string, double> Simulator::truth() const {
+  const Eigen::Vector3d b = imu_.accelTurnOnBias(), bg = imu_.gyroTurnOnBias();
+  const Eigen::Matrix3d dR = lidar_.trueExtrinsic().linear() * lidar_.nominalExtrinsic().linear().transpose();
+  const Eigen::Vector3d theta = logSO3(dR);
+  const double g = p_.imu.gravity;
+  return {{"accel_bias_x_mps2", b.x()},
+          {"accel_bias_y_mps2", b.y()},
+          {"accel_bias_z_mps2", b.z()},
+          {"gyro_bias_x_radps", bg.x()},
+          {"gyro_bias_y_radps", bg.y()},
+          {"gyro_bias_z_radps", bg.z()},
+          {"extrinsic_rot_error_x_rad", theta.x()},
+          {"extrinsic_rot_error_y_rad", theta.y()},
+          {"extrinsic_rot_error_z_rad", theta.z()},
+          {"tilt_offset_x_rad", b.y() / g - theta.x()},
+          {"tilt_offset_y_rad", -b.x() / g - theta.y()}};
 }
 
 std::filesystem::path imuRateGroundTruthPath(const std::filesystem::path& gt_tum) {

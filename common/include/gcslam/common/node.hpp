@@ -12,13 +12,16 @@
 
 #include "gcslam/common/lcm_wire.hpp"
 #include "gcslam/common/log.hpp"
-#include "gcslam/status_t.hpp"
+#include "gcslam/status2_t.hpp"
 
 namespace gcslam {
 
 struct NodeOptions {
   std::string status_channel = "GCSLAM_STATUS";
   double status_period_s = 1.0;  ///< [s] wall-clock period of status reports; <= 0 disables
+  /// The outputs may not depend on timing (gcslam run): work a node does on a thread of its
+  /// own is waited for at fixed points of the input instead of when it happens to finish.
+  bool deterministic = false;
 };
 
 /// Per-message processing time statistics (all samples kept: a run has at most millions).
@@ -56,7 +59,9 @@ class Node {
   /// Records a warning (throttled) that becomes the status message.
   void warn(const std::string& text);
 
-  gcslam::status_t status() const;
+  gcslam::status2_t status() const;
+  /// The module's own figures for its status (names carry their unit: `_rad`, `_m`, ...).
+  virtual std::vector<std::pair<std::string, double>> statusValues() const { return {}; }
   void publishStatus();
   /// End of input (offline runs): process what is still waiting. Default: nothing waits.
   virtual void finish() {}
@@ -92,7 +97,7 @@ class Node {
   LatencyStats latency_;
   double busy_ms_ = 0;
   std::string last_message_;
-  int8_t health_ = gcslam::status_t::HEALTH_OK;
+  int8_t health_ = gcslam::status2_t::HEALTH_OK;
   log::Throttle warn_throttle_{5.0};
   std::chrono::steady_clock::time_point last_status_{};
 };

@@ -9,8 +9,10 @@
 
 namespace gcslam::eval {
 
-enum class Align { SE3, Sim3, Origin, None };
-Align parseAlign(const std::string& text);  ///< se3, sim3, origin, none
+/// SE3, Sim3: Umeyama on the positions; Origin: the whole first pose (evo's --align_origin);
+/// OriginYaw: the first pose's position and yaw (gravity-aligned frames); None.
+enum class Align { SE3, Sim3, Origin, OriginYaw, None };
+Align parseAlign(const std::string& text);  ///< se3, sim3, origin, origin-yaw, none
 const char* toString(Align a);
 
 /// Statistics of a sample, as evo prints them (std is the population standard deviation).

@@ -62,6 +62,10 @@ struct Params {
   double gps_sigma_floor_m = 0.01;      ///< [m] no fix is more certain than this per axis
   double gps_gate_chi2 = 16.27;         ///< 99.9 % of chi-square, 3 DoF, against the estimate
   double gps_drift_per_m = 0.01;        ///< [m/m] estimate's growth since the last accepted fix
+  double gps_gate_floor_m = 0.2;        ///< [m] the estimate's own uncertainty, at the least
+  /// After this many fixes in a row fail the gate the estimate is the suspect (a long outage):
+  /// the next one is taken ungated (its Huber loss still bounds it).
+  int gps_reacquire_after = 10;
   double gps_huber = 3.0;               ///< Huber loss scale of a whitened fix residual (quadratic to 3 sigma)
   double heading_sigma_floor_rad = 0.005;  ///< [rad]
   // Loops.
@@ -132,7 +136,8 @@ struct UpdateResult {
   double ms = 0;                ///< [ms] wall time of the update
   // Gating, this update.
   int gps_added = 0, gps_rejected = 0, loops_added = 0, loops_rejected = 0, loops_retracted = 0;
-  std::vector<std::string> notes;  ///< why factors were rejected or retracted
+  std::vector<std::string> notes;  ///< why factors were rejected or retracted (warnings)
+  std::vector<std::string> info;   ///< what else happened (the GPS alignment)
 };
 
 /// The tilt offset's estimate: d = (dx, dy) [rad] of R_off = Exp(dx, dy, 0), and 1-sigma.
@@ -159,6 +164,10 @@ class PoseGraph {
   UpdateResult update(const NewFactors& factors, const NewValues& values, const UpdateOptions& options = {});
   /// Waits for a running global solve, then solves the whole graph once more (end of input).
   UpdateResult finish();
+  /// The same factors solved at once from the odometry's initial guess (every keyframe chained
+  /// from the first by its odometry, the tilt offset at 0): the batch optimum of this graph,
+  /// for comparing the incremental result with (benchmarks, tests).
+  UpdateResult solveFromOdometry(int iterations);
 
   size_t size() const { return keyframes_.size(); }
   /// T_map_body of every keyframe, in id order.
@@ -218,6 +227,7 @@ class PoseGraph {
   std::vector<GravityIn> unmatched_gravity_;  ///< waiting for their keyframe
   std::vector<GpsIn> pending_gps_;            ///< before the ENU alignment
   int64_t last_gps_keyframe_ = -1;            ///< index of the keyframe of the last accepted fix
+  int gps_gated_in_a_row_ = 0;
   std::vector<int> moved_;                    ///< keyframes the last update moved
   std::unique_ptr<GlobalJob> job_;
   int since_global_ = 0;

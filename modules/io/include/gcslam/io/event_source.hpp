@@ -1,6 +1,7 @@
 #pragma once
 // A stream of sensor events in timestamp order: rawlogs, datasets, bags and the simulator all
 // look like this to the runner and the player.
+#include <map>
 #include <optional>
 #include <string>
 #include <vector>
@@ -24,6 +25,9 @@ class EventSource {
   /// The ground truth (T_world_body) of this input, if it has one: the simulator's, or a
   /// dataset's reference trajectory (KITTI: the OXTS).
   virtual std::optional<std::vector<StampedPose>> groundTruth() const { return std::nullopt; }
+  /// Other truths of the input, by name with the unit as the suffix (the simulator's sensor
+  /// errors), for comparing with what the stack estimates; empty if none.
+  virtual std::map<std::string, double> truth() const { return {}; }
 };
 
 }  // namespace gcslam::io

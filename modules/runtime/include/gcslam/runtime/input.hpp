@@ -45,6 +45,8 @@ class InputStream {
   virtual std::map<std::string, std::map<std::string, int64_t>> timing() const { return {}; }
   /// The input's own ground truth or reference trajectory, if it has one.
   virtual std::optional<std::vector<StampedPose>> groundTruth() const { return std::nullopt; }
+  /// The input's other truths (io::EventSource::truth), empty if none.
+  virtual std::map<std::string, double> truth() const { return {}; }
 };
 
 /// True if the file starts with the LCM log sync word.
@@ -52,8 +54,11 @@ bool isLcmLog(const std::filesystem::path& path);
 
 /// Opens `sim:NAME[?seed=N&duration=S]` (the simulator, with the config's `simulator`
 /// section), a KITTI drive directory, an LCM log or a rawlog (by content, not by name), for the
-/// stack's channels. Throws std::runtime_error naming the input when it is none of these.
-std::unique_ptr<InputStream> openInput(const std::string& spec, const StackConfig& stack);
+/// stack's channels. An LCM log replays the input channels and those of `also_from_logs`
+/// (channel -> kind: a recorded front-end's outputs for a back-end run without it). Throws
+/// std::runtime_error naming the input when it is none of these.
+std::unique_ptr<InputStream> openInput(const std::string& spec, const StackConfig& stack,
+                                       const std::map<std::string, std::string>& also_from_logs = {});
 
 /// Validates and encodes the events of any EventSource.
 class EventInput : public InputStream {
@@ -67,6 +72,7 @@ class EventInput : public InputStream {
   std::map<std::string, int64_t> counts() const override { return counts_; }
   std::map<std::string, std::map<std::string, int64_t>> timing() const override;
   std::optional<std::vector<StampedPose>> groundTruth() const override { return src_->groundTruth(); }
+  std::map<std::string, double> truth() const override { return src_->truth(); }
   /// Encodes one event (exposed for the benchmarks).
   static Encoded encode(const SensorEvent& e, const Channels& channels);
 

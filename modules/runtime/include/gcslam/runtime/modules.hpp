@@ -2,6 +2,7 @@
 // The modules `gcslam run` can carry in one process, by name. A module lands here when it
 // exists: its node factory (the same one its own executable's main uses) under the name of its
 // config section.
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -12,6 +13,9 @@ namespace gcslam::runtime {
 struct ModuleInfo {
   std::string name;     ///< config section and `gcslam-<name>` executable
   NodeFactory create;
+  /// The channels it publishes (besides its status): an LCM log replays these when the module
+  /// does not run, so that a recorded front-end feeds a back-end run.
+  std::function<std::vector<std::string>(const Channels&)> publishes;
 };
 
 /// Every module built into this version, in pipeline order (the same names as stackModules()).

@@ -16,6 +16,8 @@ struct RunOptions {
   bool modules_given = false;            ///< true if --modules was passed (even empty)
   bool progress = true;
   std::filesystem::path gt;              ///< ground truth (TUM or KITTI): metrics.json + plots
+  std::filesystem::path record;          ///< every message of the run into this LCM log
+  std::string record_channels = ".*";    ///< which channels (LCM's regex)
 };
 
 struct RunSummary {
@@ -25,6 +27,8 @@ struct RunSummary {
   std::string trajectory_source;  ///< "path", "pose", "odometry" or "" (none)
   bool metrics_written = false;
   bool gt_written = false;  ///< gt.tum: the input's own ground truth
+  bool pose_file_written = false;  ///< pose.tum: every corrected pose, beside the keyframe path
+  int64_t recorded = -1;           ///< messages written to --record's log (-1: none asked)
 };
 
 /// Throws config::ConfigError or std::runtime_error with a message for the user. Writes every

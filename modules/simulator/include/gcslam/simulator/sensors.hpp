@@ -103,11 +103,15 @@ class ImuSim {
   ImuSample sample(const SplineTrajectory& traj, double t, int64_t utime_origin);
   /// The noise-free, bias-free sample (for tests and as the truth).
   static ImuSample ideal(const SplineTrajectory& traj, double t, double gravity);
+  /// [m/s^2] the accelerometer's turn-on bias (before its random walk), body frame.
+  const Eigen::Vector3d& accelTurnOnBias() const { return ba0_; }
+  /// [rad/s] the gyro's turn-on bias.
+  const Eigen::Vector3d& gyroTurnOnBias() const { return bg0_; }
 
  private:
   ImuParams p_;
   std::mt19937 rng_;
-  Eigen::Vector3d bg_, ba_, sg_, sa_;
+  Eigen::Vector3d bg_, ba_, sg_, sa_, bg0_, ba0_;
 };
 
 class WheelSim {

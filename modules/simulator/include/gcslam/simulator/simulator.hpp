@@ -44,6 +44,12 @@ class Simulator : public io::EventSource {
   int64_t totalScans() const override { return total_scans_; }
   std::string describe() const override;
   std::optional<std::vector<StampedPose>> groundTruth() const override;
+  /// The sensor errors the stack may estimate: the accelerometer's and gyro's turn-on biases,
+  /// the LiDAR-IMU extrinsic rotation error (rotation vector of R_true_bl R_nominal_bl^T, body
+  /// frame), and the tilt offset they make in the measured up as the graph models it,
+  /// d = (b_y / g - theta_x, -b_x / g - theta_y) for a level body (modules/graph/README.md).
+  std::map<std::string, double> truth() const override;
+  const ImuSim& imu() const { return imu_; }
 
   /// Body poses at every scan's sweep start (what trajectories are compared against).
   std::vector<StampedPose> groundTruthAtScans() const { return *groundTruth(); }

@@ -1,0 +1,246 @@
+// The pose graph's update time per keyframe, incremental against batch. Usage:
+//   bench_graph [--keyframes N] [--mode incremental|batch] [--json FILE]
+//       a synthetic route (modules/graph/tests/synthetic_route.hpp): a keyframe per metre on
+//       hills, turning so that it comes back on itself, with odometry, gravity, a GPS fix every
+//       10 keyframes and loop closures where it revisits;
+//   bench_graph --g2o FILE [--mode incremental|batch] [--json FILE]
+//       a g2o 3D pose graph (VERTEX_SE3:QUAT, EDGE_SE3:QUAT), its poses and edges added in id
+//       order as a robot would: the edge to the previous pose as odometry, the others as loops
+//       (quadratic loss, no gate: the file's own problem). Reports chi2, the sum of the squared
+//       whitened between residuals of every edge at the end, and the same for one standard
+//       Ceres solve of the whole file from its initial poses (as Ceres' pose_graph_3d does).
+// --json writes {"keyframes", "median_ms", "p99_ms", "max_ms", ...} (with --g2o also "chi2",
+// "reference_chi2", "total_s").
+#include <ceres/ceres.h>
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <string>
+
+#include "gcslam/common/fs.hpp"
+#include "gcslam/graph/factors.hpp"
+#include "gcslam/graph/g2o.hpp"
+#include "gcslam/graph/graph.hpp"
+#include "synthetic_route.hpp"
+
+using namespace gcslam;
+using namespace gcslam::graph;
+
+namespace {
+
+struct Args {
+  int keyframes = 5000;
+  std::string mode = "incremental", json, g2o;
+};
+
+Args parseArgs(int argc, char** argv) {
+  Args a;
+  for (int i = 1; i < argc; ++i) {
+    auto value = [&](const char* flag) -> std::string {
+      if (i + 1 >= argc) throw std::invalid_argument(std::string(flag) + " needs a value");
+      return argv[++i];
+    };
+    if (!std::strcmp(argv[i], "--keyframes")) a.keyframes = std::stoi(value("--keyframes"));
+    else if (!std::strcmp(argv[i], "--mode")) a.mode = value("--mode");
+    else if (!std::strcmp(argv[i], "--json")) a.json = value("--json");
+    else if (!std::strcmp(argv[i], "--g2o")) a.g2o = value("--g2o");
+    else throw std::invalid_argument(std::string("unknown argument ") + argv[i]);
+  }
+  if (a.mode != "incremental" && a.mode != "batch") throw std::invalid_argument("--mode must be incremental or batch");
+  if (a.keyframes < 10) throw std::invalid_argument("--keyframes must be at least 10");
+  return a;
+}
+
+double pct(std::vector<double> v, double p) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  return v[std::min(v.size() - 1, static_cast<size_t>(p / 100 * v.size()))];
+}
+
+double seconds(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+/// chi2 of every edge of the file at the given poses (ids -> index of `poses`).
+double chi2Of(const G2oGraph& g, const std::map<int64_t, Eigen::Isometry3d>& poses) {
+  double sum = 0;
+  for (const auto& e : g.edges) {
+    const Eigen::Matrix<double, 6, 6> S = Eigen::LLT<Eigen::Matrix<double, 6, 6>>(e.information).matrixU();
+    BetweenCost cost(e.T_from_to, S);
+    const Eigen::Isometry3d& A = poses.at(e.from);
+    const Eigen::Isometry3d& B = poses.at(e.to);
+    const Eigen::Quaterniond qa(A.linear()), qb(B.linear());
+    const double pa[3] = {A.translation().x(), A.translation().y(), A.translation().z()};
+    const double pb[3] = {B.translation().x(), B.translation().y(), B.translation().z()};
+    const double qa4[4] = {qa.x(), qa.y(), qa.z(), qa.w()}, qb4[4] = {qb.x(), qb.y(), qb.z(), qb.w()};
+    double r[6];
+    cost(pa, qa4, pb, qb4, r);
+    sum += Eigen::Map<Eigen::Matrix<double, 6, 1>>(r).squaredNorm();
+  }
+  return sum;
+}
+
+/// One standard solve of the whole file (Ceres' pose_graph_3d): the file's poses as the start,
+/// the first one held, sparse Cholesky, up to 200 iterations.
+std::map<int64_t, Eigen::Isometry3d> referenceSolve(const G2oGraph& g) {
+  std::map<int64_t, std::array<double, 7>> x;
+  for (const auto& v : g.vertices) {
+    const Eigen::Quaterniond q(v.T.linear());
+    x[v.id] = {v.T.translation().x(), v.T.translation().y(), v.T.translation().z(), q.x(), q.y(), q.z(), q.w()};
+  }
+  ceres::Problem problem;
+  ceres::Manifold* qm = new ceres::EigenQuaternionManifold();
+  for (const auto& e : g.edges) {
+    const Eigen::Matrix<double, 6, 6> S = Eigen::LLT<Eigen::Matrix<double, 6, 6>>(e.information).matrixU();
+    auto& a = x.at(e.from);
+    auto& b = x.at(e.to);
+    problem.AddResidualBlock(BetweenCost::Create(e.T_from_to, S), nullptr, a.data(), a.data() + 3, b.data(), b.data() + 3);
+  }
+  for (auto& [id, v] : x) problem.SetManifold(v.data() + 3, qm);
+  problem.SetParameterBlockConstant(x.begin()->second.data());
+  problem.SetParameterBlockConstant(x.begin()->second.data() + 3);
+  ceres::Solver::Options so;
+  so.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
+  so.max_num_iterations = 200;
+  so.logging_type = ceres::SILENT;
+  ceres::Solver::Summary summary;
+  ceres::Solve(so, &problem, &summary);
+  std::map<int64_t, Eigen::Isometry3d> out;
+  for (const auto& [id, v] : x) {
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    T.translation() = Eigen::Vector3d(v[0], v[1], v[2]);
+    T.linear() = Eigen::Quaterniond(v[6], v[3], v[4], v[5]).normalized().toRotationMatrix();
+    out[id] = T;
+  }
+  return out;
+}
+
+nlohmann::ordered_json runG2o(const Args& a) {
+  const G2oGraph file = readG2o(a.g2o);
+  Params p;
+  p.mode = a.mode;
+  p.gravity = p.gps = p.tilt_offset = false;
+  p.odometry_sigma_floor_m = p.odometry_sigma_floor_rad = 1e-9;
+  p.odometry_sigma_per_m = p.odometry_sigma_rad_per_m = 0;
+  p.prior_sigma_m = p.prior_sigma_yaw_rad = p.prior_sigma_tilt_rad_without_gravity = 1e-6;
+  p.loop_cauchy = 1e6;  // quadratic in practice: the file's problem, not a robust one
+  p.loop_gate_chi2 = p.loop_retract_chi2 = 1e300;
+  p.loop_drift_per_m = p.loop_drift_rad_per_m = 0;
+  PoseGraph graph(p);
+  std::map<int64_t, std::vector<const G2oEdge*>> loops_at;
+  std::map<int64_t, const G2oEdge*> odometry_to;
+  for (const auto& e : file.edges) {
+    if (e.to == e.from + 1) odometry_to[e.to] = &e;
+    else loops_at[std::max(e.from, e.to)].push_back(&e);
+  }
+  std::vector<double> ms;
+  Eigen::Isometry3d T_odom = file.vertices.front().T;
+  const auto t0 = std::chrono::steady_clock::now();
+  for (const auto& v : file.vertices) {
+    NewValues values;
+    KeyframeIn k;
+    k.id = v.id;
+    k.utime = v.id * 100'000;
+    if (auto o = odometry_to.find(v.id); o != odometry_to.end()) {
+      T_odom = T_odom * o->second->T_from_to;
+      k.rel_covariance = o->second->information.inverse();
+    }
+    k.T_odom_body = T_odom;
+    values.keyframes.push_back(k);
+    NewFactors f;
+    for (const G2oEdge* e : loops_at[v.id]) f.loops.push_back({e->from, e->to, e->T_from_to, e->information.inverse()});
+    ms.push_back(graph.update(f, values).ms);
+  }
+  graph.finish();
+  const double total = seconds(t0);
+  std::map<int64_t, Eigen::Isometry3d> poses;
+  for (int64_t id : graph.ids()) poses[id] = *graph.pose(id);
+  const double chi2 = chi2Of(file, poses);
+  const auto t1 = std::chrono::steady_clock::now();
+  const double ref_chi2 = chi2Of(file, referenceSolve(file));
+  const double ref_s = seconds(t1);
+  std::map<int64_t, Eigen::Isometry3d> initial;
+  for (const auto& v : file.vertices) initial[v.id] = v.T;
+  std::printf("%s, %s: %zu poses, %zu edges (%lld loops added, %lld rejected); chi2 %.4f at the end (initial %.1f); "
+              "per pose median %.2f ms, p99 %.2f ms, max %.1f ms; total %.2f s\n",
+              a.g2o.c_str(), a.mode.c_str(), file.vertices.size(), file.edges.size(),
+              static_cast<long long>(graph.counters().loops_added), static_cast<long long>(graph.counters().loops_rejected),
+              chi2, chi2Of(file, initial), pct(ms, 50), pct(ms, 99), pct(ms, 100), total);
+  std::printf("  one standard Ceres solve of the whole file: chi2 %.4f in %.2f s; ours is %+.4f %% of it\n", ref_chi2,
+              ref_s, 100 * (chi2 - ref_chi2) / ref_chi2);
+  return {{"keyframes", file.vertices.size()}, {"chi2", chi2}, {"reference_chi2", ref_chi2},
+          {"median_ms", pct(ms, 50)}, {"p99_ms", pct(ms, 99)}, {"max_ms", pct(ms, 100)}, {"total_s", total}};
+}
+
+nlohmann::ordered_json runSynthetic(const Args& a) {
+  testing::RouteOptions o;
+  o.keyframes = a.keyframes;
+  o.gps_every = 10;
+  o.loop_radius_m = 3.0;
+  o.loop_min_separation = 150;
+  // Laps of a 600 m loop, each a little shifted: the route revisits itself every lap.
+  o.yaw_rate = [](double s) { return 2 * M_PI / 600.0 + 0.004 * std::sin(s / 30.0); };
+  const auto t_build = std::chrono::steady_clock::now();
+  const testing::Route r = testing::makeRoute(o);
+  const double build_s = seconds(t_build);
+  Params p;
+  p.mode = a.mode;
+  PoseGraph graph(p);
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto results = testing::feed(graph, r);
+  const double updates_s = seconds(t0);
+  std::vector<double> ms, ms_first_half, ms_last_tenth;
+  for (size_t k = 0; k < results.size(); ++k) {
+    ms.push_back(results[k].ms);
+    if (k >= results.size() * 9 / 10) ms_last_tenth.push_back(results[k].ms);
+  }
+  const auto t1 = std::chrono::steady_clock::now();
+  const UpdateResult final_solve = graph.finish();
+  const double finish_s = seconds(t1);
+  const auto& c = graph.counters();
+  std::printf("synthetic route, %s: %d keyframes (built in %.1f s), %lld gravity, %lld GPS (%lld rejected), %lld loops "
+              "(%lld rejected, %lld retracted), %lld global solves\n",
+              a.mode.c_str(), a.keyframes, build_s, static_cast<long long>(c.gravity), static_cast<long long>(c.gps_added),
+              static_cast<long long>(c.gps_rejected), static_cast<long long>(c.loops_added),
+              static_cast<long long>(c.loops_rejected), static_cast<long long>(c.loops_retracted),
+              static_cast<long long>(c.global_solves));
+  std::printf("  per keyframe: median %.2f ms, p99 %.2f ms, max %.1f ms (last tenth: median %.2f ms); updates %.1f s, "
+              "final global solve %.2f s\n",
+              pct(ms, 50), pct(ms, 99), pct(ms, 100), pct(ms_last_tenth, 50), updates_s, finish_s);
+  std::printf("  final solve: %d residuals, cost %.4f\n", final_solve.residuals, graph.cost());
+  nlohmann::ordered_json j = {{"keyframes", a.keyframes}, {"median_ms", pct(ms, 50)}, {"p99_ms", pct(ms, 99)},
+                              {"max_ms", pct(ms, 100)}, {"last_tenth_median_ms", pct(ms_last_tenth, 50)},
+                              {"final_solve_s", finish_s}};
+  if (a.mode == "incremental") {
+    // The same factors solved at once from the odometry's initial guess: the batch optimum.
+    const std::vector<StampedPose> incremental = graph.trajectory();
+    const double incremental_cost = graph.cost();
+    const UpdateResult batch = graph.solveFromOdometry(500);
+    const auto b = graph.trajectory();
+    double worst = 0;
+    for (size_t k = 0; k < b.size(); ++k) worst = std::max(worst, (b[k].T.translation() - incremental[k].T.translation()).norm());
+    std::printf("  against one batch solve of the same factors from the odometry (%.1f s, %d iterations): worst %.4f m "
+                "apart; cost %.4f against %.4f\n",
+                batch.ms / 1e3, batch.iterations, worst, incremental_cost, graph.cost());
+    j["vs_batch_worst_m"] = worst;
+  }
+  return j;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  try {
+    const Args a = parseArgs(argc, argv);
+    const auto j = a.g2o.empty() ? runSynthetic(a) : runG2o(a);
+    if (!a.json.empty()) writeFileAtomic(a.json, j.dump(2) + "\n");
+    return 0;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "bench_graph: %s\n", e.what());
+    return 1;
+  }
+}
