@@ -77,7 +77,7 @@ Params Params::fromYaml(const config::Section& s) {
       .get("prior_sigma_m", p.prior_sigma_m).get("prior_sigma_yaw_rad", p.prior_sigma_yaw_rad)
       .get("prior_sigma_tilt_rad", p.prior_sigma_tilt_rad)
       .get("prior_sigma_tilt_rad_without_gravity", p.prior_sigma_tilt_rad_without_gravity)
-      .get("tilt_offset_prior_deg", p.tilt_offset_prior_deg)
+      .get("tilt_offset_prior_deg", p.tilt_offset_prior_deg).get("tilt_offset_prior_rad", p.tilt_offset_prior_rad)
       .get("window_keyframes", p.window_keyframes).get("moved_threshold_m", p.moved_threshold_m)
       .get("moved_threshold_rad", p.moved_threshold_rad).get("local_iterations", p.local_iterations)
       .get("global_every_keyframes", p.global_every_keyframes).get("global_iterations", p.global_iterations)
@@ -93,6 +93,8 @@ Params Params::fromYaml(const config::Section& s) {
   s.checkNoUnknownKeys();
   if (p.mode != "incremental" && p.mode != "batch")
     throw config::ConfigError(s.path() + ".mode must be incremental or batch, not '" + p.mode + "'");
+  if (p.tilt_offset_prior_rad.size() != 2)
+    throw config::ConfigError(s.path() + ".tilt_offset_prior_rad needs 2 numbers [dx, dy] (rad)");
   if (p.gps_lever_arm.size() != 3)
     throw config::ConfigError(s.path() + ".gps_lever_arm needs 3 numbers [x, y, z] (m, body frame)");
   const std::pair<const char*, double> positive[] = {
@@ -177,8 +179,16 @@ ceres::Problem::Options problemOptions() {
   return o;
 }
 
-ceres::Solver::Summary solve(ceres::Problem& problem, int iterations, bool dense) {
+/// Ceres' default tolerances stop a pose graph within about a millimetre of its optimum; the
+/// last solve of a run (and the batch reference) goes to the optimum itself.
+constexpr double kFinalFunctionTolerance = 1e-12, kFinalGradientTolerance = 1e-14;
+
+ceres::Solver::Summary solve(ceres::Problem& problem, int iterations, bool dense, bool to_the_optimum = false) {
   ceres::Solver::Options so;
+  if (to_the_optimum) {
+    so.function_tolerance = kFinalFunctionTolerance;
+    so.gradient_tolerance = kFinalGradientTolerance;
+  }
   so.linear_solver_type = dense ? ceres::DENSE_NORMAL_CHOLESKY : ceres::SPARSE_NORMAL_CHOLESKY;
   so.max_num_iterations = iterations;
   so.num_threads = 1;
@@ -259,7 +269,10 @@ void PoseGraph::addKeyframe(const KeyframeIn& in) {
                           nullptr, {0}, "prior");
     f.blocks = {{Block::P, 0}, {Block::Q, 0}};
     if (p_.gravity && p_.tilt_offset) {
-      Factor& t = newFactor(TiltPriorCost::Create(p_.tilt_offset_prior_deg * kDeg), nullptr, {}, "tilt_prior");
+      const Eigen::Vector2d d0(p_.tilt_offset_prior_rad[0], p_.tilt_offset_prior_rad[1]);
+      tilt_block_[0] = d0.x();
+      tilt_block_[1] = d0.y();
+      Factor& t = newFactor(TiltPriorCost::Create(d0, p_.tilt_offset_prior_deg * kDeg), nullptr, {}, "tilt_prior");
       t.blocks = {{Block::Tilt, -1}};
     }
     return;
@@ -517,7 +530,7 @@ void PoseGraph::solveLocal(const std::vector<int>& touched, UpdateResult& res) {
   res.moved = static_cast<int64_t>(moved_.size());
 }
 
-void PoseGraph::solveAll(UpdateResult& res, int iterations) {
+void PoseGraph::solveAll(UpdateResult& res, int iterations, bool to_the_optimum) {
   ceres::Problem problem(problemOptions());
   auto ptr = [&](const BlockRef& b) -> double* {
     switch (b.block) {
@@ -533,7 +546,7 @@ void PoseGraph::solveAll(UpdateResult& res, int iterations) {
   const bool tilt_variable = p_.tilt_offset && problem.HasParameterBlock(tilt_block_);
   if (problem.HasParameterBlock(tilt_block_) && !tilt_variable) problem.SetParameterBlockConstant(tilt_block_);
   if (problem.NumResidualBlocks() == 0) return;
-  const auto summary = solve(problem, iterations, false);
+  const auto summary = solve(problem, iterations, false, to_the_optimum);
   res.active = static_cast<int>(keyframes_.size());
   res.boundary = 0;
   res.residuals = problem.NumResidualBlocks();
@@ -707,10 +720,10 @@ UpdateResult PoseGraph::finish() {
   }
   res.keyframes = static_cast<int>(keyframes_.size());
   if (keyframes_.empty()) return res;
-  solveAll(res, p_.global_iterations);
+  solveAll(res, p_.global_iterations, true);
   retractLoops(res);
   if (global_wanted_) {  // a loop left: once more without it
-    solveAll(res, p_.global_iterations);
+    solveAll(res, p_.global_iterations, true);
     global_wanted_ = false;
   }
   return res;
@@ -728,9 +741,10 @@ UpdateResult PoseGraph::solveFromOdometry(int iterations) {
     const Eigen::Isometry3d T_rel = prev.T_odom_body.inverse() * keyframes_[k].T_odom_body;
     fromIsometry(toIsometry(prev.p, prev.q) * T_rel, keyframes_[k].p, keyframes_[k].q);
   }
-  tilt_block_[0] = tilt_block_[1] = 0;
+  tilt_block_[0] = p_.tilt_offset_prior_rad[0];
+  tilt_block_[1] = p_.tilt_offset_prior_rad[1];
   res.keyframes = static_cast<int>(keyframes_.size());
-  solveAll(res, iterations);
+  solveAll(res, iterations, true);
   return res;
 }
 

@@ -102,7 +102,7 @@ TEST(Factors, GradientsMatchNumericDifferentiation) {
   S(2, 5) = -0.7;
   checkGradient(BetweenCost::Create(T_ab, S), {p_a, q_a, p_b, q_b}, {false, true, false, true});
   checkGradient(GravityCost::Create(Eigen::Vector3d(0.05, -0.03, 1).normalized(), 2e-3), {q_a, tilt}, {true, false});
-  checkGradient(TiltPriorCost::Create(0.017), {tilt}, {false});
+  checkGradient(TiltPriorCost::Create(Eigen::Vector2d(1e-3, -2e-3), 0.017), {tilt}, {false});
   Eigen::Isometry3d T0 = Eigen::Isometry3d::Identity();
   T0.linear() = rotationYpr(0.3, 0.01, 0.02);
   checkGradient(PriorCost::Create(T0, 1e-3, 1e-3, 0.1), {p_a, q_a}, {false, true});

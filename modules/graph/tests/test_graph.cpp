@@ -192,6 +192,7 @@ TEST(Graph, IncrementalAgreesWithBatch) {
   o.yaw_rate = [](double) { return 2 * M_PI / 300.0; };
   const Route r = makeRoute(o);
   Params p;
+  p.deterministic = true;  // the same result on every run of the test
   PoseGraph incremental(p);
   feed(incremental, r);
   incremental.finish();
@@ -204,8 +205,9 @@ TEST(Graph, IncrementalAgreesWithBatch) {
   double worst = 0;
   for (size_t k = 0; k < a.size(); ++k) worst = std::max(worst, (a[k].T.translation() - b[k].T.translation()).norm());
   std::printf("incremental vs batch: worst %.2e m; cost %.6f vs %.6f\n", worst, incremental.cost(), batch.cost());
-  // Measured: 0.48 mm apart, costs within 4e-6 of each other (the solver's tolerance).
-  EXPECT_LT(worst, 2e-3);
-  EXPECT_NEAR(incremental.cost(), batch.cost(), 2e-5 * batch.cost());
+  // Measured: 1e-6 m apart, costs within 2e-9 of each other (both solved to the optimum; with
+  // Ceres' default tolerances 1.4-2.4 mm apart).
+  EXPECT_LT(worst, 5e-4);
+  EXPECT_NEAR(incremental.cost(), batch.cost(), 1e-8 * batch.cost());
 }
 

@@ -80,20 +80,21 @@ struct GravityCost {
   double inv_sigma_;
 };
 
-/// A prior on the tilt offset d: r = d / sigma (2 residuals).
+/// A prior on the tilt offset d: r = (d - d0) / sigma (2 residuals).
 struct TiltPriorCost {
-  explicit TiltPriorCost(double sigma_rad) : inv_sigma_(1.0 / sigma_rad) {}
+  TiltPriorCost(const Eigen::Vector2d& d0, double sigma_rad) : d0_(d0), inv_sigma_(1.0 / sigma_rad) {}
   template <class T>
   bool operator()(const T* d, T* r) const {
-    r[0] = T(inv_sigma_) * d[0];
-    r[1] = T(inv_sigma_) * d[1];
+    r[0] = T(inv_sigma_) * (d[0] - T(d0_[0]));
+    r[1] = T(inv_sigma_) * (d[1] - T(d0_[1]));
     return true;
   }
-  static ceres::CostFunction* Create(double sigma_rad) {
-    return new ceres::AutoDiffCostFunction<TiltPriorCost, 2, 2>(new TiltPriorCost(sigma_rad));
+  static ceres::CostFunction* Create(const Eigen::Vector2d& d0, double sigma_rad) {
+    return new ceres::AutoDiffCostFunction<TiltPriorCost, 2, 2>(new TiltPriorCost(d0, sigma_rad));
   }
 
  private:
+  Eigen::Vector2d d0_;
   double inv_sigma_;
 };
 

@@ -45,6 +45,9 @@ struct Params {
   double prior_sigma_m = 1e-3, prior_sigma_yaw_rad = 1e-3;      ///< [m], [rad]
   double prior_sigma_tilt_rad = 0.1, prior_sigma_tilt_rad_without_gravity = 1e-3;  ///< [rad]
   double tilt_offset_prior_deg = 1.0;   ///< [deg] 1-sigma prior of the tilt-offset block
+  /// [rad] the prior's mean (dx, dy): a calibration tilt known from an earlier run with turns
+  /// (its status reports it), carried to a route that cannot observe it.
+  std::vector<double> tilt_offset_prior_rad = {0, 0};
   // Incremental tier.
   int window_keyframes = 20;            ///< newest keyframes always in the local problem
   double moved_threshold_m = 0.01;      ///< [m] a keyframe moved more stays active next time
@@ -204,7 +207,7 @@ class PoseGraph {
   Factor& newFactor(ceres::CostFunction* cost, ceres::LossFunction* loss, std::vector<int> keyframes,
                     const char* kind);
   void solveLocal(const std::vector<int>& touched, UpdateResult& res);
-  void solveAll(UpdateResult& res, int iterations);
+  void solveAll(UpdateResult& res, int iterations, bool to_the_optimum = false);
   void startGlobal(UpdateResult& res);
   void applyGlobal(GlobalJob& job, UpdateResult& res);
   /// Takes out the loops that disagree with the solved graph; with `solved`, only those the
