@@ -249,3 +249,24 @@ TEST(Sim, CommandLineWritesRawlogAndGroundTruth) {
   EXPECT_NE(gt_only.find("0.00 m from the start"), std::string::npos) << gt_only;
   EXPECT_GE(pathLength(readTum(dir / "park.gt.tum")), 3000);
 }
+
+TEST(Run, ARecordedFrontEndFeedsTheBackEndAlone) {
+  // The whole stack once, its front-end recorded; then gravity and graph alone over the log:
+  // the same optimised trajectory and corrected poses, to the last digit.
+  const fs::path dir = freshDir("replay_backend");
+  const std::string cfg = std::string(GCSLAM_SOURCE_DIR) + "/configs/sim_demo.yaml";
+  const std::string input = " --input 'sim:demo?seed=3&duration=12'";
+  runGcslam("run --no-progress --config " + cfg + input + " --out " + (dir / "whole").string() + " --record " +
+            (dir / "front.lcmlog").string() + " --record-channels 'GCSLAM_(IMU|GPS|WHEEL|ODOMETRY|KEYFRAME)'");
+  ASSERT_TRUE(fs::exists(dir / "front.lcmlog"));
+  const std::string out = runGcslam("run --no-progress --config " + cfg + " --input " + (dir / "front.lcmlog").string() +
+                                    " --modules gravity,graph --out " + (dir / "back").string());
+  EXPECT_NE(out.find("poses from path"), std::string::npos) << out;
+  for (const char* f : {"trajectory.tum", "pose.tum"}) {
+    ASSERT_TRUE(fs::exists(dir / "back" / f)) << f;
+    EXPECT_EQ(readFile(dir / "whole" / f), readFile(dir / "back" / f)) << f;
+  }
+  const auto st = nlohmann::json::parse(readFile(dir / "back/status.json"));
+  EXPECT_GT(st["input"]["per_kind"]["odometry:GCSLAM_ODOMETRY"].get<int>(), 100) << st["input"].dump();
+  EXPECT_GT(st["input"]["per_kind"]["odometry:GCSLAM_KEYFRAME"].get<int>(), 5) << st["input"].dump();
+}
