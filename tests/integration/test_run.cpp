@@ -270,3 +270,38 @@ TEST(Run, ARecordedFrontEndFeedsTheBackEndAlone) {
   EXPECT_GT(st["input"]["per_kind"]["odometry:GCSLAM_ODOMETRY"].get<int>(), 100) << st["input"].dump();
   EXPECT_GT(st["input"]["per_kind"]["odometry:GCSLAM_KEYFRAME"].get<int>(), 5) << st["input"].dump();
 }
+
+TEST(Run, TheTiltOffsetBlockFindsTheSimulatorsSensorErrors) {
+  // The first 300 s (550 m) of the park, seed 2: an accelerometer bias and a LiDAR-IMU rotation
+  // error that together tilt the measured up by (-3.68, -0.52) mrad in the body frame
+  // (status.json's input.truth). The front-end once, recorded; the back-end with and without
+  // the tilt-offset block. Measured: the estimate (-3.82, -0.25) mrad with a sigma of 0.87 mrad;
+  // the worst height error, aligned at the first position and yaw, 0.105 m with the block and
+  // 0.226 m without.
+  const fs::path dir = freshDir("tilt_offset");
+  const std::string cfg = std::string(GCSLAM_SOURCE_DIR) + "/configs/sim_park.yaml";
+  runGcslam("run --no-progress --config " + cfg + " --input 'sim:park?seed=2&duration=300' --modules odometry --out " +
+            (dir / "odo").string() + " --record " + (dir / "front.lcmlog").string() +
+            " --record-channels 'GCSLAM_(IMU|GPS|WHEEL|ODOMETRY|KEYFRAME)'");
+  auto worstHeight = [&](const std::string& name, const std::string& extra) {
+    runGcslam("run --no-progress --config " + cfg + " --input " + (dir / "front.lcmlog").string() +
+              " --modules gravity,graph --set graph.gps=false " + extra + " --out " + (dir / name).string());
+    runGcslam("eval --gt " + (dir / "odo/gt.tum").string() + " --est " + (dir / name / "trajectory.tum").string() +
+              " --align origin-yaw --json " + (dir / name / "origin_yaw.json").string());
+    return nlohmann::json::parse(readFile(dir / name / "origin_yaw.json"))["z"]["max"].get<double>();
+  };
+  const double with_block = worstHeight("on", ""), without = worstHeight("off", "--set graph.tilt_offset=false");
+  const auto truth = nlohmann::json::parse(readFile(dir / "odo/status.json"))["input"]["truth"];
+  const auto est = nlohmann::json::parse(readFile(dir / "on/status.json"))["modules"]["graph"]["values"];
+  for (const char* axis : {"x", "y"}) {
+    const double t = truth[std::string("tilt_offset_") + axis + "_rad"].get<double>();
+    const double e = est[std::string("tilt_offset_") + axis + "_rad"].get<double>();
+    const double s = est[std::string("tilt_offset_sigma_") + axis + "_rad"].get<double>();
+    std::printf("tilt offset %s: estimate %.3f +- %.3f mrad, truth %.3f mrad\n", axis, 1e3 * e, 1e3 * s, 1e3 * t);
+    EXPECT_LT(std::abs(e - t), 3 * s) << axis;
+    EXPECT_LT(s, 1.2e-3) << axis;
+  }
+  std::printf("worst height error: %.3f m with the block, %.3f m without\n", with_block, without);
+  EXPECT_LT(with_block, 0.15);
+  EXPECT_LT(with_block, 0.7 * without);
+}

@@ -334,7 +334,10 @@ RunSummary runOffline(const RunOptions& o) {
   Recorder recorder(stack.lcm, stack.config.channels);
   auto input = openInput(o.input, stack.config, replayedOutputs(stack));
   std::unique_ptr<LogRecorder> log;
-  if (!o.record.empty()) log = std::make_unique<LogRecorder>(stack.lcm, o.record, o.record_channels);
+  if (!o.record.empty()) {
+    if (o.record.has_parent_path()) fs::create_directories(o.record.parent_path());
+    log = std::make_unique<LogRecorder>(stack.lcm, o.record, o.record_channels);
+  }
   const std::string names = stack.modules.empty() ? std::string("none") : [&] {
     std::string s;
     for (const auto& m : stack.modules) s += (s.empty() ? "" : ",") + m;
