@@ -1,5 +1,5 @@
 // The pose graph's update time per keyframe, incremental against batch. Usage:
-//   bench_graph [--keyframes N] [--mode incremental|batch] [--json FILE]
+//   bench_graph [--keyframes N] [--mode incremental|batch] [--json FILE] [--deterministic]
 //       a synthetic route (modules/graph/tests/synthetic_route.hpp): a keyframe per metre on
 //       hills, turning so that it comes back on itself, with odometry, gravity, a GPS fix every
 //       10 keyframes and loop closures where it revisits;
@@ -10,7 +10,10 @@
 //       whitened between residuals of every edge at the end, and the same for one standard
 //       Ceres solve of the whole file from its initial poses (as Ceres' pose_graph_3d does).
 // --json writes {"keyframes", "median_ms", "p99_ms", "max_ms", ...} (with --g2o also "chi2",
-// "reference_chi2", "total_s").
+// "reference_chi2", "total_s"). Global solves are applied when they are done, as live (their
+// timing varies the result a little from run to run); --deterministic applies them a fixed 10
+// keyframes after they start, as `gcslam run` does, waiting if need be (the update times then
+// include that wait).
 #include <ceres/ceres.h>
 
 #include <nlohmann/json.hpp>
@@ -35,6 +38,7 @@ namespace {
 struct Args {
   int keyframes = 5000;
   std::string mode = "incremental", json, g2o;
+  bool deterministic = false;  ///< global solves applied at fixed keyframes (as gcslam run does)
 };
 
 Args parseArgs(int argc, char** argv) {
@@ -48,6 +52,7 @@ Args parseArgs(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--mode")) a.mode = value("--mode");
     else if (!std::strcmp(argv[i], "--json")) a.json = value("--json");
     else if (!std::strcmp(argv[i], "--g2o")) a.g2o = value("--g2o");
+    else if (!std::strcmp(argv[i], "--deterministic")) a.deterministic = true;
     else throw std::invalid_argument(std::string("unknown argument ") + argv[i]);
   }
   if (a.mode != "incremental" && a.mode != "batch") throw std::invalid_argument("--mode must be incremental or batch");
@@ -123,6 +128,7 @@ nlohmann::ordered_json runG2o(const Args& a) {
   const G2oGraph file = readG2o(a.g2o);
   Params p;
   p.mode = a.mode;
+  p.deterministic = a.deterministic;
   p.gravity = p.gps = p.tilt_offset = false;
   p.odometry_sigma_floor_m = p.odometry_sigma_floor_rad = 1e-9;
   p.odometry_sigma_per_m = p.odometry_sigma_rad_per_m = 0;
@@ -189,6 +195,7 @@ nlohmann::ordered_json runSynthetic(const Args& a) {
   const double build_s = seconds(t_build);
   Params p;
   p.mode = a.mode;
+  p.deterministic = a.deterministic;
   PoseGraph graph(p);
   const auto t0 = std::chrono::steady_clock::now();
   const auto results = testing::feed(graph, r);

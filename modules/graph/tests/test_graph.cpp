@@ -195,6 +195,7 @@ TEST(Graph, IncrementalAgreesWithBatch) {
   p.deterministic = true;  // the same result on every run of the test
   PoseGraph incremental(p);
   feed(incremental, r);
+  const auto before_finish = incremental.trajectory();
   incremental.finish();
   p.mode = "batch";
   PoseGraph batch(p);
@@ -204,7 +205,14 @@ TEST(Graph, IncrementalAgreesWithBatch) {
   ASSERT_EQ(a.size(), b.size());
   double worst = 0;
   for (size_t k = 0; k < a.size(); ++k) worst = std::max(worst, (a[k].T.translation() - b[k].T.translation()).norm());
-  std::printf("incremental vs batch: worst %.2e m; cost %.6f vs %.6f\n", worst, incremental.cost(), batch.cost());
+  double worst_before = 0;
+  for (size_t k = 0; k < a.size(); ++k)
+    worst_before = std::max(worst_before, (before_finish[k].T.translation() - b[k].T.translation()).norm());
+  std::printf("incremental vs batch: worst %.2e m (%.3f m before the final solve); cost %.6f vs %.6f\n", worst,
+              worst_before, incremental.cost(), batch.cost());
+  // The incremental estimate as it stands at the last keyframe, its last global solve applied:
+  // within the 5 cm of the optimum (measured 9 mm).
+  EXPECT_LT(worst_before, 0.05);
   // Measured: 1e-6 m apart, costs within 2e-9 of each other (both solved to the optimum; with
   // Ceres' default tolerances 1.4-2.4 mm apart).
   EXPECT_LT(worst, 5e-4);
