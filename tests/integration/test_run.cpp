@@ -293,6 +293,7 @@ TEST(Run, TheTiltOffsetBlockFindsTheSimulatorsSensorErrors) {
   const double with_block = worstHeight("on", ""), without = worstHeight("off", "--set graph.tilt_offset=false");
   const auto truth = nlohmann::json::parse(readFile(dir / "odo/status.json"))["input"]["truth"];
   const auto est = nlohmann::json::parse(readFile(dir / "on/status.json"))["modules"]["graph"]["values"];
+  EXPECT_EQ(est["tilt_offset_observed"].get<double>(), 1.0) << est.dump();
   for (const char* axis : {"x", "y"}) {
     const double t = truth[std::string("tilt_offset_") + axis + "_rad"].get<double>();
     const double e = est[std::string("tilt_offset_") + axis + "_rad"].get<double>();

@@ -78,6 +78,7 @@ Params Params::fromYaml(const config::Section& s) {
       .get("prior_sigma_tilt_rad", p.prior_sigma_tilt_rad)
       .get("prior_sigma_tilt_rad_without_gravity", p.prior_sigma_tilt_rad_without_gravity)
       .get("tilt_offset_prior_deg", p.tilt_offset_prior_deg).get("tilt_offset_prior_rad", p.tilt_offset_prior_rad)
+      .get("tilt_offset_observed_sigma_rad", p.tilt_offset_observed_sigma_rad)
       .get("window_keyframes", p.window_keyframes).get("moved_threshold_m", p.moved_threshold_m)
       .get("moved_threshold_rad", p.moved_threshold_rad).get("local_iterations", p.local_iterations)
       .get("global_every_keyframes", p.global_every_keyframes).get("global_iterations", p.global_iterations)
@@ -102,7 +103,8 @@ Params Params::fromYaml(const config::Section& s) {
       {"prior_sigma_m", p.prior_sigma_m}, {"prior_sigma_yaw_rad", p.prior_sigma_yaw_rad},
       {"prior_sigma_tilt_rad", p.prior_sigma_tilt_rad},
       {"prior_sigma_tilt_rad_without_gravity", p.prior_sigma_tilt_rad_without_gravity},
-      {"tilt_offset_prior_deg", p.tilt_offset_prior_deg}, {"moved_threshold_m", p.moved_threshold_m},
+      {"tilt_offset_prior_deg", p.tilt_offset_prior_deg},
+      {"tilt_offset_observed_sigma_rad", p.tilt_offset_observed_sigma_rad}, {"moved_threshold_m", p.moved_threshold_m},
       {"moved_threshold_rad", p.moved_threshold_rad}, {"gps_sigma_floor_m", p.gps_sigma_floor_m},
       {"gps_gate_chi2", p.gps_gate_chi2}, {"gps_huber", p.gps_huber}, {"gps_init_spread_m", p.gps_init_spread_m},
       {"gps_gate_floor_m", p.gps_gate_floor_m},
@@ -208,6 +210,73 @@ std::optional<Eigen::Matrix2d> tiltCovariance(ceres::Problem& problem, double* t
   Eigen::Matrix<double, 2, 2, Eigen::RowMajor> C;
   if (!cov.GetCovarianceBlock(tilt, tilt, C.data())) return std::nullopt;
   return Eigen::Matrix2d(C);
+}
+
+/// The data's own 1-sigma [rad] of the tilt block in its worst direction: the posterior's
+/// information less the prior's; infinite when the data add next to nothing.
+double dataSigma(const Eigen::Matrix2d& C, double prior_sigma) {
+  const Eigen::Matrix2d info = C.inverse() - Eigen::Matrix2d::Identity() / (prior_sigma * prior_sigma);
+  const double weakest = Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(info).eigenvalues().minCoeff();
+  return weakest > 0 ? 1 / std::sqrt(weakest) : std::numeric_limits<double>::infinity();
+}
+
+/// When the tilt block is estimated: its prior's sigma and how well the data must fix it.
+struct TiltRule {
+  bool estimate = false;
+  double prior_sigma_rad = 0, observed_sigma_rad = 0;
+};
+
+/// The block's covariance at the solved point (made variable for it if it was held), the
+/// data's share of it, and whether that observes the block (latched once it does).
+void judgeTilt(ceres::Problem& problem, double* block, const TiltRule& rule, TiltOffset& tilt) {
+  problem.SetParameterBlockVariable(block);
+  const auto C = tiltCovariance(problem, block);
+  if (!C) return;
+  tilt.sigma = C->diagonal().cwiseSqrt();
+  tilt.sigma_known = true;
+  tilt.data_sigma = dataSigma(*C, rule.prior_sigma_rad);
+  tilt.observed = tilt.observed || tilt.data_sigma <= rule.observed_sigma_rad;
+}
+
+TiltRule tiltRule(const Params& p) {
+  return {p.gravity && p.tilt_offset, p.tilt_offset_prior_deg * kDeg, p.tilt_offset_observed_sigma_rad};
+}
+
+struct SolveOutcome {
+  int iterations = 0;
+  double cost = 0;
+};
+
+/// Solves `problem` with the tilt block held at its value until the data observe it; the solve
+/// that first observes it is repeated with the block free. `tilt` carries the block's state.
+SolveOutcome solveWithTilt(ceres::Problem& problem, double* block, const TiltRule& rule, TiltOffset& tilt,
+                           int iterations, bool to_the_optimum) {
+  const bool in_problem = problem.HasParameterBlock(block);
+  if (in_problem && !(rule.estimate && tilt.observed)) problem.SetParameterBlockConstant(block);
+  auto summary = solve(problem, iterations, false, to_the_optimum);
+  SolveOutcome out{static_cast<int>(summary.iterations.size()), summary.final_cost};
+  if (in_problem && rule.estimate) {
+    const bool was_observed = tilt.observed;
+    judgeTilt(problem, block, rule, tilt);
+    if (!was_observed && tilt.observed) {
+      summary = solve(problem, iterations, false, to_the_optimum);
+      out.iterations += static_cast<int>(summary.iterations.size());
+      out.cost = summary.final_cost;
+      judgeTilt(problem, block, rule, tilt);
+    }
+  }
+  tilt.d = Eigen::Vector2d(block[0], block[1]);
+  return out;
+}
+
+/// The note of the update in which the tilt block is first observed.
+std::string tiltObservedNote(const TiltOffset& t) {
+  std::ostringstream s;
+  s.setf(std::ios::fixed);
+  s.precision(3);
+  s << "tilt offset observed (the data fix it to " << 1e3 * t.data_sigma << " mrad): estimated from now on, ("
+    << 1e3 * t.d.x() << ", " << 1e3 * t.d.y() << ") mrad";
+  return s.str();
 }
 
 }  // namespace
@@ -543,22 +612,15 @@ void PoseGraph::solveAll(UpdateResult& res, int iterations, bool to_the_optimum)
   };
   for (const auto& f : factors_)
     if (f->active) addToProblem(problem, this, f->blocks, f->cost.get(), f->loss, quaternion_manifold_.get(), ptr);
-  const bool tilt_variable = p_.tilt_offset && problem.HasParameterBlock(tilt_block_);
-  if (problem.HasParameterBlock(tilt_block_) && !tilt_variable) problem.SetParameterBlockConstant(tilt_block_);
   if (problem.NumResidualBlocks() == 0) return;
-  const auto summary = solve(problem, iterations, false, to_the_optimum);
+  const bool was_observed = tilt_.observed;
+  const SolveOutcome o = solveWithTilt(problem, tilt_block_, tiltRule(p_), tilt_, iterations, to_the_optimum);
+  if (tilt_.observed && !was_observed) res.info.push_back(tiltObservedNote(tilt_));
   res.active = static_cast<int>(keyframes_.size());
   res.boundary = 0;
   res.residuals = problem.NumResidualBlocks();
-  res.iterations = static_cast<int>(summary.iterations.size());
-  res.cost = summary.final_cost;
-  tilt_.d = Eigen::Vector2d(tilt_block_[0], tilt_block_[1]);
-  if (tilt_variable) {
-    if (const auto C = tiltCovariance(problem, tilt_block_)) {
-      tilt_.sigma = C->diagonal().cwiseSqrt();
-      tilt_.sigma_known = true;
-    }
-  }
+  res.iterations = o.iterations;
+  res.cost = o.cost;
   ++counters_.global_solves;
 }
 
@@ -571,6 +633,7 @@ void PoseGraph::startGlobal(UpdateResult& res) {
     std::copy(keyframes_[k].q, keyframes_[k].q + 4, job->s.x[k].begin() + 3);
   }
   std::copy(tilt_block_, tilt_block_ + 2, job->s.tilt);
+  job->tilt = tilt_;
   std::copy(enu_block_, enu_block_ + 4, job->s.enu);
   job->enu_ready = enu_ready_;
   for (const auto& f : factors_)
@@ -578,8 +641,8 @@ void PoseGraph::startGlobal(UpdateResult& res) {
   GlobalJob* j = job.get();
   ceres::Manifold* quaternion = quaternion_manifold_.get();
   const int iterations = p_.global_iterations;
-  const bool tilt_offset = p_.tilt_offset;
-  j->done = std::async(std::launch::async, [j, quaternion, iterations, tilt_offset] {
+  const TiltRule rule = tiltRule(p_);
+  j->done = std::async(std::launch::async, [j, quaternion, iterations, rule] {
     ceres::Problem problem(problemOptions());
     auto ptr = [j](const BlockRef& b) -> double* {
       switch (b.block) {
@@ -591,19 +654,10 @@ void PoseGraph::startGlobal(UpdateResult& res) {
       return nullptr;
     };
     for (const Factor* f : j->factors) addToProblem(problem, nullptr, f->blocks, f->cost.get(), f->loss, quaternion, ptr);
-    const bool has_tilt = problem.HasParameterBlock(j->s.tilt);
-    if (has_tilt && !tilt_offset) problem.SetParameterBlockConstant(j->s.tilt);
-    const auto summary = solve(problem, iterations, false);
-    j->iterations = static_cast<int>(summary.iterations.size());
+    const SolveOutcome o = solveWithTilt(problem, j->s.tilt, rule, j->tilt, iterations, false);
+    j->iterations = o.iterations;
     j->residuals = problem.NumResidualBlocks();
-    j->cost = summary.final_cost;
-    j->tilt.d = Eigen::Vector2d(j->s.tilt[0], j->s.tilt[1]);
-    if (has_tilt && tilt_offset) {
-      if (const auto C = tiltCovariance(problem, j->s.tilt)) {
-        j->tilt.sigma = C->diagonal().cwiseSqrt();
-        j->tilt.sigma_known = true;
-      }
-    }
+    j->cost = o.cost;
   });
   job_ = std::move(job);
   since_global_ = 0;
@@ -627,6 +681,7 @@ void PoseGraph::applyGlobal(GlobalJob& job, UpdateResult& res) {
     fromIsometry(correction * toIsometry(keyframes_[k].p, keyframes_[k].q), keyframes_[k].p, keyframes_[k].q);
   std::copy(job.s.tilt, job.s.tilt + 2, tilt_block_);
   if (job.enu_ready) std::copy(job.s.enu, job.s.enu + 4, enu_block_);
+  if (job.tilt.observed && !tilt_.observed) res.info.push_back(tiltObservedNote(job.tilt));
   tilt_ = job.tilt;
   ++counters_.global_solves;
   res.global_applied = true;
@@ -743,6 +798,7 @@ UpdateResult PoseGraph::solveFromOdometry(int iterations) {
   }
   tilt_block_[0] = p_.tilt_offset_prior_rad[0];
   tilt_block_[1] = p_.tilt_offset_prior_rad[1];
+  tilt_ = TiltOffset{};
   res.keyframes = static_cast<int>(keyframes_.size());
   solveAll(res, iterations, true);
   return res;

@@ -113,6 +113,7 @@ std::vector<std::pair<std::string, double>> GraphNode::statusValues() const {
       {"tilt_offset_y_rad", t.d.y()},
       {"tilt_offset_sigma_x_rad", t.sigma_known ? t.sigma.x() : NAN},
       {"tilt_offset_sigma_y_rad", t.sigma_known ? t.sigma.y() : NAN},
+      {"tilt_offset_observed", t.observed ? 1.0 : 0.0},
       {"gravity_factors", static_cast<double>(c.gravity)},
       {"gps_factors", static_cast<double>(c.gps_added)},
       {"gps_rejected", static_cast<double>(c.gps_rejected)},

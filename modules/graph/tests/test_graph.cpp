@@ -76,7 +76,8 @@ TEST(Graph, GravityAloneLevelsADriftingOdometry) {
 TEST(Graph, TiltOffsetIsRecoveredWithTurnsAndRestsOnItsPriorWhenStraight) {
   // A body-fixed tilt of (2, -1.5) mrad in the measured up (an accelerometer bias of about
   // 0.02 m/s^2). Circles of 200 m make it observable; on a straight, level road it is not, and
-  // the block stays on its prior (0 +- 1 deg) instead of inventing a value.
+  // the block stays on its prior (0 +- 1 deg) instead of following the noise; the estimate from
+  // the circles, carried as the prior's mean, levels the straight road.
   RouteOptions o;
   o.keyframes = 1200;
   o.pitch_drift_rad_per_m = 0;
@@ -84,29 +85,56 @@ TEST(Graph, TiltOffsetIsRecoveredWithTurnsAndRestsOnItsPriorWhenStraight) {
   o.yaw_rate = [](double) { return 2 * M_PI / 200.0; };
   const Route circles = makeRoute(o);
   PoseGraph g(quiet());
-  feed(g, circles);
+  const auto results = feed(g, circles);
   g.finish();
   const TiltOffset t = g.tiltOffset();
-  std::printf("circles: tilt offset %.3f %.3f mrad (true 2.000 -1.500), sigma %.3f %.3f mrad; height rms %.3f m\n",
-              1e3 * t.d.x(), 1e3 * t.d.y(), 1e3 * t.sigma.x(), 1e3 * t.sigma.y(), heightErrors(g, circles).rms);
-  // Measured: (1.937, -1.564) mrad, sigma 0.278 mrad; height rms 0.038 m.
+  int observed_at = -1;
+  for (size_t k = 0; k < results.size() && observed_at < 0; ++k)
+    if (!results[k].info.empty() && results[k].info[0].rfind("tilt offset observed", 0) == 0) observed_at = static_cast<int>(k);
+  std::printf("circles: tilt offset %.3f %.3f mrad (true 2.000 -1.500), sigma %.3f %.3f mrad, observed at keyframe %d; "
+              "height rms %.3f m\n",
+              1e3 * t.d.x(), 1e3 * t.d.y(), 1e3 * t.sigma.x(), 1e3 * t.sigma.y(), observed_at, heightErrors(g, circles).rms);
+  // Measured: (1.937, -1.560) mrad, sigma 0.278 mrad, observed at the first global solve
+  // (applied at keyframe 110 to 130, about half a circle); height rms 0.038 m.
   ASSERT_TRUE(t.sigma_known);
+  EXPECT_TRUE(t.observed);
+  EXPECT_GT(observed_at, 0);
+  EXPECT_LT(observed_at, 300);
   EXPECT_LT((t.d - o.tilt_offset).norm(), 0.15e-3);
   EXPECT_LT(t.sigma.maxCoeff(), 0.35e-3);
   EXPECT_LT(heightErrors(g, circles).rms, 0.06);
+
   o.yaw_rate = [](double) { return 0.0; };
   o.hill_amplitude_m = 0;
+  o.seed = 2;
   const Route straight = makeRoute(o);
   PoseGraph s(quiet());
   feed(s, straight);
   s.finish();
   const TiltOffset ts = s.tiltOffset();
-  std::printf("straight: tilt offset %.3f %.3f mrad, sigma %.3f %.3f mrad; height at the end %.2f m\n", 1e3 * ts.d.x(),
-              1e3 * ts.d.y(), 1e3 * ts.sigma.x(), 1e3 * ts.sigma.y(), heightErrors(s, straight).end);
-  // Measured: (-0.79, 0.07) mrad, sigma 17.0 mrad, the prior's. The unobserved 1.5 mrad of
-  // pitch costs 1.7 m of height over the 1.2 km, which the reported sigma says.
+  const double end_held = heightErrors(s, straight).end;
+  std::printf("straight: tilt offset %.3f %.3f mrad, sigma %.3f %.3f mrad (the data's own %.1f mrad); height at the end %.2f m\n",
+              1e3 * ts.d.x(), 1e3 * ts.d.y(), 1e3 * ts.sigma.x(), 1e3 * ts.sigma.y(), 1e3 * ts.data_sigma, end_held);
+  // Measured: held at (0, 0), sigma 17.0 mrad, the prior's (the data's own 77 mrad):
+  // a free block would follow the noise by a few mrad (2 to 7 m at the end over 12 seeds). The
+  // unobserved 1.5 mrad of pitch costs 1.7 m over the 1.2 km (1.55 to 2.07 m over 12 seeds), which the reported sigma allows.
+  EXPECT_FALSE(ts.observed);
+  EXPECT_EQ(ts.d, Eigen::Vector2d::Zero());
   EXPECT_GT(ts.sigma.minCoeff(), 0.95 * 1.0 * kDeg);
-  EXPECT_LT(ts.d.norm(), 2e-3);
+  EXPECT_GT(ts.data_sigma, 10e-3);
+  EXPECT_NEAR(end_held, 1.5e-3 * 1200, 0.5);
+
+  Params carried = quiet();
+  carried.tilt_offset_prior_rad = {t.d.x(), t.d.y()};
+  PoseGraph c(carried);
+  feed(c, straight);
+  c.finish();
+  const double end_carried = heightErrors(c, straight).end;
+  std::printf("straight with the circles' estimate as the prior's mean: height at the end %.3f m\n", end_carried);
+  // Measured: -0.16 m (0.1 to 0.7 m over 8 seeds: the circles' 0.28 mrad sigma over 1.2 km).
+  EXPECT_EQ(c.tiltOffset().d, t.d);
+  EXPECT_LT(std::abs(end_carried), 1.0);
+  EXPECT_LT(std::abs(end_carried), 0.5 * std::abs(end_held));
 }
 
 TEST(Graph, GpsAlignsTheMapToEnuAndRejectsBadFixes) {

@@ -16,6 +16,7 @@
 #include <cstdint>
 #include <deque>
 #include <future>
+#include <limits>
 #include <map>
 #include <memory>
 #include <optional>
@@ -48,6 +49,10 @@ struct Params {
   /// [rad] the prior's mean (dx, dy): a calibration tilt known from an earlier run with turns
   /// (its status reports it), carried to a route that cannot observe it.
   std::vector<double> tilt_offset_prior_rad = {0, 0};
+  /// [rad] the block is held at its prior's mean until the data alone fix it this well (its
+  /// worst direction, at a global solve); then it is free for the rest of the run. On a
+  /// straight road a free block would only follow the noise (a few mrad: metres per km).
+  double tilt_offset_observed_sigma_rad = 2e-3;
   // Incremental tier.
   int window_keyframes = 20;            ///< newest keyframes always in the local problem
   double moved_threshold_m = 0.01;      ///< [m] a keyframe moved more stays active next time
@@ -148,6 +153,10 @@ struct TiltOffset {
   Eigen::Vector2d d = Eigen::Vector2d::Zero();
   Eigen::Vector2d sigma = Eigen::Vector2d::Zero();
   bool sigma_known = false;  ///< computed at the last global solve
+  /// The data alone fix it to `tilt_offset_observed_sigma_rad` (turns): the block is free. Until
+  /// then it is held at its prior's mean and `sigma` is about the prior's.
+  bool observed = false;
+  double data_sigma = std::numeric_limits<double>::infinity();  ///< [rad] the data's own, worst direction
 };
 
 /// Counters over the whole run.
