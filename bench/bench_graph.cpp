@@ -14,7 +14,6 @@
 // timing varies the result a little from run to run); --deterministic applies them a fixed 10
 // keyframes after they start, as `gcslam run` does, waiting if need be (the update times then
 // include that wait).
-#include <ceres/ceres.h>
 
 #include <nlohmann/json.hpp>
 
@@ -25,7 +24,6 @@
 #include <string>
 
 #include "gcslam/common/fs.hpp"
-#include "gcslam/graph/factors.hpp"
 #include "gcslam/graph/g2o.hpp"
 #include "gcslam/graph/graph.hpp"
 #include "synthetic_route.hpp"
@@ -70,104 +68,18 @@ double seconds(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
-/// chi2 of every edge of the file at the given poses (ids -> index of `poses`).
-double chi2Of(const G2oGraph& g, const std::map<int64_t, Eigen::Isometry3d>& poses) {
-  double sum = 0;
-  for (const auto& e : g.edges) {
-    const Eigen::Matrix<double, 6, 6> S = Eigen::LLT<Eigen::Matrix<double, 6, 6>>(e.information).matrixU();
-    BetweenCost cost(e.T_from_to, S);
-    const Eigen::Isometry3d& A = poses.at(e.from);
-    const Eigen::Isometry3d& B = poses.at(e.to);
-    const Eigen::Quaterniond qa(A.linear()), qb(B.linear());
-    const double pa[3] = {A.translation().x(), A.translation().y(), A.translation().z()};
-    const double pb[3] = {B.translation().x(), B.translation().y(), B.translation().z()};
-    const double qa4[4] = {qa.x(), qa.y(), qa.z(), qa.w()}, qb4[4] = {qb.x(), qb.y(), qb.z(), qb.w()};
-    double r[6];
-    cost(pa, qa4, pb, qb4, r);
-    sum += Eigen::Map<Eigen::Matrix<double, 6, 1>>(r).squaredNorm();
-  }
-  return sum;
-}
-
-/// One standard solve of the whole file (Ceres' pose_graph_3d): the file's poses as the start,
-/// the first one held, sparse Cholesky, up to 200 iterations.
-std::map<int64_t, Eigen::Isometry3d> referenceSolve(const G2oGraph& g) {
-  std::map<int64_t, std::array<double, 7>> x;
-  for (const auto& v : g.vertices) {
-    const Eigen::Quaterniond q(v.T.linear());
-    x[v.id] = {v.T.translation().x(), v.T.translation().y(), v.T.translation().z(), q.x(), q.y(), q.z(), q.w()};
-  }
-  ceres::Problem problem;
-  ceres::Manifold* qm = new ceres::EigenQuaternionManifold();
-  for (const auto& e : g.edges) {
-    const Eigen::Matrix<double, 6, 6> S = Eigen::LLT<Eigen::Matrix<double, 6, 6>>(e.information).matrixU();
-    auto& a = x.at(e.from);
-    auto& b = x.at(e.to);
-    problem.AddResidualBlock(BetweenCost::Create(e.T_from_to, S), nullptr, a.data(), a.data() + 3, b.data(), b.data() + 3);
-  }
-  for (auto& [id, v] : x) problem.SetManifold(v.data() + 3, qm);
-  problem.SetParameterBlockConstant(x.begin()->second.data());
-  problem.SetParameterBlockConstant(x.begin()->second.data() + 3);
-  ceres::Solver::Options so;
-  so.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
-  so.max_num_iterations = 200;
-  so.logging_type = ceres::SILENT;
-  ceres::Solver::Summary summary;
-  ceres::Solve(so, &problem, &summary);
-  std::map<int64_t, Eigen::Isometry3d> out;
-  for (const auto& [id, v] : x) {
-    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-    T.translation() = Eigen::Vector3d(v[0], v[1], v[2]);
-    T.linear() = Eigen::Quaterniond(v[6], v[3], v[4], v[5]).normalized().toRotationMatrix();
-    out[id] = T;
-  }
-  return out;
-}
-
 nlohmann::ordered_json runG2o(const Args& a) {
   const G2oGraph file = readG2o(a.g2o);
-  Params p;
+  Params p = g2oParams();
   p.mode = a.mode;
   p.deterministic = a.deterministic;
-  p.gravity = p.gps = p.tilt_offset = false;
-  p.odometry_sigma_floor_m = p.odometry_sigma_floor_rad = 1e-9;
-  p.odometry_sigma_per_m = p.odometry_sigma_rad_per_m = 0;
-  p.prior_sigma_m = p.prior_sigma_yaw_rad = p.prior_sigma_tilt_rad_without_gravity = 1e-6;
-  p.loop_cauchy = 1e6;  // quadratic in practice: the file's problem, not a robust one
-  p.loop_gate_chi2 = p.loop_retract_chi2 = 1e300;
-  p.loop_drift_per_m = p.loop_drift_rad_per_m = 0;
   PoseGraph graph(p);
-  std::map<int64_t, std::vector<const G2oEdge*>> loops_at;
-  std::map<int64_t, const G2oEdge*> odometry_to;
-  for (const auto& e : file.edges) {
-    if (e.to == e.from + 1) odometry_to[e.to] = &e;
-    else loops_at[std::max(e.from, e.to)].push_back(&e);
-  }
-  std::vector<double> ms;
-  Eigen::Isometry3d T_odom = file.vertices.front().T;
   const auto t0 = std::chrono::steady_clock::now();
-  for (const auto& v : file.vertices) {
-    NewValues values;
-    KeyframeIn k;
-    k.id = v.id;
-    k.utime = v.id * 100'000;
-    if (auto o = odometry_to.find(v.id); o != odometry_to.end()) {
-      T_odom = T_odom * o->second->T_from_to;
-      k.rel_covariance = o->second->information.inverse();
-    }
-    k.T_odom_body = T_odom;
-    values.keyframes.push_back(k);
-    NewFactors f;
-    for (const G2oEdge* e : loops_at[v.id]) f.loops.push_back({e->from, e->to, e->T_from_to, e->information.inverse()});
-    ms.push_back(graph.update(f, values).ms);
-  }
-  graph.finish();
+  const std::vector<double> ms = replayG2o(file, graph);
   const double total = seconds(t0);
-  std::map<int64_t, Eigen::Isometry3d> poses;
-  for (int64_t id : graph.ids()) poses[id] = *graph.pose(id);
-  const double chi2 = chi2Of(file, poses);
+  const double chi2 = g2oChi2(file, posesOf(graph));
   const auto t1 = std::chrono::steady_clock::now();
-  const double ref_chi2 = chi2Of(file, referenceSolve(file));
+  const double ref_chi2 = g2oChi2(file, solveG2oAtOnce(file));
   const double ref_s = seconds(t1);
   std::map<int64_t, Eigen::Isometry3d> initial;
   for (const auto& v : file.vertices) initial[v.id] = v.T;
@@ -175,7 +87,7 @@ nlohmann::ordered_json runG2o(const Args& a) {
               "per pose median %.2f ms, p99 %.2f ms, max %.1f ms; total %.2f s\n",
               a.g2o.c_str(), a.mode.c_str(), file.vertices.size(), file.edges.size(),
               static_cast<long long>(graph.counters().loops_added), static_cast<long long>(graph.counters().loops_rejected),
-              chi2, chi2Of(file, initial), pct(ms, 50), pct(ms, 99), pct(ms, 100), total);
+              chi2, g2oChi2(file, initial), pct(ms, 50), pct(ms, 99), pct(ms, 100), total);
   std::printf("  one standard Ceres solve of the whole file: chi2 %.4f in %.2f s; ours is %+.4f %% of it\n", ref_chi2,
               ref_s, 100 * (chi2 - ref_chi2) / ref_chi2);
   return {{"keyframes", file.vertices.size()}, {"chi2", chi2}, {"reference_chi2", ref_chi2},

@@ -108,10 +108,11 @@ Params Params::fromYaml(const config::Section& s) {
       {"moved_threshold_rad", p.moved_threshold_rad}, {"gps_sigma_floor_m", p.gps_sigma_floor_m},
       {"gps_gate_chi2", p.gps_gate_chi2}, {"gps_huber", p.gps_huber}, {"gps_init_spread_m", p.gps_init_spread_m},
       {"gps_gate_floor_m", p.gps_gate_floor_m},
-      {"heading_sigma_floor_rad", p.heading_sigma_floor_rad}, {"loop_cauchy", p.loop_cauchy},
+      {"heading_sigma_floor_rad", p.heading_sigma_floor_rad},
       {"loop_gate_chi2", p.loop_gate_chi2}, {"loop_retract_chi2", p.loop_retract_chi2}};
   for (const auto& [key, v] : positive)
     if (!(v > 0)) throw config::ConfigError(s.path() + "." + key + " must be positive");
+  if (!(p.loop_cauchy >= 0)) throw config::ConfigError(s.path() + ".loop_cauchy must be positive, or 0 for no loss");
   if (p.window_keyframes < 2 || p.local_iterations < 1 || p.global_every_keyframes < 1 || p.global_iterations < 1 ||
       p.global_apply_after_keyframes < 1)
     throw config::ConfigError(s.path() + ": window_keyframes must be >= 2 and the iteration and keyframe counts >= 1");
@@ -286,7 +287,7 @@ std::string tiltObservedNote(const TiltOffset& t) {
 PoseGraph::PoseGraph(const Params& p)
     : p_(p),
       quaternion_manifold_(std::make_unique<ceres::EigenQuaternionManifold>()),
-      loop_loss_(std::make_unique<ceres::CauchyLoss>(p.loop_cauchy)),
+      loop_loss_(p.loop_cauchy > 0 ? std::make_unique<ceres::CauchyLoss>(p.loop_cauchy) : nullptr),
       gps_loss_(std::make_unique<ceres::HuberLoss>(p.gps_huber)) {}
 
 PoseGraph::~PoseGraph() {

@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <cstdio>
+#include <fstream>
 
 #include "data_dir.hpp"
 #include "gcslam/graph/g2o.hpp"
@@ -247,3 +248,42 @@ TEST(Graph, IncrementalAgreesWithBatch) {
   EXPECT_NEAR(incremental.cost(), batch.cost(), 1e-8 * batch.cost());
 }
 
+
+TEST(Graph, ARealPoseGraphEndsAtTheOptimumOfAStandardSolve) {
+  // parking-garage.g2o (1,661 poses, 6,275 odometry and loop edges), fed pose by pose as a
+  // robot would, incremental: after the final solve the file's chi2 is the one a single Ceres
+  // solve of the whole file reaches. Measured: 1.2684 both (-0.0001 %). (With a Cauchy of scale
+  // 1e6 standing in for "no loss", Ceres' rounding of each loop's cost stopped it 0.1 % above.)
+  const auto file = gcslam::testdata::dataDir() / "pose_graphs/parking-garage.g2o";
+  GCSLAM_REQUIRE_DATA(file);
+  const G2oGraph g = readG2o(file);
+  Params p = g2oParams();
+  p.deterministic = true;
+  PoseGraph graph(p);
+  replayG2o(g, graph);
+  const double ours = g2oChi2(g, posesOf(graph)), reference = g2oChi2(g, solveG2oAtOnce(g));
+  std::printf("parking-garage: chi2 %.6f incremental, %.6f one standard solve (%+.4f %%); %lld loops\n", ours, reference,
+              100 * (ours - reference) / reference, static_cast<long long>(graph.counters().loops_added));
+  EXPECT_EQ(graph.counters().loops_added, 4615);
+  EXPECT_LT(reference, 1.27);  // the file's optimum; it starts at chi2 16,725
+  EXPECT_NEAR(ours, reference, 1e-4 * reference);
+}
+
+TEST(Graph, AMalformedG2oFileIsNamedWithItsLine) {
+  const auto dir = std::filesystem::temp_directory_path() / "gcslam_g2o_test";
+  std::filesystem::create_directories(dir);
+  const auto path = dir / "bad.g2o";
+  {
+    std::ofstream out(path);
+    out << "VERTEX_SE3:QUAT 0 0 0 0 0 0 0 1\nEDGE_SE3:QUAT 0 1 1 0 0 0 0 0 1 1 0 0 0 0\n";
+  }
+  try {
+    readG2o(path);
+    FAIL() << "a truncated information matrix was accepted";
+  } catch (const std::runtime_error& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("bad.g2o"), std::string::npos) << what;
+    EXPECT_NE(what.find("bad.g2o:2:"), std::string::npos) << what;
+    EXPECT_NE(what.find("information"), std::string::npos) << what;
+  }
+}

@@ -77,7 +77,10 @@ struct Params {
   double gps_huber = 3.0;               ///< Huber loss scale of a whitened fix residual (quadratic to 3 sigma)
   double heading_sigma_floor_rad = 0.005;  ///< [rad]
   // Loops.
-  double loop_cauchy = 5.0;             ///< Cauchy loss scale of a whitened loop residual (weight 1/2 at chi2 25)
+  /// Cauchy loss scale of a whitened loop residual (weight 1/2 at chi2 25); 0 = no loss (a
+  /// quadratic loop, for a graph whose loops are all trusted: a very large scale is not the
+  /// same, Ceres' Cauchy then rounds each residual's cost to multiples of scale^2 x 2e-16).
+  double loop_cauchy = 5.0;
   double loop_gate_chi2 = 22.46;        ///< 99.9 % of chi-square, 6 DoF
   double loop_drift_per_m = 0.02;       ///< [m/m] odometry drift allowed between the loop's ends
   double loop_drift_rad_per_m = 5e-4;   ///< [rad/m]
