@@ -174,6 +174,20 @@ void addToProblem(ceres::Problem& problem, const PoseGraph* /*graph*/, const std
   problem.AddResidualBlock(cost, loss, params);
 }
 
+/// The live estimate's parameter block for each reference.
+template <class Keyframes>
+auto livePointers(Keyframes& keyframes, double* tilt, double* enu) {
+  return [&keyframes, tilt, enu](const BlockRef& b) -> double* {
+    switch (b.block) {
+      case Block::P: return keyframes[b.keyframe].p;
+      case Block::Q: return keyframes[b.keyframe].q;
+      case Block::Tilt: return tilt;
+      case Block::Enu: return enu;
+    }
+    return nullptr;
+  };
+}
+
 ceres::Problem::Options problemOptions() {
   ceres::Problem::Options o;
   o.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
@@ -560,15 +574,7 @@ void PoseGraph::solveLocal(const std::vector<int>& touched, UpdateResult& res) {
     for (int k : factors_[fi]->keyframes)
       if (!active.count(k)) boundary.insert(k);
   ceres::Problem problem(problemOptions());
-  auto ptr = [&](const BlockRef& b) -> double* {
-    switch (b.block) {
-      case Block::P: return keyframes_[b.keyframe].p;
-      case Block::Q: return keyframes_[b.keyframe].q;
-      case Block::Tilt: return tilt_block_;
-      case Block::Enu: return enu_block_;
-    }
-    return nullptr;
-  };
+  const auto ptr = livePointers(keyframes_, tilt_block_, enu_block_);
   for (int fi : factor_ids) {
     const Factor& f = *factors_[fi];
     addToProblem(problem, this, f.blocks, f.cost.get(), f.loss, quaternion_manifold_.get(), ptr);
@@ -602,15 +608,7 @@ void PoseGraph::solveLocal(const std::vector<int>& touched, UpdateResult& res) {
 
 void PoseGraph::solveAll(UpdateResult& res, int iterations, bool to_the_optimum) {
   ceres::Problem problem(problemOptions());
-  auto ptr = [&](const BlockRef& b) -> double* {
-    switch (b.block) {
-      case Block::P: return keyframes_[b.keyframe].p;
-      case Block::Q: return keyframes_[b.keyframe].q;
-      case Block::Tilt: return tilt_block_;
-      case Block::Enu: return enu_block_;
-    }
-    return nullptr;
-  };
+  const auto ptr = livePointers(keyframes_, tilt_block_, enu_block_);
   for (const auto& f : factors_)
     if (f->active) addToProblem(problem, this, f->blocks, f->cost.get(), f->loss, quaternion_manifold_.get(), ptr);
   if (problem.NumResidualBlocks() == 0) return;

@@ -92,6 +92,23 @@ void print(const char* what, const Errors& e) {
                   std::max<size_t>(1, e.normalised.size()));
 }
 
+/// Our odometry (default parameters) over every event of a source: its pose at each output's time.
+template <class Source>
+std::map<int64_t, Eigen::Isometry3d> odometryPoses(Source& source) {
+  std::map<int64_t, Eigen::Isometry3d> odo;
+  odometry::Odometry core{odometry::Params{}};
+  auto keep = [&](const std::vector<odometry::Result>& rs) {
+    for (const auto& r : rs) odo[r.utime] = r.T_odom_body;
+  };
+  while (auto ev = source.next()) {
+    if (auto* imu = std::get_if<ImuSample>(&*ev)) keep(core.addImu(*imu));
+    else if (auto* sc = std::get_if<LidarScan>(&*ev)) keep(core.addScan(*sc));
+    else if (auto* w = std::get_if<WheelOdom>(&*ev)) keep(core.addWheel(*w));
+  }
+  keep(core.flush());
+  return odo;
+}
+
 }  // namespace
 
 TEST(Gravity, MovingPlatformWithTrueOdometryPlusNoise) {
@@ -125,20 +142,8 @@ TEST(Gravity, MovingPlatformWithOurOdometry) {
   const auto sp = demoWithoutBiases();
   sim::Simulator truth(sp);
   const auto& traj = truth.trajectory();
-  std::map<int64_t, Eigen::Isometry3d> odo;
-  {
-    sim::Simulator s(sp);
-    odometry::Odometry core{odometry::Params{}};
-    auto keep = [&](const std::vector<odometry::Result>& rs) {
-      for (const auto& r : rs) odo[r.utime] = r.T_odom_body;
-    };
-    while (auto ev = s.next()) {
-      if (auto* imu = std::get_if<ImuSample>(&*ev)) keep(core.addImu(*imu));
-      else if (auto* sc = std::get_if<LidarScan>(&*ev)) keep(core.addScan(*sc));
-      else if (auto* w = std::get_if<WheelOdom>(&*ev)) keep(core.addWheel(*w));
-    }
-    keep(core.flush());
-  }
+  sim::Simulator for_odometry(sp);
+  const std::map<int64_t, Eigen::Isometry3d> odo = odometryPoses(for_odometry);
   sim::Simulator s(sp);
   auto poseAt = [&](int64_t utime) -> std::optional<Eigen::Isometry3d> {
     auto it = odo.find(utime);
@@ -209,19 +214,8 @@ TEST(Gravity, KittiDrive0013AgainstTheOxtsAttitude) {
   const auto drive = testdata::kittiDrive0013();
   GCSLAM_REQUIRE_DATA(drive);
   io::KittiSource src(drive);
-  std::map<int64_t, Eigen::Isometry3d> odo;
-  {
-    io::KittiSource s(drive);
-    odometry::Odometry core{odometry::Params{}};
-    auto keep = [&](const std::vector<odometry::Result>& rs) {
-      for (const auto& r : rs) odo[r.utime] = r.T_odom_body;
-    };
-    while (auto ev = s.next()) {
-      if (auto* imu = std::get_if<ImuSample>(&*ev)) keep(core.addImu(*imu));
-      else if (auto* sc = std::get_if<LidarScan>(&*ev)) keep(core.addScan(*sc));
-    }
-    keep(core.flush());
-  }
+  io::KittiSource for_odometry(drive);
+  const std::map<int64_t, Eigen::Isometry3d> odo = odometryPoses(for_odometry);
   std::map<int64_t, Eigen::Vector3d> oxts_up;
   const auto& d = src.drive();
   for (size_t i = 0; i < d.oxts().size(); ++i)
