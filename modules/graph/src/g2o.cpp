@@ -108,15 +108,9 @@ PoseMap solveG2oAtOnce(const G2oGraph& g) {
   ceres::Solver::Summary summary;
   ceres::Solve(so, &problem, &summary);
   PoseMap out;
-  for (const auto& [id, v] : x) {
-    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-    T.translation() = Eigen::Vector3d(v[0], v[1], v[2]);
-    T.linear() = Eigen::Quaterniond(v[6], v[3], v[4], v[5]).normalized().toRotationMatrix();
-    out[id] = T;
-  }
+  for (const auto& [id, v] : x) out[id] = pose(v.data());
   return out;
 }
-
 
 Params g2oParams() {
   Params p;

@@ -248,7 +248,6 @@ TEST(Graph, IncrementalAgreesWithBatch) {
   EXPECT_NEAR(incremental.cost(), batch.cost(), 1e-8 * batch.cost());
 }
 
-
 TEST(Graph, ARealPoseGraphEndsAtTheOptimumOfAStandardSolve) {
   // parking-garage.g2o (1,661 poses, 6,275 odometry and loop edges), fed pose by pose as a
   // robot would, incremental: after the final solve the file's chi2 is the one a single Ceres
