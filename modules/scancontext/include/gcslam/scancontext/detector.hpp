@@ -1,0 +1,114 @@
+#pragma once
+// The loop detector (no LCM): every keyframe is described and searched in the database
+// (descriptor candidates), and compared with the keyframes near its estimated pose (proximity
+// candidates); the best of each is verified by registering the two submaps, and a verified one
+// becomes a loop for the graph. Wrong loops bend maps for good: precision comes before recall.
+#include <Eigen/Geometry>
+
+#include <cstdint>
+#include <filesystem>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "gcslam/common/config.hpp"
+#include "gcslam/scancontext/database.hpp"
+#include "gcslam/scancontext/descriptor.hpp"
+#include "gcslam/scancontext/verify.hpp"
+
+namespace gcslam::scancontext {
+
+struct Params {
+  DescriptorParams descriptor;
+  SearchParams search;
+  VerifyParams verify;
+  double distance_threshold = 0.4;   ///< a descriptor candidate below this is verified
+  bool proximity = true;             ///< also verify the nearest keyframe within the radius
+  double proximity_radius_m = 5.0;   ///< [m] around the keyframe's estimated pose in the map
+  int submap_keyframes = 5;          ///< neighbours on each side of the older keyframe, before the newer
+  std::string load_path;             ///< a saved database to recognise earlier runs' places in
+  std::string save_path;             ///< where the node saves it (empty: DIR/scancontext.bin of gcslam run)
+
+  static Params fromYaml(const config::Section& s);
+};
+
+struct KeyframeIn {
+  int64_t id = 0, utime = 0;
+  Eigen::Isometry3d T_odom_body = Eigen::Isometry3d::Identity();
+  std::vector<Eigen::Vector3f> cloud;  ///< [m] de-skewed, body frame
+};
+
+enum class Source { Descriptor, Proximity };
+const char* name(Source s);
+
+/// One candidate verified.
+struct Attempt {
+  Source source = Source::Descriptor;
+  int64_t candidate_id = 0;
+  double descriptor_distance = 1;  ///< at the best shift (also for proximity candidates)
+  double yaw_rad = 0;              ///< [rad] the descriptor's yaw
+  Verification verification;
+};
+
+struct Loop {
+  int64_t from_id = 0, to_id = 0, utime = 0;
+  Eigen::Isometry3d T_from_to = Eigen::Isometry3d::Identity();
+  Eigen::Matrix<double, 6, 6> covariance = Eigen::Matrix<double, 6, 6>::Identity();
+  double descriptor_distance = 1, fitness_m2 = 0;
+  Source source = Source::Descriptor;
+};
+
+/// A place of an earlier run recognised by its descriptor (not verified: its cloud is not kept).
+struct Place {
+  int32_t session = 0;
+  int64_t id = 0;  ///< the earlier run's keyframe id
+  double distance = 1, yaw_rad = 0;
+  Eigen::Isometry3d T_map_body = Eigen::Isometry3d::Identity();  ///< in the earlier run's map
+};
+
+struct Result {
+  int64_t id = 0, utime = 0;
+  /// The best descriptor candidate of this run, whether below the threshold or not.
+  std::optional<Candidate> best;
+  int64_t best_id = -1;
+  std::vector<Attempt> attempts;
+  std::optional<Loop> loop;
+  std::optional<Place> place;
+  double query_ms = 0;  ///< [ms] descriptor, search and column shift
+};
+
+class Detector {
+ public:
+  explicit Detector(const Params& p);
+
+  Result addKeyframe(const KeyframeIn& k);
+  /// The graph's optimised T_map_body of keyframes (GCSLAM_PATH): proximity and levelling use
+  /// them, and the odometry's pose moved by the newest one's correction for those after.
+  void setPath(const std::vector<std::pair<int64_t, Eigen::Isometry3d>>& T_map_body);
+  /// Saves the database with every keyframe at its best pose.
+  void save(const std::filesystem::path& path);
+  const Database& database() const { return db_; }
+  Database& database() { return db_; }
+  const Params& params() const { return p_; }
+
+ private:
+  struct Kf {
+    int64_t utime = 0;
+    Eigen::Isometry3d T_odom_body = Eigen::Isometry3d::Identity();
+    std::optional<Eigen::Isometry3d> T_map_body;  ///< from the graph
+    size_t entry = 0;                             ///< in the database
+    std::vector<Eigen::Vector3f> cloud;           ///< downsampled to the verification voxel
+  };
+  Eigen::Isometry3d mapPose(const Kf& k) const;
+  std::vector<Eigen::Vector3f> submap(int64_t centre, bool after) const;
+  std::optional<int64_t> nearest(const Eigen::Isometry3d& T_map_query, int64_t utime) const;
+  Attempt attempt(Source s, int64_t cand, int64_t query, const Descriptor& d, const Eigen::Isometry3d& guess) const;
+
+  Params p_;
+  Database db_;
+  std::map<int64_t, Kf> kfs_;
+  Eigen::Isometry3d T_map_odom_ = Eigen::Isometry3d::Identity();  ///< of the newest keyframe on the path
+};
+
+}  // namespace gcslam::scancontext

@@ -1,0 +1,35 @@
+#pragma once
+// The loop detector's LCM node: GCSLAM_KEYFRAME and GCSLAM_PATH in, GCSLAM_LOOP out. At the end
+// it saves the place database (scancontext.bin) and what it tried (scancontext_queries.csv,
+// loop_attempts.csv) into gcslam run's folder, or beside `save_path`.
+#include <filesystem>
+#include <memory>
+#include <string>
+
+#include "gcslam/common/node.hpp"
+#include "gcslam/common/stack_config.hpp"
+#include "gcslam/scancontext/detector.hpp"
+
+namespace gcslam::scancontext {
+
+class ScanContextNode : public Node {
+ public:
+  ScanContextNode(lcm::LCM& lcm, const Params& p, const Channels& ch, const NodeOptions& o);
+  void finish() override;
+  std::vector<std::pair<std::string, double>> statusValues() const override;
+
+ private:
+  void handle(const Result& r);
+  Detector core_;
+  Channels ch_;
+  std::filesystem::path save_path_;
+  std::string queries_csv_, attempts_csv_;
+  LatencyStats query_ms_, verify_ms_;
+  int64_t keyframes_ = 0, descriptor_candidates_ = 0, proximity_candidates_ = 0, loops_ = 0,
+          loops_descriptor_ = 0, loops_proximity_ = 0, places_ = 0;
+};
+
+/// The node with the config's `scancontext` section (gcslam run's registry and gcslam-scancontext).
+std::unique_ptr<Node> makeNode(lcm::LCM& lcm, const StackConfig& sc, const NodeOptions& o);
+
+}  // namespace gcslam::scancontext

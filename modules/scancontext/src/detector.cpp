@@ -1,0 +1,188 @@
+#include "gcslam/scancontext/detector.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <limits>
+
+namespace gcslam::scancontext {
+
+const char* name(Source s) { return s == Source::Descriptor ? "descriptor" : "proximity"; }
+
+Params Params::fromYaml(const config::Section& s) {
+  Params p;
+  s.get("rings", p.descriptor.rings).get("sectors", p.descriptor.sectors)
+      .get("max_range_m", p.descriptor.max_range_m).get("sensor_height_m", p.descriptor.sensor_height_m)
+      .get("exclude_recent_s", p.search.exclude_recent_s).get("candidates", p.search.candidates)
+      .get("shift_search_radius", p.search.shift_search_radius).get("rebuild_every", p.search.rebuild_every)
+      .get("distance_threshold", p.distance_threshold).get("proximity", p.proximity)
+      .get("proximity_radius_m", p.proximity_radius_m).get("submap_keyframes", p.submap_keyframes)
+      .get("load_path", p.load_path).get("save_path", p.save_path);
+  const config::Section v = s.sub("verify");
+  VerifyParams& q = p.verify;
+  v.get("method", q.method).get("coarse_voxel_m", q.coarse_voxel_m).get("coarse_max_distance_m", q.coarse_max_distance_m)
+      .get("voxel_m", q.voxel_m).get("max_distance_m", q.max_distance_m).get("max_iterations", q.max_iterations)
+      .get("inlier_radius_m", q.inlier_radius_m).get("max_fitness_m2", q.max_fitness_m2)
+      .get("overlap_radius_m", q.overlap_radius_m).get("min_overlap", q.min_overlap)
+      .get("sigma_floor_m", q.sigma_floor_m).get("sigma_floor_rad", q.sigma_floor_rad);
+  s.checkNoUnknownKeys();
+  v.checkNoUnknownKeys();
+  auto require = [&](bool ok, const std::string& key, const char* what) {
+    if (!ok) throw config::ConfigError(key + " must be " + what);
+  };
+  const std::string at = s.path() + ".", vat = v.path() + ".";
+  require(p.descriptor.rings >= 1 && p.descriptor.rings <= 1000, at + "rings", "in [1, 1000]");
+  require(p.descriptor.sectors >= 2 && p.descriptor.sectors <= 3600, at + "sectors", "in [2, 3600]");
+  require(p.descriptor.max_range_m > 0 && std::isfinite(p.descriptor.max_range_m), at + "max_range_m", "positive");
+  require(std::isfinite(p.descriptor.sensor_height_m) && p.descriptor.sensor_height_m >= 0, at + "sensor_height_m", ">= 0");
+  require(p.search.exclude_recent_s >= 0 && std::isfinite(p.search.exclude_recent_s), at + "exclude_recent_s", ">= 0");
+  require(p.search.candidates >= 1 && p.search.candidates <= 1000, at + "candidates", "in [1, 1000]");
+  require(p.search.rebuild_every >= 1, at + "rebuild_every", ">= 1");
+  require(p.distance_threshold > 0 && p.distance_threshold <= 1, at + "distance_threshold", "in (0, 1]");
+  require(p.proximity_radius_m > 0 && std::isfinite(p.proximity_radius_m), at + "proximity_radius_m", "positive");
+  require(p.submap_keyframes >= 0 && p.submap_keyframes <= 100, at + "submap_keyframes", "in [0, 100]");
+  for (auto [key, val] : {std::pair{"coarse_voxel_m", q.coarse_voxel_m}, {"coarse_max_distance_m", q.coarse_max_distance_m},
+                          {"voxel_m", q.voxel_m}, {"max_distance_m", q.max_distance_m},
+                          {"inlier_radius_m", q.inlier_radius_m}, {"max_fitness_m2", q.max_fitness_m2},
+                          {"overlap_radius_m", q.overlap_radius_m}})
+    require(val > 0 && std::isfinite(val), vat + key, "positive");
+  require(q.voxel_m >= 0.05 && q.coarse_voxel_m >= 0.05, vat + "voxel_m and coarse_voxel_m", ">= 0.05 m");
+  require(q.method == "point_to_plane" || q.method == "pcl_point_to_plane" || q.method == "pcl_gicp", vat + "method",
+          "point_to_plane, pcl_point_to_plane or pcl_gicp");
+  require(q.max_iterations >= 1 && q.max_iterations <= 1000, vat + "max_iterations", "in [1, 1000]");
+  require(q.min_overlap >= 0 && q.min_overlap <= 1, vat + "min_overlap", "in [0, 1]");
+  require(q.sigma_floor_m > 0 && q.sigma_floor_rad > 0, vat + "sigma_floor_m and sigma_floor_rad", "positive");
+  return p;
+}
+
+Detector::Detector(const Params& p) : p_(p), db_(p.descriptor, p.search) {
+  if (!p.load_path.empty()) db_.load(p.load_path);
+}
+
+Eigen::Isometry3d Detector::mapPose(const Kf& k) const { return k.T_map_body ? *k.T_map_body : T_map_odom_ * k.T_odom_body; }
+
+void Detector::setPath(const std::vector<std::pair<int64_t, Eigen::Isometry3d>>& T_map_body) {
+  const Kf* newest = nullptr;
+  const Eigen::Isometry3d* T_newest = nullptr;
+  int64_t newest_id = std::numeric_limits<int64_t>::min();
+  for (const auto& [id, T] : T_map_body) {
+    auto it = kfs_.find(id);
+    if (it == kfs_.end()) continue;
+    it->second.T_map_body = T;
+    if (id > newest_id) newest = &it->second, T_newest = &T, newest_id = id;
+  }
+  if (newest) T_map_odom_ = *T_newest * newest->T_odom_body.inverse();
+}
+
+std::vector<Eigen::Vector3f> Detector::submap(int64_t centre, bool after) const {
+  const auto c = kfs_.find(centre);
+  const Eigen::Isometry3d T_centre_odom = c->second.T_odom_body.inverse();
+  std::vector<Eigen::Vector3f> out;
+  auto append = [&](const Kf& k) {
+    const Eigen::Isometry3f T = (T_centre_odom * k.T_odom_body).cast<float>();
+    for (const auto& p : k.cloud) out.push_back(T * p);
+  };
+  append(c->second);
+  auto it = c;
+  for (int n = 0; n < p_.submap_keyframes && it != kfs_.begin(); ++n) append((--it)->second);
+  if (after) {
+    it = std::next(c);
+    for (int n = 0; n < p_.submap_keyframes && it != kfs_.end(); ++n, ++it) append(it->second);
+  }
+  return out;
+}
+
+std::optional<int64_t> Detector::nearest(const Eigen::Isometry3d& T_map_query, int64_t utime) const {
+  std::optional<int64_t> best;
+  double best_d = p_.proximity_radius_m;
+  for (const auto& [id, k] : kfs_) {
+    if (static_cast<double>(utime - k.utime) < p_.search.exclude_recent_s * 1e6) break;  // in time order
+    const double d = (mapPose(k).translation() - T_map_query.translation()).norm();
+    if (d <= best_d) best_d = d, best = id;
+  }
+  return best;
+}
+
+Attempt Detector::attempt(Source s, int64_t cand, int64_t query, const Descriptor& d, const Eigen::Isometry3d& guess) const {
+  Attempt a;
+  a.source = s;
+  a.candidate_id = cand;
+  const Alignment al = align(d, db_.entry(kfs_.at(cand).entry).descriptor, p_.search.shift_search_radius);
+  a.descriptor_distance = al.distance;
+  a.yaw_rad = al.yaw_rad;
+  a.verification = verify(submap(cand, true), submap(query, false), guess, p_.verify);
+  return a;
+}
+
+Result Detector::addKeyframe(const KeyframeIn& k) {
+  if (!kfs_.empty() && k.id <= kfs_.rbegin()->first)
+    throw std::invalid_argument("keyframe " + std::to_string(k.id) + " is not after keyframe " +
+                                std::to_string(kfs_.rbegin()->first));
+  Result res;
+  res.id = k.id;
+  res.utime = k.utime;
+  const Eigen::Isometry3d T_map_query = T_map_odom_ * k.T_odom_body;
+  const Eigen::Matrix3d R_level_query = levellingRotation(T_map_query.linear());
+
+  const auto t0 = std::chrono::steady_clock::now();
+  Entry e;
+  e.id = k.id;
+  e.utime = k.utime;
+  e.descriptor = makeDescriptor(k.cloud, R_level_query, p_.descriptor);
+  e.ring_key = e.descriptor.ringKey();
+  e.T_map_body = T_map_query;
+  const std::vector<Candidate> candidates = db_.search(e.descriptor, k.utime);
+  res.query_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  for (const Candidate& c : candidates) {
+    const Entry& ce = db_.entry(c.index);
+    if (ce.session == 0 && !res.best) res.best = c, res.best_id = ce.id;
+    if (ce.session != 0 && !res.place && c.alignment.distance < p_.distance_threshold)
+      res.place = Place{ce.session, ce.id, c.alignment.distance, c.alignment.yaw_rad, ce.T_map_body};
+  }
+
+  Kf kf;
+  kf.utime = k.utime;
+  kf.T_odom_body = k.T_odom_body;
+  kf.entry = db_.size();
+  kf.cloud = voxelDownsample(k.cloud, p_.verify.voxel_m);
+  kfs_.emplace(k.id, std::move(kf));
+  db_.add(std::move(e));
+
+  // The descriptor's candidate: its yaw between the levelled frames, no translation (a revisit).
+  if (res.best && res.best->alignment.distance < p_.distance_threshold) {
+    const Kf& c = kfs_.at(res.best_id);
+    const Eigen::Matrix3d R_level_cand = levellingRotation(mapPose(c).linear());
+    Eigen::Isometry3d guess = Eigen::Isometry3d::Identity();
+    guess.linear() = R_level_cand.transpose() * Eigen::AngleAxisd(res.best->alignment.yaw_rad, Eigen::Vector3d::UnitZ()) *
+                     R_level_query;
+    res.attempts.push_back(attempt(Source::Descriptor, res.best_id, k.id, db_.entry(kfs_.at(k.id).entry).descriptor, guess));
+  }
+  // The nearest keyframe in the map: the estimate's relative pose as the guess.
+  if (p_.proximity && (res.attempts.empty() || !res.attempts.back().verification.accepted)) {
+    const auto near = nearest(T_map_query, k.utime);
+    if (near && (res.attempts.empty() || res.attempts.back().candidate_id != *near))
+      res.attempts.push_back(attempt(Source::Proximity, *near, k.id, db_.entry(kfs_.at(k.id).entry).descriptor,
+                                     mapPose(kfs_.at(*near)).inverse() * T_map_query));
+  }
+  for (const Attempt& a : res.attempts) {
+    if (!a.verification.accepted) continue;
+    Loop l;
+    l.from_id = a.candidate_id;
+    l.to_id = k.id;
+    l.utime = k.utime;
+    l.T_from_to = a.verification.T_from_to;
+    l.covariance = a.verification.covariance;
+    l.descriptor_distance = a.descriptor_distance;
+    l.fitness_m2 = a.verification.fitness_m2;
+    l.source = a.source;
+    res.loop = l;
+    break;
+  }
+  return res;
+}
+
+void Detector::save(const std::filesystem::path& path) {
+  for (const auto& [id, k] : kfs_) db_.entry(k.entry).T_map_body = mapPose(k);
+  db_.save(path);
+}
+
+}  // namespace gcslam::scancontext

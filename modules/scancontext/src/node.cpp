@@ -1,0 +1,127 @@
+#include "gcslam/scancontext/node.hpp"
+
+#include <cmath>
+#include <sstream>
+
+#include "gcslam/common/fs.hpp"
+#include "gcslam/common/se3.hpp"
+#include "gcslam/common/validate.hpp"
+#include "gcslam/keyframe_t.hpp"
+#include "gcslam/loop_t.hpp"
+#include "gcslam/path_t.hpp"
+
+namespace gcslam::scancontext {
+
+ScanContextNode::ScanContextNode(lcm::LCM& lcm, const Params& p, const Channels& ch, const NodeOptions& o)
+    : Node(lcm, "scancontext", o), core_(p), ch_(ch) {
+  if (!p.save_path.empty()) save_path_ = p.save_path;
+  else if (!o.out_dir.empty()) save_path_ = o.out_dir / "scancontext.bin";
+  if (core_.database().sessions() > 0)
+    GCSLAM_INFO("scancontext", "loaded " << core_.database().size() << " places of " << core_.database().sessions()
+                                         << " earlier session(s) from " << p.load_path);
+  queries_csv_ = "keyframe_id,utime,best_id,best_distance,best_yaw_rad,query_ms\n";
+  attempts_csv_ =
+      "to_id,from_id,source,descriptor_distance,yaw_rad,converged,accepted,fitness_m2,overlap,points_from,"
+      "points_to,ms,x,y,z,qw,qx,qy,qz,reason\n";
+  subscribe<gcslam::keyframe_t>(ch.keyframe, [this](const gcslam::keyframe_t& m) {
+    KeyframeIn k;
+    k.id = m.id;
+    k.utime = m.utime;
+    k.T_odom_body = fromPositionQwxyz(m.position, m.q_wxyz);
+    if (!isFinite(k.T_odom_body)) return drop("keyframe " + std::to_string(m.id) + ": non-finite pose");
+    k.cloud.reserve(static_cast<size_t>(m.num_points));
+    for (int i = 0; i < m.num_points; ++i) k.cloud.emplace_back(m.x[i], m.y[i], m.z[i]);
+    handle(core_.addKeyframe(k));
+  });
+  subscribe<gcslam::path_t>(ch.path, [this](const gcslam::path_t& m) {
+    std::vector<std::pair<int64_t, Eigen::Isometry3d>> poses;
+    poses.reserve(static_cast<size_t>(m.num_poses));
+    for (int i = 0; i < m.num_poses; ++i) {
+      const Eigen::Isometry3d T = fromPositionQwxyz(m.position[i].data(), m.q_wxyz[i].data());
+      if (!isFinite(T)) return drop("path at " + std::to_string(m.utime) + ": non-finite pose of keyframe " +
+                                    std::to_string(m.ids[i]));
+      poses.emplace_back(m.ids[i], T);
+    }
+    core_.setPath(poses);
+  });
+}
+
+void ScanContextNode::handle(const Result& r) {
+  ++keyframes_;
+  query_ms_.add(r.query_ms);
+  std::ostringstream q;
+  q.precision(10);
+  q << r.id << "," << r.utime << "," << r.best_id << ","
+    << (r.best ? r.best->alignment.distance : NAN) << "," << (r.best ? r.best->alignment.yaw_rad : NAN) << ","
+    << r.query_ms << "\n";
+  queries_csv_ += q.str();
+  for (const Attempt& a : r.attempts) {
+    ++(a.source == Source::Descriptor ? descriptor_candidates_ : proximity_candidates_);
+    const Verification& v = a.verification;
+    verify_ms_.add(v.ms);
+    const Eigen::Quaterniond qt(v.T_from_to.linear());
+    const Eigen::Vector3d t = v.T_from_to.translation();
+    std::ostringstream s;
+    s.precision(10);
+    s << r.id << "," << a.candidate_id << "," << name(a.source) << "," << a.descriptor_distance << "," << a.yaw_rad
+      << "," << v.converged << "," << v.accepted << "," << v.fitness_m2 << "," << v.overlap << "," << v.points_from
+      << "," << v.points_to << "," << v.ms << "," << t.x() << "," << t.y() << "," << t.z() << "," << qt.w() << ","
+      << qt.x() << "," << qt.y() << "," << qt.z() << ",\"" << v.reason << "\"\n";
+    attempts_csv_ += s.str();
+  }
+  if (r.place) {
+    ++places_;
+    GCSLAM_INFO("scancontext", "keyframe " << r.id << " is place " << r.place->id << " of earlier session "
+                                           << r.place->session << " (distance " << r.place->distance << ")");
+  }
+  if (!r.loop) return;
+  const Loop& l = *r.loop;
+  ++loops_;
+  ++(l.source == Source::Descriptor ? loops_descriptor_ : loops_proximity_);
+  gcslam::loop_t m{};
+  m.utime = l.utime;
+  m.from_id = l.from_id;
+  m.to_id = l.to_id;
+  toPositionQwxyz(l.T_from_to, m.position, m.q_wxyz);
+  for (int i = 0; i < 36; ++i) m.covariance[i] = l.covariance(i / 6, i % 6);
+  m.descriptor_distance = l.descriptor_distance;
+  m.icp_fitness = l.fitness_m2;
+  publish(ch_.loop, m);
+}
+
+void ScanContextNode::finish() {
+  if (save_path_.empty()) {
+    GCSLAM_INFO("scancontext", "no save_path: the place database of " << core_.database().size()
+                                                                     << " keyframes is not saved");
+    return;
+  }
+  try {
+    core_.save(save_path_);
+    const auto dir = save_path_.parent_path();
+    writeFileAtomic(dir / "scancontext_queries.csv", queries_csv_);
+    writeFileAtomic(dir / "loop_attempts.csv", attempts_csv_);
+    GCSLAM_INFO("scancontext", "saved " << core_.database().size() << " places to " << save_path_.string());
+  } catch (const std::exception& e) {
+    warn(std::string("cannot save the place database: ") + e.what());
+  }
+}
+
+std::vector<std::pair<std::string, double>> ScanContextNode::statusValues() const {
+  return {{"keyframes", static_cast<double>(keyframes_)},
+          {"database_entries", static_cast<double>(core_.database().size())},
+          {"earlier_sessions", static_cast<double>(core_.database().sessions())},
+          {"descriptor_candidates", static_cast<double>(descriptor_candidates_)},
+          {"proximity_candidates", static_cast<double>(proximity_candidates_)},
+          {"loops", static_cast<double>(loops_)},
+          {"loops_descriptor", static_cast<double>(loops_descriptor_)},
+          {"loops_proximity", static_cast<double>(loops_proximity_)},
+          {"earlier_session_places", static_cast<double>(places_)},
+          {"query_ms_median", query_ms_.count() ? query_ms_.percentile(50) : NAN},
+          {"verify_ms_median", verify_ms_.count() ? verify_ms_.percentile(50) : NAN}};
+}
+
+std::unique_ptr<Node> makeNode(lcm::LCM& lcm, const StackConfig& sc, const NodeOptions& o) {
+  return std::make_unique<ScanContextNode>(lcm, Params::fromYaml(sc.config.section("scancontext")), sc.channels, o);
+}
+
+}  // namespace gcslam::scancontext
