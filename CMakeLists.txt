@@ -47,6 +47,7 @@ add_subdirectory(modules/eval)
 add_subdirectory(modules/simulator)
 add_subdirectory(modules/odometry)
 add_subdirectory(modules/gravity)
+add_subdirectory(modules/scancontext)
 add_subdirectory(modules/graph)
 add_subdirectory(modules/runtime)
 # Every module folder is in: the list of modules that each process accepts as config sections.

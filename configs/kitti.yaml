@@ -3,7 +3,7 @@
 # as modules land. Unknown or mistyped keys are an error.
 
 # Modules that run, in pipeline order; `--modules a,b` overrides the list.
-modules: [odometry, gravity, graph]
+modules: [odometry, gravity, scancontext, graph]
 
 channels:
   lidar: GCSLAM_LIDAR        # gcslam/lidar_scan_t
@@ -42,6 +42,12 @@ odometry:
 # Gravity extractor (modules/gravity/README.md lists every key). KITTI's OXTS is 10 Hz: a
 # window of at least 3 s holds 30 samples.
 gravity: {}
+
+# Loop closure (modules/scancontext/README.md lists every key): Scan Context descriptors and
+# keyframes near the optimised pose, each candidate verified by registering the two submaps.
+# graph.loops switches their use in the graph.
+scancontext:
+  sensor_height_m: 1.23   # [m] the OXTS IMU is 0.93 m above the road, plus 0.3 m: the ground just above 0
 
 # Pose graph (modules/graph/README.md lists every key). The OXTS GPS/INS sits at the IMU: no
 # lever arm. Without GPS: --set graph.gps=false.

@@ -2,7 +2,7 @@
 # Run: gcslam run --config configs/sim_demo.yaml --input sim:demo --out DIR
 # (sim:demo?seed=N&duration=S picks another seed or a shorter run.)
 
-modules: [odometry, gravity, graph]
+modules: [odometry, gravity, scancontext, graph]
 
 channels:
   lidar: GCSLAM_LIDAR
@@ -35,6 +35,12 @@ odometry: {}
 
 # Gravity extractor with its defaults (modules/gravity/README.md lists every key).
 gravity: {}
+
+# Loop closure (modules/scancontext/README.md lists every key): Scan Context descriptors and
+# keyframes near the optimised pose, each candidate verified by registering the two submaps.
+# graph.loops switches their use in the graph.
+scancontext:
+  sensor_height_m: 1.10   # [m] the IMU is 0.8 m up, plus 0.3 m: the ground just above 0
 
 # Pose graph (modules/graph/README.md lists every key): gravity, tilt offset, GPS and loops on.
 graph:

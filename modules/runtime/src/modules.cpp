@@ -3,14 +3,16 @@
 #include "gcslam/graph/node.hpp"
 #include "gcslam/gravity/node.hpp"
 #include "gcslam/odometry/node.hpp"
+#include "gcslam/scancontext/node.hpp"
 
 namespace gcslam::runtime {
 
 const std::vector<ModuleInfo>& availableModules() {
-  // In pipeline order; scancontext, gravity and graph join as they land.
+  // In pipeline order.
   static const std::vector<ModuleInfo> modules = {
       {"odometry", &odometry::makeNode, [](const Channels& c) { return std::vector{c.odometry, c.keyframe}; }},
       {"gravity", &gravity::makeNode, [](const Channels& c) { return std::vector{c.gravity}; }},
+      {"scancontext", &scancontext::makeNode, [](const Channels& c) { return std::vector{c.loop}; }},
       {"graph", &graph::makeNode, [](const Channels& c) { return std::vector{c.path, c.pose}; }},
   };
   return modules;

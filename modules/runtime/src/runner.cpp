@@ -179,7 +179,7 @@ void setUp(const RunOptions& o, Stack& s) {
   if (!o.gt.empty()) eval::detectFormat(o.gt);  // a bad ground truth fails before the run
   if (!s.lcm.good()) throw std::runtime_error("cannot create the in-process memq:// LCM");
   // Status only on demand (period 0): wall-clock reports would make runs differ.
-  const NodeOptions node_options{s.config.channels.status, 0, true};
+  const NodeOptions node_options{s.config.channels.status, 0, true, o.out_dir};
   for (const auto& m : s.modules) s.nodes.push_back(findModule(m).create(s.lcm, s.config, node_options));
 }
 

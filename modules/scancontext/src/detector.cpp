@@ -20,7 +20,7 @@ Params Params::fromYaml(const config::Section& s) {
   const config::Section v = s.sub("verify");
   VerifyParams& q = p.verify;
   v.get("method", q.method).get("coarse_voxel_m", q.coarse_voxel_m).get("coarse_max_distance_m", q.coarse_max_distance_m)
-      .get("voxel_m", q.voxel_m).get("max_distance_m", q.max_distance_m).get("max_iterations", q.max_iterations)
+      .get("voxel_m", q.voxel_m).get("max_points", q.max_points).get("max_distance_m", q.max_distance_m).get("max_iterations", q.max_iterations)
       .get("inlier_radius_m", q.inlier_radius_m).get("max_fitness_m2", q.max_fitness_m2)
       .get("overlap_radius_m", q.overlap_radius_m).get("min_overlap", q.min_overlap)
       .get("sigma_floor_m", q.sigma_floor_m).get("sigma_floor_rad", q.sigma_floor_rad);
@@ -48,6 +48,7 @@ Params Params::fromYaml(const config::Section& s) {
   require(q.voxel_m >= 0.05 && q.coarse_voxel_m >= 0.05, vat + "voxel_m and coarse_voxel_m", ">= 0.05 m");
   require(q.method == "point_to_plane" || q.method == "pcl_point_to_plane" || q.method == "pcl_gicp", vat + "method",
           "point_to_plane, pcl_point_to_plane or pcl_gicp");
+  require(q.max_points >= 500 && q.max_points <= 1000000, vat + "max_points", "in [500, 1000000]");
   require(q.max_iterations >= 1 && q.max_iterations <= 1000, vat + "max_iterations", "in [1, 1000]");
   require(q.min_overlap >= 0 && q.min_overlap <= 1, vat + "min_overlap", "in [0, 1]");
   require(q.sigma_floor_m > 0 && q.sigma_floor_rad > 0, vat + "sigma_floor_m and sigma_floor_rad", "positive");

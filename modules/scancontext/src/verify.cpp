@@ -55,6 +55,19 @@ Cloud::Ptr downsample(const Cloud::Ptr& in, double voxel_m) {
   return out;
 }
 
+/// Downsampled at `*voxel_m`, or coarser until at most `budget` points remain; `*voxel_m` is
+/// the voxel used. A surface's points go as 1 / voxel^2: each retry scales the voxel by the
+/// square root of the excess (and 5 % more), so one retry usually does.
+Cloud::Ptr downsampleToBudget(const Cloud::Ptr& in, double* voxel_m, int budget) {
+  constexpr int kMaxRetries = 5;
+  Cloud::Ptr out = downsample(in, *voxel_m);
+  for (int i = 0; i < kMaxRetries && out->size() > static_cast<size_t>(budget); ++i) {
+    *voxel_m *= 1.05 * std::sqrt(static_cast<double>(out->size()) / budget);
+    out = downsample(in, *voxel_m);
+  }
+  return out;
+}
+
 std::string fmt(double v) {
   std::ostringstream s;
   s.precision(3);
@@ -193,7 +206,9 @@ Verification verify(const std::vector<Eigen::Vector3f>& from_cloud, const std::v
     return v;
   };
   const Cloud::Ptr from = toPcl(from_cloud), to = toPcl(to_cloud);
-  const Cloud::Ptr from_fine = downsample(from, p.voxel_m), to_fine = downsample(to, p.voxel_m);
+  double from_voxel = p.voxel_m, to_voxel = p.voxel_m;
+  const Cloud::Ptr from_fine = downsampleToBudget(from, &from_voxel, p.max_points);
+  const Cloud::Ptr to_fine = downsampleToBudget(to, &to_voxel, p.max_points);
   v.points_from = static_cast<int>(from_fine->size());
   v.points_to = static_cast<int>(to_fine->size());
   if (from_fine->size() < kMinPoints || to_fine->size() < kMinPoints) return done("too few points");
@@ -201,9 +216,11 @@ Verification verify(const std::vector<Eigen::Vector3f>& from_cloud, const std::v
   const icp::Surface from_surface(fromPcl(*from_fine)), to_surface(fromPcl(*to_fine));
 
   // Coarse: large correspondences absorb the guess's error (a descriptor's yaw is only good to
-  // a sector, a drifted pose to metres); fine: the final alignment.
+  // a sector, a drifted pose to metres); fine: the final alignment. The coarse submaps come
+  // from the fine ones, at least twice their voxel.
+  const double coarse_voxel = std::max(p.coarse_voxel_m, 2 * std::max(from_voxel, to_voxel));
   Eigen::Isometry3d T = T_from_to_guess;
-  if (!registerStage(p, downsample(from, p.coarse_voxel_m), downsample(to, p.coarse_voxel_m), nullptr,
+  if (!registerStage(p, downsample(from_fine, coarse_voxel), downsample(to_fine, coarse_voxel), nullptr,
                      p.coarse_max_distance_m, &T) ||
       !registerStage(p, from_fine, to_fine, &from_surface, p.max_distance_m, &T))
     return done("registration did not converge");

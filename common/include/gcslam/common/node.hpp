@@ -5,6 +5,7 @@
 #include <lcm/lcm-cpp.hpp>
 
 #include <chrono>
+#include <filesystem>
 #include <functional>
 #include <memory>
 #include <string>
@@ -22,6 +23,9 @@ struct NodeOptions {
   /// The outputs may not depend on timing (gcslam run): work a node does on a thread of its
   /// own is waited for at fixed points of the input instead of when it happens to finish.
   bool deterministic = false;
+  /// gcslam run's output folder, where a node writes the files it keeps (empty: a standalone
+  /// process, which writes only where its own parameters say).
+  std::filesystem::path out_dir{};
 };
 
 /// Per-message processing time statistics (all samples kept: a run has at most millions).
