@@ -7,7 +7,7 @@
 //       p99 and max, and the search alone;
 //   bench_scancontext --eval DIR [--png FILE] [--json FILE]
 //       the loops of a `gcslam run` folder with the scancontext module (scancontext_queries.csv,
-//       loop_attempts.csv) against its gt.tum: revisits (a keyframe with an older one, outside
+//       loop_attempts.csv, scancontext_timing.csv) against its gt.tum: revisits (a keyframe with an older one, outside
 //       the exclusion window, within 5 m in truth), precision and recall of the accepted loops
 //       (a loop is wrong when its T_from_to is more than 1 m or 2 deg from the truth), the
 //       verification time, and the descriptor's precision/recall curve over the threshold
@@ -175,15 +175,16 @@ int eval(const fs::path& dir, const std::string& png, const std::string& json) {
   std::map<int64_t, bool> closed;
   std::vector<double> ms, err_m, err_deg;
   double worst_m = 0, worst_deg = 0;
+  for (const auto& r : readCsv(dir / "scancontext_timing.csv"))
+    if (r[1] == "verify") ms.push_back(std::stod(r[3]));
   for (const auto& r : readCsv(dir / "loop_attempts.csv")) {
     ++attempts;
-    ms.push_back(std::stod(r[11]));
     if (r[6] != "1") continue;
     ++accepted;
     const int64_t to = std::stoll(r[0]), from = std::stoll(r[1]);
     Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-    T.translation() = Eigen::Vector3d(std::stod(r[12]), std::stod(r[13]), std::stod(r[14]));
-    T.linear() = Eigen::Quaterniond(std::stod(r[15]), std::stod(r[16]), std::stod(r[17]), std::stod(r[18]))
+    T.translation() = Eigen::Vector3d(std::stod(r[11]), std::stod(r[12]), std::stod(r[13]));
+    T.linear() = Eigen::Quaterniond(std::stod(r[14]), std::stod(r[15]), std::stod(r[16]), std::stod(r[17]))
                      .normalized().toRotationMatrix();
     const Eigen::Isometry3d E = (truth.at(from).inverse() * truth.at(to)).inverse() * T;
     const double em = E.translation().norm(), ed = rotationAngle(E.linear()) * 180 / M_PI;

@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <fstream>
 
 #include "data_dir.hpp"
 #include "gcslam/common/fs.hpp"
@@ -44,15 +45,16 @@ TEST(Run, TwiceGivesByteIdenticalOutputs) {
   int compared = 0;
   for (const auto& e : fs::directory_iterator(dir / "a")) {
     const std::string name = e.path().filename().string();
-    if (name == "timing.csv" || name == "resources.json" || name == "plots") continue;
+    if (name == "timing.csv" || name == "scancontext_timing.csv" || name == "resources.json" || name == "plots") continue;
     const fs::path other = dir / "b" / name;
     ASSERT_TRUE(fs::exists(other)) << other;
     EXPECT_EQ(readFile(e.path()), readFile(other)) << name;
     ++compared;
   }
-  // config_used.yaml, status.json, the graph's keyframe trajectory in both formats and every
-  // corrected pose (odometry, gravity and graph run: kitti.yaml's modules).
-  EXPECT_EQ(compared, 5);
+  // config_used.yaml, status.json, the graph's keyframe trajectory in both formats, every
+  // corrected pose, the place database and the loop search's record (kitti.yaml's modules:
+  // odometry, gravity, scancontext, graph).
+  EXPECT_EQ(compared, 8);
   for (const char* f : {"trajectory.tum", "trajectory_kitti.txt", "pose.tum"})
     EXPECT_TRUE(fs::exists(dir / "a" / f) && fs::exists(dir / "b" / f)) << f;
   EXPECT_EQ(readTum(dir / "a/pose.tum").size(), 20u);
@@ -305,4 +307,37 @@ TEST(Run, TheTiltOffsetBlockFindsTheSimulatorsSensorErrors) {
   std::printf("worst height error: %.3f m with the block, %.3f m without\n", with_block, without);
   EXPECT_LT(with_block, 0.15);
   EXPECT_LT(with_block, 0.7 * without);
+}
+
+TEST(Run, LoopsCloseTheDemoLoopAndASecondSessionKnowsItsPlaces) {
+  // The demo's 105 m loop ends where it started: the way back is found by the descriptor or by
+  // proximity, verified and added to the graph. A second run over the first 20 s again (the
+  // simulated world is its seed's) loads the first run's place database and recognises its
+  // places.
+  const fs::path dir = freshDir("loops_sessions");
+  const std::string cfg = std::string(GCSLAM_SOURCE_DIR) + "/configs/sim_demo.yaml";
+  runGcslam("run --no-progress --config " + cfg + " --input 'sim:demo?seed=2' --set graph.gps=false --out " +
+            (dir / "first").string());
+  const auto st = nlohmann::json::parse(readFile(dir / "first/status.json"))["modules"];
+  ASSERT_TRUE(fs::exists(dir / "first/scancontext.bin"));
+  const double loops = st["scancontext"]["values"]["loops"].get<double>();
+  EXPECT_GE(loops, 3) << st["scancontext"].dump();
+  EXPECT_EQ(st["graph"]["values"]["loops_added"].get<double>() + st["graph"]["values"]["loops_rejected"].get<double>(),
+            loops) << st["graph"].dump();
+  EXPECT_EQ(st["graph"]["values"]["loops_retracted"].get<double>(), 0) << st["graph"].dump();
+  EXPECT_NE(readFile(dir / "first/loop_attempts.csv").find(",1,1,"), std::string::npos);  // converged, accepted
+
+  runGcslam("run --no-progress --config " + cfg + " --input 'sim:demo?seed=2&duration=20' --set graph.gps=false --set " +
+            "scancontext.load_path=" + (dir / "first/scancontext.bin").string() + " --out " + (dir / "second").string());
+  const auto st2 = nlohmann::json::parse(readFile(dir / "second/status.json"))["modules"]["scancontext"]["values"];
+  EXPECT_EQ(st2["earlier_sessions"].get<double>(), 1);
+  // Most keyframes of the second run are places of the first.
+  EXPECT_GT(st2["earlier_session_places"].get<double>(), 0.5 * st2["keyframes"].get<double>()) << st2.dump();
+
+  // A corrupt database is refused before the run, naming the file.
+  std::ofstream(dir / "bad.bin") << "not a database";
+  const auto r = runCmd(bin("gcslam") + " run --no-progress --config " + cfg + " --input 'sim:demo?duration=5' --set " +
+                        "scancontext.load_path=" + (dir / "bad.bin").string() + " --out " + (dir / "third").string());
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.output.find("bad.bin"), std::string::npos) << r.output;
 }

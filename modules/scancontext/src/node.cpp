@@ -19,10 +19,11 @@ ScanContextNode::ScanContextNode(lcm::LCM& lcm, const Params& p, const Channels&
   if (core_.database().sessions() > 0)
     GCSLAM_INFO("scancontext", "loaded " << core_.database().size() << " places of " << core_.database().sessions()
                                          << " earlier session(s) from " << p.load_path);
-  queries_csv_ = "keyframe_id,utime,best_id,best_distance,best_yaw_rad,query_ms\n";
+  queries_csv_ = "keyframe_id,utime,best_id,best_distance,best_yaw_rad\n";
   attempts_csv_ =
       "to_id,from_id,source,descriptor_distance,yaw_rad,converged,accepted,fitness_m2,overlap,points_from,"
-      "points_to,ms,x,y,z,qw,qx,qy,qz,reason\n";
+      "points_to,x,y,z,qw,qx,qy,qz,reason\n";
+  timing_csv_ = "keyframe_id,step,candidate_id,ms\n";
   subscribe<gcslam::keyframe_t>(ch.keyframe, [this](const gcslam::keyframe_t& m) {
     KeyframeIn k;
     k.id = m.id;
@@ -48,26 +49,25 @@ ScanContextNode::ScanContextNode(lcm::LCM& lcm, const Params& p, const Channels&
 
 void ScanContextNode::handle(const Result& r) {
   ++keyframes_;
-  query_ms_.add(r.query_ms);
   std::ostringstream q;
   q.precision(10);
   q << r.id << "," << r.utime << "," << r.best_id << ","
-    << (r.best ? r.best->alignment.distance : NAN) << "," << (r.best ? r.best->alignment.yaw_rad : NAN) << ","
-    << r.query_ms << "\n";
+    << (r.best ? r.best->alignment.distance : NAN) << "," << (r.best ? r.best->alignment.yaw_rad : NAN) << "\n";
   queries_csv_ += q.str();
+  timing_csv_ += std::to_string(r.id) + ",query,-1," + std::to_string(r.query_ms) + "\n";
   for (const Attempt& a : r.attempts) {
     ++(a.source == Source::Descriptor ? descriptor_candidates_ : proximity_candidates_);
     const Verification& v = a.verification;
-    verify_ms_.add(v.ms);
     const Eigen::Quaterniond qt(v.T_from_to.linear());
     const Eigen::Vector3d t = v.T_from_to.translation();
     std::ostringstream s;
     s.precision(10);
     s << r.id << "," << a.candidate_id << "," << name(a.source) << "," << a.descriptor_distance << "," << a.yaw_rad
       << "," << v.converged << "," << v.accepted << "," << v.fitness_m2 << "," << v.overlap << "," << v.points_from
-      << "," << v.points_to << "," << v.ms << "," << t.x() << "," << t.y() << "," << t.z() << "," << qt.w() << ","
+      << "," << v.points_to << "," << t.x() << "," << t.y() << "," << t.z() << "," << qt.w() << ","
       << qt.x() << "," << qt.y() << "," << qt.z() << ",\"" << v.reason << "\"\n";
     attempts_csv_ += s.str();
+    timing_csv_ += std::to_string(r.id) + ",verify," + std::to_string(a.candidate_id) + "," + std::to_string(v.ms) + "\n";
   }
   if (r.place) {
     ++places_;
@@ -100,6 +100,7 @@ void ScanContextNode::finish() {
     const auto dir = save_path_.parent_path();
     writeFileAtomic(dir / "scancontext_queries.csv", queries_csv_);
     writeFileAtomic(dir / "loop_attempts.csv", attempts_csv_);
+    writeFileAtomic(dir / "scancontext_timing.csv", timing_csv_);
     GCSLAM_INFO("scancontext", "saved " << core_.database().size() << " places to " << save_path_.string());
   } catch (const std::exception& e) {
     warn(std::string("cannot save the place database: ") + e.what());
@@ -115,9 +116,7 @@ std::vector<std::pair<std::string, double>> ScanContextNode::statusValues() cons
           {"loops", static_cast<double>(loops_)},
           {"loops_descriptor", static_cast<double>(loops_descriptor_)},
           {"loops_proximity", static_cast<double>(loops_proximity_)},
-          {"earlier_session_places", static_cast<double>(places_)},
-          {"query_ms_median", query_ms_.count() ? query_ms_.percentile(50) : NAN},
-          {"verify_ms_median", verify_ms_.count() ? verify_ms_.percentile(50) : NAN}};
+          {"earlier_session_places", static_cast<double>(places_)}};
 }
 
 std::unique_ptr<Node> makeNode(lcm::LCM& lcm, const StackConfig& sc, const NodeOptions& o) {

@@ -1,7 +1,8 @@
 #pragma once
 // The loop detector's LCM node: GCSLAM_KEYFRAME and GCSLAM_PATH in, GCSLAM_LOOP out. At the end
-// it saves the place database (scancontext.bin) and what it tried (scancontext_queries.csv,
-// loop_attempts.csv) into gcslam run's folder, or beside `save_path`.
+// it saves the place database (scancontext.bin), what it tried (scancontext_queries.csv,
+// loop_attempts.csv: deterministic) and how long it took (scancontext_timing.csv) into gcslam
+// run's folder, or beside `save_path`.
 #include <filesystem>
 #include <memory>
 #include <string>
@@ -23,8 +24,7 @@ class ScanContextNode : public Node {
   Detector core_;
   Channels ch_;
   std::filesystem::path save_path_;
-  std::string queries_csv_, attempts_csv_;
-  LatencyStats query_ms_, verify_ms_;
+  std::string queries_csv_, attempts_csv_, timing_csv_;
   int64_t keyframes_ = 0, descriptor_candidates_ = 0, proximity_candidates_ = 0, loops_ = 0,
           loops_descriptor_ = 0, loops_proximity_ = 0, places_ = 0;
 };

@@ -24,7 +24,9 @@ struct VerifyParams {
   double max_distance_m = 1.0;           ///< [m] its correspondence distance
   int max_iterations = 30;               ///< per stage
   double inlier_radius_m = 2.0;          ///< [m] the fitness's inliers (2 m, as in the paper)
-  double max_fitness_m2 = 0.05;          ///< [m^2] their mean squared point-to-plane distance
+  /// [m^2] their mean squared point-to-plane distance: right loops 0.005 (streets) to 0.09
+  /// (park foliage), registrations onto another place 0.15 to 0.3 (docs/BENCHMARKS.md)
+  double max_fitness_m2 = 0.1;
   /// [m] a structure point (on a wall, trunk, pole: not the ground) overlaps when within
   /// max_distance_m of the other submap and this close to its surface
   double overlap_radius_m = 0.2;
