@@ -135,8 +135,10 @@ bool registerStage(const VerifyParams& p, const Cloud::Ptr& from, const Cloud::P
 /// older's nearest points and their normals. Point-to-plane: sparse rings seen from two places
 /// do not sample the same points of a surface, so point-to-point distances measure the sampling
 /// more than the alignment. "Structure" excludes the ground and roofs (normals within 45 deg of
-/// the vertical): a flat ground overlaps anywhere, so only walls, trunks, poles and cars say it
-/// is the same place.
+/// the vertical): a flat ground overlaps anywhere, so only walls, trunks, poles, cars and
+/// foliage say it is the same place. A structure point overlaps when it lies within
+/// overlap_radius_m of the older submap's surface or within one fine voxel of one of its
+/// points (a canopy is no plane: seen again, its points are near, not on a surface).
 struct Score {
   double fitness_m2 = std::numeric_limits<double>::infinity();  ///< mean squared point-to-plane distance of the inliers
   int structure = 0, structure_overlapping = 0;
@@ -145,7 +147,8 @@ struct Score {
   int used = 0;  ///< correspondences in H
 };
 
-Score score(const icp::Surface& from, const icp::Surface& to, const Eigen::Isometry3d& T, const VerifyParams& p) {
+Score score(const icp::Surface& from, const icp::Surface& to, const Eigen::Isometry3d& T, double voxel_m,
+            const VerifyParams& p) {
   constexpr float kHorizontalNz = 0.7071f;
   Score s;
   const Eigen::Matrix3d R = T.linear();
@@ -161,12 +164,16 @@ Score score(const icp::Surface& from, const icp::Surface& to, const Eigen::Isome
     float d2;
     if (!from.nearest(pw.cast<float>(), &i, &d2) || d2 > p.inlier_radius_m * p.inlier_radius_m) continue;
     const Eigen::Vector3d n = from.normals()[i].cast<double>();
-    if (n.squaredNorm() == 0) continue;
+    if (n.squaredNorm() == 0) {
+      if (structure && d2 <= voxel_m * voxel_m) ++s.structure_overlapping;
+      continue;
+    }
     const double r = n.dot(pw - from.points()[i].cast<double>());
     sum_inliers += r * r;
     ++inliers;
     if (d2 > p.max_distance_m * p.max_distance_m) continue;
-    if (structure && std::abs(r) <= p.overlap_radius_m) ++s.structure_overlapping;
+    // Near the older submap's surface, or (foliage has no plane) within a voxel of its points.
+    if (structure && (std::abs(r) <= p.overlap_radius_m || d2 <= voxel_m * voxel_m)) ++s.structure_overlapping;
     Eigen::Matrix<double, 6, 1> J;  // as in icp::align
     J << n, pt.cross(R.transpose() * n);
     s.H += J * J.transpose();
@@ -228,7 +235,7 @@ Verification verify(const std::vector<Eigen::Vector3f>& from_cloud, const std::v
   T.linear() = Eigen::Quaterniond(T.linear()).normalized().toRotationMatrix();
   v.T_from_to = T;
 
-  const Score sc = score(from_surface, to_surface, T, p);
+  const Score sc = score(from_surface, to_surface, T, std::max(from_voxel, to_voxel), p);
   v.fitness_m2 = sc.fitness_m2;
   v.structure_points = sc.structure;
   v.overlap = sc.structure > 0 ? static_cast<double>(sc.structure_overlapping) / sc.structure : 0.0;

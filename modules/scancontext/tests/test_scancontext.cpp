@@ -294,6 +294,7 @@ TEST(ScanContext, ACopiedBlockElsewhereIsRejectedByVerification) {
   Eigen::Isometry3d guess = Eigen::Isometry3d::Identity();
   guess.linear() = Eigen::AngleAxisd(al.yaw_rad, Eigen::Vector3d::UnitZ()).toRotationMatrix();
   const Verification v = verify(a, b, guess, VerifyParams{});
+  std::printf("copied block: fitness %.3f m^2, overlap %.2f, descriptor %.3f: %s\n", v.fitness_m2, v.overlap, al.distance, v.reason.c_str());
   EXPECT_FALSE(v.accepted) << "fitness " << v.fitness_m2 << " overlap " << v.overlap << " (descriptor distance "
                            << al.distance << ")";
   // The same place seen again 2 m away and yawed is accepted (the check is not simply strict).
@@ -304,6 +305,7 @@ TEST(ScanContext, ACopiedBlockElsewhereIsRejectedByVerification) {
   Eigen::Isometry3d guess_c = Eigen::Isometry3d::Identity();
   guess_c.linear() = Eigen::AngleAxisd(al_c.yaw_rad, Eigen::Vector3d::UnitZ()).toRotationMatrix();
   const Verification same = verify(a, c, guess_c, VerifyParams{});
+  std::printf("same place 2 m away: fitness %.3f m^2, overlap %.2f\n", same.fitness_m2, same.overlap);
   EXPECT_TRUE(same.accepted) << same.reason;
   const Eigen::Isometry3d E = (T_a.inverse() * T_c).inverse() * same.T_from_to;
   EXPECT_LT(E.translation().norm(), 0.2);

@@ -27,10 +27,13 @@ struct VerifyParams {
   /// [m^2] their mean squared point-to-plane distance: right loops 0.005 (streets) to 0.09
   /// (park foliage), registrations onto another place 0.15 to 0.3 (docs/BENCHMARKS.md)
   double max_fitness_m2 = 0.1;
-  /// [m] a structure point (on a wall, trunk, pole: not the ground) overlaps when within
-  /// max_distance_m of the other submap and this close to its surface
+  /// [m] a structure point (on a wall, trunk, pole, canopy: not the ground) overlaps when within
+  /// max_distance_m of the other submap and this close to its surface, or within a fine voxel
+  /// of one of its points
   double overlap_radius_m = 0.2;
-  double min_overlap = 0.5;              ///< share of the newer submap's structure points that overlap
+  /// share of the newer submap's structure points that overlap: right loops 0.74 to 1.0, other
+  /// places up to 0.5 (docs/BENCHMARKS.md)
+  double min_overlap = 0.6;
   /// [m], [rad] floors of the loop's 1-sigma: neighbouring ICP residuals are not independent,
   /// so the Hessian alone is optimistic.
   double sigma_floor_m = 0.05, sigma_floor_rad = 0.005;
