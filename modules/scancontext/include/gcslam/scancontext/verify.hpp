@@ -20,7 +20,7 @@ struct VerifyParams {
   double voxel_m = 0.4;                  ///< [m] submaps for the final registration
   /// each fine submap's point budget: its voxel grows until it holds at most this many (an
   /// HDL-64E submap of 11 keyframes holds 40k points at 0.4 m; the time is about linear in them)
-  int max_points = 8000;
+  int max_points = 6000;
   double max_distance_m = 1.0;           ///< [m] its correspondence distance
   int max_iterations = 30;               ///< per stage
   double inlier_radius_m = 2.0;          ///< [m] the fitness's inliers (2 m, as in the paper)
