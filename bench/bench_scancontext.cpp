@@ -136,120 +136,152 @@ std::vector<std::vector<std::string>> readCsv(const fs::path& path) {
   return rows;
 }
 
-int eval(const fs::path& dir, const std::string& png, const std::string& json) {
-  const auto gt = readTum(dir / "gt.tum");
-  std::map<int64_t, Eigen::Isometry3d> gt_at;
-  for (const auto& p : gt) gt_at[p.utime] = p.T;
-  // Keyframes (id -> truth), and each one's best descriptor candidate.
+/// A run's keyframes: id, time, truth and best descriptor candidate.
+struct Run {
   struct Query {
     int64_t id, utime, best;
     double distance;
   };
-  std::vector<Query> qs;
-  std::map<int64_t, Eigen::Isometry3d> truth;
-  std::map<int64_t, int64_t> utime_of;
+  std::vector<Query> queries;
+  std::map<int64_t, Eigen::Isometry3d> truth;  ///< keyframe id -> T_world_body
+};
+
+Run readRun(const fs::path& dir) {
+  std::map<int64_t, Eigen::Isometry3d> gt_at;
+  for (const auto& p : readTum(dir / "gt.tum")) gt_at[p.utime] = p.T;
+  Run run;
   for (const auto& r : readCsv(dir / "scancontext_queries.csv")) {
-    Query q{std::stoll(r[0]), std::stoll(r[1]), std::stoll(r[2]), r[3] == "nan" ? NAN : std::stod(r[3])};
+    Run::Query q{std::stoll(r[0]), std::stoll(r[1]), std::stoll(r[2]), r[3] == "nan" ? NAN : std::stod(r[3])};
     const auto it = gt_at.find(q.utime);
     if (it == gt_at.end()) throw std::runtime_error("keyframe " + r[0] + ": no ground truth at its time " + r[1]);
-    truth[q.id] = it->second;
-    utime_of[q.id] = q.utime;
-    qs.push_back(q);
+    run.truth[q.id] = it->second;
+    run.queries.push_back(q);
   }
-  const Params defaults;
-  const double window_us = defaults.search.exclude_recent_s * 1e6;
-  // Revisits in truth.
+  return run;
+}
+
+/// Keyframes with an older one, outside the exclusion window, within kRevisitM in truth.
+std::map<int64_t, bool> revisitsOf(const Run& run, double window_us) {
   std::map<int64_t, bool> revisit;
-  int revisits = 0;
-  for (const auto& q : qs) {
+  for (const auto& q : run.queries) {
     bool r = false;
-    for (const auto& o : qs) {
+    for (const auto& o : run.queries) {
       if (static_cast<double>(q.utime - o.utime) < window_us) break;
-      if ((truth[o.id].translation() - truth[q.id].translation()).norm() <= kRevisitM) { r = true; break; }
+      if ((run.truth.at(o.id).translation() - run.truth.at(q.id).translation()).norm() <= kRevisitM) {
+        r = true;
+        break;
+      }
     }
     revisit[q.id] = r;
-    revisits += r ? 1 : 0;
   }
-  // Accepted loops against the truth.
-  int accepted = 0, wrong = 0, attempts = 0;
-  std::map<int64_t, bool> closed;
-  std::vector<double> ms, err_m, err_deg;
-  double worst_m = 0, worst_deg = 0;
+  return revisit;
+}
+
+struct LoopScore {
+  int attempts = 0, accepted = 0, wrong = 0;
+  std::map<int64_t, bool> closed;  ///< keyframes with a right loop
+  std::vector<double> err_m, err_deg, ms;
+};
+
+/// Every verification of loop_attempts.csv, the accepted ones against the truth.
+LoopScore scoreLoops(const fs::path& dir, const Run& run) {
+  LoopScore s;
   for (const auto& r : readCsv(dir / "scancontext_timing.csv"))
-    if (r[1] == "verify") ms.push_back(std::stod(r[3]));
+    if (r[1] == "verify") s.ms.push_back(std::stod(r[3]));
   for (const auto& r : readCsv(dir / "loop_attempts.csv")) {
-    ++attempts;
+    ++s.attempts;
     if (r[6] != "1") continue;
-    ++accepted;
+    ++s.accepted;
     const int64_t to = std::stoll(r[0]), from = std::stoll(r[1]);
     Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
     T.translation() = Eigen::Vector3d(std::stod(r[11]), std::stod(r[12]), std::stod(r[13]));
     T.linear() = Eigen::Quaterniond(std::stod(r[14]), std::stod(r[15]), std::stod(r[16]), std::stod(r[17]))
                      .normalized().toRotationMatrix();
-    const Eigen::Isometry3d E = (truth.at(from).inverse() * truth.at(to)).inverse() * T;
+    const Eigen::Isometry3d E = (run.truth.at(from).inverse() * run.truth.at(to)).inverse() * T;
     const double em = E.translation().norm(), ed = rotationAngle(E.linear()) * 180 / M_PI;
-    err_m.push_back(em);
-    err_deg.push_back(ed);
-    worst_m = std::max(worst_m, em);
-    worst_deg = std::max(worst_deg, ed);
+    s.err_m.push_back(em);
+    s.err_deg.push_back(ed);
     if (em > kWrongM || ed > kWrongRad * 180 / M_PI) {
-      ++wrong;
+      ++s.wrong;
       std::printf("WRONG loop %lld -> %lld: %.2f m, %.2f deg from the truth\n", static_cast<long long>(from),
                   static_cast<long long>(to), em, ed);
     } else {
-      closed[to] = true;
+      s.closed[to] = true;
     }
   }
-  int recalled = 0;
-  for (const auto& [id, r] : revisit) recalled += (r && closed.count(id)) ? 1 : 0;
-  const double precision = accepted ? 100.0 * (accepted - wrong) / accepted : NAN;
-  const double recall = revisits ? 100.0 * recalled / revisits : NAN;
-  std::printf("%s: %zu keyframes, %d revisits within %.0f m outside the %.0f s window\n", dir.c_str(), qs.size(),
-              revisits, kRevisitM, defaults.search.exclude_recent_s);
-  std::printf("loops: %d verified of %d attempts, %d wrong: precision %.1f %%, recall %.1f %% (%d of %d revisits)\n",
-              accepted, attempts, wrong, precision, recall, recalled, revisits);
-  std::printf("loop error against the truth: median %.3f m %.3f deg, worst %.3f m %.3f deg\n", percentile(err_m, 50),
-              percentile(err_deg, 50), worst_m, worst_deg);
-  std::printf("verification: median %.1f ms, p90 %.1f ms, max %.1f ms\n", percentile(ms, 50), percentile(ms, 90),
-              percentile(ms, 100));
-  // The descriptor alone over the threshold.
+  return s;
+}
+
+/// The descriptor alone over the threshold: printed, and as JSON; the gnuplot data in `data`.
+nlohmann::ordered_json descriptorCurve(const Run& run, int revisits, std::string* data) {
   std::ostringstream curve;
   curve << "# threshold precision_pct recall_pct\n";
-  nlohmann::ordered_json jcurve = nlohmann::ordered_json::array();
+  nlohmann::ordered_json j = nlohmann::ordered_json::array();
   for (int k = 1; k <= 16; ++k) {
     const double th = 0.05 * k;
     int tp = 0, fp = 0;
-    for (const auto& q : qs) {
+    for (const auto& q : run.queries) {
       if (!(q.distance < th) || q.best < 0) continue;
-      const bool right = (truth[q.best].translation() - truth[q.id].translation()).norm() <= kRevisitM;
+      const bool right = (run.truth.at(q.best).translation() - run.truth.at(q.id).translation()).norm() <= kRevisitM;
       (right ? tp : fp)++;
     }
     const double pr = tp + fp ? 100.0 * tp / (tp + fp) : 100.0, rc = revisits ? 100.0 * tp / revisits : NAN;
     curve << th << " " << pr << " " << rc << "\n";
-    jcurve.push_back({{"threshold", th}, {"precision_pct", pr}, {"recall_pct", rc}});
+    j.push_back({{"threshold", th}, {"precision_pct", pr}, {"recall_pct", rc}});
     std::printf("descriptor below %.2f: precision %.1f %% recall %.1f %% (%d right, %d wrong)\n", th, pr, rc, tp, fp);
   }
-  if (!png.empty()) {
-    const fs::path data = fs::path(png).replace_extension(".dat"), script = fs::path(png).replace_extension(".gp");
-    writeFileAtomic(data, curve.str());
-    std::ostringstream gp;
-    gp << "set terminal pngcairo size 800,600\nset output '" << png << "'\n"
-       << "set title 'Scan Context descriptor: precision and recall over the threshold (" << dir.filename().string()
-       << ")' noenhanced\nset xlabel 'recall [%]'\nset ylabel 'precision [%]'\nset xrange [0:100]\nset yrange [0:105]\n"
-       << "set grid\nplot '" << data.string() << "' using 3:2 with linespoints title 'threshold 0.05 to 0.80', "
-       << "'' using 3:2:(sprintf('%.2f', $1)) with labels offset 1,1 notitle\n";
-    writeFileAtomic(script, gp.str());
-    if (std::system(("gnuplot '" + script.string() + "'").c_str()) != 0) {
-      std::fprintf(stderr, "bench_scancontext: gnuplot failed on %s\n", script.c_str());
-      return 1;
-    }
-    std::printf("curve: %s\n", png.c_str());
+  *data = curve.str();
+  return j;
+}
+
+bool plotCurve(const std::string& data, const fs::path& dir, const std::string& png) {
+  const fs::path dat = fs::path(png).replace_extension(".dat"), script = fs::path(png).replace_extension(".gp");
+  writeFileAtomic(dat, data);
+  std::ostringstream gp;
+  gp << "set terminal pngcairo size 800,600\nset output '" << png << "'\n"
+     << "set title 'Scan Context descriptor: precision and recall over the threshold (" << dir.filename().string()
+     << ")' noenhanced\nset xlabel 'recall [%]'\nset ylabel 'precision [%]'\nset xrange [0:100]\nset yrange [0:105]\n"
+     << "set grid\nplot '" << dat.string() << "' using 3:2 with linespoints title 'threshold 0.05 to 0.80', "
+     << "'' using 3:2:(sprintf('%.2f', $1)) with labels offset 1,1 notitle\n";
+  writeFileAtomic(script, gp.str());
+  if (std::system(("gnuplot '" + script.string() + "'").c_str()) != 0) {
+    std::fprintf(stderr, "bench_scancontext: gnuplot failed on %s\n", script.c_str());
+    return false;
   }
+  std::printf("curve: %s\n", png.c_str());
+  return true;
+}
+
+int eval(const fs::path& dir, const std::string& png, const std::string& json) {
+  const Run run = readRun(dir);
+  const Params defaults;
+  const auto revisit = revisitsOf(run, defaults.search.exclude_recent_s * 1e6);
+  int revisits = 0, recalled = 0;
+  const LoopScore s = scoreLoops(dir, run);
+  for (const auto& [id, r] : revisit) {
+    revisits += r ? 1 : 0;
+    recalled += (r && s.closed.count(id)) ? 1 : 0;
+  }
+  const double precision = s.accepted ? 100.0 * (s.accepted - s.wrong) / s.accepted : NAN;
+  const double recall = revisits ? 100.0 * recalled / revisits : NAN;
+  const double worst_m = s.err_m.empty() ? 0 : percentile(s.err_m, 100);
+  const double worst_deg = s.err_deg.empty() ? 0 : percentile(s.err_deg, 100);
+  std::printf("%s: %zu keyframes, %d revisits within %.0f m outside the %.0f s window\n", dir.c_str(),
+              run.queries.size(), revisits, kRevisitM, defaults.search.exclude_recent_s);
+  std::printf("loops: %d verified of %d attempts, %d wrong: precision %.1f %%, recall %.1f %% (%d of %d revisits)\n",
+              s.accepted, s.attempts, s.wrong, precision, recall, recalled, revisits);
+  std::printf("loop error against the truth: median %.3f m %.3f deg, worst %.3f m %.3f deg\n", percentile(s.err_m, 50),
+              percentile(s.err_deg, 50), worst_m, worst_deg);
+  std::printf("verification: median %.1f ms, p90 %.1f ms, max %.1f ms\n", percentile(s.ms, 50), percentile(s.ms, 90),
+              percentile(s.ms, 100));
+  std::string data;
+  const nlohmann::ordered_json jcurve = descriptorCurve(run, revisits, &data);
+  if (!png.empty() && !plotCurve(data, dir, png)) return 1;
   if (!json.empty()) {
-    nlohmann::ordered_json j = {{"keyframes", qs.size()},   {"revisits", revisits},        {"attempts", attempts},
-                                {"accepted", accepted},     {"wrong", wrong},              {"precision_pct", precision},
-                                {"recall_pct", recall},     {"worst_error_m", worst_m},    {"worst_error_deg", worst_deg},
-                                {"verify_median_ms", percentile(ms, 50)}, {"descriptor_curve", jcurve}};
+    nlohmann::ordered_json j = {{"keyframes", run.queries.size()}, {"revisits", revisits},     {"attempts", s.attempts},
+                                {"accepted", s.accepted},          {"wrong", s.wrong},         {"precision_pct", precision},
+                                {"recall_pct", recall},            {"worst_error_m", worst_m}, {"worst_error_deg", worst_deg},
+                                {"verify_median_ms", percentile(s.ms, 50)}, {"descriptor_curve", jcurve}};
     writeFileAtomic(json, j.dump(2) + "\n");
   }
   return 0;

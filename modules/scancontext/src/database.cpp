@@ -100,8 +100,8 @@ bool Database::searchable(const Entry& e, int64_t utime) const {
 }
 
 void Database::rebuild(size_t size) {
-  // The adaptor reads the entries through a pointer: rebuilt after every move of the vector's
-  // storage too (add() may reallocate), so it is rebuilt whenever it is used (see search()).
+  // The adaptor reads the entries through a pointer to this database's vector (search() sets it
+  // again: a moved database has another vector).
   tree_->adaptor.entries = &entries_;
   tree_->adaptor.count = size;
   tree_->index = std::make_unique<Tree::Index>(static_cast<size_t>(dp_.rings), tree_->adaptor,
@@ -128,10 +128,6 @@ std::vector<Candidate> Database::search(const Descriptor& query, int64_t utime) 
   }
   for (size_t i = tree_size_; i < entries_.size(); ++i)
     if (searchable(entries_[i], utime)) nearest.emplace_back(i, (entries_[i].ring_key - key).squaredNorm());
-  std::sort(nearest.begin(), nearest.end(), [](const auto& a, const auto& b) {
-    return a.second < b.second || (a.second == b.second && a.first < b.first);
-  });
-  if (nearest.size() > k) nearest.resize(k);
   return finish(query, std::move(nearest));
 }
 
@@ -140,15 +136,16 @@ std::vector<Candidate> Database::searchBruteForce(const Descriptor& query, int64
   std::vector<std::pair<size_t, double>> nearest;
   for (size_t i = 0; i < entries_.size(); ++i)
     if (searchable(entries_[i], utime)) nearest.emplace_back(i, (entries_[i].ring_key - key).squaredNorm());
+  return finish(query, std::move(nearest));
+}
+
+std::vector<Candidate> Database::finish(const Descriptor& query, std::vector<std::pair<size_t, double>> nearest) const {
+  // The `candidates` nearest ring keys (ties by index, so both searches agree), aligned.
   std::sort(nearest.begin(), nearest.end(), [](const auto& a, const auto& b) {
     return a.second < b.second || (a.second == b.second && a.first < b.first);
   });
   const size_t k = static_cast<size_t>(std::max(1, sp_.candidates));
   if (nearest.size() > k) nearest.resize(k);
-  return finish(query, std::move(nearest));
-}
-
-std::vector<Candidate> Database::finish(const Descriptor& query, std::vector<std::pair<size_t, double>> nearest) const {
   std::vector<Candidate> out;
   out.reserve(nearest.size());
   for (const auto& [i, d2] : nearest)

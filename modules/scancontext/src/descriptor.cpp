@@ -83,10 +83,6 @@ Descriptor makeDescriptor(const std::vector<Eigen::Vector3f>& cloud_body, const 
   return d;
 }
 
-double distanceAtShift(const Descriptor& query, const Descriptor& candidate, int shift) {
-  return distanceWith(query, Columns(query), candidate, Columns(candidate), shift);
-}
-
 Alignment align(const Descriptor& query, const Descriptor& candidate, int search_radius) {
   const int n = query.sectors;
   const Columns cq(query), cc(candidate);

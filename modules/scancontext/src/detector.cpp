@@ -103,11 +103,10 @@ std::optional<int64_t> Detector::nearest(const Eigen::Isometry3d& T_map_query, i
   return best;
 }
 
-Attempt Detector::attempt(Source s, int64_t cand, int64_t query, const Descriptor& d, const Eigen::Isometry3d& guess) const {
+Attempt Detector::attempt(Source s, int64_t cand, int64_t query, const Alignment& al, const Eigen::Isometry3d& guess) const {
   Attempt a;
   a.source = s;
   a.candidate_id = cand;
-  const Alignment al = align(d, db_.entry(kfs_.at(cand).entry).descriptor, p_.search.shift_search_radius);
   a.descriptor_distance = al.distance;
   a.yaw_rad = al.yaw_rad;
   a.verification = verify(submap(cand, true), submap(query, false), guess, p_.verify);
@@ -155,13 +154,15 @@ Result Detector::addKeyframe(const KeyframeIn& k) {
     Eigen::Isometry3d guess = Eigen::Isometry3d::Identity();
     guess.linear() = R_level_cand.transpose() * Eigen::AngleAxisd(res.best->alignment.yaw_rad, Eigen::Vector3d::UnitZ()) *
                      R_level_query;
-    res.attempts.push_back(attempt(Source::Descriptor, res.best_id, k.id, db_.entry(kfs_.at(k.id).entry).descriptor, guess));
+    res.attempts.push_back(attempt(Source::Descriptor, res.best_id, k.id, res.best->alignment, guess));
   }
   // The nearest keyframe in the map: the estimate's relative pose as the guess.
   if (p_.proximity && (res.attempts.empty() || !res.attempts.back().verification.accepted)) {
     const auto near = nearest(T_map_query, k.utime);
     if (near && (res.attempts.empty() || res.attempts.back().candidate_id != *near))
-      res.attempts.push_back(attempt(Source::Proximity, *near, k.id, db_.entry(kfs_.at(k.id).entry).descriptor,
+      res.attempts.push_back(attempt(Source::Proximity, *near, k.id,
+                                     align(db_.entry(kfs_.at(k.id).entry).descriptor,
+                                           db_.entry(kfs_.at(*near).entry).descriptor, p_.search.shift_search_radius),
                                      mapPose(kfs_.at(*near)).inverse() * T_map_query));
   }
   for (const Attempt& a : res.attempts) {

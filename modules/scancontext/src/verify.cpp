@@ -11,6 +11,7 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <sstream>
 
 #include "icp.hpp"
@@ -122,13 +123,15 @@ bool registerPclPointToPlane(const Cloud::Ptr& from, const Cloud::Ptr& to, doubl
   return true;
 }
 
-/// One registration stage with the configured method.
+/// One registration stage with the configured method; ours uses `from_surface` when given (the
+/// fine stage's, made once for the checks too), else makes one of `from`.
 bool registerStage(const VerifyParams& p, const Cloud::Ptr& from, const Cloud::Ptr& to, const icp::Surface* from_surface,
                    double max_distance, Eigen::Isometry3d* T) {
   if (p.method == "pcl_gicp") return registerPclGicp(from, to, max_distance, p.max_iterations, T);
   if (p.method == "pcl_point_to_plane") return registerPclPointToPlane(from, to, max_distance, p.max_iterations, T);
-  const icp::Surface own = from_surface ? icp::Surface({}) : icp::Surface(fromPcl(*from));
-  return icp::align(from_surface ? *from_surface : own, fromPcl(*to), max_distance, p.max_iterations, T).converged;
+  std::optional<icp::Surface> own;
+  if (!from_surface) from_surface = &own.emplace(fromPcl(*from));
+  return icp::align(*from_surface, fromPcl(*to), max_distance, p.max_iterations, T).converged;
 }
 
 /// What the final alignment says, from one pass over the newer submap's points against the

@@ -69,6 +69,7 @@ class Database {
  private:
   bool searchable(const Entry& e, int64_t utime) const;
   void rebuild(size_t size);
+  /// The nearest of (index, squared ring-key distance), aligned and sorted by descriptor distance.
   std::vector<Candidate> finish(const Descriptor& query, std::vector<std::pair<size_t, double>> nearest) const;
 
   struct Tree;

@@ -54,7 +54,5 @@ struct Alignment {
 /// `search_radius` < 0 tries every shift; otherwise only those within it of the shift that best
 /// aligns the sector keys (the fast initial shift).
 Alignment align(const Descriptor& query, const Descriptor& candidate, int search_radius = 3);
-/// The distance at one given shift.
-double distanceAtShift(const Descriptor& query, const Descriptor& candidate, int shift);
 
 }  // namespace gcslam::scancontext

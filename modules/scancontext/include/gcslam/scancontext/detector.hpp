@@ -103,7 +103,7 @@ class Detector {
   Eigen::Isometry3d mapPose(const Kf& k) const;
   std::vector<Eigen::Vector3f> submap(int64_t centre, bool after) const;
   std::optional<int64_t> nearest(const Eigen::Isometry3d& T_map_query, int64_t utime) const;
-  Attempt attempt(Source s, int64_t cand, int64_t query, const Descriptor& d, const Eigen::Isometry3d& guess) const;
+  Attempt attempt(Source s, int64_t cand, int64_t query, const Alignment& al, const Eigen::Isometry3d& guess) const;
 
   Params p_;
   Database db_;
