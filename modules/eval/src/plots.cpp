@@ -10,8 +10,6 @@
 namespace gcslam::eval {
 namespace fs = std::filesystem;
 
-namespace {
-
 void runGnuplot(const fs::path& script) {
   if (std::system("command -v gnuplot >/dev/null 2>&1") != 0)
     throw std::runtime_error("gnuplot not found: install gnuplot-nox (scripts/setup does)");
@@ -22,14 +20,12 @@ void runGnuplot(const fs::path& script) {
   fs::remove(script.string() + ".err");
 }
 
-std::string header(const fs::path& png, const std::string& title, const std::string& xl,
-                   const std::string& yl) {
+std::string gnuplotHeader(const fs::path& png, const std::string& title, const std::string& xl,
+                          const std::string& yl) {
   return "set terminal pngcairo size 1000,750 font 'Sans,11'\nset output '" + png.string() +
          "'\nset title '" + title + "' noenhanced\nset xlabel '" + xl + "'\nset ylabel '" + yl +
          "'\nset grid\nset key top left\n";
 }
-
-}  // namespace
 
 std::vector<fs::path> writeTrajectoryPlots(const Evaluation& e, const fs::path& dir,
                                            const std::string& title) {
@@ -60,15 +56,15 @@ std::vector<fs::path> writeTrajectoryPlots(const Evaluation& e, const fs::path& 
   {
     AtomicFile f(script);
     auto& os = f.stream();
-    os << header(top, prefix + "top view (aligned " + toString(e.align) + ")", "x [m]", "y [m]")
+    os << gnuplotHeader(top, prefix + "top view (aligned " + toString(e.align) + ")", "x [m]", "y [m]")
        << "set size ratio -1\nplot '" << data.string()
        << "' using 2:3 with lines lw 2 lc rgb '#404040' title 'ground truth', '' using 5:6 with "
           "lines lw 2 lc rgb '#d62728' title 'estimate'\nset size noratio\nset size 1,1\n"
-       << header(z, prefix + "height along the route", "distance travelled [m]", "z [m]")
+       << gnuplotHeader(z, prefix + "height along the route", "distance travelled [m]", "z [m]")
        << "plot '" << data.string()
        << "' using 1:4 with lines lw 2 lc rgb '#404040' title 'ground truth', '' using 1:7 with "
           "lines lw 2 lc rgb '#d62728' title 'estimate'\n"
-       << header(ate_png, prefix + "absolute trajectory error", "time [s]", "ATE [m]")
+       << gnuplotHeader(ate_png, prefix + "absolute trajectory error", "time [s]", "ATE [m]")
        << "plot '" << data.string() << "' using 8:9 with lines lw 2 lc rgb '#1f77b4' title 'ATE'\n";
     f.commit();
   }
@@ -82,7 +78,7 @@ fs::path writeTimingPlot(const fs::path& timing_csv, const fs::path& dir) {
   const fs::path png = dir / "processing_time.png", script = dir / "timing_plot.gp";
   {
     AtomicFile f(script);
-    f.stream() << header(png, "processing time per scan", "scan", "time [ms]")
+    f.stream() << gnuplotHeader(png, "processing time per scan", "scan", "time [ms]")
                << "set datafile separator ','\nset key autotitle columnhead\n"
                << "plot '" << timing_csv.string()
                << "' using 1:(column('total_ms')) with points pt 7 ps 0.4 lc rgb '#1f77b4' "

@@ -2,6 +2,7 @@
 
 #include "gcslam/graph/node.hpp"
 #include "gcslam/gravity/node.hpp"
+#include "gcslam/mapping/node.hpp"
 #include "gcslam/odometry/node.hpp"
 #include "gcslam/scancontext/node.hpp"
 
@@ -14,6 +15,7 @@ const std::vector<ModuleInfo>& availableModules() {
       {"gravity", &gravity::makeNode, [](const Channels& c) { return std::vector{c.gravity}; }},
       {"scancontext", &scancontext::makeNode, [](const Channels& c) { return std::vector{c.loop}; }},
       {"graph", &graph::makeNode, [](const Channels& c) { return std::vector{c.path, c.pose}; }},
+      {"mapping", &mapping::makeNode, [](const Channels& c) { return std::vector{c.octomap}; }},
   };
   return modules;
 }

@@ -9,6 +9,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "gcslam/common/binary.hpp"
 #include "gcslam/common/fs.hpp"
 
 namespace gcslam::scancontext {
@@ -29,41 +30,6 @@ constexpr float kRingKeyTolerance = 1e-4f;  ///< [m] stored against recomputed r
 size_t entryBytes(int rings, int sectors) {
   return 8 + 8 + 4 + 3 * 8 + 4 * 8 + 4 * static_cast<size_t>(rings) * static_cast<size_t>(sectors) + 4 * static_cast<size_t>(rings);
 }
-
-class Writer {
- public:
-  template <class T>
-  void put(const T& v) {
-    const auto* b = reinterpret_cast<const char*>(&v);
-    bytes_.append(b, sizeof(T));
-  }
-  std::string& bytes() { return bytes_; }
-
- private:
-  std::string bytes_;
-};
-
-class Reader {
- public:
-  Reader(const std::string& bytes, std::string file) : bytes_(bytes), file_(std::move(file)) {}
-  template <class T>
-  T get(const char* what) {
-    if (bytes_.size() - pos_ < sizeof(T)) fail(std::string("truncated in ") + what);
-    T v;
-    std::memcpy(&v, bytes_.data() + pos_, sizeof(T));
-    pos_ += sizeof(T);
-    return v;
-  }
-  [[noreturn]] void fail(const std::string& what) const {
-    throw std::runtime_error(file_ + ": byte " + std::to_string(pos_) + ": " + what);
-  }
-  size_t remaining() const { return bytes_.size() - pos_; }
-
- private:
-  const std::string& bytes_;
-  std::string file_;
-  size_t pos_ = 0;
-};
 
 }  // namespace
 
@@ -156,7 +122,7 @@ std::vector<Candidate> Database::finish(const Descriptor& query, std::vector<std
 }
 
 void Database::save(const std::filesystem::path& path) const {
-  Writer w;
+  ByteWriter w;
   w.bytes().append(kMagic, sizeof(kMagic));
   w.put(kVersion);
   w.put(static_cast<int32_t>(dp_.rings));
@@ -184,7 +150,7 @@ void Database::load(const std::filesystem::path& path) {
   std::stringstream ss;
   ss << f.rdbuf();
   const std::string bytes = ss.str();
-  Reader r(bytes, path.string());
+  ByteReader r(bytes, path.string());
   char magic[8];
   for (char& c : magic) c = r.get<char>("the magic");
   if (std::memcmp(magic, kMagic, sizeof(kMagic)) != 0) r.fail("not a GC-SLAM Scan Context database (bad magic)");

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <map>
 #include <stdexcept>
+#include <limits>
 #include <unordered_map>
 
 namespace gcslam::sim {
@@ -136,6 +137,57 @@ struct Mesh {
   }
 };
 
+/// A copy of one triangle mesh, for the surface distance (Embree's point queries visit
+/// triangles; its spheres and curves they do not, so those are kept in a grid of their own).
+struct Shapes {
+  std::vector<float> v;     ///< x y z
+  std::vector<uint32_t> i;  ///< triangle corners
+};
+
+/// A sphere (a == b) or a round cone between two end points, radius linear along the axis.
+struct Round {
+  Eigen::Vector3f a, b;
+  float ra, rb;
+  float distance(const Eigen::Vector3f& p) const {
+    const Eigen::Vector3f ab = b - a;
+    const float t = std::clamp((p - a).dot(ab) / std::max(ab.squaredNorm(), 1e-12f), 0.0f, 1.0f);
+    return std::abs((p - (a + t * ab)).norm() - (ra + t * (rb - ra)));
+  }
+};
+
+/// Round primitives binned by the 2 m x 2 m columns their bounds cross.
+class RoundGrid {
+ public:
+  static constexpr float kCell = 2.0f;
+  void add(const Round& r) {
+    const float rmax = std::max(r.ra, r.rb);
+    const int x0 = cell(std::min(r.a.x(), r.b.x()) - rmax), x1 = cell(std::max(r.a.x(), r.b.x()) + rmax);
+    const int y0 = cell(std::min(r.a.y(), r.b.y()) - rmax), y1 = cell(std::max(r.a.y(), r.b.y()) + rmax);
+    const auto id = static_cast<uint32_t>(prims_.size());
+    prims_.push_back(r);
+    for (int x = x0; x <= x1; ++x)
+      for (int y = y0; y <= y1; ++y) cells_[key(x, y)].push_back(id);
+  }
+  /// Nearest distance below `best` (else `best`).
+  float nearest(const Eigen::Vector3f& p, float best) const {
+    if (prims_.empty()) return best;
+    const int x0 = cell(p.x() - best), x1 = cell(p.x() + best), y0 = cell(p.y() - best), y1 = cell(p.y() + best);
+    for (int x = x0; x <= x1; ++x)
+      for (int y = y0; y <= y1; ++y) {
+        const auto it = cells_.find(key(x, y));
+        if (it == cells_.end()) continue;
+        for (uint32_t id : it->second) best = std::min(best, prims_[id].distance(p));
+      }
+    return best;
+  }
+
+ private:
+  static int cell(float v) { return static_cast<int>(std::floor(v / kCell)); }
+  static int64_t key(int x, int y) { return (static_cast<int64_t>(x) << 32) ^ static_cast<uint32_t>(y); }
+  std::vector<Round> prims_;
+  std::unordered_map<int64_t, std::vector<uint32_t>> cells_;
+};
+
 }  // namespace
 
 struct World::Impl {
@@ -145,6 +197,8 @@ struct World::Impl {
   std::vector<Material> material_by_id;  ///< dense copy of material_of for the hot path
   std::vector<RTCRayHit> rays;           ///< reused between casts
   std::vector<Circle> canopies, buildings;
+  std::vector<Shapes> shapes_by_id;  ///< triangle meshes by geometry id (surface distance)
+  RoundGrid rounds;                  ///< spheres and round cones (surface distance)
 
   ~Impl() {
     if (scene) rtcReleaseScene(scene);
@@ -160,8 +214,14 @@ struct World::Impl {
                                                              3 * sizeof(uint32_t), m.i.size() / 3));
     std::copy(m.i.begin(), m.i.end(), i);
     rtcCommitGeometry(g);
-    material_of[rtcAttachGeometry(scene, g)] = mat;
+    const unsigned id = rtcAttachGeometry(scene, g);
+    material_of[id] = mat;
+    keep(id, {m.v, m.i});
     rtcReleaseGeometry(g);
+  }
+  void keep(unsigned id, Shapes s) {
+    if (id >= shapes_by_id.size()) shapes_by_id.resize(id + 1);
+    shapes_by_id[id] = std::move(s);
   }
   /// Spheres (x y z r) or, with `curves`, cylinders as pairs of (x y z r) end points.
   void addRound(const std::vector<float>& xyzr, Material mat, bool curves) {
@@ -178,10 +238,63 @@ struct World::Impl {
       for (size_t k = 0; k < nv / 2; ++k) i[k] = static_cast<uint32_t>(2 * k);
     }
     rtcCommitGeometry(g);
-    material_of[rtcAttachGeometry(scene, g)] = mat;
+    const unsigned id = rtcAttachGeometry(scene, g);
+    material_of[id] = mat;
+    for (size_t k = 0; k < (curves ? nv / 2 : nv); ++k) {
+      const float* a = &xyzr[4 * (curves ? 2 * k : k)];
+      const float* b = curves ? a + 4 : a;
+      rounds.add({{a[0], a[1], a[2]}, {b[0], b[1], b[2]}, a[3], b[3]});
+    }
     rtcReleaseGeometry(g);
   }
 };
+
+namespace {
+
+/// Closest point of triangle abc to p (Ericson, Real-Time Collision Detection, 5.1.5).
+Eigen::Vector3f closestOnTriangle(const Eigen::Vector3f& p, const Eigen::Vector3f& a, const Eigen::Vector3f& b,
+                                  const Eigen::Vector3f& c) {
+  const Eigen::Vector3f ab = b - a, ac = c - a, ap = p - a;
+  const float d1 = ab.dot(ap), d2 = ac.dot(ap);
+  if (d1 <= 0 && d2 <= 0) return a;
+  const Eigen::Vector3f bp = p - b;
+  const float d3 = ab.dot(bp), d4 = ac.dot(bp);
+  if (d3 >= 0 && d4 <= d3) return b;
+  const float vc = d1 * d4 - d3 * d2;
+  if (vc <= 0 && d1 >= 0 && d3 <= 0) return a + ab * (d1 / (d1 - d3));
+  const Eigen::Vector3f cp = p - c;
+  const float d5 = ab.dot(cp), d6 = ac.dot(cp);
+  if (d6 >= 0 && d5 <= d6) return c;
+  const float vb = d5 * d2 - d1 * d6;
+  if (vb <= 0 && d2 >= 0 && d6 <= 0) return a + ac * (d2 / (d2 - d6));
+  const float va = d3 * d6 - d5 * d4;
+  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
+  const float denom = 1.0f / (va + vb + vc);
+  return a + ab * (vb * denom) + ac * (vc * denom);
+}
+
+struct SurfaceQuery {
+  const std::vector<Shapes>* shapes;
+  float best;
+};
+
+/// Embree's point-query callback: the distance to one primitive, shrinking the query radius.
+bool surfaceDistanceCallback(RTCPointQueryFunctionArguments* args) {
+  auto* q = static_cast<SurfaceQuery*>(args->userPtr);
+  if (args->geomID >= q->shapes->size()) return false;
+  const auto& s = (*q->shapes)[args->geomID];
+  if (s.i.empty()) return false;  // not a triangle mesh
+  const Eigen::Vector3f p(args->query->x, args->query->y, args->query->z);
+  const size_t k = args->primID;
+  const auto corner = [&](int j) { return Eigen::Map<const Eigen::Vector3f>(&s.v[3 * size_t(s.i[3 * k + j])]); };
+  const float d = (closestOnTriangle(p, corner(0), corner(1), corner(2)) - p).norm();
+  if (!(d < q->best)) return false;
+  q->best = d;
+  args->query->radius = d;
+  return true;
+}
+
+}  // namespace
 
 namespace {
 
@@ -422,6 +535,27 @@ void World::cast(const std::vector<Eigen::Vector3f>& origins, const std::vector<
     const float nn = ng.norm();
     h.cos_incidence = nn > 0 ? std::abs(ng.dot(dirs[k])) / nn : 1.0f;
   }
+}
+
+std::vector<double> World::distanceToSurface(const std::vector<Eigen::Vector3d>& points,
+                                             double max_distance) const {
+  std::vector<double> out(points.size(), std::numeric_limits<double>::infinity());
+  for (size_t k = 0; k < points.size(); ++k) {
+    RTCPointQuery query;
+    query.x = static_cast<float>(points[k].x());
+    query.y = static_cast<float>(points[k].y());
+    query.z = static_cast<float>(points[k].z());
+    query.time = 0;
+    query.radius = static_cast<float>(max_distance);
+    RTCPointQueryContext ctx;
+    rtcInitPointQueryContext(&ctx);
+    SurfaceQuery q{&impl_->shapes_by_id, std::numeric_limits<float>::infinity()};
+    rtcPointQuery(impl_->scene, &query, &ctx, surfaceDistanceCallback, &q);
+    const float best = impl_->rounds.nearest(Eigen::Vector3f(query.x, query.y, query.z),
+                                             std::min(q.best, static_cast<float>(max_distance)));
+    if (best < max_distance) out[k] = best;
+  }
+  return out;
 }
 
 double World::distanceToCanopy(double x, double y) const { return nearestCircle(impl_->canopies, x, y); }

@@ -73,6 +73,13 @@ class World {
   /// the nearest building wall; used by the GPS model for outages and multipath.
   double distanceToCanopy(double x, double y) const;
   double distanceToBuilding(double x, double y) const;
+  /// [m] distance from each point (world frame) to the nearest true surface: Embree point
+  /// queries over the triangles, a 2 m grid over the spheres and round cones (which Embree's
+  /// point queries do not visit); +infinity where no surface lies within `max_distance`.
+  /// Inside overlapping spheres (tree canopies) it is the distance to the nearest sphere, which
+  /// can be less than to the canopy's outer surface. Thread-safe (no shared buffer).
+  std::vector<double> distanceToSurface(const std::vector<Eigen::Vector3d>& points,
+                                        double max_distance = 5.0) const;
 
  private:
   struct Impl;

@@ -1,0 +1,153 @@
+#pragma once
+// The OctoMap: every keyframe ray-cast into an octomap::OcTree at its newest map pose. The tree
+// is cut into aligned blocks (2^block_bits voxels a side); for each block the map remembers at
+// which pose each keyframe's rays were cast into it. When the optimiser moves a keyframe by more
+// than a threshold, the blocks it touched (before and after) are rebuilt: every keyframe that
+// reaches them is cast again, in id order, into a scratch tree, and the blocks are copied over.
+// Casting in id order makes a rebuilt block equal to the same block of a map made from scratch
+// with the same poses (OctoMap's clamped log-odds depend on the order). The rebuild runs on a
+// worker thread, or in the caller's thread when outputs must not depend on timing.
+#include <octomap/OcTree.h>
+
+#include <Eigen/Geometry>
+#include <atomic>
+#include <cstdint>
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <optional>
+#include <set>
+#include <string>
+#include <thread>
+#include <unordered_map>
+#include <vector>
+
+#include "gcslam/mapping/keyframe_store.hpp"
+
+namespace gcslam::mapping {
+
+using PoseMap = std::map<int64_t, Eigen::Isometry3d>;  ///< keyframe id -> T_map_body
+
+struct OccupancyParams {
+  double resolution_m = 0.2;     ///< leaf size
+  double max_range_m = 30;       ///< rays are cast this far; farther returns carve free space only
+  double min_range_m = 0.5;      ///< returns closer to the sensor are ignored (the vehicle itself)
+  double prob_hit = 0.7, prob_miss = 0.4;      ///< OctoMap's sensor model (its defaults)
+  double clamp_min = 0.12, clamp_max = 0.97;   ///< OctoMap's clamping thresholds (its defaults)
+  double occupied_threshold = 0.5;             ///< probability above which a voxel is occupied
+  double rebuild_translation_m = 0.1;  ///< a keyframe moved farther than this is cast again
+  double rebuild_rotation_deg = 0.5;   ///< or turned more than this
+  int block_bits = 6;                  ///< rebuild unit: 2^6 = 64 voxels (12.8 m at 0.2 m)
+  Eigen::Vector3d sensor_origin_body = Eigen::Vector3d::Zero();  ///< [m] ray origin in the body frame
+  bool background = true;  ///< rebuild on a worker thread (false: in the caller's thread)
+};
+
+struct RebuildReport {
+  size_t blocks = 0;     ///< blocks replaced
+  size_t keyframes = 0;  ///< keyframes cast again
+  size_t moved = 0;      ///< keyframes that moved beyond the threshold (the cause)
+  double ms = 0;         ///< wall time of the rebuild (worker) plus its application
+};
+
+/// An OcTree that can drop a whole aligned cube of itself. (OctoMap's deleteNode() at an inner
+/// depth deletes nodes that still hold children, which its own assertions refuse; this removes
+/// the cube and any ancestor it leaves empty through the library's collapse and leaf deletion.)
+class MapTree : public octomap::OcTree {
+ public:
+  using octomap::OcTree::OcTree;
+  /// Removes the cube of `depth` (0: root) containing `key`; ancestors' occupancy recomputed.
+  void eraseCube(const octomap::OcTreeKey& key, unsigned depth);
+
+ private:
+  /// `node` becomes a leaf (value meaningless); `emptied`: it lost all its children.
+  void collapse(octomap::OcTreeNode* node, bool emptied);
+};
+
+class OccupancyMap {
+ public:
+  OccupancyMap(const OccupancyParams& p, const KeyframeStore& store);
+  ~OccupancyMap();
+  OccupancyMap(const OccupancyMap&) = delete;
+  OccupancyMap& operator=(const OccupancyMap&) = delete;
+
+  /// Casts keyframe `id` (from the store) at T_map_body into the map. Returns the time [ms].
+  double insert(int64_t id, const Eigen::Isometry3d& T_map_body);
+  /// The optimiser's newest poses (of any subset of the inserted keyframes). Keyframes moved
+  /// beyond the thresholds start a rebuild (at most one at a time: poses that change while one
+  /// runs are checked again when it is applied).
+  void updatePoses(const PoseMap& poses);
+  /// Applies a finished background rebuild (the owner's thread). Returns its report, if any.
+  std::optional<RebuildReport> poll();
+  /// Waits for the worker, then rebuilds every block where a keyframe's rays were cast at any
+  /// pose other than `poses` (threshold zero): the map then equals one made from scratch.
+  std::optional<RebuildReport> finalize(const PoseMap& poses);
+  bool rebuilding() const { return worker_.joinable(); }
+
+  const octomap::OcTree& tree() const { return *tree_; }
+  const OccupancyParams& params() const { return p_; }
+  size_t inserted() const { return footprint_.size(); }
+  /// OcTree::writeBinary() bytes (the maximum-likelihood map, as GCSLAM_OCTOMAP carries it).
+  std::string binary() const;
+  /// DIR/map.bt, atomically.
+  void writeBt(const std::filesystem::path& path) const;
+  const std::vector<RebuildReport>& rebuilds() const { return reports_; }
+
+  /// A tree with this map's resolution and sensor model (empty).
+  static std::unique_ptr<octomap::OcTree> makeTree(const OccupancyParams& p);
+  /// Sets the tree's sensor model and thresholds from `p`.
+  static void configure(octomap::OcTree& tree, const OccupancyParams& p);
+  /// Casts one keyframe into `tree` (shared by insert, rebuilds and from-scratch maps).
+  static void cast(octomap::OcTree& tree, const StoredKeyframe& kf, const Eigen::Isometry3d& T_map_body,
+                   const OccupancyParams& p, bool lazy);
+
+ private:
+  using BlockId = uint64_t;
+  struct Footprint {
+    Eigen::AlignedBox3f body_box;  ///< extent of the clipped rays in the body frame
+  };
+  struct Job {
+    std::set<BlockId> blocks;
+    std::vector<std::pair<int64_t, Eigen::Isometry3d>> keyframes;  ///< id order
+    size_t moved = 0;
+    int64_t newest_id = -1;  ///< newest keyframe inserted when the job started
+    std::unique_ptr<octomap::OcTree> scratch;
+    double worker_ms = 0;
+  };
+
+  std::set<BlockId> blocksOf(int64_t id, const Eigen::Isometry3d& T_map_body) const;
+  /// Blocks to rebuild for `poses` with the given thresholds; `moved` counts the cause.
+  /// Only `candidates` (keyframe ids) are checked.
+  std::set<BlockId> affected(const PoseMap& poses, const std::vector<int64_t>& candidates, double max_t,
+                             double max_rot_rad, size_t* moved) const;
+  void setContribution(BlockId b, int64_t id, const Eigen::Isometry3d& T);
+  Job plan(std::set<BlockId> blocks, const PoseMap& poses, size_t moved) const;
+  static void runJob(Job& job, const KeyframeStore& store, const OccupancyParams& p);
+  RebuildReport apply(Job& job);
+  void start(Job job);
+  std::optional<RebuildReport> waitAndApply();
+
+  OccupancyParams p_;
+  const KeyframeStore& store_;
+  std::unique_ptr<MapTree> tree_;
+  std::map<int64_t, Footprint> footprint_;
+  std::map<int64_t, Eigen::Isometry3d> current_;  ///< newest known pose of every inserted keyframe
+  /// block -> keyframe -> pose its rays were cast at into this block
+  std::unordered_map<BlockId, std::map<int64_t, Eigen::Isometry3d>> contributions_;
+  std::unordered_map<int64_t, std::set<BlockId>> blocks_of_;  ///< the reverse: keyframe -> blocks
+  std::set<int64_t> changed_;  ///< keyframes whose pose changed while a rebuild ran
+  std::thread worker_;
+  std::atomic<bool> done_{false};
+  std::unique_ptr<Job> job_;
+  std::vector<std::pair<int64_t, Eigen::Isometry3d>> late_;  ///< inserted while job_ runs
+  std::vector<RebuildReport> reports_;
+};
+
+/// Leaves of `a` whose state (free / occupied at the threshold, or log-odds within `tol`) differs
+/// from `b` at the same place, counted both ways (OctoMap's compare_octrees, in code).
+struct TreeDifference {
+  size_t compared = 0, different = 0, only_in_a = 0, only_in_b = 0;
+  double max_logodds_diff = 0;
+};
+TreeDifference compareTrees(const octomap::OcTree& a, const octomap::OcTree& b, float tol = 1e-4f);
+
+}  // namespace gcslam::mapping

@@ -1,0 +1,384 @@
+#include "gcslam/mapping/occupancy.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+
+#include "gcslam/common/fs.hpp"
+#include "gcslam/common/timer.hpp"
+
+namespace gcslam::mapping {
+
+namespace {
+
+constexpr unsigned kTreeDepth = 16;  ///< OctoMap's fixed depth
+
+}  // namespace
+
+void MapTree::collapse(octomap::OcTreeNode* node, bool emptied) {
+  // A node whose children were all deleted keeps its (empty) child array: refill and prune it.
+  if (!nodeHasChildren(node) && !emptied) return;
+  for (unsigned i = 0; i < 8; ++i) {
+    octomap::OcTreeNode* child = nodeChildExists(node, i) ? getNodeChild(node, i) : createNodeChild(node, i);
+    collapse(child, false);
+    child->setLogOdds(0);
+  }
+  pruneNode(node);
+}
+
+void MapTree::eraseCube(const octomap::OcTreeKey& key, unsigned depth) {
+  if (!root) return;
+  if (depth == 0) {
+    clear();
+    return;
+  }
+  std::vector<std::pair<octomap::OcTreeNode*, unsigned>> path;  // (parent, index of the child below)
+  octomap::OcTreeNode* node = root;
+  for (unsigned d = 0; d < depth; ++d) {
+    const unsigned idx = octomap::computeChildIdx(key, static_cast<int>(tree_depth - 1 - d));
+    if (!nodeChildExists(node, idx)) {
+      if (nodeHasChildren(node)) return;  // nothing known there
+      expandNode(node);  // a pruned leaf covering the cube: keep the rest of it
+    }
+    path.emplace_back(node, idx);
+    node = getNodeChild(node, idx);
+  }
+  // Remove the cube, then every ancestor it leaves without children.
+  bool emptied = false;
+  for (auto it = path.rbegin(); it != path.rend(); ++it, emptied = true) {
+    auto [parent, idx] = *it;
+    collapse(getNodeChild(parent, idx), emptied);
+    deleteNodeChild(parent, idx);
+    if (nodeHasChildren(parent)) {
+      parent->updateOccupancyChildren();
+      for (++it; it != path.rend(); ++it) it->first->updateOccupancyChildren();
+      return;
+    }
+  }
+  clear();  // the root lost its last child
+}
+
+OccupancyMap::OccupancyMap(const OccupancyParams& p, const KeyframeStore& store)
+    : p_(p), store_(store) {
+  tree_ = std::make_unique<MapTree>(p.resolution_m);
+  configure(*tree_, p);
+  if (!(p.resolution_m > 0)) throw std::invalid_argument("octomap resolution must be positive");
+  if (p.block_bits < 1 || p.block_bits > 10) throw std::invalid_argument("octomap block_bits must be in [1, 10]");
+}
+
+OccupancyMap::~OccupancyMap() {
+  if (worker_.joinable()) worker_.join();
+}
+
+std::unique_ptr<octomap::OcTree> OccupancyMap::makeTree(const OccupancyParams& p) {
+  auto t = std::make_unique<octomap::OcTree>(p.resolution_m);
+  configure(*t, p);
+  return t;
+}
+
+void OccupancyMap::configure(octomap::OcTree& tree, const OccupancyParams& p) {
+  octomap::OcTree* t = &tree;
+  t->setProbHit(p.prob_hit);
+  t->setProbMiss(p.prob_miss);
+  t->setClampingThresMin(p.clamp_min);
+  t->setClampingThresMax(p.clamp_max);
+  t->setOccupancyThres(p.occupied_threshold);
+}
+
+void OccupancyMap::cast(octomap::OcTree& tree, const StoredKeyframe& kf, const Eigen::Isometry3d& T_map_body,
+                        const OccupancyParams& p, bool lazy) {
+  const Eigen::Isometry3f T = T_map_body.cast<float>();
+  const Eigen::Vector3f o_body = p.sensor_origin_body.cast<float>();
+  const Eigen::Vector3f o = T * o_body;
+  const float min2 = static_cast<float>(p.min_range_m * p.min_range_m);
+  octomap::Pointcloud pc;
+  pc.reserve(kf.points.size());
+  for (const Point& q : kf.points) {
+    const Eigen::Vector3f b(q.x, q.y, q.z);
+    if ((b - o_body).squaredNorm() < min2) continue;
+    const Eigen::Vector3f m = T * b;
+    pc.push_back(m.x(), m.y(), m.z());
+  }
+  tree.insertPointCloud(pc, octomap::point3d(o.x(), o.y(), o.z()), p.max_range_m, lazy, /*discretize=*/true);
+}
+
+std::set<OccupancyMap::BlockId> OccupancyMap::blocksOf(int64_t id, const Eigen::Isometry3d& T_map_body) const {
+  const Eigen::AlignedBox3f& box = footprint_.at(id).body_box;
+  Eigen::AlignedBox3d world;
+  for (int c = 0; c < 8; ++c) world.extend(T_map_body * box.corner(static_cast<Eigen::AlignedBox3f::CornerType>(c)).cast<double>());
+  const double pad = p_.resolution_m;
+  octomap::OcTreeKey lo, hi;
+  const auto toKey = [&](const Eigen::Vector3d& v, octomap::OcTreeKey& k) {
+    // Outside the tree's addressable cube (+-6.5 km at 0.2 m) nothing can be cast anyway.
+    for (unsigned i = 0; i < 3; ++i) {
+      const double half = tree_->getResolution() * 32768.0;
+      const double c = std::clamp(v[i], -half + pad, half - pad);
+      k[i] = tree_->coordToKey(c);
+    }
+  };
+  toKey(world.min() - Eigen::Vector3d::Constant(pad), lo);
+  toKey(world.max() + Eigen::Vector3d::Constant(pad), hi);
+  const unsigned s = static_cast<unsigned>(p_.block_bits);
+  std::set<BlockId> out;
+  const auto block = [s](octomap::key_type k) { return static_cast<unsigned>(k) >> s; };
+  for (unsigned x = block(lo[0]); x <= block(hi[0]); ++x)
+    for (unsigned y = block(lo[1]); y <= block(hi[1]); ++y)
+      for (unsigned z = block(lo[2]); z <= block(hi[2]); ++z)
+        out.insert((BlockId(x) << 32) | (BlockId(y) << 16) | BlockId(z));
+  return out;
+}
+
+double OccupancyMap::insert(int64_t id, const Eigen::Isometry3d& T_map_body) {
+  double ms = 0;
+  ScopedTimer timer(&ms);
+  const auto kf = store_.get(id);
+  Footprint f;
+  const Eigen::Vector3f o = p_.sensor_origin_body.cast<float>();
+  const float r = static_cast<float>(p_.max_range_m);
+  f.body_box.extend(o);
+  for (const Point& q : kf->points) {
+    const Eigen::Vector3f d = Eigen::Vector3f(q.x, q.y, q.z) - o;
+    const float n = d.norm();
+    f.body_box.extend(n > r ? Eigen::Vector3f(o + d * (r / n)) : Eigen::Vector3f(o + d));
+  }
+  footprint_[id] = f;
+  current_[id] = T_map_body;
+  cast(*tree_, *kf, T_map_body, p_, false);
+  for (BlockId b : blocksOf(id, T_map_body)) setContribution(b, id, T_map_body);
+  if (job_) late_.emplace_back(id, T_map_body);
+  return ms;
+}
+
+std::set<OccupancyMap::BlockId> OccupancyMap::affected(const PoseMap& poses, const std::vector<int64_t>& candidates,
+                                                       double max_t, double max_rot_rad, size_t* moved) const {
+  const bool exact = max_t <= 0 && max_rot_rad <= 0;
+  // cos of the largest rotation that is not a move: angle > max <=> (trace - 1) / 2 < cos(max).
+  const double cos_max = std::cos(max_rot_rad);
+  std::vector<int64_t> movers;
+  std::set<BlockId> out;
+  for (int64_t id : candidates) {
+    const auto pose = poses.find(id);
+    const auto blocks = blocks_of_.find(id);
+    if (pose == poses.end() || blocks == blocks_of_.end()) continue;
+    const Eigen::Isometry3d& T = pose->second;
+    bool mover = false;
+    for (BlockId b : blocks->second) {
+      const Eigen::Isometry3d& cast_at = contributions_.at(b).at(id);
+      bool far;
+      if (exact) {
+        far = cast_at.matrix() != T.matrix();
+      } else {
+        far = (cast_at.translation() - T.translation()).norm() > max_t ||
+              0.5 * ((cast_at.linear().transpose() * T.linear()).trace() - 1) < cos_max;
+      }
+      if (!far) continue;
+      out.insert(b);
+      mover = true;
+    }
+    if (mover) movers.push_back(id);
+  }
+  for (int64_t id : movers) {
+    const auto b = blocksOf(id, poses.at(id));
+    out.insert(b.begin(), b.end());
+  }
+  if (moved) *moved = movers.size();
+  return out;
+}
+
+void OccupancyMap::setContribution(BlockId b, int64_t id, const Eigen::Isometry3d& T) {
+  contributions_[b][id] = T;
+  blocks_of_[id].insert(b);
+}
+
+OccupancyMap::Job OccupancyMap::plan(std::set<BlockId> blocks, const PoseMap& poses, size_t moved) const {
+  Job job;
+  job.moved = moved;
+  for (const auto& [id, f] : footprint_) {
+    const auto it = poses.find(id);
+    const Eigen::Isometry3d& T = it != poses.end() ? it->second : current_.at(id);
+    const auto mine = blocksOf(id, T);
+    const bool touches = std::any_of(mine.begin(), mine.end(), [&](BlockId b) { return blocks.count(b) > 0; });
+    if (touches) job.keyframes.emplace_back(id, T);
+  }
+  job.blocks = std::move(blocks);
+  job.newest_id = footprint_.empty() ? -1 : footprint_.rbegin()->first;
+  return job;
+}
+
+void OccupancyMap::runJob(Job& job, const KeyframeStore& store, const OccupancyParams& p) {
+  ScopedTimer timer(&job.worker_ms);
+  job.scratch = makeTree(p);
+  for (const auto& [id, T] : job.keyframes) cast(*job.scratch, *store.get(id), T, p, /*lazy=*/true);
+}
+
+RebuildReport OccupancyMap::apply(Job& job) {
+  double ms = 0;
+  {
+    ScopedTimer timer(&ms);
+    // Keyframes inserted while the worker ran reach the blocks too: cast them after the others.
+    std::vector<std::pair<int64_t, Eigen::Isometry3d>> late;
+    for (const auto& [id, T] : late_) {
+      const auto mine = blocksOf(id, T);
+      if (std::any_of(mine.begin(), mine.end(), [&](BlockId b) { return job.blocks.count(b) > 0; })) {
+        cast(*job.scratch, *store_.get(id), T, p_, true);
+        late.emplace_back(id, T);
+      }
+    }
+    const unsigned s = static_cast<unsigned>(p_.block_bits);
+    const unsigned span = 1u << s;
+    for (BlockId b : job.blocks) {
+      const octomap::OcTreeKey lo(static_cast<octomap::key_type>((b >> 32) << s),
+                                  static_cast<octomap::key_type>(((b >> 16) & 0xFFFF) << s),
+                                  static_cast<octomap::key_type>((b & 0xFFFF) << s));
+      const octomap::OcTreeKey hi(lo[0] + span - 1, lo[1] + span - 1, lo[2] + span - 1);
+      tree_->eraseCube(lo, kTreeDepth - s);
+      for (auto it = job.scratch->begin_leafs_bbx(lo, hi), end = job.scratch->end_leafs_bbx(); it != end; ++it) {
+        const float v = it->getLogOdds();
+        if (it.getDepth() == kTreeDepth) {
+          tree_->setNodeValue(it.getKey(), v);
+          continue;
+        }
+        // A coarser leaf (not made by lazy casting, kept for safety): every voxel of it inside the block.
+        const unsigned n = 1u << (kTreeDepth - it.getDepth());
+        const octomap::OcTreeKey k0 = it.getIndexKey();
+        for (unsigned x = 0; x < n; ++x)
+          for (unsigned y = 0; y < n; ++y)
+            for (unsigned z = 0; z < n; ++z) {
+              const octomap::OcTreeKey k(k0[0] + x, k0[1] + y, k0[2] + z);
+              bool inside = true;
+              for (int i = 0; i < 3; ++i) inside = inside && k[i] >= lo[i] && k[i] <= hi[i];
+              if (inside) tree_->setNodeValue(k, v);
+            }
+      }
+      if (const auto old = contributions_.find(b); old != contributions_.end()) {
+        for (const auto& [id, T] : old->second) blocks_of_[id].erase(b);
+        contributions_.erase(old);
+      }
+    }
+    for (const auto* list : {&job.keyframes, &late})
+      for (const auto& [id, T] : *list)
+        for (BlockId b : blocksOf(id, T))
+          if (job.blocks.count(b)) setContribution(b, id, T);
+  }
+  RebuildReport r;
+  r.blocks = job.blocks.size();
+  r.keyframes = job.keyframes.size();
+  r.moved = job.moved;
+  r.ms = job.worker_ms + ms;
+  reports_.push_back(r);
+  return r;
+}
+
+void OccupancyMap::start(Job job) {
+  job_ = std::make_unique<Job>(std::move(job));
+  late_.clear();
+  if (!p_.background) {
+    runJob(*job_, store_, p_);
+    return;
+  }
+  done_ = false;
+  worker_ = std::thread([this] {
+    runJob(*job_, store_, p_);
+    done_ = true;
+  });
+}
+
+std::optional<RebuildReport> OccupancyMap::waitAndApply() {
+  if (!job_) return std::nullopt;
+  if (worker_.joinable()) worker_.join();
+  const RebuildReport r = apply(*job_);
+  job_.reset();
+  late_.clear();
+  // Poses that changed meanwhile: the blocks just rebuilt may need it again.
+  if (!changed_.empty()) updatePoses({});
+  return r;
+}
+
+void OccupancyMap::updatePoses(const PoseMap& poses) {
+  for (const auto& [id, T] : poses) {
+    auto it = current_.find(id);
+    if (it == current_.end() || it->second.matrix() == T.matrix()) continue;
+    it->second = T;
+    changed_.insert(id);
+  }
+  if (job_ || changed_.empty()) return;
+  const std::vector<int64_t> candidates(changed_.begin(), changed_.end());
+  changed_.clear();
+  size_t moved = 0;
+  auto blocks = affected(current_, candidates, p_.rebuild_translation_m, p_.rebuild_rotation_deg * M_PI / 180, &moved);
+  if (blocks.empty()) return;
+  start(plan(std::move(blocks), current_, moved));
+  if (!p_.background) waitAndApply();
+}
+
+std::optional<RebuildReport> OccupancyMap::poll() {
+  if (!job_ || (worker_.joinable() && !done_)) return std::nullopt;
+  return waitAndApply();
+}
+
+std::optional<RebuildReport> OccupancyMap::finalize(const PoseMap& poses) {
+  if (job_) {
+    if (worker_.joinable()) worker_.join();
+    apply(*job_);
+    job_.reset();
+    late_.clear();
+  }
+  changed_.clear();
+  for (const auto& [id, T] : poses)
+    if (footprint_.count(id)) current_[id] = T;
+  std::vector<int64_t> all;
+  for (const auto& [id, f] : footprint_) all.push_back(id);
+  size_t moved = 0;
+  auto blocks = affected(current_, all, 0, 0, &moved);
+  if (blocks.empty()) return std::nullopt;
+  Job job = plan(std::move(blocks), current_, moved);
+  job_ = std::make_unique<Job>(std::move(job));
+  late_.clear();
+  runJob(*job_, store_, p_);
+  const RebuildReport r = apply(*job_);
+  job_.reset();
+  return r;
+}
+
+std::string OccupancyMap::binary() const {
+  std::ostringstream os(std::ios::binary);
+  tree_->writeBinaryConst(os);
+  return os.str();
+}
+
+void OccupancyMap::writeBt(const std::filesystem::path& path) const {
+  AtomicFile f(path);
+  if (!tree_->writeBinaryConst(f.tempPath().string()))
+    throw std::runtime_error(path.string() + ": OctoMap could not write its temporary file");
+  f.commit();
+}
+
+TreeDifference compareTrees(const octomap::OcTree& a, const octomap::OcTree& b, float tol) {
+  TreeDifference d;
+  const auto oneWay = [&](const octomap::OcTree& x, const octomap::OcTree& y, size_t& only) {
+    for (auto it = x.begin_leafs(), end = x.end_leafs(); it != end; ++it) {
+      const unsigned n = 1u << (kTreeDepth - it.getDepth());
+      const octomap::OcTreeKey k0 = it.getIndexKey();
+      for (unsigned i = 0; i < n; ++i)
+        for (unsigned j = 0; j < n; ++j)
+          for (unsigned k = 0; k < n; ++k) {
+            const octomap::OcTreeKey key(k0[0] + i, k0[1] + j, k0[2] + k);
+            ++d.compared;
+            const octomap::OcTreeNode* other = y.search(key);
+            if (!other) {
+              ++only;
+              continue;
+            }
+            const double diff = std::abs(other->getLogOdds() - it->getLogOdds());
+            d.max_logodds_diff = std::max(d.max_logodds_diff, diff);
+            if (diff > tol) ++d.different;
+          }
+    }
+  };
+  oneWay(a, b, d.only_in_a);
+  oneWay(b, a, d.only_in_b);
+  return d;
+}
+
+}  // namespace gcslam::mapping

@@ -1,0 +1,320 @@
+// Mapping: the keyframe store's spill files, the OctoMap on a known box scene, keyframes moved by
+// the optimiser in both maps, a rebuilt region against a map made from scratch, the map of the
+// true poses against the true world, gcslam map's re-export and the parameter checks.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+#include <random>
+#include <thread>
+
+#include "gcslam/common/fs.hpp"
+#include "gcslam/mapping/map_accuracy.hpp"
+#include "gcslam/mapping/mapper.hpp"
+#include "gcslam/simulator/sensors.hpp"
+#include "gcslam/simulator/simulator.hpp"
+#include "gcslam/simulator/world.hpp"
+
+using namespace gcslam;
+using namespace gcslam::mapping;
+namespace fs = std::filesystem;
+
+namespace {
+
+fs::path tempDir(const std::string& name) {
+  const fs::path d = fs::temp_directory_path() / ("gcslam_mapping_" + name + "_" + std::to_string(::getpid()));
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+Eigen::Isometry3d pose(double x, double y, double z, double yaw = 0) {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  T.translation() = Eigen::Vector3d(x, y, z);
+  return T;
+}
+
+/// One sweep of a body standing still at T_world_body, in the body frame (the LiDAR at the body).
+StoredKeyframe standingScan(const sim::World& w, sim::LidarSim& lidar, const Eigen::Isometry3d& T_world_body,
+                            int64_t id) {
+  const Eigen::Vector3d ypr = T_world_body.linear().eulerAngles(2, 1, 0);
+  std::vector<sim::PoseSample> samples;
+  for (int i = 0; i < 8; ++i) samples.push_back({i * 0.05, T_world_body.translation(), ypr});
+  const sim::SplineTrajectory traj(samples, 0.05);
+  const LidarScan s = lidar.scan(w, traj, 0.1, 0);
+  StoredKeyframe kf;
+  kf.id = id;
+  kf.utime = id * 100000;
+  const Eigen::Isometry3f T = s.T_body_lidar.cast<float>();
+  for (const auto& p : s.points) {
+    const Eigen::Vector3f b = T * Eigen::Vector3f(p.x, p.y, p.z);
+    kf.points.push_back({b.x(), b.y(), b.z(), p.intensity});
+  }
+  return kf;
+}
+
+/// A box scene: flat ground at z = 0 and a 2 m x 4 m x 3 m block 10 m ahead of the origin.
+std::unique_ptr<sim::World> boxScene() {
+  return sim::makeBoxWorld({{{10, -2, 0}, {12, 2, 3}, sim::Material::Building}}, 0.0);
+}
+
+OccupancyParams testOctomap() {
+  OccupancyParams p;
+  p.resolution_m = 0.2;
+  p.max_range_m = 25;
+  p.background = false;
+  return p;
+}
+
+SurfaceDistance worldDistance(const sim::World& w) {
+  return [&w](const std::vector<Eigen::Vector3d>& pts) { return w.distanceToSurface(pts, 5.0); };
+}
+
+}  // namespace
+
+TEST(KeyframeStore, SpilledKeyframesReadBackIdenticalAndCorruptFilesAreNamed) {
+  const fs::path dir = tempDir("store");
+  std::mt19937 rng(3);
+  std::normal_distribution<float> n(0, 10);
+  std::vector<StoredKeyframe> made;
+  // Cap of about two keyframes: the rest goes to disk.
+  KeyframeStore store(StoreParams{2 * (1000 * sizeof(Point) + sizeof(StoredKeyframe)) + 10, dir});
+  for (int64_t id = 0; id < 8; ++id) {
+    StoredKeyframe kf;
+    kf.id = id;
+    kf.utime = 1000 + id;
+    for (int i = 0; i < 1000; ++i) kf.points.push_back({n(rng), n(rng), n(rng), static_cast<float>(i % 255)});
+    made.push_back(kf);
+    store.add(kf);
+  }
+  EXPECT_EQ(store.size(), 8u);
+  EXPECT_GE(store.spilled(), 6u);
+  EXPECT_LE(store.bytesInMemory(), 2 * (1000 * sizeof(Point) + sizeof(StoredKeyframe)) + 10);
+  for (const auto& kf : made) {
+    const auto back = store.get(kf.id);
+    ASSERT_EQ(back->points.size(), kf.points.size());
+    EXPECT_EQ(back->utime, kf.utime);
+    EXPECT_EQ(std::memcmp(back->points.data(), kf.points.data(), kf.points.size() * sizeof(Point)), 0);
+  }
+  EXPECT_THROW(store.add(made[3]), std::invalid_argument);  // ids must increase
+  store.persistAll();
+  const auto reopened = KeyframeStore::open(dir);
+  EXPECT_EQ(reopened->ids(), store.ids());
+  EXPECT_EQ(reopened->get(7)->points.size(), 1000u);
+
+  // A flipped byte in the points, and a truncated file: each error names the file.
+  const fs::path f = KeyframeStore::fileOf(dir, 2);
+  std::string bytes = readFile(f);
+  bytes[100] ^= 0x5a;
+  writeFileAtomic(f, bytes);
+  try {
+    KeyframeStore::readFile(f);
+    FAIL() << "a corrupt keyframe file was read";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find(f.string()), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("checksum"), std::string::npos) << e.what();
+  }
+  writeFileAtomic(f, bytes.substr(0, 50));
+  try {
+    KeyframeStore::readFile(f);
+    FAIL() << "a truncated keyframe file was read";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find(f.string() + ": byte"), std::string::npos) << e.what();
+  }
+  fs::remove_all(dir);
+}
+
+TEST(World, DistanceToSurfaceOfKnownShapes) {
+  const auto w = boxScene();
+  const auto d = w->distanceToSurface({{0, 0, 1.0}, {9.5, 0, 1.5}, {11, 0, 3.4}, {11, 0, 1.5}, {0, 0, 40}}, 5.0);
+  EXPECT_NEAR(d[0], 1.0, 1e-4);   // above the ground
+  EXPECT_NEAR(d[1], 0.5, 1e-4);   // in front of the block's face
+  EXPECT_NEAR(d[2], 0.4, 1e-4);   // above its roof
+  EXPECT_NEAR(d[3], 1.0, 1e-4);   // inside: 1 m to the nearest face
+  EXPECT_TRUE(std::isinf(d[4]));  // nothing within 5 m
+}
+
+TEST(Occupancy, BoxSceneIsFreeInFrontOccupiedOnItsFaceAndUnknownBehind) {
+  const auto w = boxScene();
+  sim::LidarSim lidar(sim::LidarParams::noiseFree(), 1);
+  KeyframeStore store(StoreParams{});
+  OccupancyMap map(testOctomap(), store);
+  for (int64_t i = 0; i < 3; ++i) {
+    const Eigen::Isometry3d T = pose(0, -1.0 + i, 1.0);
+    store.add(standingScan(*w, lidar, T, i));
+    map.insert(i, T);
+  }
+  const octomap::OcTree& t = map.tree();
+  const auto state = [&](double x, double y, double z) {
+    const octomap::OcTreeNode* n = t.search(x, y, z);
+    return n ? (t.isNodeOccupied(n) ? "occupied" : "free") : "unknown";
+  };
+  EXPECT_STREQ(state(5, 0, 1.0), "free");       // between the sensor and the block
+  EXPECT_STREQ(state(10.05, 0, 1.0), "occupied");  // the block's front face
+  int face = 0;  // the face at y = 1.5, every voxel from the ground to the roof
+  for (double z = 0.1; z < 3; z += 0.2) face += std::string(state(10.05, 1.5, z)) == "occupied";
+  EXPECT_GE(face, 5);
+  EXPECT_STREQ(state(11.5, 0, 1.5), "unknown");  // inside the block
+  EXPECT_STREQ(state(16, 0, 1.0), "unknown");    // in its shadow
+  EXPECT_STREQ(state(6.3, 0, 0.1), "occupied");  // the ground where the -9 deg ring meets it
+  EXPECT_STREQ(state(0, 0, 30), "unknown");      // beyond the rays
+}
+
+TEST(Occupancy, AKeyframeMovedByTheGraphMovesItsPointsInBothMapsAndTheRebuildEqualsAMapFromScratch) {
+  const auto w = boxScene();
+  sim::LidarSim lidar(sim::LidarParams::noiseFree(), 2);
+  const fs::path dir = tempDir("moved");
+  KeyframeStore store(StoreParams{1 << 20, dir / "keyframes"});
+  OccupancyParams q = testOctomap();
+  q.background = true;  // the worker thread
+  OccupancyMap map(q, store);
+  PoseMap truth;
+  for (int64_t i = 0; i < 12; ++i) {
+    truth[i] = pose(-20 + 2.0 * i, 0.5 * std::sin(i), 1.0, 0.05 * i);
+    store.add(standingScan(*w, lidar, truth[i], i));
+  }
+  // The odometry's poses: keyframe 6 and later drifted by 0.8 m along y and 0.3 m up (the graph
+  // will fix it).
+  PoseMap drifted = truth;
+  for (int64_t i = 6; i < 12; ++i) drifted[i].translation() += Eigen::Vector3d(0, 0.8, 0.3);
+  for (const auto& [id, T] : drifted) map.insert(id, T);
+  const octomap::OcTree& t = map.tree();
+  const octomap::OcTreeNode* ghost = t.search(10.05, 2.5, 1.5);  // the face drawn 0.8 m too far left
+  ASSERT_TRUE(ghost) << "no ghost wall to remove";
+  ASSERT_TRUE(ghost && t.isNodeOccupied(ghost));
+
+  map.updatePoses(truth);
+  EXPECT_TRUE(map.rebuilding());
+  for (int i = 0; i < 600 && !map.poll(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  ASSERT_EQ(map.rebuilds().size(), 1u);
+  EXPECT_EQ(map.rebuilds()[0].moved, 6u);
+  const octomap::OcTreeNode* gone = t.search(10.05, 2.5, 1.5);
+  EXPECT_TRUE(!gone || !t.isNodeOccupied(gone)) << "the old wall is still in the map";
+
+  // The same as a map made from scratch at the corrected poses, voxel for voxel.
+  const auto scratch = OccupancyMap::makeTree(q);
+  for (const auto& [id, T] : truth) OccupancyMap::cast(*scratch, *store.get(id), T, q, false);
+  const TreeDifference d = compareTrees(t, *scratch);
+  EXPECT_GT(d.compared, 10000u);
+  EXPECT_EQ(d.different, 0u);
+  EXPECT_EQ(d.only_in_a, 0u);
+  EXPECT_EQ(d.only_in_b, 0u);
+
+  // The point map follows the poses too: keyframe 8's points move by the correction.
+  PointMapParams cp;
+  cp.voxel_m = 0.05;
+  const auto at_drift = buildPointMap(store, {{8, drifted[8]}}, cp);
+  const auto at_truth = buildPointMap(store, {{8, truth[8]}}, cp);
+  ASSERT_EQ(at_drift.size(), at_truth.size());
+  double dy = 0;
+  for (size_t i = 0; i < at_truth.size(); ++i) dy += at_drift[i].y - at_truth[i].y;
+  EXPECT_NEAR(dy / at_truth.size(), 0.8, 0.02);  // the same voxels shifted: the correction
+  const auto on = cloudAccuracy(at_truth, worldDistance(*w)), off = cloudAccuracy(at_drift, worldDistance(*w));
+  EXPECT_LT(on.distance.p95_m, 0.05);
+  EXPECT_GT(off.distance.median_m, 0.25);
+  fs::remove_all(dir);
+}
+
+TEST(Mapping, MapFromTheTruePosesLiesOnTheTrueSurfacesWithinTheSensorNoise) {
+  sim::ScenarioParams sp = sim::ScenarioParams::preset("demo");
+  sim::Simulator simulator(sp);
+  sim::LidarParams lp;  // VLP-16 with its range noise (3 cm), no calibration error
+  lp.elevation_error_deg = 0;
+  lp.extrinsic_rot_error_deg = 0;
+  lp.extrinsic_trans_error_m = 0;
+  lp.T_body_lidar = {0, 0, 0, 0, 0, 0};
+  sim::LidarSim lidar(lp, 5);
+  const auto& traj = simulator.trajectory();
+  const fs::path dir = tempDir("truth");
+  Params p;
+  p.plots = false;
+  p.occupancy.max_range_m = 25;
+  Mapper mapper(p, dir, true);
+  std::vector<std::pair<int64_t, Eigen::Isometry3d>> path;
+  int64_t id = 0;
+  for (double t = traj.startTime() + 1; t < traj.endTime() - 1; t += 2.0, ++id) {
+    const Eigen::Isometry3d T = traj.pose(t);
+    StoredKeyframe kf = standingScan(simulator.world(), lidar, T, id);
+    mapper.addKeyframe({id, kf.utime, T, std::move(kf.points)});
+    path.emplace_back(id, T);
+  }
+  ASSERT_GT(id, 20);
+  mapper.setPath(path);
+  const MapOutputs out = mapper.finish();
+  const auto cloud = readCloud(dir / "map.pcd");
+  ASSERT_GT(cloud.size(), 20000u);
+  const CloudAccuracy a = cloudAccuracy(cloud, worldDistance(simulator.world()));
+  std::cout << "[ map      ] " << cloud.size() << " points: median " << a.distance.median_m << " m, p95 "
+            << a.distance.p95_m << " m, max " << a.distance.max_m << " m\n";
+  // Range noise 0.03 m (1 sigma), averaged in 0.1 m voxels (measured: median 0.004, p95 0.035).
+  EXPECT_LT(a.distance.median_m, 0.015);
+  EXPECT_LT(a.distance.p95_m, 0.06);
+  octomap::OcTree bt((dir / "map.bt").string());
+  const OctomapAccuracy o = octomapAccuracy(bt, worldDistance(simulator.world()));
+  std::cout << "[ octomap  ] " << o.occupied << " occupied voxels, " << 100 * o.within_one_voxel
+            << " % within one voxel of a surface\n";
+  EXPECT_GT(o.within_one_voxel, 0.95);
+  EXPECT_GT(o.occupied, 5000u);
+  fs::remove_all(dir);
+}
+
+TEST(Mapping, ReexportAtTheSameResolutionEqualsTheRunsOwnMaps) {
+  const auto w = boxScene();
+  sim::LidarSim lidar(sim::LidarParams::noiseFree(), 4);
+  const fs::path dir = tempDir("reexport");
+  Params p;
+  p.plots = false;
+  p.memory_cap_mb = 0.1;  // spill nearly everything
+  p.occupancy.max_range_m = 20;
+  {
+    Mapper mapper(p, dir, true);
+    std::vector<std::pair<int64_t, Eigen::Isometry3d>> path;
+    for (int64_t i = 0; i < 8; ++i) {
+      const Eigen::Isometry3d T = pose(-10 + 2.0 * i, 0.3 * i, 1.0, 0.1 * i);
+      StoredKeyframe kf = standingScan(*w, lidar, T, i);
+      // Odometry 0.3 m off in x; the graph puts each keyframe back in its place afterwards.
+      mapper.addKeyframe({i, kf.utime, pose(-10 + 2.0 * i + 0.3, 0.3 * i, 1.0, 0.1 * i), std::move(kf.points)});
+      path.emplace_back(i, T);
+      if (i % 3 == 2) mapper.setPath(path);
+    }
+    mapper.setPath(path);
+    mapper.finish();
+    EXPECT_GT(mapper.store().spilled(), 0u);
+  }
+  const ReexportReport r = reexport(dir, dir / "again.pcd", p);
+  EXPECT_EQ(r.keyframes, 8u);
+  const auto a = readCloud(dir / "map.pcd"), b = readCloud(dir / "again.pcd");
+  ASSERT_EQ(a.size(), b.size());
+  for (size_t i = 0; i < a.size(); ++i) ASSERT_TRUE(a[i].x == b[i].x && a[i].y == b[i].y && a[i].z == b[i].z) << i;
+  reexport(dir, dir / "again.bt", p);
+  octomap::OcTree ta((dir / "map.bt").string()), tb((dir / "again.bt").string());
+  const TreeDifference d = compareTrees(ta, tb);
+  EXPECT_GT(d.compared, 1000u);
+  EXPECT_EQ(d.different + d.only_in_a + d.only_in_b, 0u);
+  // Another resolution, and a format it does not know.
+  Params coarse = p;
+  coarse.cloud.voxel_m = 0.5;
+  const ReexportReport c = reexport(dir, dir / "coarse.ply", coarse);
+  EXPECT_LT(c.points, a.size() / 3);
+  EXPECT_THROW(reexport(dir, dir / "map.xyz", p), std::runtime_error);
+  EXPECT_THROW(reexport(dir / "nowhere", dir / "x.pcd", p), std::runtime_error);
+  fs::remove_all(dir);
+}
+
+TEST(Mapping, ParametersOutOfRangeAreRefusedWithTheirKey) {
+  const auto parse = [](const std::string& yaml) {
+    return Params::fromYaml(config::Config::fromText(yaml, "test.yaml").section("mapping"));
+  };
+  EXPECT_NO_THROW(parse("mapping: {octomap: {resolution_m: 0.1}, point_map: {voxel_m: 0.2}}"));
+  for (const std::string bad : {"mapping: {octomap: {resolution_m: 0}}", "mapping: {octomap: {prob_hit: 0.4}}",
+                                "mapping: {point_map: {voxel_m: -1}}", "mapping: {sensor_origin_m: [0, 1]}",
+                                "mapping: {octomap: {block_bits: 12}}", "mapping: {no_such_key: 1}"}) {
+    try {
+      parse(bad);
+      ADD_FAILURE() << "accepted " << bad;
+    } catch (const config::ConfigError& e) {
+      EXPECT_NE(std::string(e.what()).find("mapping"), std::string::npos) << e.what();
+    }
+  }
+}
