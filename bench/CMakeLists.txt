@@ -35,3 +35,7 @@ gcslam_set_target_options(bench_scancontext)
 target_link_libraries(bench_scancontext PRIVATE gcslam::scancontext gcslam::io nlohmann_json::nlohmann_json)
 target_compile_definitions(bench_scancontext PRIVATE GCSLAM_DATA_DIR_DEFAULT="${GCSLAM_DATA_DIR_DEFAULT}")
 target_include_directories(bench_scancontext PRIVATE ${CMAKE_SOURCE_DIR}/tests/common)
+
+add_executable(bench_mapping bench_mapping.cpp)
+gcslam_set_target_options(bench_mapping)
+target_link_libraries(bench_mapping PRIVATE gcslam::mapping CLI11::CLI11)

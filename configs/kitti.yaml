@@ -3,7 +3,7 @@
 # as modules land. Unknown or mistyped keys are an error.
 
 # Modules that run, in pipeline order; `--modules a,b` overrides the list.
-modules: [odometry, gravity, scancontext, graph]
+modules: [odometry, gravity, scancontext, graph, mapping]
 
 channels:
   lidar: GCSLAM_LIDAR        # gcslam/lidar_scan_t
@@ -53,3 +53,7 @@ scancontext:
 # lever arm. Without GPS: --set graph.gps=false.
 graph:
   gps_lever_arm: [0, 0, 0]
+
+# Maps (modules/mapping/README.md lists every key): keyframe store, map.pcd, map.bt, GCSLAM_OCTOMAP.
+mapping:
+  sensor_origin_m: [0.81, -0.32, 0.80]   # [m] the HDL-64E in the IMU frame (-R^T T of calib_imu_to_velo.txt)

@@ -2,7 +2,7 @@
 # Run: gcslam run --config configs/sim_farm.yaml --input sim:farm --out DIR
 # (sim:farm?seed=N&duration=S picks another seed or a shorter run.)
 
-modules: [odometry, gravity, scancontext, graph]
+modules: [odometry, gravity, scancontext, graph, mapping]
 
 channels:
   lidar: GCSLAM_LIDAR
@@ -45,3 +45,7 @@ scancontext:
 # Pose graph (modules/graph/README.md lists every key): gravity, tilt offset, GPS and loops on.
 graph:
   gps_lever_arm: [0, 0, 0.5]   # [m] the simulated antenna, in the body frame
+
+# Maps (modules/mapping/README.md lists every key): keyframe store, map.pcd, map.bt, GCSLAM_OCTOMAP.
+mapping:
+  sensor_origin_m: [0.05, 0, 0.15]   # [m] the RS-16 in the body frame (the farm preset's mount)

@@ -27,7 +27,7 @@ Params Params::fromYaml(const config::Section& s) {
   const config::Section o = s.sub("octomap");
   OccupancyParams& q = p.occupancy;
   o.get("enabled", p.octomap).get("resolution_m", q.resolution_m).get("max_range_m", q.max_range_m)
-      .get("min_range_m", q.min_range_m).get("prob_hit", q.prob_hit).get("prob_miss", q.prob_miss)
+      .get("free_range_m", q.free_range_m).get("min_range_m", q.min_range_m).get("prob_hit", q.prob_hit).get("prob_miss", q.prob_miss)
       .get("clamp_min", q.clamp_min).get("clamp_max", q.clamp_max).get("occupied_threshold", q.occupied_threshold)
       .get("rebuild_translation_m", q.rebuild_translation_m).get("rebuild_rotation_deg", q.rebuild_rotation_deg)
       .get("block_bits", q.block_bits).get("background", q.background);
@@ -52,6 +52,8 @@ Params Params::fromYaml(const config::Section& s) {
   require(q.resolution_m >= 0.02 && q.resolution_m <= 10, oat + "resolution_m", "in [0.02, 10] m");
   require(q.min_range_m >= 0 && q.max_range_m > q.min_range_m && q.max_range_m <= 500, oat + "max_range_m",
           "above min_range_m (>= 0) and at most 500 m");
+  require(q.free_range_m > q.min_range_m && q.free_range_m <= q.max_range_m, oat + "free_range_m",
+          "above min_range_m and at most max_range_m");
   require(q.prob_hit > 0.5 && q.prob_hit < 1, oat + "prob_hit", "in (0.5, 1)");
   require(q.prob_miss > 0 && q.prob_miss < 0.5, oat + "prob_miss", "in (0, 0.5)");
   require(q.clamp_min > 0 && q.clamp_min < q.occupied_threshold && q.occupied_threshold < q.clamp_max && q.clamp_max < 1,

@@ -14,6 +14,13 @@ namespace {
 
 constexpr unsigned kTreeDepth = 16;  ///< OctoMap's fixed depth
 
+/// The smallest key of block `b` (block coordinates x, y, z packed 16 bits apart).
+octomap::OcTreeKey blockKey(uint64_t b, unsigned bits) {
+  return octomap::OcTreeKey(static_cast<octomap::key_type>((b >> 32) << bits),
+                            static_cast<octomap::key_type>(((b >> 16) & 0xFFFF) << bits),
+                            static_cast<octomap::key_type>((b & 0xFFFF) << bits));
+}
+
 }  // namespace
 
 void MapTree::collapse(octomap::OcTreeNode* node, bool emptied) {
@@ -88,19 +95,40 @@ void OccupancyMap::configure(octomap::OcTree& tree, const OccupancyParams& p) {
 
 void OccupancyMap::cast(octomap::OcTree& tree, const StoredKeyframe& kf, const Eigen::Isometry3d& T_map_body,
                         const OccupancyParams& p, bool lazy) {
+  // OctoMap's insertPointCloud(discretize = true), with two ranges: returns up to max_range_m
+  // mark their voxel occupied; the ray to each is carved free only up to free_range_m (the
+  // cost grows with the square of the carved range). Occupied wins over free within a scan.
   const Eigen::Isometry3f T = T_map_body.cast<float>();
   const Eigen::Vector3f o_body = p.sensor_origin_body.cast<float>();
   const Eigen::Vector3f o = T * o_body;
-  const float min2 = static_cast<float>(p.min_range_m * p.min_range_m);
-  octomap::Pointcloud pc;
-  pc.reserve(kf.points.size());
+  const octomap::point3d origin(o.x(), o.y(), o.z());
+  const float min_r = static_cast<float>(p.min_range_m), max_r = static_cast<float>(p.max_range_m);
+  const float free_r = static_cast<float>(std::min(p.free_range_m, p.max_range_m));
+  octomap::KeySet occupied, ends, free;
+  octomap::KeyRay ray;
+  const auto carve = [&](const octomap::point3d& end) {
+    if (tree.computeRayKeys(origin, end, ray)) free.insert(ray.begin(), ray.end());
+  };
   for (const Point& q : kf.points) {
-    const Eigen::Vector3f b(q.x, q.y, q.z);
-    if ((b - o_body).squaredNorm() < min2) continue;
-    const Eigen::Vector3f m = T * b;
-    pc.push_back(m.x(), m.y(), m.z());
+    const Eigen::Vector3f d = Eigen::Vector3f(q.x, q.y, q.z) - o_body;
+    const float r = d.norm();
+    if (r < min_r) continue;
+    const Eigen::Vector3f m = T * Eigen::Vector3f(q.x, q.y, q.z);
+    octomap::OcTreeKey key;
+    if (r <= max_r) {
+      if (!tree.coordToKeyChecked(octomap::point3d(m.x(), m.y(), m.z()), key)) continue;
+      occupied.insert(key);
+      if (r <= free_r) {
+        if (ends.insert(key).second) carve(tree.keyToCoord(key));  // one ray per voxel hit
+        continue;
+      }
+    }
+    const Eigen::Vector3f e = o + (m - o) * (free_r / r);
+    carve(octomap::point3d(e.x(), e.y(), e.z()));
   }
-  tree.insertPointCloud(pc, octomap::point3d(o.x(), o.y(), o.z()), p.max_range_m, lazy, /*discretize=*/true);
+  for (const auto& k : free)
+    if (!occupied.count(k)) tree.updateNode(k, false, lazy);
+  for (const auto& k : occupied) tree.updateNode(k, true, lazy);
 }
 
 std::set<OccupancyMap::BlockId> OccupancyMap::blocksOf(int64_t id, const Eigen::Isometry3d& T_map_body) const {
@@ -147,7 +175,7 @@ double OccupancyMap::insert(int64_t id, const Eigen::Isometry3d& T_map_body) {
   cast(*tree_, *kf, T_map_body, p_, false);
   for (BlockId b : blocksOf(id, T_map_body)) setContribution(b, id, T_map_body);
   if (job_) late_.emplace_back(id, T_map_body);
-  return ms;
+  return timer.elapsedMs();
 }
 
 std::set<OccupancyMap::BlockId> OccupancyMap::affected(const PoseMap& poses, const std::vector<int64_t>& candidates,
@@ -228,9 +256,7 @@ RebuildReport OccupancyMap::apply(Job& job) {
     const unsigned s = static_cast<unsigned>(p_.block_bits);
     const unsigned span = 1u << s;
     for (BlockId b : job.blocks) {
-      const octomap::OcTreeKey lo(static_cast<octomap::key_type>((b >> 32) << s),
-                                  static_cast<octomap::key_type>(((b >> 16) & 0xFFFF) << s),
-                                  static_cast<octomap::key_type>((b & 0xFFFF) << s));
+      const octomap::OcTreeKey lo = blockKey(b, s);
       const octomap::OcTreeKey hi(lo[0] + span - 1, lo[1] + span - 1, lo[2] + span - 1);
       tree_->eraseCube(lo, kTreeDepth - s);
       for (auto it = job.scratch->begin_leafs_bbx(lo, hi), end = job.scratch->end_leafs_bbx(); it != end; ++it) {
@@ -332,6 +358,25 @@ std::optional<RebuildReport> OccupancyMap::finalize(const PoseMap& poses) {
   size_t moved = 0;
   auto blocks = affected(current_, all, 0, 0, &moved);
   if (blocks.empty()) return std::nullopt;
+  if (2 * blocks.size() >= contributions_.size()) {
+    // Most of the map moved (the last global solve moves every keyframe a little): cast it all
+    // again into a fresh tree, which needs no second tree in memory.
+    double ms = 0;
+    {
+      ScopedTimer timer(&ms);
+      tree_ = std::make_unique<MapTree>(p_.resolution_m);
+      configure(*tree_, p_);
+      contributions_.clear();
+      blocks_of_.clear();
+      for (const auto& [id, T] : current_) {
+        cast(*tree_, *store_.get(id), T, p_, false);
+        for (BlockId b : blocksOf(id, T)) setContribution(b, id, T);
+      }
+    }
+    RebuildReport r{contributions_.size(), current_.size(), moved, ms};
+    reports_.push_back(r);
+    return r;
+  }
   Job job = plan(std::move(blocks), current_, moved);
   job_ = std::make_unique<Job>(std::move(job));
   late_.clear();

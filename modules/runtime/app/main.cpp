@@ -1,4 +1,5 @@
-// gcslam: the stack's command line. Subcommands: run, import, sim, launch, eval, report. Each
+// gcslam: the stack's command line. Subcommands: run, import, sim, launch, eval, report, map,
+// eval-map. Each
 // one is set up by its own add*() function, which returns what runs it once parsed.
 #include <CLI/CLI.hpp>
 
@@ -19,8 +20,10 @@
 #include "gcslam/io/import.hpp"
 #include "gcslam/io/kitti.hpp"
 #include "gcslam/io/rosbag.hpp"
+#include "gcslam/mapping/mapper.hpp"
 #include "gcslam/runtime/input.hpp"
 #include "gcslam/runtime/launch.hpp"
+#include "gcslam/runtime/map_eval.hpp"
 #include "gcslam/runtime/runner.hpp"
 #include "gcslam/simulator/simulator.hpp"
 
@@ -303,6 +306,62 @@ Command addLaunch(CLI::App& app) {
           }};
 }
 
+/// A finished run's config (its config_used.yaml), else an empty one: every key at its default.
+config::Config runConfig(const fs::path& run_dir, const std::string& config) {
+  if (!config.empty()) return config::Config::fromFile(config);
+  if (fs::exists(run_dir / "config_used.yaml")) return config::Config::fromFile(run_dir / "config_used.yaml");
+  return config::Config::fromText("{}", "defaults");
+}
+
+Command addMap(CLI::App& app) {
+  struct Args {
+    std::string run, out, config;
+    double voxel = -1, resolution = -1;
+  };
+  auto a = std::make_shared<Args>();
+  auto* cmd = app.add_subcommand("map", "re-export a finished run's map (PCD, PLY or OctoMap .bt) from its keyframes");
+  cmd->add_option("--run", a->run, "the run's output folder (holds keyframes/)")->required()->check(CLI::ExistingDirectory);
+  cmd->add_option("--out", a->out, "output file: .pcd, .ply or .bt")->required();
+  cmd->add_option("--voxel", a->voxel, "point map voxel [m] (default: the run's mapping.point_map.voxel_m)");
+  cmd->add_option("--resolution", a->resolution, "OctoMap leaf size [m] (default: the run's mapping.octomap.resolution_m)");
+  cmd->add_option("--config", a->config, "take the mapping parameters from this config instead of the run's");
+  return {cmd, [a] {
+            config::Config c = runConfig(a->run, a->config);
+            if (a->voxel > 0) c.applyOverride("mapping.point_map.voxel_m=" + std::to_string(a->voxel));
+            if (a->resolution > 0) c.applyOverride("mapping.octomap.resolution_m=" + std::to_string(a->resolution));
+            const mapping::Params p = mapping::Params::fromYaml(c.section("mapping"));
+            const fs::path out(a->out);
+            if (out.has_parent_path()) fs::create_directories(out.parent_path());
+            const auto r = mapping::reexport(a->run, out, p);
+            if (r.leaves > 0)
+              std::printf("gcslam map: %zu keyframes into %s (OctoMap %.2f m, %zu leaves) in %.1f s\n", r.keyframes,
+                          a->out.c_str(), p.occupancy.resolution_m, r.leaves, r.ms / 1000);
+            else
+              std::printf("gcslam map: %zu keyframes into %s (%zu points, voxel %.2f m) in %.1f s\n", r.keyframes,
+                          a->out.c_str(), r.points, p.cloud.voxel_m, r.ms / 1000);
+            return 0;
+          }};
+}
+
+Command addEvalMap(CLI::App& app) {
+  struct Args {
+    std::string world, map, json, config;
+  };
+  auto a = std::make_shared<Args>();
+  auto* cmd = app.add_subcommand("eval-map", "a run's map.pcd and map.bt against the simulator's true world");
+  cmd->add_option("--world", a->world, "sim:<scenario>[?seed=N]")->required();
+  cmd->add_option("--map", a->map, "the run's folder (map.pcd, map.bt)")->required()->check(CLI::ExistingDirectory);
+  cmd->add_option("--json", a->json, "write the figures as JSON");
+  cmd->add_option("--config", a->config, "take the simulator section from this config (default: the run's own)");
+  return {cmd, [a] {
+            const config::Config c = runConfig(a->map, a->config);
+            const auto j = runtime::evaluateMap(a->world, c.section("simulator"), a->map);
+            std::printf("%s", runtime::mapAccuracyTable(j).c_str());
+            if (!a->json.empty()) writeFileAtomic(a->json, j.dump(2) + "\n");
+            return 0;
+          }};
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -313,7 +372,8 @@ int main(int argc, char** argv) {
   const std::vector<Command> commands = {addRun(app),           addEval(app),
                                          addReport(app),        addImportKitti(*import),
                                          addImportRosbag(*import), addSim(app),
-                                         addLaunch(app)};
+                                         addLaunch(app),        addMap(app),
+                                         addEvalMap(app)};
   CLI11_PARSE(app, argc, argv);
   try {
     for (const auto& c : commands)

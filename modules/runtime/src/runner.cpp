@@ -20,7 +20,9 @@
 #include "gcslam/eval/resources.hpp"
 #include "gcslam/path_t.hpp"
 #include "gcslam/runtime/input.hpp"
+#include "gcslam/runtime/map_eval.hpp"
 #include "gcslam/runtime/modules.hpp"
+#include "gcslam/simulator/simulator.hpp"
 
 namespace gcslam::runtime {
 namespace fs = std::filesystem;
@@ -326,6 +328,28 @@ void writeOutputs(const RunOptions& o, const Stack& s, const InputStream& input,
   }
 }
 
+/// A simulated run that built maps: their accuracy against the true world, in metrics.json.
+void writeMapAccuracy(const RunOptions& o, const Stack& s, RunSummary& summary) {
+  if (std::find(s.modules.begin(), s.modules.end(), "mapping") == s.modules.end()) return;
+  std::string scenario;
+  std::optional<uint32_t> seed;
+  std::optional<double> duration;
+  if (!sim::parseSimSpec(o.input, &scenario, &seed, &duration)) return;
+  if (!fs::exists(o.out_dir / "map.pcd") && !fs::exists(o.out_dir / "map.bt")) return;
+  try {
+    const auto j = evaluateMap(o.input, s.config.config.section("simulator"), o.out_dir);
+    const fs::path metrics = o.out_dir / "metrics.json";
+    nlohmann::ordered_json m = fs::exists(metrics) ? nlohmann::ordered_json::parse(readFile(metrics))
+                                                   : nlohmann::ordered_json::object();
+    m["map"] = j;
+    writeFileAtomic(metrics, m.dump(2) + "\n");
+    summary.metrics_written = true;
+    GCSLAM_INFO("run", mapAccuracyTable(j));
+  } catch (const std::exception& e) {
+    GCSLAM_WARN("run", "map accuracy not measured: " << e.what());
+  }
+}
+
 }  // namespace
 
 RunSummary runOffline(const RunOptions& o) {
@@ -352,6 +376,7 @@ RunSummary runOffline(const RunOptions& o) {
   feedInput(*input, stack, o, timing, resources, summary, log.get());
   if (log) summary.recorded = log->close();
   writeOutputs(o, stack, *input, recorder, timing.finish(), resources.finish(), summary);
+  writeMapAccuracy(o, stack, summary);
   return summary;
 }
 

@@ -30,7 +30,8 @@ using PoseMap = std::map<int64_t, Eigen::Isometry3d>;  ///< keyframe id -> T_map
 
 struct OccupancyParams {
   double resolution_m = 0.2;     ///< leaf size
-  double max_range_m = 30;       ///< rays are cast this far; farther returns carve free space only
+  double max_range_m = 40;       ///< returns up to this range mark their voxel occupied
+  double free_range_m = 12;      ///< rays carve free space up to this range (cost ~ its square)
   double min_range_m = 0.5;      ///< returns closer to the sensor are ignored (the vehicle itself)
   double prob_hit = 0.7, prob_miss = 0.4;      ///< OctoMap's sensor model (its defaults)
   double clamp_min = 0.12, clamp_max = 0.97;   ///< OctoMap's clamping thresholds (its defaults)
@@ -79,7 +80,8 @@ class OccupancyMap {
   /// Applies a finished background rebuild (the owner's thread). Returns its report, if any.
   std::optional<RebuildReport> poll();
   /// Waits for the worker, then rebuilds every block where a keyframe's rays were cast at any
-  /// pose other than `poses` (threshold zero): the map then equals one made from scratch.
+  /// pose other than `poses` (threshold zero): the map then equals one made from scratch. When
+  /// that is most blocks, the whole map is cast again into a fresh tree instead.
   std::optional<RebuildReport> finalize(const PoseMap& poses);
   bool rebuilding() const { return worker_.joinable(); }
 
