@@ -1,0 +1,71 @@
+#include "planner_client.hpp"
+
+#include <sstream>
+#include <stdexcept>
+
+#include "gcslam/common/lcm_wire.hpp"
+
+namespace gcslam::planner {
+
+const char* name(Cell c) {
+  switch (c) {
+    case Cell::Free: return "free";
+    case Cell::Occupied: return "occupied";
+    case Cell::Unknown: return "unknown";
+  }
+  return "?";
+}
+
+MapView MapView::fromLcm(const void* data, int64_t size) {
+  const auto ok = lcmwire::check<gcslam::octomap_t>(data, size);
+  if (!ok.ok) throw std::runtime_error("GCSLAM_OCTOMAP message rejected: " + ok.error);
+  gcslam::octomap_t m;
+  if (m.decode(data, 0, static_cast<int>(size)) < 0) throw std::runtime_error("GCSLAM_OCTOMAP message does not decode");
+  return fromMessage(m);
+}
+
+MapView MapView::fromMessage(const gcslam::octomap_t& m) {
+  if (m.num_bytes != static_cast<int32_t>(m.data.size()) || m.num_bytes <= 0)
+    throw std::runtime_error("GCSLAM_OCTOMAP at " + std::to_string(m.utime) + ": no map bytes");
+  if (!(m.resolution > 0)) throw std::runtime_error("GCSLAM_OCTOMAP at " + std::to_string(m.utime) + ": bad resolution");
+  std::istringstream is(std::string(reinterpret_cast<const char*>(m.data.data()), m.data.size()), std::ios::binary);
+  auto tree = std::make_shared<octomap::OcTree>(m.resolution);
+  if (!tree->readBinary(is))
+    throw std::runtime_error("GCSLAM_OCTOMAP at " + std::to_string(m.utime) + ": OctoMap cannot read its bytes");
+  MapView v;
+  v.tree_ = std::move(tree);
+  v.utime_ = m.utime;
+  return v;
+}
+
+Cell MapView::at(const Eigen::Vector3d& p) const {
+  const octomap::OcTreeNode* n = tree_->search(p.x(), p.y(), p.z());
+  if (!n) return Cell::Unknown;
+  return tree_->isNodeOccupied(n) ? Cell::Occupied : Cell::Free;
+}
+
+PathAnswer MapView::path(const Eigen::Vector3d& a, const Eigen::Vector3d& b) const {
+  PathAnswer r;
+  octomap::KeyRay ray;
+  const octomap::point3d pa(a.x(), a.y(), a.z()), pb(b.x(), b.y(), b.z());
+  octomap::OcTreeKey end;
+  if (!tree_->computeRayKeys(pa, pb, ray) || !tree_->coordToKeyChecked(pb, end)) {
+    r.blocked_by = Cell::Unknown;
+    r.where = a;
+    return r;
+  }
+  ray.addKey(end);
+  for (const auto& k : ray) {
+    const octomap::OcTreeNode* n = tree_->search(k);
+    const Cell c = !n ? Cell::Unknown : tree_->isNodeOccupied(n) ? Cell::Occupied : Cell::Free;
+    if (c == Cell::Free) continue;
+    const octomap::point3d w = tree_->keyToCoord(k);
+    r.blocked_by = c;
+    r.where = Eigen::Vector3d(w.x(), w.y(), w.z());
+    return r;
+  }
+  r.free = true;
+  return r;
+}
+
+}  // namespace gcslam::planner
