@@ -3,6 +3,7 @@
 #include <CLI/CLI.hpp>
 
 #include <csignal>
+#include <filesystem>
 #include <cstdio>
 
 namespace gcslam {
@@ -15,11 +16,12 @@ constexpr int kHandleTimeoutMs = 100;  ///< [ms] how often the stop flag is look
 int runModuleMain(int argc, char** argv, const std::string& module, const std::string& description,
                   const NodeFactory& factory) {
   CLI::App app{description};
-  std::string config, url;
+  std::string config, url, out;
   std::vector<std::string> overrides;
   app.add_option("--config", config, "YAML config")->required()->check(CLI::ExistingFile);
   app.add_option("--lcm-url", url, "LCM URL (default: runtime.lcm_url)");
   app.add_option("--set", overrides, "override a config value, key=value (repeatable)");
+  app.add_option("--out", out, "folder for the files the module keeps (gcslam launch's run folder)");
   CLI11_PARSE(app, argc, argv);
   const std::string name = "gcslam-" + module;
   try {
@@ -28,7 +30,12 @@ int runModuleMain(int argc, char** argv, const std::string& module, const std::s
     if (url.empty()) url = sc.runtime.lcm_url;
     lcm::LCM lcm(url);
     if (!lcm.good()) throw std::runtime_error("cannot open LCM " + url);
-    const std::unique_ptr<Node> node = factory(lcm, sc, sc.nodeOptions());
+    NodeOptions options = sc.nodeOptions();
+    if (!out.empty()) {
+      std::filesystem::create_directories(out);
+      options.out_dir = out;
+    }
+    const std::unique_ptr<Node> node = factory(lcm, sc, options);
     std::signal(SIGINT, onSignal);
     std::signal(SIGTERM, onSignal);
     GCSLAM_INFO(module, "running on " << url);

@@ -80,12 +80,12 @@ TEST(MultiProcess, PlayerToLoggerKeepsEveryMessage) {
   EXPECT_EQ(counts.count("GCSLAM_GPS") ? counts.at("GCSLAM_GPS") : 0, 4);
   EXPECT_TRUE(fs::exists(dir / "mp/player.log"));
   EXPECT_TRUE(fs::exists(dir / "mp/config_used.yaml"));
-  // Every process (logger, odometry, gravity, scancontext, graph, player) ended when the launch did, each
+  // Every process (logger, odometry, gravity, scancontext, graph, mapping, player) ended when the launch did, each
   // cleanly: the launch says why it stopped, each module that it stopped after its input.
   EXPECT_NE(r.output.find("stopped (source finished)"), std::string::npos) << r.output;
   const auto manifest = nlohmann::json::parse(readFile(dir / "mp/launch.json"));
-  EXPECT_EQ(manifest["processes"].size(), 6u) << manifest.dump();
-  for (const char* m : {"gravity", "scancontext", "graph"})
+  EXPECT_EQ(manifest["processes"].size(), 7u) << manifest.dump();
+  for (const char* m : {"gravity", "scancontext", "graph", "mapping"})
     EXPECT_NE(readFile(dir / "mp" / (std::string(m) + ".log")).find(std::string(m) + ": stopped: "), std::string::npos) << m;
   EXPECT_TRUE(survivors(dir / "mp").empty());
   const std::string odometry_log = readFile(dir / "mp/odometry.log");

@@ -41,20 +41,26 @@ TEST(Run, TwiceGivesByteIdenticalOutputs) {
             (dir / "a").string());
   runGcslam("run --no-progress --config " + kConfig + " --input " + input.string() + " --out " +
             (dir / "b").string());
-  // Everything but the machine's measurements (timing.csv, resources.json, plots/).
+  // Everything but the machine's measurements (timing.csv, the modules' timings, resources.json,
+  // plots/), the keyframe store's files included.
   int compared = 0;
-  for (const auto& e : fs::directory_iterator(dir / "a")) {
-    const std::string name = e.path().filename().string();
-    if (name == "timing.csv" || name == "scancontext_timing.csv" || name == "resources.json" || name == "plots") continue;
-    const fs::path other = dir / "b" / name;
+  for (const auto& e : fs::recursive_directory_iterator(dir / "a")) {
+    const fs::path rel = fs::relative(e.path(), dir / "a");
+    const std::string name = rel.begin()->string();
+    if (name == "timing.csv" || name == "scancontext_timing.csv" || name == "mapping_timing.csv" ||
+        name == "octomap_rebuilds.csv" || name == "resources.json" || name == "plots" || e.is_directory())
+      continue;
+    const fs::path other = dir / "b" / rel;
     ASSERT_TRUE(fs::exists(other)) << other;
-    EXPECT_EQ(readFile(e.path()), readFile(other)) << name;
+    EXPECT_EQ(readFile(e.path()), readFile(other)) << rel;
     ++compared;
   }
   // config_used.yaml, status.json, the graph's keyframe trajectory in both formats, every
-  // corrected pose, the place database and the loop search's record (kitti.yaml's modules:
-  // odometry, gravity, scancontext, graph).
-  EXPECT_EQ(compared, 8);
+  // corrected pose, the place database and the loop search's record, the maps and the keyframe
+  // store (kitti.yaml's modules: odometry, gravity, scancontext, graph, mapping).
+  for (const char* f : {"map.pcd", "map.bt", "keyframes/poses.csv", "keyframes/keyframe_000000.bin"})
+    EXPECT_TRUE(fs::exists(dir / "a" / f)) << f;
+  EXPECT_GE(compared, 13);
   for (const char* f : {"trajectory.tum", "trajectory_kitti.txt", "pose.tum"})
     EXPECT_TRUE(fs::exists(dir / "a" / f) && fs::exists(dir / "b" / f)) << f;
   EXPECT_EQ(readTum(dir / "a/pose.tum").size(), 20u);
@@ -340,4 +346,44 @@ TEST(Run, LoopsCloseTheDemoLoopAndASecondSessionKnowsItsPlaces) {
                         "scancontext.load_path=" + (dir / "bad.bin").string() + " --out " + (dir / "third").string());
   EXPECT_NE(r.code, 0);
   EXPECT_NE(r.output.find("bad.bin"), std::string::npos) << r.output;
+}
+
+TEST(Run, TheDemoMapsLieOnTheTrueWorldAndReexportTheSame) {
+  // The whole stack on the demo (a seed the tuning never saw): map.pcd and map.bt at the
+  // corrected poses, measured against the simulated world in metrics.json; gcslam map re-exports
+  // them from the keyframe store, gcslam eval-map measures them again.
+  const fs::path dir = freshDir("maps");
+  const std::string cfg = std::string(GCSLAM_SOURCE_DIR) + "/configs/sim_demo.yaml";
+  const fs::path run = dir / "run";
+  runGcslam("run --no-progress --config " + cfg + " --input 'sim:demo?seed=3' --out " + run.string());
+  for (const char* f : {"map.pcd", "map.bt", "keyframes/poses.csv", "plots/map_top.png", "plots/map_side.png"})
+    EXPECT_TRUE(fs::exists(run / f)) << f;
+  const auto m = nlohmann::json::parse(readFile(run / "metrics.json"))["map"];
+  const auto& d = m["point_map"]["distance"];
+  std::printf("map.pcd: median %.3f m, p95 %.3f m; map.bt: %.1f %% within one voxel\n", d["median_m"].get<double>(),
+              d["p95_m"].get<double>(), 100 * m["octomap"]["within_one_voxel"].get<double>());
+  EXPECT_LT(d["median_m"].get<double>(), 0.05) << m.dump();
+  EXPECT_LT(d["p95_m"].get<double>(), 0.15) << m.dump();
+  EXPECT_GT(m["octomap"]["within_one_voxel"].get<double>(), 0.95) << m.dump();
+  const auto st = nlohmann::json::parse(readFile(run / "status.json"))["modules"]["mapping"]["values"];
+  EXPECT_GT(st["keyframes"].get<double>(), 50) << st.dump();
+  EXPECT_GT(st["octomap_published"].get<double>(), 10) << st.dump();
+
+  // Re-exported at the run's own resolution: the same files, byte for byte.
+  runGcslam("map --run " + run.string() + " --out " + (dir / "again.pcd").string());
+  runGcslam("map --run " + run.string() + " --out " + (dir / "again.bt").string());
+  EXPECT_TRUE(readFile(run / "map.pcd") == readFile(dir / "again.pcd"));
+  EXPECT_TRUE(readFile(run / "map.bt") == readFile(dir / "again.bt"));
+  // Another resolution and format.
+  const auto coarse = runGcslam("map --run " + run.string() + " --voxel 0.4 --out " + (dir / "coarse.ply").string());
+  EXPECT_NE(coarse.find("voxel 0.40 m"), std::string::npos) << coarse;
+  EXPECT_LT(fs::file_size(dir / "coarse.ply"), fs::file_size(run / "map.pcd"));
+  // eval-map gives what the run wrote.
+  runGcslam("eval-map --world 'sim:demo?seed=3' --map " + run.string() + " --json " + (dir / "e.json").string());
+  EXPECT_EQ(nlohmann::json::parse(readFile(dir / "e.json"))["point_map"]["distance"]["median_m"], d["median_m"]);
+  // A folder without keyframes is named in the error.
+  fs::create_directories(dir / "empty");
+  const auto bad = runCmd(bin("gcslam") + " map --run " + (dir / "empty").string() + " --out " + (dir / "x.pcd").string());
+  EXPECT_NE(bad.code, 0);
+  EXPECT_NE(bad.output.find("empty/keyframes"), std::string::npos) << bad.output;
 }

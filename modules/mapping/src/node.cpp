@@ -18,7 +18,7 @@ std::filesystem::path outputDir(const Params& p, const NodeOptions& o) {
 }  // namespace
 
 MappingNode::MappingNode(lcm::LCM& lcm, const Params& p, const Channels& ch, const NodeOptions& o)
-    : Node(lcm, "mapping", o), core_(p, outputDir(p, o), o.deterministic), ch_(ch) {
+    : Node(lcm, "mapping", o), core_(p, outputDir(p, o), o.deterministic), ch_(ch), deterministic_(o.deterministic) {
   if (core_.dir().empty())
     GCSLAM_WARN("mapping", "no output folder (gcslam run's --out or mapping.out_dir): keyframes stay in memory "
                            "and no map files are written");
@@ -101,16 +101,22 @@ void MappingNode::finish() {
 
 std::vector<std::pair<std::string, double>> MappingNode::statusValues() const {
   const OccupancyMap* map = core_.occupancy();
-  return {{"keyframes", static_cast<double>(core_.store().size())},
+  std::vector<std::pair<std::string, double>> v = {
+          {"keyframes", static_cast<double>(core_.store().size())},
           {"keyframes_spilled", static_cast<double>(core_.store().spilled())},
           {"store_memory_mb", static_cast<double>(core_.store().bytesInMemory()) / (1024.0 * 1024.0)},
           {"octomap_leaves", map ? static_cast<double>(map->tree().getNumLeafNodes()) : 0.0},
           {"octomap_memory_mb", map ? static_cast<double>(map->tree().memoryUsage()) / (1024.0 * 1024.0) : 0.0},
           {"octomap_published", static_cast<double>(published_)},
-          {"rebuilds", static_cast<double>(rebuilds_)},
-          {"rebuild_last_ms", last_rebuild_ms_},
-          {"rebuild_max_ms", max_rebuild_ms_},
-          {"insert_last_ms", last_insert_ms_}};
+          {"rebuilds", static_cast<double>(rebuilds_)}};
+  // Times only live: gcslam run's status.json must not depend on the machine (they are in
+  // mapping_timing.csv and octomap_rebuilds.csv).
+  if (!deterministic_) {
+    v.emplace_back("rebuild_last_ms", last_rebuild_ms_);
+    v.emplace_back("rebuild_max_ms", max_rebuild_ms_);
+    v.emplace_back("insert_last_ms", last_insert_ms_);
+  }
+  return v;
 }
 
 std::unique_ptr<Node> makeNode(lcm::LCM& lcm, const StackConfig& sc, const NodeOptions& o) {

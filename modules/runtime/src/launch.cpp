@@ -152,7 +152,7 @@ std::vector<Child> planChildren(const LaunchOptions& o, const std::vector<std::s
   for (const auto& m : modules) {
     const fs::path exe = o.bin_dir / ("gcslam-" + m);
     children.push_back({m,
-                        {exe.string(), "--config", cfg_used.string(), "--lcm-url", url},
+                        {exe.string(), "--config", cfg_used.string(), "--lcm-url", url, "--out", dir.string()},
                         dir / (m + ".log")});
   }
   if (!o.replay.empty()) {

@@ -30,7 +30,7 @@ using PoseMap = std::map<int64_t, Eigen::Isometry3d>;  ///< keyframe id -> T_map
 
 struct OccupancyParams {
   double resolution_m = 0.2;     ///< leaf size
-  double max_range_m = 40;       ///< returns up to this range mark their voxel occupied
+  double max_range_m = 30;       ///< returns up to this range mark their voxel occupied
   double free_range_m = 12;      ///< rays carve free space up to this range (cost ~ its square)
   double min_range_m = 0.5;      ///< returns closer to the sensor are ignored (the vehicle itself)
   double prob_hit = 0.7, prob_miss = 0.4;      ///< OctoMap's sensor model (its defaults)

@@ -16,7 +16,7 @@ namespace gcslam::mapping {
 
 struct PointMapParams {
   double voxel_m = 0.1;        ///< leaf size of the voxel filter
-  double max_range_m = 60;     ///< keyframe points farther from the sensor are left out
+  double max_range_m = 30;     ///< keyframe points farther from the sensor are left out
   double min_range_m = 0.5;    ///< and nearer ones (the vehicle)
   bool outlier_removal = false;     ///< PCL StatisticalOutlierRemoval after the voxel filter
   int outlier_neighbours = 10;      ///< its mean-k
