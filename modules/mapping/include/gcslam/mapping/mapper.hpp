@@ -18,7 +18,7 @@
 namespace gcslam::mapping {
 
 struct Params {
-  double memory_cap_mb = 128;      ///< keyframe clouds kept in memory before spilling
+  double memory_cap_mb = 32;       ///< keyframe clouds kept in memory before spilling
   bool point_map = true;           ///< write map.pcd at the end
   bool octomap = true;             ///< keep the OctoMap (GCSLAM_OCTOMAP, map.bt)
   double publish_period_s = 1.0;   ///< [s] of message time between GCSLAM_OCTOMAP; 0: never

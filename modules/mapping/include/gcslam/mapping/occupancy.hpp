@@ -30,11 +30,13 @@ using PoseMap = std::map<int64_t, Eigen::Isometry3d>;  ///< keyframe id -> T_map
 
 struct OccupancyParams {
   double resolution_m = 0.2;     ///< leaf size
-  double max_range_m = 30;       ///< returns up to this range mark their voxel occupied
-  double free_range_m = 12;      ///< rays carve free space up to this range (cost ~ its square)
+  double max_range_m = 20;       ///< returns up to this range mark their voxel occupied
+  double free_range_m = 8;       ///< rays carve free space up to this range (cost ~ its square)
   double min_range_m = 0.5;      ///< returns closer to the sensor are ignored (the vehicle itself)
   double prob_hit = 0.7, prob_miss = 0.4;      ///< OctoMap's sensor model (its defaults)
-  double clamp_min = 0.12, clamp_max = 0.97;   ///< OctoMap's clamping thresholds (its defaults)
+  /// Clamping: OctoMap's upper default; the lower one at one miss (0.4), so that every voxel
+  /// seen free is at the clamp and free space prunes (decision 54).
+  double clamp_min = 0.4, clamp_max = 0.97;
   double occupied_threshold = 0.5;             ///< probability above which a voxel is occupied
   double rebuild_translation_m = 0.1;  ///< a keyframe moved farther than this is cast again
   double rebuild_rotation_deg = 0.5;   ///< or turned more than this
