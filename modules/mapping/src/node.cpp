@@ -28,9 +28,8 @@ MappingNode::MappingNode(lcm::LCM& lcm, const Params& p, const Channels& ch, con
     k.utime = m.utime;
     k.T_odom_body = fromPositionQwxyz(m.position, m.q_wxyz);
     if (!isFinite(k.T_odom_body)) return drop("keyframe " + std::to_string(m.id) + ": non-finite pose");
-    if (core_.store().size() > 0 && m.id <= core_.store().ids().back())
-      return drop("keyframe " + std::to_string(m.id) + " is not newer than keyframe " +
-                  std::to_string(core_.store().ids().back()));
+    if (last_id_ >= 0 && m.id <= last_id_)
+      return drop("keyframe " + std::to_string(m.id) + " is not newer than keyframe " + std::to_string(last_id_));
     k.points.reserve(static_cast<size_t>(m.num_points));
     for (int i = 0; i < m.num_points; ++i) {
       if (!std::isfinite(m.x[i]) || !std::isfinite(m.y[i]) || !std::isfinite(m.z[i])) continue;
@@ -38,6 +37,7 @@ MappingNode::MappingNode(lcm::LCM& lcm, const Params& p, const Channels& ch, con
     }
     noteRebuild(core_.poll());
     last_insert_ms_ = core_.addKeyframe(std::move(k));
+    last_id_ = m.id;
     if (core_.publishDue(m.utime)) publishMap(m.utime);
   });
   subscribe<gcslam::path_t>(ch.path, [this](const gcslam::path_t& m) {
