@@ -63,7 +63,7 @@ std::vector<std::vector<uint8_t>> mapsFromTheNode(const fs::path& dir, std::uniq
   Received rx;
   lcm.subscribe("GCSLAM_OCTOMAP", &Received::handle, &rx);
   StackConfig sc;
-  sc.config = config::Config::fromText("mapping: {publish_period_s: 0.5, plots: false, octomap: {max_range_m: 25}}", "test");
+  sc.config = config::Config::fromText("mapping: {publish_period_s: 0.5, plots: false, octomap: {max_range_m: 25, free_range_m: 20}}", "test");
   NodeOptions o;
   o.status_period_s = 0;
   o.deterministic = true;

@@ -70,13 +70,13 @@ nlohmann::ordered_json evaluateMap(const std::string& world, const config::Secti
   j["alignment"]["rotation_deg"] = Eigen::AngleAxisd(T_world_map.R).angle() * 180 / M_PI;
   if (fs::exists(pcd)) {
     const auto cloud = mapping::readCloud(pcd);
-    j["point_map"] = {{"file", pcd.string()}, {"distance", toJson(mapping::cloudAccuracy(cloud, distance).distance)}};
+    j["point_map"] = {{"file", pcd.filename().string()}, {"distance", toJson(mapping::cloudAccuracy(cloud, distance).distance)}};
   }
   if (fs::exists(bt)) {
     octomap::OcTree tree(0.1);
     if (!tree.readBinary(bt.string())) throw std::runtime_error(bt.string() + ": OctoMap cannot read it as a binary tree");
     const auto o = mapping::octomapAccuracy(tree, distance);
-    j["octomap"] = {{"file", bt.string()},
+    j["octomap"] = {{"file", bt.filename().string()},
                     {"resolution_m", o.resolution_m},
                     {"occupied_voxels", o.occupied},
                     {"within_one_voxel", o.within_one_voxel},

@@ -21,7 +21,7 @@ struct Params {
   double memory_cap_mb = 32;       ///< keyframe clouds kept in memory before spilling
   bool point_map = true;           ///< write map.pcd at the end
   bool octomap = true;             ///< keep the OctoMap (GCSLAM_OCTOMAP, map.bt)
-  double publish_period_s = 1.0;   ///< [s] of message time between GCSLAM_OCTOMAP; 0: never
+  double publish_period_s = 5.0;   ///< [s] of message time between GCSLAM_OCTOMAP; 0: never
   bool plots = true;               ///< plots/map_top.png and map_side.png
   Eigen::Vector3d sensor_origin_m = Eigen::Vector3d::Zero();  ///< the LiDAR in the body frame
   std::string out_dir;             ///< standalone process: where outputs go (gcslam run: its folder)
