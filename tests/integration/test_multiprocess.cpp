@@ -111,8 +111,12 @@ TEST(MultiProcess, CtrlCStopsEveryProcessCleanly) {
   const std::string launch = bin("gcslam") + " launch --config " + kConfig + " --input " +
                              rawlog.string() + " --record --run-name c --logs-dir " +
                              dir.string() + " --speed 1";
-  const auto r = runCmd(inNetns(launch + " & pid=$!; sleep 2; kill -INT $pid; wait $pid; "
-                                         "echo launch_rc=$?"));
+  // Interrupted once the logger has written something (seven processes start first; on a
+  // loaded machine that took longer than a fixed 2 s), with most of the 10 s still to come.
+  const std::string log = (dir / "c/run.lcmlog").string();
+  const auto r = runCmd(inNetns(launch + " & pid=$!; for i in $(seq 150); do [ -s " + log +
+                                " ] && break; sleep 0.2; done; sleep 1; kill -INT $pid; wait $pid; "
+                                "echo launch_rc=$?"));
   EXPECT_NE(r.output.find("launch_rc=0"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("stopped (interrupted)"), std::string::npos) << r.output;
   // Nothing the launch started outlives it, and none had to be killed.
