@@ -3,6 +3,7 @@
 #include <stdexcept>
 
 #include "gcslam/common/se3.hpp"
+#include "gcslam/common/validate.hpp"
 
 namespace gcslam {
 
@@ -140,6 +141,19 @@ StampedPose fromLcm(const gcslam::odometry_t& m) {
 
 StampedPose fromLcm(const gcslam::pose_t& m) {
   return StampedPose{m.utime, fromPositionQwxyz(m.position, m.q_wxyz)};
+}
+
+std::vector<std::pair<int64_t, Eigen::Isometry3d>> keyframePoses(const gcslam::path_t& m) {
+  std::vector<std::pair<int64_t, Eigen::Isometry3d>> poses;
+  poses.reserve(static_cast<size_t>(m.num_poses));
+  for (int i = 0; i < m.num_poses; ++i) {
+    const Eigen::Isometry3d T = fromPositionQwxyz(m.position[i].data(), m.q_wxyz[i].data());
+    if (!isFinite(T))
+      throw std::invalid_argument("path at " + std::to_string(m.utime) + ": non-finite pose of keyframe " +
+                                  std::to_string(m.ids[i]));
+    poses.emplace_back(m.ids[i], T);
+  }
+  return poses;
 }
 
 }  // namespace gcslam

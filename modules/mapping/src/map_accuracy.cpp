@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "gcslam/mapping/occupancy.hpp"
+
 namespace gcslam::mapping {
 
 DistanceSummary summarise(std::vector<double> d) {
@@ -41,18 +43,13 @@ OctomapAccuracy octomapAccuracy(const octomap::OcTree& tree, const SurfaceDistan
   OctomapAccuracy a;
   a.resolution_m = tree.getResolution();
   std::vector<Eigen::Vector3d> centres;
-  const unsigned depth = tree.getTreeDepth();
   for (auto it = tree.begin_leafs(), end = tree.end_leafs(); it != end; ++it) {
     if (!tree.isNodeOccupied(*it)) continue;
     // A pruned occupied leaf stands for all its voxels.
-    const unsigned n = 1u << (depth - it.getDepth());
-    const octomap::OcTreeKey k0 = it.getIndexKey();
-    for (unsigned i = 0; i < n; ++i)
-      for (unsigned j = 0; j < n; ++j)
-        for (unsigned k = 0; k < n; ++k) {
-          const octomap::point3d c = tree.keyToCoord(octomap::OcTreeKey(k0[0] + i, k0[1] + j, k0[2] + k));
-          centres.emplace_back(c.x(), c.y(), c.z());
-        }
+    forEachVoxel(it.getIndexKey(), it.getDepth(), [&](const octomap::OcTreeKey& k) {
+      const octomap::point3d c = tree.keyToCoord(k);
+      centres.emplace_back(c.x(), c.y(), c.z());
+    });
   }
   a.occupied = centres.size();
   const std::vector<double> d = world(centres);

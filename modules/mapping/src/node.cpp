@@ -1,5 +1,6 @@
 #include "gcslam/mapping/node.hpp"
 
+#include "gcslam/common/lcm_convert.hpp"
 #include "gcslam/common/se3.hpp"
 #include "gcslam/common/validate.hpp"
 #include "gcslam/keyframe_t.hpp"
@@ -38,16 +39,15 @@ MappingNode::MappingNode(lcm::LCM& lcm, const Params& p, const Channels& ch, con
     noteRebuild(core_.poll());
     last_insert_ms_ = core_.addKeyframe(std::move(k));
     last_id_ = m.id;
+    last_utime_ = m.utime;
     if (core_.publishDue(m.utime)) publishMap(m.utime);
   });
   subscribe<gcslam::path_t>(ch.path, [this](const gcslam::path_t& m) {
     std::vector<std::pair<int64_t, Eigen::Isometry3d>> poses;
-    poses.reserve(static_cast<size_t>(m.num_poses));
-    for (int i = 0; i < m.num_poses; ++i) {
-      const Eigen::Isometry3d T = fromPositionQwxyz(m.position[i].data(), m.q_wxyz[i].data());
-      if (!isFinite(T)) return drop("path at " + std::to_string(m.utime) + ": non-finite pose of keyframe " +
-                                    std::to_string(m.ids[i]));
-      poses.emplace_back(m.ids[i], T);
+    try {
+      poses = keyframePoses(m);
+    } catch (const std::invalid_argument& e) {
+      return drop(e.what());
     }
     const size_t before = core_.occupancy() ? core_.occupancy()->rebuilds().size() : 0;
     core_.setPath(poses);
@@ -90,10 +90,7 @@ void MappingNode::finish() {
                                        << " points in map.pcd, " << out.octomap_leaves << " OctoMap leaves in map.bt ("
                                        << core_.dir().string() << ")");
     // The final map, so a planner that listened gets the end state.
-    if (core_.occupancy() && core_.store().size() > 0 && core_.params().publish_period_s > 0) {
-      const auto ids = core_.store().ids();
-      publishMap(core_.store().get(ids.back())->utime);
-    }
+    if (core_.occupancy() && last_id_ >= 0 && core_.params().publish_period_s > 0) publishMap(last_utime_);
   } catch (const std::exception& e) {
     warn(std::string("cannot write the maps: ") + e.what());
   }

@@ -260,22 +260,14 @@ RebuildReport OccupancyMap::apply(Job& job) {
       const octomap::OcTreeKey hi(lo[0] + span - 1, lo[1] + span - 1, lo[2] + span - 1);
       tree_->eraseCube(lo, kTreeDepth - s);
       for (auto it = job.scratch->begin_leafs_bbx(lo, hi), end = job.scratch->end_leafs_bbx(); it != end; ++it) {
+        // Lazy casting leaves every leaf at the finest level; a coarser one would be copied
+        // voxel by voxel, inside the block only.
         const float v = it->getLogOdds();
-        if (it.getDepth() == kTreeDepth) {
-          tree_->setNodeValue(it.getKey(), v);
-          continue;
-        }
-        // A coarser leaf (not made by lazy casting, kept for safety): every voxel of it inside the block.
-        const unsigned n = 1u << (kTreeDepth - it.getDepth());
-        const octomap::OcTreeKey k0 = it.getIndexKey();
-        for (unsigned x = 0; x < n; ++x)
-          for (unsigned y = 0; y < n; ++y)
-            for (unsigned z = 0; z < n; ++z) {
-              const octomap::OcTreeKey k(k0[0] + x, k0[1] + y, k0[2] + z);
-              bool inside = true;
-              for (int i = 0; i < 3; ++i) inside = inside && k[i] >= lo[i] && k[i] <= hi[i];
-              if (inside) tree_->setNodeValue(k, v);
-            }
+        forEachVoxel(it.getIndexKey(), it.getDepth(), [&](const octomap::OcTreeKey& k) {
+          bool inside = true;
+          for (int i = 0; i < 3; ++i) inside = inside && k[i] >= lo[i] && k[i] <= hi[i];
+          if (inside) tree_->setNodeValue(k, v);
+        });
       }
       if (const auto old = contributions_.find(b); old != contributions_.end()) {
         for (const auto& [id, T] : old->second) blocks_of_[id].erase(b);
@@ -402,24 +394,18 @@ void OccupancyMap::writeBt(const std::filesystem::path& path) const {
 TreeDifference compareTrees(const octomap::OcTree& a, const octomap::OcTree& b, float tol) {
   TreeDifference d;
   const auto oneWay = [&](const octomap::OcTree& x, const octomap::OcTree& y, size_t& only) {
-    for (auto it = x.begin_leafs(), end = x.end_leafs(); it != end; ++it) {
-      const unsigned n = 1u << (kTreeDepth - it.getDepth());
-      const octomap::OcTreeKey k0 = it.getIndexKey();
-      for (unsigned i = 0; i < n; ++i)
-        for (unsigned j = 0; j < n; ++j)
-          for (unsigned k = 0; k < n; ++k) {
-            const octomap::OcTreeKey key(k0[0] + i, k0[1] + j, k0[2] + k);
-            ++d.compared;
-            const octomap::OcTreeNode* other = y.search(key);
-            if (!other) {
-              ++only;
-              continue;
-            }
-            const double diff = std::abs(other->getLogOdds() - it->getLogOdds());
-            d.max_logodds_diff = std::max(d.max_logodds_diff, diff);
-            if (diff > tol) ++d.different;
-          }
-    }
+    for (auto it = x.begin_leafs(), end = x.end_leafs(); it != end; ++it)
+      forEachVoxel(it.getIndexKey(), it.getDepth(), [&](const octomap::OcTreeKey& key) {
+        ++d.compared;
+        const octomap::OcTreeNode* other = y.search(key);
+        if (!other) {
+          ++only;
+          return;
+        }
+        const double diff = std::abs(other->getLogOdds() - it->getLogOdds());
+        d.max_logodds_diff = std::max(d.max_logodds_diff, diff);
+        if (diff > tol) ++d.different;
+      });
   };
   oneWay(a, b, d.only_in_a);
   oneWay(b, a, d.only_in_b);

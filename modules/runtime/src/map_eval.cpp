@@ -49,12 +49,12 @@ nlohmann::ordered_json evaluateMap(const std::string& world, const config::Secti
   const eval::Sim3 T_world_map = e.alignment;
   constexpr double kRadius = 5.0;  // [m] farther points count as "beyond"
   const mapping::SurfaceDistance distance = [&w, &T_world_map](const std::vector<Eigen::Vector3d>& in) {
-    std::vector<Eigen::Vector3d> pts;
-    pts.reserve(in.size());
-    for (const auto& x : in) pts.push_back(T_world_map.apply(x));
-    // Two halves side by side (the point queries share nothing).
-    const size_t half = pts.size() / 2;
-    std::vector<Eigen::Vector3d> a(pts.begin(), pts.begin() + half), b(pts.begin() + half, pts.end());
+    // Placed in the world in two halves, queried side by side (the point queries share nothing).
+    const size_t half = in.size() / 2;
+    std::vector<Eigen::Vector3d> a, b;
+    a.reserve(half);
+    b.reserve(in.size() - half);
+    for (size_t i = 0; i < in.size(); ++i) (i < half ? a : b).push_back(T_world_map.apply(in[i]));
     std::vector<double> da, db;
     runSideBySide(2, [&] { da = w.distanceToSurface(a, kRadius); }, [&] { db = w.distanceToSurface(b, kRadius); });
     da.insert(da.end(), db.begin(), db.end());

@@ -4,6 +4,7 @@
 #include <sstream>
 
 #include "gcslam/common/fs.hpp"
+#include "gcslam/common/lcm_convert.hpp"
 #include "gcslam/common/se3.hpp"
 #include "gcslam/common/validate.hpp"
 #include "gcslam/keyframe_t.hpp"
@@ -36,12 +37,10 @@ ScanContextNode::ScanContextNode(lcm::LCM& lcm, const Params& p, const Channels&
   });
   subscribe<gcslam::path_t>(ch.path, [this](const gcslam::path_t& m) {
     std::vector<std::pair<int64_t, Eigen::Isometry3d>> poses;
-    poses.reserve(static_cast<size_t>(m.num_poses));
-    for (int i = 0; i < m.num_poses; ++i) {
-      const Eigen::Isometry3d T = fromPositionQwxyz(m.position[i].data(), m.q_wxyz[i].data());
-      if (!isFinite(T)) return drop("path at " + std::to_string(m.utime) + ": non-finite pose of keyframe " +
-                                    std::to_string(m.ids[i]));
-      poses.emplace_back(m.ids[i], T);
+    try {
+      poses = keyframePoses(m);
+    } catch (const std::invalid_argument& e) {
+      return drop(e.what());
     }
     core_.setPath(poses);
   });

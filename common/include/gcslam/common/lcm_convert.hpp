@@ -5,6 +5,7 @@
 #include "gcslam/imu_t.hpp"
 #include "gcslam/lidar_scan_t.hpp"
 #include "gcslam/odometry_t.hpp"
+#include "gcslam/path_t.hpp"
 #include "gcslam/pose_t.hpp"
 #include "gcslam/wheel_odom_t.hpp"
 
@@ -24,5 +25,8 @@ GpsFix fromLcm(const gcslam::gps_fix_t& m);
 
 StampedPose fromLcm(const gcslam::odometry_t& m);
 StampedPose fromLcm(const gcslam::pose_t& m);
+/// A GCSLAM_PATH's (keyframe id, T_map_body) pairs; throws std::invalid_argument naming the
+/// path's time and the keyframe whose pose is not finite.
+std::vector<std::pair<int64_t, Eigen::Isometry3d>> keyframePoses(const gcslam::path_t& m);
 
 }  // namespace gcslam

@@ -22,7 +22,7 @@ class MappingNode : public Node {
   Mapper core_;
   Channels ch_;
   bool deterministic_;
-  int64_t last_id_ = -1;  ///< newest keyframe stored
+  int64_t last_id_ = -1, last_utime_ = 0;  ///< newest keyframe stored
   int64_t published_ = 0, rebuilds_ = 0;
   double last_rebuild_ms_ = 0, max_rebuild_ms_ = 0, last_insert_ms_ = 0;
 };

@@ -52,6 +52,16 @@ struct RebuildReport {
   double ms = 0;         ///< wall time of the rebuild (worker) plus its application
 };
 
+/// Calls f(key) for every finest-level voxel of a leaf at `depth` whose smallest key is `k0` (a
+/// pruned leaf stands for 8^(16 - depth) voxels).
+template <class F>
+void forEachVoxel(const octomap::OcTreeKey& k0, unsigned depth, F&& f) {
+  const unsigned n = 1u << (16 - depth);
+  for (unsigned x = 0; x < n; ++x)
+    for (unsigned y = 0; y < n; ++y)
+      for (unsigned z = 0; z < n; ++z) f(octomap::OcTreeKey(k0[0] + x, k0[1] + y, k0[2] + z));
+}
+
 /// An OcTree that can drop a whole aligned cube of itself. (OctoMap's deleteNode() at an inner
 /// depth deletes nodes that still hold children, which its own assertions refuse; this removes
 /// the cube and any ancestor it leaves empty through the library's collapse and leaf deletion.)
