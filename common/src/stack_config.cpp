@@ -61,8 +61,11 @@ RuntimeParams RuntimeParams::fromYaml(const config::Section& s) {
   s.get("lcm_url", p.lcm_url)
       .get("log_level", p.log_level)
       .get("status_period_s", p.status_period_s)
-      .get("max_input_gap_s", p.max_input_gap_s);
+      .get("max_input_gap_s", p.max_input_gap_s)
+      .get("max_record_mb", p.max_record_mb);
   s.checkNoUnknownKeys();
+  if (!(p.max_record_mb >= 1 && p.max_record_mb <= 65536))
+    throw config::ConfigError(s.path() + ".max_record_mb must be in [1, 65536]");
   if (p.max_input_gap_s <= 0)
     throw config::ConfigError(s.path() + ".max_input_gap_s must be positive");
   try {

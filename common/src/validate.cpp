@@ -1,12 +1,31 @@
 #include "gcslam/common/validate.hpp"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <sstream>
 
 #include "gcslam/common/se3.hpp"
 
 namespace gcslam {
+
+std::string checkUtime(int64_t utime) {
+  if (utime <= 0) return "timestamp not set (" + std::to_string(utime) + " us)";
+  const int64_t now_us = std::chrono::duration_cast<std::chrono::microseconds>(
+                             std::chrono::system_clock::now().time_since_epoch())
+                             .count();
+  constexpr int64_t kDayUs = 86'400'000'000;
+  if (utime > now_us + kDayUs) return "timestamp more than a day in the future (" + std::to_string(utime) + " us)";
+  return {};
+}
+
+std::string checkRotation(const Eigen::Matrix3d& R, double tolerance) {
+  if (!R.allFinite()) return "non-finite entries";
+  const double orth = (R.transpose() * R - Eigen::Matrix3d::Identity()).norm();
+  if (orth > tolerance) return "not orthonormal (|R^T R - I| = " + std::to_string(orth) + ")";
+  if (R.determinant() < 0) return "a reflection (determinant -1)";
+  return {};
+}
 
 size_t removeNonFinitePoints(LidarScan& scan) {
   const size_t before = scan.points.size();
@@ -20,6 +39,7 @@ size_t removeNonFinitePoints(LidarScan& scan) {
 }
 
 std::string checkImu(const ImuSample& s) {
+  if (auto t = checkUtime(s.utime); !t.empty()) return t;
   if (!s.angular_velocity.allFinite()) return "non-finite angular velocity";
   if (!s.specific_force.allFinite()) return "non-finite specific force";
   // Beyond any MEMS or tactical IMU range: +-2000 deg/s, +-16 g are common full scales.
@@ -32,6 +52,7 @@ std::string checkImu(const ImuSample& s) {
 }
 
 std::string checkGps(const GpsFix& f) {
+  if (auto t = checkUtime(f.utime); !t.empty()) return t;
   if (!std::isfinite(f.latitude_deg) || !std::isfinite(f.longitude_deg) ||
       !std::isfinite(f.altitude_m))
     return "non-finite position";
@@ -44,6 +65,7 @@ std::string checkGps(const GpsFix& f) {
 }
 
 std::string checkWheel(const WheelOdom& w) {
+  if (auto t = checkUtime(w.utime); !t.empty()) return t;
   if (!w.linear_velocity.allFinite() || !w.angular_velocity.allFinite())
     return "non-finite velocity";
   if (!w.velocity_variance.allFinite() || w.velocity_variance.minCoeff() < 0)
@@ -52,11 +74,11 @@ std::string checkWheel(const WheelOdom& w) {
 }
 
 std::string checkScanHeader(const LidarScan& s) {
+  if (auto t = checkUtime(s.utime); !t.empty()) return t;
   if (!std::isfinite(s.sweep_duration) || s.sweep_duration < 0 || s.sweep_duration > 10)
     return "sweep duration out of range";
   if (!isFinite(s.T_body_lidar)) return "non-finite LiDAR extrinsic";
-  const Eigen::Matrix3d R = s.T_body_lidar.linear();
-  if ((R.transpose() * R - Eigen::Matrix3d::Identity()).norm() > 1e-6)
+  if (!checkRotation(s.T_body_lidar.linear(), 1e-6).empty())
     return "LiDAR extrinsic rotation not orthonormal";
   return {};
 }

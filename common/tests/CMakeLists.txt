@@ -3,7 +3,7 @@ gcslam_add_test(gcslam_common_tests
   LIBS gcslam::common)
 
 gcslam_add_test(gcslam_lcm_tests
-  SOURCES test_lcm_wire.cpp test_lcm_convert.cpp test_node.cpp test_fixture_log.cpp
+  SOURCES test_lcm_wire.cpp test_lcm_convert.cpp test_node.cpp test_fixture_log.cpp test_lcm_log.cpp
           test_stack_config.cpp
   LIBS gcslam::lcm gcslam_fixture)
 target_compile_definitions(gcslam_lcm_tests PRIVATE

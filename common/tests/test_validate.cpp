@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <climits>
 #include <cmath>
 #include <limits>
 
@@ -21,20 +22,44 @@ TEST(Validate, RemovesNonFinitePoints) {
 
 TEST(Validate, ChecksSamples) {
   ImuSample imu;
+  imu.utime = 1'700'000'000'000'000;
   imu.specific_force << 0, 0, 9.81;
   EXPECT_EQ(checkImu(imu), "");
   imu.angular_velocity.x() = NAN;
   EXPECT_NE(checkImu(imu), "");
   GpsFix f;
+  f.utime = 1'700'000'000'000'000;
   f.latitude_deg = 49;
   f.longitude_deg = 8;
   EXPECT_EQ(checkGps(f), "");
   f.latitude_deg = 91;
   EXPECT_NE(checkGps(f), "");
   LidarScan s;
+  s.utime = 1'700'000'000'000'000;
   EXPECT_EQ(checkScanHeader(s), "");
   s.T_body_lidar.linear() *= 2.0;
   EXPECT_NE(checkScanHeader(s), "");
+}
+
+TEST(Validate, AbsurdTimestampsAreRefused) {
+  // Defect: a scan stamped at 0, INT64_MAX or 29,000 years ahead became a pose.
+  LidarScan s;
+  for (int64_t t : {int64_t{0}, int64_t{-5}, INT64_MAX, int64_t{1'700'000'000'000'000} + int64_t{29000} * 31'557'600'000'000}) {
+    s.utime = t;
+    EXPECT_NE(checkScanHeader(s), "") << t;
+    EXPECT_NE(checkUtime(t), "") << t;
+  }
+  EXPECT_EQ(checkUtime(1), "");  // the simulator and tests count from small times
+  EXPECT_EQ(checkUtime(1'700'000'000'000'000), "");
+}
+
+TEST(Validate, RotationsAreCheckedNotTakenAsGiven) {
+  EXPECT_EQ(checkRotation(Eigen::Matrix3d::Identity(), 1e-6), "");
+  EXPECT_NE(checkRotation(Eigen::Matrix3d::Zero(), 1e-3), "");  // an all-zero calibration
+  EXPECT_NE(checkRotation(-Eigen::Matrix3d::Identity(), 1e-3), "");  // a reflection
+  Eigen::Matrix3d nan = Eigen::Matrix3d::Identity();
+  nan(1, 2) = NAN;
+  EXPECT_NE(checkRotation(nan, 1e-3), "");
 }
 
 TEST(Validate, TimestampMonitor) {

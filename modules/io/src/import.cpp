@@ -9,7 +9,16 @@ ImportSummary writeRawlog(EventSource& src, const std::filesystem::path& out,
   ImportSummary s;
   s.rawlog = out;
   RawlogWriter w(out);
-  while (auto e = src.next()) {
+  while (true) {
+    std::optional<SensorEvent> e;
+    try {
+      e = src.next();
+    } catch (const DamagedInput& d) {
+      // The rawlog keeps everything read before the damage.
+      s.damage.push_back(d.damage);
+      break;
+    }
+    if (!e) break;
     if (const auto* scan = std::get_if<LidarScan>(&*e)) {
       ++s.scans;
       s.points += static_cast<int64_t>(scan->points.size());
@@ -24,6 +33,8 @@ ImportSummary writeRawlog(EventSource& src, const std::filesystem::path& out,
     w.write(*e);
   }
   w.close();
+  const auto stepped_over = src.damage();
+  s.damage.insert(s.damage.begin(), stepped_over.begin(), stepped_over.end());
   return s;
 }
 

@@ -69,9 +69,24 @@ Eigen::Isometry3d readImuToVelo(const fs::path& p) {
   Eigen::Isometry3d T_velo_imu = Eigen::Isometry3d::Identity();
   Eigen::Matrix3d Rm;
   Rm << R[0], R[1], R[2], R[3], R[4], R[5], R[6], R[7], R[8];
+  if (const std::string bad = checkRotation(Rm, 1e-3); !bad.empty())
+    throw std::runtime_error(p.string() + ": R is not a rotation (" + bad + ")");
+  if (!std::isfinite(T[0]) || !std::isfinite(T[1]) || !std::isfinite(T[2]) ||
+      Eigen::Vector3d(T[0], T[1], T[2]).norm() > 100)
+    throw std::runtime_error(p.string() + ": T is not a plausible lever arm (non-finite or above 100 m)");
   T_velo_imu.linear() = Eigen::Quaterniond(Rm).normalized().toRotationMatrix();
   T_velo_imu.translation() = Eigen::Vector3d(T[0], T[1], T[2]);
   return T_velo_imu;
+}
+
+/// Empty if the record is usable, else what is wrong with it.
+std::string checkOxts(const OxtsRecord& r) {
+  for (int k = 0; k < OxtsRecord::kNumFields; ++k)
+    if (!std::isfinite(r.f[k])) return "field " + std::to_string(k + 1) + " is not finite";
+  if (std::abs(r.f[OxtsRecord::kLatDeg]) >= 89.9) return "latitude beyond +-89.9 deg";
+  if (std::abs(r.f[OxtsRecord::kLonDeg]) > 180) return "longitude beyond +-180 deg";
+  if (r.f[OxtsRecord::kAltM] < -1000 || r.f[OxtsRecord::kAltM] > 20000) return "altitude outside -1 to 20 km";
+  return {};
 }
 
 FixType fixFromOxtsPosMode(int mode) {
@@ -298,6 +313,13 @@ KittiDrive::KittiDrive(const fs::path& drive_dir, double vertical_correction_deg
       if (k != OxtsRecord::kNumFields)
         throw std::runtime_error(files[i].string() + ": expected 30 numbers, read " +
                                  std::to_string(k));
+      // A record that cannot be a pose on Earth (the reference's Mercator projection is
+      // infinite at the poles) is dropped alone, with its IMU sample and GPS fix.
+      const std::string bad = checkOxts(r);
+      if (!bad.empty()) {
+        oxts_damage_.push_back({files[i].string(), "OXTS record " + std::to_string(i), bad + ", dropped"});
+        continue;
+      }
       oxts_.push_back(r);
     }
   }
@@ -336,8 +358,16 @@ LidarScan KittiDrive::readScan(size_t i) const {
     std::memcpy(v, bytes.data() + 16 * k, 16);
     s.points[k] = LidarPoint{v[0], v[1], v[2], v[3] * 255.0f, -1, 0.0f};
   }
+  // Non-finite points would break the ring assignment of their neighbours (their azimuth is
+  // NaN): they are set aside and appended unchanged, for the input validation to drop and count.
+  auto bad = std::stable_partition(s.points.begin(), s.points.end(), [](const LidarPoint& p) {
+    return std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z) && std::isfinite(p.intensity);
+  });
+  std::vector<LidarPoint> set_aside(bad, s.points.end());
+  s.points.erase(bad, s.points.end());
   kittiPointTimesAndRings(s.points, s.sweep_duration);
   correctVerticalAngle(s.points, vertical_correction_rad_);
+  s.points.insert(s.points.end(), set_aside.begin(), set_aside.end());
   return s;
 }
 
@@ -402,6 +432,7 @@ KittiSource::KittiSource(const fs::path& drive_dir, double vertical_correction_d
     : drive_(drive_dir, vertical_correction_deg) {
   for (size_t i = 0; i < drive_.numScans(); ++i)
     order_.push_back({drive_.scanStartUtime(i), 0, i});
+  damage_ = drive_.oxtsDamage();
   for (size_t i = 0; i < drive_.oxts().size(); ++i) {
     order_.push_back({drive_.oxts()[i].utime, 1, i});
     order_.push_back({drive_.oxts()[i].utime, 2, i});
@@ -426,18 +457,27 @@ void KittiSource::prefetchFrom(size_t pos) {
 }
 
 std::optional<SensorEvent> KittiSource::next() {
-  if (pos_ >= order_.size()) return std::nullopt;
-  const Item it = order_[pos_++];
-  switch (it.kind) {
-    case 0: {
-      LidarScan scan = it.index == prefetched_index_ && prefetch_.valid() ? prefetch_.get()
-                                                                          : drive_.readScan(it.index);
-      prefetchFrom(pos_);
-      return scan;
+  while (pos_ < order_.size()) {
+    const Item it = order_[pos_++];
+    switch (it.kind) {
+      case 0: {
+        // A scan file that cannot be read costs that scan only.
+        try {
+          LidarScan scan = it.index == prefetched_index_ && prefetch_.valid() ? prefetch_.get()
+                                                                              : drive_.readScan(it.index);
+          prefetchFrom(pos_);
+          return scan;
+        } catch (const std::exception& e) {
+          damage_.push_back({drive_.scanFile(it.index).string(), "scan " + std::to_string(it.index), e.what()});
+          prefetchFrom(pos_);
+          continue;
+        }
+      }
+      case 1: return drive_.imu(it.index);
+      default: return drive_.gps(it.index);
     }
-    case 1: return drive_.imu(it.index);
-    default: return drive_.gps(it.index);
   }
+  return std::nullopt;
 }
 
 StampedPose interpolatePose(const std::vector<StampedPose>& traj, int64_t utime) {

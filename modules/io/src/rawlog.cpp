@@ -17,10 +17,13 @@
 #include <cstring>
 #include <cmath>
 #include <deque>
+#include <map>
 #include <mutex>
 #include <stdexcept>
 
+#include "gcslam/common/alloc_guard.hpp"
 #include "gcslam/common/fs.hpp"
+#include "gcslam/common/log.hpp"
 #include "gcslam/common/se3.hpp"
 #include "gcslam/common/time.hpp"
 
@@ -390,8 +393,13 @@ class GzInput : public mrpt::io::CStream {
       int err = 0;
       throw std::runtime_error(std::string("gzip read error: ") + gzerror(f_, &err));
     }
+    bytes_read_ += static_cast<uint64_t>(r);
     return static_cast<size_t>(r);
   }
+  /// Whether a read met the end of the file.
+  bool atEnd() const { return gzeof(f_) != 0; }
+  /// Uncompressed bytes read so far.
+  uint64_t bytesRead() const { return bytes_read_; }
   size_t Write(const void*, size_t) override { throw std::logic_error("GzInput is read-only"); }
   uint64_t Seek(int64_t, CStream::TSeekOrigin) override {
     throw std::logic_error("GzInput cannot seek");
@@ -405,6 +413,7 @@ class GzInput : public mrpt::io::CStream {
  private:
   gzFile f_ = nullptr;
   uint64_t size_;
+  uint64_t bytes_read_ = 0;
 };
 }  // namespace
 
@@ -413,11 +422,28 @@ struct RawlogReader::Impl {
   std::unique_ptr<GzInput> in_ptr;
   std::deque<CObservation::Ptr> pending;  ///< observations of a CSensoryFrame not yet returned
   bool eof = false;
+  uint64_t max_record_bytes = 0;
+  std::map<std::string, int64_t> unused;  ///< class name -> records skipped
+  std::vector<InputDamage> damage;        ///< records stepped over (an unreadable observation)
+
+  /// A record of a class the stack does not use: counted, named once.
+  void skip(const std::string& class_name) {
+    if (unused[class_name]++ == 0)
+      GCSLAM_WARN("io", "rawlog " << path.string() << ": " << class_name
+                                  << " records are not used by the stack, skipped (counted in status.json)");
+  }
+  DamagedInput damaged(int64_t record, uint64_t at, const std::string& what) const {
+    return DamagedInput({path.string(),
+                         "record " + std::to_string(record) + " (uncompressed byte " + std::to_string(at) + ")",
+                         what});
+  }
 };
 
-RawlogReader::RawlogReader(const std::filesystem::path& path) : impl_(std::make_unique<Impl>()) {
+RawlogReader::RawlogReader(const std::filesystem::path& path, uint64_t max_record_bytes)
+    : impl_(std::make_unique<Impl>()) {
   registerMrptClasses();
   impl_->path = path;
+  impl_->max_record_bytes = max_record_bytes;
   if (!std::filesystem::exists(path))
     throw std::runtime_error("rawlog " + path.string() + " does not exist");
   impl_->in_ptr = std::make_unique<GzInput>(path);
@@ -432,17 +458,30 @@ std::optional<SensorEvent> RawlogReader::next() {
     if (impl_->pending.empty()) {
       if (impl_->eof) return std::nullopt;
       mrpt::serialization::CSerializable::Ptr obj;
+      const uint64_t start = impl_->in_ptr->bytesRead();
       try {
+        // MRPT sizes its vectors from counts in the file before reading them: a forged count
+        // is refused here instead of allocated.
+        AllocationCeiling ceiling(static_cast<size_t>(impl_->max_record_bytes));
         auto arch = mrpt::serialization::archiveFrom(*impl_->in_ptr);
         obj = arch.ReadObject();
       } catch (const mrpt::serialization::CExceptionEOF&) {
         impl_->eof = true;
-        return std::nullopt;
+        // The end of the file between records is its end; inside a record, a truncation.
+        if (impl_->in_ptr->bytesRead() == start) return std::nullopt;
+        throw impl_->damaged(record_, start, "truncated: the file ends inside this record");
+      } catch (const std::bad_alloc&) {
+        impl_->eof = true;
+        throw impl_->damaged(record_, start,
+                             "a size field asks for more than " +
+                                 std::to_string(impl_->max_record_bytes >> 20) +
+                                 " MB (runtime.max_record_mb): corrupt record");
       } catch (const std::exception& e) {
-        // A clean end of file raises CExceptionEOF above; anything else, also at the end of
-        // the file, is a damaged or truncated record.
-        throw std::runtime_error("rawlog " + impl_->path.string() + ", record " +
-                                 std::to_string(record_) + ": cannot deserialise: " + conciseError(e.what()));
+        // MRPT cannot find the next record after a bad one: the file is read up to here.
+        impl_->eof = true;
+        if (impl_->in_ptr->atEnd())
+          throw impl_->damaged(record_, start, "truncated: the file ends inside this record");
+        throw impl_->damaged(record_, start, "cannot deserialise: " + conciseError(e.what()));
       }
       ++record_;
       if (auto sf = std::dynamic_pointer_cast<CSensoryFrame>(obj)) {
@@ -450,13 +489,16 @@ std::optional<SensorEvent> RawlogReader::next() {
       } else if (auto o = std::dynamic_pointer_cast<CObservation>(obj)) {
         impl_->pending.push_back(o);
       } else {
-        ++skipped_;  // CActionCollection and other non-observation records
+        ++skipped_;  // CActionCollection (the older layout's odometry actions) and the like
+        impl_->skip(obj ? obj->GetRuntimeClass()->className : "null object");
       }
       continue;
     }
     CObservation::Ptr o = impl_->pending.front();
     impl_->pending.pop_front();
+    if (!o) continue;
     std::optional<SensorEvent> ev;
+    bool known = true;
     try {
       if (auto v = std::dynamic_pointer_cast<CObservationVelodyneScan>(o)) {
         ev = fromVelodyne(*v);
@@ -466,16 +508,27 @@ std::optional<SensorEvent> RawlogReader::next() {
         ev = fromGps(*gps);
       } else if (auto od = std::dynamic_pointer_cast<CObservationOdometry>(o)) {
         ev = fromOdometry(*od);
+      } else {
+        known = false;
       }
     } catch (const std::exception& e) {
-      throw std::runtime_error("rawlog " + impl_->path.string() + ", record " +
-                               std::to_string(record_) + " (" + o->GetRuntimeClass()->className +
-                               "): " + conciseError(e.what()));
+      // One unreadable observation costs itself only.
+      impl_->damage.push_back({impl_->path.string(),
+                               "record " + std::to_string(record_) + " (" +
+                                   o->GetRuntimeClass()->className + ")",
+                               conciseError(e.what())});
+      GCSLAM_WARN("io", impl_->damage.back().describe() << ", skipped");
+      continue;
     }
     if (ev) return ev;
     ++skipped_;
+    const std::string name = o->GetRuntimeClass()->className;
+    impl_->skip(known ? name + " without usable content" : name);
   }
 }
+
+std::map<std::string, int64_t> RawlogReader::unused() const { return impl_->unused; }
+std::vector<InputDamage> RawlogReader::damage() const { return impl_->damage; }
 
 double RawlogReader::progress() const {
   const double total = static_cast<double>(impl_->in_ptr->getTotalBytesCount());

@@ -13,6 +13,7 @@
 #include <limits>
 #include <stdexcept>
 
+#include "gcslam/common/alloc_guard.hpp"
 #include "gcslam/common/time.hpp"
 
 namespace gcslam::io {
@@ -80,8 +81,8 @@ struct RosbagSource::Impl {
 };
 
 RosbagSource::RosbagSource(const std::filesystem::path& bag, const RosbagTopics& topics,
-                           const Eigen::Isometry3d& T_body_lidar)
-    : impl_(std::make_unique<Impl>()) {
+                           const Eigen::Isometry3d& T_body_lidar, uint64_t max_record_bytes)
+    : impl_(std::make_unique<Impl>()), max_record_bytes_(max_record_bytes) {
   impl_->path = bag;
   impl_->topics = topics;
   impl_->T_body_lidar = T_body_lidar;
@@ -256,12 +257,25 @@ boost::shared_ptr<Msg> instantiate(const rosbag::MessageInstance& m, const char*
 }  // namespace
 
 bool RosbagSource::readOne() {
-  if (impl_->it == impl_->view->end()) return false;
-  const rosbag::MessageInstance& m = *impl_->it;
-  const std::string& topic = m.getTopic();
   const RosbagTopics& topics = impl_->topics;
   std::optional<SensorEvent> ev;
+  std::string topic;
+  double stamp_s = 0;
+  // rosbag sizes its buffers and the messages' arrays from the bag's length fields: a forged
+  // one is refused by the ceiling instead of allocated.
+  AllocationCeiling ceiling(static_cast<size_t>(max_record_bytes_));
+  auto damaged = [&](const std::string& what) {
+    done_ = true;
+    return DamagedInput({impl_->path.string(),
+                         "message " + std::to_string(messages_) +
+                             (topic.empty() ? std::string() : " (" + topic + " at " + std::to_string(stamp_s) + " s)"),
+                         what});
+  };
   try {
+    if (impl_->it == impl_->view->end()) return false;
+    const rosbag::MessageInstance& m = *impl_->it;
+    topic = m.getTopic();
+    stamp_s = m.getTime().toSec();
     if (topic == topics.lidar) {
       CloudCounts counts;
       ev = fromPointCloud2(*instantiate<sensor_msgs::PointCloud2>(m, "PointCloud2"), impl_->T_body_lidar, &counts);
@@ -274,11 +288,14 @@ bool RosbagSource::readOne() {
     } else if (topic == topics.odom) {
       ev = fromOdometry(*instantiate<nav_msgs::Odometry>(m, "Odometry"));
     }
+    ++impl_->it;
+  } catch (const std::bad_alloc&) {
+    throw damaged("a length field asks for more than " + std::to_string(max_record_bytes_ >> 20) +
+                  " MB (runtime.max_record_mb): corrupt message");
   } catch (const std::exception& e) {
-    throw std::runtime_error("bag " + impl_->path.string() + ", topic " + topic + " at " +
-                             std::to_string(m.getTime().toSec()) + " s: " + e.what());
+    throw damaged(e.what());
   }
-  ++impl_->it;
+  ++messages_;
   if (ev) {
     const int64_t t = eventUtime(*ev);
     newest_ = std::max(newest_, t);
@@ -289,7 +306,17 @@ bool RosbagSource::readOne() {
 
 std::optional<SensorEvent> RosbagSource::next() {
   while (!done_ && (buffer_.empty() || newest_ - buffer_.begin()->first < kReorderWindowUs)) {
-    if (!readOne()) done_ = true;
+    try {
+      if (!readOne()) done_ = true;
+    } catch (const DamagedInput& d) {
+      pending_damage_ = d;
+    }
+  }
+  // After damage, the events read before it are still returned, then the damage.
+  if (buffer_.empty() && pending_damage_) {
+    auto d = std::move(*pending_damage_);
+    pending_damage_.reset();
+    throw d;
   }
   if (buffer_.empty()) return std::nullopt;
   auto node = buffer_.extract(buffer_.begin());

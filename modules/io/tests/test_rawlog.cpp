@@ -1,7 +1,16 @@
 #include <gtest/gtest.h>
 
+#include <mrpt/io/CFileGZOutputStream.h>
+#include <mrpt/obs/CActionCollection.h>
+#include <mrpt/obs/CActionRobotMovement2D.h>
+#include <mrpt/obs/CObservation2DRangeScan.h>
+#include <mrpt/obs/CObservationIMU.h>
+#include <mrpt/obs/CSensoryFrame.h>
+#include <mrpt/serialization/CArchive.h>
+
 #include <filesystem>
 #include <fstream>
+#include <optional>
 
 #include "gcslam/common/se3.hpp"
 #include "gcslam/io/import.hpp"
@@ -132,4 +141,82 @@ TEST(Rawlog, ReferencePathNaming) {
   EXPECT_EQ(io::referencePathFor("a/b.rawlog"), fs::path("a/b.gt.tum"));
   EXPECT_EQ(io::referencePathFor("b.rawlog.gz"), fs::path("b.gt.tum"));
   EXPECT_EQ(io::referencePathFor("c"), fs::path("c.gt.tum"));
+}
+
+TEST(Rawlog, ATruncatedLastRecordKeepsEveryRecordBeforeIt) {
+  // Defect: a rawlog cut in its last record ended with an error and nothing used.
+  const fs::path good = fs::temp_directory_path() / "gcslam_trunc_good.rawlog";
+  {
+    io::RawlogWriter w(good, 1);  // gzip, as rawlogs are written
+    for (int k = 0; k < 20; ++k)
+      for (auto e : sampleEvents()) {
+        std::visit([&](auto& x) { x.utime += 100'000LL * k; }, e);
+        w.write(e);
+      }
+    w.close();
+  }
+  std::string all;
+  {
+    std::ifstream in(good, std::ios::binary);
+    all.assign((std::istreambuf_iterator<char>(in)), {});
+  }
+  const fs::path cut = fs::temp_directory_path() / "gcslam_trunc_cut.rawlog";
+  std::ofstream(cut, std::ios::binary) << all.substr(0, all.size() - 40);  // inside the last records
+  io::RawlogReader r(cut);
+  int n = 0;
+  std::optional<io::DamagedInput> damage;
+  try {
+    while (r.next()) ++n;
+  } catch (const io::DamagedInput& d) {
+    damage = d;
+  }
+  ASSERT_TRUE(damage) << "the cut must be reported";
+  EXPECT_GE(n, 76);  // of 80: only the records the cut reached are lost
+  EXPECT_NE(damage->damage.problem.find("truncated"), std::string::npos) << damage->damage.problem;
+  EXPECT_EQ(damage->damage.file, cut.string());
+  // The importer keeps the good part.
+  io::RawlogReader again(cut);
+  const auto s = io::writeRawlog(again, fs::temp_directory_path() / "gcslam_trunc_kept.rawlog");
+  EXPECT_EQ(s.scans + s.imu + s.gps + s.wheel, n);
+  ASSERT_EQ(s.damage.size(), 1u);
+  fs::remove(good);
+  fs::remove(cut);
+  fs::remove(fs::temp_directory_path() / "gcslam_trunc_kept.rawlog");
+}
+
+TEST(Rawlog, TheActionsAndSensoryFrameLayoutIsReadAndUnusedClassesAreCounted) {
+  // Defect: a rawlog of 2D laser scans and odometry (MRPT's older layout) ran to "0 scans" in
+  // silence. Written here as MRPT's rawlog-grabber wrote it: CActionCollection, CSensoryFrame.
+  const fs::path p = fs::temp_directory_path() / "gcslam_sf_layout.rawlog";
+  {
+    mrpt::io::CFileGZOutputStream out(p.string());
+    auto arch = mrpt::serialization::archiveFrom(out);
+    for (int k = 0; k < 5; ++k) {
+      mrpt::obs::CActionCollection acts;
+      mrpt::obs::CActionRobotMovement2D move;
+      move.computeFromOdometry(mrpt::poses::CPose2D(0.1, 0, 0.01), {});
+      acts.insert(move);
+      arch << acts;
+      mrpt::obs::CSensoryFrame sf;
+      auto scan = std::make_shared<mrpt::obs::CObservation2DRangeScan>();
+      scan->timestamp = mrpt::Clock::fromDouble(1.7e9 + k);
+      scan->resizeScan(181);
+      sf.insert(scan);
+      auto imu = std::make_shared<mrpt::obs::CObservationIMU>();  // accelerometer only: unusable
+      imu->timestamp = mrpt::Clock::fromDouble(1.7e9 + k);
+      imu->set(mrpt::obs::IMU_X_ACC, 0.1);
+      sf.insert(imu);
+      arch << sf;
+    }
+  }
+  io::RawlogReader r(p);
+  int n = 0;
+  while (r.next()) ++n;
+  EXPECT_EQ(n, 0);
+  const auto unused = r.unused();
+  EXPECT_EQ(unused.at("mrpt::obs::CActionCollection"), 5);
+  EXPECT_EQ(unused.at("mrpt::obs::CObservation2DRangeScan"), 5);
+  EXPECT_EQ(unused.at("mrpt::obs::CObservationIMU without usable content"), 5);
+  EXPECT_TRUE(r.damage().empty());
+  fs::remove(p);
 }

@@ -8,6 +8,8 @@
 
 #include <cstring>
 #include <filesystem>
+#include <fstream>
+#include <optional>
 
 #include "gcslam/io/rosbag.hpp"
 
@@ -153,4 +155,56 @@ TEST(Rosbag, WrongTopicIsNamedWithTheBagsTopics) {
   } catch (const std::runtime_error& e) {
     EXPECT_NE(std::string(e.what()).find("expected sensor_msgs/PointCloud2"), std::string::npos);
   }
+}
+
+TEST(Rosbag, AForgedDataLengthIsRefusedNotAllocated) {
+  // Defect: a PointCloud2 whose data length said 0x7fffffff took 2.2 GB before failing. The
+  // bag's clouds are found by their data length (row_step) followed by their first bytes.
+  const fs::path bag_path = fs::temp_directory_path() / "gcslam_forged.bag";
+  {
+    rosbag::Bag bag(bag_path.string(), rosbag::bagmode::Write);
+    for (int k = 0; k < 4; ++k) {
+      sensor_msgs::Imu imu;
+      imu.header.stamp = ros::Time(1.7e9 + 0.1 * k);
+      imu.orientation.w = 1;
+      imu.linear_acceleration.z = 9.81;
+      bag.write("/imu", imu.header.stamp, imu);
+      const auto pc = velodyneCloud(1.7e9 + 0.1 * k + 0.05, 200);
+      bag.write("/points", pc.header.stamp, pc);
+    }
+  }
+  std::string bytes;
+  {
+    std::ifstream in(bag_path, std::ios::binary);
+    bytes.assign((std::istreambuf_iterator<char>(in)), {});
+  }
+  const auto sample = velodyneCloud(0, 200);
+  std::string needle(4, '\0');
+  const uint32_t len = sample.row_step;
+  std::memcpy(needle.data(), &len, 4);
+  needle.append(reinterpret_cast<const char*>(sample.data.data()), 8);
+  const size_t third = [&] {
+    size_t at = 0;
+    for (int k = 0; k < 3; ++k) at = bytes.find(needle, at + 1);
+    return at;
+  }();
+  ASSERT_NE(third, std::string::npos);
+  const uint32_t forged = 0x7fffffff;
+  std::memcpy(bytes.data() + third, &forged, 4);
+  std::ofstream(bag_path, std::ios::binary | std::ios::trunc) << bytes;
+
+  io::RosbagSource src(bag_path, {"/points", "/imu", "", ""}, Eigen::Isometry3d::Identity(), 64ull << 20);
+  int scans = 0, imu = 0;
+  std::optional<io::DamagedInput> damage;
+  try {
+    while (auto e = src.next()) (std::holds_alternative<LidarScan>(*e) ? scans : imu)++;
+  } catch (const io::DamagedInput& d) {
+    damage = d;
+  }
+  ASSERT_TRUE(damage) << "the forged length must be reported";
+  EXPECT_EQ(scans, 2);  // the two clouds before it
+  EXPECT_GE(imu, 2);
+  EXPECT_NE(damage->damage.problem.find("max_record_mb"), std::string::npos) << damage->damage.problem;
+  EXPECT_NE(damage->damage.location.find("/points"), std::string::npos) << damage->damage.location;
+  fs::remove(bag_path);
 }

@@ -3,6 +3,7 @@
 // one is set up by its own add*() function, which returns what runs it once parsed.
 #include <CLI/CLI.hpp>
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <functional>
@@ -14,6 +15,7 @@
 #include "gcslam/common/config.hpp"
 #include "gcslam/common/fs.hpp"
 #include "gcslam/common/trajectory.hpp"
+#include "gcslam/common/validate.hpp"
 #include "gcslam/eval/evaluation.hpp"
 #include "gcslam/eval/plots.hpp"
 #include "gcslam/eval/report.hpp"
@@ -54,10 +56,28 @@ Eigen::Isometry3d parseExtrinsic(const std::string& text) {
   if (v.size() != 7)
     throw std::invalid_argument("--T-body-lidar wants 7 numbers 'x y z qw qx qy qz', got '" +
                                 text + "'");
+  for (double d : v)
+    if (!std::isfinite(d)) throw std::invalid_argument("--T-body-lidar '" + text + "': non-finite number");
+  const Eigen::Quaterniond q(v[3], v[4], v[5], v[6]);
+  // A hand-typed quaternion is normalised when it is nearly unit (rounded digits), refused
+  // when it is far from it (zero, or not a rotation at all).
+  if (std::abs(q.norm() - 1.0) > 1e-2)
+    throw std::invalid_argument("--T-body-lidar '" + text + "': the quaternion (qw qx qy qz) has norm " +
+                                std::to_string(q.norm()) + ", not 1");
+  if (Eigen::Vector3d(v[0], v[1], v[2]).norm() > 100)
+    throw std::invalid_argument("--T-body-lidar '" + text + "': a lever arm above 100 m");
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
   T.translation() = Eigen::Vector3d(v[0], v[1], v[2]);
-  T.linear() = Eigen::Quaterniond(v[3], v[4], v[5], v[6]).normalized().toRotationMatrix();
+  T.linear() = q.normalized().toRotationMatrix();
   return T;
+}
+
+/// Prints where the input was damaged; the exit code: kExitPartial if it was, else 0.
+int partialExit(const std::vector<InputDamage>& damage, const char* what_was_kept) {
+  if (damage.empty()) return 0;
+  for (const auto& d : damage) std::fprintf(stderr, "gcslam: input damaged: %s\n", d.describe().c_str());
+  std::fprintf(stderr, "gcslam: partial: %s (exit code %d)\n", what_was_kept, kExitPartial);
+  return kExitPartial;
 }
 
 void printImport(const io::ImportSummary& s) {
@@ -115,7 +135,7 @@ Command addRun(CLI::App& app) {
             std::printf("\n");
             if (s.recorded >= 0)
               std::printf("recorded %lld messages into %s\n", static_cast<long long>(s.recorded), a->run.record.c_str());
-            return 0;
+            return partialExit(s.damage, "the outputs were written from every record read intact");
           }};
 }
 
@@ -125,6 +145,7 @@ Command addSim(CLI::App& app) {
     std::vector<std::string> sets;
     int64_t seed = -1;
     double duration = -1;
+    CLI::Option* duration_opt = nullptr;
     bool gt_only = false, progress = true;
   };
   auto a = std::make_shared<Args>();
@@ -134,7 +155,8 @@ Command addSim(CLI::App& app) {
   cmd->add_option("--config", a->config, "config whose `simulator` section overrides the scenario");
   cmd->add_option("--set", a->sets, "override a value, e.g. simulator.imu.rate_hz=400");
   cmd->add_option("--seed", a->seed, "random seed (default: the scenario's)");
-  cmd->add_option("--duration", a->duration, "seconds to simulate (default: the whole route)");
+  a->duration_opt = cmd->add_option("--duration", a->duration, "seconds to simulate (default: the whole route)");
+  cmd->get_option("--seed")->check(CLI::Range(int64_t{0}, int64_t{UINT32_MAX}));
   cmd->add_flag("--gt-only", a->gt_only, "write only the ground-truth route (no sensors), in seconds");
   cmd->add_flag("!--no-progress", a->progress, "no progress output");
   return {cmd, [a] {
@@ -142,7 +164,12 @@ Command addSim(CLI::App& app) {
             for (const auto& kv : a->sets) cfg.applyOverride(kv);
             auto p = sim::ScenarioParams::fromYaml(cfg.section("simulator"), a->scenario);
             if (a->seed >= 0) p.seed = static_cast<uint32_t>(a->seed);
-            if (a->duration >= 0) p.duration_s = a->duration;
+            if (a->duration_opt->count() > 0) {
+              if (!(a->duration > 0) || !std::isfinite(a->duration))
+                throw std::invalid_argument("--duration " + std::to_string(a->duration) +
+                                            ": must be a positive number of seconds (leave it out for the whole route)");
+              p.duration_s = a->duration;
+            }
             sim::Simulator simulator(p);
             const auto gt = simulator.groundTruthAtScans();
             const double closure =
@@ -160,7 +187,7 @@ Command addSim(CLI::App& app) {
             s.reference = io::referencePathFor(a->out);
             sim::writeGroundTruth(simulator, s.reference);
             printImport(s);
-            return 0;
+            return partialExit(s.damage, "the rawlog holds everything simulated before the damage");
           }};
 }
 
@@ -246,7 +273,7 @@ Command addImportKitti(CLI::App& import) {
               std::printf("reference path length %.1f m over %zu OXTS poses\n", pathLength(ref), ref.size());
             }
             printImport(s);
-            return 0;
+            return partialExit(s.damage, "the rawlog holds every record but the damaged ones");
           }};
 }
 
@@ -255,6 +282,7 @@ Command addImportRosbag(CLI::App& import) {
     std::string bag, out, extrinsic;
     io::RosbagTopics topics;
     bool progress = true;
+    uint64_t max_record_mb = 512;
   };
   auto a = std::make_shared<Args>();
   auto* cmd = import.add_subcommand("rosbag", "ROS1 bag (PointCloud2, Imu, NavSatFix, Odometry)");
@@ -265,17 +293,20 @@ Command addImportRosbag(CLI::App& import) {
   cmd->add_option("--gps", a->topics.gps, "sensor_msgs/NavSatFix topic");
   cmd->add_option("--odom", a->topics.odom, "nav_msgs/Odometry topic (wheel odometry)");
   cmd->add_option("--T-body-lidar", a->extrinsic, "LiDAR extrinsic 'x y z qw qx qy qz' (default identity)");
+  cmd->add_option("--max-record-mb", a->max_record_mb, "largest message the bag may hold; larger length fields are damage")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 65536));
   cmd->add_flag("!--no-progress", a->progress, "no progress output");
   return {cmd, [a] {
             const Eigen::Isometry3d T =
                 a->extrinsic.empty() ? Eigen::Isometry3d::Identity() : parseExtrinsic(a->extrinsic);
-            io::RosbagSource src(a->bag, a->topics, T);
+            io::RosbagSource src(a->bag, a->topics, T, a->max_record_mb << 20);
             const auto s = runtime::writeRawlogWithProgress(src, a->out, "gcslam import rosbag", a->progress);
             if (src.scansWithoutTime() > 0)
               std::fprintf(stderr, "warning: %lld scans had no per-point time field (time 0 for every point)\n",
                            static_cast<long long>(src.scansWithoutTime()));
             printImport(s);
-            return 0;
+            return partialExit(s.damage, "the rawlog holds everything read before the damage");
           }};
 }
 

@@ -36,6 +36,17 @@ int main(int argc, char** argv) {
     std::printf("published %lld messages (%lld scans), %.1f MB in %.2f s: %.1f MB/s\n",
                 static_cast<long long>(s.messages), static_cast<long long>(s.scans), s.bytes / 1e6,
                 s.wall_s, s.wall_s > 0 ? s.bytes / 1e6 / s.wall_s : 0.0);
+    int64_t rejected = 0;
+    for (const auto& [reason, n] : s.rejected) rejected += n;
+    if (rejected > 0)
+      std::fprintf(stderr, "gcslam-player: %lld input records failed validation and were not published\n",
+                   static_cast<long long>(rejected));
+    for (const auto& d : s.damage) std::fprintf(stderr, "gcslam-player: input damaged: %s\n", d.describe().c_str());
+    if (!s.damage.empty()) {
+      std::fprintf(stderr, "gcslam-player: partial: everything before the damage was published (exit code %d)\n",
+                   gcslam::kExitPartial);
+      return gcslam::kExitPartial;
+    }
     return 0;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "gcslam-player: %s\n", e.what());

@@ -7,6 +7,12 @@
 #include <fstream>
 
 #include "gcslam/common/lcm_convert.hpp"
+#include "gcslam/common/lcm_log.hpp"
+#include "gcslam/common/lcm_wire.hpp"
+#include "gcslam/gps_fix_t.hpp"
+#include "gcslam/imu_t.hpp"
+#include "gcslam/lidar_scan_t.hpp"
+#include "gcslam/wheel_odom_t.hpp"
 #include "gcslam/common/log.hpp"
 #include "gcslam/common/time.hpp"
 #include "gcslam/io/kitti.hpp"
@@ -25,54 +31,6 @@ std::vector<uint8_t> encodeMsg(const Msg& m) {
   return b;
 }
 
-/// Replays the input channels of an LCM log in log order (other channels are skipped).
-class LcmLogInput : public InputStream {
- public:
-  LcmLogInput(const fs::path& path, const Channels& ch, const std::map<std::string, std::string>& also)
-      : path_(path), log_(path.string(), "r"), size_(fs::file_size(path)) {
-    if (!log_.good()) throw std::runtime_error("cannot open LCM log " + path.string());
-    kinds_ = {{ch.lidar, "lidar"}, {ch.imu, "imu"}, {ch.wheel, "wheel"}, {ch.gps, "gps"}};
-    kinds_.insert(also.begin(), also.end());
-    scan_channel_ = ch.lidar;
-  }
-  std::optional<Encoded> next() override {
-    while (const lcm::LogEvent* e = log_.readNextEvent()) {
-      auto k = kinds_.find(e->channel);
-      if (k == kinds_.end()) {
-        ++counts_["skipped_other_channels"];
-        continue;
-      }
-      ++counts_[k->second];
-      if (k->second == "lidar") ++scans_;
-      pos_ = std::ftell(log_.getFilePtr());
-      Encoded out;
-      out.utime = e->timestamp;
-      out.channel = e->channel;
-      out.is_scan = e->channel == scan_channel_;
-      const auto* d = static_cast<const uint8_t*>(e->data);
-      out.bytes.assign(d, d + e->datalen);
-      return out;
-    }
-    pos_ = static_cast<long>(size_);
-    return std::nullopt;
-  }
-  double progress() const override {
-    return size_ ? std::clamp(static_cast<double>(pos_) / size_, 0.0, 1.0) : -1;
-  }
-  std::string describe() const override { return "LCM log " + path_.string(); }
-  std::map<std::string, int64_t> counts() const override { return counts_; }
-
- private:
-  fs::path path_;
-  lcm::LogFile log_;
-  uintmax_t size_;
-  long pos_ = 0;
-  int64_t scans_ = 0;
-  std::map<std::string, std::string> kinds_;
-  std::string scan_channel_;
-  std::map<std::string, int64_t> counts_;
-};
-
 std::string validate(SensorEvent& e, int64_t* removed_points) {
   struct V {
     int64_t* removed;
@@ -89,6 +47,86 @@ std::string validate(SensorEvent& e, int64_t* removed_points) {
   };
   return std::visit(V{removed_points}, e);
 }
+
+/// |a - b| without overflow, saturated.
+uint64_t distance(int64_t a, int64_t b) {
+  return a > b ? static_cast<uint64_t>(a) - static_cast<uint64_t>(b)
+               : static_cast<uint64_t>(b) - static_cast<uint64_t>(a);
+}
+
+template <class Msg>
+std::optional<SensorEvent> decodeSensor(const std::vector<uint8_t>& data, std::string* error) {
+  const auto check = lcmwire::check<Msg>(data.data(), static_cast<int64_t>(data.size()));
+  if (!check.ok) {
+    *error = check.error;
+    return std::nullopt;
+  }
+  Msg m;
+  if (m.decode(data.data(), 0, static_cast<int>(data.size())) < 0) {
+    *error = "does not decode";
+    return std::nullopt;
+  }
+  try {
+    return SensorEvent(fromLcm(m));
+  } catch (const std::exception& e) {
+    *error = e.what();
+    return std::nullopt;
+  }
+}
+
+/// Replays the input channels of an LCM log in log order, validated like every input, and the
+/// channels of `also` as they are (other channels are skipped). Read by LcmLogReader: a damaged
+/// event is stepped over, the rest of the log kept.
+class LcmLogInput : public ValidatingInput {
+ public:
+  LcmLogInput(const fs::path& path, const Channels& ch, const std::map<std::string, std::string>& also,
+              int64_t max_gap_us, uint64_t max_event_bytes)
+      : ValidatingInput(ch, max_gap_us), path_(path), reader_(path, max_event_bytes) {
+    kinds_ = {{ch.lidar, "lidar"}, {ch.imu, "imu"}, {ch.wheel, "wheel"}, {ch.gps, "gps"}};
+    kinds_.insert(also.begin(), also.end());
+  }
+  double progress() const override {
+    return reader_.size() ? std::clamp(static_cast<double>(reader_.position()) / reader_.size(), 0.0, 1.0)
+                          : -1;
+  }
+  std::string describe() const override { return "LCM log " + path_.string(); }
+  std::map<std::string, int64_t> unused() const override { return unused_; }
+
+ protected:
+  std::optional<Pulled> pull() override {
+    while (auto e = reader_.next()) {
+      auto k = kinds_.find(e->channel);
+      if (k == kinds_.end()) {
+        ++unused_["channel " + e->channel];
+        continue;
+      }
+      Pulled p;
+      p.kind = k->second;
+      p.log_utime = e->timestamp;
+      std::string error;
+      const auto& ch = channels();
+      if (e->channel == ch.lidar) p.event = decodeSensor<gcslam::lidar_scan_t>(e->data, &error);
+      else if (e->channel == ch.imu) p.event = decodeSensor<gcslam::imu_t>(e->data, &error);
+      else if (e->channel == ch.wheel) p.event = decodeSensor<gcslam::wheel_odom_t>(e->data, &error);
+      else if (e->channel == ch.gps) p.event = decodeSensor<gcslam::gps_fix_t>(e->data, &error);
+      else p.passthrough = Encoded{e->timestamp, e->channel, std::move(e->data), false};
+      if (!p.event && !p.passthrough) {
+        reject(p.kind + ": message does not decode",
+               "message on " + e->channel + " at byte " + std::to_string(e->offset) + ": " + error);
+        continue;
+      }
+      return p;
+    }
+    return std::nullopt;
+  }
+  std::vector<InputDamage> readerDamage() const override { return reader_.damage(); }
+
+ private:
+  fs::path path_;
+  LcmLogReader reader_;
+  std::map<std::string, std::string> kinds_;
+  std::map<std::string, int64_t> unused_;
+};
 
 }  // namespace
 
@@ -118,15 +156,16 @@ std::unique_ptr<InputStream> openInput(const std::string& spec, const StackConfi
                              "a KITTI raw drive folder or sim:<scenario>)");
   if (fs::is_directory(p))
     return std::make_unique<EventInput>(std::make_unique<io::KittiSource>(p), channels, gap);
-  if (isLcmLog(p)) return std::make_unique<LcmLogInput>(p, channels, also_from_logs);
-  return std::make_unique<EventInput>(std::make_unique<io::RawlogReader>(p), channels, gap);
+  if (isLcmLog(p))
+    return std::make_unique<LcmLogInput>(p, channels, also_from_logs, gap, stack.runtime.maxRecordBytes());
+  return std::make_unique<EventInput>(
+      std::make_unique<io::RawlogReader>(p, stack.runtime.maxRecordBytes()), channels, gap);
 }
 
-EventInput::EventInput(std::unique_ptr<io::EventSource> src, Channels channels,
-                       int64_t max_gap_us)
-    : src_(std::move(src)), channels_(std::move(channels)), max_gap_us_(max_gap_us) {}
+ValidatingInput::ValidatingInput(Channels channels, int64_t max_gap_us)
+    : channels_(std::move(channels)), max_gap_us_(max_gap_us) {}
 
-Encoded EventInput::encode(const SensorEvent& e, const Channels& ch) {
+Encoded ValidatingInput::encode(const SensorEvent& e, const Channels& ch) {
   struct Enc {
     const Channels& ch;
     Encoded operator()(const LidarScan& s) const {
@@ -145,43 +184,139 @@ Encoded EventInput::encode(const SensorEvent& e, const Channels& ch) {
   return std::visit(Enc{ch}, e);
 }
 
-std::optional<Encoded> EventInput::next() {
-  while (auto e = src_->next()) {
-    const std::string kind = eventKind(*e);
-    int64_t removed = 0;
-    const std::string problem = validate(*e, &removed);
-    if (removed > 0) rejected_["lidar_non_finite_points"] += removed;
-    if (!problem.empty()) {
-      ++rejected_[kind + ": " + problem];
-      if (throttle_.ready())
-        GCSLAM_WARN("input", src_->describe() << ": " << kind << " at t=" << eventUtime(*e)
-                                              << " us rejected: " << problem);
-      continue;
-    }
-    auto& mon = monitors_.try_emplace(kind, max_gap_us_).first->second;
-    const auto verdict = mon.check(eventUtime(*e));
-    if (verdict == TimestampMonitor::Verdict::Rewind ||
-        verdict == TimestampMonitor::Verdict::Duplicate) {
-      ++rejected_[kind + ": timestamp " + toString(verdict)];
-      if (throttle_.ready())
-        GCSLAM_WARN("input", src_->describe() << ": " << kind << " timestamp " << toString(verdict)
-                                              << " at t=" << eventUtime(*e) << " us, dropped");
-      continue;
-    }
-    if (verdict == TimestampMonitor::Verdict::Gap && throttle_.ready())
-      GCSLAM_WARN("input", src_->describe() << ": " << kind << " gap before t=" << eventUtime(*e)
-                                            << " us");
-    ++counts_[kind];
-    return encode(*e, channels_);
-  }
-  return std::nullopt;
+void ValidatingInput::reject(const std::string& reason, const std::string& detail) {
+  ++rejected_[reason];
+  if (throttle_.ready()) GCSLAM_WARN("input", describe() << ": " << detail << ", dropped");
 }
 
-std::map<std::string, std::map<std::string, int64_t>> EventInput::timing() const {
+std::optional<Encoded> ValidatingInput::next() {
+  while (ready_.empty()) {
+    if (ended_) return std::nullopt;
+    std::optional<Pulled> p;
+    try {
+      p = pull();
+    } catch (const io::DamagedInput& d) {
+      fatal_damage_.push_back(d.damage);
+      GCSLAM_WARN("input", d.damage.describe() << "; the input ends here, what came before is kept");
+    }
+    if (!p) {
+      ended_ = true;
+      // A last event far from everything before it has no neighbour to confirm it.
+      if (suspect_) {
+        if (last_utime_) dropOutlier(*suspect_);
+        else accept(*suspect_);
+        suspect_.reset();
+      }
+      release();
+      continue;
+    }
+    if (p->passthrough) {
+      Item it{std::move(*p->passthrough), p->kind, false, 0};
+      if (suspect_) behind_suspect_.push_back(std::move(it));
+      else accept(std::move(it));
+      continue;
+    }
+    SensorEvent& e = *p->event;
+    const std::string kind = eventKind(e);
+    int64_t removed = 0;
+    const std::string problem = validate(e, &removed);
+    if (removed > 0) rejected_["lidar_non_finite_points"] += removed;
+    if (!problem.empty()) {
+      reject(kind + ": " + problem, kind + " at t=" + std::to_string(eventUtime(e)) + " us: " + problem);
+      continue;
+    }
+    Item it{encode(e, channels_), kind, true, eventUtime(e)};
+    if (p->log_utime) it.msg.utime = *p->log_utime;
+    offer(std::move(it));
+  }
+  Encoded out = std::move(ready_.front());
+  ready_.pop_front();
+  return out;
+}
+
+void ValidatingInput::offer(Item y) {
+  const auto tolerance = static_cast<uint64_t>(max_gap_us_);
+  const bool near_last = last_utime_ && distance(y.sensor_utime, *last_utime_) <= tolerance;
+  if (!suspect_) {
+    if (near_last) accept(std::move(y));
+    else suspect_ = std::move(y);  // the first event, or a jump: wait for the next one
+    return;
+  }
+  if (near_last) {
+    // Back where the stream was: the held event alone was wrong.
+    dropOutlier(*suspect_);
+    suspect_.reset();
+    release();
+    accept(std::move(y));
+  } else if (distance(y.sensor_utime, suspect_->sensor_utime) <= tolerance) {
+    // The next event confirms the jump: a gap (or the stream's first events).
+    Item s = std::move(*suspect_);
+    suspect_.reset();
+    accept(std::move(s));
+    release();
+    accept(std::move(y));
+  } else {
+    dropOutlier(*suspect_);
+    release();
+    suspect_ = std::move(y);
+  }
+}
+
+void ValidatingInput::accept(Item item) {
+  if (!item.timed) {
+    ++counts_[item.kind];
+    ready_.push_back(std::move(item.msg));
+    return;
+  }
+  auto& mon = monitors_.try_emplace(item.kind, max_gap_us_).first->second;
+  const auto verdict = mon.check(item.sensor_utime);
+  if (verdict == TimestampMonitor::Verdict::Rewind || verdict == TimestampMonitor::Verdict::Duplicate) {
+    reject(item.kind + ": timestamp " + toString(verdict),
+           item.kind + " timestamp " + toString(verdict) + " at t=" + std::to_string(item.sensor_utime) + " us");
+    return;
+  }
+  if (verdict == TimestampMonitor::Verdict::Gap && throttle_.ready())
+    GCSLAM_WARN("input", describe() << ": " << item.kind << " gap before t=" << item.sensor_utime << " us");
+  last_utime_ = item.sensor_utime;
+  ++counts_[item.kind];
+  ready_.push_back(std::move(item.msg));
+}
+
+void ValidatingInput::dropOutlier(const Item& item) {
+  ++outliers_[item.kind];
+  reject(item.kind + ": timestamp outlier",
+         item.kind + " at t=" + std::to_string(item.sensor_utime) +
+             " us is far from the events before and after it (timestamp outlier)");
+}
+
+void ValidatingInput::release() {
+  for (auto& it : behind_suspect_) accept(std::move(it));
+  behind_suspect_.clear();
+}
+
+std::map<std::string, std::map<std::string, int64_t>> ValidatingInput::timing() const {
   std::map<std::string, std::map<std::string, int64_t>> out;
   for (const auto& [kind, m] : monitors_)
     out[kind] = {{"rewinds", m.rewinds()}, {"duplicates", m.duplicates()}, {"gaps", m.gaps()}};
+  for (const auto& [kind, n] : outliers_) out[kind]["outliers"] = n;
   return out;
+}
+
+std::vector<InputDamage> ValidatingInput::damage() const {
+  std::vector<InputDamage> d = readerDamage();
+  d.insert(d.end(), fatal_damage_.begin(), fatal_damage_.end());
+  return d;
+}
+
+EventInput::EventInput(std::unique_ptr<io::EventSource> src, Channels channels, int64_t max_gap_us)
+    : ValidatingInput(std::move(channels), max_gap_us), src_(std::move(src)) {}
+
+std::optional<ValidatingInput::Pulled> EventInput::pull() {
+  auto e = src_->next();
+  if (!e) return std::nullopt;
+  Pulled p;
+  p.event = std::move(*e);
+  return p;
 }
 
 Progress::Progress(std::string label, int64_t total_scans)

@@ -52,6 +52,8 @@ PlayerSummary play(lcm::LCM& lcm, const PlayerOptions& o, const StackConfig& sta
     if (o.progress) progress.update(s.scans, input->progress());
   }
   s.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+  s.damage = input->damage();
+  s.rejected = input->rejected();
   if (o.progress) progress.finish(s.scans);
   return s;
 }

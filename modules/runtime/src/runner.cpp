@@ -239,6 +239,11 @@ nlohmann::ordered_json statusJson(const InputStream& input, const std::vector<st
   st["input"]["per_kind"] = input.counts();
   st["input"]["rejected"] = input.rejected();
   st["input"]["timestamps"] = input.timing();
+  st["input"]["unused"] = input.unused();
+  st["input"]["damage"] = nlohmann::ordered_json::array();
+  for (const auto& d : input.damage())
+    st["input"]["damage"].push_back({{"file", d.file}, {"location", d.location}, {"problem", d.problem}});
+  st["input"]["complete"] = input.damage().empty();
   if (const auto truth = input.truth(); !truth.empty()) st["input"]["truth"] = truth;
   st["modules"] = nlohmann::ordered_json::object();
   for (const auto& name : modules) {
@@ -350,6 +355,24 @@ void writeMapAccuracy(const RunOptions& o, const Stack& s, RunSummary& summary) 
   }
 }
 
+/// An input without a single LiDAR scan (and no recorded front-end outputs to replay) cannot
+/// give a trajectory: say what it held and fail, after status.json recorded it.
+void throwIfNothingToMap(const InputStream& input, const RunSummary& summary) {
+  if (summary.scans > 0) return;
+  const auto counts = input.counts();
+  for (const auto& [kind, n] : counts)
+    if (kind != "imu" && kind != "gps" && kind != "wheel" && n > 0) return;  // replayed outputs
+  std::string held;
+  for (const auto& [kind, n] : counts) held += (held.empty() ? "" : ", ") + std::to_string(n) + " " + kind;
+  for (const auto& [name, n] : input.unused())
+    held += (held.empty() ? "" : ", ") + std::to_string(n) + " " + name + " (not used)";
+  for (const auto& [reason, n] : input.rejected())
+    held += (held.empty() ? "" : ", ") + std::to_string(n) + " rejected (" + reason + ")";
+  throw std::runtime_error(input.describe() + " holds no LiDAR scan the stack can use" +
+                           (held.empty() ? std::string(" (no records at all)") : "; it held: " + held) +
+                           ". status.json in the output folder lists what was read.");
+}
+
 }  // namespace
 
 RunSummary runOffline(const RunOptions& o) {
@@ -375,8 +398,10 @@ RunSummary runOffline(const RunOptions& o) {
   TimingTable timing(stack.modules, stack.nodes);
   feedInput(*input, stack, o, timing, resources, summary, log.get());
   if (log) summary.recorded = log->close();
+  summary.damage = input->damage();
   writeOutputs(o, stack, *input, recorder, timing.finish(), resources.finish(), summary);
   writeMapAccuracy(o, stack, summary);
+  throwIfNothingToMap(*input, summary);
   return summary;
 }
 

@@ -73,6 +73,98 @@ TEST(EventInput, RejectsBadSamplesAndTimestampRewinds) {
   EXPECT_EQ(in.timing().at("imu").at("rewinds"), 1);
 }
 
+namespace {
+std::vector<int64_t> imuTimes(runtime::InputStream& in) {
+  std::vector<int64_t> t;
+  while (auto m = in.next()) {
+    gcslam::imu_t d;
+    EXPECT_GT(d.decode(m->bytes.data(), 0, static_cast<int>(m->bytes.size())), 0);
+    t.push_back(d.utime);
+  }
+  return t;
+}
+constexpr int64_t kT0 = 1'700'000'000'000'000;  // [us]
+constexpr int64_t kGap = 1'000'000;             // [us] the gap tolerance
+}  // namespace
+
+TEST(EventInput, OneBitFlippedTimestampCostsOneRecord) {
+  // Defect: one flipped bit in a rawlog stamp made the next 39 good scans "rewinds".
+  std::deque<SensorEvent> ev;
+  for (int i = 0; i < 50; ++i) ev.push_back(imuAt(kT0 + 5000LL * i));
+  std::get<ImuSample>(ev[20]).utime ^= int64_t{1} << 40;  // 12.7 days later
+  runtime::EventInput in(std::make_unique<FakeSource>(ev), Channels{}, kGap);
+  const auto t = imuTimes(in);
+  EXPECT_EQ(t.size(), 49u);
+  EXPECT_EQ(in.rejected().at("imu: timestamp outlier"), 1);
+  EXPECT_EQ(in.timing().at("imu").at("outliers"), 1);
+  EXPECT_EQ(in.rejected().count("imu: timestamp rewind"), 0u);
+}
+
+TEST(EventInput, AJumpTheNextRecordConfirmsIsAGapNotAnOutlier) {
+  std::deque<SensorEvent> ev;
+  for (int i = 0; i < 10; ++i) ev.push_back(imuAt(kT0 + 5000LL * i));
+  for (int i = 0; i < 10; ++i) ev.push_back(imuAt(kT0 + 60'000'000 + 5000LL * i));  // a minute later
+  runtime::EventInput in(std::make_unique<FakeSource>(ev), Channels{}, kGap);
+  EXPECT_EQ(imuTimes(in).size(), 20u);
+  EXPECT_TRUE(in.rejected().empty());
+  EXPECT_EQ(in.timing().at("imu").at("gaps"), 1);
+}
+
+TEST(EventInput, ABadFirstOrLastStampIsAnOutlierToo) {
+  std::deque<SensorEvent> ev;
+  ev.push_back(imuAt(kT0 - 3'000'000'000));  // an hour early
+  for (int i = 0; i < 10; ++i) ev.push_back(imuAt(kT0 + 5000LL * i));
+  ev.push_back(imuAt(kT0 + 3'000'000'000));
+  runtime::EventInput in(std::make_unique<FakeSource>(ev), Channels{}, kGap);
+  const auto t = imuTimes(in);
+  ASSERT_EQ(t.size(), 10u);
+  EXPECT_EQ(t.front(), kT0);
+  EXPECT_EQ(in.rejected().at("imu: timestamp outlier"), 2);
+}
+
+TEST(EventInput, AbsurdTimestampsAreDroppedBeforeTheyBecomePoses) {
+  // Defect: scans stamped at 0, INT64_MAX or 29,000 years ahead became poses.
+  std::deque<SensorEvent> ev;
+  for (int i = 0; i < 5; ++i) ev.push_back(imuAt(kT0 + 5000LL * i));
+  LidarScan s;
+  s.points = {{1, 2, 3, 0, 0, 0}};
+  for (int64_t t : {int64_t{0}, INT64_MAX, kT0 + int64_t{29000} * 31'557'600'000'000}) {
+    s.utime = t;
+    ev.push_back(s);
+  }
+  for (int i = 5; i < 10; ++i) ev.push_back(imuAt(kT0 + 5000LL * i));
+  runtime::EventInput in(std::make_unique<FakeSource>(ev), Channels{}, kGap);
+  int scans = 0, imu = 0;
+  while (auto m = in.next()) (m->is_scan ? scans : imu)++;
+  EXPECT_EQ(scans, 0);
+  EXPECT_EQ(imu, 10);
+  int64_t rejected = 0;
+  for (const auto& [reason, n] : in.rejected()) rejected += reason.rfind("lidar: timestamp", 0) == 0 ? n : 0;
+  EXPECT_EQ(rejected, 3);
+}
+
+namespace {
+/// Events, then damage the reader cannot step over.
+class DamagedSource : public FakeSource {
+ public:
+  using FakeSource::FakeSource;
+  std::optional<SensorEvent> next() override {
+    auto e = FakeSource::next();
+    if (!e) throw io::DamagedInput({"fake.rawlog", "record 7", "truncated"});
+    return e;
+  }
+};
+}  // namespace
+
+TEST(EventInput, DamageEndsTheInputAndKeepsWhatCameBefore) {
+  std::deque<SensorEvent> ev;
+  for (int i = 0; i < 6; ++i) ev.push_back(imuAt(kT0 + 5000LL * i));
+  runtime::EventInput in(std::make_unique<DamagedSource>(ev), Channels{}, kGap);
+  EXPECT_EQ(imuTimes(in).size(), 6u);
+  ASSERT_EQ(in.damage().size(), 1u);
+  EXPECT_EQ(in.damage()[0].describe(), "fake.rawlog, record 7: truncated");
+}
+
 TEST(Modules, TheRegistryHoldsEveryModuleOfThisBuildInPipelineOrder) {
   // gcslam run's registry (factories) and the config sections every process accepts (from
   // CMake) name the same modules, in the same order.

@@ -1,6 +1,8 @@
 #include "gcslam/simulator/simulator.hpp"
 
 #include <cmath>
+#include <cstdint>
+#include <cstdio>
 #include <sstream>
 #include <stdexcept>
 
@@ -188,8 +190,14 @@ bool parseSimSpec(const std::string& spec, std::string* name, std::optional<uint
     const auto eq = kv.find('=');
     if (eq == std::string::npos) throw std::invalid_argument("input " + spec + ": '" + kv + "' is not key=value");
     const std::string k = kv.substr(0, eq), v = kv.substr(eq + 1);
-    if (k == "seed") *seed = static_cast<uint32_t>(config::parseInt(v, "input " + spec + ": seed"));
-    else if (k == "duration") *duration = config::parseDouble(v, "input " + spec + ": duration");
+    if (k == "seed") {
+      const int64_t n = config::parseInt(v, "input " + spec + ": seed");
+      if (n < 0 || n > UINT32_MAX) throw std::invalid_argument("input " + spec + ": seed must be in 0.." + std::to_string(UINT32_MAX));
+      *seed = static_cast<uint32_t>(n);
+    } else if (k == "duration") {
+      *duration = config::parseDouble(v, "input " + spec + ": duration");
+      if (!(*duration > 0)) throw std::invalid_argument("input " + spec + ": duration must be a positive number of seconds");
+    }
     else throw std::invalid_argument("input " + spec + ": unknown option '" + k + "' (seed, duration)");
   }
   return true;
@@ -206,6 +214,15 @@ Simulator::Simulator(const ScenarioParams& p)
       gps_(p.gps, p.seed) {
   t_begin_ = traj_.startTime();
   t_end_ = traj_.endTime();
+  if (!std::isfinite(p.duration_s) || p.duration_s < 0)
+    throw std::invalid_argument("simulation duration " + std::to_string(p.duration_s) +
+                                " s: must be a positive number of seconds (0: the whole route)");
+  if (p.duration_s > t_end_ - t_begin_ + 1e-6) {
+    char b[160];
+    std::snprintf(b, sizeof b, "simulation duration %g s is longer than the %s route (%.1f s); leave it out for the whole route",
+                  p.duration_s, p.route.shape.c_str(), t_end_ - t_begin_);
+    throw std::invalid_argument(b);
+  }
   if (p.duration_s > 0) t_end_ = std::min(t_end_, t_begin_ + p.duration_s);
   // Scans that end within the trajectory.
   total_scans_ = static_cast<int64_t>(std::floor((t_end_ - t_begin_ - 1.0 / p.lidar.rate_hz) * p.lidar.rate_hz)) + 1;

@@ -41,9 +41,13 @@ struct RuntimeParams {
   std::string log_level = "info";  ///< debug, info, warn, error
   double status_period_s = 1.0;    ///< [s] wall-clock period of GCSLAM_STATUS
   double max_input_gap_s = 1.0;    ///< [s] a larger step between samples of one sensor is a gap
+  /// [MB] largest record an input file may hold (an LCM log event, a rawlog object, a bag
+  /// message): a length field above it is damage, never an allocation.
+  double max_record_mb = 512;
 
   static RuntimeParams fromYaml(const config::Section& s);
   log::Level logLevel() const { return log::parseLevel(log_level); }
+  uint64_t maxRecordBytes() const { return static_cast<uint64_t>(max_record_mb * 1024 * 1024); }
 };
 
 /// The config of one process of the stack, validated.

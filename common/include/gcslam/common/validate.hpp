@@ -8,6 +8,27 @@
 
 namespace gcslam {
 
+/// Where an input file is damaged (truncated, corrupt) and what is wrong there. What was read
+/// before it is kept; a run that met damage ends "partial" (exit code kExitPartial).
+struct InputDamage {
+  std::string file;
+  std::string location;  ///< "byte 1234", "record 665 at byte 8123", ...
+  std::string problem;
+  std::string describe() const { return file + ", " + location + ": " + problem; }
+};
+
+/// Exit code of a command whose input was damaged but whose outputs were written from the good
+/// part (1 is a failure with nothing usable, 0 success).
+constexpr int kExitPartial = 3;
+
+/// Empty if `utime` can be a sensor's time, else why not: 0 or negative (never set), or more
+/// than a day ahead of this computer's clock (a corrupt or mis-set stamp).
+std::string checkUtime(int64_t utime);
+
+/// Empty if `R` is a rotation within `tolerance` (finite, orthonormal, determinant +1), else
+/// what it is instead.
+std::string checkRotation(const Eigen::Matrix3d& R, double tolerance);
+
 /// Removes points with a non-finite coordinate, intensity or time. Returns how many it removed.
 size_t removeNonFinitePoints(LidarScan& scan);
 

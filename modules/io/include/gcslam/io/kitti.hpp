@@ -75,6 +75,8 @@ class KittiDrive {
   int64_t scanStartUtime(size_t i) const { return scan_start_.at(i); }
 
   const std::vector<OxtsRecord>& oxts() const { return oxts_; }
+  /// OXTS records dropped because they cannot be a pose (non-finite, latitude at a pole, ...).
+  const std::vector<InputDamage>& oxtsDamage() const { return oxts_damage_; }
   ImuSample imu(size_t i) const;
   GpsFix gps(size_t i) const;
   /// T_imu_velo: maps Velodyne coordinates into the IMU (body) frame.
@@ -89,6 +91,7 @@ class KittiDrive {
   std::vector<std::filesystem::path> scan_files_;
   std::vector<int64_t> scan_start_, scan_end_;
   std::vector<OxtsRecord> oxts_;
+  std::vector<InputDamage> oxts_damage_;
   Eigen::Isometry3d T_body_lidar_ = Eigen::Isometry3d::Identity();
   double vertical_correction_rad_ = 0;
 };
@@ -120,6 +123,8 @@ class KittiSource : public EventSource {
   /// The drive's velocity track (KittiDrive::velocityTrack) at every scan's start.
   std::vector<StampedPose> velocityReference() const;
   const KittiDrive& drive() const { return drive_; }
+  /// Scan files that could not be read (each skipped).
+  std::vector<InputDamage> damage() const override { return damage_; }
 
  private:
   struct Item {
@@ -134,6 +139,7 @@ class KittiSource : public EventSource {
   size_t pos_ = 0;
   size_t prefetched_index_ = SIZE_MAX;  ///< scan index being loaded by prefetch_
   std::future<LidarScan> prefetch_;
+  std::vector<InputDamage> damage_;
 };
 
 /// Decompresses an .xz file into memory; throws naming the file on error.

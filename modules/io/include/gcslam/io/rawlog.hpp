@@ -15,6 +15,7 @@
 // Reading also accepts observations inside CSensoryFrame and NMEA GGA GPS messages, and
 // Velodyne scans that hold only raw packets (the point cloud is generated on read).
 #include <filesystem>
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -47,12 +48,15 @@ class RawlogWriter {
 
 class RawlogReader : public EventSource {
  public:
-  /// Throws std::runtime_error if the file cannot be opened.
-  explicit RawlogReader(const std::filesystem::path& path);
+  /// Throws std::runtime_error if the file cannot be opened. A record whose size fields ask
+  /// for more than `max_record_bytes` is damage (DamagedInput), never an allocation.
+  explicit RawlogReader(const std::filesystem::path& path, uint64_t max_record_bytes = 512ull << 20);
   ~RawlogReader() override;
   std::optional<SensorEvent> next() override;
   double progress() const override;
   std::string describe() const override;
+  std::map<std::string, int64_t> unused() const override;
+  std::vector<InputDamage> damage() const override;
   /// Observations of classes we do not use (images, 2D scans...), skipped.
   int64_t skipped() const { return skipped_; }
   int64_t recordIndex() const { return record_; }

@@ -35,8 +35,11 @@ class RosbagSource : public EventSource {
  public:
   /// Throws std::runtime_error if the bag cannot be opened or a named topic is absent or of the
   /// wrong type. `T_body_lidar` is stored in every scan (bags rarely carry it outside /tf).
+  /// A message whose size fields ask for more than `max_record_bytes` is damage (DamagedInput:
+  /// the import ends there, keeping what came before), never an allocation.
   RosbagSource(const std::filesystem::path& bag, const RosbagTopics& topics,
-               const Eigen::Isometry3d& T_body_lidar = Eigen::Isometry3d::Identity());
+               const Eigen::Isometry3d& T_body_lidar = Eigen::Isometry3d::Identity(),
+               uint64_t max_record_bytes = 512ull << 20);
   ~RosbagSource() override;
   std::optional<SensorEvent> next() override;
   double progress() const override;
@@ -51,7 +54,9 @@ class RosbagSource : public EventSource {
   std::unique_ptr<Impl> impl_;
   std::multimap<int64_t, SensorEvent> buffer_;
   int64_t newest_ = INT64_MIN;
-  int64_t total_scans_ = -1, dropped_points_ = 0, scans_without_time_ = 0;
+  int64_t total_scans_ = -1, dropped_points_ = 0, scans_without_time_ = 0, messages_ = 0;
+  uint64_t max_record_bytes_;
+  std::optional<DamagedInput> pending_damage_;
   bool done_ = false;
 };
 

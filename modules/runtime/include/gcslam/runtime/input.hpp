@@ -4,6 +4,7 @@
 #include <lcm/lcm-cpp.hpp>
 
 #include <chrono>
+#include <deque>
 #include <cstdint>
 #include <filesystem>
 #include <map>
@@ -37,12 +38,16 @@ class InputStream {
   virtual double progress() const = 0;
   virtual int64_t totalScans() const { return -1; }
   virtual std::string describe() const = 0;
-  /// Events that failed validation (name -> count); they are not published.
+  /// Events that failed validation (reason -> count); they are not published.
   virtual std::map<std::string, int64_t> rejected() const { return {}; }
   /// Per kind: number of events published.
   virtual std::map<std::string, int64_t> counts() const = 0;
-  /// Timestamp rewinds, duplicates and gaps seen per kind.
+  /// Timestamp rewinds, duplicates, outliers and gaps seen per kind.
   virtual std::map<std::string, std::map<std::string, int64_t>> timing() const { return {}; }
+  /// Where the input was damaged, in input order (empty: intact). What came before is kept.
+  virtual std::vector<InputDamage> damage() const { return {}; }
+  /// Records of the input that the stack does not use, by class or type name.
+  virtual std::map<std::string, int64_t> unused() const { return {}; }
   /// The input's own ground truth or reference trajectory, if it has one.
   virtual std::optional<std::vector<StampedPose>> groundTruth() const { return std::nullopt; }
   /// The input's other truths (io::EventSource::truth), empty if none.
@@ -60,29 +65,85 @@ bool isLcmLog(const std::filesystem::path& path);
 std::unique_ptr<InputStream> openInput(const std::string& spec, const StackConfig& stack,
                                        const std::map<std::string, std::string>& also_from_logs = {});
 
-/// Validates and encodes the events of any EventSource.
-class EventInput : public InputStream {
+/// The validation layer every recorded input goes through (rawlog, KITTI, ROS bag, LCM log):
+///   - each sensor event's content is checked (validate.hpp): a bad one is dropped and counted
+///     by reason, non-finite points are removed from a scan;
+///   - a timestamp far (more than the gap tolerance) from both the last accepted one and the
+///     next event's is an outlier and dropped alone; a jump the next event confirms is a gap;
+///   - per sensor, a rewind or a duplicate is dropped;
+///   - damage the reader reports (io::DamagedInput) ends the input with what came before.
+/// Subclasses only pull events; messages of other channels (replayed outputs) pass through in
+/// order.
+class ValidatingInput : public InputStream {
  public:
-  EventInput(std::unique_ptr<io::EventSource> src, Channels channels, int64_t max_gap_us);
-  std::optional<Encoded> next() override;
-  double progress() const override { return src_->progress(); }
-  int64_t totalScans() const override { return src_->totalScans(); }
-  std::string describe() const override { return src_->describe(); }
+  ValidatingInput(Channels channels, int64_t max_gap_us);
+  std::optional<Encoded> next() final;
   std::map<std::string, int64_t> rejected() const override { return rejected_; }
   std::map<std::string, int64_t> counts() const override { return counts_; }
   std::map<std::string, std::map<std::string, int64_t>> timing() const override;
-  std::optional<std::vector<StampedPose>> groundTruth() const override { return src_->groundTruth(); }
-  std::map<std::string, double> truth() const override { return src_->truth(); }
+  std::vector<InputDamage> damage() const override;
   /// Encodes one event (exposed for the benchmarks).
   static Encoded encode(const SensorEvent& e, const Channels& channels);
 
+ protected:
+  /// A sensor event to validate, or a message passed through as it is (with its kind).
+  struct Pulled {
+    std::optional<SensorEvent> event;
+    std::optional<Encoded> passthrough;
+    std::string kind;
+    std::optional<int64_t> log_utime;  ///< the event's log time, kept as Encoded::utime
+  };
+  /// The next record; nullopt at the end. May throw io::DamagedInput.
+  virtual std::optional<Pulled> pull() = 0;
+  /// Damage the reader stepped over (it went on reading).
+  virtual std::vector<InputDamage> readerDamage() const { return {}; }
+  /// Counts a record dropped for `reason` and warns (throttled), naming the input.
+  void reject(const std::string& reason, const std::string& detail);
+  const Channels& channels() const { return channels_; }
+
  private:
-  std::unique_ptr<io::EventSource> src_;
+  struct Item {
+    Encoded msg;
+    std::string kind;
+    bool timed = false;  ///< a sensor event, whose time is checked
+    int64_t sensor_utime = 0;
+  };
+  void offer(Item item);
+  void accept(Item item);
+  void dropOutlier(const Item& item);
+  void release();
+
   Channels channels_;
   int64_t max_gap_us_;
+  std::deque<Encoded> ready_;
+  std::optional<Item> suspect_;
+  std::vector<Item> behind_suspect_;
+  std::optional<int64_t> last_utime_;
+  bool ended_ = false;
+  std::vector<InputDamage> fatal_damage_;
   std::map<std::string, TimestampMonitor> monitors_;
+  std::map<std::string, int64_t> outliers_;
   std::map<std::string, int64_t> rejected_, counts_;
   log::Throttle throttle_{5.0};
+};
+
+/// Validates and encodes the events of any EventSource.
+class EventInput : public ValidatingInput {
+ public:
+  EventInput(std::unique_ptr<io::EventSource> src, Channels channels, int64_t max_gap_us);
+  double progress() const override { return src_->progress(); }
+  int64_t totalScans() const override { return src_->totalScans(); }
+  std::string describe() const override { return src_->describe(); }
+  std::map<std::string, int64_t> unused() const override { return src_->unused(); }
+  std::optional<std::vector<StampedPose>> groundTruth() const override { return src_->groundTruth(); }
+  std::map<std::string, double> truth() const override { return src_->truth(); }
+
+ protected:
+  std::optional<Pulled> pull() override;
+  std::vector<InputDamage> readerDamage() const override { return src_->damage(); }
+
+ private:
+  std::unique_ptr<io::EventSource> src_;
 };
 
 /// Terminal progress: a redrawn bar (scans/s, ETA) on a terminal, plain lines otherwise.

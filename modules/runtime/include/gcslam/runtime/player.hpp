@@ -4,7 +4,11 @@
 
 #include <cstdint>
 #include <functional>
+#include <map>
 #include <string>
+#include <vector>
+
+#include "gcslam/common/validate.hpp"
 
 #include "gcslam/common/stack_config.hpp"
 
@@ -23,6 +27,8 @@ struct PlayerOptions {
 struct PlayerSummary {
   int64_t messages = 0, scans = 0, bytes = 0, skipped = 0;
   double wall_s = 0;  ///< [s]
+  std::vector<InputDamage> damage;  ///< where the input was damaged (empty: intact)
+  std::map<std::string, int64_t> rejected;  ///< records dropped by validation, by reason
 };
 
 /// Stops early (returning what was done) when `stop` becomes true.

@@ -5,6 +5,8 @@
 #include <string>
 #include <vector>
 
+#include "gcslam/common/validate.hpp"
+
 namespace gcslam::runtime {
 
 struct RunOptions {
@@ -29,6 +31,8 @@ struct RunSummary {
   bool gt_written = false;  ///< gt.tum: the input's own ground truth
   bool pose_file_written = false;  ///< pose.tum: every corrected pose, beside the keyframe path
   int64_t recorded = -1;           ///< messages written to --record's log (-1: none asked)
+  /// Where the input was damaged (empty: intact); the outputs hold what came before.
+  std::vector<InputDamage> damage;
 };
 
 /// Throws config::ConfigError or std::runtime_error with a message for the user. Writes every
