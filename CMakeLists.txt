@@ -28,6 +28,9 @@ find_package(mrpt-topography REQUIRED)
 find_package(mrpt-system REQUIRED)
 find_package(LibLZMA REQUIRED)
 find_package(ZLIB REQUIRED)
+# libyaml: the strict check of config files before MRPT's reader sees them (common/src/config.cpp).
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(LIBYAML REQUIRED IMPORTED_TARGET yaml-0.1)
 include(GcslamRosbag)
 
 if(GCSLAM_BUILD_TESTS)

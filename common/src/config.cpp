@@ -1,6 +1,11 @@
 #include "gcslam/common/config.hpp"
 
+#include <yaml.h>
+
 #include <cerrno>
+#include <fstream>
+#include <iterator>
+#include <set>
 #include <cmath>
 #include <cstdlib>
 #include <limits>
@@ -95,6 +100,95 @@ T parseAny(const node_t& n, const std::string& where) {
   }
 }
 
+/// The whole text through libyaml, the reference YAML parser, before MRPT's reader (which
+/// prints a parse error and keeps the keys before it): any syntax error (a tab in the
+/// indentation, an unclosed bracket, a control character), a duplicate key, an empty file or a
+/// top level that is not a map is a ConfigError naming the file, line and column.
+void checkStrictYaml(const std::string& text, const std::string& source) {
+  if (text.find('\0') != std::string::npos)
+    throw ConfigError(source + ": not a YAML text (it holds NUL bytes: a binary file?)");
+  yaml_parser_t parser;
+  if (!yaml_parser_initialize(&parser)) throw ConfigError(source + ": cannot start the YAML parser");
+  struct Closer {
+    yaml_parser_t* p;
+    ~Closer() { yaml_parser_delete(p); }
+  } closer{&parser};
+  yaml_parser_set_input_string(&parser, reinterpret_cast<const unsigned char*>(text.data()), text.size());
+  auto at = [&](const yaml_mark_t& m) {
+    return source + ":" + std::to_string(m.line + 1) + ":" + std::to_string(m.column + 1);
+  };
+  // One frame per open collection: for a mapping, the keys seen and whether a key is next.
+  struct Frame {
+    bool mapping;
+    bool expect_key = true;
+    std::set<std::string> keys;
+  };
+  std::vector<Frame> stack;
+  int documents = 0;
+  bool top_is_map = false, top_seen = false;
+  auto value_done = [&] {
+    if (!stack.empty() && stack.back().mapping) stack.back().expect_key = !stack.back().expect_key;
+  };
+  while (true) {
+    yaml_event_t ev;
+    if (!yaml_parser_parse(&parser, &ev)) {
+      const std::string what = parser.problem ? parser.problem : "syntax error";
+      const std::string ctx = parser.context ? std::string(" (") + parser.context + ")" : "";
+      throw ConfigError(at(parser.problem_mark) + ": YAML syntax error: " + what + ctx +
+                        ". Nothing was run: fix the file (tabs are not allowed for indentation)");
+    }
+    struct EventFree {
+      yaml_event_t* e;
+      ~EventFree() { yaml_event_delete(e); }
+    } free_event{&ev};
+    const yaml_event_type_t type = ev.type;
+    if (type == YAML_STREAM_END_EVENT) break;
+    if (type == YAML_DOCUMENT_START_EVENT && ++documents > 1)
+      throw ConfigError(at(ev.start_mark) + ": a second YAML document: a config is one document");
+    const bool starts_node = type == YAML_SCALAR_EVENT || type == YAML_MAPPING_START_EVENT ||
+                             type == YAML_SEQUENCE_START_EVENT || type == YAML_ALIAS_EVENT;
+    if (starts_node && stack.empty() && !top_seen) {
+      top_seen = true;
+      top_is_map = type == YAML_MAPPING_START_EVENT;
+      if (type == YAML_SCALAR_EVENT && ev.data.scalar.length == 0 && ev.data.scalar.plain_implicit) top_seen = false;
+    }
+    switch (type) {
+      case YAML_SCALAR_EVENT: {
+        if (!stack.empty() && stack.back().mapping && stack.back().expect_key) {
+          const std::string key(reinterpret_cast<const char*>(ev.data.scalar.value), ev.data.scalar.length);
+          if (!stack.back().keys.insert(key).second)
+            throw ConfigError(at(ev.start_mark) + ": duplicate key '" + key +
+                              "' (the same map names it twice: which value is meant?)");
+        }
+        value_done();
+        break;
+      }
+      case YAML_ALIAS_EVENT: value_done(); break;
+      case YAML_MAPPING_START_EVENT:
+        if (!stack.empty() && stack.back().mapping && stack.back().expect_key)
+          throw ConfigError(at(ev.start_mark) + ": a map used as a key");
+        stack.push_back(Frame{true, true, {}});
+        break;
+      case YAML_SEQUENCE_START_EVENT:
+        if (!stack.empty() && stack.back().mapping && stack.back().expect_key)
+          throw ConfigError(at(ev.start_mark) + ": a list used as a key");
+        stack.push_back(Frame{false, true, {}});
+        break;
+      case YAML_MAPPING_END_EVENT:
+      case YAML_SEQUENCE_END_EVENT:
+        stack.pop_back();
+        value_done();
+        break;
+      default: break;
+    }
+  }
+  if (!top_seen)
+    throw ConfigError(source + ": the config is empty (no keys at all). Nothing was run: give a config "
+                      "with at least `modules:` (configs/ has one per platform)");
+  if (!top_is_map)
+    throw ConfigError(source + ": the top level must be a map of sections (modules:, channels:, odometry:, ...)");
+}
+
 }  // namespace
 
 bool parseBool(const std::string& t, const std::string& where) {
@@ -126,10 +220,16 @@ Config::Config() : root_(mrpt::containers::yaml::Map()), source_("<defaults>") {
 Config Config::fromFile(const std::filesystem::path& path) {
   if (!std::filesystem::exists(path))
     throw ConfigError("config file " + path.string() + " does not exist");
+  if (std::filesystem::is_directory(path))
+    throw ConfigError("config file " + path.string() + " is a directory");
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw ConfigError("cannot read config file " + path.string());
+  const std::string text((std::istreambuf_iterator<char>(in)), {});
+  checkStrictYaml(text, path.string());
   Config c;
   c.source_ = path.string();
   try {
-    c.root_ = mrpt::containers::yaml::FromFile(path.string());
+    c.root_ = mrpt::containers::yaml::FromText(text);
   } catch (const std::exception& e) {
     throw ConfigError(path.string() + ": YAML parse error: " + e.what());
   }
@@ -139,6 +239,7 @@ Config Config::fromFile(const std::filesystem::path& path) {
 }
 
 Config Config::fromText(const std::string& text, const std::string& source_name) {
+  checkStrictYaml(text, source_name);
   Config c;
   c.source_ = source_name;
   try {
@@ -297,6 +398,26 @@ const Section& Section::get(const std::string& key, T& value) const {
   return *this;
 }
 
+std::string Range::text() const {
+  auto num = [](double v) {
+    std::ostringstream ss;
+    ss << v;
+    return ss.str();
+  };
+  return std::string(lo_open ? "(" : "[") + num(lo) + ", " + num(hi) + (hi_open ? ")" : "]");
+}
+
+template <class T>
+const Section& Section::get(const std::string& key, T& value, const Range& range) const {
+  get(key, value);
+  if (!range.contains(static_cast<double>(value))) {
+    const std::string shown = show(value);
+    throw ConfigError(where(key) + ": " + shown + " is outside its range " + range.text() +
+                      (has(key) ? "" : " (the default: a code error)"));
+  }
+  return *this;
+}
+
 template <class T>
 const Section& Section::require(const std::string& key, T& value) const {
   if (!has(key)) throw ConfigError(source_ + ": required key '" + path_ + "." + key + "' missing");
@@ -326,6 +447,13 @@ void Section::checkNoUnknownKeys() const {
 #define GCSLAM_INSTANTIATE(T)                                                  \
   template const Section& Section::get<T>(const std::string&, T&) const;     \
   template const Section& Section::require<T>(const std::string&, T&) const;
+#define GCSLAM_INSTANTIATE_RANGED(T) \
+  template const Section& Section::get<T>(const std::string&, T&, const Range&) const;
+GCSLAM_INSTANTIATE_RANGED(int)
+GCSLAM_INSTANTIATE_RANGED(int64_t)
+GCSLAM_INSTANTIATE_RANGED(double)
+GCSLAM_INSTANTIATE_RANGED(float)
+#undef GCSLAM_INSTANTIATE_RANGED
 GCSLAM_INSTANTIATE(bool)
 GCSLAM_INSTANTIATE(int)
 GCSLAM_INSTANTIATE(int64_t)

@@ -60,14 +60,10 @@ RuntimeParams RuntimeParams::fromYaml(const config::Section& s) {
   RuntimeParams p;
   s.get("lcm_url", p.lcm_url)
       .get("log_level", p.log_level)
-      .get("status_period_s", p.status_period_s)
-      .get("max_input_gap_s", p.max_input_gap_s)
-      .get("max_record_mb", p.max_record_mb);
+      .get("status_period_s", p.status_period_s, config::Range::positive(3600))
+      .get("max_input_gap_s", p.max_input_gap_s, config::Range::positive(3600))
+      .get("max_record_mb", p.max_record_mb, {1, 65536});
   s.checkNoUnknownKeys();
-  if (!(p.max_record_mb >= 1 && p.max_record_mb <= 65536))
-    throw config::ConfigError(s.path() + ".max_record_mb must be in [1, 65536]");
-  if (p.max_input_gap_s <= 0)
-    throw config::ConfigError(s.path() + ".max_input_gap_s must be positive");
   try {
     p.logLevel();
   } catch (const std::invalid_argument& e) {

@@ -1,5 +1,8 @@
 #include <gtest/gtest.h>
 
+#include <filesystem>
+#include <fstream>
+
 #include "gcslam/common/config.hpp"
 
 using gcslam::config::Config;
@@ -120,4 +123,83 @@ TEST(Config, MissingFileAndBadYamlAreClear) {
     EXPECT_NE(std::string(e.what()).find("/nonexistent/x.yaml"), std::string::npos);
   }
   EXPECT_THROW(Config::fromText("- a\n- b\n", "list.yaml"), ConfigError);
+}
+
+namespace {
+/// A valid config of a few sections, then `tail` appended.
+std::string fileError(const std::string& tail, const std::string& name = "cfg") {
+  const auto p = std::filesystem::temp_directory_path() / ("gcslam_cfg_" + name + ".yaml");
+  {
+    std::ofstream out(p, std::ios::binary);
+    out << "modules: [odometry]\nodometry:\n  voxel: 0.4\n  iterations: 3\ngraph:\n  mode: batch\n" << tail;
+  }
+  std::string err;
+  try {
+    Config::fromFile(p);
+  } catch (const ConfigError& e) {
+    err = e.what();
+  }
+  std::filesystem::remove(p);
+  return err;
+}
+}  // namespace
+
+TEST(Config, ASyntaxErrorAnywhereRefusesTheWholeFile) {
+  // Defect: a tab or an unclosed brace printed a parser message and the run went on with the
+  // keys before the error only.
+  EXPECT_EQ(fileError(""), "");
+  const std::string tab = fileError("mapping:\n\tvoxel_m: 0.1\n", "tab");
+  EXPECT_NE(tab.find("gcslam_cfg_tab.yaml:8"), std::string::npos) << tab;
+  EXPECT_NE(tab.find("syntax error"), std::string::npos) << tab;
+  const std::string brace = fileError("mapping: {voxel_m: 0.1\n", "brace");
+  EXPECT_NE(brace.find("syntax error"), std::string::npos) << brace;
+  // An error on the very last line.
+  const std::string last = fileError("scancontext:\n  rings: 20\n  sectors: [60\n", "last");
+  EXPECT_NE(last.find("gcslam_cfg_last.yaml:"), std::string::npos) << last;
+}
+
+TEST(Config, DuplicateKeysAreRefusedWithTheirLine) {
+  const std::string dup = fileError("odometry:\n  voxel: 0.2\n", "dup");
+  EXPECT_NE(dup.find("duplicate key 'odometry'"), std::string::npos) << dup;
+  EXPECT_NE(dup.find("gcslam_cfg_dup.yaml:7"), std::string::npos) << dup;
+  const std::string inner = fileError("mapping:\n  voxel_m: 0.1\n  voxel_m: 0.2\n", "dupinner");
+  EXPECT_NE(inner.find("duplicate key 'voxel_m'"), std::string::npos) << inner;
+  EXPECT_NE(inner.find(":9:"), std::string::npos) << inner;
+}
+
+TEST(Config, EmptyBinaryAndNonMapFilesAreNotConfigs) {
+  // Defect: an empty or binary file given as --config was an empty config.
+  const auto p = std::filesystem::temp_directory_path() / "gcslam_cfg_odd.yaml";
+  auto errorFor = [&](const std::string& content) {
+    std::ofstream(p, std::ios::binary | std::ios::trunc) << content;
+    try {
+      Config::fromFile(p);
+    } catch (const ConfigError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  EXPECT_NE(errorFor("").find("empty"), std::string::npos);
+  EXPECT_NE(errorFor("# only a comment\n\n").find("empty"), std::string::npos);
+  EXPECT_NE(errorFor(std::string("\x7f" "ELF\x02\x01\x01\0\0\0", 10)).find("not a YAML text"), std::string::npos);
+  EXPECT_NE(errorFor("\x89PNG\r\n\x1a\n garbage \x01\x02").find(p.string()), std::string::npos);
+  EXPECT_NE(errorFor("just a sentence\n").find("top level must be a map"), std::string::npos);
+  std::filesystem::remove(p);
+}
+
+TEST(Config, RangesAreCheckedForGivenValuesAndDefaults) {
+  auto c = Config::fromText("odometry:\n  voxel: -0.5\n  iterations: 1000000000\n", "r.yaml");
+  const auto s = c.section("odometry");
+  double voxel = 0.5;
+  try {
+    s.get("voxel", voxel, gcslam::config::Range::positive(10));
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("r.yaml: key 'odometry.voxel' (line 2): -0.5 is outside its range (0, 10]"),
+              std::string::npos) << e.what();
+  }
+  int it = 4;
+  EXPECT_THROW(s.get("iterations", it, {1, 100}), ConfigError);
+  double absent = 3;
+  EXPECT_NO_THROW(s.get("absent", absent, {0, 5}));
 }

@@ -60,7 +60,7 @@ TEST(StackConfig, ErrorsNameTheFileAndTheKey) {
   const std::string level = errorOf(writeConfig("level", "runtime:\n  log_level: loud\n"));
   EXPECT_NE(level.find("runtime.log_level"), std::string::npos) << level;
   const std::string gap = errorOf({}, {"runtime.max_input_gap_s=0"});
-  EXPECT_NE(gap.find("max_input_gap_s must be positive"), std::string::npos) << gap;
+  EXPECT_NE(gap.find("max_input_gap_s': 0 is outside its range"), std::string::npos) << gap;
   EXPECT_NE(errorOf(writeConfig("missing", "") / "nope"), "");
 }
 

@@ -100,11 +100,15 @@ TEST(Run, LcmLogInputReplaysInputChannelsOnly) {
       ASSERT_EQ(f.writeEvent(&e), 0);
     }
   }
-  runGcslam("run --no-progress --config " + kConfig + " --input " + log.string() + " --out " +
-            (dir / "out").string());
+  // IMU only: the run fails, saying what the log held, after status.json recorded it.
+  const auto r = runCmd(bin("gcslam") + " run --no-progress --config " + kConfig + " --input " + log.string() +
+                        " --out " + (dir / "out").string());
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.output.find("holds no LiDAR scan the stack can use; it held: 20 imu, 10 channel SOMETHING_ELSE (not used)"),
+            std::string::npos) << r.output;
   const auto st = nlohmann::json::parse(readFile(dir / "out/status.json"));
   EXPECT_EQ(st["input"]["per_kind"]["imu"], 20);
-  EXPECT_EQ(st["input"]["per_kind"]["skipped_other_channels"], 10);
+  EXPECT_EQ(st["input"]["unused"]["channel SOMETHING_ELSE"], 10);
 }
 
 TEST(Run, KittiDriveFolderAsInput) {
@@ -135,16 +139,18 @@ TEST(Run, ErrorsAreClearAndWriteNothing) {
              (dir / "o3").string());
   EXPECT_NE(r.code, 0);
   EXPECT_NE(r.output.find("/nonexistent/x.rawlog does not exist"), std::string::npos) << r.output;
-  // A corrupt input stops the run with the file and record named, and no outputs are written.
+  // A cut input: the outputs of its good part, the damage named, and the partial exit code.
   {
     const std::string all = readFile(input);
     writeFileAtomic(dir / "cut.rawlog", all.substr(0, all.size() / 2));
   }
   r = runCmd(bin("gcslam") + " run --no-progress --config " + kConfig + " --input " +
              (dir / "cut.rawlog").string() + " --out " + (dir / "o4").string());
-  EXPECT_NE(r.code, 0);
-  EXPECT_NE(r.output.find("cut.rawlog"), std::string::npos) << r.output;
-  EXPECT_FALSE(fs::exists(dir / "o4/status.json"));
+  EXPECT_EQ(r.code, 3) << r.output;
+  EXPECT_NE(r.output.find("input damaged: " + (dir / "cut.rawlog").string() + ", record"), std::string::npos) << r.output;
+  const auto st = nlohmann::json::parse(readFile(dir / "o4/status.json"));
+  EXPECT_FALSE(st["input"]["complete"].get<bool>());
+  EXPECT_GT(st["input"]["scans"].get<int>(), 0);
   EXPECT_FALSE(fs::exists(dir / "o1"));
 }
 

@@ -116,6 +116,11 @@ Params Params::fromYaml(const config::Section& s) {
   if (p.window_keyframes < 2 || p.local_iterations < 1 || p.global_every_keyframes < 1 || p.global_iterations < 1 ||
       p.global_apply_after_keyframes < 1)
     throw config::ConfigError(s.path() + ": window_keyframes must be >= 2 and the iteration and keyframe counts >= 1");
+  // Upper bounds: a count typed with extra digits must not make the back-end run for hours.
+  if (p.window_keyframes > 10000 || p.local_iterations > 1000 || p.global_iterations > 10000 ||
+      p.global_every_keyframes > 1000000 || p.global_apply_after_keyframes > 1000000)
+    throw config::ConfigError(s.path() + ": window_keyframes at most 10000, local_iterations 1000, global_iterations "
+                              "10000, global_every_keyframes and global_apply_after_keyframes 1000000");
   return p;
 }
 

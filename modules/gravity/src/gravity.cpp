@@ -105,6 +105,7 @@ Params Params::fromYaml(const config::Section& s) {
   if (p.gyro_bias_walk < 0) throw config::ConfigError(s.path() + ".gyro_bias_walk must be >= 0");
   if (p.max_window_s < p.min_window_s)
     throw config::ConfigError(s.path() + ".max_window_s must be >= min_window_s");
+  if (p.max_window_s > 3600) throw config::ConfigError(s.path() + ".max_window_s must be at most 3600 s");
   if (p.sigma_ceiling_rad <= p.sigma_floor_rad)
     throw config::ConfigError(s.path() + ".sigma_ceiling_rad must be above sigma_floor_rad");
   return p;

@@ -46,60 +46,64 @@ Eigen::Matrix<double, 6, 1> logSO3xR3(const Eigen::Isometry3d& T) {
   return xi;
 }
 
-void requirePositive(const config::Section& s, const std::string& key, double v) {
-  if (!(v > 0)) throw config::ConfigError(s.path() + "." + key + " must be positive");
-}
-
 }  // namespace
 
 Params Params::fromYaml(const config::Section& s) {
+  using config::Range;
   Params p;
-  s.get("imu_min_rate_hz", p.imu_min_rate_hz).get("init_duration_s", p.init_duration_s)
-      .get("gyro_noise", p.imu_noise.gyro).get("accel_noise", p.imu_noise.accel).get("deskew", p.deskew)
-      .get("threads", p.threads)
-      .get("scan_plane_voxel_m", p.scan_plane_voxel_m).get("scan_edge_voxel_m", p.scan_edge_voxel_m)
-      .get("map_keyframes", p.map_keyframes).get("map_edge_voxel_m", p.map_edge_voxel_m)
-      .get("map_plane_voxel_m", p.map_plane_voxel_m).get("keyframe_distance_m", p.keyframe_distance_m)
-      .get("keyframe_angle_deg", p.keyframe_angle_deg).get("keyframe_time_s", p.keyframe_time_s)
-      .get("keyframe_cloud_voxel_m", p.keyframe_cloud_voxel_m).get("velocity_gain", p.velocity_gain)
-      .get("use_wheel", p.use_wheel).get("wheel_max_age_s", p.wheel_max_age_s)
-      .get("gyro_bias_sigma", p.gyro_bias_sigma)
-      .get("gyro_bias_walk", p.gyro_bias_walk).get("estimate_gyro_bias", p.estimate_gyro_bias)
-      .get("lost_below_correspondences", p.lost_below_correspondences)
-      .get("bootstrap_max_speed_mps", p.bootstrap_max_speed_mps)
-      .get("bootstrap_max_rate_radps", p.bootstrap_max_rate_radps);
+  s.get("imu_min_rate_hz", p.imu_min_rate_hz, {1, 10000})
+      .get("init_duration_s", p.init_duration_s, Range::positive(60))
+      .get("gyro_noise", p.imu_noise.gyro, Range::positive(1))
+      .get("accel_noise", p.imu_noise.accel, Range::positive(10))
+      .get("deskew", p.deskew)
+      .get("threads", p.threads, {1, 64})
+      .get("scan_plane_voxel_m", p.scan_plane_voxel_m, {0.01, 10})
+      .get("scan_edge_voxel_m", p.scan_edge_voxel_m, {0.01, 10})
+      .get("map_keyframes", p.map_keyframes, {1, 1000})
+      .get("map_edge_voxel_m", p.map_edge_voxel_m, {0.01, 10})
+      .get("map_plane_voxel_m", p.map_plane_voxel_m, {0.01, 10})
+      .get("keyframe_distance_m", p.keyframe_distance_m, {0, 1000})
+      .get("keyframe_angle_deg", p.keyframe_angle_deg, {0, 180})
+      .get("keyframe_time_s", p.keyframe_time_s, {0, 3600})
+      .get("keyframe_cloud_voxel_m", p.keyframe_cloud_voxel_m, {0.01, 10})
+      .get("velocity_gain", p.velocity_gain, Range::positive(1))
+      .get("use_wheel", p.use_wheel)
+      .get("wheel_max_age_s", p.wheel_max_age_s, Range::positive(60))
+      .get("gyro_bias_sigma", p.gyro_bias_sigma, Range::positive(1))
+      .get("gyro_bias_walk", p.gyro_bias_walk, {0, 1})
+      .get("estimate_gyro_bias", p.estimate_gyro_bias)
+      .get("lost_below_correspondences", p.lost_below_correspondences, {0, 1000000})
+      .get("bootstrap_max_speed_mps", p.bootstrap_max_speed_mps, Range::positive(100))
+      .get("bootstrap_max_rate_radps", p.bootstrap_max_rate_radps, Range::positive(50));
   const auto f = s.sub("features");
-  f.get("sectors", p.features.sectors).get("edges_per_sector", p.features.edges_per_sector)
-      .get("edge_threshold", p.features.edge_threshold).get("plane_threshold", p.features.plane_threshold)
-      .get("occlusion_jump_m", p.features.occlusion_jump_m).get("parallel_ratio", p.features.parallel_ratio)
+  f.get("sectors", p.features.sectors, {1, 360})
+      .get("edges_per_sector", p.features.edges_per_sector, {0, 10000})
+      .get("edge_threshold", p.features.edge_threshold, Range::positive(1e6))
+      .get("plane_threshold", p.features.plane_threshold, Range::positive(1e6))
+      .get("occlusion_jump_m", p.features.occlusion_jump_m, Range::positive(100))
+      .get("parallel_ratio", p.features.parallel_ratio, {0, 1})
       .get("reject_silhouettes", p.features.reject_silhouettes)
-      .get("min_range_m", p.features.min_range_m).get("max_range_m", p.features.max_range_m);
+      .get("min_range_m", p.features.min_range_m, {0, 1000})
+      .get("max_range_m", p.features.max_range_m, Range::positive(1000));
   f.checkNoUnknownKeys();
+  if (p.features.min_range_m >= p.features.max_range_m)
+    throw config::ConfigError(f.path() + ".min_range_m (" + std::to_string(p.features.min_range_m) +
+                              ") must be below max_range_m (" + std::to_string(p.features.max_range_m) + ")");
   const auto r = s.sub("registration");
-  r.get("outer_iterations", p.registration.outer_iterations)
-      .get("solver_iterations", p.registration.solver_iterations)
-      .get("max_corr_dist_m", p.registration.max_corr_dist_m).get("huber_m", p.registration.huber_m)
-      .get("degeneracy_eigen", p.registration.degeneracy_eigen)
-      .get("residual_sigma_m", p.registration.residual_sigma_m)
-      .get("line_ratio", p.registration.line_ratio).get("plane_ratio", p.registration.plane_ratio)
-      .get("neighbours", p.registration.neighbours)
-      .get("plane_max_offset_m", p.registration.plane_max_offset_m)
-      .get("min_correspondences", p.registration.min_correspondences);
+  r.get("outer_iterations", p.registration.outer_iterations, {1, 100})
+      .get("solver_iterations", p.registration.solver_iterations, {1, 1000})
+      .get("max_corr_dist_m", p.registration.max_corr_dist_m, Range::positive(100))
+      .get("huber_m", p.registration.huber_m, Range::positive(100))
+      .get("degeneracy_eigen", p.registration.degeneracy_eigen, {0, 1e9})
+      .get("residual_sigma_m", p.registration.residual_sigma_m, Range::positive(10))
+      .get("line_ratio", p.registration.line_ratio, Range::positive(1e6))
+      .get("plane_ratio", p.registration.plane_ratio, Range::positive(1e6))
+      .get("neighbours", p.registration.neighbours, {3, static_cast<double>(kMaxNeighbours)})
+      .get("plane_max_offset_m", p.registration.plane_max_offset_m, Range::positive(100))
+      .get("min_correspondences", p.registration.min_correspondences, {1, 1000000});
   r.checkNoUnknownKeys();
   s.checkNoUnknownKeys();
-  if (p.velocity_gain <= 0 || p.velocity_gain > 1)
-    throw config::ConfigError(s.path() + ".velocity_gain must be in (0, 1]");
-  if (p.threads < 1) throw config::ConfigError(s.path() + ".threads must be >= 1");
   p.registration.threads = p.threads;
-  if (p.map_keyframes < 1) throw config::ConfigError(s.path() + ".map_keyframes must be >= 1");
-  if (p.gyro_bias_sigma <= 0 || p.gyro_bias_walk < 0)
-    throw config::ConfigError(s.path() + ".gyro_bias_sigma must be > 0 and gyro_bias_walk >= 0");
-  if (p.registration.neighbours < 3 || p.registration.neighbours > kMaxNeighbours)
-    throw config::ConfigError(s.path() + ".registration.neighbours must be in [3, " +
-                              std::to_string(kMaxNeighbours) + "]");
-  requirePositive(s, "bootstrap_max_speed_mps", p.bootstrap_max_speed_mps);
-  requirePositive(s, "bootstrap_max_rate_radps", p.bootstrap_max_rate_radps);
-  requirePositive(s, "wheel_max_age_s", p.wheel_max_age_s);
   return p;
 }
 

@@ -389,3 +389,30 @@ TEST(Odometry, KittiDrive0013) {
   const double step_gt = (gt[1].T.translation() - gt[0].T.translation()).norm();
   EXPECT_NEAR(step_est, step_gt, 0.05 * step_gt);
 }
+
+TEST(OdometryParams, ValuesOutsideTheirRangesAreRefusedBeforeAnythingRuns) {
+  // Defects: negative keyframe distances, zero or negative voxel sizes, zero sectors or
+  // iterations, a minimum range above the maximum, absurd thread counts were taken; and
+  // registration.outer_iterations: 1000000000 ran forever.
+  auto error = [](const std::string& yaml) {
+    try {
+      odometry::Params::fromYaml(config::Config::fromText(yaml, "o.yaml").section("odometry"));
+    } catch (const config::ConfigError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  EXPECT_EQ(error("odometry: {}\n"), "");
+  for (const char* bad : {"odometry:\n  keyframe_distance_m: -1\n", "odometry:\n  scan_plane_voxel_m: 0\n",
+                          "odometry:\n  map_edge_voxel_m: -0.2\n", "odometry:\n  features:\n    sectors: 0\n",
+                          "odometry:\n  registration:\n    outer_iterations: 0\n",
+                          "odometry:\n  registration:\n    outer_iterations: 1000000000\n",
+                          "odometry:\n  registration:\n    solver_iterations: 0\n",
+                          "odometry:\n  threads: 100000\n", "odometry:\n  threads: 0\n"}) {
+    const std::string e = error(bad);
+    EXPECT_NE(e.find("is outside its range"), std::string::npos) << bad << " -> " << e;
+    EXPECT_NE(e.find("o.yaml: key 'odometry."), std::string::npos) << e;
+  }
+  const std::string e = error("odometry:\n  features:\n    min_range_m: 50\n    max_range_m: 20\n");
+  EXPECT_NE(e.find("min_range_m (50.000000) must be below max_range_m"), std::string::npos) << e;
+}

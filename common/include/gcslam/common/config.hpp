@@ -13,6 +13,7 @@
 //   };
 #include <mrpt/containers/yaml.h>
 
+#include <cmath>
 #include <filesystem>
 #include <memory>
 #include <set>
@@ -28,6 +29,19 @@ struct ConfigError : std::runtime_error {
 };
 
 class Section;
+
+/// The documented range of a numeric parameter: [lo, hi], either end open. A value outside it
+/// (or not finite) is a ConfigError naming the file, line, key and the range.
+struct Range {
+  double lo, hi;
+  bool lo_open = false, hi_open = false;
+  /// (0, hi]
+  static Range positive(double hi) { return {0, hi, true, false}; }
+  bool contains(double v) const {
+    return std::isfinite(v) && (lo_open ? v > lo : v >= lo) && (hi_open ? v < hi : v <= hi);
+  }
+  std::string text() const;
+};
 
 class Config {
  public:
@@ -68,6 +82,10 @@ class Section {
   /// std::string, std::vector<double>, std::vector<std::string>.
   template <class T>
   const Section& get(const std::string& key, T& value) const;
+
+  /// get() and a range check of the value in effect (the default included).
+  template <class T>
+  const Section& get(const std::string& key, T& value, const Range& range) const;
 
   /// Like get() but the key must be present.
   template <class T>
