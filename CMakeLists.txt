@@ -4,6 +4,18 @@ project(gcslam VERSION 0.1.0 LANGUAGES C CXX)
 option(GCSLAM_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(GCSLAM_BUILD_BENCH "Build the benchmark programs under bench/" ON)
 option(GCSLAM_WERROR "Treat compiler warnings as errors" OFF)
+option(GCSLAM_FUZZ "Build the parsers' fuzz harnesses with libFuzzer, ASan and UBSan (clang; scripts/fuzz)" OFF)
+
+if(GCSLAM_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "GCSLAM_FUZZ needs clang (CC=clang-14 CXX=clang++-14): libFuzzer is clang's")
+  endif()
+  # Every target instrumented for coverage and checked by the sanitizers; only the harnesses
+  # link libFuzzer's main (tests/fuzz).
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)

@@ -1,1 +1,2 @@
 add_subdirectory(integration)
+add_subdirectory(fuzz)

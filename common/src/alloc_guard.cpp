@@ -33,8 +33,8 @@ bool AllocationCeiling::refused() const { return t_refused; }
 
 }  // namespace gcslam
 
-// The replaced allocation functions (the matching operator delete stays the library's, which
-// frees what malloc returned).
+// The replaced allocation functions, with the matching deallocation functions (malloc and free
+// on both sides, so AddressSanitizer's allocation and deallocation pairs match in fuzz builds).
 void* operator new(size_t n) { return gcslam::allocate(n); }
 void* operator new[](size_t n) { return gcslam::allocate(n); }
 void* operator new(size_t n, const std::nothrow_t&) noexcept {
@@ -51,3 +51,9 @@ void* operator new[](size_t n, const std::nothrow_t&) noexcept {
     return nullptr;
   }
 }
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, size_t) noexcept { std::free(p); }
+void operator delete[](void* p, size_t) noexcept { std::free(p); }
+void operator delete(void* p, const std::nothrow_t&) noexcept { std::free(p); }
+void operator delete[](void* p, const std::nothrow_t&) noexcept { std::free(p); }

@@ -36,6 +36,18 @@ constexpr double kHdl64ElevationDeg[kHdl64Rings] = {
 std::vector<int64_t> readTimestamps(const fs::path& p) {
   std::ifstream in(p);
   if (!in) throw std::runtime_error("cannot open " + p.string());
+  return parseKittiTimestamps(in, p.string());
+}
+
+Eigen::Isometry3d readImuToVelo(const fs::path& p) {
+  std::ifstream in(p);
+  if (!in) throw std::runtime_error("cannot open calibration " + p.string());
+  return parseImuToVelo(in, p.string());
+}
+
+}  // namespace
+
+std::vector<int64_t> parseKittiTimestamps(std::istream& in, const std::string& name) {
   std::vector<int64_t> out;
   std::string line;
   int n = 0;
@@ -45,15 +57,13 @@ std::vector<int64_t> readTimestamps(const fs::path& p) {
     try {
       out.push_back(parseDateTimeUtc(line));
     } catch (const std::exception& e) {
-      throw std::runtime_error(p.string() + ":" + std::to_string(n) + ": " + e.what());
+      throw std::runtime_error(name + ":" + std::to_string(n) + ": " + e.what());
     }
   }
   return out;
 }
 
-Eigen::Isometry3d readImuToVelo(const fs::path& p) {
-  std::ifstream in(p);
-  if (!in) throw std::runtime_error("cannot open calibration " + p.string());
+Eigen::Isometry3d parseImuToVelo(std::istream& in, const std::string& name) {
   std::string line;
   std::vector<double> R, T;
   while (std::getline(in, line)) {
@@ -65,21 +75,43 @@ Eigen::Isometry3d readImuToVelo(const fs::path& p) {
     for (double v; ss >> v;) dst->push_back(v);
   }
   if (R.size() != 9 || T.size() != 3)
-    throw std::runtime_error(p.string() + ": expected 'R:' with 9 and 'T:' with 3 numbers");
+    throw std::runtime_error(name + ": expected 'R:' with 9 and 'T:' with 3 numbers");
   Eigen::Isometry3d T_velo_imu = Eigen::Isometry3d::Identity();
   Eigen::Matrix3d Rm;
   Rm << R[0], R[1], R[2], R[3], R[4], R[5], R[6], R[7], R[8];
   if (const std::string bad = checkRotation(Rm, 1e-3); !bad.empty())
-    throw std::runtime_error(p.string() + ": R is not a rotation (" + bad + ")");
+    throw std::runtime_error(name + ": R is not a rotation (" + bad + ")");
   if (!std::isfinite(T[0]) || !std::isfinite(T[1]) || !std::isfinite(T[2]) ||
       Eigen::Vector3d(T[0], T[1], T[2]).norm() > 100)
-    throw std::runtime_error(p.string() + ": T is not a plausible lever arm (non-finite or above 100 m)");
+    throw std::runtime_error(name + ": T is not a plausible lever arm (non-finite or above 100 m)");
   T_velo_imu.linear() = Eigen::Quaterniond(Rm).normalized().toRotationMatrix();
   T_velo_imu.translation() = Eigen::Vector3d(T[0], T[1], T[2]);
   return T_velo_imu;
 }
 
-/// Empty if the record is usable, else what is wrong with it.
+OxtsRecord parseOxtsRecord(std::istream& in, int64_t utime, const std::string& name) {
+  OxtsRecord r;
+  r.utime = utime;
+  int k = 0;
+  for (double v; k < OxtsRecord::kNumFields && in >> v; ++k) r.f[k] = v;
+  if (k != OxtsRecord::kNumFields)
+    throw std::runtime_error(name + ": expected 30 numbers, read " + std::to_string(k));
+  return r;
+}
+
+std::vector<LidarPoint> parseKittiScan(const uint8_t* bytes, size_t size, const std::string& name) {
+  if (size % 16 != 0)
+    throw std::runtime_error(name + ": size " + std::to_string(size) +
+                             " is not a multiple of 16 bytes (x y z reflectance float32)");
+  std::vector<LidarPoint> points(size / 16);
+  for (size_t k = 0; k < points.size(); ++k) {
+    float v[4];
+    std::memcpy(v, bytes + 16 * k, 16);
+    points[k] = LidarPoint{v[0], v[1], v[2], v[3] * 255.0f, -1, 0.0f};
+  }
+  return points;
+}
+
 std::string checkOxts(const OxtsRecord& r) {
   for (int k = 0; k < OxtsRecord::kNumFields; ++k)
     if (!std::isfinite(r.f[k])) return "field " + std::to_string(k + 1) + " is not finite";
@@ -88,6 +120,8 @@ std::string checkOxts(const OxtsRecord& r) {
   if (r.f[OxtsRecord::kAltM] < -1000 || r.f[OxtsRecord::kAltM] > 20000) return "altitude outside -1 to 20 km";
   return {};
 }
+
+namespace {
 
 FixType fixFromOxtsPosMode(int mode) {
   // OXTS NCOM position modes: 3 SPS, 4 differential, 5 RTK float, 6 RTK integer, 7 WAAS,
@@ -306,13 +340,7 @@ KittiDrive::KittiDrive(const fs::path& drive_dir, double vertical_correction_deg
                                " records but " + std::to_string(ts.size()) + " timestamps");
     for (size_t i = 0; i < files.size(); ++i) {
       std::ifstream in(files[i]);
-      OxtsRecord r;
-      r.utime = ts[i];
-      int k = 0;
-      for (double v; k < OxtsRecord::kNumFields && in >> v; ++k) r.f[k] = v;
-      if (k != OxtsRecord::kNumFields)
-        throw std::runtime_error(files[i].string() + ": expected 30 numbers, read " +
-                                 std::to_string(k));
+      const OxtsRecord r = parseOxtsRecord(in, ts[i], files[i].string());
       // A record that cannot be a pose on Earth (the reference's Mercator projection is
       // infinite at the poles) is dropped alone, with its IMU sample and GPS fix.
       const std::string bad = checkOxts(r);
@@ -342,22 +370,13 @@ LidarScan KittiDrive::readScan(size_t i) const {
     const std::string s = readFile(p);
     bytes.assign(s.begin(), s.end());
   }
-  if (bytes.size() % 16 != 0)
-    throw std::runtime_error(p.string() + ": size " + std::to_string(bytes.size()) +
-                             " is not a multiple of 16 bytes (x y z reflectance float32)");
   LidarScan s;
   s.utime = scan_start_[i];
   s.frame_id = "velodyne";
   s.sweep_duration = static_cast<float>(utimeToSeconds(scan_end_[i] - scan_start_[i]));
   s.num_rings = kHdl64Rings;
   s.T_body_lidar = T_body_lidar_;
-  const size_t n = bytes.size() / 16;
-  s.points.resize(n);
-  for (size_t k = 0; k < n; ++k) {
-    float v[4];
-    std::memcpy(v, bytes.data() + 16 * k, 16);
-    s.points[k] = LidarPoint{v[0], v[1], v[2], v[3] * 255.0f, -1, 0.0f};
-  }
+  s.points = parseKittiScan(bytes.data(), bytes.size(), p.string());
   // Non-finite points would break the ring assignment of their neighbours (their azimuth is
   // NaN): they are set aside and appended unchanged, for the input validation to drop and count.
   auto bad = std::stable_partition(s.points.begin(), s.points.end(), [](const LidarPoint& p) {

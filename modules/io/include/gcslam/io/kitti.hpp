@@ -23,6 +23,8 @@
 // - Scans are corrected by kKittiVerticalCorrectionDeg after their times and rings are found.
 #include <filesystem>
 #include <future>
+#include <istream>
+#include <string>
 #include <vector>
 
 #include "gcslam/common/so3.hpp"
@@ -55,6 +57,19 @@ struct OxtsRecord {
   /// R_world_body = Rz(yaw) Ry(pitch) Rx(roll).
   Eigen::Matrix3d attitude() const { return rotationYpr(f[kYaw], f[kPitch], f[kRoll]); }
 };
+
+/// The parsers of a drive's files, on their content (`name` names the file in errors; each throws
+/// std::runtime_error on malformed input).
+/// timestamps*.txt: one "YYYY-MM-DD HH:MM:SS.fffffffff" per line [us since the epoch, UTC].
+std::vector<int64_t> parseKittiTimestamps(std::istream& in, const std::string& name);
+/// calib_imu_to_velo.txt: "R: 9 numbers" and "T: 3 numbers"; R must be a rotation.
+Eigen::Isometry3d parseImuToVelo(std::istream& in, const std::string& name);
+/// One oxts/data/*.txt: 30 numbers.
+OxtsRecord parseOxtsRecord(std::istream& in, int64_t utime, const std::string& name);
+/// Empty if the record can be a pose on Earth, else what is wrong with it.
+std::string checkOxts(const OxtsRecord& r);
+/// velodyne_points/data/*.bin: float32 x y z reflectance per point (time and ring unset).
+std::vector<LidarPoint> parseKittiScan(const uint8_t* bytes, size_t size, const std::string& name);
 
 /// KITTI's HDL-64E scans sit 0.205 deg too low in elevation (an intrinsic calibration offset
 /// of the published data; KISS-ICP corrects it the same way): every point is raised by this

@@ -1,0 +1,225 @@
+// Writes the seed corpus of every fuzz harness into OUT/<harness>/: small valid inputs made
+// here (our own messages, logs, rawlog, bag, configs) and, when the real data folder is given,
+// pieces of the real recordings (a KITTI scan cut to 300 points, OXTS records, calibration,
+// timestamps, ground-truth poses, an MRPT sample rawlog). Usage: gcslam-fuzz-seeds OUT [DATA_DIR]
+#include <lcm/lcm-cpp.hpp>
+#include <rosbag/bag.h>
+#include <sensor_msgs/Imu.h>
+#include <sensor_msgs/NavSatFix.h>
+#include <sensor_msgs/PointCloud2.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+
+#include "fixture_messages.hpp"
+#include "gcslam/common/fs.hpp"
+#include "gcslam/common/lcm_convert.hpp"
+#include "gcslam/common/trajectory.hpp"
+#include "gcslam/io/rawlog.hpp"
+
+namespace fs = std::filesystem;
+using namespace gcslam;
+
+namespace {
+
+void write(const fs::path& p, const void* data, size_t n) {
+  fs::create_directories(p.parent_path());
+  std::ofstream(p, std::ios::binary).write(static_cast<const char*>(data), static_cast<std::streamsize>(n));
+}
+void write(const fs::path& p, const std::string& s) { write(p, s.data(), s.size()); }
+
+std::vector<SensorEvent> smallEvents() {
+  std::vector<SensorEvent> v;
+  const int64_t t0 = 1'700'000'000'000'000;
+  for (int k = 0; k < 3; ++k) {
+    ImuSample imu;
+    imu.utime = t0 + 5000 * k;
+    imu.angular_velocity << 0.01, -0.02, 0.1;
+    imu.specific_force << 0.1, 0, 9.81;
+    v.push_back(imu);
+  }
+  LidarScan s;
+  s.utime = t0 + 20000;
+  s.sweep_duration = 0.1f;
+  s.num_rings = 16;
+  for (int i = 0; i < 40; ++i)
+    s.points.push_back({5.0f + 0.1f * i, -2.0f, 0.5f, 10.0f, static_cast<int16_t>(i % 16), 0.0025f * i});
+  v.push_back(s);
+  GpsFix g;
+  g.utime = t0 + 30000;
+  g.latitude_deg = 48.1;
+  g.longitude_deg = 11.5;
+  g.altitude_m = 520;
+  g.fix_type = FixType::Fixed;
+  g.cov_enu = Eigen::Vector3d(0.01, 0.01, 0.04).asDiagonal();
+  v.push_back(g);
+  WheelOdom w;
+  w.utime = t0 + 40000;
+  w.linear_velocity << 1, 0, 0;
+  v.push_back(w);
+  return v;
+}
+
+template <class Msg>
+std::vector<uint8_t> encode(const Msg& m) {
+  std::vector<uint8_t> b(static_cast<size_t>(m.getEncodedSize()));
+  m.encode(b.data(), 0, static_cast<int>(b.size()));
+  return b;
+}
+
+void lcmSeeds(const fs::path& out) {
+  // lcm_decode: selector byte + message, for every type (the fixture messages, in the order of
+  // fuzz_lcm_decode.cpp's switch).
+  const std::vector<std::string> order = {"lidar_scan_t", "imu_t",   "wheel_odom_t", "gps_fix_t", "odometry_t",
+                                          "keyframe_t",   "gravity_t", "loop_t",      "path_t",    "pose_t",
+                                          "octomap_t",    "status_t",  "status2_t"};
+  std::vector<fixture::Message> all;
+  for (int r = 1; r <= fixture::kLatestRelease; ++r) {
+    auto m = fixture::messagesAddedIn(r);
+    all.insert(all.end(), m.begin(), m.end());
+  }
+  for (const auto& m : all) {
+    const auto it = std::find(order.begin(), order.end(), m.type);
+    if (it == order.end()) continue;
+    std::vector<uint8_t> b{static_cast<uint8_t>(it - order.begin())};
+    b.insert(b.end(), m.bytes.begin(), m.bytes.end());
+    write(out / "lcm_decode" / m.type, b.data(), b.size());
+  }
+  // lcm_log: a small log of our sensor messages.
+  const fs::path log = out / "lcm_log" / "sensors.lcmlog";
+  fs::create_directories(log.parent_path());
+  lcm::LogFile f(log.string(), "w");
+  int64_t n = 0;
+  for (const auto& e : smallEvents()) {
+    std::vector<uint8_t> b;
+    std::string ch;
+    if (auto* s = std::get_if<LidarScan>(&e)) b = encode(toLcm(*s)), ch = "GCSLAM_LIDAR";
+    else if (auto* i = std::get_if<ImuSample>(&e)) b = encode(toLcm(*i)), ch = "GCSLAM_IMU";
+    else if (auto* g = std::get_if<GpsFix>(&e)) b = encode(toLcm(*g)), ch = "GCSLAM_GPS";
+    else b = encode(toLcm(std::get<WheelOdom>(e))), ch = "GCSLAM_WHEEL";
+    lcm::LogEvent ev;
+    ev.eventnum = n++;
+    ev.timestamp = eventUtime(e);
+    ev.channel = ch;
+    ev.datalen = static_cast<int32_t>(b.size());
+    ev.data = b.data();
+    f.writeEvent(&ev);
+  }
+}
+
+void rawlogSeeds(const fs::path& out) {
+  fs::create_directories(out / "rawlog");
+  for (int level : {0, 1}) {
+    io::RawlogWriter w(out / "rawlog" / ("small_gz" + std::to_string(level) + ".rawlog"), level);
+    for (const auto& e : smallEvents()) w.write(e);
+    w.close();
+  }
+}
+
+void bagSeeds(const fs::path& out) {
+  fs::create_directories(out / "rosbag");
+  rosbag::Bag bag((out / "rosbag" / "small.bag").string(), rosbag::bagmode::Write);
+  for (int k = 0; k < 2; ++k) {
+    const ros::Time t(1.7e9 + 0.1 * k);
+    sensor_msgs::Imu imu;
+    imu.header.stamp = t;
+    imu.orientation.w = 1;
+    imu.linear_acceleration.z = 9.81;
+    bag.write("/imu", t, imu);
+    sensor_msgs::PointCloud2 pc;
+    pc.header.stamp = t;
+    pc.height = 1;
+    pc.width = 8;
+    const char* names[] = {"x", "y", "z", "intensity"};
+    for (uint32_t i = 0; i < 4; ++i) {
+      sensor_msgs::PointField fld;
+      fld.name = names[i];
+      fld.offset = 4 * i;
+      fld.datatype = sensor_msgs::PointField::FLOAT32;
+      fld.count = 1;
+      pc.fields.push_back(fld);
+    }
+    pc.point_step = 16;
+    pc.row_step = 16 * pc.width;
+    pc.data.resize(pc.row_step);
+    for (uint32_t i = 0; i < pc.width; ++i) {
+      const float p[4] = {5.0f + i, 1.0f, 0.2f, 7.0f};
+      std::memcpy(pc.data.data() + 16 * i, p, 16);
+    }
+    bag.write("/points", t, pc);
+    sensor_msgs::NavSatFix fix;
+    fix.header.stamp = t;
+    fix.latitude = 48.1;
+    fix.longitude = 11.5;
+    fix.position_covariance_type = sensor_msgs::NavSatFix::COVARIANCE_TYPE_DIAGONAL_KNOWN;
+    fix.position_covariance[0] = fix.position_covariance[4] = fix.position_covariance[8] = 0.01;
+    bag.write("/fix", t, fix);
+  }
+}
+
+void textSeeds(const fs::path& out) {
+  // kitti: selector byte 0 scan, 1 OXTS, 2 calibration, 3 timestamps (fuzz_kitti.cpp).
+  std::string scan(1, '\0');
+  for (int i = 0; i < 50; ++i) {
+    const float p[4] = {10.0f * std::cos(0.1f * i), 10.0f * std::sin(0.1f * i), -1.5f + 0.01f * i, 0.3f};
+    scan.append(reinterpret_cast<const char*>(p), 16);
+  }
+  write(out / "kitti" / "scan", scan);
+  std::string oxts(1, '\1');
+  oxts += "49.0 8.4 112.0 0.01 0.02 1.5";
+  for (int i = 6; i < 30; ++i) oxts += " " + std::to_string(i % 7 == 0 ? 4 : 0.1 * i);
+  write(out / "kitti" / "oxts", oxts + "\n");
+  write(out / "kitti" / "calib", std::string(1, '\2') + "calib_time: x\nR: 1 0 0 0 1 0 0 0 1\nT: 0.8 -0.3 0.8\n");
+  write(out / "kitti" / "timestamps",
+        std::string(1, '\3') + "2011-09-26 13:02:25.964389445\n2011-09-26 13:02:26.068358167\n");
+  // trajectory: TUM and KITTI.
+  write(out / "trajectory" / "tum.txt", "# t x y z qx qy qz qw\n1.0 0 0 0 0 0 0 1\n1.1 0.5 0 0 0 0 0.0499792 0.9987503\n");
+  write(out / "trajectory" / "kitti.txt", "1 0 0 0 0 1 0 0 0 0 1 0\n1 0 0 0.5 0 1 0 0 0 0 1 1.2\n");
+}
+
+void copyHead(const fs::path& from, const fs::path& to, size_t bytes, const std::string& prefix = "") {
+  if (!fs::exists(from)) return;
+  std::string s = readFile(from);
+  if (s.size() > bytes) s.resize(bytes);
+  write(to, prefix + s);
+}
+
+void realDataSeeds(const fs::path& out, const fs::path& data) {
+  const fs::path date = data / "kitti_raw_0013/raw_data/2011_09_26";
+  const fs::path drive = date / "2011_09_26_drive_0013_sync";
+  copyHead(drive / "velodyne_points/data/0000000000.bin", out / "kitti/real_scan", 300 * 16, std::string(1, '\0'));
+  copyHead(drive / "oxts/data/0000000000.txt", out / "kitti/real_oxts", 4096, std::string(1, '\1'));
+  copyHead(date / "calib_imu_to_velo.txt", out / "kitti/real_calib", 4096, std::string(1, '\2'));
+  copyHead(drive / "velodyne_points/timestamps_start.txt", out / "kitti/real_timestamps", 300, std::string(1, '\3'));
+  copyHead(data / "kitti_odom_eval/dataset/kitti_odom/gt_poses/07.txt", out / "trajectory/real_kitti07.txt", 2000);
+  copyHead(data / "mrpt_common_samples/test_rtk_path.rawlog", out / "rawlog/real_rtk_path.rawlog", 1 << 20);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 2) {
+    std::fprintf(stderr, "usage: gcslam-fuzz-seeds OUT [DATA_DIR]\n");
+    return 2;
+  }
+  const fs::path out = argv[1];
+  lcmSeeds(out);
+  rawlogSeeds(out);
+  bagSeeds(out);
+  textSeeds(out);
+  // config: our configs are the seeds (copied so that the corpus folder is self-contained).
+  for (const auto& e : fs::directory_iterator(fs::path(GCSLAM_SOURCE_DIR) / "configs"))
+    if (e.path().extension() == ".yaml") copyHead(e.path(), out / "config" / e.path().filename(), 1 << 20);
+  // The real data: GCSLAM_DATA_DIR, else the folder given.
+  const char* env = std::getenv("GCSLAM_DATA_DIR");
+  const fs::path data = env && *env ? fs::path(env) : argc > 2 ? fs::path(argv[2]) : fs::path();
+  if (!data.empty() && fs::is_directory(data)) realDataSeeds(out, data);
+  else std::printf("no real data folder: seeds from our own inputs only\n");
+  std::printf("seeds written to %s\n", out.c_str());
+  return 0;
+}
