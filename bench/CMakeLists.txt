@@ -39,3 +39,9 @@ target_include_directories(bench_scancontext PRIVATE ${CMAKE_SOURCE_DIR}/tests/c
 add_executable(bench_mapping bench_mapping.cpp)
 gcslam_set_target_options(bench_mapping)
 target_link_libraries(bench_mapping PRIVATE gcslam::mapping CLI11::CLI11)
+
+add_executable(bench_validation bench_validation.cpp)
+gcslam_set_target_options(bench_validation)
+target_link_libraries(bench_validation PRIVATE gcslam::io gcslam::lcm)
+target_compile_definitions(bench_validation PRIVATE GCSLAM_DATA_DIR_DEFAULT="${GCSLAM_DATA_DIR_DEFAULT}")
+target_include_directories(bench_validation PRIVATE ${CMAKE_SOURCE_DIR}/tests/common)
