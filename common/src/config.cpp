@@ -3,13 +3,15 @@
 #include <yaml.h>
 
 #include <cerrno>
-#include <fstream>
-#include <iterator>
-#include <set>
 #include <cmath>
 #include <cstdlib>
+#include <fstream>
+#include <iterator>
 #include <limits>
+#include <set>
 #include <sstream>
+
+#include "gcslam/common/log.hpp"
 
 namespace gcslam::config {
 namespace {
@@ -231,7 +233,7 @@ Config Config::fromFile(const std::filesystem::path& path) {
   try {
     c.root_ = mrpt::containers::yaml::FromText(text);
   } catch (const std::exception& e) {
-    throw ConfigError(path.string() + ": YAML parse error: " + e.what());
+    throw ConfigError(path.string() + ": YAML parse error: " + log::conciseMrptError(e.what()));
   }
   if (c.root_.isNullNode()) c.root_ = mrpt::containers::yaml::Map();
   if (!c.root_.isMap()) throw ConfigError(path.string() + ": top level must be a map of sections");
@@ -245,7 +247,7 @@ Config Config::fromText(const std::string& text, const std::string& source_name)
   try {
     c.root_ = mrpt::containers::yaml::FromText(text);
   } catch (const std::exception& e) {
-    throw ConfigError(source_name + ": YAML parse error: " + e.what());
+    throw ConfigError(source_name + ": YAML parse error: " + log::conciseMrptError(e.what()));
   }
   if (c.root_.isNullNode()) c.root_ = mrpt::containers::yaml::Map();
   if (!c.root_.isMap()) throw ConfigError(source_name + ": top level must be a map of sections");

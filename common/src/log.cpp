@@ -49,4 +49,17 @@ bool Throttle::ready(int64_t* suppressed) {
   return false;
 }
 
+std::string conciseMrptError(const std::string& what) {
+  std::string out;
+  size_t pos = 0;
+  while ((pos = what.find("Message:", pos)) != std::string::npos) {
+    const size_t end = what.find('\n', pos);
+    std::string line = what.substr(pos + 9, end == std::string::npos ? end : end - pos - 9);
+    while (!line.empty() && line.front() == ' ') line.erase(0, 1);
+    out += (out.empty() ? "" : ": ") + line;
+    pos = end == std::string::npos ? what.size() : end;
+  }
+  return out.empty() ? what : out;
+}
+
 }  // namespace gcslam::log

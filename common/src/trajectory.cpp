@@ -47,6 +47,13 @@ std::vector<StampedPose> readTum(const std::filesystem::path& path) {
     if (v.size() != 8)
       throw std::runtime_error(path.string() + ":" + std::to_string(line_no) + ": expected 8 " +
                                "numbers (t x y z qx qy qz qw), found " + std::to_string(v.size()));
+    for (double x : v)
+      if (!std::isfinite(x))
+        throw std::runtime_error(path.string() + ":" + std::to_string(line_no) + ": a number is not finite");
+    // Times up to about the year 5000, so that microseconds fit in 64 bits.
+    if (std::abs(v[0]) > 1e11)
+      throw std::runtime_error(path.string() + ":" + std::to_string(line_no) + ": time " + std::to_string(v[0]) +
+                               " s is out of range");
     StampedPose p;
     p.utime = secondsToUtime(v[0]);
     Eigen::Quaterniond q(v[7], v[4], v[5], v[6]);
@@ -69,6 +76,11 @@ std::vector<StampedPose> readKitti(const std::filesystem::path& path) {
                                "found " + std::to_string(v.size()));
     // With 13 numbers the first is the frame index (frames may be skipped).
     const size_t o = v.size() - 12;
+    for (double x : v)
+      if (!std::isfinite(x))
+        throw std::runtime_error(path.string() + ":" + std::to_string(line_no) + ": a number is not finite");
+    if (o && v[0] > 1e12)
+      throw std::runtime_error(path.string() + ":" + std::to_string(line_no) + ": frame index above 1e12");
     const int64_t frame = o ? static_cast<int64_t>(std::llround(v[0]))
                             : static_cast<int64_t>(out.size());
     if (o && (v[0] < 0 || std::abs(v[0] - std::round(v[0])) > 1e-9))

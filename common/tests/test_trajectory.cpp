@@ -108,3 +108,25 @@ TEST(Trajectory, WriteIsAtomic) {
   EXPECT_EQ(readTum(target).size(), 3u);
   EXPECT_TRUE(noTempLeft());
 }
+
+TEST(Trajectory, NumbersBeyondTheTimeRangeAreRefusedNotOverflowed) {
+  // Found by fuzz_trajectory: a KITTI frame index of 1e80 overflowed frame * 100000 (undefined
+  // behaviour); a TUM time of 1e300 s cannot be microseconds either.
+  const auto dir = std::filesystem::temp_directory_path() / ("gcslam_traj_range_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  auto errorOf = [&](const std::string& text, bool kitti) {
+    const auto p = dir / "t.txt";
+    std::ofstream(p) << text;
+    try {
+      kitti ? gcslam::readKitti(p) : gcslam::readTum(p);
+    } catch (const std::runtime_error& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  EXPECT_NE(errorOf("1e80 1 0 0 0 0 1 0 0 0 0 1 0\n", true).find("frame index above"), std::string::npos);
+  EXPECT_NE(errorOf("1e300 0 0 0 0 0 0 1\n", false).find("out of range"), std::string::npos);
+  EXPECT_NE(errorOf("1 nan 0 0 0 0 0 1\n", false), "");
+  EXPECT_EQ(errorOf("1700000000.5 0 0 0 0 0 0 1\n", false), "");
+  std::filesystem::remove_all(dir);
+}

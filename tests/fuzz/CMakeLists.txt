@@ -50,7 +50,7 @@ endforeach()
 foreach(h ${harnesses})
   if(GCSLAM_FUZZ)
     set_tests_properties(Fuzz.${h} PROPERTIES FIXTURES_REQUIRED fuzz_seeds LABELS fuzz TIMEOUT 600
-                         ENVIRONMENT "ASAN_OPTIONS=detect_leaks=1:allocator_may_return_null=0;UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1")
+                         ENVIRONMENT "ASAN_OPTIONS=detect_leaks=1;LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/lsan.supp;UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1")
   else()
     set_tests_properties(FuzzRegressions.${h} PROPERTIES FIXTURES_REQUIRED fuzz_seeds LABELS fuzz)
   endif()

@@ -47,19 +47,6 @@ namespace {
 // dual-antenna RTK receiver's typical figure for a 1-2 m baseline.
 constexpr double kRawlogHeadingSigmaRad = 0.2 * M_PI / 180.0;
 
-/// MRPT exceptions carry call stacks over many lines: keep the "Message:" lines only.
-std::string conciseError(const std::string& what) {
-  std::string out;
-  size_t pos = 0;
-  while ((pos = what.find("Message:", pos)) != std::string::npos) {
-    const size_t end = what.find('\n', pos);
-    std::string line = what.substr(pos + 9, end == std::string::npos ? end : end - pos - 9);
-    while (!line.empty() && line.front() == ' ') line.erase(0, 1);
-    out += (out.empty() ? "" : ": ") + line;
-    pos = end == std::string::npos ? what.size() : end;
-  }
-  return out.empty() ? what : out;
-}
 
 // Default 1-sigma horizontal position by fix type [m], for fixes that carry no covariance
 // (NMEA GGA): see ALGORITHMS.md "GPS factor".
@@ -481,7 +468,7 @@ std::optional<SensorEvent> RawlogReader::next() {
         impl_->eof = true;
         if (impl_->in_ptr->atEnd())
           throw impl_->damaged(record_, start, "truncated: the file ends inside this record");
-        throw impl_->damaged(record_, start, "cannot deserialise: " + conciseError(e.what()));
+        throw impl_->damaged(record_, start, "cannot deserialise: " + log::conciseMrptError(e.what()));
       }
       ++record_;
       if (auto sf = std::dynamic_pointer_cast<CSensoryFrame>(obj)) {
@@ -516,7 +503,7 @@ std::optional<SensorEvent> RawlogReader::next() {
       impl_->damage.push_back({impl_->path.string(),
                                "record " + std::to_string(record_) + " (" +
                                    o->GetRuntimeClass()->className + ")",
-                               conciseError(e.what())});
+                               log::conciseMrptError(e.what())});
       GCSLAM_WARN("io", impl_->damage.back().describe() << ", skipped");
       continue;
     }

@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <fstream>
 #include <limits>
 #include <stdexcept>
 
@@ -68,6 +69,67 @@ FieldReader findField(const sensor_msgs::PointCloud2& pc, std::initializer_list<
   return {};
 }
 
+/// Walks the bag's top-level records (format 2.0: "#ROSBAG V2.0\n", then records of an int32
+/// header length, the header's name=value fields, an int32 data length and the data) before
+/// rosbag reads it: rosbag sizes its buffers with realloc from these lengths, beyond the
+/// reach of the allocation ceiling. Every length must fit in the file and in `max_bytes`, and so
+/// must a chunk's uncompressed size. Throws std::runtime_error naming the byte offset.
+void checkBagStructure(const std::filesystem::path& path, uint64_t max_bytes) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error("cannot open bag " + path.string());
+  const uint64_t size = std::filesystem::file_size(path);
+  const std::string magic = "#ROSBAG V2.0\n";
+  std::string head(magic.size(), '\0');
+  if (!in.read(head.data(), static_cast<std::streamsize>(head.size())) || head != magic)
+    throw std::runtime_error("bag " + path.string() + " is not a ROS1 bag of format 2.0 (no '#ROSBAG V2.0' line)");
+  auto damaged = [&](uint64_t at, const std::string& what) {
+    return std::runtime_error("bag " + path.string() + " is damaged at byte " + std::to_string(at) + ": " + what +
+                              " (rosbag cannot read such a bag; `rosbag reindex` repairs a bag cut short)");
+  };
+  uint64_t pos = magic.size();
+  auto readLen = [&](uint64_t at, const char* what) {
+    if (size - at < 4) throw damaged(at, std::string("truncated before the ") + what);
+    uint32_t v = 0;
+    in.seekg(static_cast<std::streamoff>(at));
+    in.read(reinterpret_cast<char*>(&v), 4);
+    if (!in) throw damaged(at, std::string("unreadable ") + what);
+    if (v > size - at - 4) throw damaged(at, std::string(what) + " " + std::to_string(v) + " runs past the end of the file");
+    if (v > max_bytes) throw damaged(at, std::string(what) + " " + std::to_string(v) + " above runtime.max_record_mb");
+    return v;
+  };
+  while (pos < size) {
+    const uint64_t record = pos;
+    const uint32_t header_len = readLen(pos, "record header length");
+    std::string header(header_len, '\0');
+    in.read(header.data(), header_len);
+    uint8_t op = 0;
+    int64_t chunk_size = -1;
+    for (size_t h = 0; h < header.size();) {
+      if (header.size() - h < 4) throw damaged(record, "a header field cut short");
+      uint32_t flen = 0;
+      std::memcpy(&flen, header.data() + h, 4);
+      h += 4;
+      if (flen > header.size() - h) throw damaged(record, "a header field longer than its header");
+      const std::string field = header.substr(h, flen);
+      h += flen;
+      const size_t eq = field.find('=');
+      if (eq == std::string::npos) throw damaged(record, "a header field without '='");
+      const std::string name = field.substr(0, eq), value = field.substr(eq + 1);
+      if (name == "op" && value.size() == 1) op = static_cast<uint8_t>(value[0]);
+      if (name == "size" && value.size() == 4) {
+        uint32_t v;
+        std::memcpy(&v, value.data(), 4);
+        chunk_size = v;
+      }
+    }
+    pos += 4 + header_len;
+    const uint32_t data_len = readLen(pos, "record data length");
+    if (op == 0x05 && chunk_size > static_cast<int64_t>(max_bytes))
+      throw damaged(record, "a chunk of " + std::to_string(chunk_size) + " bytes, above runtime.max_record_mb");
+    pos += 4 + uint64_t{data_len};
+  }
+}
+
 }  // namespace
 
 struct RosbagSource::Impl {
@@ -89,8 +151,12 @@ RosbagSource::RosbagSource(const std::filesystem::path& bag, const RosbagTopics&
   if (!std::filesystem::exists(bag)) throw std::runtime_error("bag " + bag.string() + " does not exist");
   if (topics.lidar.empty() || topics.imu.empty())
     throw std::runtime_error("bag import needs a LiDAR topic and an IMU topic");
+  checkBagStructure(bag, max_record_bytes);
   try {
+    AllocationCeiling ceiling(static_cast<size_t>(max_record_bytes));
     impl_->bag.open(bag.string(), rosbag::bagmode::Read);
+  } catch (const std::bad_alloc&) {
+    throw std::runtime_error("cannot open bag " + bag.string() + ": its index asks for more than runtime.max_record_mb");
   } catch (const std::exception& e) {
     throw std::runtime_error("cannot open bag " + bag.string() + ": " + e.what());
   }

@@ -208,3 +208,32 @@ TEST(Rosbag, AForgedDataLengthIsRefusedNotAllocated) {
   EXPECT_NE(damage->damage.location.find("/points"), std::string::npos) << damage->damage.location;
   fs::remove(bag_path);
 }
+
+TEST(Rosbag, ABagWhoseRecordLengthsRunPastItsEndIsNamedBeforeRosbagReadsIt) {
+  // Found by fuzz_rosbag: a record header length of ~2.3 GB made rosbag realloc that much
+  // before failing (its buffers use realloc, beyond the allocation ceiling).
+  const fs::path bag_path = fs::temp_directory_path() / "gcslam_badlen.bag";
+  {
+    rosbag::Bag bag(bag_path.string(), rosbag::bagmode::Write);
+    sensor_msgs::Imu imu;
+    imu.header.stamp = ros::Time(1.7e9);
+    bag.write("/imu", imu.header.stamp, imu);
+  }
+  std::string bytes;
+  {
+    std::ifstream in(bag_path, std::ios::binary);
+    bytes.assign((std::istreambuf_iterator<char>(in)), {});
+  }
+  const uint32_t huge = 0x8a000000u;
+  std::memcpy(bytes.data() + 13, &huge, 4);  // the first record's header length
+  std::ofstream(bag_path, std::ios::binary | std::ios::trunc) << bytes;
+  try {
+    io::RosbagSource src(bag_path, {"/imu", "/imu", "", ""});
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("damaged at byte 13"), std::string::npos) << e.what();
+  }
+  std::ofstream(bag_path, std::ios::binary | std::ios::trunc) << "not a bag at all";
+  EXPECT_THROW(io::RosbagSource(bag_path, {"/imu", "/imu", "", ""}), std::runtime_error);
+  fs::remove(bag_path);
+}

@@ -5,9 +5,32 @@
 #include <thread>
 
 #include "gcslam/common/time.hpp"
+#include "gcslam/common/node.hpp"
 #include "gcslam/runtime/input.hpp"
 
 namespace gcslam::runtime {
+namespace {
+
+/// The player on GCSLAM_STATUS: what the validation dropped, by reason, and the damage met.
+class PlayerStatus : public Node {
+ public:
+  PlayerStatus(lcm::LCM& lcm, const StackConfig& stack, const InputStream& input)
+      : Node(lcm, "player", stack.nodeOptions()), input_(input) {}
+  std::vector<std::pair<std::string, double>> statusValues() const override {
+    std::vector<std::pair<std::string, double>> v;
+    double total = 0;
+    for (const auto& [reason, n] : input_.rejected()) total += static_cast<double>(n);
+    v.emplace_back("input_rejected", total);
+    v.emplace_back("input_damaged", static_cast<double>(input_.damage().size()));
+    for (const auto& [reason, n] : input_.rejected()) v.emplace_back("rejected " + reason, static_cast<double>(n));
+    return v;
+  }
+
+ private:
+  const InputStream& input_;
+};
+
+}  // namespace
 
 PlayerSummary play(lcm::LCM& lcm, const PlayerOptions& o, const StackConfig& stack,
                    const volatile bool* stop) {
@@ -15,6 +38,7 @@ PlayerSummary play(lcm::LCM& lcm, const PlayerOptions& o, const StackConfig& sta
   if (o.start_s < 0 || o.duration_s < 0)
     throw std::invalid_argument("--start and --duration must be >= 0");
   auto input = openInput(o.input, stack);
+  PlayerStatus status(lcm, stack, *input);
   PlayerSummary s;
   Progress progress("gcslam-player", input->totalScans());
   const auto wall0 = std::chrono::steady_clock::now();
@@ -46,12 +70,14 @@ PlayerSummary play(lcm::LCM& lcm, const PlayerOptions& o, const StackConfig& sta
       throw std::runtime_error("publish on " + m->channel + " failed (" +
                                std::to_string(m->bytes.size()) + " bytes)");
     if (o.after_publish) o.after_publish();
+    status.maybePublishStatus();
     ++s.messages;
     s.bytes += static_cast<int64_t>(m->bytes.size());
     if (m->is_scan) ++s.scans;
     if (o.progress) progress.update(s.scans, input->progress());
   }
   s.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+  status.publishStatus();
   s.damage = input->damage();
   s.rejected = input->rejected();
   if (o.progress) progress.finish(s.scans);

@@ -3,9 +3,17 @@
 #include <cmath>
 #include <deque>
 
+#include <unistd.h>
+
+#include <filesystem>
+#include <optional>
+
+#include "gcslam/common/lcm_convert.hpp"
 #include "gcslam/imu_t.hpp"
 #include "gcslam/runtime/input.hpp"
 #include "gcslam/runtime/modules.hpp"
+#include "gcslam/runtime/player.hpp"
+#include "gcslam/status2_t.hpp"
 
 using namespace gcslam;
 
@@ -173,4 +181,56 @@ TEST(Modules, TheRegistryHoldsEveryModuleOfThisBuildInPipelineOrder) {
   EXPECT_EQ(registered, stackModules());
   EXPECT_FALSE(registered.empty());
   EXPECT_THROW(runtime::findModule("nosuchmodule"), config::ConfigError);
+}
+
+TEST(Player, ReportsWhatValidationDroppedOnTheStatusChannel) {
+  // An LCM log with one IMU sample of a non-finite force among good ones, played over memq://:
+  // the good ones are published, and the player's status counts the drop by reason.
+  const auto log = std::filesystem::temp_directory_path() / ("gcslam_player_status_" + std::to_string(::getpid()) + ".lcmlog");
+  {
+    lcm::LogFile f(log.string(), "w");
+    for (int k = 0; k < 10; ++k) {
+      ImuSample s = imuAt(kT0 + 5000LL * k);
+      if (k == 4) s.specific_force.x() = NAN;
+      auto m = toLcm(s);
+      std::vector<uint8_t> b(static_cast<size_t>(m.getEncodedSize()));
+      m.encode(b.data(), 0, static_cast<int>(b.size()));
+      lcm::LogEvent e;
+      e.eventnum = k;
+      e.timestamp = s.utime;
+      e.channel = "GCSLAM_IMU";
+      e.datalen = static_cast<int32_t>(b.size());
+      e.data = b.data();
+      ASSERT_EQ(f.writeEvent(&e), 0);
+    }
+  }
+  lcm::LCM lcm("memq://");
+  int imu = 0;
+  std::optional<gcslam::status2_t> status;
+  struct Sink {
+    int* imu;
+    std::optional<gcslam::status2_t>* status;
+    void onImu(const lcm::ReceiveBuffer*, const std::string&) { ++*imu; }
+    void onStatus(const lcm::ReceiveBuffer*, const std::string&, const gcslam::status2_t* m) {
+      if (m->module == "player") *status = *m;
+    }
+  } sink{&imu, &status};
+  lcm.subscribe("GCSLAM_IMU", &Sink::onImu, &sink);
+  lcm.subscribe("GCSLAM_STATUS", &Sink::onStatus, &sink);
+  runtime::PlayerOptions o;
+  o.input = log.string();
+  o.speed = 0;
+  o.progress = false;
+  o.after_publish = [&] { while (lcm.handleTimeout(0) > 0) {} };
+  const auto s = runtime::play(lcm, o, loadStackConfig({}, {}));
+  while (lcm.handleTimeout(0) > 0) {
+  }
+  EXPECT_EQ(s.messages, 9);
+  EXPECT_EQ(imu, 9);
+  ASSERT_TRUE(status);
+  std::map<std::string, double> values;
+  for (int i = 0; i < status->num_values; ++i) values[status->names[i]] = status->values[i];
+  EXPECT_EQ(values["input_rejected"], 1);
+  EXPECT_EQ(values["rejected imu: non-finite specific force"], 1);
+  std::filesystem::remove(log);
 }

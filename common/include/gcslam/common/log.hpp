@@ -16,6 +16,10 @@ Level parseLevel(const std::string& text);
 
 void write(Level level, const std::string& module, const std::string& text);
 
+/// MRPT's exceptions carry call stacks over many lines: their "Message:" lines only, joined
+/// (the text unchanged if it has none).
+std::string conciseMrptError(const std::string& what);
+
 /// Lets through at most one message per period; counts the ones it held back.
 class Throttle {
  public:

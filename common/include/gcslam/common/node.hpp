@@ -67,6 +67,9 @@ class Node {
   /// The module's own figures for its status (names carry their unit: `_rad`, `_m`, ...).
   virtual std::vector<std::pair<std::string, double>> statusValues() const { return {}; }
   void publishStatus();
+  /// publishStatus() when the status period has passed (a node without subscriptions, such as
+  /// the player, calls it from its own loop).
+  void maybePublishStatus();
   /// End of input (offline runs): process what is still waiting. Default: nothing waits.
   virtual void finish() {}
   const std::string& module() const { return module_; }
@@ -90,7 +93,6 @@ class Node {
   static void dispatch(const lcm::ReceiveBuffer* rbuf, const std::string& channel,
                        RawHandler* h);
   void publishRaw(const std::string& channel, const void* data, int size);
-  void maybePublishStatus();
 
   lcm::LCM& lcm_;
   std::string module_;
