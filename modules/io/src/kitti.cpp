@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
 #include <limits>
@@ -92,8 +93,15 @@ Eigen::Isometry3d parseImuToVelo(std::istream& in, const std::string& name) {
 OxtsRecord parseOxtsRecord(std::istream& in, int64_t utime, const std::string& name) {
   OxtsRecord r;
   r.utime = utime;
+  // strtod, not operator>>: "nan" and "inf" must read as numbers, for checkOxts to drop the
+  // record instead of the drive failing.
   int k = 0;
-  for (double v; k < OxtsRecord::kNumFields && in >> v; ++k) r.f[k] = v;
+  for (std::string token; k < OxtsRecord::kNumFields && in >> token; ++k) {
+    char* end = nullptr;
+    r.f[k] = std::strtod(token.c_str(), &end);
+    if (end != token.c_str() + token.size())
+      throw std::runtime_error(name + ": field " + std::to_string(k + 1) + " '" + token + "' is not a number");
+  }
   if (k != OxtsRecord::kNumFields)
     throw std::runtime_error(name + ": expected 30 numbers, read " + std::to_string(k));
   return r;
