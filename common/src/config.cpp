@@ -8,6 +8,7 @@
 #include <fstream>
 #include <iterator>
 #include <limits>
+#include <mutex>
 #include <set>
 #include <sstream>
 
@@ -402,6 +403,7 @@ const Section& Section::get(const std::string& key, T& value) const {
 
 std::string Range::text() const {
   auto num = [](double v) {
+    if (v == std::floor(v) && std::abs(v) < 1e15) return std::to_string(static_cast<long long>(v));
     std::ostringstream ss;
     ss << v;
     return ss.str();
@@ -409,8 +411,25 @@ std::string Range::text() const {
   return std::string(lo_open ? "(" : "[") + num(lo) + ", " + num(hi) + (hi_open ? ")" : "]");
 }
 
+namespace {
+std::mutex g_ranges_mutex;
+std::map<std::string, std::string>& rangeRegistry() {
+  static std::map<std::string, std::string> ranges;
+  return ranges;
+}
+}  // namespace
+
+std::map<std::string, std::string> declaredRanges() {
+  std::lock_guard<std::mutex> lock(g_ranges_mutex);
+  return rangeRegistry();
+}
+
 template <class T>
 const Section& Section::get(const std::string& key, T& value, const Range& range) const {
+  {
+    std::lock_guard<std::mutex> lock(g_ranges_mutex);
+    rangeRegistry()[path_ + "." + key] = range.text();
+  }
   get(key, value);
   if (!range.contains(static_cast<double>(value))) {
     const std::string shown = show(value);

@@ -5,9 +5,13 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <filesystem>
+#include <fstream>
 #include <optional>
+#include <sstream>
 
+#include "gcslam/common/config.hpp"
 #include "gcslam/common/lcm_convert.hpp"
 #include "gcslam/imu_t.hpp"
 #include "gcslam/runtime/input.hpp"
@@ -233,4 +237,46 @@ TEST(Player, ReportsWhatValidationDroppedOnTheStatusChannel) {
   EXPECT_EQ(values["input_rejected"], 1);
   EXPECT_EQ(values["rejected imu: non-finite specific force"], 1);
   std::filesystem::remove(log);
+}
+
+namespace {
+/// The README table row documenting `key` (a key table's first cell lists keys separated by
+/// commas; later ones share the first one's prefix, as in "features.sectors, edges_per_sector").
+std::string readmeRow(const std::filesystem::path& readme, const std::string& key) {
+  std::ifstream in(readme);
+  for (std::string line; std::getline(in, line);) {
+    if (line.rfind("| ", 0) != 0) continue;
+    const size_t end = line.find(" |", 2);
+    if (end == std::string::npos) continue;
+    std::string first = line.substr(2, end - 2);
+    first.erase(std::remove(first.begin(), first.end(), '`'), first.end());
+    std::stringstream ss(first);
+    std::string prefix;
+    for (std::string k; std::getline(ss, k, ',');) {
+      k.erase(0, k.find_first_not_of(' '));
+      if (prefix.empty()) prefix = k.substr(0, k.rfind('.') == std::string::npos ? 0 : k.rfind('.') + 1);
+      else if (k.find('.') == std::string::npos) k = prefix + k;
+      if (k == key) return line;
+    }
+  }
+  return {};
+}
+}  // namespace
+
+TEST(Config, EveryDeclaredRangeIsInTheReadmeKeyTables) {
+  // The ranges are written once, where each parameter is read; the READMEs must say the same.
+  const auto stack = loadStackConfig({}, {});
+  lcm::LCM lcm("memq://");
+  for (const auto& m : runtime::availableModules()) m.create(lcm, stack, NodeOptions{});
+  const auto ranges = config::declaredRanges();
+  ASSERT_GT(ranges.size(), 40u);
+  const std::filesystem::path src = GCSLAM_SOURCE_DIR;
+  for (const auto& [key, range] : ranges) {
+    const std::string section = key.substr(0, key.find('.'));
+    const bool stack_section = section == "runtime" || section == "channels";
+    const auto readme = stack_section ? src / "modules/runtime/README.md" : src / "modules" / section / "README.md";
+    const std::string row = readmeRow(readme, stack_section ? key : key.substr(section.size() + 1));
+    ASSERT_FALSE(row.empty()) << key << " has no row in " << readme;
+    EXPECT_NE(row.find(range), std::string::npos) << key << ": the code says " << range << ", " << readme << " says\n" << row;
+  }
 }

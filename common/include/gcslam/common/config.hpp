@@ -15,6 +15,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <map>
 #include <memory>
 #include <set>
 #include <stdexcept>
@@ -110,6 +111,11 @@ class Section {
   std::shared_ptr<std::set<std::string>> used_;
   std::shared_ptr<std::vector<std::string>> effective_;
 };
+
+/// Every range declared so far by Section::get(key, value, Range), by full key
+/// ("odometry.registration.outer_iterations" -> "[1, 100]"): the one place a parameter's range
+/// is written, which the README key tables are checked against (a test).
+std::map<std::string, std::string> declaredRanges();
 
 /// Parses a whole scalar text strictly; throw ConfigError with `where` on failure.
 bool parseBool(const std::string& text, const std::string& where);
