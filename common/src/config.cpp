@@ -157,8 +157,13 @@ void checkStrictYaml(const std::string& text, const std::string& source) {
     }
     switch (type) {
       case YAML_SCALAR_EVENT: {
+        if (ev.data.scalar.tag)
+          throw ConfigError(at(ev.start_mark) + ": a YAML tag ('" + reinterpret_cast<const char*>(ev.data.scalar.tag) +
+                            "'): configs hold plain values only");
         if (!stack.empty() && stack.back().mapping && stack.back().expect_key) {
           const std::string key(reinterpret_cast<const char*>(ev.data.scalar.value), ev.data.scalar.length);
+          if (key.empty() || (ev.data.scalar.plain_implicit && (key == "~" || key == "null" || key == "Null" || key == "NULL")))
+            throw ConfigError(at(ev.start_mark) + ": an empty or null key: every key is a name");
           if (!stack.back().keys.insert(key).second)
             throw ConfigError(at(ev.start_mark) + ": duplicate key '" + key +
                               "' (the same map names it twice: which value is meant?)");
@@ -166,13 +171,18 @@ void checkStrictYaml(const std::string& text, const std::string& source) {
         value_done();
         break;
       }
-      case YAML_ALIAS_EVENT: value_done(); break;
+      case YAML_ALIAS_EVENT:
+        throw ConfigError(at(ev.start_mark) + ": a YAML alias (*name): configs write every value out");
       case YAML_MAPPING_START_EVENT:
+        if (ev.data.mapping_start.tag)
+          throw ConfigError(at(ev.start_mark) + ": a YAML tag: configs hold plain values only");
         if (!stack.empty() && stack.back().mapping && stack.back().expect_key)
           throw ConfigError(at(ev.start_mark) + ": a map used as a key");
         stack.push_back(Frame{true, true, {}});
         break;
       case YAML_SEQUENCE_START_EVENT:
+        if (ev.data.sequence_start.tag)
+          throw ConfigError(at(ev.start_mark) + ": a YAML tag: configs hold plain values only");
         if (!stack.empty() && stack.back().mapping && stack.back().expect_key)
           throw ConfigError(at(ev.start_mark) + ": a list used as a key");
         stack.push_back(Frame{false, true, {}});
@@ -311,7 +321,14 @@ bool Config::has(const std::string& name) const {
 
 std::vector<std::string> Config::topLevelKeys() const {
   std::vector<std::string> keys;
-  for (const auto& kv : root_.asMap()) keys.emplace_back(kv.first.internalAsStr());
+  for (const auto& kv : root_.asMap()) {
+    if (!kv.first.isScalar()) throw ConfigError(source_ + ": a top-level key that is not a name");
+    try {
+      keys.emplace_back(kv.first.internalAsStr());
+    } catch (const std::exception&) {
+      throw ConfigError(source_ + ": a top-level key that is not a name" + lineOf(kv.second));
+    }
+  }
   return keys;
 }
 
@@ -456,7 +473,12 @@ Section Section::sub(const std::string& key) const {
 void Section::checkNoUnknownKeys() const {
   if (!node_) return;
   for (const auto& kv : node_->asMap()) {
-    const std::string k(kv.first.internalAsStr());
+    std::string k;
+    try {
+      k = kv.first.internalAsStr();
+    } catch (const std::exception&) {
+      throw ConfigError(source_ + ": a key of '" + path_ + "' that is not a name" + lineOf(kv.second));
+    }
     if (used_->count(k)) continue;
     std::string known;
     for (const auto& s : *used_) known += (known.empty() ? "" : ", ") + s;

@@ -203,3 +203,16 @@ TEST(Config, RangesAreCheckedForGivenValuesAndDefaults) {
   double absent = 3;
   EXPECT_NO_THROW(s.get("absent", absent, {0, 5}));
 }
+
+TEST(Config, NullKeysTagsAndAliasesAreRefused) {
+  // Found by fuzz_config: a null key made MRPT throw a logic_error from a key lookup.
+  for (const char* text : {"NULL: 1\n", "~: 1\n", "odometry:\n  null: 2\n", "a: !tag 1\n", "a: &x 1\nb: *x\n",
+                           "a: !!map {b: 1}\n"}) {
+    try {
+      Config::fromText(text, "k.yaml");
+      ADD_FAILURE() << text;
+    } catch (const ConfigError& e) {
+      EXPECT_NE(std::string(e.what()).find("k.yaml:"), std::string::npos) << e.what();
+    }
+  }
+}

@@ -246,9 +246,13 @@ std::optional<SensorEvent> fromVelodyne(CObservationVelodyneScan& o) {
 }
 
 std::optional<SensorEvent> fromImu(const CObservationIMU& o) {
-  const auto& has = o.dataIsPresent;
-  if (!has[IMU_WX] || !has[IMU_WY] || !has[IMU_WZ] || !has[IMU_X_ACC] || !has[IMU_Y_ACC] ||
-      !has[IMU_Z_ACC])
+  // MRPT reads dataIsPresent's bools as raw bytes, so a corrupt file can hold values other than
+  // 0 and 1, which are not bools: read their bytes (found by fuzz_rawlog, UBSan).
+  static_assert(sizeof(bool) == 1, "dataIsPresent's bytes are its bools");
+  const auto* raw = reinterpret_cast<const unsigned char*>(o.dataIsPresent.data());
+  auto has = [&](size_t i) { return i < o.dataIsPresent.size() && raw[i] != 0; };
+  if (!has(IMU_WX) || !has(IMU_WY) || !has(IMU_WZ) || !has(IMU_X_ACC) || !has(IMU_Y_ACC) ||
+      !has(IMU_Z_ACC))
     return std::nullopt;  // not a 6-axis sample
   ImuSample s;
   s.utime = toUtime(o.timestamp);
@@ -256,7 +260,7 @@ std::optional<SensorEvent> fromImu(const CObservationIMU& o) {
   const auto& m = o.rawMeasurements;
   s.angular_velocity = Eigen::Vector3d(m[IMU_WX], m[IMU_WY], m[IMU_WZ]);
   s.specific_force = Eigen::Vector3d(m[IMU_X_ACC], m[IMU_Y_ACC], m[IMU_Z_ACC]);
-  if (has[IMU_ORI_QUAT_W] && has[IMU_ORI_QUAT_X] && has[IMU_ORI_QUAT_Y] && has[IMU_ORI_QUAT_Z])
+  if (has(IMU_ORI_QUAT_W) && has(IMU_ORI_QUAT_X) && has(IMU_ORI_QUAT_Y) && has(IMU_ORI_QUAT_Z))
     s.q_world_body = Eigen::Quaterniond(m[IMU_ORI_QUAT_W], m[IMU_ORI_QUAT_X], m[IMU_ORI_QUAT_Y],
                                         m[IMU_ORI_QUAT_Z]);
   // A sensor's mounting pose other than identity rotates the sample into the body frame.
