@@ -12,6 +12,7 @@
 #include <cstring>
 #include <fstream>
 #include <limits>
+#include <map>
 #include <stdexcept>
 
 #include "gcslam/common/alloc_guard.hpp"
@@ -69,11 +70,35 @@ FieldReader findField(const sensor_msgs::PointCloud2& pc, std::initializer_list<
   return {};
 }
 
-/// Walks the bag's top-level records (format 2.0: "#ROSBAG V2.0\n", then records of an int32
-/// header length, the header's name=value fields, an int32 data length and the data) before
-/// rosbag reads it: rosbag sizes its buffers with realloc from these lengths, beyond the
-/// reach of the allocation ceiling. Every length must fit in the file and in `max_bytes`, and so
-/// must a chunk's uncompressed size. Throws std::runtime_error naming the byte offset.
+/// The name=value fields of a bag record header (each an int32 length and its bytes), checked
+/// to lie inside it. Throws `damaged(what)` otherwise.
+template <class Damaged>
+std::map<std::string, std::string> headerFields(const char* p, size_t n, const Damaged& damaged) {
+  std::map<std::string, std::string> fields;
+  for (size_t h = 0; h < n;) {
+    if (n - h < 4) throw damaged("a header field cut short");
+    uint32_t flen = 0;
+    std::memcpy(&flen, p + h, 4);
+    h += 4;
+    if (flen > n - h) throw damaged("a header field longer than its header");
+    const std::string field(p + h, flen);
+    h += flen;
+    const size_t eq = field.find('=');
+    if (eq == std::string::npos) throw damaged("a header field without '='");
+    fields[field.substr(0, eq)] = field.substr(eq + 1);
+  }
+  return fields;
+}
+
+constexpr char kOpChunk = 0x05, kOpConnection = 0x07;
+
+/// Walks the bag's records (format 2.0: "#ROSBAG V2.0\n", then records of an int32 header
+/// length, the header's name=value fields, an int32 data length and the data) before rosbag
+/// reads it: rosbag sizes its buffers with realloc from these lengths, beyond the reach of the
+/// allocation ceiling, and parses connection records without bounds (ros::Header::parse reads
+/// past its buffer). Every length must fit in what holds it and in `max_bytes`, a chunk's
+/// uncompressed size too; the records inside uncompressed chunks and the fields of every
+/// connection record are checked the same way. Throws std::runtime_error naming the byte offset.
 void checkBagStructure(const std::filesystem::path& path, uint64_t max_bytes) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw std::runtime_error("cannot open bag " + path.string());
@@ -82,50 +107,72 @@ void checkBagStructure(const std::filesystem::path& path, uint64_t max_bytes) {
   std::string head(magic.size(), '\0');
   if (!in.read(head.data(), static_cast<std::streamsize>(head.size())) || head != magic)
     throw std::runtime_error("bag " + path.string() + " is not a ROS1 bag of format 2.0 (no '#ROSBAG V2.0' line)");
-  auto damaged = [&](uint64_t at, const std::string& what) {
-    return std::runtime_error("bag " + path.string() + " is damaged at byte " + std::to_string(at) + ": " + what +
-                              " (rosbag cannot read such a bag; `rosbag reindex` repairs a bag cut short)");
+  auto damagedAt = [&](uint64_t at) {
+    return [&path, at](const std::string& what) {
+      return std::runtime_error("bag " + path.string() + " is damaged at byte " + std::to_string(at) + ": " + what +
+                                " (rosbag cannot read such a bag; `rosbag reindex` repairs a bag cut short)");
+    };
+  };
+  // Records held in memory (a chunk's): the same checks against the chunk's bytes.
+  auto walkMemory = [&](const std::string& bytes, uint64_t base) {
+    for (size_t pos = 0; pos < bytes.size();) {
+      const auto damaged = damagedAt(base + pos);
+      uint32_t len = 0;
+      if (bytes.size() - pos < 4) throw damaged("a record in a chunk cut short");
+      std::memcpy(&len, bytes.data() + pos, 4);
+      if (len > bytes.size() - pos - 4) throw damaged("a record header longer than its chunk");
+      const auto fields = headerFields(bytes.data() + pos + 4, len, damaged);
+      pos += 4 + len;
+      if (bytes.size() - pos < 4) throw damaged("a record in a chunk cut short");
+      std::memcpy(&len, bytes.data() + pos, 4);
+      if (len > bytes.size() - pos - 4) throw damaged("record data longer than its chunk");
+      const auto op = fields.find("op");
+      if (op != fields.end() && op->second == std::string(1, kOpConnection))
+        headerFields(bytes.data() + pos + 4, len, damaged);
+      pos += 4 + len;
+    }
   };
   uint64_t pos = magic.size();
   auto readLen = [&](uint64_t at, const char* what) {
-    if (size - at < 4) throw damaged(at, std::string("truncated before the ") + what);
+    const auto damaged = damagedAt(at);
+    if (size - at < 4) throw damaged(std::string("truncated before the ") + what);
     uint32_t v = 0;
     in.seekg(static_cast<std::streamoff>(at));
     in.read(reinterpret_cast<char*>(&v), 4);
-    if (!in) throw damaged(at, std::string("unreadable ") + what);
-    if (v > size - at - 4) throw damaged(at, std::string(what) + " " + std::to_string(v) + " runs past the end of the file");
-    if (v > max_bytes) throw damaged(at, std::string(what) + " " + std::to_string(v) + " above runtime.max_record_mb");
+    if (!in) throw damaged(std::string("unreadable ") + what);
+    if (v > size - at - 4) throw damaged(std::string(what) + " " + std::to_string(v) + " runs past the end of the file");
+    if (v > max_bytes) throw damaged(std::string(what) + " " + std::to_string(v) + " above runtime.max_record_mb");
     return v;
   };
   while (pos < size) {
     const uint64_t record = pos;
+    const auto damaged = damagedAt(record);
     const uint32_t header_len = readLen(pos, "record header length");
     std::string header(header_len, '\0');
     in.read(header.data(), header_len);
-    uint8_t op = 0;
-    int64_t chunk_size = -1;
-    for (size_t h = 0; h < header.size();) {
-      if (header.size() - h < 4) throw damaged(record, "a header field cut short");
-      uint32_t flen = 0;
-      std::memcpy(&flen, header.data() + h, 4);
-      h += 4;
-      if (flen > header.size() - h) throw damaged(record, "a header field longer than its header");
-      const std::string field = header.substr(h, flen);
-      h += flen;
-      const size_t eq = field.find('=');
-      if (eq == std::string::npos) throw damaged(record, "a header field without '='");
-      const std::string name = field.substr(0, eq), value = field.substr(eq + 1);
-      if (name == "op" && value.size() == 1) op = static_cast<uint8_t>(value[0]);
-      if (name == "size" && value.size() == 4) {
-        uint32_t v;
-        std::memcpy(&v, value.data(), 4);
-        chunk_size = v;
-      }
-    }
+    const auto fields = headerFields(header.data(), header.size(), damaged);
     pos += 4 + header_len;
     const uint32_t data_len = readLen(pos, "record data length");
-    if (op == 0x05 && chunk_size > static_cast<int64_t>(max_bytes))
-      throw damaged(record, "a chunk of " + std::to_string(chunk_size) + " bytes, above runtime.max_record_mb");
+    const auto op = fields.find("op");
+    const char code = op != fields.end() && op->second.size() == 1 ? op->second[0] : 0;
+    if (code == kOpChunk) {
+      const auto sz = fields.find("size");
+      uint32_t chunk_size = 0;
+      if (sz == fields.end() || sz->second.size() != 4) throw damaged("a chunk without its size");
+      std::memcpy(&chunk_size, sz->second.data(), 4);
+      if (chunk_size > max_bytes) throw damaged("a chunk of " + std::to_string(chunk_size) + " bytes, above runtime.max_record_mb");
+      const auto comp = fields.find("compression");
+      if (comp != fields.end() && comp->second == "none") {
+        if (chunk_size != data_len) throw damaged("an uncompressed chunk whose size is not its data length");
+        std::string data(data_len, '\0');
+        in.read(data.data(), data_len);
+        walkMemory(data, pos + 4);
+      }
+    } else if (code == kOpConnection) {
+      std::string data(data_len, '\0');
+      in.read(data.data(), data_len);
+      headerFields(data.data(), data.size(), damaged);
+    }
     pos += 4 + uint64_t{data_len};
   }
 }
