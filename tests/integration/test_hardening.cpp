@@ -1,13 +1,19 @@
 // Bad input end to end: damaged files keep their good part and exit "partial" (3); configs and
 // command-line values are refused before anything runs.
 #include <gtest/gtest.h>
+#include <rosbag/bag.h>
+#include <sensor_msgs/Imu.h>
+#include <sensor_msgs/PointCloud2.h>
 
 #include <nlohmann/json.hpp>
 
 #include <cmath>
+#include <cstring>
 
 #include "gcslam/common/fs.hpp"
+#include "gcslam/common/config.hpp"
 #include "gcslam/common/trajectory.hpp"
+#include "gcslam/simulator/simulator.hpp"
 #include "process.hpp"
 
 using namespace gcslam;
@@ -96,4 +102,101 @@ TEST(Hardening, AZeroQuaternionExtrinsicIsRefused) {
     EXPECT_NE(r.code, 0);
     EXPECT_NE(r.output.find("--T-body-lidar"), std::string::npos) << t << ": " << r.output;
   }
+}
+
+namespace {
+
+sensor_msgs::PointCloud2 toCloud(const LidarScan& s) {
+  sensor_msgs::PointCloud2 pc;
+  pc.header.stamp.fromNSec(static_cast<uint64_t>(s.utime) * 1000);
+  pc.header.frame_id = "velodyne";
+  pc.height = 1;
+  pc.width = static_cast<uint32_t>(s.points.size());
+  const char* names[] = {"x", "y", "z", "intensity"};
+  for (uint32_t i = 0; i < 4; ++i) {
+    sensor_msgs::PointField f;
+    f.name = names[i];
+    f.offset = 4 * i;
+    f.datatype = sensor_msgs::PointField::FLOAT32;
+    f.count = 1;
+    pc.fields.push_back(f);
+  }
+  sensor_msgs::PointField ring, time;
+  ring.name = "ring", ring.offset = 16, ring.datatype = sensor_msgs::PointField::UINT16, ring.count = 1;
+  time.name = "time", time.offset = 18, time.datatype = sensor_msgs::PointField::FLOAT32, time.count = 1;
+  pc.fields.push_back(ring);
+  pc.fields.push_back(time);
+  pc.point_step = 22;
+  pc.row_step = pc.point_step * pc.width;
+  pc.data.resize(pc.row_step);
+  for (size_t i = 0; i < s.points.size(); ++i) {
+    const auto& p = s.points[i];
+    const float xyzi[4] = {p.x, p.y, p.z, p.intensity};
+    const uint16_t r = static_cast<uint16_t>(p.ring);
+    uint8_t* d = pc.data.data() + i * pc.point_step;
+    std::memcpy(d, xyzi, 16);
+    std::memcpy(d + 16, &r, 2);
+    std::memcpy(d + 18, &p.t, 4);
+  }
+  return pc;
+}
+
+/// The simulator's demo as a Velodyne driver's bag would hold it; returns the LiDAR extrinsic.
+std::string writeDemoBag(const fs::path& bag_path, double duration_s) {
+  auto p = sim::ScenarioParams::fromYaml(config::Config().section("simulator"), "demo");
+  p.duration_s = duration_s;
+  sim::Simulator sim(p);
+  rosbag::Bag bag(bag_path.string(), rosbag::bagmode::Write);
+  std::string extrinsic;
+  while (auto e = sim.next()) {
+    const ros::Time t = ros::Time().fromNSec(static_cast<uint64_t>(eventUtime(*e)) * 1000);
+    if (const auto* s = std::get_if<LidarScan>(&*e)) {
+      bag.write("/points", t, toCloud(*s));
+      if (extrinsic.empty()) {
+        const Eigen::Quaterniond q(s->T_body_lidar.linear());
+        const Eigen::Vector3d x = s->T_body_lidar.translation();
+        char b[200];
+        std::snprintf(b, sizeof b, "%.9f %.9f %.9f %.12f %.12f %.12f %.12f", x.x(), x.y(), x.z(), q.w(), q.x(), q.y(), q.z());
+        extrinsic = b;
+      }
+    } else if (const auto* i = std::get_if<ImuSample>(&*e)) {
+      sensor_msgs::Imu m;
+      m.header.stamp = t;
+      m.orientation_covariance[0] = -1;  // no orientation
+      m.angular_velocity.x = i->angular_velocity.x(), m.angular_velocity.y = i->angular_velocity.y();
+      m.angular_velocity.z = i->angular_velocity.z();
+      m.linear_acceleration.x = i->specific_force.x(), m.linear_acceleration.y = i->specific_force.y();
+      m.linear_acceleration.z = i->specific_force.z();
+      bag.write("/imu", t, m);
+    }
+  }
+  return extrinsic;
+}
+
+}  // namespace
+
+TEST(Hardening, ATruncatedBagGivesTheTrajectoryOfItsGoodPart) {
+  // rosbag cannot open a bag without its index (written last): a bag cut short is read record
+  // by record up to the cut, and the import ends "partial".
+  const fs::path dir = freshDir("bag");
+  const fs::path bag = dir / "demo.bag";
+  const std::string extrinsic = writeDemoBag(bag, 12);
+  const std::string topics = " --lidar /points --imu /imu --T-body-lidar '" + extrinsic + "' --no-progress";
+  auto r = runCmd(bin("gcslam") + " import rosbag " + bag.string() + " -o " + (dir / "full.rawlog").string() + topics);
+  ASSERT_EQ(r.code, 0) << r.output;
+  r = runCmd(gcslamRun(dir / "full.rawlog", dir / "full"));
+  ASSERT_EQ(r.code, 0) << r.output;
+  const auto full = readTum(dir / "full/trajectory.tum");
+  ASSERT_GE(full.size(), 100u);
+
+  const std::string all = readFile(bag);
+  const fs::path cut = dir / "cut.bag";
+  writeFileAtomic(cut, all.substr(0, all.size() * 6 / 10));
+  r = runCmd(bin("gcslam") + " import rosbag " + cut.string() + " -o " + (dir / "cut.rawlog").string() + topics);
+  EXPECT_EQ(r.code, 3) << r.output;
+  EXPECT_NE(r.output.find("input damaged: " + cut.string()), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("every message before it was read"), std::string::npos) << r.output;
+  r = runCmd(gcslamRun(dir / "cut.rawlog", dir / "cut"));
+  ASSERT_EQ(r.code, 0) << r.output;  // the rawlog written from the good part is whole
+  expectPrefixOf(readTum(dir / "cut/trajectory.tum"), full, 50);
 }

@@ -99,7 +99,17 @@ constexpr char kOpChunk = 0x05, kOpConnection = 0x07;
 /// past its buffer). Every length must fit in what holds it and in `max_bytes`, a chunk's
 /// uncompressed size too; the records inside uncompressed chunks and the fields of every
 /// connection record are checked the same way. Throws std::runtime_error naming the byte offset.
-void checkBagStructure(const std::filesystem::path& path, uint64_t max_bytes) {
+struct BagLayout {
+  std::vector<std::pair<uint64_t, uint32_t>> chunks;  ///< offset and length of each chunk's data
+  bool all_uncompressed = true;
+  std::optional<std::string> damage;  ///< where the walk stopped, and why
+  uint64_t damage_at = 0;
+};
+
+/// The walk below, recording the damage (and the chunks before it) instead of throwing it.
+BagLayout bagLayout(const std::filesystem::path& path, uint64_t max_bytes);
+
+void checkBagStructure(const std::filesystem::path& path, uint64_t max_bytes, BagLayout* layout) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw std::runtime_error("cannot open bag " + path.string());
   const uint64_t size = std::filesystem::file_size(path);
@@ -146,6 +156,7 @@ void checkBagStructure(const std::filesystem::path& path, uint64_t max_bytes) {
   };
   while (pos < size) {
     const uint64_t record = pos;
+    layout->damage_at = record;
     const auto damaged = damagedAt(record);
     const uint32_t header_len = readLen(pos, "record header length");
     std::string header(header_len, '\0');
@@ -167,7 +178,10 @@ void checkBagStructure(const std::filesystem::path& path, uint64_t max_bytes) {
         std::string data(data_len, '\0');
         in.read(data.data(), data_len);
         walkMemory(data, pos + 4);
+      } else {
+        layout->all_uncompressed = false;
       }
+      layout->chunks.emplace_back(pos + 4, data_len);
     } else if (code == kOpConnection) {
       std::string data(data_len, '\0');
       in.read(data.data(), data_len);
@@ -175,6 +189,17 @@ void checkBagStructure(const std::filesystem::path& path, uint64_t max_bytes) {
     }
     pos += 4 + uint64_t{data_len};
   }
+}
+
+BagLayout bagLayout(const std::filesystem::path& path, uint64_t max_bytes) {
+  BagLayout layout;
+  try {
+    checkBagStructure(path, max_bytes, &layout);
+  } catch (const std::runtime_error& e) {
+    if (layout.damage_at == 0) throw;  // not a bag at all
+    layout.damage = e.what();
+  }
+  return layout;
 }
 
 }  // namespace
@@ -187,7 +212,72 @@ struct RosbagSource::Impl {
   std::unique_ptr<rosbag::View> view;
   rosbag::View::iterator it;
   ros::Time begin, end;
+  std::ifstream seq_in;
+  // A damaged bag (rosbag cannot open it without its index) is read record by record from its
+  // uncompressed chunks up to the damage.
+  bool sequential = false;
+  BagLayout layout;
+  size_t next_chunk = 0;
+  std::string chunk;  ///< the chunk being read
+  size_t chunk_pos = 0;
+  std::map<uint32_t, std::string> connection_topic;
+  struct Raw {
+    std::string topic;
+    ros::Time time;
+    const uint8_t* data;
+    uint32_t size;
+  };
+  /// The next message record of the chunks before the damage, or nullopt at the damage.
+  std::optional<Raw> nextRaw(std::ifstream& in);
 };
+
+std::optional<RosbagSource::Impl::Raw> RosbagSource::Impl::nextRaw(std::ifstream& in) {
+  auto le32 = [&](size_t at) {
+    uint32_t v;
+    std::memcpy(&v, chunk.data() + at, 4);
+    return v;
+  };
+  auto noDamage = [](const std::string&) { return std::runtime_error("bag chunk changed while read"); };
+  while (true) {
+    if (chunk_pos >= chunk.size()) {
+      if (next_chunk >= layout.chunks.size()) return std::nullopt;
+      const auto [offset, len] = layout.chunks[next_chunk++];
+      chunk.assign(len, '\0');
+      in.seekg(static_cast<std::streamoff>(offset));
+      in.read(chunk.data(), len);
+      chunk_pos = 0;
+      continue;
+    }
+    // bagLayout() checked every length of these records.
+    const uint32_t hlen = le32(chunk_pos);
+    const auto fields = headerFields(chunk.data() + chunk_pos + 4, hlen, noDamage);
+    const size_t data_at = chunk_pos + 8 + hlen;
+    const uint32_t dlen = le32(chunk_pos + 4 + hlen);
+    chunk_pos = data_at + dlen;
+    const auto op = fields.find("op");
+    if (op == fields.end() || op->second.size() != 1) continue;
+    const auto conn = fields.find("conn");
+    if (op->second[0] == kOpConnection) {
+      const auto topic = fields.find("topic");
+      if (conn != fields.end() && conn->second.size() == 4 && topic != fields.end()) {
+        uint32_t id;
+        std::memcpy(&id, conn->second.data(), 4);
+        connection_topic[id] = topic->second;
+      }
+    } else if (op->second[0] == 0x02) {  // message data
+      const auto time = fields.find("time");
+      if (conn == fields.end() || conn->second.size() != 4 || time == fields.end() || time->second.size() != 8) continue;
+      uint32_t id, sec, nsec;
+      std::memcpy(&id, conn->second.data(), 4);
+      std::memcpy(&sec, time->second.data(), 4);
+      std::memcpy(&nsec, time->second.data() + 4, 4);
+      const auto t = connection_topic.find(id);
+      if (t == connection_topic.end()) continue;
+      return Raw{t->second, ros::Time(sec, std::min<uint32_t>(nsec, 999999999)),
+                 reinterpret_cast<const uint8_t*>(chunk.data() + data_at), dlen};
+    }
+  }
+}
 
 RosbagSource::RosbagSource(const std::filesystem::path& bag, const RosbagTopics& topics,
                            const Eigen::Isometry3d& T_body_lidar, uint64_t max_record_bytes)
@@ -198,7 +288,16 @@ RosbagSource::RosbagSource(const std::filesystem::path& bag, const RosbagTopics&
   if (!std::filesystem::exists(bag)) throw std::runtime_error("bag " + bag.string() + " does not exist");
   if (topics.lidar.empty() || topics.imu.empty())
     throw std::runtime_error("bag import needs a LiDAR topic and an IMU topic");
-  checkBagStructure(bag, max_record_bytes);
+  impl_->layout = bagLayout(bag, max_record_bytes);
+  if (impl_->layout.damage) {
+    if (impl_->layout.chunks.empty()) throw std::runtime_error(*impl_->layout.damage + "; nothing before it to read");
+    if (!impl_->layout.all_uncompressed)
+      throw std::runtime_error(*impl_->layout.damage + "; its chunks are compressed, which this reader cannot read without the index");
+    // Read what comes before the damage record by record; the damage is reported at its end.
+    impl_->sequential = true;
+    impl_->seq_in.open(bag, std::ios::binary);
+    return;
+  }
   try {
     AllocationCeiling ceiling(static_cast<size_t>(max_record_bytes));
     impl_->bag.open(bag.string(), rosbag::bagmode::Read);
@@ -360,6 +459,24 @@ WheelOdom fromOdometry(const nav_msgs::Odometry& msg) {
   return w;
 }
 
+/// Events at the same time in a fixed order whatever the bag's record order (rosbag's index
+/// and the records disagree on ties): IMU, wheel, GPS, then the scan that starts there.
+int tieOrder(const SensorEvent& e) {
+  if (std::holds_alternative<ImuSample>(e)) return 0;
+  if (std::holds_alternative<WheelOdom>(e)) return 1;
+  if (std::holds_alternative<GpsFix>(e)) return 2;
+  return 3;
+}
+
+/// A message record's bytes as `Msg` (ros::serialization throws on a short buffer).
+template <class Msg>
+Msg deserializeRaw(const uint8_t* data, uint32_t size) {
+  Msg m;
+  ros::serialization::IStream stream(const_cast<uint8_t*>(data), size);
+  ros::serialization::deserialize(stream, m);
+  return m;
+}
+
 template <class Msg>
 boost::shared_ptr<Msg> instantiate(const rosbag::MessageInstance& m, const char* type) {
   auto msg = m.instantiate<Msg>();
@@ -385,6 +502,35 @@ bool RosbagSource::readOne() {
                          what});
   };
   try {
+    if (impl_->sequential) {
+      const auto raw = impl_->nextRaw(impl_->seq_in);
+      if (!raw) {
+        done_ = true;
+        throw DamagedInput({impl_->path.string(), "byte " + std::to_string(impl_->layout.damage_at),
+                            *impl_->layout.damage + "; every message before it was read"});
+      }
+      topic = raw->topic;
+      stamp_s = raw->time.toSec();
+      if (topic == topics.lidar) {
+        CloudCounts counts;
+        ev = fromPointCloud2(deserializeRaw<sensor_msgs::PointCloud2>(raw->data, raw->size), impl_->T_body_lidar, &counts);
+        dropped_points_ += counts.dropped_points;
+        if (!counts.had_time) ++scans_without_time_;
+      } else if (topic == topics.imu) {
+        ev = fromImu(deserializeRaw<sensor_msgs::Imu>(raw->data, raw->size));
+      } else if (!topics.gps.empty() && topic == topics.gps) {
+        ev = fromNavSatFix(deserializeRaw<sensor_msgs::NavSatFix>(raw->data, raw->size));
+      } else if (!topics.odom.empty() && topic == topics.odom) {
+        ev = fromOdometry(deserializeRaw<nav_msgs::Odometry>(raw->data, raw->size));
+      }
+      ++messages_;
+      if (ev) {
+        const int64_t t = eventUtime(*ev);
+        newest_ = std::max(newest_, t);
+        buffer_.emplace(std::pair{t, tieOrder(*ev)}, std::move(*ev));
+      }
+      return true;
+    }
     if (impl_->it == impl_->view->end()) return false;
     const rosbag::MessageInstance& m = *impl_->it;
     topic = m.getTopic();
@@ -402,6 +548,8 @@ bool RosbagSource::readOne() {
       ev = fromOdometry(*instantiate<nav_msgs::Odometry>(m, "Odometry"));
     }
     ++impl_->it;
+  } catch (const DamagedInput&) {
+    throw;
   } catch (const std::bad_alloc&) {
     throw damaged("a length field asks for more than " + std::to_string(max_record_bytes_ >> 20) +
                   " MB (runtime.max_record_mb): corrupt message");
@@ -412,13 +560,13 @@ bool RosbagSource::readOne() {
   if (ev) {
     const int64_t t = eventUtime(*ev);
     newest_ = std::max(newest_, t);
-    buffer_.emplace(t, std::move(*ev));
+    buffer_.emplace(std::pair{t, tieOrder(*ev)}, std::move(*ev));
   }
   return true;
 }
 
 std::optional<SensorEvent> RosbagSource::next() {
-  while (!done_ && (buffer_.empty() || newest_ - buffer_.begin()->first < kReorderWindowUs)) {
+  while (!done_ && (buffer_.empty() || newest_ - buffer_.begin()->first.first < kReorderWindowUs)) {
     try {
       if (!readOne()) done_ = true;
     } catch (const DamagedInput& d) {
@@ -437,6 +585,8 @@ std::optional<SensorEvent> RosbagSource::next() {
 }
 
 double RosbagSource::progress() const {
+  if (impl_->sequential)
+    return impl_->layout.chunks.empty() ? 1.0 : static_cast<double>(impl_->next_chunk) / impl_->layout.chunks.size();
   if (impl_->it == impl_->view->end()) return 1.0;
   const double span = (impl_->end - impl_->begin).toSec();
   if (span <= 0) return -1;

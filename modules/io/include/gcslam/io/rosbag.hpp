@@ -52,7 +52,7 @@ class RosbagSource : public EventSource {
   bool readOne();  ///< converts one bag message into buffer_; false at the end
   struct Impl;
   std::unique_ptr<Impl> impl_;
-  std::multimap<int64_t, SensorEvent> buffer_;
+  std::multimap<std::pair<int64_t, int>, SensorEvent> buffer_;  ///< by time, then tieOrder()
   int64_t newest_ = INT64_MIN;
   int64_t total_scans_ = -1, dropped_points_ = 0, scans_without_time_ = 0, messages_ = 0;
   uint64_t max_record_bytes_;
