@@ -1,6 +1,7 @@
 #include "gcslam/common/time.hpp"
 
 #include <chrono>
+#include <cstdint>
 #include <cmath>
 #include <cstdio>
 #include <ctime>
@@ -16,6 +17,9 @@ int64_t secondsToUtime(double seconds) { return static_cast<int64_t>(std::llroun
 
 int64_t toUtime(mrpt::Clock::time_point t) {
   const int64_t ticks = t.time_since_epoch().count();
+  // A corrupt stamp near the bottom of the range saturates (the validation refuses it) instead
+  // of overflowing.
+  if (ticks < INT64_MIN + kFiletimeToUnixTicks) return INT64_MIN / 10;
   const int64_t unix_ticks = ticks - kFiletimeToUnixTicks;
   // Floor division so that negative times round consistently.
   int64_t q = unix_ticks / 10, r = unix_ticks % 10;

@@ -17,6 +17,7 @@
 #include <cstring>
 #include <cmath>
 #include <deque>
+#include <limits>
 #include <map>
 #include <mutex>
 #include <stdexcept>
@@ -219,10 +220,20 @@ std::optional<SensorEvent> fromVelodyne(CObservationVelodyneScan& o) {
     throw std::runtime_error("Velodyne point cloud with inconsistent field sizes");
   // Drivers stamp a sweep at its first or its last packet: the sweep starts at whichever is
   // earlier, the observation stamp or the earliest point.
-  int64_t t0_ticks = o.timestamp.time_since_epoch().count();
+  // Point times more than a minute from the observation's stamp are corrupt (a sweep lasts
+  // 0.05-0.2 s): they do not move the sweep start, and their points get a non-finite time, for
+  // the input validation to drop and count (found by fuzz_rawlog: the differences overflowed).
+  const int64_t stamp_ticks = o.timestamp.time_since_epoch().count();
+  constexpr int64_t kMaxOffsetTicks = 600'000'000;  // 60 s in 100 ns ticks
+  auto plausible = [&](int64_t ticks) {
+    return (ticks >= stamp_ticks ? static_cast<uint64_t>(ticks) - static_cast<uint64_t>(stamp_ticks)
+                                 : static_cast<uint64_t>(stamp_ticks) - static_cast<uint64_t>(ticks)) <=
+           static_cast<uint64_t>(kMaxOffsetTicks);
+  };
+  int64_t t0_ticks = stamp_ticks;
   if (has_t)
     for (const auto& t : pc.timestamp)
-      t0_ticks = std::min<int64_t>(t0_ticks, t.time_since_epoch().count());
+      if (plausible(t.time_since_epoch().count())) t0_ticks = std::min<int64_t>(t0_ticks, t.time_since_epoch().count());
   s.utime = toUtime(mrpt::Clock::time_point(mrpt::Clock::duration(t0_ticks)));
   s.points.resize(n);
   int max_ring = -1;
@@ -234,9 +245,10 @@ std::optional<SensorEvent> fromVelodyne(CObservationVelodyneScan& o) {
     p.z = pc.z[i];
     p.intensity = pc.intensity[i];
     p.ring = has_ring ? pc.laser_id[i] : -1;
-    p.t = has_t ? static_cast<float>((pc.timestamp[i].time_since_epoch().count() - t0_ticks) *
-                                     1e-7)
-                : 0.0f;
+    const int64_t ticks = has_t ? pc.timestamp[i].time_since_epoch().count() : t0_ticks;
+    p.t = !has_t ? 0.0f
+          : plausible(ticks) ? static_cast<float>((ticks - t0_ticks) * 1e-7)
+                             : std::numeric_limits<float>::quiet_NaN();
     max_ring = std::max<int>(max_ring, p.ring);
     max_t = std::max(max_t, p.t);
   }
