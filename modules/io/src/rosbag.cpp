@@ -478,11 +478,17 @@ Msg deserializeRaw(const uint8_t* data, uint32_t size) {
 }
 
 template <class Msg>
-boost::shared_ptr<Msg> instantiate(const rosbag::MessageInstance& m, const char* type) {
+boost::shared_ptr<Msg> instantiate(const rosbag::MessageInstance& m) {
   auto msg = m.instantiate<Msg>();
-  if (!msg) throw std::runtime_error(std::string("not a ") + type);
+  if (!msg) throw std::runtime_error(std::string("not a ") + ros::message_traits::datatype<Msg>());
   return msg;
 }
+
+/// A message type as a value, to pass to a generic lambda.
+template <class Msg>
+struct Type {
+  using type = Msg;
+};
 
 }  // namespace
 
@@ -501,6 +507,21 @@ bool RosbagSource::readOne() {
                              (topic.empty() ? std::string() : " (" + topic + " at " + std::to_string(stamp_s) + " s)"),
                          what});
   };
+  // One conversion per topic, whichever way the message is decoded: `as(Type<Msg>{})` returns
+  // the message as Msg.
+  auto convert = [&](const auto& as) -> std::optional<SensorEvent> {
+    if (topic == topics.lidar) {
+      CloudCounts counts;
+      auto scan = fromPointCloud2(as(Type<sensor_msgs::PointCloud2>{}), impl_->T_body_lidar, &counts);
+      dropped_points_ += counts.dropped_points;
+      if (!counts.had_time) ++scans_without_time_;
+      return scan;
+    }
+    if (topic == topics.imu) return fromImu(as(Type<sensor_msgs::Imu>{}));
+    if (!topics.gps.empty() && topic == topics.gps) return fromNavSatFix(as(Type<sensor_msgs::NavSatFix>{}));
+    if (!topics.odom.empty() && topic == topics.odom) return fromOdometry(as(Type<nav_msgs::Odometry>{}));
+    return std::nullopt;
+  };
   try {
     if (impl_->sequential) {
       const auto raw = impl_->nextRaw(impl_->seq_in);
@@ -511,43 +532,15 @@ bool RosbagSource::readOne() {
       }
       topic = raw->topic;
       stamp_s = raw->time.toSec();
-      if (topic == topics.lidar) {
-        CloudCounts counts;
-        ev = fromPointCloud2(deserializeRaw<sensor_msgs::PointCloud2>(raw->data, raw->size), impl_->T_body_lidar, &counts);
-        dropped_points_ += counts.dropped_points;
-        if (!counts.had_time) ++scans_without_time_;
-      } else if (topic == topics.imu) {
-        ev = fromImu(deserializeRaw<sensor_msgs::Imu>(raw->data, raw->size));
-      } else if (!topics.gps.empty() && topic == topics.gps) {
-        ev = fromNavSatFix(deserializeRaw<sensor_msgs::NavSatFix>(raw->data, raw->size));
-      } else if (!topics.odom.empty() && topic == topics.odom) {
-        ev = fromOdometry(deserializeRaw<nav_msgs::Odometry>(raw->data, raw->size));
-      }
-      ++messages_;
-      if (ev) {
-        const int64_t t = eventUtime(*ev);
-        newest_ = std::max(newest_, t);
-        buffer_.emplace(std::pair{t, tieOrder(*ev)}, std::move(*ev));
-      }
-      return true;
+      ev = convert([&](auto type) { return deserializeRaw<typename decltype(type)::type>(raw->data, raw->size); });
+    } else {
+      if (impl_->it == impl_->view->end()) return false;
+      const rosbag::MessageInstance& m = *impl_->it;
+      topic = m.getTopic();
+      stamp_s = m.getTime().toSec();
+      ev = convert([&](auto type) { return *instantiate<typename decltype(type)::type>(m); });
+      ++impl_->it;
     }
-    if (impl_->it == impl_->view->end()) return false;
-    const rosbag::MessageInstance& m = *impl_->it;
-    topic = m.getTopic();
-    stamp_s = m.getTime().toSec();
-    if (topic == topics.lidar) {
-      CloudCounts counts;
-      ev = fromPointCloud2(*instantiate<sensor_msgs::PointCloud2>(m, "PointCloud2"), impl_->T_body_lidar, &counts);
-      dropped_points_ += counts.dropped_points;
-      if (!counts.had_time) ++scans_without_time_;
-    } else if (topic == topics.imu) {
-      ev = fromImu(*instantiate<sensor_msgs::Imu>(m, "Imu"));
-    } else if (topic == topics.gps) {
-      ev = fromNavSatFix(*instantiate<sensor_msgs::NavSatFix>(m, "NavSatFix"));
-    } else if (topic == topics.odom) {
-      ev = fromOdometry(*instantiate<nav_msgs::Odometry>(m, "Odometry"));
-    }
-    ++impl_->it;
   } catch (const DamagedInput&) {
     throw;
   } catch (const std::bad_alloc&) {
