@@ -87,7 +87,7 @@ StackConfig loadStackConfig(const std::filesystem::path& file,
 const std::vector<std::string>& stackModules() { return generated::kStackModules; }
 
 std::set<std::string> stackSections() {
-  std::set<std::string> keys = {"modules", "channels", "runtime", "simulator"};
+  std::set<std::string> keys = {"modules", "channels", "runtime", "simulator", "drivers"};
   keys.insert(stackModules().begin(), stackModules().end());
   return keys;
 }

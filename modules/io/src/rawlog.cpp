@@ -1,4 +1,5 @@
 #include "gcslam/io/rawlog.hpp"
+#include "gcslam/io/mrpt_convert.hpp"
 
 #include <mrpt/io/CStream.h>
 #include <zlib.h>
@@ -309,7 +310,9 @@ std::optional<SensorEvent> fromGps(CObservationGPS& o) {
     f.altitude_m = gga->fields.altitude_meters + gga->fields.geoidal_distance;
     f.fix_type = fromGgaQuality(gga->fields.fix_quality);
     f.num_satellites = static_cast<int>(gga->fields.satellitesUsed);
-    const double sh = defaultSigma(f.fix_type), sv = 2.0 * sh;
+    // The receiver's HDOP scales the fix type's error (sigma = HDOP x UERE); 0 means absent.
+    const double hdop = gga->fields.HDOP > 0 && std::isfinite(gga->fields.HDOP) ? gga->fields.HDOP : 1.0;
+    const double sh = defaultSigma(f.fix_type) * hdop, sv = 2.0 * sh;
     f.cov_enu = Eigen::Vector3d(sh * sh, sh * sh, sv * sv).asDiagonal();
   } else {
     return std::nullopt;  // no position message
@@ -332,6 +335,20 @@ std::optional<SensorEvent> fromOdometry(const CObservationOdometry& o) {
 }
 
 }  // namespace
+
+LidarScan scanFromVelodyne(CObservationVelodyneScan& o) { return std::get<LidarScan>(*fromVelodyne(o)); }
+
+std::optional<GpsFix> fixFromGps(CObservationGPS& o) {
+  auto e = fromGps(o);
+  if (!e) return std::nullopt;
+  return std::get<GpsFix>(*e);
+}
+
+std::optional<ImuSample> sampleFromImu(const CObservationIMU& o) {
+  auto e = fromImu(o);
+  if (!e) return std::nullopt;
+  return std::get<ImuSample>(*e);
+}
 
 struct RawlogWriter::Impl {
   AtomicFile file;

@@ -1,0 +1,48 @@
+#pragma once
+// The LCM side shared by the drivers: a sensor event is checked (the same content checks as
+// every recorded input, common/validate.hpp), encoded and published on its input channel, and
+// counted; what was dropped and why goes on GCSLAM_STATUS with the driver's own figures.
+#include <atomic>
+#include <functional>
+#include <map>
+#include <memory>
+#include <string>
+
+#include "gcslam/common/node.hpp"
+#include "gcslam/common/stack_config.hpp"
+#include "gcslam/common/types.hpp"
+
+namespace gcslam::drivers {
+
+class DriverNode : public Node {
+ public:
+  DriverNode(lcm::LCM& lcm, const StackConfig& sc, const std::string& name);
+  /// Checks and publishes; false (and counted by reason) if the event failed its checks.
+  bool publishEvent(SensorEvent e);
+  /// A figure of the driver for its status (name with its unit suffix).
+  void setValue(const std::string& name, double v) { values_[name] = v; }
+  std::vector<std::pair<std::string, double>> statusValues() const override;
+  int64_t published() const { return published_; }
+
+ private:
+  const Channels channels_;
+  std::map<std::string, double> values_;
+  std::map<std::string, int64_t> rejected_;
+  int64_t published_ = 0;
+};
+
+/// What every driver's main shares: --config, --lcm-url, --set; the stack config loaded; LCM
+/// opened; SIGINT and SIGTERM setting `stopRequested()`.
+struct DriverMain {
+  std::string config_path, lcm_url;
+  std::vector<std::string> overrides;
+  /// Adds the shared options to a CLI11 app (declared as void* to keep CLI11 out of here).
+  void addOptions(void* cli_app);
+  /// Loads the config and opens LCM; throws with the reason.
+  void open(const std::string& name);
+  static bool stopRequested();
+  StackConfig stack;
+  std::unique_ptr<lcm::LCM> lcm;
+};
+
+}  // namespace gcslam::drivers

@@ -1,0 +1,83 @@
+#include "gcslam/drivers/driver_node.hpp"
+
+#include <CLI/CLI.hpp>
+
+#include <csignal>
+
+#include "gcslam/common/lcm_convert.hpp"
+#include "gcslam/common/validate.hpp"
+
+namespace gcslam::drivers {
+namespace {
+volatile std::sig_atomic_t g_stop = 0;
+void onSignal(int) { g_stop = 1; }
+}  // namespace
+
+DriverNode::DriverNode(lcm::LCM& lcm, const StackConfig& sc, const std::string& name)
+    : Node(lcm, name, sc.nodeOptions()), channels_(sc.channels) {}
+
+bool DriverNode::publishEvent(SensorEvent e) {
+  std::string why = checkUtime(eventUtime(e));
+  if (why.empty()) {
+    if (auto* s = std::get_if<LidarScan>(&e)) {
+      why = checkScanHeader(*s);
+      if (why.empty()) {
+        const size_t removed = removeNonFinitePoints(*s);
+        if (removed > 0) values_["nonfinite_points"] += static_cast<double>(removed);
+        if (s->points.empty()) why = "a sweep without any point";
+      }
+    } else if (auto* m = std::get_if<ImuSample>(&e)) {
+      why = checkImu(*m);
+    } else if (auto* g = std::get_if<GpsFix>(&e)) {
+      why = checkGps(*g);
+    } else if (auto* w = std::get_if<WheelOdom>(&e)) {
+      why = checkWheel(*w);
+    }
+  }
+  if (!why.empty()) {
+    ++rejected_[std::string(eventKind(e)) + ": " + why];
+    drop(std::string(eventKind(e)) + " rejected: " + why);
+    return false;
+  }
+  std::visit(
+      [&](const auto& v) {
+        using T = std::decay_t<decltype(v)>;
+        if constexpr (std::is_same_v<T, LidarScan>) publish(channels_.lidar, toLcm(v));
+        else if constexpr (std::is_same_v<T, ImuSample>) publish(channels_.imu, toLcm(v));
+        else if constexpr (std::is_same_v<T, GpsFix>) publish(channels_.gps, toLcm(v));
+        else publish(channels_.wheel, toLcm(v));
+      },
+      e);
+  ++published_;
+  maybePublishStatus();
+  return true;
+}
+
+std::vector<std::pair<std::string, double>> DriverNode::statusValues() const {
+  std::vector<std::pair<std::string, double>> v(values_.begin(), values_.end());
+  v.emplace_back("published", static_cast<double>(published_));
+  for (const auto& [reason, n] : rejected_) v.emplace_back("rejected " + reason, static_cast<double>(n));
+  return v;
+}
+
+void DriverMain::addOptions(void* cli_app) {
+  auto& app = *static_cast<CLI::App*>(cli_app);
+  app.add_option("--config", config_path, "the platform's YAML config (drivers section, channels)");
+  app.add_option("--lcm-url", lcm_url, "LCM URL (default: runtime.lcm_url of the config)");
+  app.add_option("--set", overrides, "override a config value, key=value (repeatable)");
+}
+
+void DriverMain::open(const std::string& name) {
+  stack = loadStackConfig(config_path, overrides);
+  log::setLevel(stack.runtime.logLevel());
+  if (lcm_url.empty()) lcm_url = stack.runtime.lcm_url;
+  lcm = std::make_unique<lcm::LCM>(lcm_url);
+  if (!lcm->good()) throw std::runtime_error("cannot open LCM " + lcm_url);
+  std::signal(SIGINT, onSignal);
+  std::signal(SIGTERM, onSignal);
+  GCSLAM_INFO(name, "publishing on " << lcm_url);
+}
+
+bool DriverMain::stopRequested() { return g_stop != 0; }
+
+}  // namespace gcslam::drivers
