@@ -6,7 +6,11 @@
 #include <algorithm>
 #include <map>
 
+#include <lcm/lcm-cpp.hpp>
+
+#include "gcslam/common/lcm_convert.hpp"
 #include "gcslam/drivers/velodyne.hpp"
+#include "gcslam/lidar_scan_t.hpp"
 #include "gcslam/drivers/velodyne_packets.hpp"
 #include "gcslam/simulator/simulator.hpp"
 #include "process.hpp"
@@ -143,4 +147,33 @@ TEST(Velodyne, MissingPcapIsAClearError) {
   } catch (const std::runtime_error& e) {
     EXPECT_NE(std::string(e.what()).find("/nonexistent/x.pcap"), std::string::npos) << e.what();
   }
+}
+
+TEST(Velodyne, DriverPublishesThePcapsSweeps) {
+  const fs::path dir = testdata::freshDir("driver_velodyne");
+  const auto sweeps = simulatedSweeps(1.0, 7);
+  writePcap(sweeps, dir / "sim.pcap", true);
+  const fs::path log = dir / "lidar.lcmlog";
+  const auto r = testdata::runCmd(testdata::bin("gcslam-driver-velodyne") + " --config " + GCSLAM_SOURCE_DIR +
+                                  "/configs/sim_demo.yaml --pcap " + (dir / "sim.pcap").string() +
+                                  " --speed 0 --set drivers.velodyne.frame_id=vlp --lcm-url 'file://" +
+                                  log.string() + "?mode=w'");
+  ASSERT_EQ(r.code, 0) << r.output;
+  lcm::LogFile f(log.string(), "r");
+  ASSERT_TRUE(f.good());
+  int scans = 0;
+  int64_t last = 0;
+  while (const lcm::LogEvent* e = f.readNextEvent()) {
+    if (e->channel != "GCSLAM_LIDAR") continue;
+    gcslam::lidar_scan_t m;
+    ASSERT_GE(m.decode(e->data, 0, e->datalen), 0);
+    const LidarScan s = fromLcm(m);
+    EXPECT_EQ(s.frame_id, "vlp");
+    EXPECT_GT(s.points.size(), 3000u);
+    EXPECT_GT(s.utime, last);
+    last = s.utime;
+    ++scans;
+  }
+  EXPECT_GE(scans, static_cast<int>(sweeps.size()) - 2) << r.output;
+  EXPECT_NE(r.output.find("stamped by the sensor's GPS"), std::string::npos) << r.output;
 }
