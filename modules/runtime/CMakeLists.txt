@@ -4,7 +4,7 @@ gcslam_add_library(runtime
   SOURCES src/input.cpp src/launch.cpp src/map_eval.cpp src/modules.cpp src/player.cpp src/runner.cpp
   PUBLIC gcslam::lcm gcslam::io gcslam::eval gcslam::simulator gcslam::odometry_node gcslam::gravity_node
                 gcslam::scancontext_node gcslam::graph_node
-                gcslam::mapping_node
+                gcslam::mapping_node gcslam::drivers
   PRIVATE nlohmann_json::nlohmann_json)
 
 add_executable(gcslam app/main.cpp)

@@ -314,10 +314,11 @@ Command addLaunch(CLI::App& app) {
   struct Args {
     runtime::LaunchOptions launch;
     ModulesOption modules;
+    std::string drivers;
   };
   auto a = std::make_shared<Args>();
   auto& l = a->launch;
-  auto* cmd = app.add_subcommand("launch", "run every module as its own process on udpm://");
+  auto* cmd = app.add_subcommand("launch", "run every module as its own process on udpm://, supervised");
   cmd->add_option("--config", l.config, "YAML config")->required()->check(CLI::ExistingFile);
   cmd->add_option("--replay", l.replay, "LCM log to replay with lcm-logplayer");
   cmd->add_option("--input", l.input, "rawlog or KITTI drive to publish with gcslam-player");
@@ -328,8 +329,13 @@ Command addLaunch(CLI::App& app) {
   cmd->add_option("--run-name", l.run_name, "run folder name (default: local time)");
   cmd->add_option("--linger", l.linger_s, "seconds to keep running after the source ends")->capture_default_str();
   cmd->add_option("--set", l.overrides, "override a config value, key=value");
+  cmd->add_option("--max-restarts", l.max_restarts, "restarts of a crashed process before the launch fails")
+      ->capture_default_str();
+  auto* drivers = cmd->add_option("--drivers", a->drivers, "comma-separated drivers to start (velodyne, gps, imu, sim); overrides drivers.start");
   a->modules.addTo(cmd, "comma-separated modules, overrides the config's list");
-  return {cmd, [a] {
+  return {cmd, [a, drivers] {
+            a->launch.drivers_given = drivers->count() > 0;
+            a->launch.drivers = splitList(a->drivers);
             a->launch.modules_given = a->modules.given();
             a->launch.modules = a->modules.names();
             a->launch.bin_dir = selfDir();

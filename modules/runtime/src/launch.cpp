@@ -7,7 +7,9 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <chrono>
+#include <optional>
 #include <cstring>
 #include <ctime>
 #include <thread>
@@ -17,6 +19,8 @@
 #include "gcslam/eval/resources.hpp"
 #include "gcslam/runtime/modules.hpp"
 #include "gcslam/common/stack_config.hpp"
+#include "gcslam/common/node.hpp"
+#include "gcslam/drivers/drivers_config.hpp"
 
 namespace gcslam::runtime {
 namespace fs = std::filesystem;
@@ -27,23 +31,61 @@ constexpr auto kStopGrace = std::chrono::seconds(5);            ///< from SIGINT
 constexpr auto kReceiversHeadStart = std::chrono::milliseconds(500);  ///< before the source starts
 constexpr auto kSupervisePeriod = std::chrono::milliseconds(50);
 constexpr auto kResourceSamplePeriod = std::chrono::milliseconds(500);
+constexpr double kFirstBackoffS = 0.5;  ///< restart delay after the first crash, doubled after each
+constexpr double kMaxBackoffS = 8.0;
+/// A process that ran this long since its last start gets its backoff reset.
+constexpr double kStableAfterS = 30.0;
 
 volatile sig_atomic_t g_stop = 0;
 void onSignal(int) { g_stop = 1; }
+
+/// What a process is to the launch: sources feed the stack (their end ends the launch and they
+/// stop first), modules process, the logger records (it stops last).
+enum class Role { Logger, Module, Source };
 
 struct Child {
   std::string name;
   std::vector<std::string> argv;
   fs::path log;
-  bool is_source = false;  ///< replay or player: its end ends the launch
+  Role role = Role::Module;
+  /// Restarted when it crashes: modules, drivers and the logger. A replay source is not (it
+  /// would replay from the start).
+  bool restartable = true;
   pid_t pid = -1;
   bool running = false;
+  bool finished = false;  ///< a source that ended cleanly
   int status = 0;
+  int restarts = 0;
+  double backoff_s = kFirstBackoffS;
+  std::optional<std::chrono::steady_clock::time_point> restart_at;
   // Resources from /proc while it ran (the last sample before it exited).
-  std::chrono::steady_clock::time_point started{};
+  std::chrono::steady_clock::time_point started{}, first_started{};
   eval::ProcSample last{};
   double rss_sum = 0;
   int64_t samples = 0;
+};
+
+/// The launcher on GCSLAM_STATUS (module "launch"): per process whether it runs and how often it
+/// was restarted.
+class LaunchStatus : public Node {
+ public:
+  LaunchStatus(lcm::LCM& lcm, const StackConfig& sc, const std::vector<Child>& children)
+      : Node(lcm, "launch", sc.nodeOptions()), children_(children) {}
+  std::vector<std::pair<std::string, double>> statusValues() const override {
+    std::vector<std::pair<std::string, double>> v;
+    double restarts = 0, running = 0;
+    for (const auto& c : children_) {
+      restarts += c.restarts;
+      running += c.running ? 1 : 0;
+      v.emplace_back("restarts " + c.name, c.restarts);
+    }
+    v.emplace(v.begin(), "processes_running", running);
+    v.emplace(v.begin(), "restarts", restarts);
+    return v;
+  }
+
+ private:
+  const std::vector<Child>& children_;
 };
 
 void sampleChildren(std::vector<Child>& children) {
@@ -64,7 +106,8 @@ pid_t spawn(Child& c) {
     // Own process group, so that a terminal's Ctrl-C reaches only the launcher, which then
     // stops the children in order.
     ::setpgid(0, 0);
-    const int fd = ::open(c.log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    // A restarted process appends to its log: what it printed before the crash stays.
+    const int fd = ::open(c.log.c_str(), O_WRONLY | O_CREAT | (c.restarts > 0 ? O_APPEND : O_TRUNC), 0644);
     if (fd >= 0) {
       ::dup2(fd, STDOUT_FILENO);
       ::dup2(fd, STDERR_FILENO);
@@ -80,6 +123,7 @@ pid_t spawn(Child& c) {
   c.pid = pid;
   c.running = true;
   c.started = std::chrono::steady_clock::now();
+  if (c.restarts == 0) c.first_started = c.started;
   return pid;
 }
 
@@ -94,26 +138,27 @@ void reap(std::vector<Child>& children) {
   }
 }
 
-bool anyRunning(const std::vector<Child>& children) {
+bool anyRunning(const std::vector<Child>& children, std::optional<Role> role = std::nullopt) {
   for (const auto& c : children)
-    if (c.running) return true;
+    if (c.running && (!role || c.role == *role)) return true;
   return false;
 }
 
-void stopAll(std::vector<Child>& children) {
+/// SIGINT to every running process of `role`; SIGKILL to those still running after the grace.
+void stopRole(std::vector<Child>& children, Role role) {
   for (auto& c : children)
-    if (c.running) ::kill(c.pid, SIGINT);
+    if (c.running && c.role == role) ::kill(c.pid, SIGINT);
   const auto deadline = std::chrono::steady_clock::now() + kStopGrace;
-  while (anyRunning(children) && std::chrono::steady_clock::now() < deadline) {
+  while (anyRunning(children, role) && std::chrono::steady_clock::now() < deadline) {
     reap(children);
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
   for (auto& c : children)
-    if (c.running) {
+    if (c.running && c.role == role) {
       GCSLAM_WARN("launch", c.name << " did not stop within " << kStopGrace.count() << " s after SIGINT: killed");
       ::kill(c.pid, SIGKILL);
     }
-  while (anyRunning(children)) {
+  while (anyRunning(children, role)) {
     reap(children);
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
@@ -138,46 +183,73 @@ std::string localRunName() {
   return buf;
 }
 
+Child makeChild(std::string name, std::vector<std::string> argv, fs::path log, Role role, bool restartable = true) {
+  Child c;
+  c.name = std::move(name);
+  c.argv = std::move(argv);
+  c.log = std::move(log);
+  c.role = role;
+  c.restartable = restartable;
+  return c;
+}
 
-/// The processes of a launch, receivers first: lcm-logger, one per module, then the source.
+/// The processes of a launch, receivers first: lcm-logger, one per module, then the sources.
 std::vector<Child> planChildren(const LaunchOptions& o, const std::vector<std::string>& modules,
-                                const std::string& url, const fs::path& dir, const fs::path& cfg_used) {
+                                const std::vector<std::string>& drivers, const std::string& url,
+                                const fs::path& dir, const fs::path& cfg_used) {
   std::vector<Child> children;
   if (o.record) {
     const fs::path log = dir / "run.lcmlog";
-    children.push_back({"lcm-logger",
+    // -f: a new run's log replaces an old one; a restarted logger appends (-a, see supervise).
+    children.push_back(makeChild("lcm-logger",
                         {"lcm-logger", "--lcm-url=" + url, "-f", "-q", log.string()},
-                        dir / "lcm-logger.log"});
+                        dir / "lcm-logger.log", Role::Logger));
   }
   for (const auto& m : modules) {
     const fs::path exe = o.bin_dir / ("gcslam-" + m);
-    children.push_back({m,
+    children.push_back(makeChild(m,
                         {exe.string(), "--config", cfg_used.string(), "--lcm-url", url, "--out", dir.string()},
-                        dir / (m + ".log")});
+                        dir / (m + ".log"), Role::Module));
+  }
+  for (const auto& d : drivers) {
+    const fs::path exe = o.bin_dir / ("gcslam-driver-" + d);
+    children.push_back(makeChild("driver-" + d,
+                        {exe.string(), "--config", cfg_used.string(), "--lcm-url", url},
+                        dir / ("driver-" + d + ".log"), Role::Source));
   }
   if (!o.replay.empty()) {
     if (!fs::exists(o.replay)) throw std::runtime_error("replay log " + o.replay + " does not exist");
-    children.push_back({"lcm-logplayer",
+    children.push_back(makeChild("lcm-logplayer",
                         {"lcm-logplayer", "--lcm-url=" + url, "-s", std::to_string(o.speed),
                          o.replay},
-                        dir / "lcm-logplayer.log", true});
+                        dir / "lcm-logplayer.log", Role::Source, false));
   }
   if (!o.input.empty()) {
     const fs::path exe = o.bin_dir / "gcslam-player";
-    children.push_back({"player",
+    children.push_back(makeChild("player",
                         {exe.string(), o.input, "--config", cfg_used.string(), "--lcm-url", url,
-                         "--speed", std::to_string(o.speed)},
-                        dir / "player.log", true});
+                         "--speed", std::to_string(o.speed), "--no-progress"},
+                        dir / "player.log", Role::Source, false));
   }
   return children;
 }
 
-/// Starts the receivers, gives them time to subscribe, then the source; writes launch.json.
-void startAll(std::vector<Child>& children, const std::string& run, const std::string& url,
-              const fs::path& dir) {
+void writeManifest(const std::vector<Child>& children, const std::string& run, const std::string& url,
+                   const fs::path& dir) {
+  nlohmann::ordered_json manifest;
+  manifest["run"] = run;
+  manifest["lcm_url"] = url;
+  for (const auto& c : children)
+    manifest["processes"].push_back({{"name", c.name}, {"pid", c.pid}, {"argv", c.argv},
+                                     {"log", c.log.string()}, {"restarts", c.restarts}});
+  writeFileAtomic(dir / "launch.json", manifest.dump(2) + "\n");
+}
+
+/// Starts the receivers, gives them time to subscribe, then the sources.
+void startAll(std::vector<Child>& children) {
   auto start = [&](bool sources) {
     for (auto& c : children) {
-      if (c.is_source != sources) continue;
+      if ((c.role == Role::Source) != sources) continue;
       spawn(c);
       GCSLAM_INFO("launch", "started " << c.name << " (pid " << c.pid << "), log " << c.log.string());
     }
@@ -185,13 +257,6 @@ void startAll(std::vector<Child>& children, const std::string& run, const std::s
   start(false);
   std::this_thread::sleep_for(kReceiversHeadStart);
   start(true);
-  nlohmann::ordered_json manifest;
-  manifest["run"] = run;
-  manifest["lcm_url"] = url;
-  for (const auto& c : children)
-    manifest["processes"].push_back({{"name", c.name}, {"pid", c.pid}, {"argv", c.argv},
-                                     {"log", c.log.string()}});
-  writeFileAtomic(dir / "launch.json", manifest.dump(2) + "\n");
 }
 
 struct Outcome {
@@ -199,37 +264,64 @@ struct Outcome {
   std::string reason;
 };
 
-/// Waits until a signal, a failed process, or `linger_s` after the source ended cleanly.
-Outcome supervise(std::vector<Child>& children, double linger_s) {
-  std::chrono::steady_clock::time_point source_done{};
-  bool source_finished = false;
+/// Watches the processes until a signal, a process that failed for good, or `linger_s` after
+/// every source ended cleanly. A crashed restartable process is started again after its
+/// backoff (0.5 s, doubled per crash up to 8 s, reset after 30 s of running), at most
+/// `max_restarts` times.
+Outcome supervise(std::vector<Child>& children, const LaunchOptions& o, const std::string& run,
+                  const std::string& url, const fs::path& dir, LaunchStatus* status) {
+  std::chrono::steady_clock::time_point sources_done{};
+  bool sources_finished = false;
+  const bool have_sources = std::any_of(children.begin(), children.end(),
+                                        [](const Child& c) { return c.role == Role::Source; });
   auto last_sample = std::chrono::steady_clock::now();
   while (true) {
     std::this_thread::sleep_for(kSupervisePeriod);
-    if (std::chrono::steady_clock::now() - last_sample > kResourceSamplePeriod) {
+    const auto now = std::chrono::steady_clock::now();
+    if (now - last_sample > kResourceSamplePeriod) {
       sampleChildren(children);
-      last_sample = std::chrono::steady_clock::now();
+      last_sample = now;
     }
     reap(children);
+    if (status) status->maybePublishStatus();
     if (g_stop) return {0, "interrupted"};
-    bool failed = false;
-    for (const auto& c : children) {
-      if (c.running) continue;
-      if (c.is_source && cleanExit(c.status)) {
-        if (!source_finished) {
-          source_finished = true;
-          source_done = std::chrono::steady_clock::now();
-          GCSLAM_INFO("launch", c.name << " finished; stopping in " << linger_s << " s");
-        }
+    for (auto& c : children) {
+      if (c.running || c.finished || c.restart_at) continue;
+      if (c.role == Role::Source && cleanExit(c.status)) {
+        c.finished = true;
+        GCSLAM_INFO("launch", c.name << " finished");
         continue;
       }
       GCSLAM_ERROR("launch", c.name << " stopped unexpectedly (" << describeStatus(c.status)
                                     << "); see " << c.log.string());
-      failed = true;
+      if (!c.restartable) return {1, c.name + " failed"};
+      if (c.restarts >= o.max_restarts)
+        return {1, c.name + " failed " + std::to_string(c.restarts + 1) + " times"};
+      if (std::chrono::duration<double>(now - c.started).count() > kStableAfterS) c.backoff_s = kFirstBackoffS;
+      c.restart_at = now + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                               std::chrono::duration<double>(c.backoff_s));
+      GCSLAM_WARN("launch", "restarting " << c.name << " in " << c.backoff_s << " s (restart "
+                                          << c.restarts + 1 << " of at most " << o.max_restarts << ")");
+      c.backoff_s = std::min(kMaxBackoffS, 2 * c.backoff_s);
     }
-    if (failed) return {1, "a process failed"};
-    if (source_finished &&
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - source_done).count() >= linger_s)
+    for (auto& c : children)
+      if (c.restart_at && now >= *c.restart_at) {
+        c.restart_at.reset();
+        ++c.restarts;
+        if (c.role == Role::Logger) std::replace(c.argv.begin(), c.argv.end(), std::string("-f"), std::string("-a"));
+        spawn(c);
+        GCSLAM_WARN("launch", "restarted " << c.name << " (pid " << c.pid << ", restart " << c.restarts << ")");
+        writeManifest(children, run, url, dir);
+        if (status) status->publishStatus();
+      }
+    if (have_sources && !sources_finished &&
+        std::all_of(children.begin(), children.end(),
+                    [](const Child& c) { return c.role != Role::Source || c.finished; })) {
+      sources_finished = true;
+      sources_done = now;
+      GCSLAM_INFO("launch", "every source finished; stopping in " << o.linger_s << " s");
+    }
+    if (sources_finished && std::chrono::duration<double>(now - sources_done).count() >= o.linger_s)
       return {0, "source finished"};
   }
 }
@@ -248,6 +340,7 @@ void writeResources(const std::vector<Child>& children, std::chrono::steady_cloc
     r.mean_rss_mib = c.samples ? c.rss_sum / c.samples : 0;
     r.samples = c.samples;
     res[c.name] = eval::toJson(r);
+    res[c.name]["restarts"] = c.restarts;
   }
   writeFileAtomic(dir / "resources.json", res.dump(2) + "\n");
 }
@@ -259,37 +352,71 @@ int launch(const LaunchOptions& o) {
   const std::string url = o.lcm_url.empty() ? sc.runtime.lcm_url : o.lcm_url;
   const std::vector<std::string> modules = o.modules_given ? o.modules : sc.modules;
   for (const auto& m : modules) findModule(m);
+  std::vector<std::string> drivers =
+      o.drivers_given ? o.drivers : drivers::DriversParams::fromYaml(sc.config.section("drivers")).start;
+  for (const auto& d : drivers)
+    if (std::find(drivers::driverNames().begin(), drivers::driverNames().end(), d) == drivers::driverNames().end())
+      throw std::runtime_error("--drivers: '" + d + "' is not a driver (velodyne, gps, imu, sim)");
   if (!o.replay.empty() && !o.input.empty())
     throw std::runtime_error("--replay and --input are exclusive: give one source");
-  if (modules.empty() && o.replay.empty() && o.input.empty() && !o.record)
-    throw std::runtime_error("nothing to launch: no modules configured, and no --replay, "
+  if (modules.empty() && drivers.empty() && o.replay.empty() && o.input.empty() && !o.record)
+    throw std::runtime_error("nothing to launch: no modules or drivers configured, and no --replay, "
                              "--input or --record");
+  if (o.max_restarts < 0) throw std::runtime_error("--max-restarts must be >= 0");
 
   const std::string run = o.run_name.empty() ? localRunName() : o.run_name;
   const fs::path dir = o.logs_dir / run;
   fs::create_directories(dir);
   const fs::path cfg_used = dir / "config_used.yaml";
   writeFileAtomic(cfg_used, sc.config.toYaml());
-  std::vector<Child> children = planChildren(o, modules, url, dir, cfg_used);
+  std::vector<Child> children = planChildren(o, modules, drivers, url, dir, cfg_used);
+
+  // The launcher's own status on the bus; without a bus (no multicast route) it still runs.
+  std::unique_ptr<lcm::LCM> bus = std::make_unique<lcm::LCM>(url);
+  std::unique_ptr<LaunchStatus> status;
+  if (bus->good()) status = std::make_unique<LaunchStatus>(*bus, sc, children);
+  else GCSLAM_WARN("launch", "cannot open LCM " << url << ": no launch status on " << sc.channels.status);
 
   struct sigaction sa {};
   sa.sa_handler = onSignal;
   ::sigaction(SIGINT, &sa, nullptr);
   ::sigaction(SIGTERM, &sa, nullptr);
   g_stop = 0;
-  startAll(children, run, url, dir);
-  Outcome outcome = supervise(children, o.linger_s);
+  startAll(children);
+  writeManifest(children, run, url, dir);
+  Outcome outcome = supervise(children, o, run, url, dir, status.get());
   sampleChildren(children);
   const auto stop_time = std::chrono::steady_clock::now();
-  stopAll(children);
+  // In order: the sources stop first; the modules get `linger` seconds to work through what is
+  // queued (after a source's own end the linger has passed already); then the modules stop and
+  // save their outputs; the logger stops last, having recorded their final status.
+  for (auto& c : children) c.restart_at.reset();
+  stopRole(children, Role::Source);
+  if (outcome.reason == "interrupted" && anyRunning(children, Role::Module)) {
+    GCSLAM_INFO("launch", "sources stopped; modules drain for " << o.linger_s << " s");
+    const auto until = std::chrono::steady_clock::now() + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                                              std::chrono::duration<double>(o.linger_s));
+    while (std::chrono::steady_clock::now() < until && anyRunning(children, Role::Module)) {
+      reap(children);
+      std::this_thread::sleep_for(kSupervisePeriod);
+    }
+  }
+  stopRole(children, Role::Module);
+  if (status) status->publishStatus();
+  stopRole(children, Role::Logger);
   writeResources(children, stop_time, dir);
-  for (const auto& c : children)
+  writeManifest(children, run, url, dir);
+  int restarts = 0;
+  for (const auto& c : children) {
+    restarts += c.restarts;
     if (!cleanExit(c.status)) {
       GCSLAM_WARN("launch", c.name << " ended with " << describeStatus(c.status) << "; see "
                                    << c.log.string());
       outcome.rc = 1;
     }
-  GCSLAM_INFO("launch", "stopped (" << outcome.reason << "); logs in " << dir.string());
+  }
+  GCSLAM_INFO("launch", "stopped (" << outcome.reason << "), " << restarts << " restart"
+                                    << (restarts == 1 ? "" : "s") << "; logs in " << dir.string());
   return outcome.rc;
 }
 

@@ -1,6 +1,7 @@
 #pragma once
-// `gcslam launch`: every module as its own process on udpm://, with optional replay, player
-// input and recording; logs per process under <logs>/<run>/; clean stop on Ctrl-C.
+// `gcslam launch`: every module as its own process on udpm://, with drivers, a replay or a player
+// as sources and optional recording; logs per process under <logs>/<run>/; crashed processes
+// restarted with backoff and counted on GCSLAM_STATUS; an ordered stop on Ctrl-C or SIGTERM.
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -12,6 +13,9 @@ struct LaunchOptions {
   std::vector<std::string> overrides;
   std::vector<std::string> modules;
   bool modules_given = false;
+  std::vector<std::string> drivers;  ///< gcslam-driver-<name> sources (default: drivers.start)
+  bool drivers_given = false;
+  int max_restarts = 5;              ///< per process; one more crash fails the launch
   std::string replay;         ///< LCM log replayed with lcm-logplayer
   std::string input;          ///< rawlog or KITTI drive published with gcslam-player
   double speed = 1.0;         ///< replay / player speed factor (player: 0 = as fast as possible)
