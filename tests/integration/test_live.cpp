@@ -8,6 +8,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <cstring>
 #include <map>
 #include <thread>
 
@@ -100,6 +101,9 @@ fs::path recordSensors(const fs::path& dir, double seconds) {
 /// Runs `cmd` on a thread of its own (the launch), for the test to act on the run meanwhile.
 struct Background {
   explicit Background(std::string cmd) : thread([this, cmd] { result = runCmd(cmd); }) {}
+  ~Background() {
+    if (thread.joinable()) thread.join();
+  }
   CmdResult wait() {
     thread.join();
     return result;
@@ -172,12 +176,12 @@ TEST(Live, InterruptMidRunLeavesCompleteReadableOutputs) {
   if (!haveNetns()) GTEST_SKIP() << "cannot create a private network namespace";
   const fs::path dir = freshDir("live_sigint");
   const fs::path run = dir / "i";
-  Background launch(inNetns(gcslamExe() + " launch --config " + kConfig + " --input \"sim:demo?duration=60\"" +
+  Background launch(inNetns(gcslamExe() + " launch --config " + kConfig + " --input \"sim:demo?duration=50\"" +
                             " --record --run-name i --logs-dir " + dir.string() + " & pid=$!; echo $pid > " +
                             (dir / "launch.pid").string() + "; wait $pid; echo launch_rc=$?"));
   ASSERT_TRUE(waitUntilRecording(run, 12.0));
   const int pid = std::stoi(readFile(dir / "launch.pid"));
-  ASSERT_EQ(::kill(pid, SIGINT), 0);
+  ASSERT_EQ(::kill(pid, SIGINT), 0) << "pid " << pid << ": " << std::strerror(errno);
   const auto r = launch.wait();
   EXPECT_NE(r.output.find("launch_rc=0"), std::string::npos) << r.output;
   // Sources first, then a drain, then the modules, the logger last.
@@ -198,7 +202,7 @@ TEST(Live, InterruptMidRunLeavesCompleteReadableOutputs) {
   for (const char* module : {"odometry", "graph", "mapping"})
     EXPECT_FALSE(statuses(run / "run.lcmlog", module).empty()) << module;
   const auto counts = channelCounts(run / "run.lcmlog");
-  EXPECT_LT(counts.at("GCSLAM_LIDAR"), 600) << "stopped well before the end of the 60 s input";
+  EXPECT_LT(counts.at("GCSLAM_LIDAR"), 400) << "stopped well before the end of the 50 s input";
 }
 
 TEST(Live, LoggedSessionReplayedAtRealTimeMatchesGcslamRun) {
