@@ -221,7 +221,7 @@ TEST(Live, LoggedSessionReplayedAtRealTimeMatchesGcslamRun) {
   ASSERT_EQ(live.code, 0) << live.output;
   const fs::path traj = launchTrajectory(dir / "live/run.lcmlog", dir / "live_traj");
   const double d = ate(dir / "ref/trajectory.tum", traj, dir / "ate.json");
-  std::printf("multi-process replay vs gcslam run: ATE %.4f m\n", d);
+  std::printf("multi-process replay vs gcslam run: ATE %.3g m\n", d);
   EXPECT_LT(d, 0.05);
 }
 
@@ -243,6 +243,6 @@ TEST(Live, StackSplitOverTwoHostsReachesTheSameResult) {
   EXPECT_FALSE(fs::exists(dir / "b/odometry.log"));
   const fs::path traj = launchTrajectory(dir / "b/run.lcmlog", dir / "b_traj");
   const double d = ate(dir / "ref/trajectory.tum", traj, dir / "ate.json");
-  std::printf("two hosts vs gcslam run: ATE %.4f m\n", d);
+  std::printf("two hosts vs gcslam run: ATE %.3g m\n", d);
   EXPECT_LT(d, 0.05);
 }
