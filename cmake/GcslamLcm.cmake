@@ -38,3 +38,30 @@ function(gcslam_lcm_generate target package)
   target_include_directories(${target} SYSTEM INTERFACE ${out_dir})
   target_link_libraries(${target} INTERFACE lcm::lcm)
 endfunction()
+
+# gcslam_lcm_generate_jar(<target> <package> <file.lcm>...): the Java classes of the same types
+# (lcm-gen -j), compiled against Debian's lcm.jar into <build>/share/java/<target>.jar, for
+# lcm-spy (`gcslam spy`). Java 8 bytecode: lcm-spy's own jar is built for it.
+function(gcslam_lcm_generate_jar target package)
+  find_package(Java 1.8 REQUIRED COMPONENTS Development)
+  include(UseJava)
+  find_file(LCM_JAR lcm.jar PATHS /usr/share/java REQUIRED)
+  set(out_dir ${CMAKE_CURRENT_BINARY_DIR}/java)
+  set(sources)
+  foreach(lcm_file ${ARGN})
+    get_filename_component(abs ${lcm_file} ABSOLUTE)
+    get_filename_component(name ${lcm_file} NAME_WE)
+    string(REGEX REPLACE "^${package}_" "" struct_name ${name})
+    set(java ${out_dir}/${package}/${struct_name}.java)
+    add_custom_command(
+      OUTPUT ${java}
+      COMMAND ${LCM_GEN_EXECUTABLE} -j --jpath ${out_dir} ${abs}
+      DEPENDS ${abs}
+      COMMENT "lcm-gen -j ${name}.lcm"
+      VERBATIM)
+    list(APPEND sources ${java})
+  endforeach()
+  set(CMAKE_JAVA_COMPILE_FLAGS --release 8 -nowarn -Xlint:-options)
+  add_jar(${target} SOURCES ${sources} INCLUDE_JARS ${LCM_JAR} OUTPUT_NAME ${package}_lcmtypes
+          OUTPUT_DIR ${CMAKE_BINARY_DIR}/share/java)
+endfunction()

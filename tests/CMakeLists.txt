@@ -1,2 +1,3 @@
 add_subdirectory(integration)
+add_subdirectory(java)
 add_subdirectory(fuzz)

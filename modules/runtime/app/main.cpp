@@ -1,7 +1,12 @@
 // gcslam: the stack's command line. Subcommands: run, import, sim, launch, eval, report, map,
-// eval-map. Each
+// eval-map, spy. Each
 // one is set up by its own add*() function, which returns what runs it once parsed.
 #include <CLI/CLI.hpp>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstdlib>
+#include <cstring>
 
 #include <cmath>
 #include <cstdio>
@@ -399,6 +404,54 @@ Command addEvalMap(CLI::App& app) {
           }};
 }
 
+/// `gcslam spy`: lcm-spy with our message classes, so every GCSLAM channel decodes. lcm-spy
+/// finds LCM types through CLASSPATH (its ClassDiscoverer); Debian's script passes -Xincgc,
+/// which Java 17 refuses unless told to ignore unknown options (docs/DECISIONS.md 63).
+Command addSpy(CLI::App& app) {
+  struct Args {
+    std::string config, url;
+    bool list = false;
+  };
+  auto a = std::make_shared<Args>();
+  auto* cmd = app.add_subcommand("spy", "watch every GCSLAM channel, decoded, in lcm-spy");
+  cmd->add_option("--config", a->config, "YAML config (its runtime.lcm_url)")->check(CLI::ExistingFile);
+  cmd->add_option("--lcm-url", a->url, "LCM URL (default: runtime.lcm_url)");
+  cmd->add_flag("--list-types", a->list, "list the message classes lcm-spy will find, and exit");
+  return {cmd, [a] {
+            const fs::path jar = fs::weakly_canonical(selfDir() / ".." / "share" / "java" / "gcslam_lcmtypes.jar");
+            if (!fs::exists(jar))
+              throw std::runtime_error("the message classes " + jar.string() + " are missing: build the target gcslam_lcmtypes_jar");
+            for (const char* dep : {"/usr/share/java/lcm.jar", "/usr/share/java/jchart2d.jar"})
+              if (!fs::exists(dep))
+                throw std::runtime_error(std::string(dep) + " is missing: install liblcm-java and libjchart2d-java (scripts/setup)");
+            const char* old = std::getenv("CLASSPATH");
+            const std::string cp = jar.string() + (old && *old ? std::string(":") + old : std::string());
+            ::setenv("CLASSPATH", cp.c_str(), 1);
+            ::setenv("JDK_JAVA_OPTIONS", "-XX:+IgnoreUnrecognizedVMOptions", 1);
+            std::vector<std::string> argv;
+            if (a->list) {
+              argv = {"java", "-cp", "/usr/share/java/lcm.jar", "lcm.util.ClassDiscoverer"};
+            } else {
+              auto set = [](const char* name) {
+                const char* v = std::getenv(name);
+                return v && *v;
+              };
+              if (!set("DISPLAY") && !set("WAYLAND_DISPLAY"))
+                throw std::runtime_error("lcm-spy opens a window and no display is set (DISPLAY); on a headless "
+                                         "vehicle computer run `gcslam spy --lcm-url URL` on a laptop of the same network");
+              const std::string url = a->url.empty() ? loadStackConfig(a->config).runtime.lcm_url : a->url;
+              argv = {"lcm-spy", "--lcm-url=" + url};
+              std::fprintf(stderr, "gcslam spy: lcm-spy on %s with %s\n", url.c_str(), jar.string().c_str());
+            }
+            std::vector<char*> args;
+            for (auto& s : argv) args.push_back(s.data());
+            args.push_back(nullptr);
+            ::execvp(args[0], args.data());
+            std::fprintf(stderr, "gcslam spy: cannot start %s: %s\n", args[0], std::strerror(errno));
+            return 1;
+          }};
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -410,7 +463,7 @@ int main(int argc, char** argv) {
                                          addReport(app),        addImportKitti(*import),
                                          addImportRosbag(*import), addSim(app),
                                          addLaunch(app),        addMap(app),
-                                         addEvalMap(app)};
+                                         addEvalMap(app),       addSpy(app)};
   CLI11_PARSE(app, argc, argv);
   try {
     for (const auto& c : commands)
