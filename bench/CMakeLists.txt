@@ -45,3 +45,7 @@ gcslam_set_target_options(bench_validation)
 target_link_libraries(bench_validation PRIVATE gcslam::io gcslam::lcm)
 target_compile_definitions(bench_validation PRIVATE GCSLAM_DATA_DIR_DEFAULT="${GCSLAM_DATA_DIR_DEFAULT}")
 target_include_directories(bench_validation PRIVATE ${CMAKE_SOURCE_DIR}/tests/common)
+
+add_executable(bench_live bench_live.cpp)
+gcslam_set_target_options(bench_live)
+target_link_libraries(bench_live PRIVATE gcslam::lcmtypes nlohmann_json::nlohmann_json)

@@ -49,3 +49,17 @@ graph:
 # Maps (modules/mapping/README.md lists every key): keyframe store, map.pcd, map.bt, GCSLAM_OCTOMAP.
 mapping:
   sensor_origin_m: [0.81, -0.32, 0.80]   # [m] the HDL-64E in the body frame (KITTI's mounting)
+
+# Live sensors (modules/drivers/README.md lists every key). `gcslam launch --drivers sim` plays
+# this scenario in real time as the stand-in for the real drivers; on the vehicle, list the
+# drivers in `start` and give their sources.
+drivers:
+  start: []
+  sim: "sim:urban"
+  velodyne:
+    model: HDL64
+    T_body_lidar: [0.81, -0.32, 0.80, 0, 0, 0]   # [m, deg] the simulator's mount
+  gps:
+    source: ""        # e.g. serial:/dev/ttyUSB0?baud=4800
+  imu:
+    source: ""        # e.g. serial:/dev/ttyUSB1?baud=921600 (IMU lines) or mrpt

@@ -1,7 +1,7 @@
 # Fuzz harnesses of every parser (docs/BENCHMARKS.md, "Hardening"). With GCSLAM_FUZZ (clang,
 # libFuzzer, ASan and UBSan: scripts/fuzz) each runs as a fuzzer; in the normal build each is a
 # plain program that replays its seeds and the committed regression inputs (tests/fuzz/regressions).
-set(harnesses lcm_log lcm_decode rawlog kitti rosbag config trajectory)
+set(harnesses lcm_log lcm_decode rawlog kitti rosbag config trajectory driver_lines)
 set(libs_lcm_log gcslam::common)
 set(libs_lcm_decode gcslam::lcm)
 set(libs_rawlog gcslam::io)
@@ -9,6 +9,7 @@ set(libs_kitti gcslam::io)
 set(libs_rosbag gcslam::io gcslam_rosbag_deps)
 set(libs_config gcslam::lcm)
 set(libs_trajectory gcslam::eval)
+set(libs_driver_lines gcslam::drivers)
 
 set(GCSLAM_FUZZ_SECONDS 20 CACHE STRING "seconds of fuzzing per harness in the fuzz build's tests")
 
@@ -16,7 +17,7 @@ add_executable(gcslam-fuzz-seeds fuzz_seeds.cpp ${CMAKE_SOURCE_DIR}/common/tests
 gcslam_set_target_options(gcslam-fuzz-seeds)
 target_include_directories(gcslam-fuzz-seeds PRIVATE ${CMAKE_SOURCE_DIR}/common/tests)
 target_compile_definitions(gcslam-fuzz-seeds PRIVATE GCSLAM_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
-target_link_libraries(gcslam-fuzz-seeds PRIVATE gcslam::io gcslam::lcm gcslam_rosbag_deps)
+target_link_libraries(gcslam-fuzz-seeds PRIVATE gcslam::io gcslam::lcm gcslam::drivers gcslam_rosbag_deps)
 
 set(seeds ${CMAKE_BINARY_DIR}/fuzz/seeds)
 add_test(NAME FuzzSeeds COMMAND gcslam-fuzz-seeds ${seeds} ${GCSLAM_DATA_DIR_DEFAULT})

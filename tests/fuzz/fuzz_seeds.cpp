@@ -20,6 +20,8 @@
 #include "gcslam/common/fs.hpp"
 #include "gcslam/common/lcm_convert.hpp"
 #include "gcslam/common/trajectory.hpp"
+#include "gcslam/drivers/imu_csv.hpp"
+#include "gcslam/drivers/nmea.hpp"
 #include "gcslam/io/rawlog.hpp"
 
 namespace fs = std::filesystem;
@@ -180,6 +182,27 @@ void textSeeds(const fs::path& out) {
   // trajectory: TUM and KITTI.
   write(out / "trajectory" / "tum.txt", "# t x y z qx qy qz qw\n1.0 0 0 0 0 0 0 1\n1.1 0.5 0 0 0 0 0.0499792 0.9987503\n");
   write(out / "trajectory" / "kitti.txt", "1 0 0 0 0 1 0 0 0 0 1 0\n1 0 0 0.5 0 1 0 0 0 0 1 1.2\n");
+  // driver_lines: NMEA from the writer (with a heading), IMU lines with and without attitude.
+  GpsFix f;
+  f.utime = 1700000000250000;
+  f.latitude_deg = 36.7;
+  f.longitude_deg = -4.47;
+  f.altitude_m = 48.5;
+  f.fix_type = FixType::Fixed;
+  f.num_satellites = 14;
+  f.cov_enu = Eigen::Vector3d(4e-4, 4e-4, 1.6e-3).asDiagonal();
+  f.heading_enu_rad = 1.2;
+  std::string nmea;
+  for (const auto& line : drivers::nmeaSentences(f)) nmea += line;
+  write(out / "driver_lines" / "nmea.txt", nmea);
+  ImuSample m;
+  m.utime = 1700000000005000;
+  m.angular_velocity = Eigen::Vector3d(0.001, -0.002, 0.01);
+  m.specific_force = Eigen::Vector3d(0.1, 0.0, 9.81);
+  std::string imu = "# utime_us,gx,gy,gz,ax,ay,az\n" + drivers::imuLine(m);
+  m.q_world_body = Eigen::Quaterniond(0.9998, 0.01, 0.01, 0.0099).normalized();
+  imu += drivers::imuLine(m) + "0,0,0,0,0,0,9.8\n";
+  write(out / "driver_lines" / "imu.txt", imu);
 }
 
 void copyHead(const fs::path& from, const fs::path& to, size_t bytes, const std::string& prefix = "") {

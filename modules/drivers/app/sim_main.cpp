@@ -37,7 +37,10 @@ int main(int argc, char** argv) {
     static volatile bool stop = false;
     o.after_publish = [] { stop = drivers::DriverMain::stopRequested(); };
     const auto s = runtime::play(*dm.lcm, o, dm.stack, &stop);
-    GCSLAM_INFO("sim", "stopped: " << s.messages << " messages (" << s.scans << " scans) in " << s.wall_s << " s");
+    std::string per_channel;
+    for (const auto& [channel, n] : s.by_channel) per_channel += " " + channel + "=" + std::to_string(n);
+    GCSLAM_INFO("sim", "stopped: " << s.messages << " messages (" << s.scans << " scans) in " << s.wall_s
+                                   << " s; published" << per_channel);
     return 0;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "gcslam-driver-sim: %s\n", e.what());

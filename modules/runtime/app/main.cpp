@@ -336,6 +336,8 @@ Command addLaunch(CLI::App& app) {
   cmd->add_option("--set", l.overrides, "override a config value, key=value");
   cmd->add_option("--max-restarts", l.max_restarts, "restarts of a crashed process before the launch fails")
       ->capture_default_str();
+  cmd->add_option("--stop-timeout", l.stop_timeout_s, "seconds a module may take to save its outputs after SIGINT")
+      ->capture_default_str();
   auto* drivers = cmd->add_option("--drivers", a->drivers, "comma-separated drivers to start (velodyne, gps, imu, sim); overrides drivers.start");
   a->modules.addTo(cmd, "comma-separated modules, overrides the config's list");
   return {cmd, [a, drivers] {

@@ -27,7 +27,7 @@ namespace fs = std::filesystem;
 
 namespace {
 
-constexpr auto kStopGrace = std::chrono::seconds(5);            ///< from SIGINT to SIGKILL
+constexpr double kStopGraceS = 5;  ///< [s] from SIGINT to SIGKILL for sources and the logger
 constexpr auto kReceiversHeadStart = std::chrono::milliseconds(500);  ///< before the source starts
 constexpr auto kSupervisePeriod = std::chrono::milliseconds(50);
 constexpr auto kResourceSamplePeriod = std::chrono::milliseconds(500);
@@ -144,18 +144,31 @@ bool anyRunning(const std::vector<Child>& children, std::optional<Role> role = s
   return false;
 }
 
-/// SIGINT to every running process of `role`; SIGKILL to those still running after the grace.
-void stopRole(std::vector<Child>& children, Role role) {
+/// SIGINT to every running process of `role`; SIGKILL to those still running after `grace_s`.
+void stopRole(std::vector<Child>& children, Role role, double grace_s) {
   for (auto& c : children)
     if (c.running && c.role == role) ::kill(c.pid, SIGINT);
-  const auto deadline = std::chrono::steady_clock::now() + kStopGrace;
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto deadline = t0 + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                 std::chrono::duration<double>(grace_s));
+  auto next_note = t0 + std::chrono::seconds(5);
   while (anyRunning(children, role) && std::chrono::steady_clock::now() < deadline) {
     reap(children);
+    if (std::chrono::steady_clock::now() > next_note) {
+      // Modules write their outputs on SIGINT (the final maps can take a while): say who.
+      for (const auto& c : children)
+        if (c.running && c.role == role)
+          GCSLAM_INFO("launch", "waiting for " << c.name << " to save its outputs ("
+                                               << static_cast<int>(std::chrono::duration<double>(
+                                                      std::chrono::steady_clock::now() - t0).count())
+                                               << " of at most " << grace_s << " s)");
+      next_note += std::chrono::seconds(10);
+    }
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
   for (auto& c : children)
     if (c.running && c.role == role) {
-      GCSLAM_WARN("launch", c.name << " did not stop within " << kStopGrace.count() << " s after SIGINT: killed");
+      GCSLAM_WARN("launch", c.name << " did not stop within " << grace_s << " s after SIGINT: killed");
       ::kill(c.pid, SIGKILL);
     }
   while (anyRunning(children, role)) {
@@ -363,6 +376,8 @@ int launch(const LaunchOptions& o) {
     throw std::runtime_error("nothing to launch: no modules or drivers configured, and no --replay, "
                              "--input or --record");
   if (o.max_restarts < 0) throw std::runtime_error("--max-restarts must be >= 0");
+  if (!(o.stop_timeout_s > 0)) throw std::runtime_error("--stop-timeout must be > 0 seconds");
+  if (!(o.linger_s >= 0)) throw std::runtime_error("--linger must be >= 0 seconds");
 
   const std::string run = o.run_name.empty() ? localRunName() : o.run_name;
   const fs::path dir = o.logs_dir / run;
@@ -391,7 +406,7 @@ int launch(const LaunchOptions& o) {
   // queued (after a source's own end the linger has passed already); then the modules stop and
   // save their outputs; the logger stops last, having recorded their final status.
   for (auto& c : children) c.restart_at.reset();
-  stopRole(children, Role::Source);
+  stopRole(children, Role::Source, kStopGraceS);
   if (outcome.reason == "interrupted" && anyRunning(children, Role::Module)) {
     GCSLAM_INFO("launch", "sources stopped; modules drain for " << o.linger_s << " s");
     const auto until = std::chrono::steady_clock::now() + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
@@ -401,9 +416,9 @@ int launch(const LaunchOptions& o) {
       std::this_thread::sleep_for(kSupervisePeriod);
     }
   }
-  stopRole(children, Role::Module);
+  stopRole(children, Role::Module, o.stop_timeout_s);
   if (status) status->publishStatus();
-  stopRole(children, Role::Logger);
+  stopRole(children, Role::Logger, kStopGraceS);
   writeResources(children, stop_time, dir);
   writeManifest(children, run, url, dir);
   int restarts = 0;

@@ -72,6 +72,7 @@ PlayerSummary play(lcm::LCM& lcm, const PlayerOptions& o, const StackConfig& sta
     if (o.after_publish) o.after_publish();
     status.maybePublishStatus();
     ++s.messages;
+    ++s.by_channel[m->channel];
     s.bytes += static_cast<int64_t>(m->bytes.size());
     if (m->is_scan) ++s.scans;
     if (o.progress) progress.update(s.scans, input->progress());

@@ -14,6 +14,7 @@
 #include "gcslam/common/config.hpp"
 #include "gcslam/common/lcm_convert.hpp"
 #include "gcslam/imu_t.hpp"
+#include "gcslam/drivers/drivers_config.hpp"
 #include "gcslam/runtime/input.hpp"
 #include "gcslam/runtime/modules.hpp"
 #include "gcslam/runtime/player.hpp"
@@ -268,6 +269,7 @@ TEST(Config, EveryDeclaredRangeIsInTheReadmeKeyTables) {
   const auto stack = loadStackConfig({}, {});
   lcm::LCM lcm("memq://");
   for (const auto& m : runtime::availableModules()) m.create(lcm, stack, NodeOptions{});
+  drivers::DriversParams::fromYaml(stack.config.section("drivers"));
   const auto ranges = config::declaredRanges();
   ASSERT_GT(ranges.size(), 40u);
   const std::filesystem::path src = GCSLAM_SOURCE_DIR;

@@ -24,6 +24,9 @@ struct LaunchOptions {
   std::filesystem::path logs_dir = "logs";
   std::string run_name;       ///< empty: the local time, YYYYmmdd-HHMMSS
   double linger_s = 2.0;      ///< [s] kept running after the source ends, to drain
+  /// [s] a module's time to save its outputs after SIGINT before it is killed (the final maps
+  /// of a long run take tens of seconds); sources and the logger get 5 s.
+  double stop_timeout_s = 300;
   std::filesystem::path bin_dir;  ///< where gcslam-<module> and gcslam-player are
 };
 

@@ -26,6 +26,7 @@ struct PlayerOptions {
 
 struct PlayerSummary {
   int64_t messages = 0, scans = 0, bytes = 0, skipped = 0;
+  std::map<std::string, int64_t> by_channel;  ///< messages published per channel
   double wall_s = 0;  ///< [s]
   std::vector<InputDamage> damage;  ///< where the input was damaged (empty: intact)
   std::map<std::string, int64_t> rejected;  ///< records dropped by validation, by reason

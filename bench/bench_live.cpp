@@ -1,0 +1,133 @@
+// Figures of a live (multi-process) run from what gcslam launch left in its run folder
+// (bench/live_stack.sh makes one): end-to-end latency from a scan's arrival to its GCSLAM_POSE,
+// messages lost between the sensors and the stack, and CPU and memory per process.
+//
+// Latency: lcm-logger stamps every event with its own arrival time, so a scan's GCSLAM_LIDAR
+// and the GCSLAM_POSE with the same utime, both seen by the logger, give arrival-to-pose on
+// one clock (the logger's receive path is the same as the modules'). Lost messages: what
+// gcslam-driver-sim says it published per channel, against what the logger recorded and what
+// the odometry counted in (its last GCSLAM_STATUS).
+// Usage: bench_live RUN_DIR
+#include <lcm/lcm-cpp.hpp>
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <regex>
+#include <sstream>
+#include <vector>
+
+#include "gcslam/lidar_scan_t.hpp"
+#include "gcslam/pose_t.hpp"
+#include "gcslam/status2_t.hpp"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+double percentile(std::vector<double> v, double p) {
+  if (v.empty()) return NAN;
+  std::sort(v.begin(), v.end());
+  const size_t i = std::min(v.size() - 1, static_cast<size_t>(p / 100.0 * (v.size() - 1) + 0.5));
+  return v[i];
+}
+
+std::string readAll(const fs::path& p) {
+  std::ifstream in(p);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc != 2) {
+    std::fprintf(stderr, "usage: bench_live RUN_DIR (a gcslam launch run folder recorded with --record)\n");
+    return 1;
+  }
+  const fs::path run = argv[1];
+  lcm::LogFile log((run / "run.lcmlog").string(), "r");
+  if (!log.good()) {
+    std::fprintf(stderr, "bench_live: cannot read %s\n", (run / "run.lcmlog").c_str());
+    return 1;
+  }
+  std::map<std::string, int64_t> recorded;
+  std::map<int64_t, int64_t> scan_arrival;  // scan utime -> logger time
+  std::map<int64_t, double> sweep_us;       // scan utime -> its sweep duration
+  std::vector<double> latency_ms, after_sweep_ms;
+  std::map<std::string, gcslam::status2_t> last_status;
+  int64_t poses = 0;
+  while (const lcm::LogEvent* e = log.readNextEvent()) {
+    ++recorded[e->channel];
+    if (e->channel == "GCSLAM_LIDAR") {
+      gcslam::lidar_scan_t m;
+      if (m.decode(e->data, 0, e->datalen) >= 0) {
+        scan_arrival[m.utime] = e->timestamp;
+        sweep_us[m.utime] = m.sweep_duration * 1e6;
+      }
+    } else if (e->channel == "GCSLAM_POSE") {
+      gcslam::pose_t m;
+      if (m.decode(e->data, 0, e->datalen) < 0) continue;
+      ++poses;
+      const auto it = scan_arrival.find(m.utime);
+      if (it != scan_arrival.end()) {
+        latency_ms.push_back((e->timestamp - it->second) * 1e-3);
+        after_sweep_ms.push_back((e->timestamp - it->second - sweep_us[m.utime]) * 1e-3);
+      }
+    } else if (e->channel == "GCSLAM_STATUS") {
+      gcslam::status2_t m;
+      if (m.decode(e->data, 0, e->datalen) >= 0) last_status[m.module] = m;
+    }
+  }
+  std::printf("run %s\n\n", run.c_str());
+  std::printf("end-to-end latency, scan arrival -> its GCSLAM_POSE (%zu scans with a pose of %zu recorded):\n",
+              latency_ms.size(), scan_arrival.size());
+  std::printf("  median %.1f ms, p90 %.1f ms, p99 %.1f ms, max %.1f ms\n", percentile(latency_ms, 50),
+              percentile(latency_ms, 90), percentile(latency_ms, 99), percentile(latency_ms, 100));
+  // The simulated sensors publish a scan at its stamp, the start of its sweep; the odometry
+  // de-skews with the IMU up to the sweep's end, which arrives a sweep later. A real sensor
+  // sends the scan when its sweep ends: from then on the latency is this.
+  std::printf("  of which waiting for the sweep's end; from the sweep's end: median %.1f ms, p99 %.1f ms, max %.1f ms\n\n",
+              percentile(after_sweep_ms, 50), percentile(after_sweep_ms, 99), percentile(after_sweep_ms, 100));
+
+  // What the simulated sensors published (gcslam-driver-sim's last line).
+  std::map<std::string, int64_t> sent;
+  const std::string driver_log = readAll(run / "driver-sim.log");
+  const std::regex kv("(GCSLAM_[A-Z_]+)=([0-9]+)");
+  const size_t published = driver_log.rfind("published ");
+  if (published != std::string::npos) {
+    const std::string tail = driver_log.substr(published);
+    for (std::sregex_iterator it(tail.begin(), tail.end(), kv), end; it != end; ++it)
+      sent[(*it)[1]] = std::stoll((*it)[2]);
+  }
+  std::printf("messages per input channel: published by the sensors / recorded by lcm-logger / lost\n");
+  for (const auto& [ch, n] : sent)
+    std::printf("  %-16s %8lld %8lld %6lld\n", ch.c_str(), static_cast<long long>(n),
+                static_cast<long long>(recorded[ch]), static_cast<long long>(n - recorded[ch]));
+  if (sent.empty()) std::printf("  (no driver-sim.log with per-channel counts)\n");
+  if (last_status.count("odometry")) {
+    const auto& o = last_status["odometry"];
+    const int64_t expected = sent["GCSLAM_LIDAR"] + sent["GCSLAM_IMU"] + sent["GCSLAM_WHEEL"];
+    std::printf("  odometry counted in %lld of %lld LiDAR+IMU+wheel messages: %lld lost, %lld dropped as invalid\n",
+                static_cast<long long>(o.messages_in), static_cast<long long>(expected),
+                static_cast<long long>(expected - o.messages_in), static_cast<long long>(o.drops));
+  }
+  std::printf("\nper module (last GCSLAM_STATUS): in, out, dropped, errors, handler p50 / p99 ms\n");
+  for (const auto& [name, m] : last_status)
+    std::printf("  %-16s %8lld %8lld %6lld %6lld  %8.2f %8.2f\n", name.c_str(), static_cast<long long>(m.messages_in),
+                static_cast<long long>(m.messages_out), static_cast<long long>(m.drops),
+                static_cast<long long>(m.errors), m.latency_p50_ms, m.latency_p99_ms);
+  if (fs::exists(run / "resources.json")) {
+    const auto res = nlohmann::json::parse(readAll(run / "resources.json"));
+    std::printf("\nper process (launch's /proc samples): CPU %% of one core, peak RSS MiB, mean RSS MiB, restarts\n");
+    for (const auto& [name, r] : res.items())
+      std::printf("  %-16s %6.1f %8.1f %8.1f %3d\n", name.c_str(), r.value("cpu_percent", 0.0),
+                  r.value("peak_rss_mib", 0.0), r.value("mean_rss_mib", 0.0), r.value("restarts", 0));
+  }
+  return 0;
+}
