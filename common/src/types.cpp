@@ -27,4 +27,15 @@ const char* eventKind(const SensorEvent& e) {
   return std::visit(Kind{}, e);
 }
 
+double fixTypeSigmaM(FixType t) {
+  switch (t) {
+    case FixType::Fixed: return 0.02;
+    case FixType::Float: return 0.3;
+    case FixType::Dgps: return 1.0;
+    case FixType::Single: return 3.0;
+    case FixType::None: return 100.0;
+  }
+  return 100.0;
+}
+
 }  // namespace gcslam

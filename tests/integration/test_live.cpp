@@ -14,6 +14,7 @@
 
 #include "gcslam/common/fs.hpp"
 #include "gcslam/status2_t.hpp"
+#include "lcm_logs.hpp"
 #include "process.hpp"
 
 using namespace gcslam;
@@ -58,14 +59,6 @@ double value(const gcslam::status2_t& m, const std::string& name) {
   for (int i = 0; i < m.num_values; ++i)
     if (m.names[i] == name) return m.values[i];
   return NAN;
-}
-
-std::map<std::string, int> channelCounts(const fs::path& log) {
-  std::map<std::string, int> out;
-  lcm::LogFile f(log.string(), "r");
-  if (!f.good()) return out;
-  while (const lcm::LogEvent* e = f.readNextEvent()) ++out[e->channel];
-  return out;
 }
 
 /// ATE [m] of `est` against `ref` (both TUM), SE(3)-aligned, by gcslam eval.

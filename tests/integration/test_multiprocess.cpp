@@ -10,6 +10,7 @@
 
 #include "gcslam/common/fs.hpp"
 #include "gcslam/io/rawlog.hpp"
+#include "lcm_logs.hpp"
 #include "process.hpp"
 #include "synthetic_rawlog.hpp"
 
@@ -52,14 +53,6 @@ std::vector<std::string> survivors(const fs::path& run_dir) {
     if (fs::exists("/proc/" + std::to_string(pid))) alive.push_back(p["name"].get<std::string>());
   }
   return alive;
-}
-
-std::map<std::string, int> channelCounts(const fs::path& log) {
-  std::map<std::string, int> out;
-  lcm::LogFile f(log.string(), "r");
-  if (!f.good()) return out;
-  while (const lcm::LogEvent* e = f.readNextEvent()) ++out[e->channel];
-  return out;
 }
 
 }  // namespace

@@ -52,17 +52,6 @@ int64_t hostMidnightUtime() {
 
 }  // namespace
 
-double nmeaUereM(FixType t) {
-  switch (t) {
-    case FixType::Fixed: return 0.02;
-    case FixType::Float: return 0.3;
-    case FixType::Dgps: return 1.0;
-    case FixType::Single: return 3.0;
-    case FixType::None: return 100.0;
-  }
-  return 100.0;
-}
-
 NmeaDecoder::NmeaDecoder(std::string frame_id, double heading_sigma_deg)
     : frame_id_(std::move(frame_id)), heading_sigma_rad_(heading_sigma_deg * M_PI / 180.0) {}
 
@@ -168,7 +157,7 @@ std::vector<std::string> nmeaSentences(const GpsFix& f) {
     case FixType::None: quality = 0; break;
   }
   const double sigma_h = std::sqrt(std::max(0.0, 0.5 * (f.cov_enu(0, 0) + f.cov_enu(1, 1))));
-  const double hdop = sigma_h > 0 ? sigma_h / nmeaUereM(f.fix_type) : 1.0;
+  const double hdop = sigma_h > 0 ? sigma_h / fixTypeSigmaM(f.fix_type) : 1.0;
   auto sentence = [](const std::string& body) { return "$" + body + "*" + nmeaChecksum(body) + "\r\n"; };
   std::vector<std::string> out;
   char body[192];

@@ -17,8 +17,8 @@
 #include "gcslam/drivers/velodyne_packets.hpp"
 #include "gcslam/gps_fix_t.hpp"
 #include "gcslam/imu_t.hpp"
-#include "gcslam/simulator/simulator.hpp"
 #include "process.hpp"
+#include "sim_events.hpp"
 
 using namespace gcslam;
 using namespace gcslam::drivers;
@@ -28,18 +28,6 @@ namespace fs = std::filesystem;
 namespace {
 
 const std::string kConfig = std::string(GCSLAM_SOURCE_DIR) + "/configs/sim_demo.yaml";
-
-template <class T>
-std::vector<T> simulated(double seconds, uint32_t seed) {
-  auto p = sim::ScenarioParams::preset("demo");
-  p.seed = seed;
-  p.duration_s = seconds;
-  sim::Simulator s(p);
-  std::vector<T> out;
-  while (auto e = s.next())
-    if (auto* v = std::get_if<T>(&*e)) out.push_back(*v);
-  return out;
-}
 
 template <class Msg>
 std::vector<Msg> readLog(const fs::path& log, const std::string& channel) {
@@ -77,7 +65,7 @@ TEST(Nmea, SimulatedFixesRoundTrip) {
     EXPECT_EQ(b.fix_type, a.fix_type);
     // HDOP carries the horizontal sigma (3 decimals of HDOP).
     const double sa = std::sqrt(a.cov_enu(0, 0)), sb = std::sqrt(b.cov_enu(0, 0));
-    EXPECT_NEAR(sb, sa, 0.0006 * nmeaUereM(a.fix_type) + 1e-9) << i;
+    EXPECT_NEAR(sb, sa, 0.0006 * fixTypeSigmaM(a.fix_type) + 1e-9) << i;
     ASSERT_EQ(b.heading_enu_rad.has_value(), a.heading_enu_rad.has_value()) << i;
     if (a.heading_enu_rad) {  // HDT: 3 decimals of a degree, wrapped differently
       EXPECT_NEAR(std::remainder(*b.heading_enu_rad - *a.heading_enu_rad, 2 * M_PI), 0, 1e-4) << i;

@@ -12,8 +12,8 @@
 #include "gcslam/drivers/velodyne.hpp"
 #include "gcslam/lidar_scan_t.hpp"
 #include "gcslam/drivers/velodyne_packets.hpp"
-#include "gcslam/simulator/simulator.hpp"
 #include "process.hpp"
+#include "sim_events.hpp"
 
 using namespace gcslam;
 using namespace gcslam::drivers;
@@ -26,16 +26,8 @@ struct SimReturn {
   Eigen::Vector3f p;
 };
 
-/// `seconds` of the demo scenario's sweeps, and the pcap that holds them.
 std::vector<LidarScan> simulatedSweeps(double seconds, uint32_t seed) {
-  auto p = sim::ScenarioParams::preset("demo");
-  p.seed = seed;
-  p.duration_s = seconds;
-  sim::Simulator s(p);
-  std::vector<LidarScan> out;
-  while (auto e = s.next())
-    if (auto* l = std::get_if<LidarScan>(&*e)) out.push_back(*l);
-  return out;
+  return testdata::simulated<LidarScan>(seconds, seed);
 }
 
 void writePcap(const std::vector<LidarScan>& sweeps, const fs::path& path, bool with_gps) {

@@ -50,19 +50,6 @@ namespace {
 constexpr double kRawlogHeadingSigmaRad = 0.2 * M_PI / 180.0;
 
 
-// Default 1-sigma horizontal position by fix type [m], for fixes that carry no covariance
-// (NMEA GGA): see ALGORITHMS.md "GPS factor".
-double defaultSigma(FixType t) {
-  switch (t) {
-    case FixType::Fixed: return 0.02;
-    case FixType::Float: return 0.3;
-    case FixType::Dgps: return 1.0;
-    case FixType::Single: return 3.0;
-    case FixType::None: return 100.0;
-  }
-  return 100.0;
-}
-
 nv::nv_oem6_position_type::nv_position_type_t toNovatel(FixType t) {
   using namespace nv::nv_oem6_position_type;
   switch (t) {
@@ -312,7 +299,7 @@ std::optional<SensorEvent> fromGps(CObservationGPS& o) {
     f.num_satellites = static_cast<int>(gga->fields.satellitesUsed);
     // The receiver's HDOP scales the fix type's error (sigma = HDOP x UERE); 0 means absent.
     const double hdop = gga->fields.HDOP > 0 && std::isfinite(gga->fields.HDOP) ? gga->fields.HDOP : 1.0;
-    const double sh = defaultSigma(f.fix_type) * hdop, sv = 2.0 * sh;
+    const double sh = fixTypeSigmaM(f.fix_type) * hdop, sv = 2.0 * sh;
     f.cov_enu = Eigen::Vector3d(sh * sh, sh * sh, sv * sv).asDiagonal();
   } else {
     return std::nullopt;  // no position message

@@ -46,6 +46,9 @@ struct WheelOdom {
 
 enum class FixType : int8_t { None = 0, Single = 1, Dgps = 2, Float = 3, Fixed = 4 };
 const char* toString(FixType t);
+/// The 1-sigma horizontal error [m] of a fix type when a receiver gives no covariance (an NMEA
+/// GGA: sigma = HDOP x this), see ALGORITHMS.md "GPS factor".
+double fixTypeSigmaM(FixType t);
 
 struct GpsFix {
   int64_t utime = 0;  ///< [us]

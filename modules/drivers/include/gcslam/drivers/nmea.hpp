@@ -43,7 +43,4 @@ class NmeaDecoder {
 /// CR LF. HDOP is the fix's horizontal sigma over the fix type's error (sigma = HDOP x UERE).
 std::vector<std::string> nmeaSentences(const GpsFix& f);
 
-/// The horizontal error [m] of one unit of HDOP for a fix type (the same table as modules/io).
-double nmeaUereM(FixType t);
-
 }  // namespace gcslam::drivers
