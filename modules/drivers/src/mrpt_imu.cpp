@@ -6,6 +6,7 @@
 #include <mrpt/obs/CObservationIMU.h>
 
 #include <filesystem>
+#include <set>
 #include <stdexcept>
 
 #include "gcslam/common/log.hpp"
@@ -15,12 +16,23 @@ namespace gcslam::drivers {
 
 MrptImuSource::MrptImuSource(const std::string& sensor_class, const std::string& ini_file,
                              const std::string& ini_section) {
+  // Of MRPT's IMU classes, Debian's MRPT 2.5.8 has one that works without a vendor SDK: the
+  // Xsens MTi family (MRPT bundles Xsens' public device library). CIMUIntersense is compiled
+  // out (BUILD_INTERSENSE=OFF: its constructor throws) and CGyroKVHDSP3000 is a single-axis
+  // gyro (and crashes without a port); neither gives a 6-axis sample (docs/DECISIONS.md 67).
+  static const std::set<std::string> kSupported = {"CIMUXSens_MT4"};
+  if (!kSupported.count(sensor_class))
+    throw std::runtime_error("MRPT IMU class '" + sensor_class +
+                             "' is not supported: this MRPT build drives 6-axis IMUs with CIMUXSens_MT4 "
+                             "(Xsens MTi) only; bridge any other IMU with the IMU line protocol");
   mrpt::hwdrivers::registerAllClasses_mrpt_hwdrivers();
   if (!std::filesystem::exists(ini_file)) throw std::runtime_error("MRPT sensor config " + ini_file + " does not exist");
-  sensor_.reset(mrpt::hwdrivers::CGenericSensor::createSensor(sensor_class));
-  if (!sensor_)
-    throw std::runtime_error("MRPT has no sensor class '" + sensor_class +
-                             "' (this build's IMUs: CIMUXSens_MT4, CIMUIntersense, CGyroKVHDSP3000)");
+  try {
+    sensor_.reset(mrpt::hwdrivers::CGenericSensor::createSensor(sensor_class));
+  } catch (const std::exception& e) {
+    throw std::runtime_error(sensor_class + ": " + log::conciseMrptError(e.what()));
+  }
+  if (!sensor_) throw std::runtime_error("MRPT has no sensor class '" + sensor_class + "'");
   try {
     mrpt::config::CConfigFile cfg(ini_file);
     if (!cfg.sectionExists(ini_section))

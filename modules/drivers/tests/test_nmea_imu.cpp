@@ -178,3 +178,26 @@ TEST(ImuCsv, SerialLinesThroughAPseudoTerminalReachLcm) {
     EXPECT_EQ(g.specific_force, samples[i].specific_force);
   }
 }
+
+TEST(ImuCsv, MrptImuClassesAreCheckedBeforeMrptRunsThem) {
+  // Without a device the Xsens driver fails at start with MRPT's reason; the classes Debian's
+  // MRPT cannot drive as 6-axis IMUs are refused by name (one of them crashes inside MRPT).
+  const fs::path dir = freshDir("driver_imu_mrpt");
+  {
+    std::ofstream ini(dir / "imu.ini");
+    ini << "[IMU]\n";
+  }
+  auto run = [&](const std::string& cls) {
+    return runCmd(bin("gcslam-driver-imu") + " --config " + kConfig + " --source mrpt --set drivers.imu.mrpt_class=" + cls +
+                  " --set drivers.imu.mrpt_ini=" + (dir / "imu.ini").string() +
+                  " --set drivers.imu.mrpt_section=IMU --lcm-url 'file://" + (dir / "x.lcmlog").string() + "?mode=w'");
+  };
+  const auto xsens = run("CIMUXSens_MT4");
+  EXPECT_EQ(xsens.code, 1) << xsens.output;
+  EXPECT_NE(xsens.output.find("XSens device"), std::string::npos) << xsens.output;
+  for (const char* refused : {"CGyroKVHDSP3000", "CIMUIntersense", "CNoSuchClass"}) {
+    const auto r = run(refused);
+    EXPECT_EQ(r.code, 1) << r.output;
+    EXPECT_NE(r.output.find("is not supported"), std::string::npos) << r.output;
+  }
+}

@@ -2,6 +2,7 @@
 // raw packets, RTK GPS, and records we do not use. The figures asserted are those of the files.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <map>
 
 #include "data_dir.hpp"
@@ -61,10 +62,14 @@ TEST(MrptSamples, RtkPathGivesGpsFixes) {
     EXPECT_NEAR(g->latitude_deg, 36.716, 0.01);
     EXPECT_NEAR(g->longitude_deg, -4.474, 0.01);
     EXPECT_NEAR(g->altitude_m, 48.5, 5.0);
-    // The covariance comes from the fix type (RTK fixed: 2 cm horizontal, 4 cm vertical).
+    // The covariance comes from the fix type scaled by the GGA's HDOP (RTK fixed: 2 cm x HDOP
+    // horizontal, twice that vertical); the receivers report HDOP 0.8 to 1.4 here.
     if (g->fix_type == FixType::Fixed) {
-      EXPECT_DOUBLE_EQ(g->cov_enu(0, 0), 0.0004);
-      EXPECT_DOUBLE_EQ(g->cov_enu(2, 2), 0.0016);
+      const double sh = std::sqrt(g->cov_enu(0, 0));
+      EXPECT_GT(sh, 0.02 * 0.5);
+      EXPECT_LT(sh, 0.02 * 3.0);
+      EXPECT_NEAR(g->cov_enu(2, 2), 4 * g->cov_enu(0, 0), 1e-12);
+      EXPECT_DOUBLE_EQ(g->cov_enu(1, 1), g->cov_enu(0, 0));
     }
     EXPECT_GT(g->cov_enu(0, 0), 0) << "a covariance is always set";
   }

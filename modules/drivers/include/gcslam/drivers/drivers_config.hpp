@@ -20,7 +20,7 @@ struct ImuParams {
   /// LineSource spec of the CSV line protocol, or "mrpt" for an MRPT hardware driver.
   std::string source;
   std::string frame_id = "body";
-  std::string mrpt_class;    ///< source mrpt: CIMUXSens_MT4, CIMUIntersense, CGyroKVHDSP3000
+  std::string mrpt_class;    ///< source mrpt: CIMUXSens_MT4 (the one this MRPT build drives)
   std::string mrpt_ini;      ///< source mrpt: the INI file of that driver
   std::string mrpt_section;  ///< source mrpt: its section
   static ImuParams fromYaml(const config::Section& s);

@@ -1,8 +1,8 @@
 #pragma once
-// Any IMU that MRPT's hardware drivers read, by class name (CIMUXSens_MT4, CIMUIntersense,
-// CGyroKVHDSP3000, ... as this MRPT build supports them), configured by an MRPT INI section,
-// polled with CGenericSensor::doProcess(). Observations other than 6-axis IMU samples are
-// counted and skipped. No LCM.
+// The IMUs MRPT's hardware drivers read without a vendor SDK in Debian's build: the Xsens MTi
+// family (CIMUXSens_MT4), configured by an MRPT INI section, polled with
+// CGenericSensor::doProcess(). Observations other than 6-axis IMU samples are counted and
+// skipped. No LCM.
 #include <deque>
 #include <memory>
 #include <optional>
