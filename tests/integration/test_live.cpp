@@ -160,8 +160,8 @@ TEST(Live, ProcessThatKeepsCrashingFailsTheLaunch) {
   const auto r = runCmd(inNetns(gcslamExe() + " launch --config " + kConfig + " --modules gravity --set gravity.min_window_s=-1" +
                                 " --input \"sim:demo?duration=30\" --max-restarts 2 --run-name c --logs-dir " + dir.string()));
   EXPECT_EQ(r.code, 1) << r.output;
-  EXPECT_NE(r.output.find("restarting gravity in 0.5 s (restart 1 of at most 2)"), std::string::npos) << r.output;
-  EXPECT_NE(r.output.find("restarting gravity in 1 s (restart 2 of at most 2)"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("restarting gravity in 0.5 s (restart 1 of at most 2 in a row)"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("restarting gravity in 1 s (restart 2 of at most 2 in a row)"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("stopped (gravity failed 3 times)"), std::string::npos) << r.output;
 }
 

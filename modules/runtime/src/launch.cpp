@@ -55,7 +55,8 @@ struct Child {
   bool running = false;
   bool finished = false;  ///< a source that ended cleanly
   int status = 0;
-  int restarts = 0;
+  int restarts = 0;         ///< over the whole launch
+  int quick_crashes = 0;    ///< in a row, each within kStableAfterS of its start
   double backoff_s = kFirstBackoffS;
   std::optional<std::chrono::steady_clock::time_point> restart_at;
   // Resources from /proc while it ran (the last sample before it exited).
@@ -279,8 +280,8 @@ struct Outcome {
 
 /// Watches the processes until a signal, a process that failed for good, or `linger_s` after
 /// every source ended cleanly. A crashed restartable process is started again after its
-/// backoff (0.5 s, doubled per crash up to 8 s, reset after 30 s of running), at most
-/// `max_restarts` times.
+/// backoff (0.5 s, doubled per crash up to 8 s), at most `max_restarts` times in a row; a
+/// process that ran 30 s before it crashed starts the count and the backoff afresh.
 Outcome supervise(std::vector<Child>& children, const LaunchOptions& o, const std::string& run,
                   const std::string& url, const fs::path& dir, LaunchStatus* status) {
   std::chrono::steady_clock::time_point sources_done{};
@@ -308,13 +309,19 @@ Outcome supervise(std::vector<Child>& children, const LaunchOptions& o, const st
       GCSLAM_ERROR("launch", c.name << " stopped unexpectedly (" << describeStatus(c.status)
                                     << "); see " << c.log.string());
       if (!c.restartable) return {1, c.name + " failed"};
-      if (c.restarts >= o.max_restarts)
-        return {1, c.name + " failed " + std::to_string(c.restarts + 1) + " times"};
-      if (std::chrono::duration<double>(now - c.started).count() > kStableAfterS) c.backoff_s = kFirstBackoffS;
+      // A process that ran a while before it crashed starts a new count: a rare crash on a long
+      // drive is restarted every time, a crash loop fails the launch.
+      if (std::chrono::duration<double>(now - c.started).count() > kStableAfterS) {
+        c.backoff_s = kFirstBackoffS;
+        c.quick_crashes = 0;
+      }
+      if (c.quick_crashes >= o.max_restarts)
+        return {1, c.name + " failed " + std::to_string(c.quick_crashes + 1) + " times"};
+      ++c.quick_crashes;
       c.restart_at = now + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
                                std::chrono::duration<double>(c.backoff_s));
       GCSLAM_WARN("launch", "restarting " << c.name << " in " << c.backoff_s << " s (restart "
-                                          << c.restarts + 1 << " of at most " << o.max_restarts << ")");
+                                          << c.quick_crashes << " of at most " << o.max_restarts << " in a row)");
       c.backoff_s = std::min(kMaxBackoffS, 2 * c.backoff_s);
     }
     for (auto& c : children)

@@ -15,7 +15,9 @@ struct LaunchOptions {
   bool modules_given = false;
   std::vector<std::string> drivers;  ///< gcslam-driver-<name> sources (default: drivers.start)
   bool drivers_given = false;
-  int max_restarts = 5;              ///< per process; one more crash fails the launch
+  /// Restarts of a process in a row (each crash within 30 s of its start); one more fails the
+  /// launch. A process that ran longer before it crashed starts the count afresh.
+  int max_restarts = 5;
   std::string replay;         ///< LCM log replayed with lcm-logplayer
   std::string input;          ///< rawlog or KITTI drive published with gcslam-player
   double speed = 1.0;         ///< replay / player speed factor (player: 0 = as fast as possible)
