@@ -54,37 +54,6 @@ Eigen::Isometry3d fromXyzRpyDeg(const std::vector<double>& v) {
   return toEigen(mrpt::poses::CPose3D(v[0], v[1], v[2], v[5] * d, v[4] * d, v[3] * d));
 }
 
-/// MRPT stamps every return of a packet with the packet's time (1.3 ms apart on a VLP-16: 2.7 cm
-/// of motion at 20 m/s). The head turns at a steady rate, so a return's own time follows from
-/// its azimuth: t = t_first + (azimuth - azimuth_first) / rate, the rate measured over the sweep
-/// with the sensor's own microsecond clock. A time more than a packet from MRPT's is kept.
-void refinePointTimes(mrpt::obs::CObservationVelodyneScan& o) {
-  mrpt::obs::CObservationVelodyneScan::TGeneratePointCloudParameters gp;
-  gp.generatePerPointTimestamp = true;
-  gp.generatePerPointAzimuth = true;
-  gp.minDistance = 0.0f;
-  o.generatePointCloud(gp);
-  auto& pc = o.point_cloud;
-  const auto& pk = o.scan_packets;
-  if (pk.size() < 2 || pc.azimuth.size() != pc.size() || pc.timestamp.size() != pc.size()) return;
-  constexpr int64_t hour_us = 3'600'000'000LL;
-  const int64_t span_us = ((int64_t(pk.back().gps_timestamp()) - int64_t(pk.front().gps_timestamp())) % hour_us + hour_us) % hour_us;
-  const int span_az = ((int(pk.back().blocks[0].rotation()) - int(pk.front().blocks[0].rotation())) % 36000 + 36000) % 36000;
-  if (span_us <= 0 || span_az <= 0) return;
-  const double us_per_az = double(span_us) / span_az;  // per 0.01 deg
-  const double packet_us = double(span_us) / double(pk.size() - 1);
-  const double az0 = pk.front().blocks[0].rotation();
-  const int64_t t0_ticks = o.timestamp.time_since_epoch().count();
-  for (size_t i = 0; i < pc.size(); ++i) {
-    double d = std::fmod(pc.azimuth[i] * 100.0 - az0, 36000.0);
-    if (d < 0) d += 36000.0;
-    const int64_t ticks = t0_ticks + std::llround(d * us_per_az * 10.0);  // 100 ns ticks
-    const int64_t mrpt_ticks = pc.timestamp[i].time_since_epoch().count();
-    if (std::abs(double(ticks - mrpt_ticks)) <= 10.0 * 1.5 * packet_us)
-      pc.timestamp[i] = mrpt::Clock::time_point(mrpt::Clock::duration(ticks));
-  }
-}
-
 }  // namespace
 
 VelodyneSource::VelodyneSource(const VelodyneParams& p) : impl_(std::make_unique<Impl>()) {
@@ -137,8 +106,7 @@ std::optional<LidarScan> VelodyneSource::next() {
         impl_->last_rmc_utime = toUtime(rmc->fields.UTCTime.getAsTimestamp(rmc->getDateAsTimestamp()));
   }
   if (!obs) return std::nullopt;
-  refinePointTimes(*obs);
-  LidarScan s = io::scanFromVelodyne(*obs);
+  LidarScan s = io::scanFromVelodyne(*obs);  // decodes the packets (modules/io)
   if (obs->has_satellite_timestamp && impl_->last_rmc_utime > 0) {
     // MRPT takes the hour from the last $GPRMC and the minutes from the packet: across the top
     // of the hour the two disagree by an hour.

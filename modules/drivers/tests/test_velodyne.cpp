@@ -121,11 +121,10 @@ TEST(Velodyne, PcapOfSimulatedSweepsReadsBackThroughMrpt) {
   }
   std::printf("decoded %zu of %zu simulated returns, %zu matched; worst time %.1f us, worst offset %.4f m/m\n",
               decoded, sim_points, matched, worst_dt_us, worst_dp);
-  // The sweeps read back cover all but the first half and the last half sweep (11 of 12), and
-  // MRPT 2.5.8 decodes only the first of the two firings in each VLP-16 block (measured here:
-  // 48 % of the returns on every ring; docs/DECISIONS.md 61).
-  EXPECT_GT(decoded, sim_points * 40 / 100);
-  EXPECT_LT(decoded, sim_points * 55 / 100);
+  // The sweeps read back cover all but the first half sweep and the last one, which MRPT holds
+  // at the end of the file. Both firings of every VLP-16 block are decoded (MRPT 2.5.8 alone
+  // decodes the first: 48 %; docs/DECISIONS.md 61).
+  EXPECT_GT(decoded, sim_points * 90 / 100);
   EXPECT_EQ(matched, decoded) << "every decoded return is a simulated one, at its time and ring";
   EXPECT_LT(worst_dt_us, 100);
 }

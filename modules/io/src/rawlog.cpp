@@ -189,12 +189,91 @@ CObservation::Ptr toObservation(const WheelOdom& w, mrpt::poses::CPose2D& dead_r
   return o;
 }
 
+/// MRPT stamps every return of a packet with the packet's time (1.3 ms apart on a VLP-16: 2.7 cm
+/// of motion at 20 m/s). The head turns at a steady rate, so a return's own time follows from
+/// its azimuth: t = t_first + (azimuth - azimuth_first) / rate, the rate measured over the sweep
+/// with the sensor's own microsecond clock. A time more than a packet from MRPT's is kept.
+/// `timing` holds the packets as the sensor sent them (`o` itself, or the sweep whose second
+/// firings `o` carries).
+void refinePointTimes(mrpt::obs::CObservationVelodyneScan& o, const mrpt::obs::CObservationVelodyneScan& timing) {
+  mrpt::obs::CObservationVelodyneScan::TGeneratePointCloudParameters gp;
+  gp.generatePerPointTimestamp = true;
+  gp.generatePerPointAzimuth = true;
+  gp.minDistance = 0.0f;
+  o.generatePointCloud(gp);
+  auto& pc = o.point_cloud;
+  const auto& pk = timing.scan_packets;
+  if (pk.size() < 2 || pc.azimuth.size() != pc.size() || pc.timestamp.size() != pc.size()) return;
+  constexpr int64_t hour_us = 3'600'000'000LL;
+  const int64_t span_us = ((int64_t(pk.back().gps_timestamp()) - int64_t(pk.front().gps_timestamp())) % hour_us + hour_us) % hour_us;
+  const int span_az = ((int(pk.back().blocks[0].rotation()) - int(pk.front().blocks[0].rotation())) % 36000 + 36000) % 36000;
+  if (span_us <= 0 || span_az <= 0) return;
+  const double us_per_az = double(span_us) / span_az;  // per 0.01 deg
+  const double packet_us = double(span_us) / double(pk.size() - 1);
+  const double az0 = pk.front().blocks[0].rotation();
+  const int64_t t0_ticks = timing.timestamp.time_since_epoch().count();
+  for (size_t i = 0; i < pc.size(); ++i) {
+    double d = std::fmod(pc.azimuth[i] * 100.0 - az0, 36000.0);
+    if (d < 0) d += 36000.0;
+    const int64_t ticks = t0_ticks + std::llround(d * us_per_az * 10.0);  // 100 ns ticks
+    const int64_t mrpt_ticks = pc.timestamp[i].time_since_epoch().count();
+    if (std::abs(double(ticks - mrpt_ticks)) <= 10.0 * 1.5 * packet_us)
+      pc.timestamp[i] = mrpt::Clock::time_point(mrpt::Clock::duration(ticks));
+  }
+}
+
+/// MRPT 2.5.8 decodes only the first of the two firing sequences of each VLP-16 block
+/// (docs/DECISIONS.md 61, measured with the VLP-16 encoder of modules/drivers). The second one is decoded by MRPT too: a copy of the sweep's packets
+/// whose blocks carry their second firing in the first firing's place, at the azimuth the
+/// second firing was measured at (halfway to the next block's), goes through the same
+/// generatePointCloud and its returns are appended.
+void addSecondFirings(mrpt::obs::CObservationVelodyneScan& o) {
+  using Scan = mrpt::obs::CObservationVelodyneScan;
+  constexpr size_t kBlockBytes = 100, kFiringBytes = 16 * 3;
+  static_assert(sizeof(Scan::TVelodyneRawPacket) == 1206, "Velodyne data packet layout");
+  Scan second;
+  second.timestamp = o.timestamp;
+  second.calibration = o.calibration;
+  second.maxRange = o.maxRange;
+  second.sensorPose = o.sensorPose;
+  second.scan_packets.reserve(o.scan_packets.size());
+  for (size_t k = 0; k < o.scan_packets.size(); ++k) {
+    uint8_t b[1206];
+    std::memcpy(b, &o.scan_packets[k], sizeof b);
+    uint16_t az[12];
+    for (int i = 0; i < 12; ++i) az[i] = static_cast<uint16_t>(b[i * kBlockBytes + 2] | (b[i * kBlockBytes + 3] << 8));
+    for (int i = 0; i < 12; ++i) {
+      // The step to the next block (the last block: the step before it), as MRPT interpolates.
+      const int step = i < 11 ? (az[i + 1] - az[i] + 36000) % 36000 : (az[11] - az[10] + 36000) % 36000;
+      const uint16_t mid = static_cast<uint16_t>((az[i] + step / 2) % 36000);
+      uint8_t* blk = b + i * kBlockBytes;
+      blk[2] = static_cast<uint8_t>(mid & 0xff);
+      blk[3] = static_cast<uint8_t>(mid >> 8);
+      std::memmove(blk + 4, blk + 4 + kFiringBytes, kFiringBytes);
+      std::memset(blk + 4 + kFiringBytes, 0, kFiringBytes);
+    }
+    Scan::TVelodyneRawPacket pkt;
+    std::memcpy(&pkt, b, sizeof b);
+    second.scan_packets.push_back(pkt);
+  }
+  refinePointTimes(second, o);
+  auto& a = o.point_cloud;
+  const auto& c = second.point_cloud;
+  a.x.insert(a.x.end(), c.x.begin(), c.x.end());
+  a.y.insert(a.y.end(), c.y.begin(), c.y.end());
+  a.z.insert(a.z.end(), c.z.begin(), c.z.end());
+  a.intensity.insert(a.intensity.end(), c.intensity.begin(), c.intensity.end());
+  a.timestamp.insert(a.timestamp.end(), c.timestamp.begin(), c.timestamp.end());
+  a.azimuth.insert(a.azimuth.end(), c.azimuth.begin(), c.azimuth.end());
+  a.laser_id.insert(a.laser_id.end(), c.laser_id.begin(), c.laser_id.end());
+}
+
 std::optional<SensorEvent> fromVelodyne(CObservationVelodyneScan& o) {
   if (o.point_cloud.size() == 0 && !o.scan_packets.empty()) {
-    CObservationVelodyneScan::TGeneratePointCloudParameters p;
-    p.generatePerPointTimestamp = true;
-    p.minDistance = 0.0f;
-    o.generatePointCloud(p);
+    // Raw packets (a driver, or a rawlog MRPT recorded): MRPT decodes them, the returns get
+    // their own times, and a VLP-16's second firings are decoded too.
+    refinePointTimes(o, o);
+    if (o.calibration.laser_corrections.size() == 16) addSecondFirings(o);
   }
   LidarScan s;
   s.utime = toUtime(o.timestamp);

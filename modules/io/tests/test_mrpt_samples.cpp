@@ -17,11 +17,12 @@ TEST(MrptSamples, VelodyneVlp16PacketsBecomePointsWithRingsAndTimes) {
   std::vector<LidarScan> scans;
   while (auto e = r.next())
     if (auto* s = std::get_if<LidarScan>(&*e)) scans.push_back(*s);
-  // One sweep recorded on 2018-02-26, decoded from its packets into 11,305 returns.
+  // One sweep recorded on 2018-02-26, decoded from its packets into 22,591 returns: both
+  // firings of every block (MRPT 2.5.8 alone decodes the first, 11,305; docs/DECISIONS.md 61).
   ASSERT_EQ(scans.size(), 1u);
   const LidarScan& s = scans[0];
   EXPECT_EQ(s.utime, 1519637061085268);
-  EXPECT_EQ(s.points.size(), 11305u);
+  EXPECT_EQ(s.points.size(), 22591u);
   EXPECT_EQ(s.num_rings, 16);
   EXPECT_NEAR(s.sweep_duration, 0.098, 0.002);
   std::vector<int> per_ring(16, 0);
@@ -36,9 +37,9 @@ TEST(MrptSamples, VelodyneVlp16PacketsBecomePointsWithRingsAndTimes) {
     rmin = std::min(rmin, range);
     rmax = std::max(rmax, range);
   }
-  // Every laser returns (measured 506 to 780 points each); times span the sweep; ranges within
-  // the VLP-16's (measured 2.4 to 108.3 m).
-  for (int ring = 0; ring < 16; ++ring) EXPECT_GT(per_ring[ring], 450) << "ring " << ring;
+  // Every laser returns (twice the 506 to 780 points each of the first firings alone); times
+  // span the sweep; ranges within the VLP-16's (measured 2.4 to 108.3 m).
+  for (int ring = 0; ring < 16; ++ring) EXPECT_GT(per_ring[ring], 900) << "ring " << ring;
   EXPECT_GT(tmax, 0.9f * s.sweep_duration);
   EXPECT_LE(tmax, s.sweep_duration + 1e-4f);
   EXPECT_GT(rmin, 2.0f);
