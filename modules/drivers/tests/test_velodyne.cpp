@@ -125,6 +125,7 @@ TEST(Velodyne, PcapOfSimulatedSweepsReadsBackThroughMrpt) {
   // at the end of the file. Both firings of every VLP-16 block are decoded (MRPT 2.5.8 alone
   // decodes the first: 48 %; docs/DECISIONS.md 61).
   EXPECT_GT(decoded, sim_points * 90 / 100);
+  EXPECT_LE(decoded, sim_points) << "a return decoded twice (an MRPT that decodes both firings itself?)";
   EXPECT_EQ(matched, decoded) << "every decoded return is a simulated one, at its time and ring";
   EXPECT_LT(worst_dt_us, 100);
 }
