@@ -15,7 +15,6 @@
 #include "gcslam/common/se3.hpp"
 #include "gcslam/common/time.hpp"
 #include "gcslam/io/mrpt_convert.hpp"
-#include "gcslam/io/rawlog.hpp"
 
 namespace gcslam::drivers {
 

@@ -14,7 +14,7 @@ namespace gcslam::drivers {
 
 /// Config section `drivers.velodyne`.
 struct VelodyneParams {
-  std::string model = "VLP16";  ///< VLP16, HDL32, HDL64, VLS128 (MRPT's model names; VLP-32C: VLP16 timing is wrong, use its calibration file)
+  std::string model = "VLP16";  ///< VLP16, HDL32 (HDL-32E), HDL64 (HDL-64E): MRPT's model names
   std::string pcap;             ///< a pcap file to read instead of the live sensor
   std::string device_ip;        ///< accept packets from this address only (empty: any)
   std::string calibration_file; ///< Velodyne XML calibration (empty: MRPT's default for the model)
