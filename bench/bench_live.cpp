@@ -43,6 +43,104 @@ std::string readAll(const fs::path& p) {
   return ss.str();
 }
 
+/// What lcm-logger recorded: events per channel, the latency of every scan to its pose, and each
+/// module's last status.
+struct Recording {
+  std::map<std::string, int64_t> events;
+  std::vector<double> latency_ms, after_sweep_ms;
+  size_t scans = 0;
+  std::map<std::string, gcslam::status2_t> last_status;
+};
+
+Recording readRecording(lcm::LogFile& log) {
+  Recording r;
+  std::map<int64_t, int64_t> scan_arrival;  // scan utime -> logger time
+  std::map<int64_t, double> sweep_us;       // scan utime -> its sweep duration
+  while (const lcm::LogEvent* e = log.readNextEvent()) {
+    ++r.events[e->channel];
+    if (e->channel == "GCSLAM_LIDAR") {
+      gcslam::lidar_scan_t m;
+      if (m.decode(e->data, 0, e->datalen) >= 0) {
+        scan_arrival[m.utime] = e->timestamp;
+        sweep_us[m.utime] = m.sweep_duration * 1e6;
+      }
+    } else if (e->channel == "GCSLAM_POSE") {
+      gcslam::pose_t m;
+      if (m.decode(e->data, 0, e->datalen) < 0) continue;
+      const auto it = scan_arrival.find(m.utime);
+      if (it != scan_arrival.end()) {
+        r.latency_ms.push_back((e->timestamp - it->second) * 1e-3);
+        r.after_sweep_ms.push_back((e->timestamp - it->second - sweep_us[m.utime]) * 1e-3);
+      }
+    } else if (e->channel == "GCSLAM_STATUS") {
+      gcslam::status2_t m;
+      if (m.decode(e->data, 0, e->datalen) >= 0) r.last_status[m.module] = m;
+    }
+  }
+  r.scans = scan_arrival.size();
+  return r;
+}
+
+void printLatency(const Recording& r) {
+  std::printf("end-to-end latency, scan arrival -> its GCSLAM_POSE (%zu scans with a pose of %zu recorded):\n",
+              r.latency_ms.size(), r.scans);
+  std::printf("  median %.1f ms, p90 %.1f ms, p99 %.1f ms, max %.1f ms\n", percentile(r.latency_ms, 50),
+              percentile(r.latency_ms, 90), percentile(r.latency_ms, 99), percentile(r.latency_ms, 100));
+  // The simulated sensors publish a scan at its stamp, the start of its sweep; the odometry
+  // de-skews with the IMU up to the sweep's end, which arrives a sweep later. A real sensor
+  // sends the scan when its sweep ends: from then on the latency is this.
+  std::printf("  of which waiting for the sweep's end; from the sweep's end: median %.1f ms, p99 %.1f ms, max %.1f ms\n\n",
+              percentile(r.after_sweep_ms, 50), percentile(r.after_sweep_ms, 99), percentile(r.after_sweep_ms, 100));
+}
+
+/// What the simulated sensors published per channel (gcslam-driver-sim's last line).
+std::map<std::string, int64_t> published(const fs::path& driver_log) {
+  std::map<std::string, int64_t> sent;
+  const std::string text = readAll(driver_log);
+  const std::regex kv("(GCSLAM_[A-Z_]+)=([0-9]+)");
+  const size_t at = text.rfind("published ");
+  if (at == std::string::npos) return sent;
+  const std::string tail = text.substr(at);
+  for (std::sregex_iterator it(tail.begin(), tail.end(), kv), end; it != end; ++it) sent[(*it)[1]] = std::stoll((*it)[2]);
+  return sent;
+}
+
+void printLost(const Recording& r, const std::map<std::string, int64_t>& sent) {
+  std::printf("messages per input channel: published by the sensors / recorded by lcm-logger / lost\n");
+  for (const auto& [ch, n] : sent) {
+    const int64_t got = r.events.count(ch) ? r.events.at(ch) : 0;
+    std::printf("  %-16s %8lld %8lld %6lld\n", ch.c_str(), static_cast<long long>(n), static_cast<long long>(got),
+                static_cast<long long>(n - got));
+  }
+  if (sent.empty()) std::printf("  (no driver-sim.log with per-channel counts)\n");
+  if (const auto it = r.last_status.find("odometry"); it != r.last_status.end()) {
+    const auto& o = it->second;
+    int64_t expected = 0;
+    for (const char* ch : {"GCSLAM_LIDAR", "GCSLAM_IMU", "GCSLAM_WHEEL"})
+      if (sent.count(ch)) expected += sent.at(ch);
+    std::printf("  odometry counted in %lld of %lld LiDAR+IMU+wheel messages: %lld lost, %lld dropped as invalid\n",
+                static_cast<long long>(o.messages_in), static_cast<long long>(expected),
+                static_cast<long long>(expected - o.messages_in), static_cast<long long>(o.drops));
+  }
+}
+
+void printModules(const Recording& r) {
+  std::printf("\nper module (last GCSLAM_STATUS): in, out, dropped, errors, handler p50 / p99 ms\n");
+  for (const auto& [name, m] : r.last_status)
+    std::printf("  %-16s %8lld %8lld %6lld %6lld  %8.2f %8.2f\n", name.c_str(), static_cast<long long>(m.messages_in),
+                static_cast<long long>(m.messages_out), static_cast<long long>(m.drops),
+                static_cast<long long>(m.errors), m.latency_p50_ms, m.latency_p99_ms);
+}
+
+void printResources(const fs::path& resources_json) {
+  if (!fs::exists(resources_json)) return;
+  const auto res = nlohmann::json::parse(readAll(resources_json));
+  std::printf("\nper process (launch's /proc samples): CPU %% of one core, peak RSS MiB, mean RSS MiB, restarts\n");
+  for (const auto& [name, r] : res.items())
+    std::printf("  %-16s %6.1f %8.1f %8.1f %3d\n", name.c_str(), r.value("cpu_percent", 0.0),
+                r.value("peak_rss_mib", 0.0), r.value("mean_rss_mib", 0.0), r.value("restarts", 0));
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -56,78 +154,11 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "bench_live: cannot read %s\n", (run / "run.lcmlog").c_str());
     return 1;
   }
-  std::map<std::string, int64_t> recorded;
-  std::map<int64_t, int64_t> scan_arrival;  // scan utime -> logger time
-  std::map<int64_t, double> sweep_us;       // scan utime -> its sweep duration
-  std::vector<double> latency_ms, after_sweep_ms;
-  std::map<std::string, gcslam::status2_t> last_status;
-  int64_t poses = 0;
-  while (const lcm::LogEvent* e = log.readNextEvent()) {
-    ++recorded[e->channel];
-    if (e->channel == "GCSLAM_LIDAR") {
-      gcslam::lidar_scan_t m;
-      if (m.decode(e->data, 0, e->datalen) >= 0) {
-        scan_arrival[m.utime] = e->timestamp;
-        sweep_us[m.utime] = m.sweep_duration * 1e6;
-      }
-    } else if (e->channel == "GCSLAM_POSE") {
-      gcslam::pose_t m;
-      if (m.decode(e->data, 0, e->datalen) < 0) continue;
-      ++poses;
-      const auto it = scan_arrival.find(m.utime);
-      if (it != scan_arrival.end()) {
-        latency_ms.push_back((e->timestamp - it->second) * 1e-3);
-        after_sweep_ms.push_back((e->timestamp - it->second - sweep_us[m.utime]) * 1e-3);
-      }
-    } else if (e->channel == "GCSLAM_STATUS") {
-      gcslam::status2_t m;
-      if (m.decode(e->data, 0, e->datalen) >= 0) last_status[m.module] = m;
-    }
-  }
+  const Recording r = readRecording(log);
   std::printf("run %s\n\n", run.c_str());
-  std::printf("end-to-end latency, scan arrival -> its GCSLAM_POSE (%zu scans with a pose of %zu recorded):\n",
-              latency_ms.size(), scan_arrival.size());
-  std::printf("  median %.1f ms, p90 %.1f ms, p99 %.1f ms, max %.1f ms\n", percentile(latency_ms, 50),
-              percentile(latency_ms, 90), percentile(latency_ms, 99), percentile(latency_ms, 100));
-  // The simulated sensors publish a scan at its stamp, the start of its sweep; the odometry
-  // de-skews with the IMU up to the sweep's end, which arrives a sweep later. A real sensor
-  // sends the scan when its sweep ends: from then on the latency is this.
-  std::printf("  of which waiting for the sweep's end; from the sweep's end: median %.1f ms, p99 %.1f ms, max %.1f ms\n\n",
-              percentile(after_sweep_ms, 50), percentile(after_sweep_ms, 99), percentile(after_sweep_ms, 100));
-
-  // What the simulated sensors published (gcslam-driver-sim's last line).
-  std::map<std::string, int64_t> sent;
-  const std::string driver_log = readAll(run / "driver-sim.log");
-  const std::regex kv("(GCSLAM_[A-Z_]+)=([0-9]+)");
-  const size_t published = driver_log.rfind("published ");
-  if (published != std::string::npos) {
-    const std::string tail = driver_log.substr(published);
-    for (std::sregex_iterator it(tail.begin(), tail.end(), kv), end; it != end; ++it)
-      sent[(*it)[1]] = std::stoll((*it)[2]);
-  }
-  std::printf("messages per input channel: published by the sensors / recorded by lcm-logger / lost\n");
-  for (const auto& [ch, n] : sent)
-    std::printf("  %-16s %8lld %8lld %6lld\n", ch.c_str(), static_cast<long long>(n),
-                static_cast<long long>(recorded[ch]), static_cast<long long>(n - recorded[ch]));
-  if (sent.empty()) std::printf("  (no driver-sim.log with per-channel counts)\n");
-  if (last_status.count("odometry")) {
-    const auto& o = last_status["odometry"];
-    const int64_t expected = sent["GCSLAM_LIDAR"] + sent["GCSLAM_IMU"] + sent["GCSLAM_WHEEL"];
-    std::printf("  odometry counted in %lld of %lld LiDAR+IMU+wheel messages: %lld lost, %lld dropped as invalid\n",
-                static_cast<long long>(o.messages_in), static_cast<long long>(expected),
-                static_cast<long long>(expected - o.messages_in), static_cast<long long>(o.drops));
-  }
-  std::printf("\nper module (last GCSLAM_STATUS): in, out, dropped, errors, handler p50 / p99 ms\n");
-  for (const auto& [name, m] : last_status)
-    std::printf("  %-16s %8lld %8lld %6lld %6lld  %8.2f %8.2f\n", name.c_str(), static_cast<long long>(m.messages_in),
-                static_cast<long long>(m.messages_out), static_cast<long long>(m.drops),
-                static_cast<long long>(m.errors), m.latency_p50_ms, m.latency_p99_ms);
-  if (fs::exists(run / "resources.json")) {
-    const auto res = nlohmann::json::parse(readAll(run / "resources.json"));
-    std::printf("\nper process (launch's /proc samples): CPU %% of one core, peak RSS MiB, mean RSS MiB, restarts\n");
-    for (const auto& [name, r] : res.items())
-      std::printf("  %-16s %6.1f %8.1f %8.1f %3d\n", name.c_str(), r.value("cpu_percent", 0.0),
-                  r.value("peak_rss_mib", 0.0), r.value("mean_rss_mib", 0.0), r.value("restarts", 0));
-  }
+  printLatency(r);
+  printLost(r, published(run / "driver-sim.log"));
+  printModules(r);
+  printResources(run / "resources.json");
   return 0;
 }

@@ -107,6 +107,100 @@ T parseAny(const node_t& n, const std::string& where) {
 /// prints a parse error and keeps the keys before it): any syntax error (a tab in the
 /// indentation, an unclosed bracket, a control character), a duplicate key, an empty file or a
 /// top level that is not a map is a ConfigError naming the file, line and column.
+/// The structural rules of a config over libyaml's event stream: one document whose top level
+/// is a map; no tags, aliases, empty or null keys, collections as keys, or duplicate keys.
+class StrictYamlRules {
+ public:
+  explicit StrictYamlRules(const std::string& source) : source_(source) {}
+
+  std::string at(const yaml_mark_t& m) const {
+    return source_ + ":" + std::to_string(m.line + 1) + ":" + std::to_string(m.column + 1);
+  }
+
+  /// Throws ConfigError at the first event that breaks a rule.
+  void onEvent(const yaml_event_t& ev) {
+    const yaml_event_type_t type = ev.type;
+    if (type == YAML_DOCUMENT_START_EVENT && ++documents_ > 1)
+      throw ConfigError(at(ev.start_mark) + ": a second YAML document: a config is one document");
+    noteTopLevel(ev);
+    switch (type) {
+      case YAML_SCALAR_EVENT: onScalar(ev); break;
+      case YAML_ALIAS_EVENT:
+        throw ConfigError(at(ev.start_mark) + ": a YAML alias (*name): configs write every value out");
+      case YAML_MAPPING_START_EVENT:
+        onCollectionStart(ev, ev.data.mapping_start.tag != nullptr, true);
+        break;
+      case YAML_SEQUENCE_START_EVENT:
+        onCollectionStart(ev, ev.data.sequence_start.tag != nullptr, false);
+        break;
+      case YAML_MAPPING_END_EVENT:
+      case YAML_SEQUENCE_END_EVENT:
+        stack_.pop_back();
+        valueDone();
+        break;
+      default: break;
+    }
+  }
+
+  /// After the stream's end: refuses an empty config and a top level that is not a map.
+  void finish() const {
+    if (!top_seen_)
+      throw ConfigError(source_ + ": the config is empty (no keys at all). Nothing was run: give a config "
+                        "with at least `modules:` (configs/ has one per platform)");
+    if (!top_is_map_)
+      throw ConfigError(source_ + ": the top level must be a map of sections (modules:, channels:, odometry:, ...)");
+  }
+
+ private:
+  /// One per open collection: for a mapping, the keys seen and whether a key is next.
+  struct Frame {
+    bool mapping;
+    bool expect_key = true;
+    std::set<std::string> keys;
+  };
+
+  bool keyExpected() const { return !stack_.empty() && stack_.back().mapping && stack_.back().expect_key; }
+  void valueDone() {
+    if (!stack_.empty() && stack_.back().mapping) stack_.back().expect_key = !stack_.back().expect_key;
+  }
+
+  void noteTopLevel(const yaml_event_t& ev) {
+    const yaml_event_type_t type = ev.type;
+    const bool starts_node = type == YAML_SCALAR_EVENT || type == YAML_MAPPING_START_EVENT ||
+                             type == YAML_SEQUENCE_START_EVENT || type == YAML_ALIAS_EVENT;
+    if (!starts_node || !stack_.empty() || top_seen_) return;
+    top_seen_ = true;
+    top_is_map_ = type == YAML_MAPPING_START_EVENT;
+    if (type == YAML_SCALAR_EVENT && ev.data.scalar.length == 0 && ev.data.scalar.plain_implicit) top_seen_ = false;
+  }
+
+  void onScalar(const yaml_event_t& ev) {
+    if (ev.data.scalar.tag)
+      throw ConfigError(at(ev.start_mark) + ": a YAML tag ('" + reinterpret_cast<const char*>(ev.data.scalar.tag) +
+                        "'): configs hold plain values only");
+    if (keyExpected()) {
+      const std::string key(reinterpret_cast<const char*>(ev.data.scalar.value), ev.data.scalar.length);
+      if (key.empty() || (ev.data.scalar.plain_implicit && (key == "~" || key == "null" || key == "Null" || key == "NULL")))
+        throw ConfigError(at(ev.start_mark) + ": an empty or null key: every key is a name");
+      if (!stack_.back().keys.insert(key).second)
+        throw ConfigError(at(ev.start_mark) + ": duplicate key '" + key +
+                          "' (the same map names it twice: which value is meant?)");
+    }
+    valueDone();
+  }
+
+  void onCollectionStart(const yaml_event_t& ev, bool tagged, bool mapping) {
+    if (tagged) throw ConfigError(at(ev.start_mark) + ": a YAML tag: configs hold plain values only");
+    if (keyExpected()) throw ConfigError(at(ev.start_mark) + (mapping ? ": a map used as a key" : ": a list used as a key"));
+    stack_.push_back(Frame{mapping, true, {}});
+  }
+
+  const std::string& source_;
+  std::vector<Frame> stack_;
+  int documents_ = 0;
+  bool top_is_map_ = false, top_seen_ = false;
+};
+
 void checkStrictYaml(const std::string& text, const std::string& source) {
   if (text.find('\0') != std::string::npos)
     throw ConfigError(source + ": not a YAML text (it holds NUL bytes: a binary file?)");
@@ -117,89 +211,23 @@ void checkStrictYaml(const std::string& text, const std::string& source) {
     ~Closer() { yaml_parser_delete(p); }
   } closer{&parser};
   yaml_parser_set_input_string(&parser, reinterpret_cast<const unsigned char*>(text.data()), text.size());
-  auto at = [&](const yaml_mark_t& m) {
-    return source + ":" + std::to_string(m.line + 1) + ":" + std::to_string(m.column + 1);
-  };
-  // One frame per open collection: for a mapping, the keys seen and whether a key is next.
-  struct Frame {
-    bool mapping;
-    bool expect_key = true;
-    std::set<std::string> keys;
-  };
-  std::vector<Frame> stack;
-  int documents = 0;
-  bool top_is_map = false, top_seen = false;
-  auto value_done = [&] {
-    if (!stack.empty() && stack.back().mapping) stack.back().expect_key = !stack.back().expect_key;
-  };
+  StrictYamlRules rules(source);
   while (true) {
     yaml_event_t ev;
     if (!yaml_parser_parse(&parser, &ev)) {
       const std::string what = parser.problem ? parser.problem : "syntax error";
       const std::string ctx = parser.context ? std::string(" (") + parser.context + ")" : "";
-      throw ConfigError(at(parser.problem_mark) + ": YAML syntax error: " + what + ctx +
+      throw ConfigError(rules.at(parser.problem_mark) + ": YAML syntax error: " + what + ctx +
                         ". Nothing was run: fix the file (tabs are not allowed for indentation)");
     }
     struct EventFree {
       yaml_event_t* e;
       ~EventFree() { yaml_event_delete(e); }
     } free_event{&ev};
-    const yaml_event_type_t type = ev.type;
-    if (type == YAML_STREAM_END_EVENT) break;
-    if (type == YAML_DOCUMENT_START_EVENT && ++documents > 1)
-      throw ConfigError(at(ev.start_mark) + ": a second YAML document: a config is one document");
-    const bool starts_node = type == YAML_SCALAR_EVENT || type == YAML_MAPPING_START_EVENT ||
-                             type == YAML_SEQUENCE_START_EVENT || type == YAML_ALIAS_EVENT;
-    if (starts_node && stack.empty() && !top_seen) {
-      top_seen = true;
-      top_is_map = type == YAML_MAPPING_START_EVENT;
-      if (type == YAML_SCALAR_EVENT && ev.data.scalar.length == 0 && ev.data.scalar.plain_implicit) top_seen = false;
-    }
-    switch (type) {
-      case YAML_SCALAR_EVENT: {
-        if (ev.data.scalar.tag)
-          throw ConfigError(at(ev.start_mark) + ": a YAML tag ('" + reinterpret_cast<const char*>(ev.data.scalar.tag) +
-                            "'): configs hold plain values only");
-        if (!stack.empty() && stack.back().mapping && stack.back().expect_key) {
-          const std::string key(reinterpret_cast<const char*>(ev.data.scalar.value), ev.data.scalar.length);
-          if (key.empty() || (ev.data.scalar.plain_implicit && (key == "~" || key == "null" || key == "Null" || key == "NULL")))
-            throw ConfigError(at(ev.start_mark) + ": an empty or null key: every key is a name");
-          if (!stack.back().keys.insert(key).second)
-            throw ConfigError(at(ev.start_mark) + ": duplicate key '" + key +
-                              "' (the same map names it twice: which value is meant?)");
-        }
-        value_done();
-        break;
-      }
-      case YAML_ALIAS_EVENT:
-        throw ConfigError(at(ev.start_mark) + ": a YAML alias (*name): configs write every value out");
-      case YAML_MAPPING_START_EVENT:
-        if (ev.data.mapping_start.tag)
-          throw ConfigError(at(ev.start_mark) + ": a YAML tag: configs hold plain values only");
-        if (!stack.empty() && stack.back().mapping && stack.back().expect_key)
-          throw ConfigError(at(ev.start_mark) + ": a map used as a key");
-        stack.push_back(Frame{true, true, {}});
-        break;
-      case YAML_SEQUENCE_START_EVENT:
-        if (ev.data.sequence_start.tag)
-          throw ConfigError(at(ev.start_mark) + ": a YAML tag: configs hold plain values only");
-        if (!stack.empty() && stack.back().mapping && stack.back().expect_key)
-          throw ConfigError(at(ev.start_mark) + ": a list used as a key");
-        stack.push_back(Frame{false, true, {}});
-        break;
-      case YAML_MAPPING_END_EVENT:
-      case YAML_SEQUENCE_END_EVENT:
-        stack.pop_back();
-        value_done();
-        break;
-      default: break;
-    }
+    if (ev.type == YAML_STREAM_END_EVENT) break;
+    rules.onEvent(ev);
   }
-  if (!top_seen)
-    throw ConfigError(source + ": the config is empty (no keys at all). Nothing was run: give a config "
-                      "with at least `modules:` (configs/ has one per platform)");
-  if (!top_is_map)
-    throw ConfigError(source + ": the top level must be a map of sections (modules:, channels:, odometry:, ...)");
+  rules.finish();
 }
 
 }  // namespace

@@ -1,5 +1,7 @@
 #include "gcslam/common/se3.hpp"
 
+#include <stdexcept>
+
 #include <mrpt/math/CMatrixFixed.h>
 #include <mrpt/poses/CPose3D.h>
 
@@ -50,5 +52,14 @@ void toPositionQwxyz(const Eigen::Isometry3d& T, double position[3], double q_wx
 }
 
 bool isFinite(const Eigen::Isometry3d& T) { return T.matrix().allFinite(); }
+
+Eigen::Isometry3d fromXyzRpyDeg(const std::vector<double>& v) {
+  if (v.size() != 6) throw std::invalid_argument("a pose needs 6 numbers: x y z [m] roll pitch yaw [deg]");
+  constexpr double kDeg = M_PI / 180.0;
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.translation() = Eigen::Vector3d(v[0], v[1], v[2]);
+  T.linear() = rotationYpr(v[5] * kDeg, v[4] * kDeg, v[3] * kDeg);
+  return T;
+}
 
 }  // namespace gcslam

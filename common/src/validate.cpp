@@ -117,4 +117,22 @@ const char* toString(TimestampMonitor::Verdict v) {
   return "?";
 }
 
+std::string checkEvent(SensorEvent& e, int64_t* removed_points) {
+  struct V {
+    int64_t* removed;
+    std::string operator()(LidarScan& s) const {
+      std::string h = checkScanHeader(s);
+      if (!h.empty()) return h;
+      *removed = static_cast<int64_t>(removeNonFinitePoints(s));
+      if (s.points.empty()) return "scan without finite points";
+      return {};
+    }
+    std::string operator()(ImuSample& s) const { return checkImu(s); }
+    std::string operator()(WheelOdom& w) const { return checkWheel(w); }
+    std::string operator()(GpsFix& f) const { return checkGps(f); }
+  };
+  *removed_points = 0;
+  return std::visit(V{removed_points}, e);
+}
+
 }  // namespace gcslam

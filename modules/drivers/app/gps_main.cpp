@@ -24,17 +24,9 @@ int main(int argc, char** argv) {
     drivers::NmeaDecoder dec(p.frame_id, p.heading_sigma_deg);
     drivers::DriverNode node(*dm.lcm, dm.stack, "driver-gps");
     log::Throttle throttle(5.0);
-    int64_t line_no = 0;
-    while (!drivers::DriverMain::stopRequested()) {
-      auto line = in.next(100);
-      if (!line) {
-        if (in.finished()) break;
-        node.maybePublishStatus();
-        continue;
-      }
-      ++line_no;
+    drivers::forEachLine(in, node, [&](const std::string& line, int64_t line_no) {
       const auto before = dec.stats();
-      auto fix = dec.decodeLine(*line);
+      auto fix = dec.decodeLine(line);
       const auto& st = dec.stats();
       if (st.bad_checksum + st.malformed > before.bad_checksum + before.malformed && throttle.ready())
         GCSLAM_WARN("gps", in.describe() << " line " << line_no << ": " << dec.lastError());
@@ -44,7 +36,7 @@ int main(int argc, char** argv) {
       node.setValue("undated_fixes", static_cast<double>(st.no_date));
       if (fix) node.publishEvent(std::move(*fix));
       else node.maybePublishStatus();
-    }
+    });
     node.publishStatus();
     const auto& st = dec.stats();
     GCSLAM_INFO("gps", "stopped: " << st.sentences << " sentences, " << node.published() << " fixes published, "

@@ -42,26 +42,19 @@ int main(int argc, char** argv) {
     } else {
       drivers::LineSource in(p.source);
       log::Throttle throttle(5.0);
-      int64_t line_no = 0, bad = 0;
-      while (!drivers::DriverMain::stopRequested()) {
-        auto line = in.next(100);
-        if (!line) {
-          if (in.finished()) break;
-          node.maybePublishStatus();
-          continue;
-        }
-        ++line_no;
-        auto parsed = drivers::parseImuLine(*line, in.arrivalUtime(), p.frame_id);
+      int64_t bad = 0;
+      const int64_t lines = drivers::forEachLine(in, node, [&](const std::string& line, int64_t line_no) {
+        auto parsed = drivers::parseImuLine(line, in.arrivalUtime(), p.frame_id);
         if (!parsed.error.empty()) {
           ++bad;
           node.setValue("bad_lines", static_cast<double>(bad));
           node.drop("line " + std::to_string(line_no) + ": " + parsed.error);
           if (throttle.ready()) GCSLAM_WARN("imu", in.describe() << " line " << line_no << ": " << parsed.error);
-          continue;
+          return;
         }
         if (parsed.sample) node.publishEvent(std::move(*parsed.sample));
-      }
-      GCSLAM_INFO("imu", "stopped: " << line_no << " lines, " << bad << " bad");
+      });
+      GCSLAM_INFO("imu", "stopped: " << lines << " lines, " << bad << " bad");
     }
     node.publishStatus();
     GCSLAM_INFO("imu", node.published() << " samples published, " << node.drops() << " dropped");

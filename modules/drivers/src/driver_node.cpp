@@ -6,6 +6,7 @@
 
 #include "gcslam/common/lcm_convert.hpp"
 #include "gcslam/common/validate.hpp"
+#include "gcslam/drivers/line_source.hpp"
 
 namespace gcslam::drivers {
 namespace {
@@ -18,22 +19,9 @@ DriverNode::DriverNode(lcm::LCM& lcm, const StackConfig& sc, const std::string& 
 
 bool DriverNode::publishEvent(SensorEvent e) {
   std::string why = checkUtime(eventUtime(e));
-  if (why.empty()) {
-    if (auto* s = std::get_if<LidarScan>(&e)) {
-      why = checkScanHeader(*s);
-      if (why.empty()) {
-        const size_t removed = removeNonFinitePoints(*s);
-        if (removed > 0) values_["nonfinite_points"] += static_cast<double>(removed);
-        if (s->points.empty()) why = "a sweep without any point";
-      }
-    } else if (auto* m = std::get_if<ImuSample>(&e)) {
-      why = checkImu(*m);
-    } else if (auto* g = std::get_if<GpsFix>(&e)) {
-      why = checkGps(*g);
-    } else if (auto* w = std::get_if<WheelOdom>(&e)) {
-      why = checkWheel(*w);
-    }
-  }
+  int64_t removed = 0;
+  if (why.empty()) why = checkEvent(e, &removed);
+  if (removed > 0) values_["nonfinite_points"] += static_cast<double>(removed);
   if (!why.empty()) {
     ++rejected_[std::string(eventKind(e)) + ": " + why];
     drop(std::string(eventKind(e)) + " rejected: " + why);
@@ -58,6 +46,21 @@ std::vector<std::pair<std::string, double>> DriverNode::statusValues() const {
   v.emplace_back("published", static_cast<double>(published_));
   for (const auto& [reason, n] : rejected_) v.emplace_back("rejected " + reason, static_cast<double>(n));
   return v;
+}
+
+int64_t forEachLine(LineSource& in, DriverNode& node,
+                    const std::function<void(const std::string& line, int64_t line_no)>& on_line) {
+  int64_t line_no = 0;
+  while (!DriverMain::stopRequested()) {
+    const auto line = in.next(100);
+    if (!line) {
+      if (in.finished()) break;
+      node.maybePublishStatus();
+      continue;
+    }
+    on_line(*line, ++line_no);
+  }
+  return line_no;
 }
 
 void DriverMain::addOptions(void* cli_app) {

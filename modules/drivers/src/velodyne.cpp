@@ -4,7 +4,6 @@
 #include <mrpt/hwdrivers/CVelodyneScanner.h>
 #include <mrpt/obs/CObservationGPS.h>
 #include <mrpt/obs/CObservationVelodyneScan.h>
-#include <mrpt/poses/CPose3D.h>
 
 #include <algorithm>
 #include <cmath>
@@ -45,15 +44,6 @@ struct VelodyneSource::Impl {
   std::vector<int> ring_of_laser;  ///< elevation rank of each laser id
   int64_t last_rmc_utime = 0;      ///< the sensor GPS's last $GPRMC time, 0 if none
 };
-
-namespace {
-
-Eigen::Isometry3d fromXyzRpyDeg(const std::vector<double>& v) {
-  constexpr double d = M_PI / 180.0;
-  return toEigen(mrpt::poses::CPose3D(v[0], v[1], v[2], v[5] * d, v[4] * d, v[3] * d));
-}
-
-}  // namespace
 
 VelodyneSource::VelodyneSource(const VelodyneParams& p) : impl_(std::make_unique<Impl>()) {
   impl_->p = p;

@@ -31,23 +31,6 @@ std::vector<uint8_t> encodeMsg(const Msg& m) {
   return b;
 }
 
-std::string validate(SensorEvent& e, int64_t* removed_points) {
-  struct V {
-    int64_t* removed;
-    std::string operator()(LidarScan& s) const {
-      std::string h = checkScanHeader(s);
-      if (!h.empty()) return h;
-      *removed = static_cast<int64_t>(removeNonFinitePoints(s));
-      if (s.points.empty()) return "scan without finite points";
-      return {};
-    }
-    std::string operator()(ImuSample& s) const { return checkImu(s); }
-    std::string operator()(WheelOdom& w) const { return checkWheel(w); }
-    std::string operator()(GpsFix& f) const { return checkGps(f); }
-  };
-  return std::visit(V{removed_points}, e);
-}
-
 /// |a - b| without overflow, saturated.
 uint64_t distance(int64_t a, int64_t b) {
   return a > b ? static_cast<uint64_t>(a) - static_cast<uint64_t>(b)
@@ -219,7 +202,7 @@ std::optional<Encoded> ValidatingInput::next() {
     SensorEvent& e = *p->event;
     const std::string kind = eventKind(e);
     int64_t removed = 0;
-    const std::string problem = validate(e, &removed);
+    const std::string problem = checkEvent(e, &removed);
     if (removed > 0) rejected_["lidar_non_finite_points"] += removed;
     if (!problem.empty()) {
       reject(kind + ": " + problem, kind + " at t=" + std::to_string(eventUtime(e)) + " us: " + problem);

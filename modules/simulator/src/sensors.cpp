@@ -20,13 +20,6 @@ Eigen::Matrix3d smallRotation(std::mt19937& rng, double angle_rad) {
   return Eigen::AngleAxisd(angle_rad, axis.normalized()).toRotationMatrix();
 }
 
-Eigen::Isometry3d fromXyzRpyDeg(const std::vector<double>& v) {
-  if (v.size() != 6) throw std::invalid_argument("T_body_lidar needs 6 numbers: x y z roll pitch yaw");
-  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  T.translation() = Eigen::Vector3d(v[0], v[1], v[2]);
-  T.linear() = rotationYpr(v[5] * kDeg, v[4] * kDeg, v[3] * kDeg);
-  return T;
-}
 }  // namespace
 
 LidarParams LidarParams::noiseFree() {
@@ -67,6 +60,7 @@ LidarSim::LidarSim(const LidarParams& p, uint32_t seed)
     elev_nominal_.push_back(e * kDeg);
     elev_true_.push_back((e + p.elevation_error_deg * n(rng_)) * kDeg);
   }
+  if (p.T_body_lidar.size() != 6) throw std::invalid_argument("T_body_lidar needs 6 numbers: x y z roll pitch yaw");
   T_nominal_ = fromXyzRpyDeg(p.T_body_lidar);
   T_true_ = T_nominal_;
   T_true_.linear() = T_nominal_.linear() * smallRotation(rng_, p.extrinsic_rot_error_deg * kDeg);

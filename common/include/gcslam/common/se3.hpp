@@ -2,6 +2,7 @@
 // SE(3) conversions between mrpt::poses::CPose3D, Eigen and the `position[3]` + `q_wxyz[4]`
 // layout of our LCM messages. Rotation helpers: so3.hpp.
 #include <Eigen/Geometry>
+#include <vector>
 
 #include "gcslam/common/so3.hpp"
 
@@ -20,6 +21,10 @@ void toPositionQwxyz(const Eigen::Isometry3d& T, double position[3], double q_wx
 
 Eigen::Quaterniond fromQwxyz(const double q_wxyz[4]);
 void toQwxyz(const Eigen::Quaterniond& q, double q_wxyz[4]);
+
+/// Pose from config numbers: x y z [m], roll pitch yaw [deg] (R = Rz(yaw) Ry(pitch) Rx(roll)).
+/// Throws std::invalid_argument unless there are 6.
+Eigen::Isometry3d fromXyzRpyDeg(const std::vector<double>& v);
 
 /// True if every coefficient is finite.
 bool isFinite(const Eigen::Isometry3d& T);

@@ -38,6 +38,10 @@ std::string checkGps(const GpsFix& f);
 std::string checkWheel(const WheelOdom& w);
 /// Checks the header of a scan (time, duration, extrinsic); points are checked separately.
 std::string checkScanHeader(const LidarScan& s);
+/// The check of any sensor event, as every input applies it: empty if usable, else why not. A
+/// scan's non-finite points are removed (how many: `removed_points`), and a scan left without
+/// any is refused. The time is checked separately (checkUtime, TimestampMonitor).
+std::string checkEvent(SensorEvent& e, int64_t* removed_points);
 
 /// Watches the timestamps of one stream for rewinds, duplicates and gaps.
 class TimestampMonitor {

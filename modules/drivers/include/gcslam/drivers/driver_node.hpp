@@ -31,6 +31,14 @@ class DriverNode : public Node {
   int64_t published_ = 0;
 };
 
+class LineSource;
+
+/// The loop of a line-protocol driver: reads `in` to its end or a stop request, calling
+/// `on_line(line, line_no)` for each line (numbered from 1); while no line arrives the node's
+/// status still goes out on its period. Returns the number of lines read.
+int64_t forEachLine(LineSource& in, DriverNode& node,
+                    const std::function<void(const std::string& line, int64_t line_no)>& on_line);
+
 /// What every driver's main shares: --config, --lcm-url, --set; the stack config loaded; LCM
 /// opened; SIGINT and SIGTERM setting `stopRequested()`.
 struct DriverMain {
