@@ -67,6 +67,7 @@ add_subdirectory(modules/graph)
 add_subdirectory(modules/mapping)
 add_subdirectory(modules/runtime)
 add_subdirectory(modules/drivers)
+add_subdirectory(modules/view)
 add_subdirectory(examples/planner_client)
 # Every module folder is in: the list of modules that each process accepts as config sections.
 gcslam_write_stack_modules()

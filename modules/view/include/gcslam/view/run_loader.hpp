@@ -1,0 +1,28 @@
+#pragma once
+// A finished run's folder (gcslam run --out, gcslam launch's logs/<run>/) into the scene: the
+// keyframe store at its final poses (keyframes/, poses.csv), or map.pcd when there is no store;
+// the optimised path; odometry.tum and pose.tum; accepted loops (loop_attempts.csv); GPS fixes
+// (gps.csv); each module's final status (status.json). Every file is optional except that the
+// folder must hold a trajectory or a map; a damaged file is an error naming it.
+#include <filesystem>
+#include <functional>
+#include <string>
+
+#include "gcslam/view/assembler.hpp"
+
+namespace gcslam::view {
+
+struct RunSummary {
+  size_t keyframes = 0, map_points = 0, odometry = 0, poses = 0, loops = 0, gps = 0, modules = 0;
+  int64_t first_utime = 0, last_utime = 0;  ///< [us] the data's time span
+  std::vector<std::string> files;           ///< what was read
+};
+
+/// `progress(done, total)` is called while keyframes load.
+RunSummary loadRun(const std::filesystem::path& dir, Assembler& assembler, Scene& scene,
+                   const std::function<void(size_t, size_t)>& progress = {});
+
+/// GCSLAM_STATUS-like entries from a status.json's "modules" section.
+std::vector<ModuleStatus> statusesFromJson(const nlohmann::json& status_json);
+
+}  // namespace gcslam::view

@@ -1,0 +1,217 @@
+#include "gcslam/view/run_loader.hpp"
+
+#include <algorithm>
+#include <fstream>
+#include <limits>
+#include <sstream>
+#include <stdexcept>
+
+#include "gcslam/common/fs.hpp"
+#include "gcslam/common/trajectory.hpp"
+#include "gcslam/mapping/keyframe_store.hpp"
+#include "gcslam/mapping/mapper.hpp"
+#include "gcslam/mapping/point_map.hpp"
+
+namespace gcslam::view {
+namespace fs = std::filesystem;
+namespace {
+
+constexpr size_t kMapPiece = 65536;  ///< points per chunk of a map.pcd
+
+/// Rows of a CSV with a header line, as name -> text; errors name the file and the line.
+std::vector<std::map<std::string, std::string>> readCsv(const fs::path& path) {
+  std::ifstream in(path);
+  if (!in) throw std::runtime_error(path.string() + ": cannot open");
+  std::string line;
+  std::vector<std::string> names;
+  std::vector<std::map<std::string, std::string>> rows;
+  for (int n = 1; std::getline(in, line); ++n) {
+    if (line.empty() || line[0] == '#') continue;
+    std::vector<std::string> cells;
+    std::stringstream ss(line);
+    for (std::string c; std::getline(ss, c, ',');) cells.push_back(c);
+    if (names.empty()) {
+      names = cells;
+      continue;
+    }
+    if (cells.size() < names.size())
+      throw std::runtime_error(path.string() + ":" + std::to_string(n) + ": " + std::to_string(cells.size()) +
+                               " columns, the header has " + std::to_string(names.size()));
+    std::map<std::string, std::string> row;
+    for (size_t i = 0; i < names.size(); ++i) row[names[i]] = cells[i];
+    rows.push_back(std::move(row));
+  }
+  return rows;
+}
+
+double number(const std::map<std::string, std::string>& row, const std::string& key, const fs::path& file) {
+  const auto it = row.find(key);
+  if (it == row.end()) throw std::runtime_error(file.string() + ": no column " + key);
+  try {
+    size_t used = 0;
+    const double v = std::stod(it->second, &used);
+    if (used != it->second.size()) throw std::invalid_argument("trailing text");
+    return v;
+  } catch (const std::exception&) {
+    throw std::runtime_error(file.string() + ": column " + key + ": '" + it->second + "' is not a number");
+  }
+}
+
+void loadMap(const fs::path& dir, Assembler& assembler, Scene& scene, RunSummary& s,
+             const std::function<void(size_t, size_t)>& progress, std::map<int64_t, int64_t>& keyframe_utimes) {
+  const fs::path store_dir = dir / "keyframes";
+  if (fs::exists(store_dir / "poses.csv")) {
+    const auto store = mapping::KeyframeStore::open(store_dir);
+    const auto poses = mapping::readPoses(store_dir / "poses.csv");
+    std::vector<KeyframePose> path;
+    const auto ids = store->ids();
+    for (size_t i = 0; i < ids.size(); ++i) {
+      const auto kf = store->get(ids[i]);
+      const auto pose = poses.find(ids[i]);
+      if (pose == poses.end()) continue;  // stored but never placed: not in the map either
+      std::vector<PointXYZI> pts;
+      pts.reserve(kf->points.size());
+      for (const auto& p : kf->points) pts.push_back(PointXYZI{p.x, p.y, p.z, p.intensity});
+      s.map_points += pts.size();
+      scene.addChunk(ChunkData{kf->id, kf->utime, pose->second, std::move(pts)});
+      path.push_back(KeyframePose{kf->id, kf->utime, pose->second});
+      keyframe_utimes[kf->id] = kf->utime;
+      if (progress) progress(i + 1, ids.size());
+    }
+    s.keyframes = path.size();
+    assembler.path(std::move(path));
+    s.files.push_back("keyframes/");
+    return;
+  }
+  if (fs::exists(dir / "map.pcd")) {
+    const auto cloud = mapping::readCloud(dir / "map.pcd");
+    for (size_t first = 0, piece = 0; first < cloud.size(); first += kMapPiece, ++piece) {
+      ChunkData c;
+      c.id = -1 - int64_t(piece);  // never a keyframe id
+      for (size_t i = first; i < std::min(cloud.size(), first + kMapPiece); ++i)
+        c.points.push_back(PointXYZI{cloud[i].x, cloud[i].y, cloud[i].z, cloud[i].intensity});
+      scene.addChunk(std::move(c));
+    }
+    s.map_points = cloud.size();
+    s.files.push_back("map.pcd");
+  }
+}
+
+}  // namespace
+
+std::vector<ModuleStatus> statusesFromJson(const nlohmann::json& j) {
+  std::vector<ModuleStatus> out;
+  if (!j.contains("modules") || !j["modules"].is_object()) return out;
+  for (const auto& [name, m] : j["modules"].items()) {
+    ModuleStatus s;
+    s.module = name;
+    s.messages_in = m.value("messages_in", int64_t(0));
+    s.messages_out = m.value("messages_out", int64_t(0));
+    s.drops = m.value("drops", int64_t(0));
+    s.errors = m.value("errors", int64_t(0));
+    s.health = m.value("health", 0);
+    s.message = m.value("last_message", std::string());
+    if (m.contains("values") && m["values"].is_object())
+      for (const auto& [k, v] : m["values"].items())
+        s.values.emplace_back(k, v.is_number() ? v.get<double>() : std::numeric_limits<double>::quiet_NaN());
+    out.push_back(std::move(s));
+  }
+  return out;
+}
+
+RunSummary loadRun(const fs::path& dir, Assembler& assembler, Scene& scene,
+                   const std::function<void(size_t, size_t)>& progress) {
+  if (!fs::is_directory(dir)) throw std::runtime_error(dir.string() + ": not a folder (--run wants a run's output folder)");
+  RunSummary s;
+  int64_t t0 = INT64_MAX, t1 = INT64_MIN;
+  auto span = [&](int64_t t) {
+    t0 = std::min(t0, t);
+    t1 = std::max(t1, t);
+  };
+  // The trajectories first: the GPS fixes are aligned to the corrected poses.
+  if (fs::exists(dir / "odometry.tum")) {
+    for (const auto& p : readTum(dir / "odometry.tum")) {
+      assembler.odometry(p);
+      span(p.utime);
+      ++s.odometry;
+    }
+    s.files.push_back("odometry.tum");
+  }
+  const bool has_pose = fs::exists(dir / "pose.tum");
+  if (has_pose) {
+    for (const auto& p : readTum(dir / "pose.tum")) {
+      assembler.pose(p);
+      span(p.utime);
+      ++s.poses;
+    }
+    s.files.push_back("pose.tum");
+  }
+  std::map<int64_t, int64_t> keyframe_utimes;
+  loadMap(dir, assembler, scene, s, progress, keyframe_utimes);
+  if (s.keyframes == 0 && fs::exists(dir / "trajectory.tum")) {  // no store: the final trajectory is the path
+    std::vector<KeyframePose> path;
+    const auto traj = readTum(dir / "trajectory.tum");
+    for (size_t i = 0; i < traj.size(); ++i) {
+      path.push_back(KeyframePose{int64_t(i), traj[i].utime, traj[i].T});
+      keyframe_utimes[int64_t(i)] = traj[i].utime;
+    }
+    if (!has_pose)
+      for (const auto& p : traj) assembler.pose(p);
+    s.keyframes = path.size();
+    assembler.path(std::move(path));
+    s.files.push_back("trajectory.tum");
+  }
+  if (fs::exists(dir / "loop_attempts.csv")) {
+    const fs::path f = dir / "loop_attempts.csv";
+    for (const auto& row : readCsv(f)) {
+      if (number(row, "accepted", f) == 0) continue;
+      const auto to = int64_t(number(row, "to_id", f));
+      const auto t = keyframe_utimes.find(to);
+      assembler.loop(LoopEdge{int64_t(number(row, "from_id", f)), to, t == keyframe_utimes.end() ? 0 : t->second});
+      ++s.loops;
+    }
+    s.files.push_back("loop_attempts.csv");
+  }
+  if (fs::exists(dir / "gps.csv")) {
+    const fs::path f = dir / "gps.csv";
+    for (const auto& row : readCsv(f)) {
+      GpsFix g;
+      g.utime = int64_t(number(row, "utime", f));
+      g.fix_type = static_cast<FixType>(int(number(row, "fix_type", f)));
+      g.latitude_deg = number(row, "latitude_deg", f);
+      g.longitude_deg = number(row, "longitude_deg", f);
+      g.altitude_m = number(row, "altitude_m", f);
+      const double sh = number(row, "sigma_h_m", f);
+      g.cov_enu = Eigen::Vector3d(sh * sh, sh * sh, 4 * sh * sh).asDiagonal();
+      assembler.gps(g);
+      span(g.utime);
+      ++s.gps;
+    }
+    assembler.fitGpsNow();
+    s.files.push_back("gps.csv");
+  }
+  if (fs::exists(dir / "status.json")) {
+    nlohmann::json j;
+    try {
+      j = nlohmann::json::parse(readFile(dir / "status.json"));
+    } catch (const std::exception& e) {
+      throw std::runtime_error((dir / "status.json").string() + ": " + e.what());
+    }
+    for (auto& m : statusesFromJson(j)) {
+      assembler.status(std::move(m));
+      ++s.modules;
+    }
+    s.files.push_back("status.json");
+  }
+  if (s.keyframes == 0 && s.map_points == 0 && s.odometry == 0 && s.poses == 0)
+    throw std::runtime_error(dir.string() + ": no trajectory (trajectory.tum, pose.tum, odometry.tum) and no map "
+                             "(keyframes/, map.pcd): not a run's output folder");
+  for (const auto& [id, t] : keyframe_utimes) span(t);
+  if (t0 <= t1) {
+    s.first_utime = t0;
+    s.last_utime = t1;
+  }
+  return s;
+}
+
+}  // namespace gcslam::view
