@@ -1,5 +1,5 @@
 // gcslam: the stack's command line. Subcommands: run, import, sim, launch, eval, report, map,
-// eval-map, spy. Each
+// eval-map, spy, view. Each
 // one is set up by its own add*() function, which returns what runs it once parsed.
 #include <CLI/CLI.hpp>
 #include <unistd.h>
@@ -132,6 +132,8 @@ Command addRun(CLI::App& app) {
                         a->run.out_dir.c_str());
             if (s.gt_written) std::printf(", gt.tum");
             if (s.pose_file_written) std::printf(", pose.tum");
+            if (s.odometry_file_written) std::printf(", odometry.tum");
+            if (s.gps_file_written) std::printf(", gps.csv");
             if (s.metrics_written) std::printf(", metrics.json");
             std::printf(", plots/");
             if (!s.trajectory_source.empty())
@@ -454,6 +456,25 @@ Command addSpy(CLI::App& app) {
           }};
 }
 
+/// `gcslam view ...`: the browser view, gcslam-view beside this executable, with the same
+/// arguments (`gcslam view --help` lists them).
+Command addView(CLI::App& app) {
+  auto* cmd = app.add_subcommand("view", "a live 3D view of the stack, a log or a finished run in the browser (gcslam-view)");
+  cmd->prefix_command();
+  cmd->set_help_flag();  // --help goes to gcslam-view
+  return {cmd, [cmd] {
+            const fs::path exe = selfDir() / "gcslam-view";
+            std::vector<std::string> argv = {exe.string()};
+            for (const auto& a : cmd->remaining()) argv.push_back(a);
+            std::vector<char*> args;
+            for (auto& a : argv) args.push_back(a.data());
+            args.push_back(nullptr);
+            ::execv(args[0], args.data());
+            std::fprintf(stderr, "gcslam view: cannot start %s: %s\n", args[0], std::strerror(errno));
+            return 1;
+          }};
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -465,7 +486,8 @@ int main(int argc, char** argv) {
                                          addReport(app),        addImportKitti(*import),
                                          addImportRosbag(*import), addSim(app),
                                          addLaunch(app),        addMap(app),
-                                         addEvalMap(app),       addSpy(app)};
+                                         addEvalMap(app),       addSpy(app),
+                                         addView(app)};
   CLI11_PARSE(app, argc, argv);
   try {
     for (const auto& c : commands)

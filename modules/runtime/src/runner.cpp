@@ -2,6 +2,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <map>
@@ -18,6 +19,7 @@
 #include "gcslam/eval/evaluation.hpp"
 #include "gcslam/eval/plots.hpp"
 #include "gcslam/eval/resources.hpp"
+#include "gcslam/gps_fix_t.hpp"
 #include "gcslam/path_t.hpp"
 #include "gcslam/runtime/input.hpp"
 #include "gcslam/runtime/map_eval.hpp"
@@ -49,6 +51,7 @@ class Recorder : public Node {
     subscribe<gcslam::status2_t>(ch.status, [this](const gcslam::status2_t& m) {
       if (m.module != "runner") status_[m.module] = m;
     });
+    subscribe<gcslam::gps_fix_t>(ch.gps, [this](const gcslam::gps_fix_t& m) { gps_.push_back(fromLcm(m)); });
   }
   /// The best trajectory available: the optimised path, else corrected poses, else odometry.
   std::pair<std::string, const std::vector<StampedPose>*> trajectory() const {
@@ -60,11 +63,28 @@ class Recorder : public Node {
   const std::map<std::string, gcslam::status2_t>& statuses() const { return status_; }
   /// Every corrected pose (GCSLAM_POSE), at the odometry's rate.
   const std::vector<StampedPose>& poses() const { return poses_; }
+  /// Every GCSLAM_ODOMETRY pose, the LiDAR-inertial odometry's own (frame odom).
+  const std::vector<StampedPose>& odometry() const { return odometry_; }
+  /// The GPS fixes the modules were given (after the input's validation).
+  const std::vector<GpsFix>& gps() const { return gps_; }
 
  private:
   std::vector<StampedPose> odometry_, poses_, path_;
+  std::vector<GpsFix> gps_;
   std::map<std::string, gcslam::status2_t> status_;
 };
+
+/// gps.csv: the fixes of a run, for the viewer and for plots (utime [us], WGS84, fix type,
+/// horizontal 1-sigma [m] from the ENU covariance).
+void writeGpsCsv(const fs::path& path, const std::vector<GpsFix>& fixes) {
+  std::ostringstream out;
+  out.precision(12);
+  out << "utime,latitude_deg,longitude_deg,altitude_m,fix_type,sigma_h_m\n";
+  for (const auto& f : fixes)
+    out << f.utime << "," << f.latitude_deg << "," << f.longitude_deg << "," << f.altitude_m << ","
+        << int(f.fix_type) << "," << std::sqrt(std::max(0.0, (f.cov_enu(0, 0) + f.cov_enu(1, 1)) / 2)) << "\n";
+  writeFileAtomic(path, out.str());
+}
 
 void drain(lcm::LCM& lcm) {
   while (lcm.handleTimeout(0) > 0) {
@@ -315,10 +335,18 @@ void writeOutputs(const RunOptions& o, const Stack& s, const InputStream& input,
       writeTum(o.out_dir / "pose.tum", recorder.poses());
       summary.pose_file_written = true;
     }
+    if (source != "odometry" && !recorder.odometry().empty()) {
+      writeTum(o.out_dir / "odometry.tum", recorder.odometry());
+      summary.odometry_file_written = true;
+    }
   } else {
     const Channels& ch = s.config.channels;
     GCSLAM_WARN("run", "no module published poses (" << ch.path << ", " << ch.pose << " or "
                                                      << ch.odometry << "): no trajectory written");
+  }
+  if (!recorder.gps().empty()) {
+    writeGpsCsv(o.out_dir / "gps.csv", recorder.gps());
+    summary.gps_file_written = true;
   }
   writeFileAtomic(o.out_dir / "status.json", statusJson(input, s.modules, recorder, summary).dump(2) + "\n");
   writeFileAtomic(o.out_dir / "timing.csv", timing_csv);

@@ -118,7 +118,10 @@
   gpsPoints.frustumCulled = false;
   gpsGroup.add(gpsPoints);
   let scanObj = null;
-  const vehicle = new THREE.Mesh(new THREE.SphereGeometry(0.6, 12, 8), new THREE.MeshBasicMaterial({ color: COLOURS.pose, depthTest: false }));
+  const vehicleGeom = new THREE.BufferGeometry();
+  vehicleGeom.setAttribute('position', new THREE.BufferAttribute(new Float32Array(3), 3));
+  const vehicle = new THREE.Points(vehicleGeom, new THREE.PointsMaterial({ color: COLOURS.pose, size: 11, sizeAttenuation: false, depthTest: false }));
+  vehicle.frustumCulled = false;
   vehicle.renderOrder = 14;
   vehicle.visible = false;
   world.add(vehicle);

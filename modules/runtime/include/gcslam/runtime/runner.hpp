@@ -30,6 +30,8 @@ struct RunSummary {
   bool metrics_written = false;
   bool gt_written = false;  ///< gt.tum: the input's own ground truth
   bool pose_file_written = false;  ///< pose.tum: every corrected pose, beside the keyframe path
+  bool odometry_file_written = false;  ///< odometry.tum: the odometry's own poses, beside a corrected trajectory
+  bool gps_file_written = false;       ///< gps.csv: the GPS fixes
   int64_t recorded = -1;           ///< messages written to --record's log (-1: none asked)
   /// Where the input was damaged (empty: intact); the outputs hold what came before.
   std::vector<InputDamage> damage;

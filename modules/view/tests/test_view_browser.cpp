@@ -1,0 +1,139 @@
+// A real browser: headless Chromium opens the page on a finished simulated run; the picture is
+// not blank and the optimised trajectory's colour lies along its projected path.
+#include <gtest/gtest.h>
+#include <png.h>
+
+#include <fstream>
+
+#include "gcslam/common/trajectory.hpp"
+#include "gcslam/mapping/mapper.hpp"
+#include "process.hpp"
+
+namespace fs = std::filesystem;
+using namespace gcslam;
+using gcslam::testdata::bin;
+using gcslam::testdata::runCmd;
+
+namespace {
+
+struct Image {
+  int w = 0, h = 0;
+  std::vector<uint8_t> rgb;
+  const uint8_t* at(int x, int y) const { return &rgb[3 * (size_t(y) * w + x)]; }
+};
+
+Image readPng(const fs::path& path) {
+  png_image img{};
+  img.version = PNG_IMAGE_VERSION;
+  if (!png_image_begin_read_from_file(&img, path.c_str())) throw std::runtime_error(path.string() + ": not a PNG");
+  img.format = PNG_FORMAT_RGB;
+  Image out;
+  out.w = int(img.width);
+  out.h = int(img.height);
+  out.rgb.resize(PNG_IMAGE_SIZE(img));
+  if (!png_image_finish_read(&img, nullptr, out.rgb.data(), 0, nullptr)) throw std::runtime_error(path.string() + ": unreadable");
+  return out;
+}
+
+bool near(const uint8_t* px, int r, int g, int b, int tol) {
+  return std::abs(px[0] - r) <= tol && std::abs(px[1] - g) <= tol && std::abs(px[2] - b) <= tol;
+}
+
+/// The page's framing of a picture from above (view.js frameOrtho, SHOT_MARGIN and SHOT_PAD_M):
+/// the trajectories' box, grown by 1.25 and 5 m, widened to the view's aspect.
+struct Framing {
+  double cx, cy, hx, hy;
+  int w, h;
+  Eigen::Vector2d pixel(const Eigen::Vector3d& p) const {
+    return {(p.x() - (cx - hx)) / (2 * hx) * w, (cy + hy - p.y()) / (2 * hy) * h};
+  }
+};
+
+Framing topFraming(const std::vector<Eigen::Vector3d>& pts, int w, int h) {
+  Eigen::Vector3d lo = pts.front(), hi = pts.front();
+  for (const auto& p : pts) {
+    lo = lo.cwiseMin(p);
+    hi = hi.cwiseMax(p);
+  }
+  double hx = (hi.x() - lo.x()) / 2 * 1.25 + 5, hy = (hi.y() - lo.y()) / 2 * 1.25 + 5;
+  const double aspect = double(w) / h;
+  if (hx / hy < aspect) hx = hy * aspect; else hy = hx / aspect;
+  return {(lo.x() + hi.x()) / 2, (lo.y() + hi.y()) / 2, hx, hy, w, h};
+}
+
+/// Share of `samples` with a pixel of the path's colour (#00e5ff) within 3 px.
+double pathColourShare(const Image& img, const Framing& f, const std::vector<Eigen::Vector3d>& samples, Eigen::Vector2d shift) {
+  int found = 0, inside = 0;
+  for (const auto& p : samples) {
+    const Eigen::Vector2d px = f.pixel(p) + shift;
+    if (px.x() < 3 || px.y() < 3 || px.x() >= f.w - 3 || px.y() >= f.h - 3) continue;
+    ++inside;
+    bool hit = false;
+    for (int dy = -3; dy <= 3 && !hit; ++dy)
+      for (int dx = -3; dx <= 3 && !hit; ++dx) hit = near(img.at(int(px.x()) + dx, int(px.y()) + dy), 0, 229, 255, 60);
+    found += hit;
+  }
+  return inside ? double(found) / inside : 0;
+}
+
+}  // namespace
+
+TEST(ViewBrowser, ScreenshotOfAFinishedRunShowsThePathWhereItProjects) {
+  const fs::path dir = testdata::freshDir("view_browser");
+  const auto run = runCmd(bin("gcslam") + " run --config " + GCSLAM_SOURCE_DIR "/configs/sim_demo.yaml --input 'sim:demo?duration=40&seed=3' --out " +
+                          (dir / "run").string());
+  ASSERT_EQ(run.code, 0) << run.output;
+  for (const char* f : {"odometry.tum", "pose.tum", "gps.csv", "keyframes/poses.csv"})
+    ASSERT_TRUE(fs::exists(dir / "run" / f)) << "the run wrote no " << f;
+
+  const fs::path png = dir / "shot.png";
+  const auto shot = runCmd(bin("gcslam") + " view --run " + (dir / "run").string() + " --port 0 --size 1280x800 --screenshot " + png.string());
+  ASSERT_EQ(shot.code, 0) << shot.output;
+  ASSERT_FALSE(fs::exists(png.string() + ".tmp"));
+  const Image img = readPng(png);
+  ASSERT_EQ(img.w, 1280);
+  ASSERT_EQ(img.h, 800);
+
+  // Not blank: the view (left of the 330 px panel) holds many colours beside the background.
+  const int view_w = 1280 - 330;
+  size_t drawn = 0;
+  std::set<uint32_t> colours;
+  for (int y = 0; y < img.h; ++y)
+    for (int x = 0; x < view_w; ++x) {
+      const uint8_t* p = img.at(x, y);
+      colours.insert(uint32_t(p[0]) << 16 | uint32_t(p[1]) << 8 | p[2]);
+      drawn += !near(p, 0x11, 0x14, 0x18, 6);
+    }
+  EXPECT_GT(drawn, size_t(view_w) * img.h / 10) << "the view is nearly empty";
+  EXPECT_GT(colours.size(), 100u);
+
+  // The optimised path (cyan), sampled every 0.25 m, where the page's framing projects it.
+  const auto poses = mapping::readPoses(dir / "run" / "keyframes" / "poses.csv");
+  std::vector<Eigen::Vector3d> path;
+  for (const auto& [id, T] : poses) path.push_back(T.translation());
+  std::vector<Eigen::Vector3d> bounds = path;
+  for (const char* f : {"odometry.tum", "pose.tum"})
+    for (const auto& p : readTum(dir / "run" / f)) bounds.push_back(p.T.translation());
+  const Framing framing = topFraming(bounds, view_w, img.h);
+  std::vector<Eigen::Vector3d> samples;
+  for (size_t i = 1; i < path.size(); ++i) {
+    const int n = std::max(1, int((path[i] - path[i - 1]).norm() / 0.25));
+    for (int k = 0; k < n; ++k) samples.push_back(path[i - 1] + (path[i] - path[i - 1]) * (double(k) / n));
+  }
+  ASSERT_GT(samples.size(), 100u);
+  const double on_path = pathColourShare(img, framing, samples, {0, 0});
+  EXPECT_GT(on_path, 0.9) << "the path's colour is missing along its projection";
+  // The same test 25 px beside the path fails: the colour is where the path is, not everywhere.
+  const double beside = pathColourShare(img, framing, samples, {25, 25});
+  EXPECT_LT(beside, 0.3) << "the path's colour is everywhere";
+  std::printf("path colour along the projected path: %.1f %%, 25 px beside it: %.1f %%\n", 100 * on_path, 100 * beside);
+}
+
+TEST(ViewBrowser, ANonRunFolderIsRefusedByName) {
+  const fs::path dir = testdata::freshDir("view_not_a_run");
+  const auto r = runCmd(bin("gcslam") + " view --run " + dir.string() + " --port 0 --screenshot " + (dir / "x.png").string());
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.output.find("not a run's output folder"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find(dir.string()), std::string::npos) << r.output;
+  EXPECT_FALSE(fs::exists(dir / "x.png"));
+}
