@@ -49,3 +49,7 @@ target_include_directories(bench_validation PRIVATE ${CMAKE_SOURCE_DIR}/tests/co
 add_executable(bench_live bench_live.cpp)
 gcslam_set_target_options(bench_live)
 target_link_libraries(bench_live PRIVATE gcslam::lcmtypes nlohmann_json::nlohmann_json)
+
+add_executable(bench_view bench_view.cpp)
+gcslam_set_target_options(bench_view)
+target_link_libraries(bench_view PRIVATE gcslam::view gcslam::mapping gcslam::eval CLI11::CLI11)

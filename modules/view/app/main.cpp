@@ -70,11 +70,7 @@ int run(const Options& o) {
                  "%zu loops, %zu GPS fixes, %zu module statuses\n",
                  o.run.c_str(), r.keyframes, r.map_points, scene.stats().map_points, r.odometry, r.poses, r.loops, r.gps,
                  r.modules);
-    info["complete"] = true;
-    info["first_utime"] = r.first_utime;
-    info["last_utime"] = r.last_utime;
-    info["chunks"] = scene.stats().chunks;  // a page knows when it has everything
-    info["keyframes"] = r.keyframes;
+    info = view::runInfo(o.run, r, scene);
   }
   scene.setInfo(info);
 

@@ -99,6 +99,12 @@ void loadMap(const fs::path& dir, Assembler& assembler, Scene& scene, RunSummary
 
 }  // namespace
 
+nlohmann::json runInfo(const fs::path& dir, const RunSummary& r, const Scene& scene) {
+  return {{"mode", "run"},           {"source", dir.string()},          {"complete", true},
+          {"first_utime", r.first_utime}, {"last_utime", r.last_utime}, {"chunks", scene.stats().chunks},
+          {"keyframes", r.keyframes}};
+}
+
 std::vector<ModuleStatus> statusesFromJson(const nlohmann::json& j) {
   std::vector<ModuleStatus> out;
   if (!j.contains("modules") || !j["modules"].is_object()) return out;

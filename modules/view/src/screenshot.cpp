@@ -30,14 +30,9 @@ std::string tail(const fs::path& log, size_t n) {
 
 }  // namespace
 
-void takeScreenshot(const std::string& url, const fs::path& out, const ScreenshotParams& p) {
+std::vector<std::string> headlessChromiumArgs(const ScreenshotParams& p, const fs::path& profile) {
   const char* env = std::getenv("GCSLAM_CHROMIUM");
-  const std::string chromium = env && *env ? env : p.chromium;
-  char tmpl[] = "/tmp/gcslam-view-chromium-XXXXXX";
-  if (!::mkdtemp(tmpl)) throw std::runtime_error(std::string("cannot make a temporary folder: ") + std::strerror(errno));
-  const fs::path work = tmpl;
-  const fs::path png = work / "shot.png", log = work / "chromium.log";
-  std::vector<std::string> args = {chromium,
+  std::vector<std::string> args = {env && *env ? env : p.chromium,
                                    "--headless",
                                    "--hide-scrollbars",
                                    "--no-first-run",
@@ -46,11 +41,21 @@ void takeScreenshot(const std::string& url, const fs::path& out, const Screensho
                                    // WebGL without a GPU: SwiftShader, asked for by name (its silent fallback is deprecated)
                                    "--use-angle=swiftshader",
                                    "--enable-unsafe-swiftshader",
-                                   "--user-data-dir=" + (work / "profile").string(),
-                                   "--window-size=" + std::to_string(p.width) + "," + std::to_string(p.height),
-                                   "--virtual-time-budget=" + std::to_string(p.virtual_time_ms),
-                                   "--screenshot=" + png.string()};
+                                   "--user-data-dir=" + profile.string(),
+                                   "--window-size=" + std::to_string(p.width) + "," + std::to_string(p.height)};
   if (::geteuid() == 0) args.insert(args.begin() + 1, "--no-sandbox");  // Chromium refuses root otherwise
+  return args;
+}
+
+void takeScreenshot(const std::string& url, const fs::path& out, const ScreenshotParams& p) {
+  char tmpl[] = "/tmp/gcslam-view-chromium-XXXXXX";
+  if (!::mkdtemp(tmpl)) throw std::runtime_error(std::string("cannot make a temporary folder: ") + std::strerror(errno));
+  const fs::path work = tmpl;
+  const fs::path png = work / "shot.png", log = work / "chromium.log";
+  std::vector<std::string> args = headlessChromiumArgs(p, work / "profile");
+  const std::string chromium = args[0];
+  args.push_back("--virtual-time-budget=" + std::to_string(p.virtual_time_ms));
+  args.push_back("--screenshot=" + png.string());
   args.push_back(url);
   const pid_t pid = ::fork();
   if (pid < 0) throw std::runtime_error(std::string("fork: ") + std::strerror(errno));

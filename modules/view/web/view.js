@@ -3,6 +3,7 @@
 // draws them with three.js. Read-only: it sends nothing to the stack.
 (function () {
   'use strict';
+  const scriptStartMs = performance.now();
   const params = new URLSearchParams(location.search);
   const SHOT = params.get('shot') === '1';
   const BENCH = params.get('bench') === '1';
@@ -12,11 +13,17 @@
   const SHOT_MARGIN = 1.25, SHOT_PAD_M = 5;  // a picture from above frames the trajectories so (test_view_browser)
 
   if (SHOT) document.body.classList.add('shot');
+  // Connected first: the data streams in while WebGL starts (a second or two in software). Its
+  // handlers are attached at the end of this script, before any event can reach them.
+  const wsUrl = (location.protocol === 'https:' ? 'wss://' : 'ws://') + location.host + '/ws';
+  const firstWs = SHOT ? null : new WebSocket(wsUrl);
+  if (firstWs) firstWs.binaryType = 'arraybuffer';
   const container = document.getElementById('view');
   const renderer = new THREE.WebGLRenderer({ antialias: !SHOT, preserveDrawingBuffer: SHOT || BENCH });
   renderer.setPixelRatio(SHOT ? 1 : window.devicePixelRatio);
   renderer.setClearColor(0x111418);
   container.appendChild(renderer.domElement);
+  const rendererMs = performance.now();
 
   const scene = new THREE.Scene();
   const world = new THREE.Group();  // z scaled in the side view
@@ -437,7 +444,23 @@
     updatePanel();
     renderer.render(scene, camera);
   }
-  function loop() { render(); requestAnimationFrame(loop); }
+  // Drawing can be slow (a million points in software WebGL take about a second): a frame is
+  // drawn when something changed, at most half of the time, and not while a finished run is still
+  // streaming in (once a second then, to show progress), so the data is not held up by drawing.
+  let lastDraw = -Infinity, drawCost = 0, moved = true;
+  controls.addEventListener('change', () => { moved = true; });
+  function loading() { return info.complete && (chunks.size < (info.chunks || 0) || keyframes.ids.length < (info.keyframes || 0)); }
+  function loop(now) {
+    const due = now - lastDraw >= (loading() ? 1000 : drawCost);
+    if (due && (dataDirty || panelDirty || moved || followBox.checked)) {
+      const t = performance.now();
+      render();
+      drawCost = performance.now() - t;
+      lastDraw = now;
+      moved = false;
+    }
+    requestAnimationFrame(loop);
+  }
 
   resize();
   if (SHOT) {
@@ -450,31 +473,39 @@
       document.title = 'GC-SLAM view: ready';
     });
   } else {
-    let allIn = false;
-    const connect = () => {
-      const ws = new WebSocket((location.protocol === 'https:' ? 'wss://' : 'ws://') + location.host + '/ws');
-      ws.binaryType = 'arraybuffer';
-      ws.onmessage = (e) => {
-        if (typeof e.data === 'string') onText(e.data); else onBinary(e.data);
-        if (BENCH && !allIn && info.complete && chunks.size >= (info.chunks || 0) && keyframes.ids.length >= (info.keyframes || 0)) {
-          allIn = true;
-          benchReport();
-        }
-      };
+    let allIn = false, wsOpenMs = -1, firstFrameMs = -1;
+    window.gcslamTimes = () => ({ wsOpenMs, firstFrameMs });
+    const onMessage = (data) => {
+      if (firstFrameMs < 0) firstFrameMs = performance.now();
+      if (typeof data === 'string') onText(data); else onBinary(data);
+      if (BENCH && !allIn && info.complete && !loading()) {
+        allIn = true;
+        benchReport();
+      }
+    };
+    const attach = (ws) => {
+      ws.onopen = () => { if (wsOpenMs < 0) wsOpenMs = performance.now(); };
+      ws.onmessage = (e) => onMessage(e.data);
       ws.onclose = () => { document.getElementById('source').textContent = 'disconnected: reconnecting…'; setTimeout(connect, 1000); };
     };
-    connect();
+    const connect = () => {
+      const ws = new WebSocket(wsUrl);
+      ws.binaryType = 'arraybuffer';
+      attach(ws);
+    };
+    attach(firstWs);
     requestAnimationFrame(loop);
   }
   function benchReport() {
     // The first picture with everything in: drawn, and read back so the GPU has finished it.
+    const dataMs = performance.now();
     render();
     const gl = renderer.getContext(), px = new Uint8Array(4);
     gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, px);
     let pts = 0;
     for (const c of chunks.values()) pts += c.n;
     const mem = performance.memory ? performance.memory.usedJSHeapSize / 1048576 : -1;
-    fetch(`timing?first_render_ms=${performance.now().toFixed(1)}&points=${pts}&chunks=${chunks.size}` +
+    fetch(`timing?first_render_ms=${performance.now().toFixed(1)}&data_ms=${dataMs.toFixed(1)}&script_ms=${scriptStartMs.toFixed(1)}&renderer_ms=${rendererMs.toFixed(1)}&ws_open_ms=${window.gcslamTimes().wsOpenMs.toFixed(1)}&first_frame_ms=${window.gcslamTimes().firstFrameMs.toFixed(1)}&points=${pts}&chunks=${chunks.size}` +
           `&frames=${framesIn}&mb_in=${(bytesIn / 1048576).toFixed(2)}&js_heap_mb=${mem.toFixed(1)}`);
   }
 })();

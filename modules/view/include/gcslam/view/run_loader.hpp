@@ -22,6 +22,10 @@ struct RunSummary {
 RunSummary loadRun(const std::filesystem::path& dir, Assembler& assembler, Scene& scene,
                    const std::function<void(size_t, size_t)>& progress = {});
 
+/// The page's description of a loaded run: complete, its time span, and how many chunks and
+/// keyframes a page has to receive before it has everything.
+nlohmann::json runInfo(const std::filesystem::path& dir, const RunSummary& r, const Scene& scene);
+
 /// GCSLAM_STATUS-like entries from a status.json's "modules" section.
 std::vector<ModuleStatus> statusesFromJson(const nlohmann::json& status_json);
 
