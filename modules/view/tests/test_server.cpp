@@ -177,3 +177,117 @@ TEST(ViewServer, AStalledPageNeitherHoldsTheOthersNorTheScene) {
   EXPECT_GE(s.pages_dropped, 1u) << "the stalled page was never dropped";
   server.stop();  // returns although a page never read
 }
+
+// From LCM to the page: the stack's messages, through the node, the assembler, the scene and
+// the WebSocket, decode on the page's side to what was published.
+#include "gcslam/keyframe_t.hpp"
+#include "gcslam/lidar_scan_t.hpp"
+#include "gcslam/odometry_t.hpp"
+#include "gcslam/path_t.hpp"
+#include "gcslam/status2_t.hpp"
+#include "gcslam/view/node.hpp"
+
+TEST(ViewServer, StackMessagesReachThePageAsSent) {
+  lcm::LCM lcm("memq://");
+  Scene scene;
+  Assembler assembler(scene);
+  const gcslam::Channels ch;
+  ViewNode node(lcm, ch, assembler);
+  Server server(scene, anyPort());
+  WsPage page(server.port());
+
+  gcslam::keyframe_t kf{};
+  kf.id = 0;
+  kf.utime = 1'000'000;
+  kf.q_wxyz[0] = 1;
+  kf.num_points = 3;
+  kf.x = {1, 2, 3};
+  kf.y = {4, 5, 6};
+  kf.z = {7, 8, 9};
+  kf.intensity = {10, 11, 12};
+  lcm.publish(ch.keyframe, &kf);
+  gcslam::path_t path{};
+  path.utime = 1'000'000;
+  path.frame_id = "map";
+  path.num_poses = 1;
+  path.ids = {0};
+  path.utimes = {1'000'000};
+  path.position = {{0.5, -0.5, 0.25}};
+  path.q_wxyz = {{1, 0, 0, 0}};
+  lcm.publish(ch.path, &path);
+  gcslam::odometry_t odo{};
+  odo.utime = 1'050'000;
+  odo.frame_id = "odom";
+  odo.child_frame_id = "body";
+  odo.position[0] = 2;
+  odo.q_wxyz[0] = 1;
+  gcslam::lidar_scan_t scan{};
+  scan.utime = 1'000'000;
+  scan.frame_id = "velodyne";
+  scan.sweep_duration = 0.1f;
+  scan.body_q_wxyz_lidar[0] = 1;
+  scan.num_points = 2;
+  scan.x = {1, 1};
+  scan.y = {2, 2};
+  scan.z = {3, 3};
+  scan.intensity = {4, 4};
+  scan.ring = {0, 1};
+  scan.t_offset = {0, 0.05f};
+  lcm.publish(ch.lidar, &scan);
+  lcm.publish(ch.odometry, &odo);
+  gcslam::status2_t st{};
+  st.module = "graph";
+  st.messages_in = 41;
+  st.num_values = 1;
+  st.names = {"tilt_offset_y_rad"};
+  st.values = {-0.002};
+  lcm.publish(ch.status, &st);
+  while (lcm.handleTimeout(0) > 0) {
+  }
+  EXPECT_EQ(node.messagesIn(), 5);
+  EXPECT_EQ(node.drops(), 0);
+
+  auto all = [](const std::vector<Frame>& f) {
+    bool status = false;
+    for (const auto& fr : f)
+      if (fr.text && fr.bytes.find("tilt_offset_y_rad") != std::string::npos) status = true;
+    return has(f, FrameType::Chunk) && has(f, FrameType::Keyframes) && has(f, FrameType::Scan) &&
+           has(f, FrameType::Trajectory) && status;
+  };
+  ASSERT_TRUE(page.waitFor(all, 10));
+  for (const auto& f : page.frames()) {
+    if (f.text) continue;
+    switch (frameType(f.bytes)) {
+      case FrameType::Chunk: {
+        const auto c = decodeChunk(f.bytes);
+        ASSERT_EQ(c.points.size(), 3u);
+        EXPECT_EQ(c.points[2].x, 3);
+        EXPECT_EQ(c.points[2].y, 6);
+        EXPECT_EQ(c.points[2].z, 9);
+        EXPECT_EQ(c.points[2].intensity, 12);
+        break;
+      }
+      case FrameType::Keyframes:
+        EXPECT_EQ(decodeKeyframes(f.bytes).at(0).T_map_body.translation(), Eigen::Vector3d(0.5, -0.5, 0.25));
+        break;
+      case FrameType::Scan: {
+        const auto s = decodeScan(f.bytes);
+        EXPECT_EQ(s.points.size(), 2u);
+        // at the odometry of its sweep (x = 2), moved by the path's correction (+0.5, -0.5, +0.25)
+        EXPECT_LT((s.T_map_lidar.translation() - Eigen::Vector3d(2.5, -0.5, 0.25)).norm(), 1e-9);
+        break;
+      }
+      case FrameType::Trajectory:
+        EXPECT_EQ(decodeTrajectory(f.bytes).points.at(0).p.x(), 2);
+        break;
+      default:
+        break;
+    }
+  }
+  // A damaged message is dropped and counted, never shown.
+  const uint8_t junk[12] = {1, 2, 3};
+  lcm.publish(ch.keyframe, junk, sizeof(junk));
+  while (lcm.handleTimeout(0) > 0) {
+  }
+  EXPECT_EQ(node.drops(), 1);
+}
