@@ -53,6 +53,30 @@ void toPositionQwxyz(const Eigen::Isometry3d& T, double position[3], double q_wx
 
 bool isFinite(const Eigen::Isometry3d& T) { return T.matrix().allFinite(); }
 
+YawTranslation fitYawTranslation(const std::vector<Eigen::Vector3d>& a, const std::vector<Eigen::Vector3d>& b,
+                                 const std::vector<double>& w) {
+  double W = 0;
+  Eigen::Vector3d ca = Eigen::Vector3d::Zero(), cb = Eigen::Vector3d::Zero();
+  for (size_t i = 0; i < a.size(); ++i) {
+    W += w[i];
+    ca += w[i] * a[i];
+    cb += w[i] * b[i];
+  }
+  ca /= W;
+  cb /= W;
+  double sx = 0, sy = 0;  // sum of w (u . v) and w (u x v) over the centred 2D points
+  for (size_t i = 0; i < a.size(); ++i) {
+    const Eigen::Vector2d u = (a[i] - ca).head<2>(), v = (b[i] - cb).head<2>();
+    sx += w[i] * u.dot(v);
+    sy += w[i] * (u.x() * v.y() - u.y() * v.x());
+  }
+  YawTranslation r;
+  r.yaw = std::atan2(sy, sx);
+  const double c = std::cos(r.yaw), s = std::sin(r.yaw);
+  r.t = cb - Eigen::Vector3d(c * ca.x() - s * ca.y(), s * ca.x() + c * ca.y(), ca.z());
+  return r;
+}
+
 Eigen::Isometry3d fromXyzRpyDeg(const std::vector<double>& v) {
   if (v.size() != 6) throw std::invalid_argument("a pose needs 6 numbers: x y z [m] roll pitch yaw [deg]");
   constexpr double kDeg = M_PI / 180.0;

@@ -484,29 +484,9 @@ bool PoseGraph::initialiseEnu(UpdateResult& res) {
   double spread = 0;
   for (const auto& x : m) spread = std::max(spread, (x - m.front()).head<2>().norm());
   if (spread < p_.gps_init_spread_m) return false;
-  auto fit = [&](const std::vector<double>& weights, double* psi, Eigen::Vector3d* t) {
-    double W = 0;
-    Eigen::Vector3d cm = Eigen::Vector3d::Zero(), ce = Eigen::Vector3d::Zero();
-    for (size_t i = 0; i < m.size(); ++i) {
-      W += weights[i];
-      cm += weights[i] * m[i];
-      ce += weights[i] * e[i];
-    }
-    cm /= W;
-    ce /= W;
-    double sx = 0, sy = 0;  // sum of w (a . b) and w (a x b) over the centred 2D points
-    for (size_t i = 0; i < m.size(); ++i) {
-      const Eigen::Vector2d a = (m[i] - cm).head<2>(), b = (e[i] - ce).head<2>();
-      sx += weights[i] * a.dot(b);
-      sy += weights[i] * (a.x() * b.y() - a.y() * b.x());
-    }
-    *psi = std::atan2(sy, sx);
-    const double c = std::cos(*psi), s = std::sin(*psi);
-    *t = ce - Eigen::Vector3d(c * cm.x() - s * cm.y(), s * cm.x() + c * cm.y(), cm.z());
-  };
-  double psi = 0;
-  Eigen::Vector3d t;
-  fit(w, &psi, &t);
+  YawTranslation f = fitYawTranslation(m, e, w);
+  double psi = f.yaw;
+  Eigen::Vector3d t = f.t;
   // Once more without the fixes far from the first fit (multipath, a jump).
   std::vector<double> w2 = w;
   for (size_t i = 0; i < m.size(); ++i) {
@@ -516,7 +496,9 @@ bool PoseGraph::initialiseEnu(UpdateResult& res) {
     if ((pred - e[i]).norm() > 3 * sigma + 1.0) w2[i] = 0;
   }
   if (std::count_if(w2.begin(), w2.end(), [](double x) { return x > 0; }) < kEnuMinFixes) return false;
-  fit(w2, &psi, &t);
+  f = fitYawTranslation(m, e, w2);
+  psi = f.yaw;
+  t = f.t;
   enu_block_[0] = psi;
   for (int i = 0; i < 3; ++i) enu_block_[1 + i] = t[i];
   enu_ready_ = true;

@@ -1,5 +1,7 @@
 #include "gcslam/view/assembler.hpp"
 
+#include "gcslam/common/se3.hpp"
+
 #include <mrpt/topography/conversions.h>
 
 #include <algorithm>
@@ -23,32 +25,15 @@ std::optional<Eigen::Vector3d> positionAt(const std::vector<StampedPose>& track,
 
 }  // namespace
 
-std::optional<GpsAlignment> fitYawTranslation(const std::vector<Eigen::Vector3d>& map,
-                                              const std::vector<Eigen::Vector3d>& enu,
-                                              const std::vector<double>& w, double min_spread_m) {
-  double sw = 0;
-  Eigen::Vector3d cm = Eigen::Vector3d::Zero(), ce = Eigen::Vector3d::Zero();
-  for (size_t i = 0; i < map.size(); ++i) {
-    sw += w[i];
-    cm += w[i] * map[i];
-    ce += w[i] * enu[i];
-  }
-  if (map.size() < 3 || sw <= 0) return std::nullopt;
-  cm /= sw;
-  ce /= sw;
-  double dot = 0, cross = 0, spread = 0;
-  for (size_t i = 0; i < map.size(); ++i) {
-    const Eigen::Vector2d a = (map[i] - cm).head<2>(), b = (enu[i] - ce).head<2>();
-    dot += w[i] * a.dot(b);
-    cross += w[i] * (a.x() * b.y() - a.y() * b.x());
-    spread = std::max(spread, a.norm());
-  }
+std::optional<GpsAlignment> fitGpsAlignment(const std::vector<Eigen::Vector3d>& map,
+                                            const std::vector<Eigen::Vector3d>& enu, const std::vector<double>& w,
+                                            double min_spread_m) {
+  if (map.size() < 3) return std::nullopt;
+  double spread = 0;
+  for (const auto& p : map) spread = std::max(spread, (p - map.front()).head<2>().norm());
   if (spread < min_spread_m) return std::nullopt;
-  GpsAlignment g;
-  g.aligned = true;
-  g.yaw = std::atan2(cross, dot);
-  g.t = ce - Eigen::AngleAxisd(g.yaw, Eigen::Vector3d::UnitZ()) * cm;
-  return g;
+  const YawTranslation f = fitYawTranslation(map, enu, w);
+  return GpsAlignment{true, f.yaw, f.t};
 }
 
 void Assembler::keyframe(int64_t id, int64_t utime, const Eigen::Isometry3d& T_odom_body,
@@ -148,7 +133,7 @@ void Assembler::fitGps() {
       enu.push_back(g.enu);
       w.push_back(1.0 / std::max(1e-4, double(g.sigma_h) * g.sigma_h));
     }
-  if (const auto a = fitYawTranslation(map, enu, w, kMinSpreadM)) {
+  if (const auto a = fitGpsAlignment(map, enu, w, kMinSpreadM)) {
     alignment_ = *a;
     scene_.setGpsAlignment(alignment_);
   }

@@ -169,11 +169,11 @@ TEST(ViewAssembler, GpsAlignmentRecoversYawAndOffset) {
     enu.push_back(Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) * p + t + Eigen::Vector3d(noise(rng), noise(rng), noise(rng)));
     w.push_back(1);
   }
-  const auto a = fitYawTranslation(map, enu, w, 5.0);
+  const auto a = fitGpsAlignment(map, enu, w, 5.0);
   ASSERT_TRUE(a);
   EXPECT_NEAR(a->yaw, yaw, 1e-3);
   EXPECT_LT((a->t - t).norm(), 0.1);
   // A route that has not spread yet gives no alignment.
   std::vector<Eigen::Vector3d> short_map(map.begin(), map.begin() + 5), short_enu(enu.begin(), enu.begin() + 5);
-  EXPECT_FALSE(fitYawTranslation(short_map, short_enu, std::vector<double>(5, 1.0), 5.0));
+  EXPECT_FALSE(fitGpsAlignment(short_map, short_enu, std::vector<double>(5, 1.0), 5.0));
 }

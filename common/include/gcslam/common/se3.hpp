@@ -26,6 +26,16 @@ void toQwxyz(const Eigen::Quaterniond& q, double q_wxyz[4]);
 /// Throws std::invalid_argument unless there are 6.
 Eigen::Isometry3d fromXyzRpyDeg(const std::vector<double>& v);
 
+/// The weighted least-squares p_b = Rz(yaw) p_a + t over point pairs: the yaw from the
+/// horizontal parts about the weighted centroids, t from the centroids (closed form). Used to
+/// place a map in ENU from GPS fixes (the graph's ENU block, the viewer's fixes).
+struct YawTranslation {
+  double yaw = 0;                               ///< [rad]
+  Eigen::Vector3d t = Eigen::Vector3d::Zero();  ///< [m]
+};
+YawTranslation fitYawTranslation(const std::vector<Eigen::Vector3d>& a, const std::vector<Eigen::Vector3d>& b,
+                                 const std::vector<double>& w);
+
 /// True if every coefficient is finite.
 bool isFinite(const Eigen::Isometry3d& T);
 

@@ -50,10 +50,10 @@ class Assembler {
   GpsAlignment alignment_;
 };
 
-/// Least-squares p_enu = Rz(yaw) p_map + t over matched pairs (weights w); nullopt when the
-/// pairs span less than `min_spread_m` horizontally.
-std::optional<GpsAlignment> fitYawTranslation(const std::vector<Eigen::Vector3d>& map,
-                                              const std::vector<Eigen::Vector3d>& enu,
-                                              const std::vector<double>& w, double min_spread_m);
+/// p_enu = Rz(yaw) p_map + t over matched pairs (weights w, common fitYawTranslation); nullopt
+/// for fewer than 3 pairs or a route within `min_spread_m` of its start horizontally.
+std::optional<GpsAlignment> fitGpsAlignment(const std::vector<Eigen::Vector3d>& map,
+                                            const std::vector<Eigen::Vector3d>& enu, const std::vector<double>& w,
+                                            double min_spread_m);
 
 }  // namespace gcslam::view
