@@ -5,8 +5,15 @@
 
 #include <fstream>
 
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include "gcslam/common/trajectory.hpp"
 #include "gcslam/mapping/mapper.hpp"
+#include "gcslam/view/run_loader.hpp"
+#include "gcslam/view/screenshot.hpp"
+#include "gcslam/view/server.hpp"
 #include "process.hpp"
 
 namespace fs = std::filesystem;
@@ -76,13 +83,29 @@ double pathColourShare(const Image& img, const Framing& f, const std::vector<Eig
   return inside ? double(found) / inside : 0;
 }
 
+/// One finished simulated run for every test here (40 s of the demo, every module).
+class ViewBrowser : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = testdata::freshDir("view_browser");
+    const auto run = runCmd(bin("gcslam") + " run --config " + GCSLAM_SOURCE_DIR "/configs/sim_demo.yaml --input "
+                            "'sim:demo?duration=40&seed=3' --out " + (dir_ / "run").string());
+    run_ok_ = run.code == 0;
+    run_output_ = run.output;
+  }
+  void SetUp() override { ASSERT_TRUE(run_ok_) << run_output_; }
+  static fs::path dir_;
+  static bool run_ok_;
+  static std::string run_output_;
+};
+fs::path ViewBrowser::dir_;
+bool ViewBrowser::run_ok_ = false;
+std::string ViewBrowser::run_output_;
+
 }  // namespace
 
-TEST(ViewBrowser, ScreenshotOfAFinishedRunShowsThePathWhereItProjects) {
-  const fs::path dir = testdata::freshDir("view_browser");
-  const auto run = runCmd(bin("gcslam") + " run --config " + GCSLAM_SOURCE_DIR "/configs/sim_demo.yaml --input 'sim:demo?duration=40&seed=3' --out " +
-                          (dir / "run").string());
-  ASSERT_EQ(run.code, 0) << run.output;
+TEST_F(ViewBrowser, ScreenshotOfAFinishedRunShowsThePathWhereItProjects) {
+  const fs::path dir = dir_;
   for (const char* f : {"odometry.tum", "pose.tum", "gps.csv", "keyframes/poses.csv"})
     ASSERT_TRUE(fs::exists(dir / "run" / f)) << "the run wrote no " << f;
 
@@ -129,7 +152,40 @@ TEST(ViewBrowser, ScreenshotOfAFinishedRunShowsThePathWhereItProjects) {
   std::printf("path colour along the projected path: %.1f %%, 25 px beside it: %.1f %%\n", 100 * on_path, 100 * beside);
 }
 
-TEST(ViewBrowser, ANonRunFolderIsRefusedByName) {
+TEST_F(ViewBrowser, ThePageGetsTheWholeRunOverTheWebSocket) {
+  // The interactive page (no picture mode): Chromium opens it, it takes everything over the
+  // WebSocket, draws it and reports what it holds (the benchmark's report).
+  view::Scene scene;
+  view::Assembler assembler(scene);
+  const auto r = view::loadRun(dir_ / "run", assembler, scene);
+  scene.setInfo(view::runInfo(dir_ / "run", r, scene));
+  view::ServerParams sp;
+  sp.port = 0;
+  view::Server server(scene, sp);
+  const fs::path work = testdata::freshDir("view_browser_page");
+  auto args = view::headlessChromiumArgs(view::ScreenshotParams{}, work / "profile");
+  args.push_back(server.url() + "?bench=1");
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    ::setpgid(0, 0);
+    std::freopen("/dev/null", "w", stderr);
+    std::vector<char*> a;
+    for (auto& x : args) a.push_back(x.data());
+    a.push_back(nullptr);
+    ::execvp(a[0], a.data());
+    ::_exit(127);
+  }
+  const auto report = server.waitForReport(0, 300);
+  ::kill(-pid, SIGKILL);
+  ::waitpid(pid, nullptr, 0);
+  ASSERT_TRUE(report) << "the page never reported";
+  EXPECT_EQ(report->value("points", 0.0), double(scene.stats().map_points));
+  EXPECT_EQ(report->value("chunks", 0.0), double(scene.stats().chunks));
+  EXPECT_GE(server.stats().pages_served, 1u);
+  EXPECT_EQ(server.stats().page_messages_ignored, 0u);  // the page sends nothing back
+}
+
+TEST(ViewBrowserCli, ANonRunFolderIsRefusedByName) {
   const fs::path dir = testdata::freshDir("view_not_a_run");
   const auto r = runCmd(bin("gcslam") + " view --run " + dir.string() + " --port 0 --screenshot " + (dir / "x.png").string());
   EXPECT_EQ(r.code, 1);

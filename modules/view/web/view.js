@@ -36,6 +36,14 @@
   let viewMode = SHOT ? (params.get('view') || 'top') : '3d';
   const controls = new THREE.OrbitControls(persp, renderer.domElement);
   controls.screenSpacePanning = true;
+  // Top and side: pan and zoom, no rotation. Framed on the trajectories until the user moves
+  // the view (then 'fit' frames it again).
+  const orthoControls = new THREE.OrbitControls(ortho, renderer.domElement);
+  orthoControls.enableRotate = false;
+  orthoControls.screenSpacePanning = true;
+  orthoControls.enabled = false;
+  let orthoTouched = false;
+  orthoControls.addEventListener('start', () => { orthoTouched = true; });
   let orthoCentre = new THREE.Vector3(), orthoHalf = 50;
 
   // ---- map: one THREE.Points per chunk, coloured in the shader by world height or intensity
@@ -328,8 +336,10 @@
   document.querySelectorAll('#bar button[data-view]').forEach((b) => b.addEventListener('click', () => {
     document.querySelectorAll('#bar button[data-view]').forEach((o) => o.classList.toggle('on', o === b));
     viewMode = b.dataset.view;
+    orthoTouched = false;
     frameOrtho();
   }));
+  document.getElementById('fit').addEventListener('click', () => { orthoTouched = false; frameOrtho(); });
   const zscaleSel = document.getElementById('zscale'), followBox = document.getElementById('follow');
   zscaleSel.addEventListener('change', () => { frameOrtho(); });
   document.getElementById('colour').addEventListener('change', (e) => { mapUniforms.mode.value = Number(e.target.value); });
@@ -355,17 +365,21 @@
     world.scale.set(1, 1, zs);
     mapUniforms.zscale.value = zs;
     world.updateMatrixWorld(true);
-    if (viewMode === '3d') { camera = persp; controls.enabled = true; return; }
-    controls.enabled = false;
+    controls.enabled = viewMode === '3d';
+    orthoControls.enabled = viewMode !== '3d';
+    if (viewMode === '3d') { camera = persp; return; }
     camera = ortho;
+    if (orthoTouched) return;
     // From above: x right, y up. From the side: x right, height up (looking along +y).
     let hx = (b.xmax - b.xmin) / 2 * SHOT_MARGIN + SHOT_PAD_M;
     let hy = viewMode === 'top' ? (b.ymax - b.ymin) / 2 * SHOT_MARGIN + SHOT_PAD_M : ((b.zmax - b.zmin) * zs / 2) * SHOT_MARGIN + SHOT_PAD_M;
     if (hx / hy < aspect) hx = hy * aspect; else hy = hx / aspect;
     const cx = (b.xmin + b.xmax) / 2, cy = viewMode === 'top' ? (b.ymin + b.ymax) / 2 : (b.zmin + b.zmax) / 2 * zs;
     Object.assign(ortho, { left: -hx, right: hx, top: hy, bottom: -hy });
-    if (viewMode === 'top') { ortho.up.set(0, 1, 0); ortho.position.set(cx, cy, 1e5); ortho.lookAt(cx, cy, 0); }
-    else { ortho.up.set(0, 0, 1); ortho.position.set(cx, -1e5, cy); ortho.lookAt(cx, 0, cy); }
+    ortho.zoom = 1;
+    if (viewMode === 'top') { ortho.up.set(0, 1, 0); ortho.position.set(cx, cy, 1e5); orthoControls.target.set(cx, cy, 0); }
+    else { ortho.up.set(0, 0, 1); ortho.position.set(cx, -1e5, cy); orthoControls.target.set(cx, 0, cy); }
+    ortho.lookAt(orthoControls.target);
     ortho.updateProjectionMatrix();
   }
   function resize() {
@@ -440,7 +454,7 @@
     }
     updateColourRange();
     follow();
-    controls.update();
+    if (viewMode === '3d') controls.update();
     updatePanel();
     renderer.render(scene, camera);
   }
@@ -449,6 +463,7 @@
   // streaming in (once a second then, to show progress), so the data is not held up by drawing.
   let lastDraw = -Infinity, drawCost = 0, moved = true;
   controls.addEventListener('change', () => { moved = true; });
+  orthoControls.addEventListener('change', () => { moved = true; });
   function loading() { return info.complete && (chunks.size < (info.chunks || 0) || keyframes.ids.length < (info.keyframes || 0)); }
   function loop(now) {
     const due = now - lastDraw >= (loading() ? 1000 : drawCost);
