@@ -185,6 +185,24 @@ TEST_F(ViewBrowser, ThePageGetsTheWholeRunOverTheWebSocket) {
   EXPECT_EQ(server.stats().page_messages_ignored, 0u);  // the page sends nothing back
 }
 
+TEST(ViewBrowserCli, AnotherHostIsRefusedUntilOpened) {
+  if (runCmd("ip netns add gcslam_view_probe && ip netns del gcslam_view_probe").code != 0)
+    GTEST_SKIP() << "cannot create named network namespaces (needs root)";
+  const fs::path dir = testdata::freshDir("view_other_host");
+  writeTum(dir / "pose.tum", {StampedPose{1'000'000, Eigen::Isometry3d::Identity()}, StampedPose{2'000'000, Eigen::Isometry3d::Identity()}});
+  const auto r = runCmd("sh " + std::string(GCSLAM_SOURCE_DIR) + "/modules/view/tests/other_host.sh " + bin("gcslam-view") + " " +
+                        dir.string());
+  std::printf("%s", r.output.c_str());
+  // Served on its own machine either way; another host only once opened.
+  const size_t opened = r.output.find("--bind 0.0.0.0:");
+  ASSERT_NE(opened, std::string::npos) << r.output;
+  const std::string closed_part = r.output.substr(0, opened), open_part = r.output.substr(opened);
+  EXPECT_NE(closed_part.find("-> 127.0.0.1: answered"), std::string::npos) << r.output;
+  EXPECT_NE(closed_part.find("-> 10.78.0.1: refused"), std::string::npos) << r.output;
+  EXPECT_NE(open_part.find("-> 127.0.0.1: answered"), std::string::npos) << r.output;
+  EXPECT_NE(open_part.find("-> 10.78.0.1: answered"), std::string::npos) << r.output;
+}
+
 TEST(ViewBrowserCli, ANonRunFolderIsRefusedByName) {
   const fs::path dir = testdata::freshDir("view_not_a_run");
   const auto r = runCmd(bin("gcslam") + " view --run " + dir.string() + " --port 0 --screenshot " + (dir / "x.png").string());
