@@ -138,6 +138,8 @@ int render(size_t points, size_t budget, size_t keyframes) {
   std::printf("  points sent to the page        %.0f (%zu chunks, %.1f MB over the WebSocket)\n",
               report->value("points", 0.0), scene.stats().chunks, report->value("mb_in", 0.0));
   std::printf("  first render with everything   %.0f ms from navigation (page's clock)\n", report->value("first_render_ms", 0.0));
+  std::printf("    page's HTML in                %.0f ms\n", report->value("dom_ms", 0.0));
+  std::printf("    three.js in                   %.0f ms\n", report->value("three_loaded_ms", 0.0));
   std::printf("    page script starts            %.0f ms\n", report->value("script_ms", 0.0));
   std::printf("    WebGL context made            %.0f ms\n", report->value("renderer_ms", 0.0));
   std::printf("    page ready (WebSocket open)   %.0f ms\n", report->value("ws_open_ms", 0.0));

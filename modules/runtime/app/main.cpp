@@ -408,6 +408,17 @@ Command addEvalMap(CLI::App& app) {
           }};
 }
 
+/// Replaces this process by `argv` (execvp: a bare name is looked up in PATH); returns 1 with
+/// the reason if it cannot.
+int execReplace(std::vector<std::string> argv, const char* who) {
+  std::vector<char*> args;
+  for (auto& a : argv) args.push_back(a.data());
+  args.push_back(nullptr);
+  ::execvp(args[0], args.data());
+  std::fprintf(stderr, "%s: cannot start %s: %s\n", who, args[0], std::strerror(errno));
+  return 1;
+}
+
 /// `gcslam spy`: lcm-spy with our message classes, so every GCSLAM channel decodes. lcm-spy
 /// finds LCM types through CLASSPATH (its ClassDiscoverer); Debian's script passes -Xincgc,
 /// which Java 17 refuses unless told to ignore unknown options (docs/DECISIONS.md 63).
@@ -447,12 +458,7 @@ Command addSpy(CLI::App& app) {
               argv = {"lcm-spy", "--lcm-url=" + url};
               std::fprintf(stderr, "gcslam spy: lcm-spy on %s with %s\n", url.c_str(), jar.string().c_str());
             }
-            std::vector<char*> args;
-            for (auto& s : argv) args.push_back(s.data());
-            args.push_back(nullptr);
-            ::execvp(args[0], args.data());
-            std::fprintf(stderr, "gcslam spy: cannot start %s: %s\n", args[0], std::strerror(errno));
-            return 1;
+            return execReplace(std::move(argv), "gcslam spy");
           }};
 }
 
@@ -463,15 +469,9 @@ Command addView(CLI::App& app) {
   cmd->prefix_command();
   cmd->set_help_flag();  // --help goes to gcslam-view
   return {cmd, [cmd] {
-            const fs::path exe = selfDir() / "gcslam-view";
-            std::vector<std::string> argv = {exe.string()};
+            std::vector<std::string> argv = {(selfDir() / "gcslam-view").string()};
             for (const auto& a : cmd->remaining()) argv.push_back(a);
-            std::vector<char*> args;
-            for (auto& a : argv) args.push_back(a.data());
-            args.push_back(nullptr);
-            ::execv(args[0], args.data());
-            std::fprintf(stderr, "gcslam view: cannot start %s: %s\n", args[0], std::strerror(errno));
-            return 1;
+            return execReplace(std::move(argv), "gcslam view");
           }};
 }
 

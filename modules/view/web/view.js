@@ -520,7 +520,7 @@
     let pts = 0;
     for (const c of chunks.values()) pts += c.n;
     const mem = performance.memory ? performance.memory.usedJSHeapSize / 1048576 : -1;
-    fetch(`timing?first_render_ms=${performance.now().toFixed(1)}&data_ms=${dataMs.toFixed(1)}&script_ms=${scriptStartMs.toFixed(1)}&renderer_ms=${rendererMs.toFixed(1)}&ws_open_ms=${window.gcslamTimes().wsOpenMs.toFixed(1)}&first_frame_ms=${window.gcslamTimes().firstFrameMs.toFixed(1)}&points=${pts}&chunks=${chunks.size}` +
+    fetch(`timing?first_render_ms=${performance.now().toFixed(1)}&data_ms=${dataMs.toFixed(1)}&script_ms=${scriptStartMs.toFixed(1)}&three_loaded_ms=${((performance.getEntriesByType('resource').find((e) => e.name.endsWith('three.min.js')) || {}).responseEnd || -1).toFixed(1)}&dom_ms=${(performance.getEntriesByType('navigation')[0] || {}).responseEnd?.toFixed(1)}&renderer_ms=${rendererMs.toFixed(1)}&ws_open_ms=${window.gcslamTimes().wsOpenMs.toFixed(1)}&first_frame_ms=${window.gcslamTimes().firstFrameMs.toFixed(1)}&points=${pts}&chunks=${chunks.size}` +
           `&frames=${framesIn}&mb_in=${(bytesIn / 1048576).toFixed(2)}&js_heap_mb=${mem.toFixed(1)}`);
   }
 })();
