@@ -19,7 +19,8 @@
   const firstWs = SHOT ? null : new WebSocket(wsUrl);
   if (firstWs) firstWs.binaryType = 'arraybuffer';
   const container = document.getElementById('view');
-  const renderer = new THREE.WebGLRenderer({ antialias: !SHOT, preserveDrawingBuffer: SHOT || BENCH });
+  // No multisampling: points gain little from it, and in software WebGL it costs every draw 4 times.
+  const renderer = new THREE.WebGLRenderer({ antialias: false, preserveDrawingBuffer: SHOT });
   renderer.setPixelRatio(SHOT ? 1 : window.devicePixelRatio);
   renderer.setClearColor(0x111418);
   container.appendChild(renderer.domElement);
