@@ -19,8 +19,7 @@
   const firstWs = SHOT ? null : new WebSocket(wsUrl);
   if (firstWs) firstWs.binaryType = 'arraybuffer';
   const container = document.getElementById('view');
-  // No multisampling: points gain little from it, and in software WebGL it costs every draw 4 times.
-  const renderer = new THREE.WebGLRenderer({ antialias: false, preserveDrawingBuffer: SHOT });
+  const renderer = new THREE.WebGLRenderer({ antialias: !SHOT, preserveDrawingBuffer: SHOT });
   renderer.setPixelRatio(SHOT ? 1 : window.devicePixelRatio);
   renderer.setClearColor(0x111418);
   container.appendChild(renderer.domElement);
