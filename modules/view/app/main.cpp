@@ -82,7 +82,7 @@ int run(const Options& o) {
 
   lcm::LCM lcm(mode == "live" ? url : "memq://");
   if (!lcm.good()) throw std::runtime_error("cannot open LCM " + url);
-  view::ViewNode node(lcm, sc.channels, assembler);
+  view::ViewNode node(lcm, sc.channels, assembler, o.scene.scan_points);
   std::thread replay;
   std::atomic<bool> replay_done{mode != "replay"};
   if (mode == "replay")

@@ -65,7 +65,7 @@ void Assembler::odometry(const StampedPose& T_odom_body) {
   if (recent_odometry_.size() > kRecentOdometry) recent_odometry_.pop_front();
   if (!track_is_pose_ && (track_.empty() || T_odom_body.utime > track_.back().utime)) track_.push_back(T_odom_body);
   if (pending_scan_ && T_odom_body.utime >= pending_scan_->utime) {
-    placeScan(*pending_scan_, T_odom_body.T);
+    placeScan(std::move(*pending_scan_), T_odom_body.T);
     pending_scan_.reset();
   }
 }
@@ -79,26 +79,25 @@ void Assembler::pose(const StampedPose& T_map_body) {
   if (track_.empty() || T_map_body.utime > track_.back().utime) track_.push_back(T_map_body);
 }
 
-void Assembler::scan(const LidarScan& s) {
+void Assembler::scan(ScanIn s) {
   // The odometry reports a scan after it processed it, at a time within its sweep.
   for (const auto& o : recent_odometry_)
     if (o.utime >= s.utime && o.utime <= s.utime + int64_t(1e6 * s.sweep_duration)) {
-      placeScan(s, o.T);
+      placeScan(std::move(s), o.T);
       return;
     }
   if (recent_odometry_.empty() && ++scans_without_odometry_ >= 3) {  // no odometry running
-    placeScan(s, Eigen::Isometry3d::Identity());
+    placeScan(std::move(s), Eigen::Isometry3d::Identity());
     return;
   }
-  pending_scan_ = s;  // a newer scan replaces one still waiting: only the newest is shown
+  pending_scan_ = std::move(s);  // a newer scan replaces one still waiting: only the newest is shown
 }
 
-void Assembler::placeScan(const LidarScan& s, const Eigen::Isometry3d& T_odom_body) {
+void Assembler::placeScan(ScanIn s, const Eigen::Isometry3d& T_odom_body) {
   ScanData d;
   d.utime = s.utime;
   d.T_map_lidar = T_map_odom_ * T_odom_body * s.T_body_lidar;
-  d.points.reserve(s.points.size());
-  for (const auto& p : s.points) d.points.push_back(PointXYZI{p.x, p.y, p.z, p.intensity});
+  d.points = std::move(s.points);
   scene_.setScan(std::move(d));
 }
 

@@ -1,6 +1,8 @@
 #include "gcslam/view/node.hpp"
 
+#include <algorithm>
 #include <chrono>
+#include <stdexcept>
 #include <thread>
 
 #include "gcslam/common/lcm_convert.hpp"
@@ -17,7 +19,7 @@
 
 namespace gcslam::view {
 
-ViewNode::ViewNode(lcm::LCM& lcm, const Channels& ch, Assembler& a)
+ViewNode::ViewNode(lcm::LCM& lcm, const Channels& ch, Assembler& a, size_t scan_points)
     : Node(lcm, "view", NodeOptions{ch.status, 0}) {
   subscribe<gcslam::keyframe_t>(ch.keyframe, [&a](const gcslam::keyframe_t& m) {
     std::vector<PointXYZI> pts(static_cast<size_t>(m.num_points));
@@ -32,7 +34,19 @@ ViewNode::ViewNode(lcm::LCM& lcm, const Channels& ch, Assembler& a)
   });
   subscribe<gcslam::odometry_t>(ch.odometry, [&a](const gcslam::odometry_t& m) { a.odometry(fromLcm(m)); });
   subscribe<gcslam::pose_t>(ch.pose, [&a](const gcslam::pose_t& m) { a.pose(fromLcm(m)); });
-  subscribe<gcslam::lidar_scan_t>(ch.lidar, [&a](const gcslam::lidar_scan_t& m) { a.scan(fromLcm(m)); });
+  subscribe<gcslam::lidar_scan_t>(ch.lidar, [&a, budget = scan_points](const gcslam::lidar_scan_t& m) {
+    const size_t n = static_cast<size_t>(std::max(0, m.num_points));
+    if (m.x.size() != n || m.y.size() != n || m.z.size() != n || m.intensity.size() != n)
+      throw std::invalid_argument("lidar_scan_t: array sizes disagree with num_points");
+    ScanIn s;
+    s.utime = m.utime;
+    s.sweep_duration = m.sweep_duration;
+    s.T_body_lidar = fromPositionQwxyz(m.body_position_lidar, m.body_q_wxyz_lidar);
+    const size_t stride = std::max<size_t>(1, (n + budget - 1) / std::max<size_t>(budget, 1));
+    s.points.reserve(n / stride + 1);
+    for (size_t i = 0; i < n; i += stride) s.points.push_back(PointXYZI{m.x[i], m.y[i], m.z[i], m.intensity[i]});
+    a.scan(std::move(s));
+  });
   subscribe<gcslam::loop_t>(ch.loop, [&a](const gcslam::loop_t& m) { a.loop(LoopEdge{m.from_id, m.to_id, m.utime}); });
   subscribe<gcslam::gps_fix_t>(ch.gps, [&a](const gcslam::gps_fix_t& m) { a.gps(fromLcm(m)); });
   subscribe<gcslam::status2_t>(ch.status, [&a](const gcslam::status2_t& m) {

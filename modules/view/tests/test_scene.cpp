@@ -140,11 +140,11 @@ TEST(ViewAssembler, KeyframeWaitsAtOdometryMovedByTheNewestCorrection) {
 TEST(ViewAssembler, ScanIsPlacedAtTheOdometryOfItsSweep) {
   Scene scene;
   Assembler a(scene);
-  LidarScan s;
+  ScanIn s;
   s.utime = 1'000'000;
   s.T_body_lidar.translation() = Eigen::Vector3d(0, 0, 1.5);
   s.points.resize(5);
-  a.scan(s);
+  a.scan(std::move(s));
   EXPECT_EQ(scene.stats().scans, 0u);  // waits for its odometry
   a.odometry(StampedPose{1'050'000, at(7, 3)});
   ASSERT_EQ(scene.stats().scans, 1u);

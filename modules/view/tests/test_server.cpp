@@ -157,7 +157,7 @@ TEST(ViewServer, AStalledPageNeitherHoldsTheOthersNorTheScene) {
   viewtest::StalledPage stalled(server.port());
   ASSERT_NE(stalled.answer().find("101"), std::string::npos) << stalled.answer();
   WsPage page(server.port());
-  // 10 Hz of 60k-point scans (1 MB each) for 3 s: far more than the stalled page's buffers.
+  // 10 Hz of scans (thinned to 30 k points, 0.5 MB each) for 3 s: far more than the stalled page's buffers.
   std::vector<PointXYZI> pts(60'000, PointXYZI{1, 2, 3, 4});
   const int scans = 30;
   for (int i = 1; i <= scans; ++i) {

@@ -13,6 +13,15 @@
 
 namespace gcslam::view {
 
+/// A scan as the viewer needs it: its points already thinned (the node copies only the ones
+/// it keeps out of the message, the expensive part at 64 beams).
+struct ScanIn {
+  int64_t utime = 0;  ///< [us] sweep start
+  float sweep_duration = 0.1f;  ///< [s]
+  Eigen::Isometry3d T_body_lidar = Eigen::Isometry3d::Identity();
+  std::vector<PointXYZI> points;  ///< LiDAR frame
+};
+
 class Assembler {
  public:
   explicit Assembler(Scene& scene) : scene_(scene) {}
@@ -21,7 +30,7 @@ class Assembler {
   void path(std::vector<KeyframePose> poses);
   void odometry(const StampedPose& T_odom_body);
   void pose(const StampedPose& T_map_body);
-  void scan(const LidarScan& s);
+  void scan(ScanIn s);
   void loop(const LoopEdge& l);
   void gps(const GpsFix& f);
   void status(ModuleStatus s) { scene_.setStatus(std::move(s)); }
@@ -34,14 +43,14 @@ class Assembler {
   static constexpr double kMinSpreadM = 5.0;  ///< [m] route spread before the yaw is fitted
 
  private:
-  void placeScan(const LidarScan& s, const Eigen::Isometry3d& T_odom_body);
+  void placeScan(ScanIn s, const Eigen::Isometry3d& T_odom_body);
   void fitGps();
 
   Scene& scene_;
   std::map<int64_t, Eigen::Isometry3d> keyframe_odom_;  ///< T_odom_body of each keyframe
   Eigen::Isometry3d T_map_odom_ = Eigen::Isometry3d::Identity();
   std::deque<StampedPose> recent_odometry_;  ///< for placing scans
-  std::optional<LidarScan> pending_scan_;
+  std::optional<ScanIn> pending_scan_;
   int scans_without_odometry_ = 0;
   std::vector<StampedPose> track_;  ///< corrected poses (or odometry), for the GPS fit
   bool track_is_pose_ = false;

@@ -14,7 +14,8 @@ namespace gcslam::view {
 
 class ViewNode : public Node {
  public:
-  ViewNode(lcm::LCM& lcm, const Channels& ch, Assembler& assembler);
+  /// `scan_points`: a scan's points copied out of its message, at most (the scene's budget).
+  ViewNode(lcm::LCM& lcm, const Channels& ch, Assembler& assembler, size_t scan_points = SceneParams{}.scan_points);
 };
 
 struct ReplayProgress {

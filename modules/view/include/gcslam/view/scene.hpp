@@ -23,7 +23,7 @@ namespace gcslam::view {
 
 struct SceneParams {
   size_t point_budget = 1'000'000;      ///< map points kept and sent to a page, at most
-  size_t scan_points = 60'000;          ///< points of the newest scan sent, at most
+  size_t scan_points = 30'000;          ///< points of the newest scan sent, at most (a VLP-16 sweep is 28.8 k)
   size_t trajectory_points = 200'000;   ///< per trajectory; beyond it every second one is dropped
   size_t gps_points = 100'000;          ///< fixes kept; beyond it every second one is dropped
 };
