@@ -1,6 +1,7 @@
 // gcslam-view (`gcslam view`): serves a live 3D view of the stack, of an LCM log replayed, or
 // of a finished run, to any browser; or writes the page as a PNG with headless Chromium.
 #include <CLI/CLI.hpp>
+#include <malloc.h>
 
 #include <atomic>
 #include <csignal>
@@ -146,6 +147,11 @@ int run(const Options& o) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // Every 64-beam scan is a 2.6 MB message: kept in the heap once freed, its buffers are reused
+  // instead of being mapped afresh (and faulted in page by page) for every message. Measured:
+  // docs/BENCHMARKS.md, "Browser view".
+  mallopt(M_MMAP_THRESHOLD, 64 << 20);
+  mallopt(M_TRIM_THRESHOLD, 256 << 20);
   CLI::App app{"gcslam view: the map, trajectories, scan, loops and module health in a browser"};
   Options o;
   app.add_option("--config", o.config, "YAML config (channels, runtime.lcm_url)")->check(CLI::ExistingFile);
