@@ -248,13 +248,23 @@ struct TiltRule {
 
 /// The block's covariance at the solved point (made variable for it if it was held), the
 /// data's share of it, and whether that observes the block (latched once it does).
+/// `x` to 9 significant digits. Ceres orders a covariance's rows by the parameter blocks'
+/// addresses (a std::map of pointers), so its last digits depend on where the allocator put
+/// the blocks, which differs between two identical runs (docs/DECISIONS.md 73); a sigma has no
+/// meaning there, and rounded, `gcslam run` stays bit for bit.
+double significant9(double x) {
+  if (!std::isfinite(x) || x == 0) return x;
+  const double scale = std::pow(10.0, 8 - std::floor(std::log10(std::abs(x))));
+  return std::round(x * scale) / scale;
+}
+
 void judgeTilt(ceres::Problem& problem, double* block, const TiltRule& rule, TiltOffset& tilt) {
   problem.SetParameterBlockVariable(block);
   const auto C = tiltCovariance(problem, block);
   if (!C) return;
-  tilt.sigma = C->diagonal().cwiseSqrt();
+  tilt.sigma = C->diagonal().cwiseSqrt().unaryExpr([](double v) { return significant9(v); });
   tilt.sigma_known = true;
-  tilt.data_sigma = dataSigma(*C, rule.prior_sigma_rad);
+  tilt.data_sigma = significant9(dataSigma(*C, rule.prior_sigma_rad));
   tilt.observed = tilt.observed || tilt.data_sigma <= rule.observed_sigma_rad;
 }
 
