@@ -53,6 +53,62 @@ void publishViewerFigures(view::Scene& scene, const view::Server& server) {
                          {"pages_dropped", double(s.pages_dropped)}});
 }
 
+/// A finished run into the scene, before the server starts (a page never sees it half-read);
+/// returns the page's description of it.
+nlohmann::json loadFinishedRun(const std::string& dir, view::Assembler& assembler, view::Scene& scene) {
+  const auto r = view::loadRun(dir, assembler, scene, [](size_t done, size_t total) {
+    if (done == total || done % 500 == 0) std::fprintf(stderr, "\rgcslam view: keyframes %zu/%zu", done, total);
+  });
+  std::fprintf(stderr, "\rgcslam view: %s: %zu keyframes, %zu map points (%zu kept), %zu odometry and %zu corrected poses, "
+               "%zu loops, %zu GPS fixes, %zu module statuses\n",
+               dir.c_str(), r.keyframes, r.map_points, scene.stats().map_points, r.odometry, r.poses, r.loops, r.gps, r.modules);
+  return view::runInfo(dir, r, scene);
+}
+
+/// Replays --replay into the node's memq:// on a thread of its own; marks the session complete
+/// (and `done`) at the end of the log.
+std::thread startReplay(const Options& o, const StackConfig& sc, lcm::LCM& lcm, view::Scene& scene, nlohmann::json info,
+                        std::atomic<bool>& done) {
+  return std::thread([&o, &sc, &lcm, &scene, &done, info]() mutable {
+    try {
+      const auto r = view::replayLog(o.replay, lcm, o.speed, sc.runtime.maxRecordBytes(), g_stop,
+                                     [](const view::ReplayProgress& p) {
+                                       std::fprintf(stderr, "\rgcslam view: replay %3.0f %%", 100.0 * p.bytes / std::max<uint64_t>(p.size, 1));
+                                     });
+      std::fprintf(stderr, "\rgcslam view: replayed %llu events of %s (%.1f s of log)\n",
+                   static_cast<unsigned long long>(r.events), o.replay.c_str(), (r.last_utime - r.first_utime) * 1e-6);
+      info["complete"] = true;
+      info["first_utime"] = r.first_utime;
+      info["last_utime"] = r.last_utime;
+      scene.setInfo(info);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "\ngcslam view: replay of %s stopped: %s\n", o.replay.c_str(), e.what());
+    }
+    done = true;
+  });
+}
+
+/// --screenshot: the exit code (1 when Chromium wrote no picture).
+int writeScreenshot(const view::Server& server, const Options& o) {
+  try {
+    view::takeScreenshot(shotUrl(server, o), o.screenshot, shotParams(o.size));
+    std::printf("wrote %s\n", o.screenshot.c_str());
+    return 0;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "gcslam view: screenshot failed: %s\n", e.what());
+    return 1;
+  }
+}
+
+void printStopped(const view::ServerStats& s, const view::ViewNode& node) {
+  std::fprintf(stderr, "gcslam view: stopped: %llu pages served, %llu frames (%.1f MB) sent, %llu scans skipped for slow pages, "
+               "%llu pages dropped, %lld messages in, %lld dropped\n",
+               static_cast<unsigned long long>(s.pages_served), static_cast<unsigned long long>(s.frames_sent),
+               s.bytes_sent / 1e6, static_cast<unsigned long long>(s.scans_skipped),
+               static_cast<unsigned long long>(s.pages_dropped), static_cast<long long>(node.messagesIn()),
+               static_cast<long long>(node.drops()));
+}
+
 int run(const Options& o) {
   const StackConfig sc = loadStackConfig(o.config, o.overrides);
   log::setLevel(sc.runtime.logLevel());
@@ -63,16 +119,7 @@ int run(const Options& o) {
   const std::string source = mode == "run" ? o.run : mode == "replay" ? o.replay : url;
   // A finished run is loaded before the server starts: a page never sees it half-read.
   nlohmann::json info = {{"mode", mode}, {"source", source}, {"complete", false}};
-  if (mode == "run") {
-    const auto r = view::loadRun(o.run, assembler, scene, [](size_t done, size_t total) {
-      if (done == total || done % 500 == 0) std::fprintf(stderr, "\rgcslam view: keyframes %zu/%zu", done, total);
-    });
-    std::fprintf(stderr, "\rgcslam view: %s: %zu keyframes, %zu map points (%zu kept), %zu odometry and %zu corrected poses, "
-                 "%zu loops, %zu GPS fixes, %zu module statuses\n",
-                 o.run.c_str(), r.keyframes, r.map_points, scene.stats().map_points, r.odometry, r.poses, r.loops, r.gps,
-                 r.modules);
-    info = view::runInfo(o.run, r, scene);
-  }
+  if (mode == "run") info = loadFinishedRun(o.run, assembler, scene);
   scene.setInfo(info);
 
   view::Server server(scene, o.server);
@@ -86,24 +133,7 @@ int run(const Options& o) {
   view::ViewNode node(lcm, sc.channels, assembler, o.scene.scan_points);
   std::thread replay;
   std::atomic<bool> replay_done{mode != "replay"};
-  if (mode == "replay")
-    replay = std::thread([&] {
-      try {
-        const auto r = view::replayLog(o.replay, lcm, o.speed, sc.runtime.maxRecordBytes(), g_stop,
-                                       [](const view::ReplayProgress& p) {
-                                         std::fprintf(stderr, "\rgcslam view: replay %3.0f %%", 100.0 * p.bytes / std::max<uint64_t>(p.size, 1));
-                                       });
-        std::fprintf(stderr, "\rgcslam view: replayed %llu events of %s (%.1f s of log)\n",
-                     static_cast<unsigned long long>(r.events), o.replay.c_str(), (r.last_utime - r.first_utime) * 1e-6);
-        info["complete"] = true;
-        info["first_utime"] = r.first_utime;
-        info["last_utime"] = r.last_utime;
-        scene.setInfo(info);
-      } catch (const std::exception& e) {
-        std::fprintf(stderr, "\ngcslam view: replay of %s stopped: %s\n", o.replay.c_str(), e.what());
-      }
-      replay_done = true;
-    });
+  if (mode == "replay") replay = startReplay(o, sc, lcm, scene, info, replay_done);
 
   const auto t0 = std::chrono::steady_clock::now();
   auto last_figures = t0;
@@ -121,26 +151,14 @@ int run(const Options& o) {
     const bool data_ready = mode == "live" ? now - t0 > std::chrono::duration<double>(o.screenshot_after_s) : bool(replay_done);
     if (!o.screenshot.empty() && data_ready) {
       publishViewerFigures(scene, server);
-      try {
-        view::takeScreenshot(shotUrl(server, o), o.screenshot, shotParams(o.size));
-        std::printf("wrote %s\n", o.screenshot.c_str());
-      } catch (const std::exception& e) {
-        std::fprintf(stderr, "gcslam view: screenshot failed: %s\n", e.what());
-        code = 1;
-      }
+      code = writeScreenshot(server, o);
       break;
     }
   }
   g_stop = true;
   if (replay.joinable()) replay.join();
-  const auto s = server.stats();
   server.stop();
-  std::fprintf(stderr, "gcslam view: stopped: %llu pages served, %llu frames (%.1f MB) sent, %llu scans skipped for slow pages, "
-               "%llu pages dropped, %lld messages in, %lld dropped\n",
-               static_cast<unsigned long long>(s.pages_served), static_cast<unsigned long long>(s.frames_sent),
-               s.bytes_sent / 1e6, static_cast<unsigned long long>(s.scans_skipped),
-               static_cast<unsigned long long>(s.pages_dropped), static_cast<long long>(node.messagesIn()),
-               static_cast<long long>(node.drops()));
+  printStopped(server.stats(), node);
   return code;
 }
 

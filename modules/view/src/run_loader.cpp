@@ -125,50 +125,54 @@ std::vector<ModuleStatus> statusesFromJson(const nlohmann::json& j) {
   return out;
 }
 
-RunSummary loadRun(const fs::path& dir, Assembler& assembler, Scene& scene,
-                   const std::function<void(size_t, size_t)>& progress) {
-  if (!fs::is_directory(dir)) throw std::runtime_error(dir.string() + ": not a folder (--run wants a run's output folder)");
+namespace {
+
+/// One run folder being read: each file its own step, the summary and time span kept here.
+struct RunReader {
+  RunReader(const fs::path& d, Assembler& a, Scene& sc) : dir(d), assembler(a), scene(sc) {}
+  const fs::path& dir;
+  Assembler& assembler;
+  Scene& scene;
   RunSummary s;
+  std::map<int64_t, int64_t> keyframe_utimes;
   int64_t t0 = INT64_MAX, t1 = INT64_MIN;
-  auto span = [&](int64_t t) {
+
+  void span(int64_t t) {
     t0 = std::min(t0, t);
     t1 = std::max(t1, t);
-  };
-  // The trajectories first: the GPS fixes are aligned to the corrected poses.
-  if (fs::exists(dir / "odometry.tum")) {
-    for (const auto& p : readTum(dir / "odometry.tum")) {
-      assembler.odometry(p);
-      span(p.utime);
-      ++s.odometry;
-    }
-    s.files.push_back("odometry.tum");
   }
-  const bool has_pose = fs::exists(dir / "pose.tum");
-  if (has_pose) {
-    for (const auto& p : readTum(dir / "pose.tum")) {
-      assembler.pose(p);
-      span(p.utime);
-      ++s.poses;
+  /// odometry.tum and pose.tum (first: the GPS fixes are aligned to the corrected poses).
+  void trajectories() {
+    for (const char* name : {"odometry.tum", "pose.tum"}) {
+      if (!fs::exists(dir / name)) continue;
+      const bool odometry = name[0] == 'o';
+      for (const auto& p : readTum(dir / name)) {
+        if (odometry) assembler.odometry(p); else assembler.pose(p);
+        span(p.utime);
+        ++(odometry ? s.odometry : s.poses);
+      }
+      s.files.push_back(name);
     }
-    s.files.push_back("pose.tum");
   }
-  std::map<int64_t, int64_t> keyframe_utimes;
-  loadMap(dir, assembler, scene, s, progress, keyframe_utimes);
-  if (s.keyframes == 0 && fs::exists(dir / "trajectory.tum")) {  // no store: the final trajectory is the path
+  /// Without a keyframe store the final trajectory is the path (and the poses, if none).
+  void pathFromTrajectory() {
+    if (s.keyframes > 0 || !fs::exists(dir / "trajectory.tum")) return;
     std::vector<KeyframePose> path;
     const auto traj = readTum(dir / "trajectory.tum");
     for (size_t i = 0; i < traj.size(); ++i) {
       path.push_back(KeyframePose{int64_t(i), traj[i].utime, traj[i].T});
       keyframe_utimes[int64_t(i)] = traj[i].utime;
     }
-    if (!has_pose)
+    if (s.poses == 0)
       for (const auto& p : traj) assembler.pose(p);
     s.keyframes = path.size();
     assembler.path(std::move(path));
     s.files.push_back("trajectory.tum");
   }
-  if (fs::exists(dir / "loop_attempts.csv")) {
+  /// The accepted loops of loop_attempts.csv, at their newer keyframe's time.
+  void loops() {
     const fs::path f = dir / "loop_attempts.csv";
+    if (!fs::exists(f)) return;
     for (const auto& row : readCsv(f)) {
       if (number(row, "accepted", f) == 0) continue;
       const auto to = int64_t(number(row, "to_id", f));
@@ -178,8 +182,9 @@ RunSummary loadRun(const fs::path& dir, Assembler& assembler, Scene& scene,
     }
     s.files.push_back("loop_attempts.csv");
   }
-  if (fs::exists(dir / "gps.csv")) {
+  void gps() {
     const fs::path f = dir / "gps.csv";
+    if (!fs::exists(f)) return;
     for (const auto& row : readCsv(f)) {
       GpsFix g;
       g.utime = int64_t(number(row, "utime", f));
@@ -196,12 +201,14 @@ RunSummary loadRun(const fs::path& dir, Assembler& assembler, Scene& scene,
     assembler.fitGpsNow();
     s.files.push_back("gps.csv");
   }
-  if (fs::exists(dir / "status.json")) {
+  void statuses() {
+    const fs::path f = dir / "status.json";
+    if (!fs::exists(f)) return;
     nlohmann::json j;
     try {
-      j = nlohmann::json::parse(readFile(dir / "status.json"));
+      j = nlohmann::json::parse(readFile(f));
     } catch (const std::exception& e) {
-      throw std::runtime_error((dir / "status.json").string() + ": " + e.what());
+      throw std::runtime_error(f.string() + ": " + e.what());
     }
     for (auto& m : statusesFromJson(j)) {
       assembler.status(std::move(m));
@@ -209,15 +216,30 @@ RunSummary loadRun(const fs::path& dir, Assembler& assembler, Scene& scene,
     }
     s.files.push_back("status.json");
   }
+};
+
+}  // namespace
+
+RunSummary loadRun(const fs::path& dir, Assembler& assembler, Scene& scene,
+                   const std::function<void(size_t, size_t)>& progress) {
+  if (!fs::is_directory(dir)) throw std::runtime_error(dir.string() + ": not a folder (--run wants a run's output folder)");
+  RunReader r(dir, assembler, scene);
+  r.trajectories();
+  loadMap(dir, assembler, scene, r.s, progress, r.keyframe_utimes);
+  r.pathFromTrajectory();
+  r.loops();
+  r.gps();
+  r.statuses();
+  const RunSummary& s = r.s;
   if (s.keyframes == 0 && s.map_points == 0 && s.odometry == 0 && s.poses == 0)
     throw std::runtime_error(dir.string() + ": no trajectory (trajectory.tum, pose.tum, odometry.tum) and no map "
                              "(keyframes/, map.pcd): not a run's output folder");
-  for (const auto& [id, t] : keyframe_utimes) span(t);
-  if (t0 <= t1) {
-    s.first_utime = t0;
-    s.last_utime = t1;
+  for (const auto& [id, t] : r.keyframe_utimes) r.span(t);
+  if (r.t0 <= r.t1) {
+    r.s.first_utime = r.t0;
+    r.s.last_utime = r.t1;
   }
-  return s;
+  return r.s;
 }
 
 }  // namespace gcslam::view

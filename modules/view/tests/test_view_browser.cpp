@@ -87,12 +87,14 @@ double pathColourShare(const Image& img, const Framing& f, const std::vector<Eig
 class ViewBrowser : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    dir_ = testdata::freshDir("view_browser");
+    // ctest runs each test in its own process, two at once: each gets its own folder.
+    dir_ = testdata::freshDir("view_browser_" + std::to_string(::getpid()));
     const auto run = runCmd(bin("gcslam") + " run --config " + GCSLAM_SOURCE_DIR "/configs/sim_demo.yaml --input "
                             "'sim:demo?duration=40&seed=3' --out " + (dir_ / "run").string());
     run_ok_ = run.code == 0;
     run_output_ = run.output;
   }
+  static void TearDownTestSuite() { fs::remove_all(dir_); }
   void SetUp() override { ASSERT_TRUE(run_ok_) << run_output_; }
   static fs::path dir_;
   static bool run_ok_;
