@@ -36,19 +36,24 @@ foreach(h ${harnesses})
   target_link_libraries(fuzz_${h} PRIVATE ${libs_${h}})
   add_dependencies(gcslam_fuzzers fuzz_${h})
   set(regressions ${CMAKE_CURRENT_SOURCE_DIR}/regressions/${h})
+  # What libFuzzer saves (crash-*, leak-*, oom-*, timeout-*) goes into the build tree, never
+  # into the working directory of ctest or the source tree.
+  set(artifacts ${CMAKE_BINARY_DIR}/fuzz/artifacts/${h}/)
   if(GCSLAM_FUZZ AND h STREQUAL "rawlog")
     # The rawlog harness reaches two open bugs inside MRPT within seconds (tests/fuzz/open):
     # the suite replays its seeds and regression inputs; scripts/fuzz fuzzes it.
-    file(MAKE_DIRECTORY ${regressions})
-    add_test(NAME Fuzz.${h} COMMAND fuzz_${h} -runs=0 -rss_limit_mb=2048 ${seeds}/${h} ${regressions})
+    file(MAKE_DIRECTORY ${regressions} ${artifacts})
+    add_test(NAME Fuzz.${h} COMMAND fuzz_${h} -runs=0 -rss_limit_mb=2048 -artifact_prefix=${artifacts}
+                                    ${seeds}/${h} ${regressions})
   elseif(GCSLAM_FUZZ)
     # A short bounded run from the seeds and the regression inputs; new inputs go to the
     # build's own corpus folder, never into the tree.
     set(corpus ${CMAKE_BINARY_DIR}/fuzz/corpus/${h})
-    file(MAKE_DIRECTORY ${corpus} ${regressions})
+    file(MAKE_DIRECTORY ${corpus} ${regressions} ${artifacts})
     add_test(NAME Fuzz.${h}
              COMMAND fuzz_${h} -max_total_time=${GCSLAM_FUZZ_SECONDS} -timeout=20 -rss_limit_mb=2048
-                     -max_len=65536 -print_final_stats=1 ${corpus} ${seeds}/${h} ${regressions})
+                     -max_len=65536 -print_final_stats=1 -artifact_prefix=${artifacts}
+                     ${corpus} ${seeds}/${h} ${regressions})
   else()
     add_test(NAME FuzzRegressions.${h} COMMAND fuzz_${h} ${regressions} ${seeds}/${h})
   endif()
@@ -61,3 +66,9 @@ foreach(h ${harnesses})
     set_tests_properties(FuzzRegressions.${h} PROPERTIES FIXTURES_REQUIRED fuzz_seeds LABELS fuzz)
   endif()
 endforeach()
+if(NOT GCSLAM_FUZZ)
+  # A replay that found nothing to replay fails (fuzz_main.cpp): checked once on a path that
+  # does not exist, so a FuzzRegressions test cannot pass by running nothing.
+  add_test(NAME FuzzRegressions.FailWhenNothingRan COMMAND fuzz_config ${CMAKE_BINARY_DIR}/fuzz/no-such-folder)
+  set_tests_properties(FuzzRegressions.FailWhenNothingRan PROPERTIES WILL_FAIL TRUE LABELS fuzz)
+endif()

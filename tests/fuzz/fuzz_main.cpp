@@ -1,6 +1,8 @@
 // The fuzz harnesses as plain programs (a build without libFuzzer): every file named on the
 // command line, or inside a folder named there, is given to the harness once. The test suite
-// replays the committed regression inputs and the seeds this way.
+// replays the committed regression inputs and the seeds this way. A path that does not exist is
+// named, and a run that gave the harness no input at all fails: a test that ran nothing must
+// not pass (a missing seed folder, a mistyped path).
 #include <cstdint>
 #include <cstdio>
 #include <filesystem>
@@ -20,6 +22,8 @@ int main(int argc, char** argv) {
         if (e.is_regular_file()) files.push_back(e.path());
     } else if (fs::exists(argv[i])) {
       files.emplace_back(argv[i]);
+    } else {
+      std::fprintf(stderr, "%s: no such file or folder\n", argv[i]);
     }
     for (const auto& f : files) {
       std::ifstream in(f, std::ios::binary);
@@ -27,6 +31,10 @@ int main(int argc, char** argv) {
       LLVMFuzzerTestOneInput(bytes.data(), bytes.size());
       ++inputs;
     }
+  }
+  if (inputs == 0) {
+    std::fprintf(stderr, "no input ran: the paths given hold no file\n");
+    return 1;
   }
   std::printf("%d inputs ran without a crash\n", inputs);
   return 0;

@@ -125,16 +125,6 @@ TEST(KeyframeStore, SpilledKeyframesReadBackIdenticalAndCorruptFilesAreNamed) {
   fs::remove_all(dir);
 }
 
-TEST(World, DistanceToSurfaceOfKnownShapes) {
-  const auto w = boxScene();
-  const auto d = w->distanceToSurface({{0, 0, 1.0}, {9.5, 0, 1.5}, {11, 0, 3.4}, {11, 0, 1.5}, {0, 0, 40}}, 5.0);
-  EXPECT_NEAR(d[0], 1.0, 1e-4);   // above the ground
-  EXPECT_NEAR(d[1], 0.5, 1e-4);   // in front of the block's face
-  EXPECT_NEAR(d[2], 0.4, 1e-4);   // above its roof
-  EXPECT_NEAR(d[3], 1.0, 1e-4);   // inside: 1 m to the nearest face
-  EXPECT_TRUE(std::isinf(d[4]));  // nothing within 5 m
-}
-
 TEST(Occupancy, BoxSceneIsFreeInFrontOccupiedOnItsFaceAndUnknownBehind) {
   const auto w = boxScene();
   sim::LidarSim lidar(sim::LidarParams::noiseFree(), 1);

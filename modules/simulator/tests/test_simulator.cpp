@@ -303,3 +303,14 @@ TEST(Simulator, ConfigIsStrict) {
   EXPECT_FALSE(parseSimSpec("park.rawlog", &name, &seed, &dur));
   EXPECT_THROW(parseSimSpec("sim:park?speed=3", &name, &seed, &dur), std::invalid_argument);
 }
+
+TEST(World, DistanceToSurfaceOfKnownShapes) {
+  // One 2 x 4 x 3 m block on flat ground.
+  const auto w = makeBoxWorld({{{10, -2, 0}, {12, 2, 3}, Material::Building}}, 0.0);
+  const auto d = w->distanceToSurface({{0, 0, 1.0}, {9.5, 0, 1.5}, {11, 0, 3.4}, {11, 0, 1.5}, {0, 0, 40}}, 5.0);
+  EXPECT_NEAR(d[0], 1.0, 1e-4);   // above the ground
+  EXPECT_NEAR(d[1], 0.5, 1e-4);   // in front of the block's face
+  EXPECT_NEAR(d[2], 0.4, 1e-4);   // above its roof
+  EXPECT_NEAR(d[3], 1.0, 1e-4);   // inside: 1 m to the nearest face
+  EXPECT_TRUE(std::isinf(d[4]));  // nothing within 5 m
+}
