@@ -57,6 +57,7 @@ set(GCSLAM_DATA_DIR_DEFAULT "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH
 
 add_subdirectory(lcmtypes)
 add_subdirectory(common)
+add_subdirectory(lcm)
 add_subdirectory(modules/io)
 add_subdirectory(modules/eval)
 add_subdirectory(modules/simulator)

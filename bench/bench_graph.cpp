@@ -10,10 +10,10 @@
 //       whitened between residuals of every edge at the end, and the same for one standard
 //       Ceres solve of the whole file from its initial poses (as Ceres' pose_graph_3d does).
 // --json writes {"keyframes", "median_ms", "p99_ms", "max_ms", ...} (with --g2o also "chi2",
-// "reference_chi2", "total_s"). Global solves are applied when they are done, as live (their
-// timing varies the result a little from run to run); --deterministic applies them a fixed 10
-// keyframes after they start, as `gcslam run` does, waiting if need be (the update times then
-// include that wait).
+// "reference_chi2", "total_s"). Global solves run on a worker thread and are applied when they
+// are done, as live (their timing varies the result a little from run to run); --deterministic
+// runs them inline and applies them a fixed 10 keyframes after they start, as `gcslam run` does
+// (the update that starts one then includes its solve).
 
 #include <nlohmann/json.hpp>
 
@@ -58,6 +58,10 @@ Args parseArgs(int argc, char** argv) {
   return a;
 }
 
+std::unique_ptr<GlobalSolver> globalSolver(const Args& a, const Params& p) {
+  return makeGlobalSolver(a.deterministic ? Execution::Inline : Execution::Background, p.global_apply_after_keyframes);
+}
+
 double pct(std::vector<double> v, double p) {
   if (v.empty()) return 0;
   std::sort(v.begin(), v.end());
@@ -72,8 +76,7 @@ nlohmann::ordered_json runG2o(const Args& a) {
   const G2oGraph file = readG2o(a.g2o);
   Params p = g2oParams();
   p.mode = a.mode;
-  p.deterministic = a.deterministic;
-  PoseGraph graph(p);
+  PoseGraph graph(p, globalSolver(a, p));
   const auto t0 = std::chrono::steady_clock::now();
   const std::vector<double> ms = replayG2o(file, graph);
   const double total = seconds(t0);
@@ -107,8 +110,7 @@ nlohmann::ordered_json runSynthetic(const Args& a) {
   const double build_s = seconds(t_build);
   Params p;
   p.mode = a.mode;
-  p.deterministic = a.deterministic;
-  PoseGraph graph(p);
+  PoseGraph graph(p, globalSolver(a, p));
   const auto t0 = std::chrono::steady_clock::now();
   const auto results = testing::feed(graph, r);
   const double updates_s = seconds(t0);

@@ -4,8 +4,8 @@
 
 #include <random>
 
-#include "gcslam/common/lcm_convert.hpp"
-#include "gcslam/common/node.hpp"
+#include "gcslam/lcm/convert.hpp"
+#include "gcslam/lcm/node.hpp"
 
 using namespace gcslam;
 
@@ -26,12 +26,12 @@ constexpr size_t kPoints = 120000;
 
 static void BM_ToLcm(benchmark::State& st) {
   const LidarScan s = cloud(kPoints);
-  for (auto _ : st) benchmark::DoNotOptimize(toLcm(s));
+  for (auto _ : st) benchmark::DoNotOptimize(gcslam::lcm::toLcm(s));
 }
 BENCHMARK(BM_ToLcm)->Unit(benchmark::kMillisecond);
 
 static void BM_Encode(benchmark::State& st) {
-  const auto m = toLcm(cloud(kPoints));
+  const auto m = gcslam::lcm::toLcm(cloud(kPoints));
   std::vector<uint8_t> buf(m.getEncodedSize());
   for (auto _ : st) benchmark::DoNotOptimize(m.encode(buf.data(), 0, static_cast<int>(buf.size())));
   st.SetBytesProcessed(st.iterations() * static_cast<int64_t>(buf.size()));
@@ -39,11 +39,11 @@ static void BM_Encode(benchmark::State& st) {
 BENCHMARK(BM_Encode)->Unit(benchmark::kMillisecond);
 
 static void BM_CheckAndDecode(benchmark::State& st) {
-  const auto m = toLcm(cloud(kPoints));
+  const auto m = gcslam::lcm::toLcm(cloud(kPoints));
   std::vector<uint8_t> buf(m.getEncodedSize());
   m.encode(buf.data(), 0, static_cast<int>(buf.size()));
   for (auto _ : st) {
-    const auto r = lcmwire::check<gcslam::lidar_scan_t>(buf.data(), static_cast<int64_t>(buf.size()));
+    const auto r = gcslam::lcm::wire::check<gcslam::lidar_scan_t>(buf.data(), static_cast<int64_t>(buf.size()));
     gcslam::lidar_scan_t d;
     benchmark::DoNotOptimize(r.ok && d.decode(buf.data(), 0, static_cast<int>(buf.size())) > 0);
   }
@@ -52,21 +52,20 @@ static void BM_CheckAndDecode(benchmark::State& st) {
 BENCHMARK(BM_CheckAndDecode)->Unit(benchmark::kMillisecond);
 
 static void BM_FromLcm(benchmark::State& st) {
-  const auto m = toLcm(cloud(kPoints));
-  for (auto _ : st) benchmark::DoNotOptimize(fromLcm(m));
+  const auto m = gcslam::lcm::toLcm(cloud(kPoints));
+  for (auto _ : st) benchmark::DoNotOptimize(gcslam::lcm::fromLcm(m));
 }
 BENCHMARK(BM_FromLcm)->Unit(benchmark::kMillisecond);
 
-// Publisher node -> memq -> subscriber node (size check, decode, handler), as in `gcslam run`.
+// Publisher node -> memq -> subscriber node (size check, decode, conversion with its content
+// checks, handler), as in `gcslam run`.
 static void BM_PublishDispatchMemq(benchmark::State& st) {
-  lcm::LCM lcm("memq://");
-  Node pub(lcm, "pub", NodeOptions{"GCSLAM_STATUS", 0});
-  Node sub(lcm, "sub", NodeOptions{"GCSLAM_STATUS", 0});
+  ::lcm::LCM lcm("memq://");
+  gcslam::lcm::Node pub(lcm, "pub", gcslam::lcm::NodeOptions{"GCSLAM_STATUS", 0});
+  gcslam::lcm::Node sub(lcm, "sub", gcslam::lcm::NodeOptions{"GCSLAM_STATUS", 0});
   size_t received = 0;
-  sub.subscribe<gcslam::lidar_scan_t>("GCSLAM_LIDAR", [&](const gcslam::lidar_scan_t& m) {
-    received += static_cast<size_t>(m.num_points);
-  });
-  const auto m = toLcm(cloud(kPoints));
+  sub.subscribe<gcslam::lidar_scan_t>("GCSLAM_LIDAR", [&](const gcslam::LidarScan& s) { received += s.points.size(); });
+  const auto m = gcslam::lcm::toLcm(cloud(kPoints));
   for (auto _ : st) {
     pub.publish("GCSLAM_LIDAR", m);
     while (lcm.handleTimeout(0) > 0) {

@@ -52,11 +52,11 @@ struct Recording {
   std::map<std::string, gcslam::status2_t> last_status;
 };
 
-Recording readRecording(lcm::LogFile& log) {
+Recording readRecording(::lcm::LogFile& log) {
   Recording r;
   std::map<int64_t, int64_t> scan_arrival;  // scan utime -> logger time
   std::map<int64_t, double> sweep_us;       // scan utime -> its sweep duration
-  while (const lcm::LogEvent* e = log.readNextEvent()) {
+  while (const ::lcm::LogEvent* e = log.readNextEvent()) {
     ++r.events[e->channel];
     if (e->channel == "GCSLAM_LIDAR") {
       gcslam::lidar_scan_t m;
@@ -149,7 +149,7 @@ int main(int argc, char** argv) {
     return 1;
   }
   const fs::path run = argv[1];
-  lcm::LogFile log((run / "run.lcmlog").string(), "r");
+  ::lcm::LogFile log((run / "run.lcmlog").string(), "r");
   if (!log.good()) {
     std::fprintf(stderr, "bench_live: cannot read %s\n", (run / "run.lcmlog").c_str());
     return 1;

@@ -14,6 +14,7 @@
 
 #include "gcslam/common/config.hpp"
 #include "gcslam/common/timer.hpp"
+#include "gcslam/mapping/map_files.hpp"
 #include "gcslam/mapping/mapper.hpp"
 
 using namespace gcslam;
@@ -46,7 +47,6 @@ int main(int argc, char** argv) {
     config::Config c = config::Config::fromFile(config_path.empty() ? fs::path(run) / "config_used.yaml" : fs::path(config_path));
     for (const auto& s : sets) c.applyOverride(s);
     Params p = Params::fromYaml(c.section("mapping"));
-    p.occupancy.background = false;
     const auto store = KeyframeStore::open(fs::path(run) / "keyframes");
     PoseMap poses = readPoses(fs::path(run) / "keyframes" / "poses.csv");
     if (limit > 0 && static_cast<size_t>(limit) < poses.size()) poses.erase(std::next(poses.begin(), limit), poses.end());

@@ -107,10 +107,10 @@ std::vector<StampedPose> runCore(const std::vector<SensorEvent>& events, const o
 
 void printAccuracy(const std::vector<StampedPose>& gt, const std::vector<StampedPose>& est) {
   eval::EvalOptions o;
-  const auto e = eval::evaluate(gt, est, false, o);
+  const auto e = eval::evaluate(gt, est, eval::Pairing::ByTime, o);
   const double end = (e.matched.est.back().T.translation() - e.matched.gt.back().T.translation()).norm();
   o.align = eval::Align::Origin;
-  const auto eo = eval::evaluate(gt, est, false, o);
+  const auto eo = eval::evaluate(gt, est, eval::Pairing::ByTime, o);
   const double end_o = (eo.matched.est.back().T.translation() - eo.matched.gt.back().T.translation()).norm();
   const double dz = e.matched.est.back().T.translation().z() - e.matched.gt.back().T.translation().z();
   std::printf("  end-point error aligned at the first pose %.2f m = %.2f %% of the path\n", end_o,
@@ -127,11 +127,11 @@ void printAgainstVelocityTrack(const io::KittiSource& kitti, const std::optional
   // Positions only (ATE, SE(3)-aligned, and path length): the track shares the OXTS
   // attitude, whose yaw differs from its own velocity's heading by up to a degree here, so
   // the segment and first-pose metrics against it would measure that instead.
-  const auto ev = eval::evaluate(vel, est, false, eval::EvalOptions{});
+  const auto ev = eval::evaluate(vel, est, eval::Pairing::ByTime, eval::EvalOptions{});
   std::printf("  against the OXTS velocity track (%.2f m long; the estimate %.2f m): ATE RMSE %.3f m\n",
               pathLength(vel), pathLength(est), ev.ate.stats.rmse);
   if (gt) {
-    const auto eg = eval::evaluate(*gt, vel, false, eval::EvalOptions{});
+    const auto eg = eval::evaluate(*gt, vel, eval::Pairing::ByTime, eval::EvalOptions{});
     std::printf("  the velocity track itself against the OXTS positions: ATE RMSE %.3f m\n", eg.ate.stats.rmse);
   }
 }

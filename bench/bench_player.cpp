@@ -13,7 +13,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "usage: %s INPUT (rawlog, LCM log or KITTI drive)\n", argv[0]);
     return 2;
   }
-  lcm::LCM lcm("memq://");
+  ::lcm::LCM lcm("memq://");
   runtime::PlayerOptions o;
   o.input = argv[1];
   o.speed = 0;
@@ -21,14 +21,14 @@ int main(int argc, char** argv) {
   int64_t delivered = 0;
   struct Counter {
     int64_t* n;
-    void on(const lcm::ReceiveBuffer*, const std::string&) { ++*n; }
+    void on(const ::lcm::ReceiveBuffer*, const std::string&) { ++*n; }
   } counter{&delivered};
   lcm.subscribe(".*", &Counter::on, &counter);
   o.after_publish = [&] {
     while (lcm.handleTimeout(0) > 0) {
     }
   };
-  const auto s = runtime::play(lcm, o, loadStackConfig({}));
+  const auto s = runtime::play(lcm, o, gcslam::lcm::loadStackConfig({}));
   std::printf("player, memq://, as fast as possible: %lld messages (%lld scans), %.1f MB in %.2f s"
               " = %.1f MB/s, %.1f scans/s; %lld delivered\n",
               static_cast<long long>(s.messages), static_cast<long long>(s.scans), s.bytes / 1e6,

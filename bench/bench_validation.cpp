@@ -8,8 +8,8 @@
 #include <vector>
 
 #include "data_dir.hpp"
-#include "gcslam/common/lcm_convert.hpp"
-#include "gcslam/common/lcm_wire.hpp"
+#include "gcslam/lcm/convert.hpp"
+#include "gcslam/lcm/wire.hpp"
 #include "gcslam/common/validate.hpp"
 #include "gcslam/io/kitti.hpp"
 #include "gcslam/lidar_scan_t.hpp"
@@ -46,11 +46,11 @@ int main(int argc, char** argv) {
     check_ms.push_back(ms(Clock::now() - t0));
     if (!bad.empty() || removed) std::fprintf(stderr, "scan %zu: %s, %zu removed\n", i, bad.c_str(), removed);
     // The node side: the size walk before decode().
-    const auto m = toLcm(s);
+    const auto m = gcslam::lcm::toLcm(s);
     std::vector<uint8_t> b(static_cast<size_t>(m.getEncodedSize()));
     m.encode(b.data(), 0, static_cast<int>(b.size()));
     t0 = Clock::now();
-    const auto c = lcmwire::check<gcslam::lidar_scan_t>(b.data(), static_cast<int64_t>(b.size()));
+    const auto c = gcslam::lcm::wire::check<gcslam::lidar_scan_t>(b.data(), static_cast<int64_t>(b.size()));
     wire_ms.push_back(ms(Clock::now() - t0));
     if (!c.ok) std::fprintf(stderr, "scan %zu: wire check failed: %s\n", i, c.error.c_str());
   }

@@ -20,6 +20,7 @@
 #include "gcslam/common/trajectory.hpp"
 #include "gcslam/eval/resources.hpp"
 #include "gcslam/mapping/keyframe_store.hpp"
+#include "gcslam/mapping/map_files.hpp"
 #include "gcslam/mapping/mapper.hpp"
 #include "gcslam/view/run_loader.hpp"
 #include "gcslam/view/screenshot.hpp"

@@ -24,7 +24,7 @@ endfunction()
 # gcslam_add_module_node(<name> SOURCES <src>... MAIN <main.cpp> [PUBLIC <dep>...])
 # A module's LCM side: the node library gcslam::<name>_node (linking the core gcslam::<name>
 # and gcslam::lcm) and the executable gcslam-<name>. Records <name> as a config section that
-# every process of the stack accepts (gcslam/common/stack_modules.hpp, generated).
+# every process of the stack accepts (gcslam/lcm/stack_modules.hpp, generated).
 function(gcslam_add_module_node name)
   cmake_parse_arguments(arg "" "MAIN" "SOURCES;PUBLIC" ${ARGN})
   gcslam_add_library(${name}_node SOURCES ${arg_SOURCES} PUBLIC gcslam::${name} gcslam::lcm ${arg_PUBLIC})
@@ -60,6 +60,6 @@ function(gcslam_write_stack_modules)
   foreach(m ${modules})
     string(APPEND names "\"${m}\", ")
   endforeach()
-  configure_file(${CMAKE_SOURCE_DIR}/common/stack_modules.hpp.in
-                 ${CMAKE_BINARY_DIR}/gen/gcslam/common/stack_modules.hpp @ONLY)
+  configure_file(${CMAKE_SOURCE_DIR}/lcm/stack_modules.hpp.in
+                 ${CMAKE_BINARY_DIR}/gen/gcslam/lcm/stack_modules.hpp @ONLY)
 endfunction()

@@ -128,10 +128,10 @@ class StrictYamlRules {
       case YAML_ALIAS_EVENT:
         throw ConfigError(at(ev.start_mark) + ": a YAML alias (*name): configs write every value out");
       case YAML_MAPPING_START_EVENT:
-        onCollectionStart(ev, ev.data.mapping_start.tag != nullptr, true);
+        onCollectionStart(ev, ev.data.mapping_start.tag != nullptr, Collection::Mapping);
         break;
       case YAML_SEQUENCE_START_EVENT:
-        onCollectionStart(ev, ev.data.sequence_start.tag != nullptr, false);
+        onCollectionStart(ev, ev.data.sequence_start.tag != nullptr, Collection::Sequence);
         break;
       case YAML_MAPPING_END_EVENT:
       case YAML_SEQUENCE_END_EVENT:
@@ -153,6 +153,7 @@ class StrictYamlRules {
 
  private:
   /// One per open collection: for a mapping, the keys seen and whether a key is next.
+  enum class Collection { Mapping, Sequence };
   struct Frame {
     bool mapping;
     bool expect_key = true;
@@ -189,10 +190,11 @@ class StrictYamlRules {
     valueDone();
   }
 
-  void onCollectionStart(const yaml_event_t& ev, bool tagged, bool mapping) {
+  void onCollectionStart(const yaml_event_t& ev, bool tagged, Collection kind) {
+    const bool mapping = kind == Collection::Mapping;
     if (tagged) throw ConfigError(at(ev.start_mark) + ": a YAML tag: configs hold plain values only");
     if (keyExpected()) throw ConfigError(at(ev.start_mark) + (mapping ? ": a map used as a key" : ": a list used as a key"));
-    stack_.push_back(Frame{mapping, true, {}});
+    stack_.push_back(Frame{mapping, /*expect_key=*/true, {}});
   }
 
   const std::string& source_;

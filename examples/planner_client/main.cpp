@@ -10,7 +10,7 @@
 #include <cstdio>
 
 #include "gcslam/common/config.hpp"
-#include "gcslam/common/stack_config.hpp"
+#include "gcslam/lcm/stack_config.hpp"
 #include "planner_client.hpp"
 
 using namespace gcslam;
@@ -18,7 +18,7 @@ using namespace gcslam;
 namespace {
 
 Eigen::Vector3d parsePoint(const std::string& s) {
-  const auto v = splitList(s);
+  const auto v = gcslam::lcm::splitList(s);
   if (v.size() != 3) throw std::invalid_argument("'" + s + "' is not x,y,z");
   return {config::parseDouble(v[0], s), config::parseDouble(v[1], s), config::parseDouble(v[2], s)};
 }
@@ -29,7 +29,7 @@ struct Client {
   std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>> segments;
   int maps = 0;
 
-  void handle(const lcm::ReceiveBuffer* rb, const std::string& channel) {
+  void handle(const ::lcm::ReceiveBuffer* rb, const std::string& channel) {
     try {
       const planner::MapView map = planner::MapView::fromLcm(rb->data, rb->data_size);
       ++maps;
@@ -75,7 +75,7 @@ int main(int argc, char** argv) {
       if (colon == std::string::npos) throw std::invalid_argument("--path '" + p + "' is not x,y,z:x,y,z");
       client.segments.emplace_back(parsePoint(p.substr(0, colon)), parsePoint(p.substr(colon + 1)));
     }
-    lcm::LCM lcm(url);
+    ::lcm::LCM lcm(url);
     if (!lcm.good()) throw std::runtime_error("cannot open LCM" + (url.empty() ? std::string() : " at " + url));
     lcm.subscribe(channel, &Client::handle, &client);
     auto last = std::chrono::steady_clock::now();

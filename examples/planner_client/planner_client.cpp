@@ -3,7 +3,8 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "gcslam/common/lcm_wire.hpp"
+#include "gcslam/lcm/convert.hpp"
+#include "gcslam/lcm/wire.hpp"
 
 namespace gcslam::planner {
 
@@ -17,19 +18,21 @@ const char* name(Cell c) {
 }
 
 MapView MapView::fromLcm(const void* data, int64_t size) {
-  const auto ok = lcmwire::check<gcslam::octomap_t>(data, size);
+  const auto ok = gcslam::lcm::wire::check<gcslam::octomap_t>(data, size);
   if (!ok.ok) throw std::runtime_error("GCSLAM_OCTOMAP message rejected: " + ok.error);
   gcslam::octomap_t m;
   if (m.decode(data, 0, static_cast<int>(size)) < 0) throw std::runtime_error("GCSLAM_OCTOMAP message does not decode");
-  return fromMessage(m);
+  try {
+    return fromMessage(gcslam::lcm::fromLcm(m));
+  } catch (const gcslam::lcm::InvalidMessage& e) {
+    throw std::runtime_error(std::string("GCSLAM_OCTOMAP message rejected: ") + e.what());
+  }
 }
 
-MapView MapView::fromMessage(const gcslam::octomap_t& m) {
-  if (m.num_bytes != static_cast<int32_t>(m.data.size()) || m.num_bytes <= 0)
-    throw std::runtime_error("GCSLAM_OCTOMAP at " + std::to_string(m.utime) + ": no map bytes");
-  if (!(m.resolution > 0)) throw std::runtime_error("GCSLAM_OCTOMAP at " + std::to_string(m.utime) + ": bad resolution");
-  std::istringstream is(std::string(reinterpret_cast<const char*>(m.data.data()), m.data.size()), std::ios::binary);
-  auto tree = std::make_shared<octomap::OcTree>(m.resolution);
+MapView MapView::fromMessage(const OctomapBinary& m) {
+  if (m.data.empty()) throw std::runtime_error("GCSLAM_OCTOMAP at " + std::to_string(m.utime) + ": no map bytes");
+  std::istringstream is(m.data, std::ios::binary);
+  auto tree = std::make_shared<octomap::OcTree>(m.resolution_m);
   if (!tree->readBinary(is))
     throw std::runtime_error("GCSLAM_OCTOMAP at " + std::to_string(m.utime) + ": OctoMap cannot read its bytes");
   MapView v;

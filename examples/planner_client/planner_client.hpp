@@ -10,7 +10,7 @@
 #include <optional>
 #include <string>
 
-#include "gcslam/octomap_t.hpp"
+#include "gcslam/common/messages.hpp"
 
 namespace gcslam::planner {
 
@@ -25,11 +25,11 @@ struct PathAnswer {
 
 class MapView {
  public:
-  /// Decodes a received GCSLAM_OCTOMAP (raw LCM bytes, sizes checked before decoding). Throws
-  /// std::runtime_error saying what is wrong with the message.
+  /// Decodes a received GCSLAM_OCTOMAP (raw LCM bytes, sizes checked before decoding, then the
+  /// stack's conversion, gcslam/lcm/convert.hpp). Throws std::runtime_error saying what is wrong.
   static MapView fromLcm(const void* data, int64_t size);
-  /// From an already decoded message.
-  static MapView fromMessage(const gcslam::octomap_t& m);
+  /// From an already converted message.
+  static MapView fromMessage(const OctomapBinary& m);
 
   Cell at(const Eigen::Vector3d& p_map) const;
   /// Walks every voxel the segment a -> b crosses (both ends included).

@@ -50,23 +50,23 @@ gcslam::keyframe_t keyframeAt(const sim::World& w, sim::LidarSim& lidar, int64_t
 
 struct Received {
   std::vector<std::vector<uint8_t>> maps;
-  void handle(const lcm::ReceiveBuffer* rb, const std::string&) {
+  void handle(const ::lcm::ReceiveBuffer* rb, const std::string&) {
     const auto* b = static_cast<const uint8_t*>(rb->data);
     maps.emplace_back(b, b + rb->data_size);
   }
 };
 
 /// The node fed three keyframes of the box scene over memq://; every GCSLAM_OCTOMAP it sent.
-std::vector<std::vector<uint8_t>> mapsFromTheNode(const fs::path& dir, std::unique_ptr<Node>* keep = nullptr) {
-  lcm::LCM lcm("memq://");
+std::vector<std::vector<uint8_t>> mapsFromTheNode(const fs::path& dir, std::unique_ptr<gcslam::lcm::Node>* keep = nullptr) {
+  ::lcm::LCM lcm("memq://");
   EXPECT_TRUE(lcm.good());
   Received rx;
   lcm.subscribe("GCSLAM_OCTOMAP", &Received::handle, &rx);
-  StackConfig sc;
+  gcslam::lcm::StackConfig sc;
   sc.config = config::Config::fromText("mapping: {publish_period_s: 0.5, plots: false, octomap: {max_range_m: 25, free_range_m: 20}}", "test");
-  NodeOptions o;
+  gcslam::lcm::NodeOptions o;
   o.status_period_s = 0;
-  o.deterministic = true;
+  o.execution = gcslam::Execution::Inline;
   o.out_dir = dir;
   auto node = mapping::makeNode(lcm, sc, o);
   const auto w = boxScene();
@@ -131,8 +131,8 @@ TEST(PlannerClient, TheExecutableAnswersOverMulticastInAPrivateNetworkNamespace)
   const auto maps = mapsFromTheNode(dir);
   ASSERT_FALSE(maps.empty());
   {
-    lcm::LogFile log((dir / "map.lcmlog").string(), "w");
-    lcm::LogEvent e{};
+    ::lcm::LogFile log((dir / "map.lcmlog").string(), "w");
+    ::lcm::LogEvent e{};
     e.eventnum = 0;
     e.timestamp = 1;
     e.channel = "GCSLAM_OCTOMAP";

@@ -4,7 +4,7 @@ find_package(PCL 1.13 REQUIRED COMPONENTS common filters io)
 find_package(octomap 1.9 REQUIRED)
 
 gcslam_add_library(mapping
-  SOURCES src/keyframe_store.cpp src/map_accuracy.cpp src/mapper.cpp src/occupancy.cpp src/point_map.cpp
+  SOURCES src/keyframe_store.cpp src/map_accuracy.cpp src/map_files.cpp src/mapper.cpp src/occupancy.cpp src/point_map.cpp
   PUBLIC gcslam::common ${OCTOMAP_LIBRARIES}
   PRIVATE gcslam::eval ${PCL_LIBRARIES})
 target_include_directories(gcslam_mapping SYSTEM PUBLIC ${OCTOMAP_INCLUDE_DIRS})

@@ -11,9 +11,9 @@ namespace gcslam::testdata {
 /// Events per channel of an LCM log (empty if it cannot be read).
 inline std::map<std::string, int> channelCounts(const std::filesystem::path& log) {
   std::map<std::string, int> out;
-  lcm::LogFile f(log.string(), "r");
+  ::lcm::LogFile f(log.string(), "r");
   if (!f.good()) return out;
-  while (const lcm::LogEvent* e = f.readNextEvent()) ++out[e->channel];
+  while (const ::lcm::LogEvent* e = f.readNextEvent()) ++out[e->channel];
   return out;
 }
 

@@ -13,9 +13,9 @@ set(libs_driver_lines gcslam::drivers)
 
 set(GCSLAM_FUZZ_SECONDS 20 CACHE STRING "seconds of fuzzing per harness in the fuzz build's tests")
 
-add_executable(gcslam-fuzz-seeds fuzz_seeds.cpp ${CMAKE_SOURCE_DIR}/common/tests/fixture_messages.cpp)
+add_executable(gcslam-fuzz-seeds fuzz_seeds.cpp ${CMAKE_SOURCE_DIR}/lcm/tests/fixture_messages.cpp)
 gcslam_set_target_options(gcslam-fuzz-seeds)
-target_include_directories(gcslam-fuzz-seeds PRIVATE ${CMAKE_SOURCE_DIR}/common/tests)
+target_include_directories(gcslam-fuzz-seeds PRIVATE ${CMAKE_SOURCE_DIR}/lcm/tests)
 target_compile_definitions(gcslam-fuzz-seeds PRIVATE GCSLAM_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 target_link_libraries(gcslam-fuzz-seeds PRIVATE gcslam::io gcslam::lcm gcslam::drivers gcslam_rosbag_deps)
 

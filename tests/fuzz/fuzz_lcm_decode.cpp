@@ -1,42 +1,21 @@
-// Decoding every message type the way every node does (common/node.hpp): the wire-size check,
-// then lcm-gen's decode(), then our conversion for the sensor types. The first byte picks the
-// type.
-#include "gcslam/common/lcm_convert.hpp"
-#include "gcslam/common/lcm_wire.hpp"
-#include "gcslam/gps_fix_t.hpp"
-#include "gcslam/gravity_t.hpp"
-#include "gcslam/imu_t.hpp"
-#include "gcslam/keyframe_t.hpp"
-#include "gcslam/lidar_scan_t.hpp"
-#include "gcslam/loop_t.hpp"
-#include "gcslam/octomap_t.hpp"
-#include "gcslam/odometry_t.hpp"
-#include "gcslam/path_t.hpp"
-#include "gcslam/pose_t.hpp"
-#include "gcslam/status2_t.hpp"
-#include "gcslam/status_t.hpp"
-#include "gcslam/wheel_odom_t.hpp"
+// Decoding every message type the way every node does (gcslam/lcm/node.hpp): the wire-size
+// check, then lcm-gen's decode(), then the type's conversion with its content checks. The first
+// byte picks the type.
+#include "gcslam/lcm/convert.hpp"
+#include "gcslam/lcm/wire.hpp"
 
 namespace {
 
 template <class Msg>
 void decode(const uint8_t* data, size_t size) {
-  const auto check = gcslam::lcmwire::check<Msg>(data, static_cast<int64_t>(size));
+  const auto check = gcslam::lcm::wire::check<Msg>(data, static_cast<int64_t>(size));
   if (!check.ok) return;
   Msg m;
   if (m.decode(data, 0, static_cast<int>(size)) < 0) return;
-  if constexpr (std::is_same_v<Msg, gcslam::lidar_scan_t> || std::is_same_v<Msg, gcslam::imu_t> ||
-                std::is_same_v<Msg, gcslam::wheel_odom_t> || std::is_same_v<Msg, gcslam::gps_fix_t> ||
-                std::is_same_v<Msg, gcslam::odometry_t> || std::is_same_v<Msg, gcslam::pose_t>) {
-    try {
-      (void)gcslam::fromLcm(m);
-    } catch (const std::invalid_argument&) {
-    }
-  } else if constexpr (std::is_same_v<Msg, gcslam::path_t>) {
-    try {
-      (void)gcslam::keyframePoses(m);
-    } catch (const std::invalid_argument&) {
-    }
+  // Every type's conversion, as the nodes run it: a refusal is InvalidMessage, nothing else.
+  try {
+    (void)gcslam::lcm::fromLcm(m);
+  } catch (const gcslam::lcm::InvalidMessage&) {
   }
 }
 

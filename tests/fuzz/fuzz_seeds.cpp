@@ -18,7 +18,7 @@
 
 #include "fixture_messages.hpp"
 #include "gcslam/common/fs.hpp"
-#include "gcslam/common/lcm_convert.hpp"
+#include "gcslam/lcm/convert.hpp"
 #include "gcslam/common/trajectory.hpp"
 #include "gcslam/drivers/imu_csv.hpp"
 #include "gcslam/drivers/nmea.hpp"
@@ -95,16 +95,16 @@ void lcmSeeds(const fs::path& out) {
   // lcm_log: a small log of our sensor messages.
   const fs::path log = out / "lcm_log" / "sensors.lcmlog";
   fs::create_directories(log.parent_path());
-  lcm::LogFile f(log.string(), "w");
+  ::lcm::LogFile f(log.string(), "w");
   int64_t n = 0;
   for (const auto& e : smallEvents()) {
     std::vector<uint8_t> b;
     std::string ch;
-    if (auto* s = std::get_if<LidarScan>(&e)) b = encode(toLcm(*s)), ch = "GCSLAM_LIDAR";
-    else if (auto* i = std::get_if<ImuSample>(&e)) b = encode(toLcm(*i)), ch = "GCSLAM_IMU";
-    else if (auto* g = std::get_if<GpsFix>(&e)) b = encode(toLcm(*g)), ch = "GCSLAM_GPS";
-    else b = encode(toLcm(std::get<WheelOdom>(e))), ch = "GCSLAM_WHEEL";
-    lcm::LogEvent ev;
+    if (auto* s = std::get_if<LidarScan>(&e)) b = encode(gcslam::lcm::toLcm(*s)), ch = "GCSLAM_LIDAR";
+    else if (auto* i = std::get_if<ImuSample>(&e)) b = encode(gcslam::lcm::toLcm(*i)), ch = "GCSLAM_IMU";
+    else if (auto* g = std::get_if<GpsFix>(&e)) b = encode(gcslam::lcm::toLcm(*g)), ch = "GCSLAM_GPS";
+    else b = encode(gcslam::lcm::toLcm(std::get<WheelOdom>(e))), ch = "GCSLAM_WHEEL";
+    ::lcm::LogEvent ev;
     ev.eventnum = n++;
     ev.timestamp = eventUtime(e);
     ev.channel = ch;

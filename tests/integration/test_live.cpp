@@ -45,9 +45,9 @@ int processPid(const fs::path& run_dir, const std::string& name) {
 /// Every status report of `module` in an LCM log.
 std::vector<gcslam::status2_t> statuses(const fs::path& log, const std::string& module) {
   std::vector<gcslam::status2_t> out;
-  lcm::LogFile f(log.string(), "r");
+  ::lcm::LogFile f(log.string(), "r");
   if (!f.good()) return out;
-  while (const lcm::LogEvent* e = f.readNextEvent()) {
+  while (const ::lcm::LogEvent* e = f.readNextEvent()) {
     if (e->channel != "GCSLAM_STATUS") continue;
     gcslam::status2_t m;
     if (m.decode(e->data, 0, e->datalen) >= 0 && m.module == module) out.push_back(m);

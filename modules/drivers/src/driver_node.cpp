@@ -4,7 +4,7 @@
 
 #include <csignal>
 
-#include "gcslam/common/lcm_convert.hpp"
+#include "gcslam/lcm/convert.hpp"
 #include "gcslam/common/validate.hpp"
 #include "gcslam/drivers/line_source.hpp"
 
@@ -14,7 +14,7 @@ volatile std::sig_atomic_t g_stop = 0;
 void onSignal(int) { g_stop = 1; }
 }  // namespace
 
-DriverNode::DriverNode(lcm::LCM& lcm, const StackConfig& sc, const std::string& name)
+DriverNode::DriverNode(::lcm::LCM& lcm, const lcm::StackConfig& sc, const std::string& name)
     : Node(lcm, name, sc.nodeOptions()), channels_(sc.channels) {}
 
 bool DriverNode::publishEvent(SensorEvent e) {
@@ -30,10 +30,10 @@ bool DriverNode::publishEvent(SensorEvent e) {
   std::visit(
       [&](const auto& v) {
         using T = std::decay_t<decltype(v)>;
-        if constexpr (std::is_same_v<T, LidarScan>) publish(channels_.lidar, toLcm(v));
-        else if constexpr (std::is_same_v<T, ImuSample>) publish(channels_.imu, toLcm(v));
-        else if constexpr (std::is_same_v<T, GpsFix>) publish(channels_.gps, toLcm(v));
-        else publish(channels_.wheel, toLcm(v));
+        if constexpr (std::is_same_v<T, LidarScan>) publish(channels_.lidar, lcm::toLcm(v));
+        else if constexpr (std::is_same_v<T, ImuSample>) publish(channels_.imu, lcm::toLcm(v));
+        else if constexpr (std::is_same_v<T, GpsFix>) publish(channels_.gps, lcm::toLcm(v));
+        else publish(channels_.wheel, lcm::toLcm(v));
       },
       e);
   ++published_;
@@ -71,10 +71,10 @@ void DriverMain::addOptions(void* cli_app) {
 }
 
 void DriverMain::open(const std::string& name) {
-  stack = loadStackConfig(config_path, overrides);
+  stack = lcm::loadStackConfig(config_path, overrides);
   log::setLevel(stack.runtime.logLevel());
   if (lcm_url.empty()) lcm_url = stack.runtime.lcm_url;
-  lcm = std::make_unique<lcm::LCM>(lcm_url);
+  lcm = std::make_unique<::lcm::LCM>(lcm_url);
   if (!lcm->good()) throw std::runtime_error("cannot open LCM " + lcm_url);
   std::signal(SIGINT, onSignal);
   std::signal(SIGTERM, onSignal);

@@ -141,11 +141,12 @@ std::vector<std::string> nmeaSentences(const GpsFix& f) {
   const double sec = tm.tm_sec + (f.utime % 1'000'000) * 1e-6;
   char hms[16];
   std::snprintf(hms, sizeof hms, "%02d%02d%06.3f", tm.tm_hour, tm.tm_min, sec);
-  auto ddmm = [](double deg, bool lat) {
+  // Degrees and minutes: two digits of degrees for a latitude, three for a longitude.
+  auto ddmm = [](double deg, int degree_digits) {
     const double a = std::fabs(deg);
     const int d = static_cast<int>(a);
     char b[32];
-    std::snprintf(b, sizeof b, lat ? "%02d%011.8f" : "%03d%011.8f", d, (a - d) * 60.0);
+    std::snprintf(b, sizeof b, degree_digits == 2 ? "%02d%011.8f" : "%03d%011.8f", d, (a - d) * 60.0);
     return std::string(b);
   };
   int quality = 0;
@@ -169,13 +170,13 @@ std::vector<std::string> nmeaSentences(const GpsFix& f) {
     out.push_back(sentence(body));
   }
   std::snprintf(body, sizeof body, "GPRMC,%s,A,%s,%c,%s,%c,0.0,0.0,%02d%02d%02d,,,A", hms,
-                ddmm(f.latitude_deg, true).c_str(), f.latitude_deg >= 0 ? 'N' : 'S',
-                ddmm(f.longitude_deg, false).c_str(), f.longitude_deg >= 0 ? 'E' : 'W', tm.tm_mday,
+                ddmm(f.latitude_deg, 2).c_str(), f.latitude_deg >= 0 ? 'N' : 'S',
+                ddmm(f.longitude_deg, 3).c_str(), f.longitude_deg >= 0 ? 'E' : 'W', tm.tm_mday,
                 tm.tm_mon + 1, tm.tm_year % 100);
   out.push_back(sentence(body));
   std::snprintf(body, sizeof body, "GPGGA,%s,%s,%c,%s,%c,%d,%02d,%.3f,%.4f,M,0.0,M,,", hms,
-                ddmm(f.latitude_deg, true).c_str(), f.latitude_deg >= 0 ? 'N' : 'S',
-                ddmm(f.longitude_deg, false).c_str(), f.longitude_deg >= 0 ? 'E' : 'W', quality,
+                ddmm(f.latitude_deg, 2).c_str(), f.latitude_deg >= 0 ? 'N' : 'S',
+                ddmm(f.longitude_deg, 3).c_str(), f.longitude_deg >= 0 ? 'E' : 'W', quality,
                 std::max(0, f.num_satellites), hdop, f.altitude_m);
   out.push_back(sentence(body));
   return out;

@@ -11,7 +11,7 @@
 #include <fstream>
 
 #include "gcslam/common/fs.hpp"
-#include "gcslam/common/lcm_convert.hpp"
+#include "gcslam/lcm/convert.hpp"
 #include "gcslam/drivers/imu_csv.hpp"
 #include "gcslam/drivers/nmea.hpp"
 #include "gcslam/drivers/velodyne_packets.hpp"
@@ -32,9 +32,9 @@ const std::string kConfig = std::string(GCSLAM_SOURCE_DIR) + "/configs/sim_demo.
 template <class Msg>
 std::vector<Msg> readLog(const fs::path& log, const std::string& channel) {
   std::vector<Msg> out;
-  lcm::LogFile f(log.string(), "r");
+  ::lcm::LogFile f(log.string(), "r");
   if (!f.good()) return out;
-  while (const lcm::LogEvent* e = f.readNextEvent()) {
+  while (const ::lcm::LogEvent* e = f.readNextEvent()) {
     if (e->channel != channel) continue;
     Msg m;
     if (m.decode(e->data, 0, e->datalen) >= 0) out.push_back(m);
@@ -115,7 +115,7 @@ TEST(Nmea, DriverPublishesEveryFixOfAFile) {
   const auto msgs = readLog<gcslam::gps_fix_t>(log, "GCSLAM_GPS");
   ASSERT_EQ(msgs.size(), fixes.size()) << r.output;
   for (size_t i = 0; i < fixes.size(); ++i) {
-    const GpsFix g = fromLcm(msgs[i]);
+    const GpsFix g = gcslam::lcm::fromLcm(msgs[i]);
     EXPECT_NEAR(g.latitude_deg, fixes[i].latitude_deg, 1e-9);
     EXPECT_NEAR(double(g.utime - fixes[i].utime), 0, 1000);
   }
@@ -172,7 +172,7 @@ TEST(ImuCsv, SerialLinesThroughAPseudoTerminalReachLcm) {
   const auto msgs = readLog<gcslam::imu_t>(log, "GCSLAM_IMU");
   ASSERT_EQ(msgs.size(), samples.size()) << out;
   for (size_t i = 0; i < samples.size(); ++i) {
-    const ImuSample g = fromLcm(msgs[i]);
+    const ImuSample g = gcslam::lcm::fromLcm(msgs[i]);
     EXPECT_EQ(g.utime, samples[i].utime);
     EXPECT_EQ(g.angular_velocity, samples[i].angular_velocity);
     EXPECT_EQ(g.specific_force, samples[i].specific_force);

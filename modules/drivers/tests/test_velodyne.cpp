@@ -8,7 +8,7 @@
 
 #include <lcm/lcm-cpp.hpp>
 
-#include "gcslam/common/lcm_convert.hpp"
+#include "gcslam/lcm/convert.hpp"
 #include "gcslam/drivers/velodyne.hpp"
 #include "gcslam/lidar_scan_t.hpp"
 #include "gcslam/drivers/velodyne_packets.hpp"
@@ -151,15 +151,15 @@ TEST(Velodyne, DriverPublishesThePcapsSweeps) {
                                   " --speed 0 --set drivers.velodyne.frame_id=vlp --lcm-url 'file://" +
                                   log.string() + "?mode=w'");
   ASSERT_EQ(r.code, 0) << r.output;
-  lcm::LogFile f(log.string(), "r");
+  ::lcm::LogFile f(log.string(), "r");
   ASSERT_TRUE(f.good());
   int scans = 0;
   int64_t last = 0;
-  while (const lcm::LogEvent* e = f.readNextEvent()) {
+  while (const ::lcm::LogEvent* e = f.readNextEvent()) {
     if (e->channel != "GCSLAM_LIDAR") continue;
     gcslam::lidar_scan_t m;
     ASSERT_GE(m.decode(e->data, 0, e->datalen), 0);
-    const LidarScan s = fromLcm(m);
+    const LidarScan s = gcslam::lcm::fromLcm(m);
     EXPECT_EQ(s.frame_id, "vlp");
     EXPECT_GT(s.points.size(), 3000u);
     EXPECT_GT(s.utime, last);

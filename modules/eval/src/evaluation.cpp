@@ -55,8 +55,9 @@ Eigen::Matrix3d upAxisRotation(const std::string& axis) {
   return R;
 }
 
-Evaluation evaluate(const std::vector<StampedPose>& gt_in, const std::vector<StampedPose>& est_in,
-                    bool by_index, const EvalOptions& o) {
+Evaluation evaluate(const std::vector<StampedPose>& gt_in, const std::vector<StampedPose>& est_in, Pairing pairing,
+                    const EvalOptions& o) {
+  const bool by_index = pairing == Pairing::ByIndex;
   std::vector<StampedPose> gt = gt_in, est = est_in;
   if (o.up_axis != "z") {
     const Eigen::Matrix3d R = upAxisRotation(o.up_axis);
@@ -112,10 +113,11 @@ Evaluation evaluateFiles(const fs::path& gt, const fs::path& est, const EvalOpti
     // Both KITTI: pair by frame index (their utime), exactly.
     EvalOptions exact = o;
     exact.max_dt_s = 0;
-    return evaluate(g, e, false, exact);
+    return evaluate(g, e, Pairing::ByTime, exact);
   }
   // One KITTI file has no time to match a TUM file with: pair by position.
-  return evaluate(g, e, fg == TrajectoryFormat::Kitti || fe == TrajectoryFormat::Kitti, o);
+  const bool one_kitti = fg == TrajectoryFormat::Kitti || fe == TrajectoryFormat::Kitti;
+  return evaluate(g, e, one_kitti ? Pairing::ByIndex : Pairing::ByTime, o);
 }
 
 namespace {

@@ -50,13 +50,13 @@ TEST(Metrics, OffsetAndRotationVanishAfterSe3Alignment) {
   const auto est = transformed(gt, someTransform());
   EvalOptions o;
   o.align = Align::SE3;
-  const auto e = evaluate(gt, est, false, o);
+  const auto e = evaluate(gt, est, Pairing::ByTime, o);
   EXPECT_LT(e.ate.stats.rmse, 1e-9);
   EXPECT_LT(e.rpe.trans_m.max, 1e-9);
   EXPECT_LT(e.z.abs_err.max, 1e-9);
   // Without alignment the error is the displacement of each point.
   o.align = Align::None;
-  const auto raw = evaluate(gt, est, false, o);
+  const auto raw = evaluate(gt, est, Pairing::ByTime, o);
   double sum = 0;
   for (size_t i = 0; i < gt.size(); ++i)
     sum += std::pow((est[i].T.translation() - gt[i].T.translation()).norm(), 2);
@@ -67,7 +67,7 @@ TEST(Metrics, OffsetAndRotationVanishAfterSe3Alignment) {
   EXPECT_LT(raw.kitti.t_rel_pct, 1e-9);
   // Origin alignment also recovers a rigid transform exactly.
   o.align = Align::Origin;
-  EXPECT_LT(evaluate(gt, est, false, o).ate.stats.rmse, 1e-9);
+  EXPECT_LT(evaluate(gt, est, Pairing::ByTime, o).ate.stats.rmse, 1e-9);
 }
 
 TEST(Metrics, ScaledCopyIsZeroOnlyWithSim3) {
@@ -75,11 +75,11 @@ TEST(Metrics, ScaledCopyIsZeroOnlyWithSim3) {
   const auto est = transformed(gt, someTransform(), 0.8);
   EvalOptions o;
   o.align = Align::Sim3;
-  const auto sim = evaluate(gt, est, false, o);
+  const auto sim = evaluate(gt, est, Pairing::ByTime, o);
   EXPECT_LT(sim.ate.stats.rmse, 1e-9);
   EXPECT_NEAR(sim.alignment.s, 1 / 0.8, 1e-9);
   o.align = Align::SE3;
-  EXPECT_GT(evaluate(gt, est, false, o).ate.stats.rmse, 1.0);
+  EXPECT_GT(evaluate(gt, est, Pairing::ByTime, o).ate.stats.rmse, 1.0);
 }
 
 TEST(Metrics, GaussianNoiseRmseWithinItsConfidenceBand) {
@@ -91,7 +91,7 @@ TEST(Metrics, GaussianNoiseRmseWithinItsConfidenceBand) {
   for (auto& p : est) p.T.translation() += Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
   EvalOptions o;
   o.align = Align::None;
-  const auto e = evaluate(gt, est, false, o);
+  const auto e = evaluate(gt, est, Pairing::ByTime, o);
   // E[|n|^2] = 3 sigma^2; the RMSE over 4000 samples is within about 1.1 % (1 std) of that.
   EXPECT_NEAR(e.ate.stats.rmse, sigma * std::sqrt(3.0), 0.04 * sigma * std::sqrt(3.0));
   // The z error is half-normal: its RMSE is sigma.
@@ -115,7 +115,7 @@ TEST(Metrics, ClosedLoopHeightStepIsReportedAndWarned) {
   }
   EvalOptions o;
   o.align = Align::None;
-  const auto e = evaluate(gt, est, false, o);
+  const auto e = evaluate(gt, est, Pairing::ByTime, o);
   EXPECT_NEAR(e.z.start_end_height_m, 3.0, 1e-9);
   EXPECT_NEAR(e.z.gt_start_end_height_m, 0.0, 1e-9);
   EXPECT_TRUE(e.z.closed_route);
@@ -127,7 +127,7 @@ TEST(Metrics, ClosedLoopHeightStepIsReportedAndWarned) {
   EXPECT_TRUE(warned);
   // 1.5 m is below the threshold.
   for (auto& p : est) p.T.translation().z() *= 0.5;
-  EXPECT_FALSE(evaluate(gt, est, false, o).z.warped);
+  EXPECT_FALSE(evaluate(gt, est, Pairing::ByTime, o).z.warped);
 }
 
 TEST(Metrics, KittiMetricHandComputedTwoSegments) {
@@ -254,7 +254,7 @@ TEST(Metrics, UpAxisRotatesKittiCameraFrameToZUp) {
   EvalOptions o;
   o.align = Align::None;
   o.up_axis = "-y";
-  EXPECT_NEAR(evaluate(gt, est, false, o).z.start_end_height_m, 0.9, 1e-9);
+  EXPECT_NEAR(evaluate(gt, est, Pairing::ByTime, o).z.start_end_height_m, 0.9, 1e-9);
   o.up_axis = "z";
-  EXPECT_NEAR(evaluate(gt, est, false, o).z.start_end_height_m, 9.0, 1e-9);
+  EXPECT_NEAR(evaluate(gt, est, Pairing::ByTime, o).z.start_end_height_m, 9.0, 1e-9);
 }

@@ -1,8 +1,8 @@
 // gcslam-graph: the pose graph as its own process.
-#include "gcslam/common/module_main.hpp"
+#include "gcslam/lcm/module_main.hpp"
 #include "gcslam/graph/node.hpp"
 
 int main(int argc, char** argv) {
-  return gcslam::runModuleMain(argc, argv, "graph", "GC-SLAM pose graph (gravity, GPS, loops)",
+  return gcslam::lcm::runModuleMain(argc, argv, "graph", "GC-SLAM pose graph (gravity, GPS, loops)",
                                gcslam::graph::makeNode);
 }

@@ -16,13 +16,18 @@ constexpr size_t kKeyframeBuffer = 200;            ///< recent keyframes kept fo
 constexpr int64_t kMaxFixAfterKeyframeUs = 2'000'000;  ///< [us] a fix attaches within this
 }  // namespace
 
-Backend::Backend(const Params& p) : graph_(p) {}
+Backend::Backend(const Params& p, Execution global)
+    : graph_(p, makeGlobalSolver(global, p.global_apply_after_keyframes)) {}
 
-UpdateResult Backend::addKeyframe(const KeyframeIn& k) {
-  keyframes_.push_back(k);
+UpdateResult Backend::addKeyframe(const Keyframe& k) {
+  keyframes_.push_back({k.id, k.utime, k.T_odom_body});
   while (keyframes_.size() > kKeyframeBuffer) keyframes_.pop_front();
   NewValues values;
-  values.keyframes.push_back(k);
+  Keyframe& v = values.keyframes.emplace_back();  // the graph needs no cloud
+  v.id = k.id;
+  v.utime = k.utime;
+  v.T_odom_body = k.T_odom_body;
+  v.rel_covariance = k.rel_covariance;
   NewFactors f;
   std::swap(f, factors_);
   return graph_.update(f, values);
@@ -61,7 +66,7 @@ void Backend::attachGps() {
     if (odometry_.empty() || odometry_.back().utime < fix.utime) return;  // the odometry has not passed it yet
     const auto T_odom_fix = odometryAt(fix.utime);
     // The newest keyframe at or before the fix.
-    auto kf = std::find_if(keyframes_.rbegin(), keyframes_.rend(), [&](const KeyframeIn& k) { return k.utime <= fix.utime; });
+    auto kf = std::find_if(keyframes_.rbegin(), keyframes_.rend(), [&](const KeyframeAt& k) { return k.utime <= fix.utime; });
     if (!T_odom_fix || kf == keyframes_.rend() || fix.utime - kf->utime > kMaxFixAfterKeyframeUs) {
       ++gps_unattached_;
       gps_waiting_.pop_front();

@@ -136,7 +136,7 @@ std::vector<double> replayG2o(const G2oGraph& g, PoseGraph& graph) {
   Eigen::Isometry3d T_odom = g.vertices.front().T;
   for (const auto& v : g.vertices) {
     NewValues values;
-    KeyframeIn k;
+    Keyframe k;
     k.id = v.id;
     k.utime = v.id * 100'000;
     if (auto o = odometry_to.find(v.id); o != odometry_to.end()) {
@@ -146,7 +146,13 @@ std::vector<double> replayG2o(const G2oGraph& g, PoseGraph& graph) {
     k.T_odom_body = T_odom;
     values.keyframes.push_back(k);
     NewFactors f;
-    for (const G2oEdge* e : loops_at[v.id]) f.loops.push_back({e->from, e->to, e->T_from_to, e->information.inverse()});
+    for (const G2oEdge* e : loops_at[v.id]) {
+      LoopClosure& l = f.loops.emplace_back();
+      l.from_id = e->from;
+      l.to_id = e->to;
+      l.T_from_to = e->T_from_to;
+      l.covariance = e->information.inverse();
+    }
     ms.push_back(graph.update(f, values).ms);
   }
   graph.finish();

@@ -37,9 +37,9 @@ struct RouteOptions {
 struct Route {
   std::vector<Eigen::Isometry3d> truth;
   NewValues values;                 ///< the keyframes (odometry), in order
-  std::vector<GravityIn> gravity;   ///< one per keyframe
+  std::vector<GravityMeasurement> gravity;   ///< one per keyframe
   std::vector<GpsIn> gps;
-  std::vector<LoopIn> loops;
+  std::vector<LoopClosure> loops;
 };
 
 inline Route makeRoute(const RouteOptions& o) {
@@ -75,7 +75,7 @@ inline Route makeRoute(const RouteOptions& o) {
       E.translation() = noise3(o.odometry_sigma_m);
       T_odom = T_odom * (r.truth[k - 1].inverse() * r.truth[k]) * E;
     }
-    KeyframeIn kf;
+    Keyframe kf;
     kf.id = k;
     kf.utime = 1'000'000 + 100'000LL * k;
     kf.T_odom_body = T_odom;
@@ -86,7 +86,7 @@ inline Route makeRoute(const RouteOptions& o) {
     // Gravity: the true up, seen through the tilt offset, with noise.
     const Eigen::Vector3d up = r.truth[k].linear().transpose() * Eigen::Vector3d::UnitZ();
     const Eigen::Matrix3d R_off = expSO3(Eigen::Vector3d(o.tilt_offset.x(), o.tilt_offset.y(), 0));
-    GravityIn g;
+    GravityMeasurement g;
     g.keyframe_id = k;
     g.up_body = (expSO3(noise3(o.gravity_sigma_rad / std::sqrt(2.0))) * R_off.transpose() * up).normalized();
     g.sigma_rad = o.gravity_sigma_rad;
@@ -116,7 +116,7 @@ inline Route makeRoute(const RouteOptions& o) {
         }
       }
       if (best < 0) continue;
-      LoopIn l;
+      LoopClosure l;
       l.from_id = best;
       l.to_id = b;
       Eigen::Isometry3d E = Eigen::Isometry3d::Identity();
@@ -133,16 +133,17 @@ inline Route makeRoute(const RouteOptions& o) {
 
 /// Feeds the route to the graph one keyframe per update, as a robot would: the gravity of
 /// keyframe k with it, GPS and loops once both their keyframes exist.
-inline std::vector<UpdateResult> feed(PoseGraph& g, const Route& r, bool with_gravity = true) {
+enum class GravityFactors { Off, On };
+inline std::vector<UpdateResult> feed(PoseGraph& g, const Route& r, GravityFactors gravity = GravityFactors::On) {
   std::vector<UpdateResult> out;
   size_t gps = 0;
-  std::vector<std::vector<LoopIn>> loops_at(r.values.keyframes.size());
+  std::vector<std::vector<LoopClosure>> loops_at(r.values.keyframes.size());
   for (const auto& l : r.loops) loops_at[std::max(l.from_id, l.to_id)].push_back(l);
   for (size_t k = 0; k < r.values.keyframes.size(); ++k) {
     NewValues v;
     v.keyframes.push_back(r.values.keyframes[k]);
     NewFactors f;
-    if (with_gravity) f.gravity.push_back(r.gravity[k]);
+    if (gravity == GravityFactors::On) f.gravity.push_back(r.gravity[k]);
     while (gps < r.gps.size() && r.gps[gps].keyframe_id <= static_cast<int64_t>(k)) f.gps.push_back(r.gps[gps++]);
     f.loops = loops_at[k];
     out.push_back(g.update(f, v));

@@ -60,10 +60,10 @@ TEST(Graph, GravityAloneLevelsADriftingOdometry) {
   Params p = quiet();
   p.tilt_offset = false;
   PoseGraph without(p);
-  feed(without, r, false);
+  feed(without, r, GravityFactors::Off);
   without.finish();
   PoseGraph with(p);
-  feed(with, r, true);
+  feed(with, r, GravityFactors::On);
   with.finish();
   const HeightErrors a = heightErrors(without, r), b = heightErrors(with, r);
   std::printf("height error without gravity: rms %.2f m, worst %.2f m, end %.2f m; with: rms %.3f m, worst %.3f m, end %.3f m\n",
@@ -191,7 +191,7 @@ TEST(Graph, AWrongLoopIsRejectedOrRetractedAndTheMapDoesNotBend) {
   Route r = makeRoute(o);
   ASSERT_GT(r.loops.size(), 10u);
   Route r_clean = r;
-  LoopIn wrong = r.loops[r.loops.size() / 2];
+  LoopClosure wrong = r.loops[r.loops.size() / 2];
   wrong.T_from_to.translation() += Eigen::Vector3d(6, -5, 1);
   r.loops.push_back(wrong);
   Params p = quiet();
@@ -221,7 +221,6 @@ TEST(Graph, IncrementalAgreesWithBatch) {
   o.yaw_rate = [](double) { return 2 * M_PI / 300.0; };
   const Route r = makeRoute(o);
   Params p;
-  p.deterministic = true;  // the same result on every run of the test
   PoseGraph incremental(p);
   feed(incremental, r);
   const auto before_finish = incremental.trajectory();
@@ -257,7 +256,6 @@ TEST(Graph, ARealPoseGraphEndsAtTheOptimumOfAStandardSolve) {
   GCSLAM_REQUIRE_DATA(file);
   const G2oGraph g = readG2o(file);
   Params p = g2oParams();
-  p.deterministic = true;
   PoseGraph graph(p);
   replayG2o(g, graph);
   const double ours = g2oChi2(g, posesOf(graph)), reference = g2oChi2(g, solveG2oAtOnce(g));

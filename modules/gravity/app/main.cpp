@@ -1,7 +1,7 @@
 // gcslam-gravity: the gravity extractor as its own process.
-#include "gcslam/common/module_main.hpp"
+#include "gcslam/lcm/module_main.hpp"
 #include "gcslam/gravity/node.hpp"
 
 int main(int argc, char** argv) {
-  return gcslam::runModuleMain(argc, argv, "gravity", "GC-SLAM gravity extractor", gcslam::gravity::makeNode);
+  return gcslam::lcm::runModuleMain(argc, argv, "gravity", "GC-SLAM gravity extractor", gcslam::gravity::makeNode);
 }

@@ -162,30 +162,30 @@ void Extractor::updateBiasFromOdometry(int64_t utime) {
 Output Extractor::addImu(const ImuSample& s) {
   if (!imu_.empty() && s.utime <= imu_.back().utime) return {};
   imu_.push_back(s);
-  return drain(false);
+  return drain(Drain::Ready);
 }
 
 Output Extractor::addOdometry(const OdometryPose& pose) {
   if (!odometry_.empty() && pose.utime <= odometry_.back().utime) return {};
   odometry_.push_back(pose);
-  return drain(false);
+  return drain(Drain::Ready);
 }
 
 Output Extractor::addKeyframe(int64_t id, int64_t utime) {
   pending_.push_back({id, utime});
-  return drain(false);
+  return drain(Drain::Ready);
 }
 
-Output Extractor::flush() { return drain(true); }
+Output Extractor::flush() { return drain(Drain::All); }
 
-Output Extractor::drain(bool force) {
+Output Extractor::drain(Drain which) {
   Output out;
   while (!pending_.empty()) {
     const Pending kf = pending_.front();
     // Ready once the IMU has passed the keyframe and its own odometry pose is in.
     const bool imu_ready = !imu_.empty() && imu_.back().utime >= kf.utime;
     const bool odo_ready = !odometry_.empty() && odometry_.back().utime >= kf.utime - kMatchOdometryWithinUs;
-    if (!force && !(imu_ready && odo_ready)) break;
+    if (which == Drain::Ready && !(imu_ready && odo_ready)) break;
     std::string why;
     updateBiasFromOdometry(kf.utime);
     if (auto m = measure(kf, &why)) out.measurements.push_back(*m);
@@ -244,6 +244,137 @@ bool Extractor::gatherWindow(const Pending& kf, Window& w, std::string* why) con
   return true;
 }
 
+/// Stage 1: R_kb(t) on a grid of every odometry pose and every IMU sample; a(t) = R_kb(t) f_b(t)
+/// and its first and second integrals from t0 (trapezoid), the second read at the odometry poses.
+struct Extractor::ForceIntegral {
+  Eigen::Vector3d V = Eigen::Vector3d::Zero();  ///< [m/s] the first, over the whole window
+  std::vector<Eigen::Vector3d> P_at_pose;       ///< [m] the second, at each odometry pose
+};
+
+std::optional<Extractor::ForceIntegral> Extractor::integrateForce(const Window& w) const {
+  std::vector<int64_t> pose_times;
+  for (const auto& ps : w.poses) pose_times.push_back(ps.utime);
+  const GyroTrack track = integrateGyro(imu_, pose_times, gyro_bias_);
+  const Eigen::Matrix3d R_k_t0 = track.R.back().transpose();
+  ForceIntegral f;
+  Eigen::Vector3d P = Eigen::Vector3d::Zero(), a_prev = Eigen::Vector3d::Zero();
+  for (size_t i = 0; i < track.times.size(); ++i) {
+    const Eigen::Vector3d a = R_k_t0 * track.R[i] * track.imu[i].specific_force;
+    if (i > 0) {
+      const double h = utimeToSeconds(track.times[i] - track.times[i - 1]);
+      const Eigen::Vector3d V_new = f.V + 0.5 * h * (a_prev + a);
+      P += 0.5 * h * (f.V + V_new);
+      f.V = V_new;
+    }
+    a_prev = a;
+    if (f.P_at_pose.size() < w.poses.size() && track.times[i] == w.poses[f.P_at_pose.size()].utime)
+      f.P_at_pose.push_back(P);
+  }
+  if (f.P_at_pose.size() != w.poses.size()) return std::nullopt;
+  return f;
+}
+
+/// Stage 2: the window's statistics (into `m`), and whether it was static.
+struct Extractor::WindowStats {
+  Eigen::Vector3d mean_f = Eigen::Vector3d::Zero();  ///< [m/s^2] mean specific force
+  Eigen::Vector3d mean_w = Eigen::Vector3d::Zero();  ///< [rad/s] mean angular rate
+  double spread2 = 0;                                ///< [m^2/s^4] sum of squared force deviations
+};
+
+Extractor::WindowStats Extractor::windowStatistics(const Window& w, Measurement& m) const {
+  WindowStats st;
+  double rate_sum = 0, rate_spread2 = 0, displacement = 0, turned = 0;
+  for (const auto& s : w.imu) {
+    rate_sum += s.angular_velocity.norm();
+    st.mean_f += s.specific_force;
+    st.mean_w += s.angular_velocity;
+  }
+  if (!w.imu.empty()) {
+    st.mean_f /= w.imu.size();
+    st.mean_w /= w.imu.size();
+  }
+  for (const auto& s : w.imu) {
+    st.spread2 += (s.specific_force - st.mean_f).squaredNorm();
+    rate_spread2 += (s.angular_velocity - st.mean_w).squaredNorm();
+  }
+  for (const auto& ps : w.poses) {
+    displacement = std::max(displacement, ps.p.norm());
+    turned = std::max(turned, rotationAngle(ps.R));
+  }
+  m.mean_angular_rate = w.imu.empty() ? 0 : rate_sum / w.imu.size();
+  m.specific_force_spread = w.imu.empty() ? 0 : std::sqrt(st.spread2 / w.imu.size());
+  // Static: the odometry has not moved or turned, and neither IMU signal varies beyond its
+  // noise (the gyro's mean is its bias, which may exceed the threshold).
+  const double rate_spread = w.imu.empty() ? 0 : std::sqrt(rate_spread2 / w.imu.size());
+  m.is_static = w.imu.size() > 1 && rate_spread < p_.static_max_rate_radps &&
+                displacement < p_.static_max_displacement_m && turned < p_.static_max_rotation_rad &&
+                m.specific_force_spread < p_.static_max_force_spread_mps2;
+  return st;
+}
+
+/// Stage 3 (moving): least squares in x = (p0, v0, g_k): p_k(t_j) - P(t_j) = p0 + v0 dt_j -
+/// g_k dt_j^2 / 2. Sets the velocity change the fit removed.
+Extractor::GravityFit Extractor::fitMoving(const Window& w, const ForceIntegral& f, Measurement& m) const {
+  Eigen::Matrix<double, 9, 9> H = Eigen::Matrix<double, 9, 9>::Zero();
+  Eigen::Matrix<double, 9, 1> b = Eigen::Matrix<double, 9, 1>::Zero();
+  auto rowsAt = [](double dt) {
+    Eigen::Matrix<double, 3, 9> A;
+    A << Eigen::Matrix3d::Identity(), dt * Eigen::Matrix3d::Identity(), -0.5 * dt * dt * Eigen::Matrix3d::Identity();
+    return A;
+  };
+  for (size_t j = 0; j < w.poses.size(); ++j) {
+    const Eigen::Matrix<double, 3, 9> A = rowsAt(w.poses[j].dt);
+    H += A.transpose() * A;
+    b += A.transpose() * (w.poses[j].p - f.P_at_pose[j]);
+  }
+  const Eigen::LDLT<Eigen::Matrix<double, 9, 9>> ldlt(H);
+  const Eigen::Matrix<double, 9, 1> x = ldlt.solve(b);
+  double rss = 0;
+  for (size_t j = 0; j < w.poses.size(); ++j)
+    rss += (w.poses[j].p - f.P_at_pose[j] - rowsAt(w.poses[j].dt) * x).squaredNorm();
+  const int dof = 3 * static_cast<int>(w.poses.size()) - 9;
+  const double var = std::max(dof > 0 ? rss / dof : 0.0, p_.position_sigma_m * p_.position_sigma_m);
+  const Eigen::Matrix<double, 9, 9> cov = var * ldlt.solve(Eigen::Matrix<double, 9, 9>::Identity());
+  GravityFit fit;
+  fit.g_k = x.tail<3>();
+  const Eigen::Vector3d u = fit.g_k.normalized();
+  const Eigen::Matrix3d Pt = Eigen::Matrix3d::Identity() - u * u.transpose();
+  fit.tilt_var = (Pt * cov.bottomRightCorner<3, 3>() * Pt).trace() / 2 / fit.g_k.squaredNorm();
+  // v(t1) - v(t0) = V(t1) - g_k T.
+  m.velocity_change_rate = (f.V - fit.g_k * m.window_s).norm() / m.window_s;
+  return fit;
+}
+
+/// Stage 4: g_k checked, and the measurement's sigma: the fit's tilt variance, the consistency
+/// of |g_k| with g, the gyro bias's uncertainty over the window, the floor.
+bool Extractor::finishMeasurement(const Pending& kf, const GravityFit& fit, Measurement& m, std::string* why) const {
+  const double g = p_.gravity_mps2;
+  if (!fit.g_k.allFinite() || fit.g_k.norm() < 0.5 * g) {
+    *why = "no gravity in the window (|g_k| = " + fmt(fit.g_k.norm()) + " m/s^2)";
+    return false;
+  }
+  m.up_body = fit.g_k.normalized();
+  m.gravity_norm_error = std::abs(fit.g_k.norm() - g);
+  if (m.gravity_norm_error > p_.max_norm_error_mps2) {
+    *why = "|g_k| off by " + fmt(m.gravity_norm_error) + " m/s^2";
+    return false;
+  }
+  // The length error of g_k measures what the fit did not model; the same is expected across.
+  const double consistency = m.gravity_norm_error / g;
+  // A gyro bias error d tilts R_kb(t) by d (t1 - t) on average d T / 2 over the window.
+  const double bias_tilt = std::sqrt(Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(P_bias_).eigenvalues().maxCoeff()) * m.window_s / 2;
+  m.sigma_rad = std::sqrt(fit.tilt_var + consistency * consistency + bias_tilt * bias_tilt +
+                          p_.sigma_floor_rad * p_.sigma_floor_rad);
+  if (!(m.sigma_rad <= p_.sigma_ceiling_rad)) {
+    *why = "sigma " + fmt(m.sigma_rad) + " rad above the ceiling";
+    return false;
+  }
+  m.window_sigma_rad = m.sigma_rad;
+  const double spacing = last_keyframe_utime_ < 0 ? m.window_s : utimeToSeconds(kf.utime - last_keyframe_utime_);
+  if (p_.decorrelate_overlap && spacing > 0 && spacing < m.window_s) m.sigma_rad *= std::sqrt(m.window_s / spacing);
+  return true;
+}
+
 std::optional<Measurement> Extractor::measure(const Pending& kf, std::string* why) {
   Window w;
   if (!gatherWindow(kf, w, why)) return std::nullopt;
@@ -252,123 +383,26 @@ std::optional<Measurement> Extractor::measure(const Pending& kf, std::string* wh
   m.utime = kf.utime;
   m.window_s = utimeToSeconds(w.t1 - w.t0);
   m.num_samples = static_cast<int>(w.imu.size());
-  const double g = p_.gravity_mps2;
-
-  // R_kb(t) on a grid of every odometry pose and every IMU sample; a(t) = R_kb(t) f_b(t) and
-  // its first and second integrals from t0 (trapezoid), read at the odometry poses.
-  std::vector<int64_t> pose_times;
-  for (const auto& ps : w.poses) pose_times.push_back(ps.utime);
-  const GyroTrack track = integrateGyro(imu_, pose_times, gyro_bias_);
-  const Eigen::Matrix3d R_k_t0 = track.R.back().transpose();
-  Eigen::Vector3d V = Eigen::Vector3d::Zero(), P = Eigen::Vector3d::Zero(), a_prev = Eigen::Vector3d::Zero();
-  std::vector<Eigen::Vector3d> P_at_pose;
-  for (size_t i = 0; i < track.times.size(); ++i) {
-    const Eigen::Vector3d a = R_k_t0 * track.R[i] * track.imu[i].specific_force;
-    if (i > 0) {
-      const double h = utimeToSeconds(track.times[i] - track.times[i - 1]);
-      const Eigen::Vector3d V_new = V + 0.5 * h * (a_prev + a);
-      P += 0.5 * h * (V + V_new);
-      V = V_new;
-    }
-    a_prev = a;
-    if (P_at_pose.size() < w.poses.size() && track.times[i] == w.poses[P_at_pose.size()].utime) P_at_pose.push_back(P);
-  }
-  if (P_at_pose.size() != w.poses.size()) {
+  const auto force = integrateForce(w);
+  if (!force) {
     *why = "odometry poses and IMU do not line up";
     return std::nullopt;
   }
-
-  // Window statistics, and whether it was static.
-  double rate_sum = 0, spread2 = 0, rate_spread2 = 0, displacement = 0, turned = 0;
-  Eigen::Vector3d mean_f = Eigen::Vector3d::Zero(), mean_w = Eigen::Vector3d::Zero();
-  for (const auto& s : w.imu) {
-    rate_sum += s.angular_velocity.norm();
-    mean_f += s.specific_force;
-    mean_w += s.angular_velocity;
-  }
-  if (!w.imu.empty()) {
-    mean_f /= w.imu.size();
-    mean_w /= w.imu.size();
-  }
-  for (const auto& s : w.imu) {
-    spread2 += (s.specific_force - mean_f).squaredNorm();
-    rate_spread2 += (s.angular_velocity - mean_w).squaredNorm();
-  }
-  for (const auto& ps : w.poses) {
-    displacement = std::max(displacement, ps.p.norm());
-    turned = std::max(turned, rotationAngle(ps.R));
-  }
-  m.mean_angular_rate = w.imu.empty() ? 0 : rate_sum / w.imu.size();
-  m.specific_force_spread = w.imu.empty() ? 0 : std::sqrt(spread2 / w.imu.size());
-  // Static: the odometry has not moved or turned, and neither IMU signal varies beyond its
-  // noise (the gyro's mean is its bias, which may exceed the threshold).
-  const double rate_spread = w.imu.empty() ? 0 : std::sqrt(rate_spread2 / w.imu.size());
-  m.is_static = w.imu.size() > 1 && rate_spread < p_.static_max_rate_radps &&
-                displacement < p_.static_max_displacement_m && turned < p_.static_max_rotation_rad &&
-                m.specific_force_spread < p_.static_max_force_spread_mps2;
-
-  Eigen::Vector3d g_k;
-  double tilt_var = 0;
+  const WindowStats st = windowStatistics(w, m);
+  GravityFit fit;
   if (m.is_static) {
     // At rest the specific force is g u: its mean over the window (no rotation to undo; the
-    // gyro's, with a bias not yet known, would only add its drift).
-    g_k = mean_f;
-    tilt_var = (p_.accel_noise * p_.accel_noise / m.window_s + spread2 / w.imu.size() / w.imu.size()) / (g * g);
+    // gyro's, with a bias not yet known, would only add its drift) ...
+    const double g = p_.gravity_mps2;
+    fit.g_k = st.mean_f;
+    fit.tilt_var = (p_.accel_noise * p_.accel_noise / m.window_s + st.spread2 / w.imu.size() / w.imu.size()) / (g * g);
     // ... and the gyro reads its bias.
-    updateBias(mean_w - gyro_bias_, Eigen::Matrix3d::Identity(), p_.gyro_noise * p_.gyro_noise / m.window_s);
+    updateBias(st.mean_w - gyro_bias_, Eigen::Matrix3d::Identity(), p_.gyro_noise * p_.gyro_noise / m.window_s);
     bias_utime_ = w.t1;
   } else {
-    // Least squares in x = (p0, v0, g_k): p_k(t_j) - P(t_j) = p0 + v0 dt_j - g_k dt_j^2 / 2.
-    Eigen::Matrix<double, 9, 9> H = Eigen::Matrix<double, 9, 9>::Zero();
-    Eigen::Matrix<double, 9, 1> b = Eigen::Matrix<double, 9, 1>::Zero();
-    auto rowsAt = [](double dt) {
-      Eigen::Matrix<double, 3, 9> A;
-      A << Eigen::Matrix3d::Identity(), dt * Eigen::Matrix3d::Identity(), -0.5 * dt * dt * Eigen::Matrix3d::Identity();
-      return A;
-    };
-    for (size_t j = 0; j < w.poses.size(); ++j) {
-      const Eigen::Matrix<double, 3, 9> A = rowsAt(w.poses[j].dt);
-      H += A.transpose() * A;
-      b += A.transpose() * (w.poses[j].p - P_at_pose[j]);
-    }
-    const Eigen::LDLT<Eigen::Matrix<double, 9, 9>> ldlt(H);
-    const Eigen::Matrix<double, 9, 1> x = ldlt.solve(b);
-    double rss = 0;
-    for (size_t j = 0; j < w.poses.size(); ++j)
-      rss += (w.poses[j].p - P_at_pose[j] - rowsAt(w.poses[j].dt) * x).squaredNorm();
-    const int dof = 3 * static_cast<int>(w.poses.size()) - 9;
-    const double var = std::max(dof > 0 ? rss / dof : 0.0, p_.position_sigma_m * p_.position_sigma_m);
-    const Eigen::Matrix<double, 9, 9> cov = var * ldlt.solve(Eigen::Matrix<double, 9, 9>::Identity());
-    g_k = x.tail<3>();
-    const Eigen::Vector3d u = g_k.normalized();
-    const Eigen::Matrix3d Pt = Eigen::Matrix3d::Identity() - u * u.transpose();
-    tilt_var = (Pt * cov.bottomRightCorner<3, 3>() * Pt).trace() / 2 / g_k.squaredNorm();
-    // v(t1) - v(t0) = V(t1) - g_k T.
-    m.velocity_change_rate = (V - g_k * m.window_s).norm() / m.window_s;
+    fit = fitMoving(w, *force, m);
   }
-  if (!g_k.allFinite() || g_k.norm() < 0.5 * g) {
-    *why = "no gravity in the window (|g_k| = " + fmt(g_k.norm()) + " m/s^2)";
-    return std::nullopt;
-  }
-  m.up_body = g_k.normalized();
-  m.gravity_norm_error = std::abs(g_k.norm() - g);
-  if (m.gravity_norm_error > p_.max_norm_error_mps2) {
-    *why = "|g_k| off by " + fmt(m.gravity_norm_error) + " m/s^2";
-    return std::nullopt;
-  }
-  // The length error of g_k measures what the fit did not model; the same is expected across.
-  const double consistency = m.gravity_norm_error / g;
-  // A gyro bias error d tilts R_kb(t) by d (t1 - t) on average d T / 2 over the window.
-  const double bias_tilt = std::sqrt(Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(P_bias_).eigenvalues().maxCoeff()) * m.window_s / 2;
-  m.sigma_rad = std::sqrt(tilt_var + consistency * consistency + bias_tilt * bias_tilt +
-                          p_.sigma_floor_rad * p_.sigma_floor_rad);
-  if (!(m.sigma_rad <= p_.sigma_ceiling_rad)) {
-    *why = "sigma " + fmt(m.sigma_rad) + " rad above the ceiling";
-    return std::nullopt;
-  }
-  m.window_sigma_rad = m.sigma_rad;
-  const double spacing = last_keyframe_utime_ < 0 ? m.window_s : utimeToSeconds(kf.utime - last_keyframe_utime_);
-  if (p_.decorrelate_overlap && spacing > 0 && spacing < m.window_s) m.sigma_rad *= std::sqrt(m.window_s / spacing);
+  if (!finishMeasurement(kf, fit, m, why)) return std::nullopt;
   return m;
 }
 

@@ -109,22 +109,93 @@ struct BagLayout {
 /// The walk below, recording the damage (and the chunks before it) instead of throwing it.
 BagLayout bagLayout(const std::filesystem::path& path, uint64_t max_bytes);
 
-void checkBagStructure(const std::filesystem::path& path, uint64_t max_bytes, BagLayout* layout) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw std::runtime_error("cannot open bag " + path.string());
-  const uint64_t size = std::filesystem::file_size(path);
-  const std::string magic = "#ROSBAG V2.0\n";
-  std::string head(magic.size(), '\0');
-  if (!in.read(head.data(), static_cast<std::streamsize>(head.size())) || head != magic)
-    throw std::runtime_error("bag " + path.string() + " is not a ROS1 bag of format 2.0 (no '#ROSBAG V2.0' line)");
-  auto damagedAt = [&](uint64_t at) {
-    return [&path, at](const std::string& what) {
-      return std::runtime_error("bag " + path.string() + " is damaged at byte " + std::to_string(at) + ": " + what +
+/// The walk of checkBagStructure, one step per kind of record.
+class BagWalker {
+ public:
+  BagWalker(const std::filesystem::path& path, uint64_t max_bytes, BagLayout* layout)
+      : path_(path), max_bytes_(max_bytes), layout_(layout), in_(path, std::ios::binary) {
+    if (!in_) throw std::runtime_error("cannot open bag " + path.string());
+    size_ = std::filesystem::file_size(path);
+  }
+
+  void walk() {
+    const std::string magic = "#ROSBAG V2.0\n";
+    std::string head(magic.size(), '\0');
+    if (!in_.read(head.data(), static_cast<std::streamsize>(head.size())) || head != magic)
+      throw std::runtime_error("bag " + path_.string() + " is not a ROS1 bag of format 2.0 (no '#ROSBAG V2.0' line)");
+    for (uint64_t pos = magic.size(); pos < size_;) pos = record(pos);
+  }
+
+ private:
+  /// How the damage at byte `at` is told.
+  auto damagedAt(uint64_t at) const {
+    return [this, at](const std::string& what) {
+      return std::runtime_error("bag " + path_.string() + " is damaged at byte " + std::to_string(at) + ": " + what +
                                 " (rosbag cannot read such a bag; `rosbag reindex` repairs a bag cut short)");
     };
-  };
-  // Records held in memory (a chunk's): the same checks against the chunk's bytes.
-  auto walkMemory = [&](const std::string& bytes, uint64_t base) {
+  }
+
+  /// The int32 length at `at`, which must fit in the file and in max_bytes.
+  uint32_t readLength(uint64_t at, const char* what) {
+    const auto damaged = damagedAt(at);
+    if (size_ - at < 4) throw damaged(std::string("truncated before the ") + what);
+    uint32_t v = 0;
+    in_.seekg(static_cast<std::streamoff>(at));
+    in_.read(reinterpret_cast<char*>(&v), 4);
+    if (!in_) throw damaged(std::string("unreadable ") + what);
+    if (v > size_ - at - 4) throw damaged(std::string(what) + " " + std::to_string(v) + " runs past the end of the file");
+    if (v > max_bytes_) throw damaged(std::string(what) + " " + std::to_string(v) + " above runtime.max_record_mb");
+    return v;
+  }
+
+  /// One record of the file at `pos`; returns where the next starts.
+  uint64_t record(uint64_t pos) {
+    const uint64_t start = pos;
+    layout_->damage_at = start;
+    const auto damaged = damagedAt(start);
+    const uint32_t header_len = readLength(pos, "record header length");
+    std::string header(header_len, '\0');
+    in_.read(header.data(), header_len);
+    const auto fields = headerFields(header.data(), header.size(), damaged);
+    pos += 4 + header_len;
+    const uint32_t data_len = readLength(pos, "record data length");
+    const auto op = fields.find("op");
+    const char code = op != fields.end() && op->second.size() == 1 ? op->second[0] : 0;
+    if (code == kOpChunk) {
+      chunk(fields, pos + 4, data_len, damaged);
+    } else if (code == kOpConnection) {
+      std::string data(data_len, '\0');
+      in_.read(data.data(), data_len);
+      headerFields(data.data(), data.size(), damaged);
+    }
+    return pos + 4 + uint64_t{data_len};
+  }
+
+  /// A chunk record whose data (`data_len` bytes) starts at `data_at`: its declared size within
+  /// max_bytes, and an uncompressed chunk's records walked in memory.
+  template <class Damaged>
+  void chunk(const std::map<std::string, std::string>& fields, uint64_t data_at, uint32_t data_len,
+             const Damaged& damaged) {
+    const auto sz = fields.find("size");
+    uint32_t chunk_size = 0;
+    if (sz == fields.end() || sz->second.size() != 4) throw damaged("a chunk without its size");
+    std::memcpy(&chunk_size, sz->second.data(), 4);
+    if (chunk_size > max_bytes_) throw damaged("a chunk of " + std::to_string(chunk_size) + " bytes, above runtime.max_record_mb");
+    const auto comp = fields.find("compression");
+    if (comp != fields.end() && comp->second == "none") {
+      if (chunk_size != data_len) throw damaged("an uncompressed chunk whose size is not its data length");
+      std::string data(data_len, '\0');
+      in_.read(data.data(), data_len);
+      chunkRecords(data, data_at);
+    } else {
+      layout_->all_uncompressed = false;
+    }
+    layout_->chunks.emplace_back(data_at, data_len);
+  }
+
+  /// The records of an uncompressed chunk (held in memory, from file byte `base`): the same
+  /// checks against the chunk's bytes.
+  void chunkRecords(const std::string& bytes, uint64_t base) const {
     for (size_t pos = 0; pos < bytes.size();) {
       const auto damaged = damagedAt(base + pos);
       uint32_t len = 0;
@@ -141,54 +212,17 @@ void checkBagStructure(const std::filesystem::path& path, uint64_t max_bytes, Ba
         headerFields(bytes.data() + pos + 4, len, damaged);
       pos += 4 + len;
     }
-  };
-  uint64_t pos = magic.size();
-  auto readLen = [&](uint64_t at, const char* what) {
-    const auto damaged = damagedAt(at);
-    if (size - at < 4) throw damaged(std::string("truncated before the ") + what);
-    uint32_t v = 0;
-    in.seekg(static_cast<std::streamoff>(at));
-    in.read(reinterpret_cast<char*>(&v), 4);
-    if (!in) throw damaged(std::string("unreadable ") + what);
-    if (v > size - at - 4) throw damaged(std::string(what) + " " + std::to_string(v) + " runs past the end of the file");
-    if (v > max_bytes) throw damaged(std::string(what) + " " + std::to_string(v) + " above runtime.max_record_mb");
-    return v;
-  };
-  while (pos < size) {
-    const uint64_t record = pos;
-    layout->damage_at = record;
-    const auto damaged = damagedAt(record);
-    const uint32_t header_len = readLen(pos, "record header length");
-    std::string header(header_len, '\0');
-    in.read(header.data(), header_len);
-    const auto fields = headerFields(header.data(), header.size(), damaged);
-    pos += 4 + header_len;
-    const uint32_t data_len = readLen(pos, "record data length");
-    const auto op = fields.find("op");
-    const char code = op != fields.end() && op->second.size() == 1 ? op->second[0] : 0;
-    if (code == kOpChunk) {
-      const auto sz = fields.find("size");
-      uint32_t chunk_size = 0;
-      if (sz == fields.end() || sz->second.size() != 4) throw damaged("a chunk without its size");
-      std::memcpy(&chunk_size, sz->second.data(), 4);
-      if (chunk_size > max_bytes) throw damaged("a chunk of " + std::to_string(chunk_size) + " bytes, above runtime.max_record_mb");
-      const auto comp = fields.find("compression");
-      if (comp != fields.end() && comp->second == "none") {
-        if (chunk_size != data_len) throw damaged("an uncompressed chunk whose size is not its data length");
-        std::string data(data_len, '\0');
-        in.read(data.data(), data_len);
-        walkMemory(data, pos + 4);
-      } else {
-        layout->all_uncompressed = false;
-      }
-      layout->chunks.emplace_back(pos + 4, data_len);
-    } else if (code == kOpConnection) {
-      std::string data(data_len, '\0');
-      in.read(data.data(), data_len);
-      headerFields(data.data(), data.size(), damaged);
-    }
-    pos += 4 + uint64_t{data_len};
   }
+
+  const std::filesystem::path& path_;
+  uint64_t max_bytes_;
+  BagLayout* layout_;
+  std::ifstream in_;
+  uint64_t size_ = 0;
+};
+
+void checkBagStructure(const std::filesystem::path& path, uint64_t max_bytes, BagLayout* layout) {
+  BagWalker(path, max_bytes, layout).walk();
 }
 
 BagLayout bagLayout(const std::filesystem::path& path, uint64_t max_bytes) {

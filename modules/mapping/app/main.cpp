@@ -1,8 +1,8 @@
 // gcslam-mapping: the maps (keyframe store, point-cloud map, OctoMap) as their own process.
-#include "gcslam/common/module_main.hpp"
+#include "gcslam/lcm/module_main.hpp"
 #include "gcslam/mapping/node.hpp"
 
 int main(int argc, char** argv) {
-  return gcslam::runModuleMain(argc, argv, "mapping", "GC-SLAM mapping (point-cloud map and OctoMap)",
+  return gcslam::lcm::runModuleMain(argc, argv, "mapping", "GC-SLAM mapping (point-cloud map and OctoMap)",
                                gcslam::mapping::makeNode);
 }

@@ -1,9 +1,11 @@
 #include "gcslam/mapping/occupancy.hpp"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
+#include <thread>
 
 #include "gcslam/common/fs.hpp"
 #include "gcslam/common/timer.hpp"
@@ -28,7 +30,7 @@ void MapTree::collapse(octomap::OcTreeNode* node, bool emptied) {
   if (!nodeHasChildren(node) && !emptied) return;
   for (unsigned i = 0; i < 8; ++i) {
     octomap::OcTreeNode* child = nodeChildExists(node, i) ? getNodeChild(node, i) : createNodeChild(node, i);
-    collapse(child, false);
+    collapse(child, /*emptied=*/false);
     child->setLogOdds(0);
   }
   pruneNode(node);
@@ -66,17 +68,52 @@ void MapTree::eraseCube(const octomap::OcTreeKey& key, unsigned depth) {
   clear();  // the root lost its last child
 }
 
-OccupancyMap::OccupancyMap(const OccupancyParams& p, const KeyframeStore& store)
-    : p_(p), store_(store) {
+namespace {
+
+class InlineRebuildRunner : public RebuildRunner {
+ public:
+  void start(std::function<void()> work) override { work(); }
+  bool done() const override { return true; }
+  void wait() override {}
+};
+
+class BackgroundRebuildRunner : public RebuildRunner {
+ public:
+  ~BackgroundRebuildRunner() override { wait(); }
+  void start(std::function<void()> work) override {
+    wait();
+    done_ = false;
+    worker_ = std::thread([this, work = std::move(work)] {
+      work();
+      done_ = true;
+    });
+  }
+  bool done() const override { return done_; }
+  void wait() override {
+    if (worker_.joinable()) worker_.join();
+  }
+
+ private:
+  std::thread worker_;
+  std::atomic<bool> done_{true};
+};
+
+}  // namespace
+
+std::unique_ptr<RebuildRunner> makeRebuildRunner(Execution execution) {
+  if (execution == Execution::Background) return std::make_unique<BackgroundRebuildRunner>();
+  return std::make_unique<InlineRebuildRunner>();
+}
+
+OccupancyMap::OccupancyMap(const OccupancyParams& p, const KeyframeStore& store, std::unique_ptr<RebuildRunner> runner)
+    : p_(p), store_(store), runner_(runner ? std::move(runner) : makeRebuildRunner(Execution::Inline)) {
   tree_ = std::make_unique<MapTree>(p.resolution_m);
   configure(*tree_, p);
   if (!(p.resolution_m > 0)) throw std::invalid_argument("octomap resolution must be positive");
   if (p.block_bits < 1 || p.block_bits > 10) throw std::invalid_argument("octomap block_bits must be in [1, 10]");
 }
 
-OccupancyMap::~OccupancyMap() {
-  if (worker_.joinable()) worker_.join();
-}
+OccupancyMap::~OccupancyMap() { runner_->wait(); }
 
 std::unique_ptr<octomap::OcTree> OccupancyMap::makeTree(const OccupancyParams& p) {
   auto t = std::make_unique<octomap::OcTree>(p.resolution_m);
@@ -94,7 +131,7 @@ void OccupancyMap::configure(octomap::OcTree& tree, const OccupancyParams& p) {
 }
 
 void OccupancyMap::cast(octomap::OcTree& tree, const StoredKeyframe& kf, const Eigen::Isometry3d& T_map_body,
-                        const OccupancyParams& p, bool lazy) {
+                        const OccupancyParams& p, InnerNodes inner) {
   // OctoMap's insertPointCloud(discretize = true), with two ranges: returns up to max_range_m
   // mark their voxel occupied; the ray to each is carved free only up to free_range_m (the
   // cost grows with the square of the carved range). Occupied wins over free within a scan.
@@ -126,9 +163,10 @@ void OccupancyMap::cast(octomap::OcTree& tree, const StoredKeyframe& kf, const E
     const Eigen::Vector3f e = o + (m - o) * (free_r / r);
     carve(octomap::point3d(e.x(), e.y(), e.z()));
   }
+  const bool lazy = inner == InnerNodes::Skip;
   for (const auto& k : free)
-    if (!occupied.count(k)) tree.updateNode(k, false, lazy);
-  for (const auto& k : occupied) tree.updateNode(k, true, lazy);
+    if (!occupied.count(k)) tree.updateNode(k, /*occupied=*/false, lazy);
+  for (const auto& k : occupied) tree.updateNode(k, /*occupied=*/true, lazy);
 }
 
 std::set<OccupancyMap::BlockId> OccupancyMap::blocksOf(int64_t id, const Eigen::Isometry3d& T_map_body) const {
@@ -172,7 +210,7 @@ double OccupancyMap::insert(int64_t id, const Eigen::Isometry3d& T_map_body) {
   }
   footprint_[id] = f;
   current_[id] = T_map_body;
-  cast(*tree_, *kf, T_map_body, p_, false);
+  cast(*tree_, *kf, T_map_body, p_, InnerNodes::Update);
   for (BlockId b : blocksOf(id, T_map_body)) setContribution(b, id, T_map_body);
   if (job_) late_.emplace_back(id, T_map_body);
   return timer.elapsedMs();
@@ -237,7 +275,7 @@ OccupancyMap::Job OccupancyMap::plan(std::set<BlockId> blocks, const PoseMap& po
 void OccupancyMap::runJob(Job& job, const KeyframeStore& store, const OccupancyParams& p) {
   ScopedTimer timer(&job.worker_ms);
   job.scratch = makeTree(p);
-  for (const auto& [id, T] : job.keyframes) cast(*job.scratch, *store.get(id), T, p, /*lazy=*/true);
+  for (const auto& [id, T] : job.keyframes) cast(*job.scratch, *store.get(id), T, p, InnerNodes::Skip);
 }
 
 RebuildReport OccupancyMap::apply(Job& job) {
@@ -249,7 +287,7 @@ RebuildReport OccupancyMap::apply(Job& job) {
     for (const auto& [id, T] : late_) {
       const auto mine = blocksOf(id, T);
       if (std::any_of(mine.begin(), mine.end(), [&](BlockId b) { return job.blocks.count(b) > 0; })) {
-        cast(*job.scratch, *store_.get(id), T, p_, true);
+        cast(*job.scratch, *store_.get(id), T, p_, InnerNodes::Skip);
         late.emplace_back(id, T);
       }
     }
@@ -291,20 +329,12 @@ RebuildReport OccupancyMap::apply(Job& job) {
 void OccupancyMap::start(Job job) {
   job_ = std::make_unique<Job>(std::move(job));
   late_.clear();
-  if (!p_.background) {
-    runJob(*job_, store_, p_);
-    return;
-  }
-  done_ = false;
-  worker_ = std::thread([this] {
-    runJob(*job_, store_, p_);
-    done_ = true;
-  });
+  runner_->start([this] { runJob(*job_, store_, p_); });
 }
 
 std::optional<RebuildReport> OccupancyMap::waitAndApply() {
   if (!job_) return std::nullopt;
-  if (worker_.joinable()) worker_.join();
+  runner_->wait();
   const RebuildReport r = apply(*job_);
   job_.reset();
   late_.clear();
@@ -327,17 +357,17 @@ void OccupancyMap::updatePoses(const PoseMap& poses) {
   auto blocks = affected(current_, candidates, p_.rebuild_translation_m, p_.rebuild_rotation_deg * M_PI / 180, &moved);
   if (blocks.empty()) return;
   start(plan(std::move(blocks), current_, moved));
-  if (!p_.background) waitAndApply();
+  if (runner_->done()) waitAndApply();  // it ran inline (or was quicker than this line)
 }
 
 std::optional<RebuildReport> OccupancyMap::poll() {
-  if (!job_ || (worker_.joinable() && !done_)) return std::nullopt;
+  if (!job_ || !runner_->done()) return std::nullopt;
   return waitAndApply();
 }
 
 std::optional<RebuildReport> OccupancyMap::finalize(const PoseMap& poses) {
   if (job_) {
-    if (worker_.joinable()) worker_.join();
+    runner_->wait();
     apply(*job_);
     job_.reset();
     late_.clear();
@@ -361,7 +391,7 @@ std::optional<RebuildReport> OccupancyMap::finalize(const PoseMap& poses) {
       contributions_.clear();
       blocks_of_.clear();
       for (const auto& [id, T] : current_) {
-        cast(*tree_, *store_.get(id), T, p_, false);
+        cast(*tree_, *store_.get(id), T, p_, InnerNodes::Update);
         for (BlockId b : blocksOf(id, T)) setContribution(b, id, T);
       }
     }

@@ -10,6 +10,7 @@
 
 #include "gcslam/common/fs.hpp"
 #include "gcslam/mapping/map_accuracy.hpp"
+#include "gcslam/mapping/map_files.hpp"
 #include "gcslam/mapping/mapper.hpp"
 #include "gcslam/simulator/sensors.hpp"
 #include "gcslam/simulator/simulator.hpp"
@@ -63,8 +64,20 @@ OccupancyParams testOctomap() {
   OccupancyParams p;
   p.resolution_m = 0.2;
   p.max_range_m = 25;
-  p.background = false;
   return p;
+}
+
+/// The keyframe the odometry would publish for a scan's cloud taken at `T_odom_body`.
+Keyframe keyframeOf(const StoredKeyframe& kf, const Eigen::Isometry3d& T_odom_body) {
+  Keyframe k;
+  k.id = kf.id;
+  k.utime = kf.utime;
+  k.T_odom_body = T_odom_body;
+  for (const Point& q : kf.points) {
+    k.cloud.emplace_back(q.x, q.y, q.z);
+    k.intensity.push_back(q.intensity);
+  }
+  return k;
 }
 
 SurfaceDistance worldDistance(const sim::World& w) {
@@ -157,8 +170,7 @@ TEST(Occupancy, AKeyframeMovedByTheGraphMovesItsPointsInBothMapsAndTheRebuildEqu
   const fs::path dir = tempDir("moved");
   KeyframeStore store(StoreParams{1 << 20, dir / "keyframes"});
   OccupancyParams q = testOctomap();
-  q.background = true;  // the worker thread
-  OccupancyMap map(q, store);
+  OccupancyMap map(q, store, makeRebuildRunner(Execution::Background));  // the worker thread
   PoseMap truth;
   for (int64_t i = 0; i < 12; ++i) {
     truth[i] = pose(-20 + 2.0 * i, 0.5 * std::sin(i), 1.0, 0.05 * i);
@@ -184,7 +196,7 @@ TEST(Occupancy, AKeyframeMovedByTheGraphMovesItsPointsInBothMapsAndTheRebuildEqu
 
   // The same as a map made from scratch at the corrected poses, voxel for voxel.
   const auto scratch = OccupancyMap::makeTree(q);
-  for (const auto& [id, T] : truth) OccupancyMap::cast(*scratch, *store.get(id), T, q, false);
+  for (const auto& [id, T] : truth) OccupancyMap::cast(*scratch, *store.get(id), T, q, OccupancyMap::InnerNodes::Update);
   const TreeDifference d = compareTrees(t, *scratch);
   EXPECT_GT(d.compared, 10000u);
   EXPECT_EQ(d.different, 0u);
@@ -220,18 +232,18 @@ TEST(Mapping, MapFromTheTruePosesLiesOnTheTrueSurfacesWithinTheSensorNoise) {
   Params p;
   p.plots = false;
   p.occupancy.max_range_m = 25;
-  Mapper mapper(p, dir, true);
+  Mapper mapper(p, dir, Execution::Inline);
   std::vector<std::pair<int64_t, Eigen::Isometry3d>> path;
   int64_t id = 0;
   for (double t = traj.startTime() + 1; t < traj.endTime() - 1; t += 2.0, ++id) {
     const Eigen::Isometry3d T = traj.pose(t);
     StoredKeyframe kf = standingScan(simulator.world(), lidar, T, id);
-    mapper.addKeyframe({id, kf.utime, T, std::move(kf.points)});
+    mapper.addKeyframe(keyframeOf(kf, T));
     path.emplace_back(id, T);
   }
   ASSERT_GT(id, 20);
   mapper.setPath(path);
-  const MapOutputs out = mapper.finish();
+  writeMapFiles(dir, mapper.finish(), mapper);
   const auto cloud = readCloud(dir / "map.pcd");
   ASSERT_GT(cloud.size(), 20000u);
   const CloudAccuracy a = cloudAccuracy(cloud, worldDistance(simulator.world()));
@@ -258,18 +270,18 @@ TEST(Mapping, ReexportAtTheSameResolutionEqualsTheRunsOwnMaps) {
   p.memory_cap_mb = 0.1;  // spill nearly everything
   p.occupancy.max_range_m = 20;
   {
-    Mapper mapper(p, dir, true);
+    Mapper mapper(p, dir, Execution::Inline);
     std::vector<std::pair<int64_t, Eigen::Isometry3d>> path;
     for (int64_t i = 0; i < 8; ++i) {
       const Eigen::Isometry3d T = pose(-10 + 2.0 * i, 0.3 * i, 1.0, 0.1 * i);
       StoredKeyframe kf = standingScan(*w, lidar, T, i);
       // Odometry 0.3 m off in x; the graph puts each keyframe back in its place afterwards.
-      mapper.addKeyframe({i, kf.utime, pose(-10 + 2.0 * i + 0.3, 0.3 * i, 1.0, 0.1 * i), std::move(kf.points)});
+      mapper.addKeyframe(keyframeOf(kf, pose(-10 + 2.0 * i + 0.3, 0.3 * i, 1.0, 0.1 * i)));
       path.emplace_back(i, T);
       if (i % 3 == 2) mapper.setPath(path);
     }
     mapper.setPath(path);
-    mapper.finish();
+    writeMapFiles(dir, mapper.finish(), mapper);
     EXPECT_GT(mapper.store().spilled(), 0u);
   }
   const ReexportReport r = reexport(dir, dir / "again.pcd", p);

@@ -152,7 +152,7 @@ std::vector<Result> Odometry::addImu(const ImuSample& s) {
   if (!imu_.empty() && s.utime <= imu_.back().utime) return {};
   imu_.push_back(s);
   while (imu_.size() > 2 && imu_.back().utime - imu_.front().utime > kImuBufferUs) imu_.pop_front();
-  return drain(false, false);
+  return drain(Drain::Ready);
 }
 
 std::vector<Result> Odometry::addWheel(const WheelOdom& w) {
@@ -163,17 +163,18 @@ std::vector<Result> Odometry::addWheel(const WheelOdom& w) {
 
 std::vector<Result> Odometry::addScan(LidarScan scan) {
   pending_.push_back(std::move(scan));
-  return drain(true, false);
+  return drain(Drain::AllButNewest);
 }
 
-std::vector<Result> Odometry::flush() { return drain(false, true); }
+std::vector<Result> Odometry::flush() { return drain(Drain::All); }
 
-std::vector<Result> Odometry::drain(bool force_older, bool force_all) {
+std::vector<Result> Odometry::drain(Drain which) {
+  const bool force_all = which == Drain::All;
   std::vector<Result> out;
   while (!pending_.empty()) {
     LidarScan& s = pending_.front();
     const int64_t end = s.utime + secondsToUtime(s.sweep_duration);
-    const bool older = force_older && pending_.size() > 1;
+    const bool older = which == Drain::AllButNewest && pending_.size() > 1;
     // With a fast IMU, wait for it to cover the sweep (de-skewing and prediction need it).
     const bool ready = !imuFast() || (!imu_.empty() && imu_.back().utime >= end);
     if (!(ready || older || force_all)) break;
@@ -249,12 +250,12 @@ Eigen::Matrix3d Odometry::integrateGyro(double t0, double t1) const {
 }
 
 void Odometry::deskewScan(std::vector<LidarPoint>& pts, const LidarScan& scan,
-                          const Eigen::Matrix<double, 6, 1>& twist, bool fast) const {
+                          const Eigen::Matrix<double, 6, 1>& twist, SweepRotation rotation) const {
   if (!p_.deskew || scan.sweep_duration <= 0) return;
   // Body motion over the sweep: the twist's, with the rotation from the gyro when it is fast.
   const double sweep = scan.sweep_duration;
   Eigen::Isometry3d d = expSO3xR3(twist * sweep);
-  if (fast) {
+  if (rotation == SweepRotation::FromGyro) {
     const double t0 = utimeToSeconds(scan.utime);
     d.linear() = integrateGyro(t0, t0 + sweep);
   }
@@ -288,7 +289,7 @@ void Odometry::bootstrap(const LidarScan& first, const LidarScan& second) {
   for (int pass = 0; pass < 2; ++pass) {
     auto deskewed = [&](const LidarScan& s) {
       std::vector<LidarPoint> pts = s.points;
-      deskewScan(pts, s, twist, fast);
+      deskewScan(pts, s, twist, fast ? SweepRotation::FromGyro : SweepRotation::FromTwist);
       return bodyFeatures(pts, s);
     };
     const Features f0 = deskewed(first), f1 = deskewed(second);
@@ -359,9 +360,9 @@ void Odometry::processStages(LidarScan& scan, Result& res) {
     if (fast) {
       Eigen::Matrix<double, 6, 1> twist = Eigen::Matrix<double, 6, 1>::Zero();
       twist.head<3>() = pred.T_odom_body.linear().transpose() * pred.v_odom;
-      deskewScan(scan.points, scan, twist, true);
+      deskewScan(scan.points, scan, twist, SweepRotation::FromGyro);
     } else {
-      deskewScan(scan.points, scan, twist_body_, false);  // zero until the bootstrap or the first match
+      deskewScan(scan.points, scan, twist_body_, SweepRotation::FromTwist);  // zero until the bootstrap or the first match
     }
   }
   Features f;
@@ -377,7 +378,7 @@ void Odometry::processStages(LidarScan& scan, Result& res) {
     T = match(f, pred.T_odom_body, res);
   }
   res.prediction_error_rad = rotationAngle(pred.T_odom_body.linear().transpose() * T.linear());
-  if (pred.preintegration && p_.estimate_gyro_bias && res.health != Health::Lost && !res.degenerate)
+  if (pred.preintegration && p_.estimate_gyro_bias && res.health != OdometryHealth::Lost && !res.degenerate)
     updateGyroBias(*pred.preintegration, T_odom_body_.linear().transpose() * T.linear(),
                    res.covariance.bottomRightCorner<3, 3>());
   res.gyro_bias = gyro_bias_;
@@ -433,7 +434,7 @@ Eigen::Isometry3d Odometry::match(const Features& f, const Eigen::Isometry3d& T_
   res.search_ms = r.search_ms;
   res.solve_ms = r.solve_ms;
   const bool lost = r.edges_used + r.planes_used < p_.lost_below_correspondences;
-  res.health = lost ? Health::Lost : r.degenerate ? Health::Degraded : Health::Ok;
+  res.health = lost ? OdometryHealth::Lost : r.degenerate ? OdometryHealth::Degraded : OdometryHealth::Ok;
   return lost ? T_pred : r.T;
 }
 

@@ -92,9 +92,11 @@ struct Correspondences {
 constexpr double kDegenerateDirectionInfo = 1e-2;
 constexpr double kHessianRegularisation = 1e-9;
 
+enum class FeatureKind { Edge, Plane };
+
 /// Correspondences of features [begin, end) of `feats` (edges or planes) at pose (R, t): each
 /// feature's nearest map points, a line (one dominant direction) or a plane (flat) by PCA.
-void searchRange(const std::vector<Eigen::Vector3f>& feats, bool edges, const PointTree* tree, size_t begin,
+void searchRange(const std::vector<Eigen::Vector3f>& feats, FeatureKind kind, const PointTree* tree, size_t begin,
                  size_t end, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, const RegistrationParams& prm,
                  Correspondences& out) {
   if (!tree) return;
@@ -109,7 +111,7 @@ void searchRange(const std::vector<Eigen::Vector3f>& feats, bool edges, const Po
     Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
     for (const auto& x : nbr) C += (x.cast<double>() - c) * (x.cast<double>() - c).transpose();
     const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(C);
-    if (edges) {
+    if (kind == FeatureKind::Edge) {
       if (es.eigenvalues()[2] < prm.line_ratio * es.eigenvalues()[1]) continue;
       out.lines.push_back({pb, c, es.eigenvectors().col(2)});
     } else {
@@ -133,12 +135,12 @@ Correspondences searchCorrespondences(const Features& body, const LocalMap& map,
   runSideBySide(
       prm.threads,
       [&] {
-        searchRange(body.planes, false, map.planes(), 0, plane_split, R, t, prm, here);
-        searchRange(body.edges, true, map.edges(), edge_split, body.edges.size(), R, t, prm, here);
+        searchRange(body.planes, FeatureKind::Plane, map.planes(), 0, plane_split, R, t, prm, here);
+        searchRange(body.edges, FeatureKind::Edge, map.edges(), edge_split, body.edges.size(), R, t, prm, here);
       },
       [&] {
-        searchRange(body.planes, false, map.planes(), plane_split, body.planes.size(), R, t, prm, there);
-        searchRange(body.edges, true, map.edges(), 0, edge_split, R, t, prm, there);
+        searchRange(body.planes, FeatureKind::Plane, map.planes(), plane_split, body.planes.size(), R, t, prm, there);
+        searchRange(body.edges, FeatureKind::Edge, map.edges(), 0, edge_split, R, t, prm, there);
       });
   here.append(there);
   return here;

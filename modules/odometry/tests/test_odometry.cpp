@@ -309,7 +309,7 @@ TEST(Odometry, SimulatedDemoLoopDriftsLittle) {
   ASSERT_GT(est.size(), 390u);
   eval::EvalOptions o;
   o.segments = {20, 40};
-  const auto e = eval::evaluate(*s.groundTruth(), est, false, o);
+  const auto e = eval::evaluate(*s.groundTruth(), est, eval::Pairing::ByTime, o);
   // Measured 2026-12-15 (40 s, seed 1): ATE 0.021 m, t_rel 0.254 %, worst height error
   // 0.025 m; broken matching gives metres.
   EXPECT_LT(e.ate.stats.rmse, 0.03);
@@ -350,7 +350,7 @@ TEST(Odometry, GyroBiasStepIsEstimatedFromTheMatchedRotations) {
   eval::EvalOptions o;
   o.segments = {20, 40};
   const auto gt = *sim::Simulator(sp).groundTruth();
-  const auto e_with = eval::evaluate(gt, with, false, o), e_without = eval::evaluate(gt, without, false, o);
+  const auto e_with = eval::evaluate(gt, with, eval::Pairing::ByTime, o), e_without = eval::evaluate(gt, without, eval::Pairing::ByTime, o);
   // Estimating the bias does better where it matters, in the prediction the matching starts
   // from (0.72 mrad of unmodelled rotation per scan): median attitude error of the prediction
   // after the first 10 s measured 0.45 mrad with the estimate and 0.81 mrad without; the
@@ -370,7 +370,7 @@ TEST(Odometry, KittiDrive0013) {
   const auto est = runCore(src, Params{});
   ASSERT_GT(est.size(), 140u);
   const auto gt = *src.groundTruth();
-  const auto e = eval::evaluate(gt, est, false, eval::EvalOptions{});
+  const auto e = eval::evaluate(gt, est, eval::Pairing::ByTime, eval::EvalOptions{});
   const double end_err = (e.matched.est.back().T.translation() - e.matched.gt.back().T.translation()).norm();
   // Measured with the defaults: ATE 0.331 m, t_rel 0.601 %, end-point 0.30 m = 0.17 % after
   // alignment (docs/BENCHMARKS.md). A broken front-end gives 4-15 % (noise edges), diverges
@@ -381,7 +381,7 @@ TEST(Odometry, KittiDrive0013) {
   // Against the OXTS's integrated velocity, whose positions do not share the GPS's few
   // decimetres of wander (the two OXTS tracks differ by ATE 0.31 m): measured 0.174 m with the
   // defaults, 0.143 m with configs/kitti.yaml.
-  const auto ev = eval::evaluate(src.velocityReference(), est, false, eval::EvalOptions{});
+  const auto ev = eval::evaluate(src.velocityReference(), est, eval::Pairing::ByTime, eval::EvalOptions{});
   EXPECT_LT(ev.ate.stats.rmse, 0.25);
   // The car is moving at 12 m/s from the first scan: the bootstrap (the second scan registered
   // against the first) gives the first step its length; without it the start is 0.8 m of 1.2.

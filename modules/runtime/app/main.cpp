@@ -27,6 +27,7 @@
 #include "gcslam/io/import.hpp"
 #include "gcslam/io/kitti.hpp"
 #include "gcslam/io/rosbag.hpp"
+#include "gcslam/mapping/map_files.hpp"
 #include "gcslam/mapping/mapper.hpp"
 #include "gcslam/runtime/input.hpp"
 #include "gcslam/runtime/launch.hpp"
@@ -99,7 +100,7 @@ struct ModulesOption {
   CLI::Option* option = nullptr;
   void addTo(CLI::App* cmd, const std::string& help) { option = cmd->add_option("--modules", list, help); }
   bool given() const { return option->count() > 0; }
-  std::vector<std::string> names() const { return splitList(list); }
+  std::vector<std::string> names() const { return gcslam::lcm::splitList(list); }
 };
 
 Command addRun(CLI::App& app) {
@@ -222,7 +223,7 @@ Command addEval(CLI::App& app) {
             else if (a->rpe_unit != "frames") throw std::invalid_argument("--rpe-unit must be frames or m");
             if (!a->segments.empty()) {
               o.segments.clear();
-              for (const auto& v : splitList(a->segments)) {
+              for (const auto& v : gcslam::lcm::splitList(a->segments)) {
                 const double len = config::parseDouble(v, "--segments");
                 if (len <= 0) throw std::invalid_argument("--segments: lengths must be positive");
                 o.segments.push_back(len);
@@ -344,7 +345,7 @@ Command addLaunch(CLI::App& app) {
   a->modules.addTo(cmd, "comma-separated modules, overrides the config's list");
   return {cmd, [a, drivers] {
             a->launch.drivers_given = drivers->count() > 0;
-            a->launch.drivers = splitList(a->drivers);
+            a->launch.drivers = gcslam::lcm::splitList(a->drivers);
             a->launch.modules_given = a->modules.given();
             a->launch.modules = a->modules.names();
             a->launch.bin_dir = selfDir();
@@ -454,7 +455,7 @@ Command addSpy(CLI::App& app) {
               if (!set("DISPLAY") && !set("WAYLAND_DISPLAY"))
                 throw std::runtime_error("lcm-spy opens a window and no display is set (DISPLAY); on a headless "
                                          "vehicle computer run `gcslam spy --lcm-url URL` on a laptop of the same network");
-              const std::string url = a->url.empty() ? loadStackConfig(a->config).runtime.lcm_url : a->url;
+              const std::string url = a->url.empty() ? gcslam::lcm::loadStackConfig(a->config).runtime.lcm_url : a->url;
               argv = {"lcm-spy", "--lcm-url=" + url};
               std::fprintf(stderr, "gcslam spy: lcm-spy on %s with %s\n", url.c_str(), jar.string().c_str());
             }

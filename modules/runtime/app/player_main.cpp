@@ -26,9 +26,9 @@ int main(int argc, char** argv) {
   app.add_flag("!--no-progress", o.progress, "no progress output");
   CLI11_PARSE(app, argc, argv);
   try {
-    const auto stack = gcslam::loadStackConfig(config_path, overrides);
+    const auto stack = gcslam::lcm::loadStackConfig(config_path, overrides);
     if (url.empty()) url = stack.runtime.lcm_url;
-    lcm::LCM lcm(url);
+    ::lcm::LCM lcm(url);
     if (!lcm.good()) throw std::runtime_error("cannot open LCM " + url);
     signal(SIGINT, onSignal);
     signal(SIGTERM, onSignal);

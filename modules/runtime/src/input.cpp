@@ -6,13 +6,9 @@
 #include <cstdio>
 #include <fstream>
 
-#include "gcslam/common/lcm_convert.hpp"
+#include "gcslam/lcm/convert.hpp"
 #include "gcslam/common/lcm_log.hpp"
-#include "gcslam/common/lcm_wire.hpp"
-#include "gcslam/gps_fix_t.hpp"
-#include "gcslam/imu_t.hpp"
-#include "gcslam/lidar_scan_t.hpp"
-#include "gcslam/wheel_odom_t.hpp"
+#include "gcslam/lcm/wire.hpp"
 #include "gcslam/common/log.hpp"
 #include "gcslam/common/time.hpp"
 #include "gcslam/io/kitti.hpp"
@@ -39,7 +35,7 @@ uint64_t distance(int64_t a, int64_t b) {
 
 template <class Msg>
 std::optional<SensorEvent> decodeSensor(const std::vector<uint8_t>& data, std::string* error) {
-  const auto check = lcmwire::check<Msg>(data.data(), static_cast<int64_t>(data.size()));
+  const auto check = gcslam::lcm::wire::check<Msg>(data.data(), static_cast<int64_t>(data.size()));
   if (!check.ok) {
     *error = check.error;
     return std::nullopt;
@@ -50,7 +46,7 @@ std::optional<SensorEvent> decodeSensor(const std::vector<uint8_t>& data, std::s
     return std::nullopt;
   }
   try {
-    return SensorEvent(fromLcm(m));
+    return SensorEvent(lcm::fromLcmUnchecked(m));
   } catch (const std::exception& e) {
     *error = e.what();
     return std::nullopt;
@@ -62,7 +58,7 @@ std::optional<SensorEvent> decodeSensor(const std::vector<uint8_t>& data, std::s
 /// event is stepped over, the rest of the log kept.
 class LcmLogInput : public ValidatingInput {
  public:
-  LcmLogInput(const fs::path& path, const Channels& ch, const std::map<std::string, std::string>& also,
+  LcmLogInput(const fs::path& path, const lcm::Channels& ch, const std::map<std::string, std::string>& also,
               int64_t max_gap_us, uint64_t max_event_bytes)
       : ValidatingInput(ch, max_gap_us), path_(path), reader_(path, max_event_bytes) {
     kinds_ = {{ch.lidar, "lidar"}, {ch.imu, "imu"}, {ch.wheel, "wheel"}, {ch.gps, "gps"}};
@@ -120,9 +116,9 @@ bool isLcmLog(const fs::path& path) {
   return b[0] == 0xED && b[1] == 0xA1 && b[2] == 0xDA && b[3] == 0x01;
 }
 
-std::unique_ptr<InputStream> openInput(const std::string& spec, const StackConfig& stack,
+std::unique_ptr<InputStream> openInput(const std::string& spec, const lcm::StackConfig& stack,
                                        const std::map<std::string, std::string>& also_from_logs) {
-  const Channels& channels = stack.channels;
+  const lcm::Channels& channels = stack.channels;
   const int64_t gap = secondsToUtime(stack.runtime.max_input_gap_s);
   std::string scenario;
   std::optional<uint32_t> seed;
@@ -145,23 +141,23 @@ std::unique_ptr<InputStream> openInput(const std::string& spec, const StackConfi
       std::make_unique<io::RawlogReader>(p, stack.runtime.maxRecordBytes()), channels, gap);
 }
 
-ValidatingInput::ValidatingInput(Channels channels, int64_t max_gap_us)
+ValidatingInput::ValidatingInput(lcm::Channels channels, int64_t max_gap_us)
     : channels_(std::move(channels)), max_gap_us_(max_gap_us) {}
 
-Encoded ValidatingInput::encode(const SensorEvent& e, const Channels& ch) {
+Encoded ValidatingInput::encode(const SensorEvent& e, const lcm::Channels& ch) {
   struct Enc {
-    const Channels& ch;
+    const lcm::Channels& ch;
     Encoded operator()(const LidarScan& s) const {
-      return {s.utime, ch.lidar, encodeMsg(toLcm(s)), true};
+      return {s.utime, ch.lidar, encodeMsg(lcm::toLcm(s)), true};
     }
     Encoded operator()(const ImuSample& s) const {
-      return {s.utime, ch.imu, encodeMsg(toLcm(s)), false};
+      return {s.utime, ch.imu, encodeMsg(lcm::toLcm(s)), false};
     }
     Encoded operator()(const WheelOdom& w) const {
-      return {w.utime, ch.wheel, encodeMsg(toLcm(w)), false};
+      return {w.utime, ch.wheel, encodeMsg(lcm::toLcm(w)), false};
     }
     Encoded operator()(const GpsFix& f) const {
-      return {f.utime, ch.gps, encodeMsg(toLcm(f)), false};
+      return {f.utime, ch.gps, encodeMsg(lcm::toLcm(f)), false};
     }
   };
   return std::visit(Enc{ch}, e);
@@ -194,7 +190,7 @@ std::optional<Encoded> ValidatingInput::next() {
       continue;
     }
     if (p->passthrough) {
-      Item it{std::move(*p->passthrough), p->kind, false, 0};
+      Item it{std::move(*p->passthrough), p->kind, /*timed=*/false, 0};
       if (suspect_) behind_suspect_.push_back(std::move(it));
       else accept(std::move(it));
       continue;
@@ -208,7 +204,7 @@ std::optional<Encoded> ValidatingInput::next() {
       reject(kind + ": " + problem, kind + " at t=" + std::to_string(eventUtime(e)) + " us: " + problem);
       continue;
     }
-    Item it{encode(e, channels_), kind, true, eventUtime(e)};
+    Item it{encode(e, channels_), kind, /*timed=*/true, eventUtime(e)};
     if (p->log_utime) it.msg.utime = *p->log_utime;
     offer(std::move(it));
   }
@@ -291,7 +287,7 @@ std::vector<InputDamage> ValidatingInput::damage() const {
   return d;
 }
 
-EventInput::EventInput(std::unique_ptr<io::EventSource> src, Channels channels, int64_t max_gap_us)
+EventInput::EventInput(std::unique_ptr<io::EventSource> src, lcm::Channels channels, int64_t max_gap_us)
     : ValidatingInput(std::move(channels), max_gap_us), src_(std::move(src)) {}
 
 std::optional<ValidatingInput::Pulled> EventInput::pull() {

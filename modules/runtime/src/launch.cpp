@@ -18,8 +18,8 @@
 #include "gcslam/common/log.hpp"
 #include "gcslam/eval/resources.hpp"
 #include "gcslam/runtime/modules.hpp"
-#include "gcslam/common/stack_config.hpp"
-#include "gcslam/common/node.hpp"
+#include "gcslam/lcm/stack_config.hpp"
+#include "gcslam/lcm/node.hpp"
 #include "gcslam/drivers/drivers_config.hpp"
 
 namespace gcslam::runtime {
@@ -68,9 +68,9 @@ struct Child {
 
 /// The launcher on GCSLAM_STATUS (module "launch"): per process whether it runs and how often it
 /// was restarted.
-class LaunchStatus : public Node {
+class LaunchStatus : public lcm::Node {
  public:
-  LaunchStatus(lcm::LCM& lcm, const StackConfig& sc, const std::vector<Child>& children)
+  LaunchStatus(::lcm::LCM& lcm, const lcm::StackConfig& sc, const std::vector<Child>& children)
       : Node(lcm, "launch", sc.nodeOptions()), children_(children) {}
   std::vector<std::pair<std::string, double>> statusValues() const override {
     std::vector<std::pair<std::string, double>> v;
@@ -197,13 +197,18 @@ std::string localRunName() {
   return buf;
 }
 
-Child makeChild(std::string name, std::vector<std::string> argv, fs::path log, Role role, bool restartable = true) {
+/// Whether the supervisor starts a process again after a crash (a replaying source is not: it
+/// would replay from the start).
+enum class Restart { OnCrash, Never };
+
+Child makeChild(std::string name, std::vector<std::string> argv, fs::path log, Role role,
+                Restart restart = Restart::OnCrash) {
   Child c;
   c.name = std::move(name);
   c.argv = std::move(argv);
   c.log = std::move(log);
   c.role = role;
-  c.restartable = restartable;
+  c.restartable = restart == Restart::OnCrash;
   return c;
 }
 
@@ -236,14 +241,14 @@ std::vector<Child> planChildren(const LaunchOptions& o, const std::vector<std::s
     children.push_back(makeChild("lcm-logplayer",
                         {"lcm-logplayer", "--lcm-url=" + url, "-s", std::to_string(o.speed),
                          o.replay},
-                        dir / "lcm-logplayer.log", Role::Source, false));
+                        dir / "lcm-logplayer.log", Role::Source, Restart::Never));
   }
   if (!o.input.empty()) {
     const fs::path exe = o.bin_dir / "gcslam-player";
     children.push_back(makeChild("player",
                         {exe.string(), o.input, "--config", cfg_used.string(), "--lcm-url", url,
                          "--speed", std::to_string(o.speed), "--no-progress"},
-                        dir / "player.log", Role::Source, false));
+                        dir / "player.log", Role::Source, Restart::Never));
   }
   return children;
 }
@@ -261,16 +266,16 @@ void writeManifest(const std::vector<Child>& children, const std::string& run, c
 
 /// Starts the receivers, gives them time to subscribe, then the sources.
 void startAll(std::vector<Child>& children) {
-  auto start = [&](bool sources) {
+  auto start = [&](auto wanted) {
     for (auto& c : children) {
-      if ((c.role == Role::Source) != sources) continue;
+      if (!wanted(c.role)) continue;
       spawn(c);
       GCSLAM_INFO("launch", "started " << c.name << " (pid " << c.pid << "), log " << c.log.string());
     }
   };
-  start(false);
+  start([](Role r) { return r != Role::Source; });  // the logger and the modules
   std::this_thread::sleep_for(kReceiversHeadStart);
-  start(true);
+  start([](Role r) { return r == Role::Source; });
 }
 
 struct Outcome {
@@ -368,7 +373,7 @@ void writeResources(const std::vector<Child>& children, std::chrono::steady_cloc
 }  // namespace
 
 int launch(const LaunchOptions& o) {
-  const StackConfig sc = loadStackConfig(o.config, o.overrides);
+  const lcm::StackConfig sc = lcm::loadStackConfig(o.config, o.overrides);
   const std::string url = o.lcm_url.empty() ? sc.runtime.lcm_url : o.lcm_url;
   const std::vector<std::string> modules = o.modules_given ? o.modules : sc.modules;
   for (const auto& m : modules) findModule(m);
@@ -394,7 +399,7 @@ int launch(const LaunchOptions& o) {
   std::vector<Child> children = planChildren(o, modules, drivers, url, dir, cfg_used);
 
   // The launcher's own status on the bus; without a bus (no multicast route) it still runs.
-  std::unique_ptr<lcm::LCM> bus = std::make_unique<lcm::LCM>(url);
+  std::unique_ptr<::lcm::LCM> bus = std::make_unique<::lcm::LCM>(url);
   std::unique_ptr<LaunchStatus> status;
   if (bus->good()) status = std::make_unique<LaunchStatus>(*bus, sc, children);
   else GCSLAM_WARN("launch", "cannot open LCM " << url << ": no launch status on " << sc.channels.status);

@@ -45,7 +45,7 @@ nlohmann::ordered_json evaluateMap(const std::string& world, const config::Secti
   // the simulator's truth (the fit metrics.json's ATE uses). A bent map stays bent after it.
   eval::EvalOptions eo;
   eo.segments = {};
-  const eval::Evaluation e = eval::evaluate(*s.groundTruth(), eval::readTrajectory(traj), false, eo);
+  const eval::Evaluation e = eval::evaluate(*s.groundTruth(), eval::readTrajectory(traj), eval::Pairing::ByTime, eo);
   const eval::Sim3 T_world_map = e.alignment;
   constexpr double kRadius = 5.0;  // [m] farther points count as "beyond"
   const mapping::SurfaceDistance distance = [&w, &T_world_map](const std::vector<Eigen::Vector3d>& in) {

@@ -11,11 +11,11 @@ namespace gcslam::runtime {
 const std::vector<ModuleInfo>& availableModules() {
   // In pipeline order.
   static const std::vector<ModuleInfo> modules = {
-      {"odometry", &odometry::makeNode, [](const Channels& c) { return std::vector{c.odometry, c.keyframe}; }},
-      {"gravity", &gravity::makeNode, [](const Channels& c) { return std::vector{c.gravity}; }},
-      {"scancontext", &scancontext::makeNode, [](const Channels& c) { return std::vector{c.loop}; }},
-      {"graph", &graph::makeNode, [](const Channels& c) { return std::vector{c.path, c.pose}; }},
-      {"mapping", &mapping::makeNode, [](const Channels& c) { return std::vector{c.octomap}; }},
+      {"odometry", &odometry::makeNode, [](const lcm::Channels& c) { return std::vector{c.odometry, c.keyframe}; }},
+      {"gravity", &gravity::makeNode, [](const lcm::Channels& c) { return std::vector{c.gravity}; }},
+      {"scancontext", &scancontext::makeNode, [](const lcm::Channels& c) { return std::vector{c.loop}; }},
+      {"graph", &graph::makeNode, [](const lcm::Channels& c) { return std::vector{c.path, c.pose}; }},
+      {"mapping", &mapping::makeNode, [](const lcm::Channels& c) { return std::vector{c.octomap}; }},
   };
   return modules;
 }

@@ -5,16 +5,16 @@
 #include <thread>
 
 #include "gcslam/common/time.hpp"
-#include "gcslam/common/node.hpp"
+#include "gcslam/lcm/node.hpp"
 #include "gcslam/runtime/input.hpp"
 
 namespace gcslam::runtime {
 namespace {
 
 /// The player on GCSLAM_STATUS: what the validation dropped, by reason, and the damage met.
-class PlayerStatus : public Node {
+class PlayerStatus : public lcm::Node {
  public:
-  PlayerStatus(lcm::LCM& lcm, const StackConfig& stack, const InputStream& input)
+  PlayerStatus(::lcm::LCM& lcm, const lcm::StackConfig& stack, const InputStream& input)
       : Node(lcm, "player", stack.nodeOptions()), input_(input) {}
   std::vector<std::pair<std::string, double>> statusValues() const override {
     std::vector<std::pair<std::string, double>> v;
@@ -32,7 +32,7 @@ class PlayerStatus : public Node {
 
 }  // namespace
 
-PlayerSummary play(lcm::LCM& lcm, const PlayerOptions& o, const StackConfig& stack,
+PlayerSummary play(::lcm::LCM& lcm, const PlayerOptions& o, const lcm::StackConfig& stack,
                    const volatile bool* stop) {
   if (o.speed < 0) throw std::invalid_argument("--speed must be >= 0 (0: as fast as possible)");
   if (o.start_s < 0 || o.duration_s < 0)

@@ -10,17 +10,13 @@
 #include <sstream>
 
 #include "gcslam/common/fs.hpp"
-#include "gcslam/common/lcm_convert.hpp"
 #include "gcslam/common/log.hpp"
-#include "gcslam/common/node.hpp"
-#include "gcslam/common/se3.hpp"
+#include "gcslam/lcm/node.hpp"
 #include "gcslam/common/timer.hpp"
 #include "gcslam/common/trajectory.hpp"
 #include "gcslam/eval/evaluation.hpp"
 #include "gcslam/eval/plots.hpp"
 #include "gcslam/eval/resources.hpp"
-#include "gcslam/gps_fix_t.hpp"
-#include "gcslam/path_t.hpp"
 #include "gcslam/runtime/input.hpp"
 #include "gcslam/runtime/map_eval.hpp"
 #include "gcslam/runtime/modules.hpp"
@@ -32,26 +28,20 @@ namespace fs = std::filesystem;
 namespace {
 
 /// Collects what the modules publish for the run's outputs.
-class Recorder : public Node {
+class Recorder : public lcm::Node {
  public:
-  Recorder(lcm::LCM& lcm, const Channels& ch) : Node(lcm, "runner", NodeOptions{ch.status, 0}) {
-    subscribe<gcslam::odometry_t>(ch.odometry, [this](const gcslam::odometry_t& m) {
-      odometry_.push_back(fromLcm(m));
+  Recorder(::lcm::LCM& lcm, const lcm::Channels& ch) : Node(lcm, "runner", lcm::NodeOptions{ch.status, 0}) {
+    subscribe<gcslam::odometry_t>(ch.odometry,
+                                  [this](const OdometryEstimate& e) { odometry_.push_back({e.utime, e.T_odom_body}); });
+    subscribe<gcslam::pose_t>(ch.pose, [this](const CorrectedPose& p) { poses_.push_back({p.utime, p.T_map_body}); });
+    subscribe<gcslam::path_t>(ch.path, [this](const KeyframePath& path) {
+      path_.clear();
+      for (const auto& k : path.poses) path_.push_back({k.utime, k.T_map_body});
     });
-    subscribe<gcslam::pose_t>(ch.pose, [this](const gcslam::pose_t& m) {
-      poses_.push_back(fromLcm(m));
+    subscribe<gcslam::status2_t>(ch.status, [this](ModuleStatus s) {
+      if (s.module != "runner") status_[s.module] = std::move(s);
     });
-    subscribe<gcslam::path_t>(ch.path, [this](const gcslam::path_t& m) {
-      std::vector<StampedPose> p;
-      for (int i = 0; i < m.num_poses; ++i)
-        p.push_back(StampedPose{m.utimes[i], fromPositionQwxyz(m.position[i].data(),
-                                                               m.q_wxyz[i].data())});
-      path_ = std::move(p);
-    });
-    subscribe<gcslam::status2_t>(ch.status, [this](const gcslam::status2_t& m) {
-      if (m.module != "runner") status_[m.module] = m;
-    });
-    subscribe<gcslam::gps_fix_t>(ch.gps, [this](const gcslam::gps_fix_t& m) { gps_.push_back(fromLcm(m)); });
+    subscribe<gcslam::gps_fix_t>(ch.gps, [this](const GpsFix& f) { gps_.push_back(f); });
   }
   /// The best trajectory available: the optimised path, else corrected poses, else odometry.
   std::pair<std::string, const std::vector<StampedPose>*> trajectory() const {
@@ -60,7 +50,7 @@ class Recorder : public Node {
     if (!odometry_.empty()) return {"odometry", &odometry_};
     return {"", nullptr};
   }
-  const std::map<std::string, gcslam::status2_t>& statuses() const { return status_; }
+  const std::map<std::string, ModuleStatus>& statuses() const { return status_; }
   /// Every corrected pose (GCSLAM_POSE), at the odometry's rate.
   const std::vector<StampedPose>& poses() const { return poses_; }
   /// Every GCSLAM_ODOMETRY pose, the LiDAR-inertial odometry's own (frame odom).
@@ -71,7 +61,7 @@ class Recorder : public Node {
  private:
   std::vector<StampedPose> odometry_, poses_, path_;
   std::vector<GpsFix> gps_;
-  std::map<std::string, gcslam::status2_t> status_;
+  std::map<std::string, ModuleStatus> status_;
 };
 
 /// gps.csv: the fixes of a run, for the viewer and for plots (utime [us], WGS84, fix type,
@@ -86,7 +76,7 @@ void writeGpsCsv(const fs::path& path, const std::vector<GpsFix>& fixes) {
   writeFileAtomic(path, out.str());
 }
 
-void drain(lcm::LCM& lcm) {
+void drain(::lcm::LCM& lcm) {
   while (lcm.handleTimeout(0) > 0) {
   }
 }
@@ -96,7 +86,7 @@ void drain(lcm::LCM& lcm) {
 /// the IMU to cover the sweep): each row holds what the modules did from this scan to the next.
 class TimingTable {
  public:
-  TimingTable(const std::vector<std::string>& modules, const std::vector<std::unique_ptr<Node>>& nodes)
+  TimingTable(const std::vector<std::string>& modules, const std::vector<std::unique_ptr<lcm::Node>>& nodes)
       : nodes_(nodes), busy_at_scan_(nodes.size(), 0.0) {
     csv_ << "scan,utime,input_ms";
     for (const auto& m : modules) csv_ << "," << m << "_ms";
@@ -136,7 +126,7 @@ class TimingTable {
     row_scan_ = -1;
   }
 
-  const std::vector<std::unique_ptr<Node>>& nodes_;
+  const std::vector<std::unique_ptr<lcm::Node>>& nodes_;
   std::vector<double> busy_at_scan_;
   std::ostringstream csv_;
   int64_t row_scan_ = -1, row_utime_ = 0;
@@ -148,7 +138,7 @@ class TimingTable {
 /// run); written to a temporary file and renamed when the run ends, like every output.
 class LogRecorder {
  public:
-  LogRecorder(lcm::LCM& lcm, const fs::path& path, const std::string& channels) : lcm_(lcm), file_(path) {
+  LogRecorder(::lcm::LCM& lcm, const fs::path& path, const std::string& channels) : lcm_(lcm), file_(path) {
     log_.emplace(file_.tempPath().string(), "w");
     if (!log_->good()) throw std::runtime_error("cannot write the LCM log " + path.string());
     subscription_ = lcm.subscribeFunction(channels, &LogRecorder::onMessage, this);
@@ -167,8 +157,8 @@ class LogRecorder {
   }
 
  private:
-  static void onMessage(const lcm::ReceiveBuffer* rbuf, const std::string& channel, LogRecorder* self) {
-    lcm::LogEvent e;
+  static void onMessage(const ::lcm::ReceiveBuffer* rbuf, const std::string& channel, LogRecorder* self) {
+    ::lcm::LogEvent e;
     e.eventnum = self->events_++;
     e.timestamp = self->utime_;
     e.channel = channel;
@@ -176,23 +166,23 @@ class LogRecorder {
     e.data = rbuf->data;
     if (self->log_->writeEvent(&e) != 0) throw std::runtime_error("writing the LCM log failed");
   }
-  lcm::LCM& lcm_;
+  ::lcm::LCM& lcm_;
   AtomicFile file_;
-  std::optional<lcm::LogFile> log_;
-  lcm::Subscription* subscription_ = nullptr;
+  std::optional<::lcm::LogFile> log_;
+  ::lcm::Subscription* subscription_ = nullptr;
   int64_t events_ = 0, utime_ = 0;
 };
 
 /// Everything a run sets up before the first input message.
 struct Stack {
-  StackConfig config;
+  lcm::StackConfig config;
   std::vector<std::string> modules;
-  lcm::LCM lcm{"memq://"};
-  std::vector<std::unique_ptr<Node>> nodes;
+  ::lcm::LCM lcm{"memq://"};
+  std::vector<std::unique_ptr<lcm::Node>> nodes;
 };
 
 void setUp(const RunOptions& o, Stack& s) {
-  s.config = loadStackConfig(o.config, o.overrides);
+  s.config = lcm::loadStackConfig(o.config, o.overrides);
   log::setLevel(s.config.runtime.logLevel());
   s.modules = o.modules_given ? o.modules : s.config.modules;
   for (const auto& m : s.modules) findModule(m);  // fail before any work on a bad name
@@ -201,11 +191,11 @@ void setUp(const RunOptions& o, Stack& s) {
   if (!o.gt.empty()) eval::detectFormat(o.gt);  // a bad ground truth fails before the run
   if (!s.lcm.good()) throw std::runtime_error("cannot create the in-process memq:// LCM");
   // Status only on demand (period 0): wall-clock reports would make runs differ.
-  const NodeOptions node_options{s.config.channels.status, 0, true, o.out_dir};
+  const lcm::NodeOptions node_options{s.config.channels.status, 0, Execution::Inline, o.out_dir};
   for (const auto& m : s.modules) s.nodes.push_back(findModule(m).create(s.lcm, s.config, node_options));
 }
 
-/// Channels an LCM log input also replays: those of the modules that are not running (a
+/// lcm::Channels an LCM log input also replays: those of the modules that are not running (a
 /// recorded front-end feeding a back-end run).
 std::map<std::string, std::string> replayedOutputs(const Stack& s) {
   std::map<std::string, std::string> out;
@@ -270,13 +260,16 @@ nlohmann::ordered_json statusJson(const InputStream& input, const std::vector<st
     auto it = recorder.statuses().find(name);
     if (it == recorder.statuses().end()) continue;
     const auto& s = it->second;
-    st["modules"][name] = {{"messages_in", s.messages_in}, {"messages_out", s.messages_out},
-                           {"drops", s.drops},             {"errors", s.errors},
-                           {"health", s.health},           {"last_message", s.message}};
+    st["modules"][name] = {{"messages_in", s.messages_in},
+                           {"messages_out", s.messages_out},
+                           {"drops", s.drops},
+                           {"errors", s.errors},
+                           {"health", static_cast<int>(s.health)},
+                           {"last_message", s.message}};
     // The module's own figures (JSON has no NaN: a figure not known yet is null).
-    for (int i = 0; i < s.num_values; ++i) {
-      if (std::isfinite(s.values[i])) st["modules"][name]["values"][s.names[i]] = s.values[i];
-      else st["modules"][name]["values"][s.names[i]] = nullptr;
+    for (const auto& [figure, value] : s.values) {
+      if (std::isfinite(value)) st["modules"][name]["values"][figure] = value;
+      else st["modules"][name]["values"][figure] = nullptr;
     }
   }
   st["trajectory"] = {{"source", summary.trajectory_source}, {"poses", summary.trajectory_poses}};
@@ -306,7 +299,7 @@ void writeEvaluation(const RunOptions& o, const InputStream& input,
   // A run too short to evaluate keeps its other outputs: the reason is a warning.
   eval::Evaluation e;
   try {
-    e = eval::evaluate(gt, *traj, gt_by_index, {});
+    e = eval::evaluate(gt, *traj, gt_by_index ? eval::Pairing::ByIndex : eval::Pairing::ByTime, {});
   } catch (const std::exception& ex) {
     GCSLAM_WARN("run", "no metrics.json: " << ex.what());
     return;
@@ -340,7 +333,7 @@ void writeOutputs(const RunOptions& o, const Stack& s, const InputStream& input,
       summary.odometry_file_written = true;
     }
   } else {
-    const Channels& ch = s.config.channels;
+    const lcm::Channels& ch = s.config.channels;
     GCSLAM_WARN("run", "no module published poses (" << ch.path << ", " << ch.pose << " or "
                                                      << ch.odometry << "): no trajectory written");
   }

@@ -12,7 +12,7 @@
 #include <sstream>
 
 #include "gcslam/common/config.hpp"
-#include "gcslam/common/lcm_convert.hpp"
+#include "gcslam/lcm/convert.hpp"
 #include "gcslam/imu_t.hpp"
 #include "gcslam/drivers/drivers_config.hpp"
 #include "gcslam/runtime/input.hpp"
@@ -66,7 +66,7 @@ TEST(EventInput, RejectsBadSamplesAndTimestampRewinds) {
   empty.points = {{NAN, 0, 0, 0, 0, 0}};
   ev.push_back(empty);
 
-  runtime::EventInput in(std::make_unique<FakeSource>(ev), Channels{}, 1000000);
+  runtime::EventInput in(std::make_unique<FakeSource>(ev), gcslam::lcm::Channels{}, 1000000);
   std::vector<runtime::Encoded> out;
   while (auto m = in.next()) out.push_back(*m);
   ASSERT_EQ(out.size(), 4u);  // imu 1000, 3000, 4000 and the scan
@@ -105,7 +105,7 @@ TEST(EventInput, OneBitFlippedTimestampCostsOneRecord) {
   std::deque<SensorEvent> ev;
   for (int i = 0; i < 50; ++i) ev.push_back(imuAt(kT0 + 5000LL * i));
   std::get<ImuSample>(ev[20]).utime ^= int64_t{1} << 40;  // 12.7 days later
-  runtime::EventInput in(std::make_unique<FakeSource>(ev), Channels{}, kGap);
+  runtime::EventInput in(std::make_unique<FakeSource>(ev), gcslam::lcm::Channels{}, kGap);
   const auto t = imuTimes(in);
   EXPECT_EQ(t.size(), 49u);
   EXPECT_EQ(in.rejected().at("imu: timestamp outlier"), 1);
@@ -117,7 +117,7 @@ TEST(EventInput, AJumpTheNextRecordConfirmsIsAGapNotAnOutlier) {
   std::deque<SensorEvent> ev;
   for (int i = 0; i < 10; ++i) ev.push_back(imuAt(kT0 + 5000LL * i));
   for (int i = 0; i < 10; ++i) ev.push_back(imuAt(kT0 + 60'000'000 + 5000LL * i));  // a minute later
-  runtime::EventInput in(std::make_unique<FakeSource>(ev), Channels{}, kGap);
+  runtime::EventInput in(std::make_unique<FakeSource>(ev), gcslam::lcm::Channels{}, kGap);
   EXPECT_EQ(imuTimes(in).size(), 20u);
   EXPECT_TRUE(in.rejected().empty());
   EXPECT_EQ(in.timing().at("imu").at("gaps"), 1);
@@ -128,7 +128,7 @@ TEST(EventInput, ABadFirstOrLastStampIsAnOutlierToo) {
   ev.push_back(imuAt(kT0 - 3'000'000'000));  // an hour early
   for (int i = 0; i < 10; ++i) ev.push_back(imuAt(kT0 + 5000LL * i));
   ev.push_back(imuAt(kT0 + 3'000'000'000));
-  runtime::EventInput in(std::make_unique<FakeSource>(ev), Channels{}, kGap);
+  runtime::EventInput in(std::make_unique<FakeSource>(ev), gcslam::lcm::Channels{}, kGap);
   const auto t = imuTimes(in);
   ASSERT_EQ(t.size(), 10u);
   EXPECT_EQ(t.front(), kT0);
@@ -146,7 +146,7 @@ TEST(EventInput, AbsurdTimestampsAreDroppedBeforeTheyBecomePoses) {
     ev.push_back(s);
   }
   for (int i = 5; i < 10; ++i) ev.push_back(imuAt(kT0 + 5000LL * i));
-  runtime::EventInput in(std::make_unique<FakeSource>(ev), Channels{}, kGap);
+  runtime::EventInput in(std::make_unique<FakeSource>(ev), gcslam::lcm::Channels{}, kGap);
   int scans = 0, imu = 0;
   while (auto m = in.next()) (m->is_scan ? scans : imu)++;
   EXPECT_EQ(scans, 0);
@@ -172,7 +172,7 @@ class DamagedSource : public FakeSource {
 TEST(EventInput, DamageEndsTheInputAndKeepsWhatCameBefore) {
   std::deque<SensorEvent> ev;
   for (int i = 0; i < 6; ++i) ev.push_back(imuAt(kT0 + 5000LL * i));
-  runtime::EventInput in(std::make_unique<DamagedSource>(ev), Channels{}, kGap);
+  runtime::EventInput in(std::make_unique<DamagedSource>(ev), gcslam::lcm::Channels{}, kGap);
   EXPECT_EQ(imuTimes(in).size(), 6u);
   ASSERT_EQ(in.damage().size(), 1u);
   EXPECT_EQ(in.damage()[0].describe(), "fake.rawlog, record 7: truncated");
@@ -183,7 +183,7 @@ TEST(Modules, TheRegistryHoldsEveryModuleOfThisBuildInPipelineOrder) {
   // CMake) name the same modules, in the same order.
   std::vector<std::string> registered;
   for (const auto& m : runtime::availableModules()) registered.push_back(m.name);
-  EXPECT_EQ(registered, stackModules());
+  EXPECT_EQ(registered, gcslam::lcm::stackModules());
   EXPECT_FALSE(registered.empty());
   EXPECT_THROW(runtime::findModule("nosuchmodule"), config::ConfigError);
 }
@@ -193,14 +193,14 @@ TEST(Player, ReportsWhatValidationDroppedOnTheStatusChannel) {
   // the good ones are published, and the player's status counts the drop by reason.
   const auto log = std::filesystem::temp_directory_path() / ("gcslam_player_status_" + std::to_string(::getpid()) + ".lcmlog");
   {
-    lcm::LogFile f(log.string(), "w");
+    ::lcm::LogFile f(log.string(), "w");
     for (int k = 0; k < 10; ++k) {
       ImuSample s = imuAt(kT0 + 5000LL * k);
       if (k == 4) s.specific_force.x() = NAN;
-      auto m = toLcm(s);
+      auto m = gcslam::lcm::toLcm(s);
       std::vector<uint8_t> b(static_cast<size_t>(m.getEncodedSize()));
       m.encode(b.data(), 0, static_cast<int>(b.size()));
-      lcm::LogEvent e;
+      ::lcm::LogEvent e;
       e.eventnum = k;
       e.timestamp = s.utime;
       e.channel = "GCSLAM_IMU";
@@ -209,14 +209,14 @@ TEST(Player, ReportsWhatValidationDroppedOnTheStatusChannel) {
       ASSERT_EQ(f.writeEvent(&e), 0);
     }
   }
-  lcm::LCM lcm("memq://");
+  ::lcm::LCM lcm("memq://");
   int imu = 0;
   std::optional<gcslam::status2_t> status;
   struct Sink {
     int* imu;
     std::optional<gcslam::status2_t>* status;
-    void onImu(const lcm::ReceiveBuffer*, const std::string&) { ++*imu; }
-    void onStatus(const lcm::ReceiveBuffer*, const std::string&, const gcslam::status2_t* m) {
+    void onImu(const ::lcm::ReceiveBuffer*, const std::string&) { ++*imu; }
+    void onStatus(const ::lcm::ReceiveBuffer*, const std::string&, const gcslam::status2_t* m) {
       if (m->module == "player") *status = *m;
     }
   } sink{&imu, &status};
@@ -227,7 +227,7 @@ TEST(Player, ReportsWhatValidationDroppedOnTheStatusChannel) {
   o.speed = 0;
   o.progress = false;
   o.after_publish = [&] { while (lcm.handleTimeout(0) > 0) {} };
-  const auto s = runtime::play(lcm, o, loadStackConfig({}, {}));
+  const auto s = runtime::play(lcm, o, gcslam::lcm::loadStackConfig({}, {}));
   while (lcm.handleTimeout(0) > 0) {
   }
   EXPECT_EQ(s.messages, 9);
@@ -266,9 +266,9 @@ std::string readmeRow(const std::filesystem::path& readme, const std::string& ke
 
 TEST(Config, EveryDeclaredRangeIsInTheReadmeKeyTables) {
   // The ranges are written once, where each parameter is read; the READMEs must say the same.
-  const auto stack = loadStackConfig({}, {});
-  lcm::LCM lcm("memq://");
-  for (const auto& m : runtime::availableModules()) m.create(lcm, stack, NodeOptions{});
+  const auto stack = gcslam::lcm::loadStackConfig({}, {});
+  ::lcm::LCM lcm("memq://");
+  for (const auto& m : runtime::availableModules()) m.create(lcm, stack, gcslam::lcm::NodeOptions{});
   drivers::DriversParams::fromYaml(stack.config.section("drivers"));
   const auto ranges = config::declaredRanges();
   ASSERT_GT(ranges.size(), 40u);

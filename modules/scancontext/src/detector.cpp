@@ -74,7 +74,7 @@ void Detector::setPath(const std::vector<std::pair<int64_t, Eigen::Isometry3d>>&
   if (newest) T_map_odom_ = *T_newest * newest->T_odom_body.inverse();
 }
 
-std::vector<Eigen::Vector3f> Detector::submap(int64_t centre, bool after) const {
+std::vector<Eigen::Vector3f> Detector::submap(int64_t centre, Submap extent) const {
   const auto c = kfs_.find(centre);
   const Eigen::Isometry3d T_centre_odom = c->second.T_odom_body.inverse();
   std::vector<Eigen::Vector3f> out;
@@ -85,7 +85,7 @@ std::vector<Eigen::Vector3f> Detector::submap(int64_t centre, bool after) const 
   append(c->second);
   auto it = c;
   for (int n = 0; n < p_.submap_keyframes && it != kfs_.begin(); ++n) append((--it)->second);
-  if (after) {
+  if (extent == Submap::AroundIt) {
     it = std::next(c);
     for (int n = 0; n < p_.submap_keyframes && it != kfs_.end(); ++n, ++it) append(it->second);
   }
@@ -109,11 +109,11 @@ Attempt Detector::attempt(Source s, int64_t cand, int64_t query, const Alignment
   a.candidate_id = cand;
   a.descriptor_distance = al.distance;
   a.yaw_rad = al.yaw_rad;
-  a.verification = verify(submap(cand, true), submap(query, false), guess, p_.verify);
+  a.verification = verify(submap(cand, Submap::AroundIt), submap(query, Submap::UpToIt), guess, p_.verify);
   return a;
 }
 
-Result Detector::addKeyframe(const KeyframeIn& k) {
+Result Detector::addKeyframe(const Keyframe& k) {
   if (!kfs_.empty() && k.id <= kfs_.rbegin()->first)
     throw std::invalid_argument("keyframe " + std::to_string(k.id) + " is not after keyframe " +
                                 std::to_string(kfs_.rbegin()->first));

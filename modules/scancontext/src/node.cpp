@@ -4,16 +4,10 @@
 #include <sstream>
 
 #include "gcslam/common/fs.hpp"
-#include "gcslam/common/lcm_convert.hpp"
-#include "gcslam/common/se3.hpp"
-#include "gcslam/common/validate.hpp"
-#include "gcslam/keyframe_t.hpp"
-#include "gcslam/loop_t.hpp"
-#include "gcslam/path_t.hpp"
 
 namespace gcslam::scancontext {
 
-ScanContextNode::ScanContextNode(lcm::LCM& lcm, const Params& p, const Channels& ch, const NodeOptions& o)
+ScanContextNode::ScanContextNode(::lcm::LCM& lcm, const Params& p, const lcm::Channels& ch, const lcm::NodeOptions& o)
     : Node(lcm, "scancontext", o), core_(p), ch_(ch) {
   if (!p.save_path.empty()) save_path_ = p.save_path;
   else if (!o.out_dir.empty()) save_path_ = o.out_dir / "scancontext.bin";
@@ -25,23 +19,11 @@ ScanContextNode::ScanContextNode(lcm::LCM& lcm, const Params& p, const Channels&
       "to_id,from_id,source,descriptor_distance,yaw_rad,converged,accepted,fitness_m2,overlap,points_from,"
       "points_to,x,y,z,qw,qx,qy,qz,reason\n";
   timing_csv_ = "keyframe_id,step,candidate_id,ms\n";
-  subscribe<gcslam::keyframe_t>(ch.keyframe, [this](const gcslam::keyframe_t& m) {
-    KeyframeIn k;
-    k.id = m.id;
-    k.utime = m.utime;
-    k.T_odom_body = fromPositionQwxyz(m.position, m.q_wxyz);
-    if (!isFinite(k.T_odom_body)) return drop("keyframe " + std::to_string(m.id) + ": non-finite pose");
-    k.cloud.reserve(static_cast<size_t>(m.num_points));
-    for (int i = 0; i < m.num_points; ++i) k.cloud.emplace_back(m.x[i], m.y[i], m.z[i]);
-    handle(core_.addKeyframe(k));
-  });
-  subscribe<gcslam::path_t>(ch.path, [this](const gcslam::path_t& m) {
+  subscribe<gcslam::keyframe_t>(ch.keyframe, [this](const Keyframe& k) { handle(core_.addKeyframe(k)); });
+  subscribe<gcslam::path_t>(ch.path, [this](const KeyframePath& path) {
     std::vector<std::pair<int64_t, Eigen::Isometry3d>> poses;
-    try {
-      poses = keyframePoses(m);
-    } catch (const std::invalid_argument& e) {
-      return drop(e.what());
-    }
+    poses.reserve(path.poses.size());
+    for (const auto& k : path.poses) poses.emplace_back(k.id, k.T_map_body);
     core_.setPath(poses);
   });
 }
@@ -77,15 +59,7 @@ void ScanContextNode::handle(const Result& r) {
   const Loop& l = *r.loop;
   ++loops_;
   ++(l.source == Source::Descriptor ? loops_descriptor_ : loops_proximity_);
-  gcslam::loop_t m{};
-  m.utime = l.utime;
-  m.from_id = l.from_id;
-  m.to_id = l.to_id;
-  toPositionQwxyz(l.T_from_to, m.position, m.q_wxyz);
-  for (int i = 0; i < 36; ++i) m.covariance[i] = l.covariance(i / 6, i % 6);
-  m.descriptor_distance = l.descriptor_distance;
-  m.icp_fitness = l.fitness_m2;
-  publish(ch_.loop, m);
+  publish(ch_.loop, lcm::toLcm(l));
 }
 
 void ScanContextNode::finish() {
@@ -118,7 +92,7 @@ std::vector<std::pair<std::string, double>> ScanContextNode::statusValues() cons
           {"earlier_session_places", static_cast<double>(places_)}};
 }
 
-std::unique_ptr<Node> makeNode(lcm::LCM& lcm, const StackConfig& sc, const NodeOptions& o) {
+std::unique_ptr<lcm::Node> makeNode(::lcm::LCM& lcm, const lcm::StackConfig& sc, const lcm::NodeOptions& o) {
   return std::make_unique<ScanContextNode>(lcm, Params::fromYaml(sc.config.section("scancontext")), sc.channels, o);
 }
 

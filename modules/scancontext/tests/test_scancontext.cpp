@@ -251,7 +251,7 @@ TEST(ScanContext, SimulatedRevisitIsFoundAndVerifiedAgainstTheTruth) {
     int64_t id = 0;
     int loops = 0, back = 0;
     auto add = [&](double x, double y, double yaw, int64_t utime) {
-      KeyframeIn k;
+      Keyframe k;
       k.id = id++;
       k.utime = utime;
       k.cloud = standingScan(*world, lidar, x, y, yaw, &k.T_odom_body);

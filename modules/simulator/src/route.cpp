@@ -9,10 +9,12 @@ namespace gcslam::sim {
 
 namespace {
 
-Route fromPolyline(std::vector<Eigen::Vector2d> pts, bool closed) {
-  if (closed) pts.push_back(pts.front());
+enum class Polyline { Open, Closed };
+
+Route fromPolyline(std::vector<Eigen::Vector2d> pts, Polyline shape) {
+  if (shape == Polyline::Closed) pts.push_back(pts.front());
   Route r;
-  r.closed = closed;
+  r.closed = shape == Polyline::Closed;
   // Resample every 0.25 m.
   double acc = 0;
   r.points.push_back(pts.front());
@@ -38,10 +40,10 @@ Route fromPolyline(std::vector<Eigen::Vector2d> pts, bool closed) {
   return r;
 }
 
-double polylineLength(const std::vector<Eigen::Vector2d>& p, bool closed) {
+double polylineLength(const std::vector<Eigen::Vector2d>& p, Polyline shape) {
   double l = 0;
   for (size_t i = 0; i + 1 < p.size(); ++i) l += (p[i + 1] - p[i]).norm();
-  if (closed) l += (p.front() - p.back()).norm();
+  if (shape == Polyline::Closed) l += (p.front() - p.back()).norm();
   return l;
 }
 
@@ -70,10 +72,10 @@ std::vector<Eigen::Vector2d> meander(double X, double amp, double periods) {
 }
 
 template <class Make>
-double solveForLength(Make make, bool closed, double target, double lo, double hi) {
+double solveForLength(Make make, Polyline shape, double target, double lo, double hi) {
   for (int it = 0; it < 60; ++it) {
     const double mid = 0.5 * (lo + hi);
-    if (polylineLength(make(mid), closed) < target) lo = mid;
+    if (polylineLength(make(mid), shape) < target) lo = mid;
     else hi = mid;
   }
   return 0.5 * (lo + hi);
@@ -81,7 +83,7 @@ double solveForLength(Make make, bool closed, double target, double lo, double h
 
 // Rounds the corners of a polyline with a moving average over `window_m`.
 std::vector<Eigen::Vector2d> smooth(const std::vector<Eigen::Vector2d>& pts, double window_m) {
-  const Route dense = fromPolyline(pts, false);
+  const Route dense = fromPolyline(pts, Polyline::Open);
   const int half = static_cast<int>(window_m / 0.25 / 2);
   std::vector<Eigen::Vector2d> out;
   const int n = static_cast<int>(dense.points.size());
@@ -131,19 +133,19 @@ Route makeRoute(const RouteParams& p) {
   if (p.shape == "loop" || p.shape == "demo") {
     const double A = p.extent_x / 2, B = p.extent_y / 2;
     const int k = p.shape == "loop" ? 9 : 3;
-    const double base = polylineLength(starLoop(A, B, k, 0), true);
+    const double base = polylineLength(starLoop(A, B, k, 0), Polyline::Closed);
     if (base > p.length_m)
       throw std::invalid_argument("route extent too large for the length: an ellipse of " +
                                   std::to_string(static_cast<int>(base)) + " m");
     // Wiggles shrink the star radius to 1 - w at worst: it stays inside the extent.
     const double w = solveForLength([&](double x) { return starLoop(A / (1 + x), B / (1 + x), k, x); },
-                                    true, p.length_m, 0.0, 0.6);
-    return fromPolyline(starLoop(A / (1 + w), B / (1 + w), k, w), true);
+                                    Polyline::Closed, p.length_m, 0.0, 0.6);
+    return fromPolyline(starLoop(A / (1 + w), B / (1 + w), k, w), Polyline::Closed);
   }
   if (p.shape == "meander") {
-    const double amp = solveForLength([&](double a) { return meander(p.extent_x, a, 4.0); }, false,
+    const double amp = solveForLength([&](double a) { return meander(p.extent_x, a, 4.0); }, Polyline::Open,
                                       p.length_m, 0.0, p.extent_y / 2);
-    return fromPolyline(meander(p.extent_x, amp, 4.0), false);
+    return fromPolyline(meander(p.extent_x, amp, 4.0), Polyline::Open);
   }
   if (p.shape == "streets") {
     // A KITTI-like drive: around a block and back along the first street (a revisit and a
@@ -156,10 +158,10 @@ Route makeRoute(const RouteParams& p) {
           for (const auto& u : unit) v.push_back(u * sc);
           return smooth(v, 12.0);
         },
-        false, p.length_m, 1.0, 1000.0);
+        Polyline::Open, p.length_m, 1.0, 1000.0);
     std::vector<Eigen::Vector2d> v;
     for (const auto& u : unit) v.push_back(u * scale);
-    return fromPolyline(smooth(v, 12.0), false);
+    return fromPolyline(smooth(v, 12.0), Polyline::Open);
   }
   throw std::invalid_argument("unknown route shape '" + p.shape + "' (loop, meander, streets, demo)");
 }

@@ -12,97 +12,111 @@
 
 namespace gcslam::sim {
 
+namespace {
+
+void demoPreset(ScenarioParams& p) {
+  // About 60 s in a small park: the default data of scripts/demo and of the tests.
+  p.world.size_x = 180;
+  p.world.size_y = 120;
+  p.world.hill_amplitude = 1.5;
+  p.world.hill_wavelength = 150;
+  p.world.trees_per_ha = 40;
+  p.world.bushes_per_ha = 25;
+  p.world.buildings_per_ha = 2;
+  p.world.poles_per_km = 25;
+  p.world.cars_per_km = 15;
+  p.route.shape = "demo";
+  p.route.extent_x = 40;
+  p.route.extent_y = 26;
+  p.route.length_m = 110;
+  p.route.speed_min = 1.5;
+  p.route.speed_max = 2.5;
+  p.wheel.enabled = true;
+  p.gps.dual_antenna = true;
+}
+
+void parkPreset(ScenarioParams& p) {
+  // A closed loop of at least 3 km inside 1000 m x 500 m, no revisit; six-wheeled cart at
+  // 1-3 m/s; VLP-16, 6-axis IMU, dual-antenna RTK, wheel odometry.
+  p.route.shape = "loop";
+  p.route.length_m = 3100;
+  p.wheel.enabled = true;
+  p.gps.dual_antenna = true;
+}
+
+void farmPreset(ScenarioParams& p) {
+  // About 720 m on foot through crops off the roads; handheld RS-16 with walking motion;
+  // single-antenna RTK.
+  p.world.size_x = 300;
+  p.world.size_y = 220;
+  p.world.hill_amplitude = 2;
+  p.world.hill_wavelength = 300;
+  p.world.trees_per_ha = 5;
+  p.world.bushes_per_ha = 5;
+  p.world.buildings_per_ha = 0.1;
+  p.world.poles_per_km = 0;
+  p.world.fences = false;
+  p.world.crop_rows = true;
+  p.world.clearance_m = 1.0;
+  p.route.shape = "meander";
+  p.route.extent_x = 260;
+  p.route.extent_y = 180;
+  p.route.length_m = 720;
+  p.route.speed_min = 1.1;
+  p.route.speed_max = 1.5;
+  p.route.lateral_accel_max = 0.8;
+  p.route.walking = true;
+  p.route.body_height = 1.3;
+  // RoboSense RS-LiDAR-16 datasheet: 150 m range, +-2 cm accuracy.
+  p.lidar.model = "rs16";
+  p.lidar.max_range_m = 150;
+  p.lidar.range_sigma_m = 0.02;
+  p.lidar.T_body_lidar = {0.05, 0, 0.15, 0, 0, 0};
+  p.gps.rate_hz = 10;
+}
+
+void urbanPreset(ScenarioParams& p) {
+  // KITTI-like: about 700 m with a loop and a revisit, HDL-64E on a car at 5-12 m/s.
+  p.world.size_x = 440;
+  p.world.size_y = 320;
+  p.world.hill_amplitude = 1.5;
+  p.world.hill_wavelength = 400;
+  p.world.trees_per_ha = 3;
+  p.world.bushes_per_ha = 2;
+  p.world.buildings_per_ha = 0;
+  p.world.streets = true;
+  p.world.poles_per_km = 25;
+  p.world.cars_per_km = 30;
+  p.world.fences = false;
+  p.world.clearance_m = 3.0;
+  p.route.shape = "streets";
+  p.route.length_m = 700;
+  p.route.speed_min = 5;
+  p.route.speed_max = 12;
+  p.route.accel_max = 1.5;
+  p.route.lateral_accel_max = 2.5;
+  // KITTI: OXTS 0.93 m above the ground, Velodyne at 1.73 m.
+  p.route.body_height = 0.93;
+  // HDL-64E S2 datasheet: 120 m range, +-2 cm accuracy.
+  p.lidar.model = "hdl64";
+  p.lidar.max_range_m = 120;
+  p.lidar.range_sigma_m = 0.02;
+  p.lidar.min_range_m = 2.5;
+  p.lidar.T_body_lidar = {0.81, -0.32, 0.80, 0, 0, 0};
+  p.imu.rate_hz = 100;
+  p.gps.rate_hz = 10;
+}
+
+}  // namespace
+
 ScenarioParams ScenarioParams::preset(const std::string& name) {
   ScenarioParams p;
   p.scenario = name;
-  if (name == "demo") {
-    // About 60 s in a small park: the default data of scripts/demo and of the tests.
-    p.world.size_x = 180;
-    p.world.size_y = 120;
-    p.world.hill_amplitude = 1.5;
-    p.world.hill_wavelength = 150;
-    p.world.trees_per_ha = 40;
-    p.world.bushes_per_ha = 25;
-    p.world.buildings_per_ha = 2;
-    p.world.poles_per_km = 25;
-    p.world.cars_per_km = 15;
-    p.route.shape = "demo";
-    p.route.extent_x = 40;
-    p.route.extent_y = 26;
-    p.route.length_m = 110;
-    p.route.speed_min = 1.5;
-    p.route.speed_max = 2.5;
-    p.wheel.enabled = true;
-    p.gps.dual_antenna = true;
-  } else if (name == "park") {
-    // A closed loop of at least 3 km inside 1000 m x 500 m, no revisit; six-wheeled cart at
-    // 1-3 m/s; VLP-16, 6-axis IMU, dual-antenna RTK, wheel odometry.
-    p.route.shape = "loop";
-    p.route.length_m = 3100;
-    p.wheel.enabled = true;
-    p.gps.dual_antenna = true;
-  } else if (name == "farm") {
-    // About 720 m on foot through crops off the roads; handheld RS-16 with walking motion;
-    // single-antenna RTK.
-    p.world.size_x = 300;
-    p.world.size_y = 220;
-    p.world.hill_amplitude = 2;
-    p.world.hill_wavelength = 300;
-    p.world.trees_per_ha = 5;
-    p.world.bushes_per_ha = 5;
-    p.world.buildings_per_ha = 0.1;
-    p.world.poles_per_km = 0;
-    p.world.fences = false;
-    p.world.crop_rows = true;
-    p.world.clearance_m = 1.0;
-    p.route.shape = "meander";
-    p.route.extent_x = 260;
-    p.route.extent_y = 180;
-    p.route.length_m = 720;
-    p.route.speed_min = 1.1;
-    p.route.speed_max = 1.5;
-    p.route.lateral_accel_max = 0.8;
-    p.route.walking = true;
-    p.route.body_height = 1.3;
-    // RoboSense RS-LiDAR-16 datasheet: 150 m range, +-2 cm accuracy.
-    p.lidar.model = "rs16";
-    p.lidar.max_range_m = 150;
-    p.lidar.range_sigma_m = 0.02;
-    p.lidar.T_body_lidar = {0.05, 0, 0.15, 0, 0, 0};
-    p.gps.rate_hz = 10;
-  } else if (name == "urban") {
-    // KITTI-like: about 700 m with a loop and a revisit, HDL-64E on a car at 5-12 m/s.
-    p.world.size_x = 440;
-    p.world.size_y = 320;
-    p.world.hill_amplitude = 1.5;
-    p.world.hill_wavelength = 400;
-    p.world.trees_per_ha = 3;
-    p.world.bushes_per_ha = 2;
-    p.world.buildings_per_ha = 0;
-    p.world.streets = true;
-    p.world.poles_per_km = 25;
-    p.world.cars_per_km = 30;
-    p.world.fences = false;
-    p.world.clearance_m = 3.0;
-    p.route.shape = "streets";
-    p.route.length_m = 700;
-    p.route.speed_min = 5;
-    p.route.speed_max = 12;
-    p.route.accel_max = 1.5;
-    p.route.lateral_accel_max = 2.5;
-    // KITTI: OXTS 0.93 m above the ground, Velodyne at 1.73 m.
-    p.route.body_height = 0.93;
-    // HDL-64E S2 datasheet: 120 m range, +-2 cm accuracy.
-    p.lidar.model = "hdl64";
-    p.lidar.max_range_m = 120;
-    p.lidar.range_sigma_m = 0.02;
-    p.lidar.min_range_m = 2.5;
-    p.lidar.T_body_lidar = {0.81, -0.32, 0.80, 0, 0, 0};
-    p.imu.rate_hz = 100;
-    p.gps.rate_hz = 10;
-  } else {
-    throw std::invalid_argument("unknown scenario '" + name + "' (park, farm, urban, demo)");
-  }
+  if (name == "demo") demoPreset(p);
+  else if (name == "park") parkPreset(p);
+  else if (name == "farm") farmPreset(p);
+  else if (name == "urban") urbanPreset(p);
+  else throw std::invalid_argument("unknown scenario '" + name + "' (park, farm, urban, demo)");
   return p;
 }
 
@@ -238,7 +252,7 @@ std::optional<SensorEvent> Simulator::next() {
     const double t = t_begin_ + k / rate;
     return on && t <= t_end_ ? t : inf;
   };
-  const double t_imu = stream(k_imu_, p_.imu.rate_hz, true);
+  const double t_imu = stream(k_imu_, p_.imu.rate_hz, /*on=*/true);  // every scenario has its IMU
   const double t_gps = stream(k_gps_, p_.gps.rate_hz, p_.gps.enabled);
   const double t_wheel = stream(k_wheel_, p_.wheel.rate_hz, p_.wheel.enabled);
   const double t = std::min({t_scan, t_imu, t_gps, t_wheel});

@@ -223,9 +223,11 @@ struct World::Impl {
     if (id >= shapes_by_id.size()) shapes_by_id.resize(id + 1);
     shapes_by_id[id] = std::move(s);
   }
-  /// Spheres (x y z r) or, with `curves`, cylinders as pairs of (x y z r) end points.
-  void addRound(const std::vector<float>& xyzr, Material mat, bool curves) {
+  /// Spheres (x y z r each) or cylinders (pairs of x y z r end points).
+  enum class Round { Spheres, Cylinders };
+  void addRound(const std::vector<float>& xyzr, Material mat, Round shape) {
     if (xyzr.empty()) return;
+    const bool curves = shape == Round::Cylinders;
     const size_t nv = xyzr.size() / 4;
     RTCGeometry g = rtcNewGeometry(device, curves ? RTC_GEOMETRY_TYPE_ROUND_LINEAR_CURVE
                                                   : RTC_GEOMETRY_TYPE_SPHERE_POINT);
@@ -484,10 +486,11 @@ World::World(const WorldParams& p, const std::vector<Eigen::Vector2d>& route, ui
   impl_->addMesh(b.buildings, Material::Building);
   impl_->addMesh(b.cars, Material::Metal);
   impl_->addMesh(b.fences, Material::Fence);
-  impl_->addRound(b.trunks, Material::Trunk, true);
-  impl_->addRound(b.poles, Material::Pole, true);
-  impl_->addRound(b.foliage, Material::Foliage, false);
-  impl_->addRound(b.plants, Material::Plant, false);
+  using Round = Impl::Round;
+  impl_->addRound(b.trunks, Material::Trunk, Round::Cylinders);
+  impl_->addRound(b.poles, Material::Pole, Round::Cylinders);
+  impl_->addRound(b.foliage, Material::Foliage, Round::Spheres);
+  impl_->addRound(b.plants, Material::Plant, Round::Spheres);
   rtcCommitScene(impl_->scene);
   for (const auto& [id, m] : impl_->material_of) {
     if (id >= impl_->material_by_id.size()) impl_->material_by_id.resize(id + 1, Material::Ground);

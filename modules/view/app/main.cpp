@@ -8,7 +8,7 @@
 #include <cstdio>
 #include <thread>
 
-#include "gcslam/common/stack_config.hpp"
+#include "gcslam/lcm/stack_config.hpp"
 #include "gcslam/view/node.hpp"
 #include "gcslam/view/run_loader.hpp"
 #include "gcslam/view/screenshot.hpp"
@@ -67,7 +67,7 @@ nlohmann::json loadFinishedRun(const std::string& dir, view::Assembler& assemble
 
 /// Replays --replay into the node's memq:// on a thread of its own; marks the session complete
 /// (and `done`) at the end of the log.
-std::thread startReplay(const Options& o, const StackConfig& sc, lcm::LCM& lcm, view::Scene& scene, nlohmann::json info,
+std::thread startReplay(const Options& o, const gcslam::lcm::StackConfig& sc, ::lcm::LCM& lcm, view::Scene& scene, nlohmann::json info,
                         std::atomic<bool>& done) {
   return std::thread([&o, &sc, &lcm, &scene, &done, info]() mutable {
     try {
@@ -110,7 +110,7 @@ void printStopped(const view::ServerStats& s, const view::ViewNode& node) {
 }
 
 int run(const Options& o) {
-  const StackConfig sc = loadStackConfig(o.config, o.overrides);
+  const gcslam::lcm::StackConfig sc = gcslam::lcm::loadStackConfig(o.config, o.overrides);
   log::setLevel(sc.runtime.logLevel());
   view::Scene scene(o.scene);
   view::Assembler assembler(scene);
@@ -128,7 +128,7 @@ int run(const Options& o) {
   std::fprintf(stderr, "gcslam view: %s on %s%s\n", mode.c_str(), server.url().c_str(),
                o.server.bind.rfind("127.", 0) == 0 ? " (this machine only; --bind 0.0.0.0 opens it to the network)" : "");
 
-  lcm::LCM lcm(mode == "live" ? url : "memq://");
+  ::lcm::LCM lcm(mode == "live" ? url : "memq://");
   if (!lcm.good()) throw std::runtime_error("cannot open LCM " + url);
   view::ViewNode node(lcm, sc.channels, assembler, o.scene.scan_points);
   std::thread replay;

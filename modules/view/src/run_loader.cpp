@@ -9,6 +9,7 @@
 #include "gcslam/common/fs.hpp"
 #include "gcslam/common/trajectory.hpp"
 #include "gcslam/mapping/keyframe_store.hpp"
+#include "gcslam/mapping/map_files.hpp"
 #include "gcslam/mapping/mapper.hpp"
 #include "gcslam/mapping/point_map.hpp"
 
@@ -115,7 +116,8 @@ std::vector<ModuleStatus> statusesFromJson(const nlohmann::json& j) {
     s.messages_out = m.value("messages_out", int64_t(0));
     s.drops = m.value("drops", int64_t(0));
     s.errors = m.value("errors", int64_t(0));
-    s.health = m.value("health", 0);
+    const int health = m.value("health", 0);
+    s.health = health >= 0 && health <= 2 ? static_cast<ModuleHealth>(health) : ModuleHealth::Error;
     s.message = m.value("last_message", std::string());
     if (m.contains("values") && m["values"].is_object())
       for (const auto& [k, v] : m["values"].items())

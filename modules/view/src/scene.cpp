@@ -16,15 +16,15 @@ std::vector<PointXYZI> thin(const std::vector<PointXYZI>& pts, size_t stride) {
   return out;
 }
 
-nlohmann::json toJson(const ModuleStatus& s) {
+nlohmann::json toJson(const ModuleStatus& s, double rate_in_hz) {
   nlohmann::json values = nlohmann::json::object();
   for (const auto& [k, v] : s.values) values[k] = std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr);
   nlohmann::json j = {{"module", s.module}, {"utime", s.utime}, {"messages_in", s.messages_in},
                       {"messages_out", s.messages_out}, {"drops", s.drops}, {"errors", s.errors},
                       {"latency_p50_ms", s.latency_p50_ms}, {"latency_p99_ms", s.latency_p99_ms},
-                      {"latency_max_ms", s.latency_max_ms}, {"health", s.health}, {"message", s.message},
-                      {"values", values}};
-  if (s.rate_in_hz >= 0) j["rate_in_hz"] = s.rate_in_hz;
+                      {"latency_max_ms", s.latency_max_ms}, {"health", static_cast<int>(s.health)},
+                      {"message", s.message}, {"values", values}};
+  if (rate_in_hz >= 0) j["rate_in_hz"] = rate_in_hz;
   return j;
 }
 
@@ -122,15 +122,16 @@ void Scene::setGpsAlignment(const GpsAlignment& a) {
 
 void Scene::setStatus(ModuleStatus s) {
   std::lock_guard<std::mutex> lock(mutex_);
-  auto it = statuses_.find(s.module);
-  if (it != statuses_.end()) {
-    const ModuleStatus& prev = it->second;
+  double rate = -1;
+  if (auto it = statuses_.find(s.module); it != statuses_.end()) {
+    const ModuleStatus& prev = it->second.status;
     if (s.utime > prev.utime && prev.utime > 0 && s.messages_in >= prev.messages_in)
-      s.rate_in_hz = double(s.messages_in - prev.messages_in) / (double(s.utime - prev.utime) * 1e-6);
+      rate = double(s.messages_in - prev.messages_in) / (double(s.utime - prev.utime) * 1e-6);
     else
-      s.rate_in_hz = prev.rate_in_hz;
+      rate = it->second.rate_in_hz;
   }
-  statuses_[s.module] = std::move(s);
+  const std::string module = s.module;
+  statuses_[module] = StatusShown{std::move(s), rate};
   changed();
   status_version_ = version_;
 }
@@ -151,7 +152,7 @@ void Scene::setViewerValues(std::vector<std::pair<std::string, double>> values) 
 
 nlohmann::json Scene::statusJson() const {
   nlohmann::json modules = nlohmann::json::array();
-  for (const auto& [name, s] : statuses_) modules.push_back(toJson(s));
+  for (const auto& [name, s] : statuses_) modules.push_back(toJson(s.status, s.rate_in_hz));
   nlohmann::json viewer = nlohmann::json::object();
   for (const auto& [k, v] : viewer_values_) viewer[k] = v;
   viewer["map_points"] = map_points_;

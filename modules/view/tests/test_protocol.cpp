@@ -3,6 +3,7 @@
 
 #include "gcslam/view/protocol.hpp"
 
+using namespace gcslam;
 using namespace gcslam::view;
 
 namespace {

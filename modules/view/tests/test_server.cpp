@@ -8,6 +8,7 @@
 #include "gcslam/view/server.hpp"
 #include "ws_client.hpp"
 
+using namespace gcslam;
 using namespace gcslam::view;
 using viewtest::WsPage;
 
@@ -188,10 +189,10 @@ TEST(ViewServer, AStalledPageNeitherHoldsTheOthersNorTheScene) {
 #include "gcslam/view/node.hpp"
 
 TEST(ViewServer, StackMessagesReachThePageAsSent) {
-  lcm::LCM lcm("memq://");
+  ::lcm::LCM lcm("memq://");
   Scene scene;
   Assembler assembler(scene);
-  const gcslam::Channels ch;
+  const gcslam::lcm::Channels ch;
   ViewNode node(lcm, ch, assembler);
   Server server(scene, anyPort());
   WsPage page(server.port());

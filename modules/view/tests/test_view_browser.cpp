@@ -10,6 +10,7 @@
 #include <unistd.h>
 
 #include "gcslam/common/trajectory.hpp"
+#include "gcslam/mapping/map_files.hpp"
 #include "gcslam/mapping/mapper.hpp"
 #include "gcslam/view/run_loader.hpp"
 #include "gcslam/view/screenshot.hpp"

@@ -37,7 +37,7 @@ struct Range {
   double lo, hi;
   bool lo_open = false, hi_open = false;
   /// (0, hi]
-  static Range positive(double hi) { return {0, hi, true, false}; }
+  static Range positive(double hi) { return {0, hi, /*lo_open=*/true, /*hi_open=*/false}; }
   bool contains(double v) const {
     return std::isfinite(v) && (lo_open ? v > lo : v >= lo) && (hi_open ? v < hi : v <= hi);
   }

@@ -8,6 +8,13 @@
 
 namespace gcslam {
 
+/// Where a module's slow, self-contained work runs (the graph's global solve, the OctoMap's
+/// rebuilds). The cores are synchronous and hand such work to one wrapper each: Inline runs it in
+/// the caller's thread at fixed points of the input, so the outputs do not depend on timing
+/// (gcslam run); Background runs it on a worker thread and takes the result when it is ready
+/// (a live process).
+enum class Execution { Inline, Background };
+
 template <class Here, class There>
 void runSideBySide(int threads, Here&& here, There&& there) {
   if (threads < 2) {

@@ -1,6 +1,6 @@
 #pragma once
 // Plain sensor structs shared by the io library and the module cores. No LCM here: nodes
-// convert with gcslam/common/lcm_convert.hpp.
+// convert with gcslam/lcm/convert.hpp.
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <cstdint>

@@ -8,15 +8,15 @@
 #include <memory>
 #include <string>
 
-#include "gcslam/common/node.hpp"
-#include "gcslam/common/stack_config.hpp"
+#include "gcslam/lcm/node.hpp"
+#include "gcslam/lcm/stack_config.hpp"
 #include "gcslam/common/types.hpp"
 
 namespace gcslam::drivers {
 
-class DriverNode : public Node {
+class DriverNode : public lcm::Node {
  public:
-  DriverNode(lcm::LCM& lcm, const StackConfig& sc, const std::string& name);
+  DriverNode(::lcm::LCM& lcm, const lcm::StackConfig& sc, const std::string& name);
   /// Checks and publishes; false (and counted by reason) if the event failed its checks.
   bool publishEvent(SensorEvent e);
   /// A figure of the driver for its status (name with its unit suffix).
@@ -25,7 +25,7 @@ class DriverNode : public Node {
   int64_t published() const { return published_; }
 
  private:
-  const Channels channels_;
+  const lcm::Channels channels_;
   std::map<std::string, double> values_;
   std::map<std::string, int64_t> rejected_;
   int64_t published_ = 0;
@@ -49,8 +49,8 @@ struct DriverMain {
   /// Loads the config and opens LCM; throws with the reason.
   void open(const std::string& name);
   static bool stopRequested();
-  StackConfig stack;
-  std::unique_ptr<lcm::LCM> lcm;
+  lcm::StackConfig stack;
+  std::unique_ptr<::lcm::LCM> lcm;
 };
 
 }  // namespace gcslam::drivers

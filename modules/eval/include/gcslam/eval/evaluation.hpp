@@ -43,9 +43,12 @@ enum class TrajectoryFormat { Tum, Kitti };
 TrajectoryFormat detectFormat(const std::filesystem::path& path);
 std::vector<StampedPose> readTrajectory(const std::filesystem::path& path, TrajectoryFormat* fmt = nullptr);
 
+/// How estimated poses find their ground truth: by time (within EvalOptions::max_dt_s), or by
+/// position in the two lists (a trajectory with no time, such as a KITTI file).
+enum class Pairing { ByTime, ByIndex };
 /// Throws std::runtime_error with a message for the user (no matches, too few poses).
-Evaluation evaluate(const std::vector<StampedPose>& gt, const std::vector<StampedPose>& est,
-                    bool by_index, const EvalOptions& o);
+Evaluation evaluate(const std::vector<StampedPose>& gt, const std::vector<StampedPose>& est, Pairing pairing,
+                    const EvalOptions& o);
 /// Reads both files. Two KITTI files pair by frame index, a KITTI and a TUM file by position,
 /// two TUM files by time.
 Evaluation evaluateFiles(const std::filesystem::path& gt, const std::filesystem::path& est,

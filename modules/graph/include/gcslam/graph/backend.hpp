@@ -19,14 +19,15 @@ namespace gcslam::graph {
 
 class Backend {
  public:
-  explicit Backend(const Params& p);
+  /// `global`: where the graph's global solves run (Inline for gcslam run).
+  Backend(const Params& p, Execution global);
 
   /// Adds a keyframe and updates the graph with everything queued.
-  UpdateResult addKeyframe(const KeyframeIn& k);
+  UpdateResult addKeyframe(const Keyframe& k);
   /// Returns the odometry pose corrected into the map (GCSLAM_POSE).
   StampedPose addOdometry(const StampedPose& T_odom_body);
-  void addGravity(const GravityIn& g) { factors_.gravity.push_back(g); }
-  void addLoop(const LoopIn& l) { factors_.loops.push_back(l); }
+  void addGravity(const GravityMeasurement& g) { factors_.gravity.push_back(g); }
+  void addLoop(const LoopClosure& l) { factors_.loops.push_back(l); }
   void addGps(const GpsFix& fix);
   /// End of input: the queued factors in, then the whole graph solved.
   UpdateResult finish();
@@ -37,13 +38,18 @@ class Backend {
   int64_t gpsUnattached() const { return gps_unattached_; }
 
  private:
+  /// What the GPS association needs of a keyframe.
+  struct KeyframeAt {
+    int64_t id = 0, utime = 0;
+    Eigen::Isometry3d T_odom_body = Eigen::Isometry3d::Identity();
+  };
   void attachGps();
   std::optional<Eigen::Isometry3d> odometryAt(int64_t utime) const;
 
   PoseGraph graph_;
   NewFactors factors_;
   std::deque<StampedPose> odometry_;      ///< recent odometry poses (T_odom_body)
-  std::deque<KeyframeIn> keyframes_;      ///< recent keyframes, for the GPS association
+  std::deque<KeyframeAt> keyframes_;      ///< recent keyframes, for the GPS association
   std::deque<GpsFix> gps_waiting_;        ///< until the odometry passes them
   std::optional<Eigen::Vector3d> enu_origin_;  ///< lat [deg], lon [deg], height [m] of the first fix
   int64_t gps_unattached_ = 0;

@@ -4,15 +4,15 @@
 // out; the tilt offset and the factor counters in its GCSLAM_STATUS.
 #include <memory>
 
-#include "gcslam/common/node.hpp"
-#include "gcslam/common/stack_config.hpp"
+#include "gcslam/lcm/node.hpp"
+#include "gcslam/lcm/stack_config.hpp"
 #include "gcslam/graph/backend.hpp"
 
 namespace gcslam::graph {
 
-class GraphNode : public Node {
+class GraphNode : public lcm::Node {
  public:
-  GraphNode(lcm::LCM& lcm, const Params& p, const Channels& ch, const NodeOptions& o);
+  GraphNode(::lcm::LCM& lcm, const Params& p, const lcm::Channels& ch, const lcm::NodeOptions& o);
   /// The queued factors in, the whole graph solved, the final path published.
   void finish() override;
   std::vector<std::pair<std::string, double>> statusValues() const override;
@@ -21,10 +21,10 @@ class GraphNode : public Node {
   void publishPath(int64_t utime);
   void report(const UpdateResult& r);
   Backend core_;
-  Channels ch_;
+  lcm::Channels ch_;
 };
 
 /// The node with the config's `graph` section (gcslam run's registry and gcslam-graph).
-std::unique_ptr<Node> makeNode(lcm::LCM& lcm, const StackConfig& sc, const NodeOptions& o);
+std::unique_ptr<lcm::Node> makeNode(::lcm::LCM& lcm, const lcm::StackConfig& sc, const lcm::NodeOptions& o);
 
 }  // namespace gcslam::graph

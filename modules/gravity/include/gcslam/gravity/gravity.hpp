@@ -23,6 +23,7 @@
 #include <vector>
 
 #include "gcslam/common/config.hpp"
+#include "gcslam/common/messages.hpp"
 #include "gcslam/common/types.hpp"
 
 namespace gcslam::gravity {
@@ -62,19 +63,10 @@ struct OdometryPose {
   Eigen::Isometry3d T_odom_body = Eigen::Isometry3d::Identity();
 };
 
-/// The measured up direction of one keyframe (the fields of GCSLAM_GRAVITY).
-struct Measurement {
-  int64_t keyframe_id = 0, utime = 0;  ///< [us] keyframe time = window end
-  Eigen::Vector3d up_body = Eigen::Vector3d::UnitZ();  ///< unit "up" in the keyframe's body frame
-  double sigma_rad = 0;                ///< [rad] 1-sigma tilt uncertainty (its share, see decorrelate_overlap)
-  double window_sigma_rad = 0;         ///< [rad] 1-sigma of the window's own estimate
-  int num_samples = 0;                 ///< IMU samples in the window
-  double window_s = 0;                 ///< [s]
-  double gravity_norm_error = 0;       ///< [m/s^2] | |g_k| - g |
-  double specific_force_spread = 0;    ///< [m/s^2] RMS spread of the specific force samples
-  double mean_angular_rate = 0;        ///< [rad/s] mean |w|
-  double velocity_change_rate = 0;     ///< [m/s^2] |v(t1) - v(t0)| / window
-  bool is_static = false;
+/// The measured up direction of one keyframe: what GCSLAM_GRAVITY carries (its `sigma_rad` the
+/// window's share, see decorrelate_overlap), and the window's own sigma.
+struct Measurement : GravityMeasurement {
+  double window_sigma_rad = 0;  ///< [rad] 1-sigma of the window's own estimate
 };
 
 /// A keyframe whose window gave no usable measurement, and why.
@@ -104,12 +96,26 @@ class Extractor {
     int64_t id, utime;
   };
   struct Window;  ///< the samples of one keyframe's window, in its body frame
-  Output drain(bool force);
+  /// Which queued keyframes a drain measures: those whose data are in, or all of them (end of
+  /// input, with the data there is).
+  enum class Drain { Ready, All };
+  Output drain(Drain which);
   /// Gyro bias from the odometry's rotation over the last horizon ending at `utime`.
   void updateBiasFromOdometry(int64_t utime);
   void updateBias(const Eigen::Vector3d& residual, const Eigen::Matrix3d& J, double sigma2);
-  /// A measurement of the keyframe, or the reason there is none.
+  /// A measurement of the keyframe, or the reason there is none: the window gathered, then its
+  /// four stages (gravity.cpp: the force integrated, the window's statistics, the fit, the sigma).
   std::optional<Measurement> measure(const Pending& kf, std::string* why);
+  struct ForceIntegral;
+  struct WindowStats;
+  struct GravityFit {
+    Eigen::Vector3d g_k = Eigen::Vector3d::Zero();  ///< [m/s^2] gravity in the keyframe's frame
+    double tilt_var = 0;                            ///< [rad^2] of its direction, from the fit
+  };
+  std::optional<ForceIntegral> integrateForce(const Window& w) const;
+  WindowStats windowStatistics(const Window& w, Measurement& m) const;
+  GravityFit fitMoving(const Window& w, const ForceIntegral& f, Measurement& m) const;
+  bool finishMeasurement(const Pending& kf, const GravityFit& fit, Measurement& m, std::string* why) const;
   bool gatherWindow(const Pending& kf, Window& w, std::string* why) const;
   void trim();
 

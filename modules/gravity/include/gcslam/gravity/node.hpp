@@ -3,26 +3,25 @@
 // GCSLAM_GRAVITY (one per keyframe whose window gave a measurement) out.
 #include <memory>
 
-#include "gcslam/common/node.hpp"
-#include "gcslam/common/stack_config.hpp"
+#include "gcslam/lcm/node.hpp"
+#include "gcslam/lcm/stack_config.hpp"
 #include "gcslam/gravity/gravity.hpp"
 
 namespace gcslam::gravity {
 
-class GravityNode : public Node {
+class GravityNode : public lcm::Node {
  public:
-  GravityNode(lcm::LCM& lcm, const Params& p, const Channels& ch, const NodeOptions& o);
+  GravityNode(::lcm::LCM& lcm, const Params& p, const lcm::Channels& ch, const lcm::NodeOptions& o);
   /// Measures the keyframes still waiting for data (end of an offline run).
   void finish() override;
 
  private:
   void publishAll(const Output& out);
   Extractor core_;
-  Channels ch_;
-  int64_t rejected_ = 0;
+  lcm::Channels ch_;
 };
 
 /// The node with the config's `gravity` section (gcslam run's registry and gcslam-gravity).
-std::unique_ptr<Node> makeNode(lcm::LCM& lcm, const StackConfig& sc, const NodeOptions& o);
+std::unique_ptr<lcm::Node> makeNode(::lcm::LCM& lcm, const lcm::StackConfig& sc, const lcm::NodeOptions& o);
 
 }  // namespace gcslam::gravity

@@ -5,23 +5,25 @@
 // than a threshold, the blocks it touched (before and after) are rebuilt: every keyframe that
 // reaches them is cast again, in id order, into a scratch tree, and the blocks are copied over.
 // Casting in id order makes a rebuilt block equal to the same block of a map made from scratch
-// with the same poses (OctoMap's clamped log-odds depend on the order). The rebuild runs on a
-// worker thread, or in the caller's thread when outputs must not depend on timing.
+// with the same poses (OctoMap's clamped log-odds depend on the order). The casting of a rebuild
+// is a job that touches only its own scratch tree; a RebuildRunner decides where it runs (in the
+// caller's thread, or on a worker when the outputs may depend on timing), and the map applies
+// the finished job in its owner's thread.
 #include <octomap/OcTree.h>
 
 #include <Eigen/Geometry>
-#include <atomic>
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <map>
 #include <memory>
 #include <optional>
 #include <set>
 #include <string>
-#include <thread>
 #include <unordered_map>
 #include <vector>
 
+#include "gcslam/common/parallel.hpp"
 #include "gcslam/mapping/keyframe_store.hpp"
 
 namespace gcslam::mapping {
@@ -42,8 +44,18 @@ struct OccupancyParams {
   double rebuild_rotation_deg = 0.5;   ///< or turned more than this
   int block_bits = 6;                  ///< rebuild unit: 2^6 = 64 voxels (12.8 m at 0.2 m)
   Eigen::Vector3d sensor_origin_body = Eigen::Vector3d::Zero();  ///< [m] ray origin in the body frame
-  bool background = true;  ///< rebuild on a worker thread (false: in the caller's thread)
 };
+
+/// Where a rebuild's casting runs. Inline: in start(), so the rebuild is applied at once.
+/// Background: on a worker thread; the map applies it at the first poll() after done().
+class RebuildRunner {
+ public:
+  virtual ~RebuildRunner() = default;
+  virtual void start(std::function<void()> work) = 0;
+  virtual bool done() const = 0;  ///< the work started last has finished (true when none)
+  virtual void wait() = 0;        ///< until it has
+};
+std::unique_ptr<RebuildRunner> makeRebuildRunner(Execution execution);
 
 struct RebuildReport {
   size_t blocks = 0;     ///< blocks replaced
@@ -78,7 +90,8 @@ class MapTree : public octomap::OcTree {
 
 class OccupancyMap {
  public:
-  OccupancyMap(const OccupancyParams& p, const KeyframeStore& store);
+  /// `runner`: where rebuilds run (default: in the caller's thread).
+  OccupancyMap(const OccupancyParams& p, const KeyframeStore& store, std::unique_ptr<RebuildRunner> runner = nullptr);
   ~OccupancyMap();
   OccupancyMap(const OccupancyMap&) = delete;
   OccupancyMap& operator=(const OccupancyMap&) = delete;
@@ -95,7 +108,8 @@ class OccupancyMap {
   /// pose other than `poses` (threshold zero): the map then equals one made from scratch. When
   /// that is most blocks, the whole map is cast again into a fresh tree instead.
   std::optional<RebuildReport> finalize(const PoseMap& poses);
-  bool rebuilding() const { return worker_.joinable(); }
+  /// A rebuild has started and is not applied yet.
+  bool rebuilding() const { return job_ != nullptr; }
 
   const octomap::OcTree& tree() const { return *tree_; }
   const OccupancyParams& params() const { return p_; }
@@ -110,9 +124,12 @@ class OccupancyMap {
   static std::unique_ptr<octomap::OcTree> makeTree(const OccupancyParams& p);
   /// Sets the tree's sensor model and thresholds from `p`.
   static void configure(octomap::OcTree& tree, const OccupancyParams& p);
+  /// How a cast updates the tree: every inner node on the way (a map others read), or only the
+  /// leaves, OctoMap's lazy evaluation (a scratch tree whose leaves are copied out).
+  enum class InnerNodes { Update, Skip };
   /// Casts one keyframe into `tree` (shared by insert, rebuilds and from-scratch maps).
   static void cast(octomap::OcTree& tree, const StoredKeyframe& kf, const Eigen::Isometry3d& T_map_body,
-                   const OccupancyParams& p, bool lazy);
+                   const OccupancyParams& p, InnerNodes inner);
 
  private:
   using BlockId = uint64_t;
@@ -149,9 +166,8 @@ class OccupancyMap {
   std::unordered_map<BlockId, std::map<int64_t, Eigen::Isometry3d>> contributions_;
   std::unordered_map<int64_t, std::set<BlockId>> blocks_of_;  ///< the reverse: keyframe -> blocks
   std::set<int64_t> changed_;  ///< keyframes whose pose changed while a rebuild ran
-  std::thread worker_;
-  std::atomic<bool> done_{false};
   std::unique_ptr<Job> job_;
+  std::unique_ptr<RebuildRunner> runner_;  ///< after job_: a running job ends before job_ goes
   std::vector<std::pair<int64_t, Eigen::Isometry3d>> late_;  ///< inserted while job_ runs
   std::vector<RebuildReport> reports_;
 };

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "gcslam/common/config.hpp"
+#include "gcslam/common/messages.hpp"
 #include "gcslam/common/types.hpp"
 #include "gcslam/odometry/features.hpp"
 #include "gcslam/odometry/local_map.hpp"
@@ -46,21 +47,9 @@ struct Params {
   static Params fromYaml(const config::Section& s);
 };
 
-enum class Health { Ok, Degraded, Lost, Initialising };
-
-struct Keyframe {
-  int64_t id = 0, utime = 0;
-  Eigen::Isometry3d T_odom_body = Eigen::Isometry3d::Identity();
-  Eigen::Matrix<double, 6, 6> rel_covariance = Eigen::Matrix<double, 6, 6>::Identity();
-  std::vector<Eigen::Vector3f> cloud;  ///< de-skewed, downsampled, body frame
-};
-
-struct Result {
-  int64_t utime = 0;  ///< the scan's sweep start, the time of the pose
-  Eigen::Isometry3d T_odom_body = Eigen::Isometry3d::Identity();
-  Eigen::Vector3d v_body = Eigen::Vector3d::Zero(), w_body = Eigen::Vector3d::Zero();
-  Eigen::Matrix<double, 6, 6> covariance = Eigen::Matrix<double, 6, 6>::Identity();
-  Health health = Health::Ok;
+/// One scan's estimate (what GCSLAM_ODOMETRY carries), with how it was obtained and, when the
+/// scan became a keyframe, the keyframe (cloud: de-skewed, downsampled, body frame).
+struct Result : OdometryEstimate {
   bool degenerate = false, imu_prediction = false, wheel_prediction = false;
   int edges = 0, planes = 0;
   double rms_residual_m = 0;
@@ -101,7 +90,10 @@ class Odometry {
     std::optional<Preintegration> preintegration;  ///< with a fast IMU
   };
 
-  std::vector<Result> drain(bool force_all_but_newest, bool force_all);
+  /// Which pending scans a drain processes: those the IMU covers, also every one but the newest
+  /// (a new scan arrived: the older ones wait no longer), or all of them (end of input).
+  enum class Drain { Ready, AllButNewest, All };
+  std::vector<Result> drain(Drain which);
   /// One scan, timed whole (Result::total_ms); de-skews the scan's points in place.
   Result process(LidarScan& scan);
   void processStages(LidarScan& scan, Result& res);
@@ -123,8 +115,10 @@ class Odometry {
   Eigen::Matrix3d integrateGyro(double t0, double t1) const;
   /// De-skews the points of `scan` in place (when enabled) with the body twist (v, w) over its
   /// sweep; with a fast IMU the rotation comes from the gyro instead of w.
+  /// Where de-skewing takes the sweep's rotation from: the twist's, or the gyro's (fast IMU).
+  enum class SweepRotation { FromTwist, FromGyro };
   void deskewScan(std::vector<LidarPoint>& pts, const LidarScan& scan, const Eigen::Matrix<double, 6, 1>& twist,
-                  bool fast) const;
+                  SweepRotation rotation) const;
   /// Features of de-skewed points, in the body frame, downsampled.
   Features bodyFeatures(const std::vector<LidarPoint>& pts, const LidarScan& scan) const;
   void updateGyroBias(const Preintegration& pre, const Eigen::Matrix3d& dR_matched,

@@ -17,7 +17,7 @@
 #include "gcslam/common/log.hpp"
 #include "gcslam/common/validate.hpp"
 #include "gcslam/io/event_source.hpp"
-#include "gcslam/common/stack_config.hpp"
+#include "gcslam/lcm/stack_config.hpp"
 #include "gcslam/io/import.hpp"
 
 namespace gcslam::runtime {
@@ -62,7 +62,7 @@ bool isLcmLog(const std::filesystem::path& path);
 /// stack's channels. An LCM log replays the input channels and those of `also_from_logs`
 /// (channel -> kind: a recorded front-end's outputs for a back-end run without it). Throws
 /// std::runtime_error naming the input when it is none of these.
-std::unique_ptr<InputStream> openInput(const std::string& spec, const StackConfig& stack,
+std::unique_ptr<InputStream> openInput(const std::string& spec, const lcm::StackConfig& stack,
                                        const std::map<std::string, std::string>& also_from_logs = {});
 
 /// The validation layer every recorded input goes through (rawlog, KITTI, ROS bag, LCM log):
@@ -76,14 +76,14 @@ std::unique_ptr<InputStream> openInput(const std::string& spec, const StackConfi
 /// order.
 class ValidatingInput : public InputStream {
  public:
-  ValidatingInput(Channels channels, int64_t max_gap_us);
+  ValidatingInput(lcm::Channels channels, int64_t max_gap_us);
   std::optional<Encoded> next() final;
   std::map<std::string, int64_t> rejected() const override { return rejected_; }
   std::map<std::string, int64_t> counts() const override { return counts_; }
   std::map<std::string, std::map<std::string, int64_t>> timing() const override;
   std::vector<InputDamage> damage() const override;
   /// Encodes one event (exposed for the benchmarks).
-  static Encoded encode(const SensorEvent& e, const Channels& channels);
+  static Encoded encode(const SensorEvent& e, const lcm::Channels& channels);
 
  protected:
   /// A sensor event to validate, or a message passed through as it is (with its kind).
@@ -99,7 +99,7 @@ class ValidatingInput : public InputStream {
   virtual std::vector<InputDamage> readerDamage() const { return {}; }
   /// Counts a record dropped for `reason` and warns (throttled), naming the input.
   void reject(const std::string& reason, const std::string& detail);
-  const Channels& channels() const { return channels_; }
+  const lcm::Channels& channels() const { return channels_; }
 
  private:
   struct Item {
@@ -113,7 +113,7 @@ class ValidatingInput : public InputStream {
   void dropOutlier(const Item& item);
   void release();
 
-  Channels channels_;
+  lcm::Channels channels_;
   int64_t max_gap_us_;
   std::deque<Encoded> ready_;
   std::optional<Item> suspect_;
@@ -130,7 +130,7 @@ class ValidatingInput : public InputStream {
 /// Validates and encodes the events of any EventSource.
 class EventInput : public ValidatingInput {
  public:
-  EventInput(std::unique_ptr<io::EventSource> src, Channels channels, int64_t max_gap_us);
+  EventInput(std::unique_ptr<io::EventSource> src, lcm::Channels channels, int64_t max_gap_us);
   double progress() const override { return src_->progress(); }
   int64_t totalScans() const override { return src_->totalScans(); }
   std::string describe() const override { return src_->describe(); }

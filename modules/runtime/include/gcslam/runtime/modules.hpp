@@ -6,19 +6,19 @@
 #include <string>
 #include <vector>
 
-#include "gcslam/common/module_main.hpp"
+#include "gcslam/lcm/module_main.hpp"
 
 namespace gcslam::runtime {
 
 struct ModuleInfo {
   std::string name;     ///< config section and `gcslam-<name>` executable
-  NodeFactory create;
+  lcm::NodeFactory create;
   /// The channels it publishes (besides its status): an LCM log replays these when the module
   /// does not run, so that a recorded front-end feeds a back-end run.
-  std::function<std::vector<std::string>(const Channels&)> publishes;
+  std::function<std::vector<std::string>(const lcm::Channels&)> publishes;
 };
 
-/// Every module built into this version, in pipeline order (the same names as stackModules()).
+/// Every module built into this version, in pipeline order (the same names as lcm::stackModules()).
 const std::vector<ModuleInfo>& availableModules();
 /// Throws config::ConfigError naming the unknown module and listing the available ones.
 const ModuleInfo& findModule(const std::string& name);

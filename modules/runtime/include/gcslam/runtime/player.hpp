@@ -10,7 +10,7 @@
 
 #include "gcslam/common/validate.hpp"
 
-#include "gcslam/common/stack_config.hpp"
+#include "gcslam/lcm/stack_config.hpp"
 
 namespace gcslam::runtime {
 
@@ -33,7 +33,7 @@ struct PlayerSummary {
 };
 
 /// Stops early (returning what was done) when `stop` becomes true.
-PlayerSummary play(lcm::LCM& lcm, const PlayerOptions& o, const StackConfig& stack,
+PlayerSummary play(::lcm::LCM& lcm, const PlayerOptions& o, const lcm::StackConfig& stack,
                    const volatile bool* stop = nullptr);
 
 }  // namespace gcslam::runtime

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "gcslam/common/config.hpp"
+#include "gcslam/common/messages.hpp"
 #include "gcslam/scancontext/database.hpp"
 #include "gcslam/scancontext/descriptor.hpp"
 #include "gcslam/scancontext/verify.hpp"
@@ -33,12 +34,6 @@ struct Params {
   static Params fromYaml(const config::Section& s);
 };
 
-struct KeyframeIn {
-  int64_t id = 0, utime = 0;
-  Eigen::Isometry3d T_odom_body = Eigen::Isometry3d::Identity();
-  std::vector<Eigen::Vector3f> cloud;  ///< [m] de-skewed, body frame
-};
-
 enum class Source { Descriptor, Proximity };
 const char* name(Source s);
 
@@ -51,11 +46,8 @@ struct Attempt {
   Verification verification;
 };
 
-struct Loop {
-  int64_t from_id = 0, to_id = 0, utime = 0;
-  Eigen::Isometry3d T_from_to = Eigen::Isometry3d::Identity();
-  Eigen::Matrix<double, 6, 6> covariance = Eigen::Matrix<double, 6, 6>::Identity();
-  double descriptor_distance = 1, fitness_m2 = 0;
+/// A verified loop (what GCSLAM_LOOP carries) and how its candidate was found.
+struct Loop : LoopClosure {
   Source source = Source::Descriptor;
 };
 
@@ -82,7 +74,7 @@ class Detector {
  public:
   explicit Detector(const Params& p);
 
-  Result addKeyframe(const KeyframeIn& k);
+  Result addKeyframe(const Keyframe& k);
   /// The graph's optimised T_map_body of keyframes (GCSLAM_PATH): proximity and levelling use
   /// them, and the odometry's pose moved by the newest one's correction for those after.
   void setPath(const std::vector<std::pair<int64_t, Eigen::Isometry3d>>& T_map_body);
@@ -101,7 +93,10 @@ class Detector {
     std::vector<Eigen::Vector3f> cloud;           ///< downsampled to the verification voxel
   };
   Eigen::Isometry3d mapPose(const Kf& k) const;
-  std::vector<Eigen::Vector3f> submap(int64_t centre, bool after) const;
+  /// A submap about a keyframe: it and `submap_keyframes` before it, or also as many after it
+  /// (a candidate, whose later keyframes exist), in the centre keyframe's frame.
+  enum class Submap { UpToIt, AroundIt };
+  std::vector<Eigen::Vector3f> submap(int64_t centre, Submap extent) const;
   std::optional<int64_t> nearest(const Eigen::Isometry3d& T_map_query, int64_t utime) const;
   Attempt attempt(Source s, int64_t cand, int64_t query, const Alignment& al, const Eigen::Isometry3d& guess) const;
 

@@ -7,22 +7,22 @@
 #include <memory>
 #include <string>
 
-#include "gcslam/common/node.hpp"
-#include "gcslam/common/stack_config.hpp"
+#include "gcslam/lcm/node.hpp"
+#include "gcslam/lcm/stack_config.hpp"
 #include "gcslam/scancontext/detector.hpp"
 
 namespace gcslam::scancontext {
 
-class ScanContextNode : public Node {
+class ScanContextNode : public lcm::Node {
  public:
-  ScanContextNode(lcm::LCM& lcm, const Params& p, const Channels& ch, const NodeOptions& o);
+  ScanContextNode(::lcm::LCM& lcm, const Params& p, const lcm::Channels& ch, const lcm::NodeOptions& o);
   void finish() override;
   std::vector<std::pair<std::string, double>> statusValues() const override;
 
  private:
   void handle(const Result& r);
   Detector core_;
-  Channels ch_;
+  lcm::Channels ch_;
   std::filesystem::path save_path_;
   std::string queries_csv_, attempts_csv_, timing_csv_;
   int64_t keyframes_ = 0, descriptor_candidates_ = 0, proximity_candidates_ = 0, loops_ = 0,
@@ -30,6 +30,6 @@ class ScanContextNode : public Node {
 };
 
 /// The node with the config's `scancontext` section (gcslam run's registry and gcslam-scancontext).
-std::unique_ptr<Node> makeNode(lcm::LCM& lcm, const StackConfig& sc, const NodeOptions& o);
+std::unique_ptr<lcm::Node> makeNode(::lcm::LCM& lcm, const lcm::StackConfig& sc, const lcm::NodeOptions& o);
 
 }  // namespace gcslam::scancontext

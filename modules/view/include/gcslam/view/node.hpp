@@ -6,16 +6,16 @@
 #include <filesystem>
 #include <functional>
 
-#include "gcslam/common/node.hpp"
-#include "gcslam/common/stack_config.hpp"
+#include "gcslam/lcm/node.hpp"
+#include "gcslam/lcm/stack_config.hpp"
 #include "gcslam/view/assembler.hpp"
 
 namespace gcslam::view {
 
-class ViewNode : public Node {
+class ViewNode : public lcm::Node {
  public:
   /// `scan_points`: a scan's points copied out of its message, at most (the scene's budget).
-  ViewNode(lcm::LCM& lcm, const Channels& ch, Assembler& assembler, size_t scan_points = SceneParams{}.scan_points);
+  ViewNode(::lcm::LCM& lcm, const lcm::Channels& ch, Assembler& assembler, size_t scan_points = SceneParams{}.scan_points);
 };
 
 struct ReplayProgress {
@@ -26,7 +26,7 @@ struct ReplayProgress {
 /// Reads an LCM log and publishes its events on `lcm` (a memq:// the node listens to), paced
 /// by the logger's stamps divided by `speed` (0: as fast as it can), until the end or `stop`.
 /// Damage is skipped as the bounded reader does; `progress` is called about once a second.
-ReplayProgress replayLog(const std::filesystem::path& log, lcm::LCM& lcm, double speed, uint64_t max_event_bytes,
+ReplayProgress replayLog(const std::filesystem::path& log, ::lcm::LCM& lcm, double speed, uint64_t max_event_bytes,
                          const std::atomic<bool>& stop, const std::function<void(const ReplayProgress&)>& progress = {});
 
 }  // namespace gcslam::view

@@ -20,6 +20,8 @@
 
 #include <Eigen/Geometry>
 
+#include "gcslam/common/messages.hpp"
+
 namespace gcslam::view {
 
 enum class FrameType : uint8_t { Chunk = 1, Keyframes = 2, Trajectory = 3, Scan = 4, Loops = 5, Gps = 6 };
@@ -43,12 +45,6 @@ struct ChunkData {
   int64_t utime = 0;  ///< [us]
   Eigen::Isometry3d T_map_chunk = Eigen::Isometry3d::Identity();
   std::vector<PointXYZI> points;
-};
-
-struct KeyframePose {
-  int64_t id = 0;
-  int64_t utime = 0;  ///< [us]
-  Eigen::Isometry3d T_map_body = Eigen::Isometry3d::Identity();
 };
 
 struct TrajectoryPoint {

@@ -17,6 +17,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "gcslam/common/messages.hpp"
 #include "gcslam/view/protocol.hpp"
 
 namespace gcslam::view {
@@ -29,17 +30,6 @@ struct SceneParams {
 };
 
 /// A module's newest GCSLAM_STATUS, as the panel shows it.
-struct ModuleStatus {
-  std::string module;
-  int64_t utime = 0;  ///< [us] wall clock of the report (0 for a finished run)
-  int64_t messages_in = 0, messages_out = 0, drops = 0, errors = 0;
-  double latency_p50_ms = 0, latency_p99_ms = 0, latency_max_ms = 0;
-  int health = 0;  ///< 0 ok, 1 warn, 2 error
-  std::string message;
-  std::vector<std::pair<std::string, double>> values;
-  double rate_in_hz = -1;  ///< [Hz] messages in per second between its last two reports; -1 unknown
-};
-
 /// What one page has been sent (owned by its sender).
 struct ClientSync {
   std::map<int64_t, uint64_t> chunks;  ///< chunk id -> version sent
@@ -124,7 +114,12 @@ class Scene {
   uint64_t loops_version_ = 0;
   Series<GpsPoint> gps_;
   GpsAlignment gps_alignment_;
-  std::map<std::string, ModuleStatus> statuses_;
+  /// A module's newest report, and its messages in per second between its last two [Hz] (-1: unknown).
+  struct StatusShown {
+    ModuleStatus status;
+    double rate_in_hz = -1;
+  };
+  std::map<std::string, StatusShown> statuses_;
   std::vector<std::pair<std::string, double>> viewer_values_;
   uint64_t status_version_ = 0;
   nlohmann::json info_ = nlohmann::json::object();

@@ -1,4 +1,4 @@
-#include "gcslam/common/lcm_wire.hpp"
+#include "gcslam/lcm/wire.hpp"
 
 #include <cctype>
 #include <cstring>
@@ -18,7 +18,7 @@
 #include "gcslam/status_t.hpp"
 #include "gcslam/wheel_odom_t.hpp"
 
-namespace gcslam::lcmwire {
+namespace gcslam::lcm::wire {
 
 // Layout language, one token per field separated by spaces:
 //   b h i q f d  scalar of 1, 2, 4, 8, 4, 8 bytes (int8/bool/byte, int16, int32, int64, float,
@@ -147,4 +147,4 @@ Result check(const void* data, int64_t len, const char* layout, int64_t hash) {
   return Result{true, {}, pos};
 }
 
-}  // namespace gcslam::lcmwire
+}  // namespace gcslam::lcm::wire

@@ -10,9 +10,9 @@
 
 #include "gcslam/common/config.hpp"
 #include "gcslam/common/log.hpp"
-#include "gcslam/common/node.hpp"
+#include "gcslam/lcm/node.hpp"
 
-namespace gcslam {
+namespace gcslam::lcm {
 
 /// Channel names (config section `channels`). Names are UPPER_SNAKE and never contain '.'.
 struct Channels {
@@ -76,4 +76,4 @@ std::set<std::string> stackSections();
 /// Splits "a,b,c" (for --modules), dropping empty items.
 std::vector<std::string> splitList(const std::string& text);
 
-}  // namespace gcslam
+}  // namespace gcslam::lcm

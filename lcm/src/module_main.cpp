@@ -1,4 +1,4 @@
-#include "gcslam/common/module_main.hpp"
+#include "gcslam/lcm/module_main.hpp"
 
 #include <CLI/CLI.hpp>
 
@@ -6,7 +6,7 @@
 #include <filesystem>
 #include <cstdio>
 
-namespace gcslam {
+namespace gcslam::lcm {
 namespace {
 volatile std::sig_atomic_t g_stop = 0;
 void onSignal(int) { g_stop = 1; }
@@ -28,7 +28,7 @@ int runModuleMain(int argc, char** argv, const std::string& module, const std::s
     const StackConfig sc = loadStackConfig(config, overrides);
     log::setLevel(sc.runtime.logLevel());
     if (url.empty()) url = sc.runtime.lcm_url;
-    lcm::LCM lcm(url);
+    ::lcm::LCM lcm(url);
     if (!lcm.good()) throw std::runtime_error("cannot open LCM " + url);
     NodeOptions options = sc.nodeOptions();
     if (!out.empty()) {
@@ -51,4 +51,4 @@ int runModuleMain(int argc, char** argv, const std::string& module, const std::s
   }
 }
 
-}  // namespace gcslam
+}  // namespace gcslam::lcm

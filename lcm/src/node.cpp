@@ -1,4 +1,4 @@
-#include "gcslam/common/node.hpp"
+#include "gcslam/lcm/node.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -7,7 +7,7 @@
 
 #include "gcslam/common/time.hpp"
 
-namespace gcslam {
+namespace gcslam::lcm {
 
 double LatencyStats::mean() const {
   if (samples_.empty()) return 0;
@@ -27,7 +27,7 @@ double LatencyStats::max() const {
   return samples_.empty() ? 0 : *std::max_element(samples_.begin(), samples_.end());
 }
 
-Node::Node(lcm::LCM& lcm, std::string module, NodeOptions options)
+Node::Node(::lcm::LCM& lcm, std::string module, NodeOptions options)
     : lcm_(lcm), module_(std::move(module)), options_(std::move(options)) {
   last_status_ = std::chrono::steady_clock::now();
 }
@@ -36,17 +36,19 @@ Node::~Node() {
   for (auto* s : subscriptions_) lcm_.unsubscribe(s);
 }
 
-void Node::dispatch(const lcm::ReceiveBuffer* rbuf, const std::string&, RawHandler* h) {
+void Node::dispatch(const ::lcm::ReceiveBuffer* rbuf, const std::string&, RawHandler* h) {
   Node& n = *h->node;
   try {
     h->fn(rbuf);
+  } catch (const InvalidMessage& e) {
+    n.drop(e.what());
   } catch (const std::exception& e) {
     ++n.errors_;
-    n.health_ = gcslam::status2_t::HEALTH_WARN;
+    n.health_ = ModuleHealth::Warn;
     n.warn("error handling message on " + h->channel + ": " + e.what());
   } catch (...) {
     ++n.errors_;
-    n.health_ = gcslam::status2_t::HEALTH_WARN;
+    n.health_ = ModuleHealth::Warn;
     n.warn("unknown error handling message on " + h->channel);
   }
   try {
@@ -54,6 +56,14 @@ void Node::dispatch(const lcm::ReceiveBuffer* rbuf, const std::string&, RawHandl
   } catch (...) {
     // A failed status report must never take the node down.
   }
+}
+
+void Node::timed(const std::function<void()>& work) {
+  const auto t0 = std::chrono::steady_clock::now();
+  work();
+  const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  latency_.add(ms);
+  busy_ms_ += ms;
 }
 
 void Node::publishRaw(const std::string& channel, const void* data, int size) {
@@ -79,8 +89,8 @@ void Node::warn(const std::string& text) {
   }
 }
 
-gcslam::status2_t Node::status() const {
-  gcslam::status2_t s;
+ModuleStatus Node::status() const {
+  ModuleStatus s;
   s.utime = wallUtimeNow();
   s.module = module_;
   s.messages_in = in_;
@@ -93,15 +103,11 @@ gcslam::status2_t Node::status() const {
   s.latency_max_ms = latency_.max();
   s.health = health_;
   s.message = last_message_;
-  for (const auto& [name, value] : statusValues()) {
-    s.names.push_back(name);
-    s.values.push_back(value);
-  }
-  s.num_values = static_cast<int32_t>(s.names.size());
+  s.values = statusValues();
   return s;
 }
 
-void Node::publishStatus() { publish(options_.status_channel, status()); }
+void Node::publishStatus() { publish(options_.status_channel, toLcm(status())); }
 
 void Node::maybePublishStatus() {
   if (options_.status_period_s <= 0) return;
@@ -112,4 +118,4 @@ void Node::maybePublishStatus() {
   publishStatus();
 }
 
-}  // namespace gcslam
+}  // namespace gcslam::lcm

@@ -3,7 +3,7 @@
 #include <random>
 
 #include "fixture_messages.hpp"
-#include "gcslam/common/lcm_wire.hpp"
+#include "gcslam/lcm/wire.hpp"
 #include "gcslam/gps_fix_t.hpp"
 #include "gcslam/gravity_t.hpp"
 #include "gcslam/imu_t.hpp"
@@ -23,8 +23,8 @@ using namespace gcslam;
 namespace {
 
 template <class Msg>
-lcmwire::Result checkBytes(const std::vector<uint8_t>& b) {
-  return lcmwire::check<Msg>(b.data(), static_cast<int64_t>(b.size()));
+gcslam::lcm::wire::Result checkBytes(const std::vector<uint8_t>& b) {
+  return gcslam::lcm::wire::check<Msg>(b.data(), static_cast<int64_t>(b.size()));
 }
 
 // Checks one type's layout against its real encoding, then its rejection of damage.

@@ -1,7 +1,8 @@
 #pragma once
-// Base of every module's node: typed subscriptions that validate sizes before decoding, no
-// exception escaping an LCM callback, counted drops and errors, per-message latency statistics
-// and a periodic GCSLAM_STATUS report.
+// Base of every module's node: typed subscriptions that check a message's sizes, decode it and
+// convert it to its plain type (convert.hpp) before a handler sees it, no exception escaping an
+// LCM callback, counted drops and errors, per-message latency statistics and a periodic
+// GCSLAM_STATUS report.
 #include <lcm/lcm-cpp.hpp>
 
 #include <chrono>
@@ -9,20 +10,23 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
-#include "gcslam/common/lcm_wire.hpp"
 #include "gcslam/common/log.hpp"
-#include "gcslam/status2_t.hpp"
+#include "gcslam/common/messages.hpp"
+#include "gcslam/common/parallel.hpp"
+#include "gcslam/lcm/convert.hpp"
+#include "gcslam/lcm/wire.hpp"
 
-namespace gcslam {
+namespace gcslam::lcm {
 
 struct NodeOptions {
   std::string status_channel = "GCSLAM_STATUS";
   double status_period_s = 1.0;  ///< [s] wall-clock period of status reports; <= 0 disables
-  /// The outputs may not depend on timing (gcslam run): work a node does on a thread of its
-  /// own is waited for at fixed points of the input instead of when it happens to finish.
-  bool deterministic = false;
+  /// Inline for gcslam run (same input, same output, and no figure that depends on the
+  /// machine); Background for a live process (common/parallel.hpp).
+  Execution execution = Execution::Background;
   /// gcslam run's output folder, where a node writes the files it keeps (empty: a standalone
   /// process, which writes only where its own parameters say).
   std::filesystem::path out_dir{};
@@ -43,16 +47,23 @@ class LatencyStats {
 
 class Node {
  public:
-  Node(lcm::LCM& lcm, std::string module, NodeOptions options = {});
+  Node(::lcm::LCM& lcm, std::string module, NodeOptions options = {});
   virtual ~Node();
   Node(const Node&) = delete;
   Node& operator=(const Node&) = delete;
 
   /// Subscribes `handler` to `channel` (a literal name, never containing '.', see STYLE.md).
-  /// Messages that fail the size check or decode are dropped and counted; an exception thrown
-  /// by the handler is caught, counted as an error and logged (throttled).
-  template <class Msg>
-  void subscribe(const std::string& channel, std::function<void(const Msg&)> handler);
+  /// Each message is size-checked, decoded and converted by `convert` (its fromLcm unless
+  /// given), which checks its content: a message that fails any step is dropped and counted
+  /// with the reason, and `handler` is called with the plain value only. An exception the
+  /// handler throws is caught, counted as an error and logged (throttled); one of type
+  /// InvalidMessage is a drop.
+  template <class Msg, class Handler>
+  void subscribe(const std::string& channel, Handler handler) {
+    subscribe<Msg>(channel, std::move(handler), [](const Msg& m) { return fromLcm(m); });
+  }
+  template <class Msg, class Handler, class Convert>
+  void subscribe(const std::string& channel, Handler handler, Convert convert);
 
   /// Encodes and publishes; counts it.
   template <class Msg>
@@ -63,7 +74,7 @@ class Node {
   /// Records a warning (throttled) that becomes the status message.
   void warn(const std::string& text);
 
-  gcslam::status2_t status() const;
+  ModuleStatus status() const;
   /// The module's own figures for its status (names carry their unit: `_rad`, `_m`, ...).
   virtual std::vector<std::pair<std::string, double>> statusValues() const { return {}; }
   void publishStatus();
@@ -82,39 +93,40 @@ class Node {
   double busyMs() const { return busy_ms_; }
 
  protected:
-  lcm::LCM& lcm() { return lcm_; }
+  ::lcm::LCM& lcm() { return lcm_; }
+  const NodeOptions& options() const { return options_; }
 
  private:
   struct RawHandler {
     Node* node;
     std::string channel;
-    std::function<void(const lcm::ReceiveBuffer*)> fn;
+    std::function<void(const ::lcm::ReceiveBuffer*)> fn;
   };
-  static void dispatch(const lcm::ReceiveBuffer* rbuf, const std::string& channel,
-                       RawHandler* h);
+  static void dispatch(const ::lcm::ReceiveBuffer* rbuf, const std::string& channel, RawHandler* h);
   void publishRaw(const std::string& channel, const void* data, int size);
+  void timed(const std::function<void()>& work);
 
-  lcm::LCM& lcm_;
+  ::lcm::LCM& lcm_;
   std::string module_;
   NodeOptions options_;
   std::vector<std::unique_ptr<RawHandler>> handlers_;
-  std::vector<lcm::Subscription*> subscriptions_;
+  std::vector<::lcm::Subscription*> subscriptions_;
   int64_t in_ = 0, out_ = 0, drops_ = 0, errors_ = 0;
   LatencyStats latency_;
   double busy_ms_ = 0;
   std::string last_message_;
-  int8_t health_ = gcslam::status2_t::HEALTH_OK;
+  ModuleHealth health_ = ModuleHealth::Ok;
   log::Throttle warn_throttle_{5.0};
   std::chrono::steady_clock::time_point last_status_{};
 };
 
-template <class Msg>
-void Node::subscribe(const std::string& channel, std::function<void(const Msg&)> handler) {
+template <class Msg, class Handler, class Convert>
+void Node::subscribe(const std::string& channel, Handler handler, Convert convert) {
   auto h = std::make_unique<RawHandler>();
   h->node = this;
   h->channel = channel;
-  h->fn = [this, channel, handler](const lcm::ReceiveBuffer* rbuf) {
-    const auto check = lcmwire::check<Msg>(rbuf->data, rbuf->data_size);
+  h->fn = [this, channel, handler = std::move(handler), convert = std::move(convert)](const ::lcm::ReceiveBuffer* rbuf) {
+    const auto check = wire::check<Msg>(rbuf->data, rbuf->data_size);
     if (!check.ok) {
       drop("message on " + channel + " rejected: " + check.error);
       return;
@@ -125,12 +137,7 @@ void Node::subscribe(const std::string& channel, std::function<void(const Msg&)>
       return;
     }
     ++in_;
-    const auto t0 = std::chrono::steady_clock::now();
-    handler(msg);
-    const double ms =
-        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-    latency_.add(ms);
-    busy_ms_ += ms;
+    timed([&] { handler(convert(msg)); });
   };
   subscriptions_.push_back(lcm_.subscribeFunction(channel, &Node::dispatch, h.get()));
   handlers_.push_back(std::move(h));
@@ -144,4 +151,4 @@ void Node::publish(const std::string& channel, const Msg& msg) {
   publishRaw(channel, buf.data(), size);
 }
 
-}  // namespace gcslam
+}  // namespace gcslam::lcm

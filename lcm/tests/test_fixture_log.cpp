@@ -7,7 +7,7 @@
 #include <map>
 
 #include "fixture_messages.hpp"
-#include "gcslam/common/lcm_wire.hpp"
+#include "gcslam/lcm/wire.hpp"
 #include "gcslam/gps_fix_t.hpp"
 #include "gcslam/lidar_scan_t.hpp"
 #include "gcslam/path_t.hpp"
@@ -18,10 +18,10 @@ namespace {
 std::map<std::string, std::vector<uint8_t>> readLog(int release = 1) {
   std::map<std::string, std::vector<uint8_t>> out;
   const std::string path = std::string(GCSLAM_FIXTURE_DIR) + "/lcmtypes_v" + std::to_string(release) + ".lcmlog";
-  lcm::LogFile log(path, "r");
+  ::lcm::LogFile log(path, "r");
   EXPECT_TRUE(log.good()) << "cannot open " << path;
   if (!log.good()) return out;
-  while (const lcm::LogEvent* e = log.readNextEvent()) {
+  while (const ::lcm::LogEvent* e = log.readNextEvent()) {
     const auto* d = static_cast<const uint8_t*>(e->data);
     out[e->channel].assign(d, d + e->datalen);
   }
@@ -48,7 +48,7 @@ TEST(FixtureLog, FieldValuesSurvive) {
               logged.count("path_t") && logged.count("status_t"));
   gcslam::lidar_scan_t scan;
   const auto& b = logged.at("lidar_scan_t");
-  ASSERT_TRUE(gcslam::lcmwire::check<gcslam::lidar_scan_t>(b.data(), b.size()).ok);
+  ASSERT_TRUE(gcslam::lcm::wire::check<gcslam::lidar_scan_t>(b.data(), b.size()).ok);
   ASSERT_GT(scan.decode(b.data(), 0, static_cast<int>(b.size())), 0);
   EXPECT_EQ(scan.frame_id, "velodyne");
   ASSERT_EQ(scan.num_points, 3);
@@ -71,7 +71,7 @@ TEST(FixtureLog, FieldValuesSurvive) {
   const auto logged2 = readLog(2);
   ASSERT_TRUE(logged2.count("status2_t"));
   const auto& s2 = logged2.at("status2_t");
-  ASSERT_TRUE(gcslam::lcmwire::check<gcslam::status2_t>(s2.data(), s2.size()).ok);
+  ASSERT_TRUE(gcslam::lcm::wire::check<gcslam::status2_t>(s2.data(), s2.size()).ok);
   gcslam::status2_t st2;
   ASSERT_GT(st2.decode(s2.data(), 0, static_cast<int>(s2.size())), 0);
   ASSERT_EQ(st2.num_values, 2);

@@ -9,7 +9,7 @@
 #include <cstdint>
 #include <string>
 
-namespace gcslam::lcmwire {
+namespace gcslam::lcm::wire {
 
 struct Result {
   bool ok = false;
@@ -17,7 +17,7 @@ struct Result {
   int64_t size = 0;   ///< bytes the message occupies (hash included) if ok
 };
 
-/// Checks `data[0..len)` against `layout` (see lcm_wire.cpp) and the 8-byte type hash.
+/// Checks `data[0..len)` against `layout` (see wire.cpp) and the 8-byte type hash.
 Result check(const void* data, int64_t len, const char* layout, int64_t hash);
 
 /// Field layout of each message type, in the order of its .lcm file.
@@ -29,4 +29,4 @@ Result check(const void* data, int64_t len) {
   return check(data, len, layoutOf<Msg>(), Msg::getHash());
 }
 
-}  // namespace gcslam::lcmwire
+}  // namespace gcslam::lcm::wire

@@ -1,11 +1,11 @@
-#include "gcslam/common/stack_config.hpp"
+#include "gcslam/lcm/stack_config.hpp"
 
 #include <algorithm>
 #include <sstream>
 
-#include "gcslam/common/stack_modules.hpp"
+#include "gcslam/lcm/stack_modules.hpp"
 
-namespace gcslam {
+namespace gcslam::lcm {
 namespace {
 
 void checkChannel(const std::string& key, const std::string& name, const std::string& where) {
@@ -100,4 +100,4 @@ std::vector<std::string> splitList(const std::string& text) {
   return out;
 }
 
-}  // namespace gcslam
+}  // namespace gcslam::lcm

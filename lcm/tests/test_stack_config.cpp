@@ -1,10 +1,10 @@
-// loadStackConfig: the one way every process of the stack reads its config.
+// gcslam::lcm::loadStackConfig: the one way every process of the stack reads its config.
 #include <gtest/gtest.h>
 
 #include <filesystem>
 
 #include "gcslam/common/fs.hpp"
-#include "gcslam/common/stack_config.hpp"
+#include "gcslam/lcm/stack_config.hpp"
 
 using namespace gcslam;
 namespace fs = std::filesystem;
@@ -18,7 +18,7 @@ fs::path writeConfig(const std::string& name, const std::string& text) {
 
 std::string errorOf(const fs::path& file, const std::vector<std::string>& overrides = {}) {
   try {
-    loadStackConfig(file, overrides);
+    gcslam::lcm::loadStackConfig(file, overrides);
   } catch (const config::ConfigError& e) {
     return e.what();
   }
@@ -27,7 +27,7 @@ std::string errorOf(const fs::path& file, const std::vector<std::string>& overri
 }  // namespace
 
 TEST(StackConfig, DefaultsWithoutAFile) {
-  const StackConfig sc = loadStackConfig({});
+  const gcslam::lcm::StackConfig sc = gcslam::lcm::loadStackConfig({});
   EXPECT_EQ(sc.channels.lidar, "GCSLAM_LIDAR");
   EXPECT_EQ(sc.channels.status, "GCSLAM_STATUS");
   EXPECT_TRUE(sc.modules.empty());
@@ -38,8 +38,8 @@ TEST(StackConfig, DefaultsWithoutAFile) {
 TEST(StackConfig, OverridesApplyInOrderAndReachEverySection) {
   const fs::path f = writeConfig("ok", "modules: [odometry]\nchannels:\n  lidar: MY_LIDAR\n"
                                        "runtime:\n  status_period_s: 2.0\n");
-  const StackConfig sc =
-      loadStackConfig(f, {"channels.imu=MY_IMU", "runtime.status_period_s=3", "runtime.status_period_s=4"});
+  const gcslam::lcm::StackConfig sc =
+      gcslam::lcm::loadStackConfig(f, {"channels.imu=MY_IMU", "runtime.status_period_s=3", "runtime.status_period_s=4"});
   EXPECT_EQ(sc.channels.lidar, "MY_LIDAR");
   EXPECT_EQ(sc.channels.imu, "MY_IMU");
   EXPECT_DOUBLE_EQ(sc.runtime.status_period_s, 4.0);
@@ -65,8 +65,8 @@ TEST(StackConfig, ErrorsNameTheFileAndTheKey) {
 }
 
 TEST(StackConfig, EveryModuleOfTheBuildIsASection) {
-  const auto sections = stackSections();
-  for (const auto& m : stackModules()) EXPECT_EQ(sections.count(m), 1u) << m;
+  const auto sections = gcslam::lcm::stackSections();
+  for (const auto& m : gcslam::lcm::stackModules()) EXPECT_EQ(sections.count(m), 1u) << m;
   for (const char* s : {"modules", "channels", "runtime", "simulator"}) EXPECT_EQ(sections.count(s), 1u) << s;
-  EXPECT_EQ(splitList("a,,b,c,"), (std::vector<std::string>{"a", "b", "c"}));
+  EXPECT_EQ(gcslam::lcm::splitList("a,,b,c,"), (std::vector<std::string>{"a", "b", "c"}));
 }

@@ -24,16 +24,16 @@ struct TestLog {
   std::string bytes;
 };
 
-/// `n` events on two channels, data of 1..300 bytes, written by lcm::LogFile.
+/// `n` events on two channels, data of 1..300 bytes, written by ::lcm::LogFile.
 TestLog writeLog(const std::string& name, int n) {
   TestLog t;
   t.path = fs::temp_directory_path() / ("gcslam_lcm_log_" + name + "_" + std::to_string(::getpid()) + ".lcmlog");
   {
-    lcm::LogFile log(t.path.string(), "w");
+    ::lcm::LogFile log(t.path.string(), "w");
     EXPECT_TRUE(log.good());
     for (int i = 0; i < n; ++i) {
       std::vector<uint8_t> data(1 + (i * 37) % 300, static_cast<uint8_t>(i));
-      lcm::LogEvent e;
+      ::lcm::LogEvent e;
       e.eventnum = i;
       e.timestamp = 1'000'000 + 10'000LL * i;
       e.channel = i % 3 ? "GCSLAM_IMU" : "GCSLAM_LIDAR";

@@ -1,67 +1,73 @@
 #include <gtest/gtest.h>
 
-#include "gcslam/common/lcm_convert.hpp"
-#include "gcslam/common/node.hpp"
+#include <cmath>
+
+#include "gcslam/lcm/convert.hpp"
+#include "gcslam/lcm/node.hpp"
 
 using namespace gcslam;
 
 namespace {
-void drain(lcm::LCM& lcm) {
+void drain(::lcm::LCM& lcm) {
   while (lcm.handleTimeout(0) > 0) {
   }
 }
 }  // namespace
 
 TEST(Node, DispatchesDropsAndSurvivesHandlerErrors) {
-  lcm::LCM lcm("memq://");
+  ::lcm::LCM lcm("memq://");
   ASSERT_TRUE(lcm.good());
-  Node node(lcm, "test", NodeOptions{"GCSLAM_STATUS", 0});
+  gcslam::lcm::Node node(lcm, "test", gcslam::lcm::NodeOptions{"GCSLAM_STATUS", 0});
   int handled = 0;
-  node.subscribe<gcslam::imu_t>("GCSLAM_IMU", [&](const gcslam::imu_t& m) {
+  node.subscribe<gcslam::imu_t>("GCSLAM_IMU", [&](const ImuSample& m) {
     ++handled;
     if (m.utime == 13) throw std::runtime_error("bad sample");
   });
-  std::vector<gcslam::status2_t> statuses;
-  Node listener(lcm, "listener", NodeOptions{"GCSLAM_STATUS", 0});
-  listener.subscribe<gcslam::status2_t>("GCSLAM_STATUS",
-                                       [&](const gcslam::status2_t& s) { statuses.push_back(s); });
+  std::vector<ModuleStatus> statuses;
+  gcslam::lcm::Node listener(lcm, "listener", gcslam::lcm::NodeOptions{"GCSLAM_STATUS", 0});
+  listener.subscribe<gcslam::status2_t>("GCSLAM_STATUS", [&](const ModuleStatus& s) { statuses.push_back(s); });
 
   ImuSample s;
   s.utime = 12;
-  node.publish("GCSLAM_IMU", toLcm(s));
+  node.publish("GCSLAM_IMU", gcslam::lcm::toLcm(s));
   drain(lcm);
   s.utime = 13;
-  node.publish("GCSLAM_IMU", toLcm(s));  // handler throws: caught, counted
+  node.publish("GCSLAM_IMU", gcslam::lcm::toLcm(s));  // handler throws: caught, counted
   drain(lcm);
   const uint8_t junk[5] = {1, 2, 3, 4, 5};
   lcm.publish("GCSLAM_IMU", junk, sizeof junk);  // dropped before decode
   drain(lcm);
   // A forged huge string length in an otherwise valid message is dropped, not decoded.
-  auto enc = toLcm(s);
+  auto enc = gcslam::lcm::toLcm(s);
   std::vector<uint8_t> buf(enc.getEncodedSize());
   enc.encode(buf.data(), 0, static_cast<int>(buf.size()));
   buf[16] = 0x7F;
   lcm.publish("GCSLAM_IMU", buf.data(), static_cast<unsigned>(buf.size()));
   drain(lcm);
+  // A message that decodes but whose content its conversion refuses never reaches the handler.
+  s.utime = 14;
+  s.angular_velocity.x() = std::nan("");
+  node.publish("GCSLAM_IMU", gcslam::lcm::toLcm(s));
+  drain(lcm);
 
   EXPECT_EQ(handled, 2);
-  EXPECT_EQ(node.messagesIn(), 2);
+  EXPECT_EQ(node.messagesIn(), 3);
   EXPECT_EQ(node.errors(), 1);
-  EXPECT_EQ(node.drops(), 2);
+  EXPECT_EQ(node.drops(), 3);
   EXPECT_EQ(node.latency().count(), 1u) << "only completed handlers are timed";
 
   node.publishStatus();
   drain(lcm);
   ASSERT_EQ(statuses.size(), 1u);
   EXPECT_EQ(statuses[0].module, "test");
-  EXPECT_EQ(statuses[0].drops, 2);
+  EXPECT_EQ(statuses[0].drops, 3);
   EXPECT_EQ(statuses[0].errors, 1);
-  EXPECT_EQ(statuses[0].health, gcslam::status2_t::HEALTH_WARN);
+  EXPECT_EQ(statuses[0].health, ModuleHealth::Warn);
   EXPECT_FALSE(statuses[0].message.empty());
 }
 
 TEST(LatencyStats, Percentiles) {
-  LatencyStats l;
+  gcslam::lcm::LatencyStats l;
   for (int i = 1; i <= 100; ++i) l.add(i);
   EXPECT_DOUBLE_EQ(l.percentile(50), 50);
   EXPECT_DOUBLE_EQ(l.percentile(99), 99);

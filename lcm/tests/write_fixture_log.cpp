@@ -17,14 +17,14 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "release must be 1..%d\n", gcslam::fixture::kLatestRelease);
     return 2;
   }
-  lcm::LogFile log(argv[1], "w");
+  ::lcm::LogFile log(argv[1], "w");
   if (!log.good()) {
     std::fprintf(stderr, "cannot write %s\n", argv[1]);
     return 1;
   }
   int64_t n = 0;
   for (auto& m : gcslam::fixture::messagesAddedIn(release)) {
-    lcm::LogEvent e;
+    ::lcm::LogEvent e;
     e.eventnum = n;
     e.timestamp = 1000000 + n;  // fixed, so the file is reproducible byte for byte
     e.channel = m.type;

@@ -9,17 +9,17 @@
 #include <memory>
 #include <string>
 
-#include "gcslam/common/node.hpp"
-#include "gcslam/common/stack_config.hpp"
+#include "gcslam/lcm/node.hpp"
+#include "gcslam/lcm/stack_config.hpp"
 
-namespace gcslam {
+namespace gcslam::lcm {
 
 /// Builds a module's node from the LCM handle, the stack config (the node reads its own
 /// section) and the node options. The same factory serves `gcslam run` (runtime registry).
 using NodeFactory =
-    std::function<std::unique_ptr<Node>(lcm::LCM&, const StackConfig&, const NodeOptions&)>;
+    std::function<std::unique_ptr<Node>(::lcm::LCM&, const StackConfig&, const NodeOptions&)>;
 
 int runModuleMain(int argc, char** argv, const std::string& module, const std::string& description,
                   const NodeFactory& factory);
 
-}  // namespace gcslam
+}  // namespace gcslam::lcm

@@ -1,0 +1,40 @@
+#pragma once
+// The graph's global tier as a job: PoseGraph snapshots its estimate and active factors into a
+// GlobalSolve, whose run() touches nothing else, and applies the result later. Where the job runs
+// and when its result is taken is the GlobalSolver's (the pattern of GLIM's asynchronous
+// wrappers): the graph itself never starts a thread.
+#include <memory>
+
+#include "gcslam/common/parallel.hpp"
+
+namespace gcslam::graph {
+
+class GlobalSolve {
+ public:
+  explicit GlobalSolve(int started_at) : started_at_(started_at) {}
+  virtual ~GlobalSolve() = default;
+  /// Solves the snapshot (on any thread: it reads only its own copy and the graph's immutable
+  /// cost functions).
+  virtual void run() = 0;
+  int startedAt() const { return started_at_; }  ///< keyframes in the graph when it started
+
+ private:
+  int started_at_;
+};
+
+class GlobalSolver {
+ public:
+  virtual ~GlobalSolver() = default;
+  virtual void start(std::unique_ptr<GlobalSolve> job) = 0;
+  /// The job to apply in an update that brings the graph to `keyframes`, if its result is due.
+  virtual std::unique_ptr<GlobalSolve> due(int keyframes) = 0;
+  /// The job started, finished (end of input); null if none.
+  virtual std::unique_ptr<GlobalSolve> wait() = 0;
+};
+
+/// Inline: solved in start(), applied exactly `apply_after_keyframes` keyframes after it started,
+/// so the outputs do not depend on timing (gcslam run). Background: solved on a worker thread
+/// and applied at the first update after it finished (a live process).
+std::unique_ptr<GlobalSolver> makeGlobalSolver(Execution execution, int apply_after_keyframes);
+
+}  // namespace gcslam::graph
