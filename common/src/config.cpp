@@ -234,27 +234,27 @@ void checkStrictYaml(const std::string& text, const std::string& source) {
 
 }  // namespace
 
-bool parseBool(const std::string& t, const std::string& where) {
-  if (t == "true" || t == "True" || t == "TRUE") return true;
-  if (t == "false" || t == "False" || t == "FALSE") return false;
-  throw ConfigError(where + ": expected true or false, got '" + t + "'");
+bool parseBool(const std::string& text, const std::string& where) {
+  if (text == "true" || text == "True" || text == "TRUE") return true;
+  if (text == "false" || text == "False" || text == "FALSE") return false;
+  throw ConfigError(where + ": expected true or false, got '" + text + "'");
 }
 
-double parseDouble(const std::string& t, const std::string& where) {
+double parseDouble(const std::string& text, const std::string& where) {
   errno = 0;
   char* end = nullptr;
-  const double d = std::strtod(t.c_str(), &end);
-  if (t.empty() || end != t.c_str() + t.size() || errno == ERANGE || !std::isfinite(d))
-    throw ConfigError(where + ": expected a number, got '" + t + "'");
+  const double d = std::strtod(text.c_str(), &end);
+  if (text.empty() || end != text.c_str() + text.size() || errno == ERANGE || !std::isfinite(d))
+    throw ConfigError(where + ": expected a number, got '" + text + "'");
   return d;
 }
 
-int64_t parseInt(const std::string& t, const std::string& where) {
+int64_t parseInt(const std::string& text, const std::string& where) {
   errno = 0;
   char* end = nullptr;
-  const long long v = std::strtoll(t.c_str(), &end, 10);
-  if (t.empty() || end != t.c_str() + t.size() || errno == ERANGE)
-    throw ConfigError(where + ": expected an integer, got '" + t + "'");
+  const long long v = std::strtoll(text.c_str(), &end, 10);
+  if (text.empty() || end != text.c_str() + text.size() || errno == ERANGE)
+    throw ConfigError(where + ": expected an integer, got '" + text + "'");
   return v;
 }
 
@@ -295,15 +295,15 @@ Config Config::fromText(const std::string& text, const std::string& source_name)
   return c;
 }
 
-void Config::applyOverride(const std::string& kv) {
-  const auto eq = kv.find('=');
+void Config::applyOverride(const std::string& key_equals_value) {
+  const auto eq = key_equals_value.find('=');
   if (eq == std::string::npos || eq == 0)
-    throw ConfigError("--set '" + kv + "': expected key=value, e.g. odometry.voxel_size=0.5");
-  const std::string key = kv.substr(0, eq), value = kv.substr(eq + 1);
+    throw ConfigError("--set '" + key_equals_value + "': expected key=value, e.g. odometry.voxel_size=0.5");
+  const std::string key = key_equals_value.substr(0, eq), value = key_equals_value.substr(eq + 1);
   std::vector<std::string> parts;
   std::stringstream ss(key);
   for (std::string p; std::getline(ss, p, '.');) {
-    if (p.empty()) throw ConfigError("--set '" + kv + "': empty key component");
+    if (p.empty()) throw ConfigError("--set '" + key_equals_value + "': empty key component");
     parts.push_back(p);
   }
   node_t* n = &root_.node();
@@ -312,7 +312,7 @@ void Config::applyOverride(const std::string& kv) {
     auto it = m.find(node_t(parts[i]));
     if (it == m.end()) it = m.emplace(node_t(parts[i]), mrpt::containers::yaml::Map()).first;
     if (!it->second.isMap())
-      throw ConfigError("--set '" + kv + "': '" + parts[i] + "' is a value, not a section");
+      throw ConfigError("--set '" + key_equals_value + "': '" + parts[i] + "' is a value, not a section");
     n = &it->second;
   }
   node_t v;
@@ -320,7 +320,7 @@ void Config::applyOverride(const std::string& kv) {
     try {
       v = mrpt::containers::yaml::FromText("v: " + value)["v"].node();
     } catch (const std::exception& e) {
-      throw ConfigError("--set '" + kv + "': cannot parse list: " + e.what());
+      throw ConfigError("--set '" + key_equals_value + "': cannot parse list: " + e.what());
     }
   } else {
     v = node_t(value);

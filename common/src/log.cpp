@@ -20,20 +20,20 @@ const char* name(Level l) {
 }
 }  // namespace
 
-void setLevel(Level l) { g_level = static_cast<int>(l); }
+void setLevel(Level level) { g_level = static_cast<int>(level); }
 Level level() { return static_cast<Level>(g_level.load()); }
 
-Level parseLevel(const std::string& t) {
-  if (t == "debug") return Level::Debug;
-  if (t == "info") return Level::Info;
-  if (t == "warn") return Level::Warn;
-  if (t == "error") return Level::Error;
-  throw std::invalid_argument("unknown log level '" + t + "' (debug, info, warn, error)");
+Level parseLevel(const std::string& text) {
+  if (text == "debug") return Level::Debug;
+  if (text == "info") return Level::Info;
+  if (text == "warn") return Level::Warn;
+  if (text == "error") return Level::Error;
+  throw std::invalid_argument("unknown log level '" + text + "' (debug, info, warn, error)");
 }
 
-void write(Level l, const std::string& module, const std::string& text) {
+void write(Level level, const std::string& module, const std::string& text) {
   std::lock_guard<std::mutex> lock(g_mutex);
-  std::fprintf(stderr, "[%s] %s: %s\n", name(l), module.c_str(), text.c_str());
+  std::fprintf(stderr, "[%s] %s: %s\n", name(level), module.c_str(), text.c_str());
 }
 
 bool Throttle::ready(int64_t* suppressed) {

@@ -29,14 +29,14 @@ Eigen::Quaterniond fromQwxyz(const double q_wxyz[4]) {
   return q;
 }
 
-void toQwxyz(const Eigen::Quaterniond& q_in, double q_wxyz[4]) {
-  Eigen::Quaterniond q = q_in.normalized();
+void toQwxyz(const Eigen::Quaterniond& q, double q_wxyz[4]) {
+  Eigen::Quaterniond n = q.normalized();
   // One sign convention (w >= 0) so that equal rotations serialise identically.
-  if (q.w() < 0) q.coeffs() = -q.coeffs();
-  q_wxyz[0] = q.w();
-  q_wxyz[1] = q.x();
-  q_wxyz[2] = q.y();
-  q_wxyz[3] = q.z();
+  if (n.w() < 0) n.coeffs() = -n.coeffs();
+  q_wxyz[0] = n.w();
+  q_wxyz[1] = n.x();
+  q_wxyz[2] = n.y();
+  q_wxyz[3] = n.z();
 }
 
 Eigen::Isometry3d fromPositionQwxyz(const double position[3], const double q_wxyz[4]) {

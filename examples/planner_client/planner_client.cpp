@@ -41,8 +41,8 @@ MapView MapView::fromMessage(const OctomapBinary& m) {
   return v;
 }
 
-Cell MapView::at(const Eigen::Vector3d& p) const {
-  const octomap::OcTreeNode* n = tree_->search(p.x(), p.y(), p.z());
+Cell MapView::at(const Eigen::Vector3d& p_map) const {
+  const octomap::OcTreeNode* n = tree_->search(p_map.x(), p_map.y(), p_map.z());
   if (!n) return Cell::Unknown;
   return tree_->isNodeOccupied(n) ? Cell::Occupied : Cell::Free;
 }

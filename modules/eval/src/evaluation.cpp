@@ -55,10 +55,8 @@ Eigen::Matrix3d upAxisRotation(const std::string& axis) {
   return R;
 }
 
-Evaluation evaluate(const std::vector<StampedPose>& gt_in, const std::vector<StampedPose>& est_in, Pairing pairing,
-                    const EvalOptions& o) {
+Evaluation evaluate(std::vector<StampedPose> gt, std::vector<StampedPose> est, Pairing pairing, const EvalOptions& o) {
   const bool by_index = pairing == Pairing::ByIndex;
-  std::vector<StampedPose> gt = gt_in, est = est_in;
   if (o.up_axis != "z") {
     const Eigen::Matrix3d R = upAxisRotation(o.up_axis);
     for (auto* v : {&gt, &est})

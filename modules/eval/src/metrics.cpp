@@ -12,13 +12,13 @@
 
 namespace gcslam::eval {
 
-Align parseAlign(const std::string& t) {
-  if (t == "se3") return Align::SE3;
-  if (t == "sim3") return Align::Sim3;
-  if (t == "origin") return Align::Origin;
-  if (t == "origin-yaw") return Align::OriginYaw;
-  if (t == "none") return Align::None;
-  throw std::invalid_argument("unknown alignment '" + t + "' (se3, sim3, origin, origin-yaw, none)");
+Align parseAlign(const std::string& text) {
+  if (text == "se3") return Align::SE3;
+  if (text == "sim3") return Align::Sim3;
+  if (text == "origin") return Align::Origin;
+  if (text == "origin-yaw") return Align::OriginYaw;
+  if (text == "none") return Align::None;
+  throw std::invalid_argument("unknown alignment '" + text + "' (se3, sim3, origin, origin-yaw, none)");
 }
 
 const char* toString(Align a) {
@@ -32,25 +32,26 @@ const char* toString(Align a) {
   return "?";
 }
 
-Stats statsOf(std::vector<double> v) {
+Stats statsOf(std::vector<double> values) {
   Stats s;
-  s.n = static_cast<int64_t>(v.size());
-  if (v.empty()) return s;
-  const double n = static_cast<double>(v.size());
+  s.n = static_cast<int64_t>(values.size());
+  if (values.empty()) return s;
+  const double n = static_cast<double>(values.size());
   double sum = 0, sq = 0;
-  for (double x : v) {
+  for (double x : values) {
     sum += x;
     sq += x * x;
   }
   s.mean = sum / n;
   s.rmse = std::sqrt(sq / n);
   double var = 0;
-  for (double x : v) var += (x - s.mean) * (x - s.mean);
+  for (double x : values) var += (x - s.mean) * (x - s.mean);
   s.std = std::sqrt(var / n);
-  std::sort(v.begin(), v.end());
-  s.min = v.front();
-  s.max = v.back();
-  s.median = v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
+  std::sort(values.begin(), values.end());
+  s.min = values.front();
+  s.max = values.back();
+  const size_t mid = values.size() / 2;
+  s.median = values.size() % 2 ? values[mid] : 0.5 * (values[mid - 1] + values[mid]);
   return s;
 }
 
@@ -164,10 +165,10 @@ Matched applyToEstimate(const Matched& m, const Sim3& a) {
   return out;
 }
 
-AteResult ate(const Matched& m) {
+AteResult ate(const Matched& aligned) {
   AteResult r;
-  for (size_t i = 0; i < m.gt.size(); ++i)
-    r.errors.push_back((m.est[i].T.translation() - m.gt[i].T.translation()).norm());
+  for (size_t i = 0; i < aligned.gt.size(); ++i)
+    r.errors.push_back((aligned.est[i].T.translation() - aligned.gt[i].T.translation()).norm());
   r.stats = statsOf(r.errors);
   return r;
 }
@@ -182,7 +183,7 @@ std::vector<double> cumulativeDistance(const std::vector<StampedPose>& p) {
 }
 }  // namespace
 
-RpeResult rpe(const Matched& m, const RpeOptions& o) {
+RpeResult rpe(const Matched& aligned, const RpeOptions& o) {
   if (o.delta <= 0) throw std::invalid_argument("RPE delta must be positive");
   RpeResult r;
   r.delta = o.delta;
@@ -190,13 +191,13 @@ RpeResult rpe(const Matched& m, const RpeOptions& o) {
   std::vector<size_t> ids;
   if (o.unit == DeltaUnit::Frames) {
     const size_t step = static_cast<size_t>(std::max(1.0, std::round(o.delta)));
-    for (size_t i = 0; i < m.gt.size(); i += step) ids.push_back(i);
+    for (size_t i = 0; i < aligned.gt.size(); i += step) ids.push_back(i);
   } else {
     // evo's filter_pairs_by_path: the next id once the ground-truth path has grown by delta.
-    if (!m.gt.empty()) ids.push_back(0);
+    if (!aligned.gt.empty()) ids.push_back(0);
     double travelled = 0;
-    for (size_t i = 1; i < m.gt.size(); ++i) {
-      travelled += (m.gt[i].T.translation() - m.gt[i - 1].T.translation()).norm();
+    for (size_t i = 1; i < aligned.gt.size(); ++i) {
+      travelled += (aligned.gt[i].T.translation() - aligned.gt[i - 1].T.translation()).norm();
       if (travelled >= o.delta) {
         ids.push_back(i);
         travelled = 0;
@@ -206,8 +207,8 @@ RpeResult rpe(const Matched& m, const RpeOptions& o) {
   std::vector<double> tm, tp, rd;
   for (size_t k = 0; k + 1 < ids.size(); ++k) {
     const size_t i = ids[k], j = ids[k + 1];
-    const Eigen::Isometry3d d_gt = m.gt[i].T.inverse() * m.gt[j].T;
-    const Eigen::Isometry3d d_est = m.est[i].T.inverse() * m.est[j].T;
+    const Eigen::Isometry3d d_gt = aligned.gt[i].T.inverse() * aligned.gt[j].T;
+    const Eigen::Isometry3d d_est = aligned.est[i].T.inverse() * aligned.est[j].T;
     const Eigen::Isometry3d e = d_gt.inverse() * d_est;
     tm.push_back(e.translation().norm());
     // The percentage only where the pair moved: standing still, any error is "infinite %".
@@ -287,16 +288,16 @@ KittiResult kittiMetric(const std::vector<StampedPose>& gt, const Matched& m,
 constexpr double kClosedRouteWithinM = 5.0;
 constexpr double kWarpedAboveM = 2.0;
 
-VerticalResult vertical(const Matched& m) {
+VerticalResult vertical(const Matched& aligned) {
   VerticalResult v;
   std::vector<double> e;
-  for (size_t i = 0; i < m.gt.size(); ++i)
-    e.push_back(std::abs(m.est[i].T.translation().z() - m.gt[i].T.translation().z()));
+  for (size_t i = 0; i < aligned.gt.size(); ++i)
+    e.push_back(std::abs(aligned.est[i].T.translation().z() - aligned.gt[i].T.translation().z()));
   v.abs_err = statsOf(e);
-  if (m.gt.empty()) return v;
-  v.start_end_height_m = m.est.back().T.translation().z() - m.est.front().T.translation().z();
-  v.gt_start_end_height_m = m.gt.back().T.translation().z() - m.gt.front().T.translation().z();
-  const Eigen::Vector3d d = m.gt.back().T.translation() - m.gt.front().T.translation();
+  if (aligned.gt.empty()) return v;
+  v.start_end_height_m = aligned.est.back().T.translation().z() - aligned.est.front().T.translation().z();
+  v.gt_start_end_height_m = aligned.gt.back().T.translation().z() - aligned.gt.front().T.translation().z();
+  const Eigen::Vector3d d = aligned.gt.back().T.translation() - aligned.gt.front().T.translation();
   v.closed_route = d.head<2>().norm() < kClosedRouteWithinM;
   v.warped = v.closed_route && std::abs(v.start_end_height_m) > kWarpedAboveM;
   return v;

@@ -20,10 +20,10 @@ void runGnuplot(const fs::path& script) {
   fs::remove(script.string() + ".err");
 }
 
-std::string gnuplotHeader(const fs::path& png, const std::string& title, const std::string& xl,
-                          const std::string& yl) {
+std::string gnuplotHeader(const fs::path& png, const std::string& title, const std::string& xlabel,
+                          const std::string& ylabel) {
   return "set terminal pngcairo size 1000,750 font 'Sans,11'\nset output '" + png.string() +
-         "'\nset title '" + title + "' noenhanced\nset xlabel '" + xl + "'\nset ylabel '" + yl +
+         "'\nset title '" + title + "' noenhanced\nset xlabel '" + xlabel + "'\nset ylabel '" + ylabel +
          "'\nset grid\nset key top left\n";
 }
 

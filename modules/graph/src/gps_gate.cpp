@@ -47,23 +47,25 @@ bool GpsGate::heading(double dyaw, double sigma_rad, double since_m) const {
   return dyaw * dyaw <= kHeadingGateChi2 * gate_sigma * gate_sigma;
 }
 
-std::optional<EnuAlignment> alignMapToEnu(const std::vector<Eigen::Vector3d>& m, const std::vector<Eigen::Vector3d>& e,
-                                          const std::vector<double>& w, double min_spread_m) {
-  if (static_cast<int>(m.size()) < EnuAlignment::kMinFixes) return std::nullopt;
+std::optional<EnuAlignment> alignMapToEnu(const std::vector<Eigen::Vector3d>& map,
+                                          const std::vector<Eigen::Vector3d>& enu, const std::vector<double>& weights,
+                                          double min_spread_m) {
+  if (static_cast<int>(map.size()) < EnuAlignment::kMinFixes) return std::nullopt;
   double spread = 0;
-  for (const auto& x : m) spread = std::max(spread, (x - m.front()).head<2>().norm());
+  for (const auto& x : map) spread = std::max(spread, (x - map.front()).head<2>().norm());
   if (spread < min_spread_m) return std::nullopt;
-  YawTranslation f = fitYawTranslation(m, e, w);
-  std::vector<double> w2 = w;
-  for (size_t i = 0; i < m.size(); ++i) {
+  YawTranslation f = fitYawTranslation(map, enu, weights);
+  std::vector<double> w2 = weights;
+  for (size_t i = 0; i < map.size(); ++i) {
     const double c = std::cos(f.yaw), s = std::sin(f.yaw);
-    const Eigen::Vector3d pred(c * m[i].x() - s * m[i].y() + f.t.x(), s * m[i].x() + c * m[i].y() + f.t.y(),
-                               m[i].z() + f.t.z());
-    const double sigma = std::sqrt(1.0 / w[i]);
-    if ((pred - e[i]).norm() > kOutlierSigmas * sigma + kOutlierMarginM) w2[i] = 0;
+    const Eigen::Vector3d pred(c * map[i].x() - s * map[i].y() + f.t.x(), s * map[i].x() + c * map[i].y() + f.t.y(),
+                               map[i].z() + f.t.z());
+    const double sigma = std::sqrt(1.0 / weights[i]);
+    if ((pred - enu[i]).norm() > kOutlierSigmas * sigma + kOutlierMarginM) w2[i] = 0;
   }
-  if (std::count_if(w2.begin(), w2.end(), [](double x) { return x > 0; }) < EnuAlignment::kMinFixes) return std::nullopt;
-  f = fitYawTranslation(m, e, w2);
+  const auto used = std::count_if(w2.begin(), w2.end(), [](double x) { return x > 0; });
+  if (used < EnuAlignment::kMinFixes) return std::nullopt;
+  f = fitYawTranslation(map, enu, w2);
   return EnuAlignment{f.yaw, f.t, spread};
 }
 

@@ -173,15 +173,15 @@ std::optional<int> PoseGraph::indexOf(int64_t id) const {
 
 double PoseGraph::pathBetween(int a, int b) const { return std::abs(keyframes_[b].path_m - keyframes_[a].path_m); }
 
-PoseGraph::Factor& PoseGraph::newFactor(ceres::CostFunction* cost, ceres::LossFunction* loss, std::vector<int> kfs,
-                                        const char* kind) {
+PoseGraph::Factor& PoseGraph::newFactor(ceres::CostFunction* cost, ceres::LossFunction* loss,
+                                        std::vector<int> keyframes, const char* kind) {
   auto f = std::make_unique<Factor>();
   f->cost.reset(cost);
   f->loss = loss;
   f->kind = kind;
-  f->keyframes = kfs;
+  f->keyframes = keyframes;
   const int index = static_cast<int>(factors_.size());
-  for (int k : kfs) keyframes_[k].factors.push_back(index);
+  for (int k : keyframes) keyframes_[k].factors.push_back(index);
   factors_.push_back(std::move(f));
   return *factors_.back();
 }

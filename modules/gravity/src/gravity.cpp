@@ -127,14 +127,14 @@ struct Extractor::Window {
 Extractor::Extractor(const Params& p)
     : p_(p), P_bias_(Eigen::Matrix3d::Identity() * p.gyro_bias_sigma * p.gyro_bias_sigma) {}
 
-void Extractor::updateBias(const Eigen::Vector3d& r, const Eigen::Matrix3d& J, double sigma2) {
-  // A Kalman update of the bias alone: r = J d + noise (sigma2 per axis); innovations beyond the
+void Extractor::updateBias(const Eigen::Vector3d& residual, const Eigen::Matrix3d& J, double sigma2) {
+  // A Kalman update of the bias alone: residual = J d + noise (sigma2 per axis); innovations beyond the
   // 99.9 % gate (a bad odometry stretch) are not used.
   const Eigen::Matrix3d S = J * P_bias_ * J.transpose() + sigma2 * Eigen::Matrix3d::Identity();
   const Eigen::Matrix3d Sinv = S.inverse();
-  if (r.dot(Sinv * r) > kChi2Gate3Dof999) return;
+  if (residual.dot(Sinv * residual) > kChi2Gate3Dof999) return;
   const Eigen::Matrix3d K = P_bias_ * J.transpose() * Sinv;
-  gyro_bias_ += K * r;
+  gyro_bias_ += K * residual;
   P_bias_ = (Eigen::Matrix3d::Identity() - K * J) * P_bias_;
   P_bias_ = 0.5 * (P_bias_ + P_bias_.transpose());
 }

@@ -266,28 +266,28 @@ int missingTopLasers(const std::vector<LidarPoint>& pts, const std::vector<float
 
 }  // namespace
 
-void kittiPointTimesAndRings(std::vector<LidarPoint>& pts, float sweep_duration) {
-  const size_t n = pts.size();
+void kittiPointTimesAndRings(std::vector<LidarPoint>& points, float sweep_duration) {
+  const size_t n = points.size();
   if (n == 0) return;
   std::vector<float> az(n), el(n);
   for (size_t i = 0; i < n; ++i) {
-    const auto& p = pts[i];
+    const auto& p = points[i];
     az[i] = std::atan2(p.y, p.x);
     el[i] = std::atan2(p.z, std::hypot(p.x, p.y));
     // Equation: fraction of the clockwise sweep that starts facing backwards (az = +-pi).
     double frac = (M_PI - az[i]) / (2.0 * M_PI);
-    pts[i].t = static_cast<float>(std::clamp(frac, 0.0, 1.0) * sweep_duration);
+    points[i].t = static_cast<float>(std::clamp(frac, 0.0, 1.0) * sweep_duration);
   }
-  const int last_ring = ringsInStorageOrder(pts, az, ringCutAzimuth(az, el));
+  const int last_ring = ringsInStorageOrder(points, az, ringCutAzimuth(az, el));
   // KITTI stores the top laser first; our ring 0 is the lowest beam.
-  const int missing_top = missingTopLasers(pts, el, std::min(last_ring + 1, kHdl64Rings));
-  for (auto& p : pts) p.ring = static_cast<int16_t>(kHdl64Rings - 1 - missing_top - p.ring);
+  const int missing_top = missingTopLasers(points, el, std::min(last_ring + 1, kHdl64Rings));
+  for (auto& p : points) p.ring = static_cast<int16_t>(kHdl64Rings - 1 - missing_top - p.ring);
 }
 
-void correctVerticalAngle(std::vector<LidarPoint>& pts, double a) {
-  if (a == 0) return;
-  const float c = static_cast<float>(std::cos(a)), s = static_cast<float>(std::sin(a));
-  for (auto& p : pts) {
+void correctVerticalAngle(std::vector<LidarPoint>& points, double angle_rad) {
+  if (angle_rad == 0) return;
+  const float c = static_cast<float>(std::cos(angle_rad)), s = static_cast<float>(std::sin(angle_rad));
+  for (auto& p : points) {
     const float rho = std::hypot(p.x, p.y);
     if (rho < 1e-6f) continue;
     // Rodrigues about the unit axis (y, -x, 0) / rho, perpendicular to p: p' = p c + (k x p) s,

@@ -50,11 +50,11 @@ int PointTree::nearest(const Eigen::Vector3f& q, int k, float max_dist, std::vec
 LocalMap::LocalMap(int max_keyframes, double edge_voxel, double plane_voxel, int threads)
     : max_keyframes_(max_keyframes), threads_(threads), edge_voxel_(edge_voxel), plane_voxel_(plane_voxel) {}
 
-void LocalMap::add(const Eigen::Isometry3d& T, const std::vector<Eigen::Vector3f>& edges,
+void LocalMap::add(const Eigen::Isometry3d& T_odom_body, const std::vector<Eigen::Vector3f>& edges,
                    const std::vector<Eigen::Vector3f>& planes) {
   Frame f;
-  const Eigen::Matrix3f R = T.linear().cast<float>();
-  const Eigen::Vector3f t = T.translation().cast<float>();
+  const Eigen::Matrix3f R = T_odom_body.linear().cast<float>();
+  const Eigen::Vector3f t = T_odom_body.translation().cast<float>();
   for (const auto& p : edges) f.edges.push_back(R * p + t);
   for (const auto& p : planes) f.planes.push_back(R * p + t);
   frames_.push_front(std::move(f));

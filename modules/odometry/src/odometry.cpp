@@ -107,12 +107,12 @@ Params Params::fromYaml(const config::Section& s) {
   return p;
 }
 
-void deskew(std::vector<LidarPoint>& pts, const Eigen::Isometry3d& T_bl, const Eigen::Isometry3d& d_sweep,
-            double sweep, int knots) {
+void deskew(std::vector<LidarPoint>& pts, const Eigen::Isometry3d& T_body_lidar, const Eigen::Isometry3d& d_sweep,
+            double sweep_s, int knots) {
   // Body motion at fraction s of the sweep: exp(s log(d_sweep)), translation linear in s,
   // tabulated on `knots` + 1 knots; a point at time t moves into the LiDAR frame at the sweep
-  // start: p_l0 = T_lb T_b0_bt T_bl p_lt.
-  const Eigen::Isometry3d T_lb = T_bl.inverse();
+  // start: p_l0 = T_lb T_b0_bt T_bl p_lt, T_bl = T_body_lidar.
+  const Eigen::Isometry3d T_lb = T_body_lidar.inverse();
   const Eigen::Vector3d w = logSO3(d_sweep.linear());
   std::vector<Eigen::Matrix3f> R(knots + 1);
   std::vector<Eigen::Vector3f> t(knots + 1);
@@ -121,11 +121,11 @@ void deskew(std::vector<LidarPoint>& pts, const Eigen::Isometry3d& T_bl, const E
     Eigen::Isometry3d d = Eigen::Isometry3d::Identity();
     d.linear() = expSO3(s * w);
     d.translation() = s * d_sweep.translation();
-    const Eigen::Isometry3d T = T_lb * d * T_bl;
+    const Eigen::Isometry3d T = T_lb * d * T_body_lidar;
     R[k] = T.linear().cast<float>();
     t[k] = T.translation().cast<float>();
   }
-  const float scale = static_cast<float>(knots / sweep);
+  const float scale = static_cast<float>(knots / sweep_s);
   for (auto& q : pts) {
     // Between the two knots around the point's time, linearly (second-order accurate).
     const float u = std::clamp(q.t * scale, 0.0f, static_cast<float>(knots));

@@ -4,8 +4,8 @@
 
 namespace gcslam::odometry {
 
-Preintegration::Preintegration(const Eigen::Vector3d& bg, const Eigen::Vector3d& ba, const ImuNoise& n)
-    : bg_(bg), ba_(ba), noise_(n) {}
+Preintegration::Preintegration(const Eigen::Vector3d& gyro_bias, const Eigen::Vector3d& accel_bias, const ImuNoise& noise)
+    : bg_(gyro_bias), ba_(accel_bias), noise_(noise) {}
 
 void Preintegration::integrate(const Eigen::Vector3d& gyro, const Eigen::Vector3d& accel, double dt) {
   if (dt <= 0) return;

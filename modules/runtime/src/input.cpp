@@ -213,12 +213,12 @@ std::optional<Encoded> ValidatingInput::next() {
   return out;
 }
 
-void ValidatingInput::offer(Item y) {
+void ValidatingInput::offer(Item item) {
   const auto tolerance = static_cast<uint64_t>(max_gap_us_);
-  const bool near_last = last_utime_ && distance(y.sensor_utime, *last_utime_) <= tolerance;
+  const bool near_last = last_utime_ && distance(item.sensor_utime, *last_utime_) <= tolerance;
   if (!suspect_) {
-    if (near_last) accept(std::move(y));
-    else suspect_ = std::move(y);  // the first event, or a jump: wait for the next one
+    if (near_last) accept(std::move(item));
+    else suspect_ = std::move(item);  // the first event, or a jump: wait for the next one
     return;
   }
   if (near_last) {
@@ -226,18 +226,18 @@ void ValidatingInput::offer(Item y) {
     dropOutlier(*suspect_);
     suspect_.reset();
     release();
-    accept(std::move(y));
-  } else if (distance(y.sensor_utime, suspect_->sensor_utime) <= tolerance) {
+    accept(std::move(item));
+  } else if (distance(item.sensor_utime, suspect_->sensor_utime) <= tolerance) {
     // The next event confirms the jump: a gap (or the stream's first events).
     Item s = std::move(*suspect_);
     suspect_.reset();
     accept(std::move(s));
     release();
-    accept(std::move(y));
+    accept(std::move(item));
   } else {
     dropOutlier(*suspect_);
     release();
-    suspect_ = std::move(y);
+    suspect_ = std::move(item);
   }
 }
 

@@ -32,12 +32,12 @@ struct Surface::Tree {
   explicit Tree(const std::vector<Eigen::Vector3f>* p) : adaptor{p}, index(3, adaptor, nanoflann::KDTreeSingleIndexAdaptorParams(10)) {}
 };
 
-Surface::Surface(std::vector<Eigen::Vector3f> points, int k) : points_(std::move(points)) {
+Surface::Surface(std::vector<Eigen::Vector3f> points, int normal_neighbours) : points_(std::move(points)) {
   tree_ = std::make_unique<Tree>(&points_);
   normals_.assign(points_.size(), Eigen::Vector3f::Zero());
-  if (points_.size() < static_cast<size_t>(k)) return;
-  std::vector<size_t> idx(static_cast<size_t>(k));
-  std::vector<float> d2(static_cast<size_t>(k));
+  if (points_.size() < static_cast<size_t>(normal_neighbours)) return;
+  std::vector<size_t> idx(static_cast<size_t>(normal_neighbours));
+  std::vector<float> d2(static_cast<size_t>(normal_neighbours));
   for (size_t i = 0; i < points_.size(); ++i) {
     const size_t n = tree_->index.knnSearch(points_[i].data(), idx.size(), idx.data(), d2.data());
     Eigen::Vector3f mean = Eigen::Vector3f::Zero();

@@ -8,18 +8,18 @@
 
 namespace gcslam::sim {
 
-SplineTrajectory::SplineTrajectory(const std::vector<PoseSample>& s, double dt) : dt_(dt) {
-  if (s.size() < 4) throw std::invalid_argument("trajectory needs at least 4 samples");
+SplineTrajectory::SplineTrajectory(const std::vector<PoseSample>& samples, double dt) : dt_(dt) {
+  if (samples.size() < 4) throw std::invalid_argument("trajectory needs at least 4 samples");
   if (dt <= 0) throw std::invalid_argument("trajectory sample spacing must be positive");
-  n_ = static_cast<int>(s.size());
-  c_.resize(s.size());
-  for (size_t i = 0; i < s.size(); ++i) {
-    c_[i].head<3>() = s[i].p;
-    c_[i].tail<3>() = s[i].ypr;
+  n_ = static_cast<int>(samples.size());
+  c_.resize(samples.size());
+  for (size_t i = 0; i < samples.size(); ++i) {
+    c_[i].head<3>() = samples[i].p;
+    c_[i].tail<3>() = samples[i].ypr;
   }
   // Segment j of a uniform cubic B-spline uses control points j..j+3 and is centred between
   // the 2nd and 3rd: its start is at the time of control point j + 1.
-  t0_ = s.front().t + dt;
+  t0_ = samples.front().t + dt;
 }
 
 void SplineTrajectory::basis(double t, int& j, double b[4], double db[4], double ddb[4]) const {
@@ -41,11 +41,12 @@ void SplineTrajectory::basis(double t, int& j, double b[4], double db[4], double
   ddb[3] = u;
 }
 
-Eigen::Vector3d eulerRatesToBody(const Eigen::Vector3d& ypr, const Eigen::Vector3d& d) {
+Eigen::Vector3d eulerRatesToBody(const Eigen::Vector3d& ypr, const Eigen::Vector3d& ypr_dot) {
   // R = Rz(yaw) Ry(pitch) Rx(roll): omega_body = Rx^T Ry^T [0 0 yaw'] + Rx^T [0 pitch' 0] +
   // [roll' 0 0].
   const double sp = std::sin(ypr[1]), cp = std::cos(ypr[1]);
   const double sr = std::sin(ypr[2]), cr = std::cos(ypr[2]);
+  const Eigen::Vector3d& d = ypr_dot;
   return {d[2] - d[0] * sp, d[1] * cr + d[0] * cp * sr, d[0] * cp * cr - d[1] * sr};
 }
 

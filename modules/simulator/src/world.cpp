@@ -31,14 +31,15 @@ Eigen::Vector2d Terrain::gradient(double x, double y) const {
   return g;
 }
 
-Terrain Terrain::random(std::mt19937& rng, double ha, double hl, double ba, double bl) {
+Terrain Terrain::random(std::mt19937& rng, double hill_amplitude, double hill_wavelength, double bump_amplitude,
+                        double bump_wavelength) {
   std::uniform_real_distribution<double> dir(0, M_PI), ph(0, 2 * M_PI), f(0.7, 1.3);
   Terrain t;
   // Three hill waves (the largest carries the amplitude, the others a half and a third) and
   // four bump waves.
   const double hill_share[3] = {1.0, 0.5, 0.33};
-  for (double s : hill_share) t.waves.push_back({ha * s, hl * s * f(rng), dir(rng), ph(rng)});
-  for (int i = 0; i < 4; ++i) t.waves.push_back({ba * f(rng) * 0.5, bl * f(rng), dir(rng), ph(rng)});
+  for (double s : hill_share) t.waves.push_back({hill_amplitude * s, hill_wavelength * s * f(rng), dir(rng), ph(rng)});
+  for (int i = 0; i < 4; ++i) t.waves.push_back({bump_amplitude * f(rng) * 0.5, bump_wavelength * f(rng), dir(rng), ph(rng)});
   return t;
 }
 

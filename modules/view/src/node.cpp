@@ -9,33 +9,35 @@
 
 namespace gcslam::view {
 
-ViewNode::ViewNode(::lcm::LCM& lcm, const lcm::Channels& ch, Assembler& a, size_t scan_points)
+ViewNode::ViewNode(::lcm::LCM& lcm, const lcm::Channels& ch, Assembler& assembler, size_t scan_points)
     : Node(lcm, "view", lcm::NodeOptions{ch.status, 0}) {
-  subscribe<gcslam::keyframe_t>(ch.keyframe, [&a](const Keyframe& k) {
+  subscribe<gcslam::keyframe_t>(ch.keyframe, [&assembler](const Keyframe& k) {
     std::vector<PointXYZI> pts(k.cloud.size());
     for (size_t i = 0; i < pts.size(); ++i)
       pts[i] = PointXYZI{k.cloud[i].x(), k.cloud[i].y(), k.cloud[i].z(), i < k.intensity.size() ? k.intensity[i] : 0.0f};
-    a.keyframe(k.id, k.utime, k.T_odom_body, std::move(pts));
+    assembler.keyframe(k.id, k.utime, k.T_odom_body, std::move(pts));
   });
-  subscribe<gcslam::path_t>(ch.path, [&a](KeyframePath p) { a.path(std::move(p.poses)); });
-  subscribe<gcslam::odometry_t>(ch.odometry, [&a](const OdometryEstimate& e) { a.odometry({e.utime, e.T_odom_body}); });
-  subscribe<gcslam::pose_t>(ch.pose, [&a](const CorrectedPose& p) { a.pose({p.utime, p.T_map_body}); });
+  subscribe<gcslam::path_t>(ch.path, [&assembler](KeyframePath p) { assembler.path(std::move(p.poses)); });
+  subscribe<gcslam::odometry_t>(ch.odometry,
+                                [&assembler](const OdometryEstimate& e) { assembler.odometry({e.utime, e.T_odom_body}); });
+  subscribe<gcslam::pose_t>(ch.pose, [&assembler](const CorrectedPose& p) { assembler.pose({p.utime, p.T_map_body}); });
   // Only the scan's thinned points are copied out of its message (the expensive part at 64 beams).
   subscribe<gcslam::lidar_scan_t>(
       ch.lidar,
-      [&a](const LidarScan& s) {
+      [&assembler](const LidarScan& s) {
         ScanIn in;
         in.utime = s.utime;
         in.sweep_duration = s.sweep_duration;
         in.T_body_lidar = s.T_body_lidar;
         in.points.reserve(s.points.size());
         for (const auto& q : s.points) in.points.push_back(PointXYZI{q.x, q.y, q.z, q.intensity});
-        a.scan(std::move(in));
+        assembler.scan(std::move(in));
       },
       [budget = std::max<size_t>(scan_points, 1)](const gcslam::lidar_scan_t& m) { return lcm::fromLcm(m, budget); });
-  subscribe<gcslam::loop_t>(ch.loop, [&a](const LoopClosure& l) { a.loop(LoopEdge{l.from_id, l.to_id, l.utime}); });
-  subscribe<gcslam::gps_fix_t>(ch.gps, [&a](const GpsFix& f) { a.gps(f); });
-  subscribe<gcslam::status2_t>(ch.status, [&a](ModuleStatus s) { a.status(std::move(s)); });
+  subscribe<gcslam::loop_t>(ch.loop,
+                            [&assembler](const LoopClosure& l) { assembler.loop(LoopEdge{l.from_id, l.to_id, l.utime}); });
+  subscribe<gcslam::gps_fix_t>(ch.gps, [&assembler](const GpsFix& f) { assembler.gps(f); });
+  subscribe<gcslam::status2_t>(ch.status, [&assembler](ModuleStatus s) { assembler.status(std::move(s)); });
 }
 
 ReplayProgress replayLog(const std::filesystem::path& log, ::lcm::LCM& lcm, double speed, uint64_t max_event_bytes,

@@ -106,10 +106,10 @@ nlohmann::json runInfo(const fs::path& dir, const RunSummary& r, const Scene& sc
           {"keyframes", r.keyframes}};
 }
 
-std::vector<ModuleStatus> statusesFromJson(const nlohmann::json& j) {
+std::vector<ModuleStatus> statusesFromJson(const nlohmann::json& status_json) {
   std::vector<ModuleStatus> out;
-  if (!j.contains("modules") || !j["modules"].is_object()) return out;
-  for (const auto& [name, m] : j["modules"].items()) {
+  if (!status_json.contains("modules") || !status_json["modules"].is_object()) return out;
+  for (const auto& [name, m] : status_json["modules"].items()) {
     ModuleStatus s;
     s.module = name;
     s.messages_in = m.value("messages_in", int64_t(0));

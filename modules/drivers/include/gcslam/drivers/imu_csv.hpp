@@ -19,7 +19,7 @@ struct ImuLine {
 };
 
 /// Parses one line; `arrival_utime` stamps a sample whose time field is 0.
-ImuLine parseImuLine(const std::string& line, int64_t arrival_utime, const std::string& frame_id = "body");
+ImuLine parseImuLine(const std::string& raw, int64_t arrival_utime, const std::string& frame_id = "body");
 
 /// The line of a sample (full precision), the inverse of parseImuLine.
 std::string imuLine(const ImuSample& s);

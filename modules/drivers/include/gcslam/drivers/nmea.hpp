@@ -25,7 +25,7 @@ class NmeaDecoder {
   explicit NmeaDecoder(std::string frame_id = "gps", double heading_sigma_deg = 0.5);
   /// One line, with or without the trailing CR LF; returns a fix when the line completes one.
   /// Never throws on bad input: it is counted in stats() and described by lastError().
-  std::optional<GpsFix> decodeLine(const std::string& line);
+  std::optional<GpsFix> decodeLine(const std::string& raw);
   const Stats& stats() const { return stats_; }
   const std::string& lastError() const { return last_error_; }
 

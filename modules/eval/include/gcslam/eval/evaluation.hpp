@@ -47,8 +47,7 @@ std::vector<StampedPose> readTrajectory(const std::filesystem::path& path, Traje
 /// position in the two lists (a trajectory with no time, such as a KITTI file).
 enum class Pairing { ByTime, ByIndex };
 /// Throws std::runtime_error with a message for the user (no matches, too few poses).
-Evaluation evaluate(const std::vector<StampedPose>& gt, const std::vector<StampedPose>& est, Pairing pairing,
-                    const EvalOptions& o);
+Evaluation evaluate(std::vector<StampedPose> gt, std::vector<StampedPose> est, Pairing pairing, const EvalOptions& o);
 /// Reads both files. Two KITTI files pair by frame index, a KITTI and a TUM file by position,
 /// two TUM files by time.
 Evaluation evaluateFiles(const std::filesystem::path& gt, const std::filesystem::path& est,

@@ -25,7 +25,7 @@ class Backend {
   /// Adds a keyframe and updates the graph with everything queued.
   UpdateResult addKeyframe(const Keyframe& k);
   /// Returns the odometry pose corrected into the map (GCSLAM_POSE).
-  StampedPose addOdometry(const StampedPose& T_odom_body);
+  StampedPose addOdometry(const StampedPose& pose);
   void addGravity(const GravityMeasurement& g) { factors_.gravity.push_back(g); }
   void addLoop(const LoopClosure& l) { factors_.loops.push_back(l); }
   void addGps(const GpsFix& fix);

@@ -140,7 +140,7 @@ class PoseGraph {
   struct Snapshot;
   class Job;
 
-  void addKeyframe(const Keyframe& k);
+  void addKeyframe(const Keyframe& in);
   void addGravity(const GravityMeasurement& g);
   void addGps(const GpsIn& g, UpdateResult& res);
   void addLoop(const LoopClosure& l, UpdateResult& res);

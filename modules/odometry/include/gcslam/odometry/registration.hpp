@@ -42,6 +42,6 @@ struct RegistrationResult {
 Eigen::Vector3d rotateWithJacobian(const double* q, const Eigen::Vector3d& p, Eigen::Matrix<double, 3, 4>* J);
 
 RegistrationResult registerScan(const Features& body, const LocalMap& map, const Eigen::Isometry3d& T_init,
-                                const RegistrationParams& p);
+                                const RegistrationParams& prm);
 
 }  // namespace gcslam::odometry

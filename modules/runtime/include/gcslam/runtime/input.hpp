@@ -83,7 +83,7 @@ class ValidatingInput : public InputStream {
   std::map<std::string, std::map<std::string, int64_t>> timing() const override;
   std::vector<InputDamage> damage() const override;
   /// Encodes one event (exposed for the benchmarks).
-  static Encoded encode(const SensorEvent& e, const lcm::Channels& channels);
+  static Encoded encode(const SensorEvent& e, const lcm::Channels& ch);
 
  protected:
   /// A sensor event to validate, or a message passed through as it is (with its kind).

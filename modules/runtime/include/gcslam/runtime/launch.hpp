@@ -33,6 +33,6 @@ struct LaunchOptions {
 };
 
 /// Returns the process exit code: 0 if every process stopped cleanly.
-int launch(const LaunchOptions& options);
+int launch(const LaunchOptions& o);
 
 }  // namespace gcslam::runtime

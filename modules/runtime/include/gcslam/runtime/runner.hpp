@@ -41,6 +41,6 @@ struct RunSummary {
 /// output atomically; outputs of a run that throws are not written. timing.csv and
 /// resources.json measure this machine and differ between runs; every other output is
 /// identical for the same input and config.
-RunSummary runOffline(const RunOptions& options);
+RunSummary runOffline(const RunOptions& o);
 
 }  // namespace gcslam::runtime

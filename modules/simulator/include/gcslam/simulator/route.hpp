@@ -30,9 +30,10 @@ struct Route {
   std::vector<double> s;  ///< [m] arc length at each point
   bool closed = false;
   double length() const { return s.empty() ? 0 : s.back(); }
-  Eigen::Vector2d at(double s) const;
-  double heading(double s) const;    ///< [rad] of the tangent
-  double curvature(double s) const;  ///< [1/m]
+  /// At arc length q [m] from the start (wrapped on a closed route).
+  Eigen::Vector2d at(double q) const;
+  double heading(double q) const;    ///< [rad] of the tangent
+  double curvature(double q) const;  ///< [1/m]
 };
 
 Route makeRoute(const RouteParams& p);
