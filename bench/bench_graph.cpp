@@ -58,9 +58,7 @@ Args parseArgs(int argc, char** argv) {
   return a;
 }
 
-std::unique_ptr<GlobalSolver> globalSolver(const Args& a, const Params& p) {
-  return makeGlobalSolver(a.deterministic ? Execution::Inline : Execution::Background, p.global_apply_after_keyframes);
-}
+Execution globalSolves(const Args& a) { return a.deterministic ? Execution::Inline : Execution::Background; }
 
 double pct(std::vector<double> v, double p) {
   if (v.empty()) return 0;
@@ -76,7 +74,7 @@ nlohmann::ordered_json runG2o(const Args& a) {
   const G2oGraph file = readG2o(a.g2o);
   Params p = g2oParams();
   p.mode = a.mode;
-  PoseGraph graph(p, globalSolver(a, p));
+  PoseGraph graph(p, globalSolves(a));
   const auto t0 = std::chrono::steady_clock::now();
   const std::vector<double> ms = replayG2o(file, graph);
   const double total = seconds(t0);
@@ -110,7 +108,7 @@ nlohmann::ordered_json runSynthetic(const Args& a) {
   const double build_s = seconds(t_build);
   Params p;
   p.mode = a.mode;
-  PoseGraph graph(p, globalSolver(a, p));
+  PoseGraph graph(p, globalSolves(a));
   const auto t0 = std::chrono::steady_clock::now();
   const auto results = testing::feed(graph, r);
   const double updates_s = seconds(t0);

@@ -243,7 +243,7 @@ gcslam::keyframe_t toLcm(const Keyframe& k) {
   return m;
 }
 
-Keyframe fromLcm(const gcslam::keyframe_t& m) {
+Keyframe fromLcm(const gcslam::keyframe_t& m, KeyframeCloud cloud) {
   const std::string what = "keyframe " + std::to_string(m.id);
   const size_t n = static_cast<size_t>(std::max(0, m.num_points));
   if (m.x.size() != n || m.y.size() != n || m.z.size() != n || m.intensity.size() != n)
@@ -253,6 +253,7 @@ Keyframe fromLcm(const gcslam::keyframe_t& m) {
   k.utime = m.utime;
   k.T_odom_body = finitePose(m.position, m.q_wxyz, what);
   k.rel_covariance = fromRowMajor(m.rel_covariance);
+  if (cloud == KeyframeCloud::Skip) return k;
   k.cloud.reserve(n);
   k.intensity.reserve(n);
   for (size_t i = 0; i < n; ++i) {

@@ -80,7 +80,11 @@ namespace {
 
 namespace glcm = gcslam::lcm;
 
-/// Encoded and decoded again, as a subscriber gets it.
+/// Encoded and decoded again, as a subscriber gets it. (Inlined for nine types here, lcm-gen's
+/// decode() reads as "maybe uninitialised" to GCC 12: it declares the type hash, then fills it
+/// through a pointer whose success it checks. A false positive in generated code.)
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
 template <class Msg>
 Msg overTheWire(const Msg& m) {
   std::vector<uint8_t> buf(static_cast<size_t>(m.getEncodedSize()));
@@ -90,6 +94,7 @@ Msg overTheWire(const Msg& m) {
   EXPECT_EQ(back.decode(buf.data(), 0, static_cast<int>(buf.size())), static_cast<int>(buf.size()));
   return back;
 }
+#pragma GCC diagnostic pop
 
 Eigen::Isometry3d somePose(double k) {
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
@@ -138,6 +143,10 @@ TEST(LcmConvert, EveryModuleMessageRoundTrips) {
   EXPECT_EQ(rk.intensity, (std::vector<float>{0, 0})) << "no intensity given: 0";
   k.intensity = {10, 20};
   EXPECT_EQ(glcm::fromLcm(glcm::toLcm(k)).intensity, k.intensity);
+  const Keyframe pose_only = glcm::fromLcm(glcm::toLcm(k), glcm::KeyframeCloud::Skip);
+  EXPECT_TRUE(pose_only.cloud.empty() && pose_only.intensity.empty());
+  EXPECT_TRUE(pose_only.T_odom_body.isApprox(k.T_odom_body, 1e-12));
+  EXPECT_EQ(pose_only.rel_covariance, k.rel_covariance);
 
   GravityMeasurement g;
   g.keyframe_id = 7;

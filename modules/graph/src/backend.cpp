@@ -16,14 +16,13 @@ constexpr size_t kKeyframeBuffer = 200;            ///< recent keyframes kept fo
 constexpr int64_t kMaxFixAfterKeyframeUs = 2'000'000;  ///< [us] a fix attaches within this
 }  // namespace
 
-Backend::Backend(const Params& p, Execution global)
-    : graph_(p, makeGlobalSolver(global, p.global_apply_after_keyframes)) {}
+Backend::Backend(const Params& p, Execution global) : graph_(p, global) {}
 
 UpdateResult Backend::addKeyframe(const Keyframe& k) {
   keyframes_.push_back({k.id, k.utime, k.T_odom_body});
   while (keyframes_.size() > kKeyframeBuffer) keyframes_.pop_front();
   NewValues values;
-  Keyframe& v = values.keyframes.emplace_back();  // the graph needs no cloud
+  Keyframe& v = values.keyframes.emplace_back();  // without the cloud, which the graph does not use
   v.id = k.id;
   v.utime = k.utime;
   v.T_odom_body = k.T_odom_body;

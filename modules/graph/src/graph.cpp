@@ -98,9 +98,6 @@ class PoseGraph::Job : public GlobalSolve {
   Snapshot s;
   std::vector<const Factor*> factors;
   bool enu_ready = false;
-  // Results.
-  int iterations = 0, residuals = 0;
-  double cost = 0;
   TiltOffset tilt;  ///< the block's state, carried into the solve and out
 
  private:
@@ -154,16 +151,15 @@ ceres::Problem::Options problemOptions() {
 
 // --- construction and inputs ------------------------------------------------------------
 
-PoseGraph::PoseGraph(const Params& p, std::unique_ptr<GlobalSolver> global)
+PoseGraph::PoseGraph(const Params& p, Execution global)
     : p_(p),
       quaternion_manifold_(std::make_unique<ceres::EigenQuaternionManifold>()),
       loop_loss_(p.loop_cauchy > 0 ? std::make_unique<ceres::CauchyLoss>(p.loop_cauchy) : nullptr),
       gps_loss_(std::make_unique<ceres::HuberLoss>(p.gps_huber)),
       gps_gate_(p),
-      global_(global ? std::move(global) : makeGlobalSolver(Execution::Inline, p.global_apply_after_keyframes)) {}
+      global_(global, p.global_apply_after_keyframes) {}
 
-// A solve still running reads the factors: it ends before they go.
-PoseGraph::~PoseGraph() { global_.reset(); }
+PoseGraph::~PoseGraph() = default;
 
 std::optional<int> PoseGraph::indexOf(int64_t id) const {
   auto it = index_of_id_.find(id);
@@ -451,10 +447,7 @@ void PoseGraph::Job::run() {
     return nullptr;
   };
   for (const Factor* f : factors) addToProblem(problem, f->blocks, f->cost.get(), f->loss, quaternion_, ptr);
-  const SolveOutcome o = solveWithTilt(problem, s.tilt, rule_, tilt, iterations_, Tolerance::Default);
-  iterations = o.iterations;
-  residuals = problem.NumResidualBlocks();
-  cost = o.cost;
+  solveWithTilt(problem, s.tilt, rule_, tilt, iterations_, Tolerance::Default);
 }
 
 void PoseGraph::startGlobal(UpdateResult& res) {
@@ -471,7 +464,7 @@ void PoseGraph::startGlobal(UpdateResult& res) {
   job->enu_ready = enu_ready_;
   for (const auto& f : factors_)
     if (f->active) job->factors.push_back(f.get());
-  global_->start(std::move(job));
+  global_.start(std::move(job));
   global_out_ = true;
   since_global_ = 0;
   global_wanted_ = false;
@@ -533,7 +526,7 @@ UpdateResult PoseGraph::update(const NewFactors& factors, const NewValues& value
   UpdateResult res;
   ScopedTimer timer(&res.ms);
   // A global solve whose result is due first (its solver says when: global_solve.hpp).
-  if (const auto job = global_->due(static_cast<int>(keyframes_.size() + values.keyframes.size())))
+  if (const auto job = global_.due(static_cast<int>(keyframes_.size() + values.keyframes.size())))
     applyGlobal(static_cast<Job&>(*job), res);
   const size_t before = keyframes_.size();
   for (const auto& k : values.keyframes) addKeyframe(k);
@@ -574,7 +567,7 @@ UpdateResult PoseGraph::update(const NewFactors& factors, const NewValues& value
 UpdateResult PoseGraph::finish() {
   UpdateResult res;
   ScopedTimer timer(&res.ms);
-  if (const auto job = global_->wait()) applyGlobal(static_cast<Job&>(*job), res);
+  if (const auto job = global_.wait()) applyGlobal(static_cast<Job&>(*job), res);
   res.keyframes = static_cast<int>(keyframes_.size());
   if (keyframes_.empty()) return res;
   solveAll(res, p_.global_iterations, Tolerance::Optimum);
@@ -589,7 +582,7 @@ UpdateResult PoseGraph::finish() {
 UpdateResult PoseGraph::solveFromOdometry(int iterations) {
   UpdateResult res;
   ScopedTimer timer(&res.ms);
-  global_->wait();  // a solve still out is dropped: everything is solved again from here
+  global_.wait();  // a solve still out is dropped: everything is solved again from here
   global_out_ = false;
   for (size_t k = 1; k < keyframes_.size(); ++k) {
     const Vertex& prev = keyframes_[k - 1];

@@ -6,10 +6,13 @@ namespace gcslam::graph {
 
 GraphNode::GraphNode(::lcm::LCM& lcm, const Params& p, const lcm::Channels& ch, const lcm::NodeOptions& o)
     : Node(lcm, "graph", o), core_(p, o.execution), ch_(ch) {
-  subscribe<gcslam::keyframe_t>(ch.keyframe, [this](const Keyframe& k) {
-    report(core_.addKeyframe(k));
-    publishPath(k.utime);
-  });
+  subscribe<gcslam::keyframe_t>(
+      ch.keyframe,
+      [this](const Keyframe& k) {
+        report(core_.addKeyframe(k));
+        publishPath(k.utime);
+      },
+      [](const gcslam::keyframe_t& m) { return lcm::fromLcm(m, lcm::KeyframeCloud::Skip); });
   subscribe<gcslam::odometry_t>(ch.odometry, [this](const OdometryEstimate& e) {
     const StampedPose corrected = core_.addOdometry({e.utime, e.T_odom_body});
     publish(ch_.pose, lcm::toLcm(CorrectedPose{corrected.utime, corrected.T, e.covariance}));

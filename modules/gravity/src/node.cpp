@@ -8,7 +8,9 @@ GravityNode::GravityNode(::lcm::LCM& lcm, const Params& p, const lcm::Channels& 
   subscribe<gcslam::odometry_t>(ch.odometry, [this](const OdometryEstimate& e) {
     publishAll(core_.addOdometry({e.utime, e.T_odom_body}));
   });
-  subscribe<gcslam::keyframe_t>(ch.keyframe, [this](const Keyframe& k) { publishAll(core_.addKeyframe(k.id, k.utime)); });
+  subscribe<gcslam::keyframe_t>(
+      ch.keyframe, [this](const Keyframe& k) { publishAll(core_.addKeyframe(k.id, k.utime)); },
+      [](const gcslam::keyframe_t& m) { return lcm::fromLcm(m, lcm::KeyframeCloud::Skip); });
 }
 
 void GravityNode::finish() { publishAll(core_.flush()); }

@@ -62,7 +62,7 @@ Mapper::Mapper(const Params& p, fs::path dir, Execution rebuilds)
       store_(StoreParams{static_cast<size_t>(p.memory_cap_mb * 1024 * 1024), dir_.empty() ? fs::path() : dir_ / "keyframes"}) {
   if (p_.octomap) {
     const Execution e = p_.octomap_background ? rebuilds : Execution::Inline;
-    occupancy_ = std::make_unique<OccupancyMap>(p_.occupancy, store_, makeRebuildRunner(e));
+    occupancy_ = std::make_unique<OccupancyMap>(p_.occupancy, store_, e);
   }
 }
 
@@ -92,11 +92,11 @@ double Mapper::addKeyframe(const Keyframe& k) {
   return ms;
 }
 
-void Mapper::setPath(const std::vector<std::pair<int64_t, Eigen::Isometry3d>>& path) {
+void Mapper::setPath(const std::vector<KeyframePose>& path) {
   int64_t newest = -1;
-  for (const auto& [id, T] : path) {
-    placed_[id] = T;
-    if (odom_.count(id) && id > newest) newest = id;
+  for (const auto& k : path) {
+    placed_[k.id] = k.T_map_body;
+    if (odom_.count(k.id) && k.id > newest) newest = k.id;
   }
   if (newest >= 0) T_map_odom_ = placed_.at(newest) * odom_.at(newest).inverse();
   if (occupancy_) {

@@ -28,11 +28,8 @@ MappingNode::MappingNode(::lcm::LCM& lcm, const Params& p, const lcm::Channels& 
     if (core_.publishDue(k.utime)) publishMap(k.utime);
   });
   subscribe<gcslam::path_t>(ch.path, [this](const KeyframePath& path) {
-    std::vector<std::pair<int64_t, Eigen::Isometry3d>> poses;
-    poses.reserve(path.poses.size());
-    for (const auto& k : path.poses) poses.emplace_back(k.id, k.T_map_body);
     const size_t before = core_.occupancy() ? core_.occupancy()->rebuilds().size() : 0;
-    core_.setPath(poses);
+    core_.setPath(path.poses);
     if (core_.occupancy() && core_.occupancy()->rebuilds().size() > before) noteRebuild(core_.occupancy()->rebuilds().back());
   });
 }

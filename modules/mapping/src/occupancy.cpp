@@ -1,11 +1,9 @@
 #include "gcslam/mapping/occupancy.hpp"
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
-#include <thread>
 
 #include "gcslam/common/fs.hpp"
 #include "gcslam/common/timer.hpp"
@@ -68,52 +66,15 @@ void MapTree::eraseCube(const octomap::OcTreeKey& key, unsigned depth) {
   clear();  // the root lost its last child
 }
 
-namespace {
-
-class InlineRebuildRunner : public RebuildRunner {
- public:
-  void start(std::function<void()> work) override { work(); }
-  bool done() const override { return true; }
-  void wait() override {}
-};
-
-class BackgroundRebuildRunner : public RebuildRunner {
- public:
-  ~BackgroundRebuildRunner() override { wait(); }
-  void start(std::function<void()> work) override {
-    wait();
-    done_ = false;
-    worker_ = std::thread([this, work = std::move(work)] {
-      work();
-      done_ = true;
-    });
-  }
-  bool done() const override { return done_; }
-  void wait() override {
-    if (worker_.joinable()) worker_.join();
-  }
-
- private:
-  std::thread worker_;
-  std::atomic<bool> done_{true};
-};
-
-}  // namespace
-
-std::unique_ptr<RebuildRunner> makeRebuildRunner(Execution execution) {
-  if (execution == Execution::Background) return std::make_unique<BackgroundRebuildRunner>();
-  return std::make_unique<InlineRebuildRunner>();
-}
-
-OccupancyMap::OccupancyMap(const OccupancyParams& p, const KeyframeStore& store, std::unique_ptr<RebuildRunner> runner)
-    : p_(p), store_(store), runner_(runner ? std::move(runner) : makeRebuildRunner(Execution::Inline)) {
+OccupancyMap::OccupancyMap(const OccupancyParams& p, const KeyframeStore& store, Execution rebuilds)
+    : p_(p), store_(store), worker_(rebuilds) {
   tree_ = std::make_unique<MapTree>(p.resolution_m);
   configure(*tree_, p);
   if (!(p.resolution_m > 0)) throw std::invalid_argument("octomap resolution must be positive");
   if (p.block_bits < 1 || p.block_bits > 10) throw std::invalid_argument("octomap block_bits must be in [1, 10]");
 }
 
-OccupancyMap::~OccupancyMap() { runner_->wait(); }
+OccupancyMap::~OccupancyMap() = default;
 
 std::unique_ptr<octomap::OcTree> OccupancyMap::makeTree(const OccupancyParams& p) {
   auto t = std::make_unique<octomap::OcTree>(p.resolution_m);
@@ -329,12 +290,12 @@ RebuildReport OccupancyMap::apply(Job& job) {
 void OccupancyMap::start(Job job) {
   job_ = std::make_unique<Job>(std::move(job));
   late_.clear();
-  runner_->start([this] { runJob(*job_, store_, p_); });
+  worker_.start([this] { runJob(*job_, store_, p_); });
 }
 
 std::optional<RebuildReport> OccupancyMap::waitAndApply() {
   if (!job_) return std::nullopt;
-  runner_->wait();
+  worker_.wait();
   const RebuildReport r = apply(*job_);
   job_.reset();
   late_.clear();
@@ -357,17 +318,17 @@ void OccupancyMap::updatePoses(const PoseMap& poses) {
   auto blocks = affected(current_, candidates, p_.rebuild_translation_m, p_.rebuild_rotation_deg * M_PI / 180, &moved);
   if (blocks.empty()) return;
   start(plan(std::move(blocks), current_, moved));
-  if (runner_->done()) waitAndApply();  // it ran inline (or was quicker than this line)
+  if (worker_.done()) waitAndApply();  // it ran inline (or was quicker than this line)
 }
 
 std::optional<RebuildReport> OccupancyMap::poll() {
-  if (!job_ || !runner_->done()) return std::nullopt;
+  if (!job_ || !worker_.done()) return std::nullopt;
   return waitAndApply();
 }
 
 std::optional<RebuildReport> OccupancyMap::finalize(const PoseMap& poses) {
   if (job_) {
-    runner_->wait();
+    worker_.wait();
     apply(*job_);
     job_.reset();
     late_.clear();

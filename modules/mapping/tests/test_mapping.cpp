@@ -170,7 +170,7 @@ TEST(Occupancy, AKeyframeMovedByTheGraphMovesItsPointsInBothMapsAndTheRebuildEqu
   const fs::path dir = tempDir("moved");
   KeyframeStore store(StoreParams{1 << 20, dir / "keyframes"});
   OccupancyParams q = testOctomap();
-  OccupancyMap map(q, store, makeRebuildRunner(Execution::Background));  // the worker thread
+  OccupancyMap map(q, store, Execution::Background);  // the worker thread
   PoseMap truth;
   for (int64_t i = 0; i < 12; ++i) {
     truth[i] = pose(-20 + 2.0 * i, 0.5 * std::sin(i), 1.0, 0.05 * i);
@@ -233,13 +233,13 @@ TEST(Mapping, MapFromTheTruePosesLiesOnTheTrueSurfacesWithinTheSensorNoise) {
   p.plots = false;
   p.occupancy.max_range_m = 25;
   Mapper mapper(p, dir, Execution::Inline);
-  std::vector<std::pair<int64_t, Eigen::Isometry3d>> path;
+  std::vector<KeyframePose> path;
   int64_t id = 0;
   for (double t = traj.startTime() + 1; t < traj.endTime() - 1; t += 2.0, ++id) {
     const Eigen::Isometry3d T = traj.pose(t);
     StoredKeyframe kf = standingScan(simulator.world(), lidar, T, id);
     mapper.addKeyframe(keyframeOf(kf, T));
-    path.emplace_back(id, T);
+    path.push_back({id, 0, T});
   }
   ASSERT_GT(id, 20);
   mapper.setPath(path);
@@ -271,13 +271,13 @@ TEST(Mapping, ReexportAtTheSameResolutionEqualsTheRunsOwnMaps) {
   p.occupancy.max_range_m = 20;
   {
     Mapper mapper(p, dir, Execution::Inline);
-    std::vector<std::pair<int64_t, Eigen::Isometry3d>> path;
+    std::vector<KeyframePose> path;
     for (int64_t i = 0; i < 8; ++i) {
       const Eigen::Isometry3d T = pose(-10 + 2.0 * i, 0.3 * i, 1.0, 0.1 * i);
       StoredKeyframe kf = standingScan(*w, lidar, T, i);
       // Odometry 0.3 m off in x; the graph puts each keyframe back in its place afterwards.
       mapper.addKeyframe(keyframeOf(kf, pose(-10 + 2.0 * i + 0.3, 0.3 * i, 1.0, 0.1 * i)));
-      path.emplace_back(i, T);
+      path.push_back({i, 0, T});
       if (i % 3 == 2) mapper.setPath(path);
     }
     mapper.setPath(path);

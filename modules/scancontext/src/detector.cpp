@@ -61,15 +61,15 @@ Detector::Detector(const Params& p) : p_(p), db_(p.descriptor, p.search) {
 
 Eigen::Isometry3d Detector::mapPose(const Kf& k) const { return k.T_map_body ? *k.T_map_body : T_map_odom_ * k.T_odom_body; }
 
-void Detector::setPath(const std::vector<std::pair<int64_t, Eigen::Isometry3d>>& T_map_body) {
+void Detector::setPath(const std::vector<KeyframePose>& path) {
   const Kf* newest = nullptr;
   const Eigen::Isometry3d* T_newest = nullptr;
   int64_t newest_id = std::numeric_limits<int64_t>::min();
-  for (const auto& [id, T] : T_map_body) {
-    auto it = kfs_.find(id);
+  for (const auto& k : path) {
+    auto it = kfs_.find(k.id);
     if (it == kfs_.end()) continue;
-    it->second.T_map_body = T;
-    if (id > newest_id) newest = &it->second, T_newest = &T, newest_id = id;
+    it->second.T_map_body = k.T_map_body;
+    if (k.id > newest_id) newest = &it->second, T_newest = &k.T_map_body, newest_id = k.id;
   }
   if (newest) T_map_odom_ = *T_newest * newest->T_odom_body.inverse();
 }

@@ -20,12 +20,7 @@ ScanContextNode::ScanContextNode(::lcm::LCM& lcm, const Params& p, const lcm::Ch
       "points_to,x,y,z,qw,qx,qy,qz,reason\n";
   timing_csv_ = "keyframe_id,step,candidate_id,ms\n";
   subscribe<gcslam::keyframe_t>(ch.keyframe, [this](const Keyframe& k) { handle(core_.addKeyframe(k)); });
-  subscribe<gcslam::path_t>(ch.path, [this](const KeyframePath& path) {
-    std::vector<std::pair<int64_t, Eigen::Isometry3d>> poses;
-    poses.reserve(path.poses.size());
-    for (const auto& k : path.poses) poses.emplace_back(k.id, k.T_map_body);
-    core_.setPath(poses);
-  });
+  subscribe<gcslam::path_t>(ch.path, [this](const KeyframePath& path) { core_.setPath(path.poses); });
 }
 
 void ScanContextNode::handle(const Result& r) {

@@ -56,8 +56,11 @@ GpsFix fromLcmUnchecked(const gcslam::gps_fix_t& m);
 gcslam::odometry_t toLcm(const OdometryEstimate& e);
 OdometryEstimate fromLcm(const gcslam::odometry_t& m);
 gcslam::keyframe_t toLcm(const Keyframe& k);
+/// Whether a keyframe's cloud is copied out of its message (a module that uses only the pose,
+/// the graph and the gravity extractor, skips it: tens of thousands of points per keyframe).
+enum class KeyframeCloud { Copy, Skip };
 /// Points with a non-finite coordinate are left out; a non-finite intensity reads 0.
-Keyframe fromLcm(const gcslam::keyframe_t& m);
+Keyframe fromLcm(const gcslam::keyframe_t& m, KeyframeCloud cloud = KeyframeCloud::Copy);
 gcslam::gravity_t toLcm(const GravityMeasurement& g);
 /// `up_body` must be a unit vector (within 1e-3) and `sigma_rad` finite and positive.
 GravityMeasurement fromLcm(const gcslam::gravity_t& m);

@@ -22,19 +22,23 @@ class GlobalSolve {
   int started_at_;
 };
 
+/// One global solve at a time. Inline (gcslam run): solved in start() and due exactly
+/// `apply_after_keyframes` keyframes after it started, so the outputs do not depend on timing.
+/// Background (live): solved on a worker thread and due at the first update after it finished.
 class GlobalSolver {
  public:
-  virtual ~GlobalSolver() = default;
-  virtual void start(std::unique_ptr<GlobalSolve> job) = 0;
+  GlobalSolver(Execution execution, int apply_after_keyframes)
+      : apply_after_(apply_after_keyframes), worker_(execution) {}
+  void start(std::unique_ptr<GlobalSolve> job);
   /// The job to apply in an update that brings the graph to `keyframes`, if its result is due.
-  virtual std::unique_ptr<GlobalSolve> due(int keyframes) = 0;
+  std::unique_ptr<GlobalSolve> due(int keyframes);
   /// The job started, finished (end of input); null if none.
-  virtual std::unique_ptr<GlobalSolve> wait() = 0;
-};
+  std::unique_ptr<GlobalSolve> wait();
 
-/// Inline: solved in start(), applied exactly `apply_after_keyframes` keyframes after it started,
-/// so the outputs do not depend on timing (gcslam run). Background: solved on a worker thread
-/// and applied at the first update after it finished (a live process).
-std::unique_ptr<GlobalSolver> makeGlobalSolver(Execution execution, int apply_after_keyframes);
+ private:
+  int apply_after_;
+  std::unique_ptr<GlobalSolve> job_;
+  Worker worker_;  ///< after job_: destroyed first, it ends a running solve before the job goes
+};
 
 }  // namespace gcslam::graph

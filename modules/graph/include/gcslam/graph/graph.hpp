@@ -96,8 +96,8 @@ struct Counters {
 class PoseGraph {
  public:
   /// `global`: where the global solves run (global_solve.hpp); by default in the caller's
-  /// thread, `global_apply_after_keyframes` after each started.
-  explicit PoseGraph(const Params& p, std::unique_ptr<GlobalSolver> global = nullptr);
+  /// thread, each applied `global_apply_after_keyframes` after it started.
+  explicit PoseGraph(const Params& p, Execution global = Execution::Inline);
   ~PoseGraph();
   PoseGraph(const PoseGraph&) = delete;
   PoseGraph& operator=(const PoseGraph&) = delete;
@@ -173,10 +173,11 @@ class PoseGraph {
   std::vector<GpsIn> pending_gps_;            ///< before the ENU alignment
   GpsGate gps_gate_;
   std::vector<int> moved_;                    ///< keyframes the last update moved
-  std::unique_ptr<GlobalSolver> global_;
   bool global_out_ = false;                   ///< a global solve started and not applied yet
   int since_global_ = 0;
   bool global_wanted_ = false;
+  /// Last: destroyed first, so that a solve still running ends before the factors it reads go.
+  GlobalSolver global_;
 };
 
 }  // namespace gcslam::graph

@@ -54,7 +54,7 @@ class Mapper {
   /// Stores the keyframe's cloud and casts it into the OctoMap. Returns the insertion time [ms].
   double addKeyframe(const Keyframe& k);
   /// The optimiser's poses (T_map_body by keyframe id).
-  void setPath(const std::vector<std::pair<int64_t, Eigen::Isometry3d>>& path);
+  void setPath(const std::vector<KeyframePose>& path);
   /// Applies a finished background rebuild, if any.
   std::optional<RebuildReport> poll();
   /// True when a GCSLAM_OCTOMAP is due at message time `utime` (and marks it sent).

@@ -6,15 +6,14 @@
 // reaches them is cast again, in id order, into a scratch tree, and the blocks are copied over.
 // Casting in id order makes a rebuilt block equal to the same block of a map made from scratch
 // with the same poses (OctoMap's clamped log-odds depend on the order). The casting of a rebuild
-// is a job that touches only its own scratch tree; a RebuildRunner decides where it runs (in the
-// caller's thread, or on a worker when the outputs may depend on timing), and the map applies
-// the finished job in its owner's thread.
+// is a job that touches only its own scratch tree; a Worker runs it (in the caller's thread, or on
+// a thread of its own when the outputs may depend on timing), and the map applies the finished
+// job in its owner's thread.
 #include <octomap/OcTree.h>
 
 #include <Eigen/Geometry>
 #include <cstdint>
 #include <filesystem>
-#include <functional>
 #include <map>
 #include <memory>
 #include <optional>
@@ -46,16 +45,7 @@ struct OccupancyParams {
   Eigen::Vector3d sensor_origin_body = Eigen::Vector3d::Zero();  ///< [m] ray origin in the body frame
 };
 
-/// Where a rebuild's casting runs. Inline: in start(), so the rebuild is applied at once.
-/// Background: on a worker thread; the map applies it at the first poll() after done().
-class RebuildRunner {
- public:
-  virtual ~RebuildRunner() = default;
-  virtual void start(std::function<void()> work) = 0;
-  virtual bool done() const = 0;  ///< the work started last has finished (true when none)
-  virtual void wait() = 0;        ///< until it has
-};
-std::unique_ptr<RebuildRunner> makeRebuildRunner(Execution execution);
+
 
 struct RebuildReport {
   size_t blocks = 0;     ///< blocks replaced
@@ -90,8 +80,9 @@ class MapTree : public octomap::OcTree {
 
 class OccupancyMap {
  public:
-  /// `runner`: where rebuilds run (default: in the caller's thread).
-  OccupancyMap(const OccupancyParams& p, const KeyframeStore& store, std::unique_ptr<RebuildRunner> runner = nullptr);
+  /// `rebuilds`: where a rebuild's casting runs: Inline in the call that starts it, so it is
+  /// applied at once; Background on a worker thread, applied at the first poll() after it is done.
+  OccupancyMap(const OccupancyParams& p, const KeyframeStore& store, Execution rebuilds = Execution::Inline);
   ~OccupancyMap();
   OccupancyMap(const OccupancyMap&) = delete;
   OccupancyMap& operator=(const OccupancyMap&) = delete;
@@ -167,7 +158,7 @@ class OccupancyMap {
   std::unordered_map<int64_t, std::set<BlockId>> blocks_of_;  ///< the reverse: keyframe -> blocks
   std::set<int64_t> changed_;  ///< keyframes whose pose changed while a rebuild ran
   std::unique_ptr<Job> job_;
-  std::unique_ptr<RebuildRunner> runner_;  ///< after job_: a running job ends before job_ goes
+  Worker worker_;  ///< after job_: destroyed first, a running rebuild ends before job_ goes
   std::vector<std::pair<int64_t, Eigen::Isometry3d>> late_;  ///< inserted while job_ runs
   std::vector<RebuildReport> reports_;
 };

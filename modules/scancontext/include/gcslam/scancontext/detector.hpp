@@ -77,7 +77,7 @@ class Detector {
   Result addKeyframe(const Keyframe& k);
   /// The graph's optimised T_map_body of keyframes (GCSLAM_PATH): proximity and levelling use
   /// them, and the odometry's pose moved by the newest one's correction for those after.
-  void setPath(const std::vector<std::pair<int64_t, Eigen::Isometry3d>>& T_map_body);
+  void setPath(const std::vector<KeyframePose>& path);
   /// Saves the database with every keyframe at its best pose.
   void save(const std::filesystem::path& path);
   const Database& database() const { return db_; }
