@@ -12,6 +12,7 @@
 #include <fstream>
 #include <numeric>
 
+#include "gcslam/common/cli.hpp"
 #include "gcslam/common/config.hpp"
 #include "gcslam/common/timer.hpp"
 #include "gcslam/mapping/map_files.hpp"
@@ -42,7 +43,7 @@ int main(int argc, char** argv) {
   app.add_option("--set", sets, "override, e.g. mapping.octomap.max_range_m=20 (repeatable)");
   app.add_option("--keyframes", limit, "only the first N keyframes (0: all)");
   app.add_flag("!--no-point-map", point_map, "skip the point map");
-  CLI11_PARSE(app, argc, argv);
+  if (const auto code = gcslam::cli::parse(app, argc, argv)) return *code;
   try {
     config::Config c = config::Config::fromFile(config_path.empty() ? fs::path(run) / "config_used.yaml" : fs::path(config_path));
     for (const auto& s : sets) c.applyOverride(s);

@@ -17,6 +17,7 @@
 #include <random>
 #include <thread>
 
+#include "gcslam/common/cli.hpp"
 #include "gcslam/common/trajectory.hpp"
 #include "gcslam/eval/resources.hpp"
 #include "gcslam/mapping/keyframe_store.hpp"
@@ -204,7 +205,7 @@ int main(int argc, char** argv) {
   l->add_option("--config", config, "the run's config")->required()->check(CLI::ExistingFile);
   l->add_option("--port", port, "viewer port");
   l->add_option("--lcm-url", url, "LCM URL");
-  CLI11_PARSE(app, argc, argv);
+  if (const auto code = gcslam::cli::parse(app, argc, argv)) return *code;
   try {
     if (*r) return render(points, budget, keyframes);
     return live(log, config, port, url);

@@ -1,5 +1,6 @@
 #include "gcslam/common/fs.hpp"
 
+#include <fcntl.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -34,19 +35,47 @@ std::ofstream& AtomicFile::stream() {
   return out_;
 }
 
+std::string writeError(int err) { return err ? std::strerror(err) : "the stream failed"; }
+
+namespace {
+
+/// fsync of a file or folder by path: its data reach the disk before a rename makes them the
+/// target (a power cut then leaves the old version or the new one, never a torn one).
+void syncPath(const std::filesystem::path& p, int flags) {
+  const int fd = ::open(p.c_str(), flags | O_CLOEXEC);
+  if (fd < 0) throw std::runtime_error("cannot open " + p.string() + " to sync it: " + std::strerror(errno));
+  const int rc = ::fsync(fd);
+  const int err = errno;
+  ::close(fd);
+  if (rc != 0) throw std::runtime_error("cannot sync " + p.string() + " to disk: " + std::strerror(err));
+}
+
+}  // namespace
+
 void AtomicFile::commit() {
   if (out_.is_open()) {
+    errno = 0;
     out_.flush();
-    if (!out_) throw std::runtime_error("write to " + temp_.string() + " failed");
+    if (!out_) throw std::runtime_error("write to " + temp_.string() + " failed: " + writeError(errno));
+    errno = 0;
     out_.close();
+    if (out_.fail()) throw std::runtime_error("closing " + temp_.string() + " failed: " + writeError(errno));
   }
   if (!std::filesystem::exists(temp_))
     throw std::runtime_error("nothing was written for " + target_.string());
+  syncPath(temp_, O_RDONLY);
   std::error_code ec;
   std::filesystem::rename(temp_, target_, ec);
   if (ec) throw std::runtime_error("cannot rename " + temp_.string() + " to " +
                                    target_.string() + ": " + ec.message());
   committed_ = true;
+  // The rename itself, durable (best effort: a folder that cannot be opened keeps the file).
+  const std::filesystem::path dir = target_.has_parent_path() ? target_.parent_path() : ".";
+  const int fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (fd >= 0) {
+    ::fsync(fd);
+    ::close(fd);
+  }
 }
 
 void writeFileAtomic(const std::filesystem::path& path, const std::string& content) {

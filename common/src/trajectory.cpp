@@ -101,18 +101,26 @@ std::vector<StampedPose> readKitti(const std::filesystem::path& path) {
 void writeTum(const std::filesystem::path& path, const std::vector<StampedPose>& poses) {
   AtomicFile f(path);
   auto& os = f.stream();
-  char buf[256];
+  std::vector<char> buf(256);
   for (const auto& p : poses) {
     const Eigen::Quaterniond q(p.T.linear());
     const auto& t = p.T.translation();
     // Seconds with microsecond resolution, printed from the integer so it is exact.
     const bool negative = p.utime < 0;
     const int64_t a = negative ? -p.utime : p.utime;
-    std::snprintf(buf, sizeof buf,
-                  "%s%" PRId64 ".%06" PRId64 " %.6f %.6f %.6f %.9f %.9f %.9f %.9f\n",
-                  negative ? "-" : "", a / kUsPerSecond, a % kUsPerSecond, t.x(), t.y(), t.z(),
-                  q.x(), q.y(), q.z(), q.w());
-    os << buf;
+    const auto print = [&] {
+      return std::snprintf(buf.data(), buf.size(),
+                           "%s%" PRId64 ".%06" PRId64 " %.6f %.6f %.6f %.9f %.9f %.9f %.9f\n",
+                           negative ? "-" : "", a / kUsPerSecond, a % kUsPerSecond, t.x(), t.y(),
+                           t.z(), q.x(), q.y(), q.z(), q.w());
+    };
+    // %f of a coordinate near 1e300 is 300 digits: grow the buffer instead of cutting the line.
+    const int n = print();
+    if (n >= static_cast<int>(buf.size())) {
+      buf.resize(static_cast<size_t>(n) + 1);
+      print();
+    }
+    os << buf.data();
   }
   f.commit();
 }

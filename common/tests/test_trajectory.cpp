@@ -40,6 +40,17 @@ TEST(Trajectory, TumRoundTrip) {
   EXPECT_NEAR(pathLength(r), pathLength(v), 1e-4);
 }
 
+TEST(Trajectory, TumKeepsCoordinatesOfAnyMagnitude) {
+  // Defect: a 256-byte line buffer cut "%f" of 1e300 short, leaving a line with no newline.
+  auto v = sample();
+  for (auto& p : v) p.T.translation() *= 1e300;
+  writeTum(tmp("huge.tum"), v);
+  const auto r = readTum(tmp("huge.tum"));
+  ASSERT_EQ(r.size(), v.size());
+  for (size_t i = 1; i < v.size(); ++i)
+    EXPECT_NEAR(r[i].T.translation().x() / v[i].T.translation().x(), 1.0, 1e-12);
+}
+
 TEST(Trajectory, KittiRoundTrip) {
   const auto v = sample();
   writeKitti(tmp("a.kitti"), v);

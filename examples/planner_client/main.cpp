@@ -9,6 +9,7 @@
 #include <chrono>
 #include <cstdio>
 
+#include "gcslam/common/cli.hpp"
 #include "gcslam/common/config.hpp"
 #include "gcslam/lcm/stack_config.hpp"
 #include "planner_client.hpp"
@@ -66,7 +67,7 @@ int main(int argc, char** argv) {
   app.add_option("--path", paths, "a straight path x,y,z:x,y,z (repeatable)");
   app.add_flag("--once", once, "exit after the first map");
   app.add_option("--timeout", timeout, "[s] give up when no map came in this long (0: wait forever)");
-  CLI11_PARSE(app, argc, argv);
+  if (const auto code = gcslam::cli::parse(app, argc, argv)) return *code;
   try {
     Client client;
     for (const auto& q : queries) client.points.push_back(parsePoint(q));
@@ -85,7 +86,7 @@ int main(int argc, char** argv) {
       if (client.maps > before) last = std::chrono::steady_clock::now();
       if (timeout > 0 && std::chrono::duration<double>(std::chrono::steady_clock::now() - last).count() > timeout) {
         std::fprintf(stderr, "gcslam-planner-client: no map on %s for %.0f s\n", channel.c_str(), timeout);
-        return 2;
+        return gcslam::cli::kExitFailure;
       }
     }
   } catch (const std::exception& e) {

@@ -2,14 +2,14 @@
 
 #include <CLI/CLI.hpp>
 
-#include <csignal>
-#include <filesystem>
 #include <cstdio>
+#include <filesystem>
+
+#include "gcslam/common/cli.hpp"
+#include "gcslam/common/stop.hpp"
 
 namespace gcslam::lcm {
 namespace {
-volatile std::sig_atomic_t g_stop = 0;
-void onSignal(int) { g_stop = 1; }
 constexpr int kHandleTimeoutMs = 100;  ///< [ms] how often the stop flag is looked at
 }  // namespace
 
@@ -22,7 +22,7 @@ int runModuleMain(int argc, char** argv, const std::string& module, const std::s
   app.add_option("--lcm-url", url, "LCM URL (default: runtime.lcm_url)");
   app.add_option("--set", overrides, "override a config value, key=value (repeatable)");
   app.add_option("--out", out, "folder for the files the module keeps (gcslam launch's run folder)");
-  CLI11_PARSE(app, argc, argv);
+  if (const auto code = gcslam::cli::parse(app, argc, argv)) return *code;
   const std::string name = "gcslam-" + module;
   try {
     const StackConfig sc = loadStackConfig(config, overrides);
@@ -36,10 +36,9 @@ int runModuleMain(int argc, char** argv, const std::string& module, const std::s
       options.out_dir = out;
     }
     const std::unique_ptr<Node> node = factory(lcm, sc, options);
-    std::signal(SIGINT, onSignal);
-    std::signal(SIGTERM, onSignal);
+    stop::onSignals();  // the first SIGINT or SIGTERM: finish and save; a second: the end at once
     GCSLAM_INFO(module, "running on " << url);
-    while (!g_stop) lcm.handleTimeout(kHandleTimeoutMs);
+    while (!stop::requested()) lcm.handleTimeout(kHandleTimeoutMs);
     node->finish();
     node->publishStatus();
     GCSLAM_INFO(module, "stopped: " << node->messagesIn() << " messages in, " << node->messagesOut() << " out, "

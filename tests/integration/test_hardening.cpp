@@ -200,3 +200,77 @@ TEST(Hardening, ATruncatedBagGivesTheTrajectoryOfItsGoodPart) {
   ASSERT_EQ(r.code, 0) << r.output;  // the rawlog written from the good part is whole
   expectPrefixOf(readTum(dir / "cut/trajectory.tum"), full, 50);
 }
+
+TEST(Hardening, AMetricThatOverflowsIsAnErrorNamingTheFile) {
+  // Defect: an estimate scaled by 1e300 printed inf metrics and exited 0.
+  const fs::path dir = freshDir("overflow");
+  std::vector<StampedPose> gt, est;
+  for (int i = 0; i < 50; ++i) {
+    StampedPose p;
+    p.utime = 1'000'000 + 100'000 * i;
+    p.T.translation() = Eigen::Vector3d(0.5 * i, 0.1 * i, 0);
+    gt.push_back(p);
+    p.T.translation() *= 1e300;
+    est.push_back(p);
+  }
+  writeTum(dir / "gt.tum", gt);
+  writeTum(dir / "huge.tum", est);
+  const auto r = runCmd(bin("gcslam") + " eval --gt " + (dir / "gt.tum").string() + " --est " + (dir / "huge.tum").string());
+  EXPECT_EQ(r.code, 1) << r.output;
+  EXPECT_NE(r.output.find("huge.tum"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("not finite"), std::string::npos) << r.output;
+  EXPECT_EQ(r.output.find("inf"), std::string::npos) << "no infinite figure printed: " << r.output;
+}
+
+TEST(Hardening, EveryExecutableExitsOneOnABadArgument) {
+  // Defect: CLI11's own codes (105 for a value out of range) instead of the documented 1.
+  const fs::path dir = freshDir("exit_codes");
+  const std::string cfg = " --config " + kConfig;
+  for (const std::string& cmd :
+       {bin("gcslam") + " sim demo --seed -4 -o " + (dir / "x.rawlog").string(),
+        bin("gcslam") + " run" + cfg + " --input sim:demo --out " + (dir / "o").string() + " --no-such-option",
+        bin("gcslam-odometry") + " --config " + (dir / "missing.yaml").string(),
+        bin("gcslam-player") + " sim:demo --speed",
+        bin("gcslam-driver-gps") + cfg + " --bogus 1", bin("gcslam-view") + " --port 70000"}) {
+    const auto r = runCmd(cmd);
+    EXPECT_EQ(r.code, 1) << cmd << "\n" << r.output;
+  }
+  EXPECT_EQ(runCmd(bin("gcslam") + " --help").code, 0);
+}
+
+TEST(Hardening, MapOptionsOutOfRangeAreRefusedNamingTheOption) {
+  // Defect: gcslam map --resolution -1 silently used the run's resolution.
+  const fs::path dir = freshDir("map_options");
+  const auto run = runCmd(bin("gcslam") + " run --no-progress --config " + kConfig +
+                          " --input 'sim:demo?duration=8' --out " + (dir / "run").string());
+  ASSERT_EQ(run.code, 0) << run.output;
+  for (const std::string bad : {"--resolution -1", "--resolution 0", "--voxel 1e9"}) {
+    const auto r = runCmd(bin("gcslam") + " map --run " + (dir / "run").string() + " --out " +
+                          (dir / "x.bt").string() + " " + bad);
+    EXPECT_EQ(r.code, 1) << bad << ": " << r.output;
+    EXPECT_NE(r.output.find(bad.substr(0, bad.find(' '))), std::string::npos) << r.output;
+    EXPECT_FALSE(fs::exists(dir / "x.bt"));
+  }
+  EXPECT_EQ(runCmd(bin("gcslam") + " map --run " + (dir / "run").string() + " --out " + (dir / "x.bt").string() +
+                   " --resolution 0.5").code, 0);
+}
+
+TEST(Hardening, CtrlCOnALongRunWritesTheOutputsOfWhatWasRead) {
+  // Defect: Ctrl-C on gcslam run ended it with nothing written. Now the first SIGINT stops the
+  // input, the stack finishes what is in flight and every output is written; exit 3 (partial).
+  const fs::path dir = freshDir("ctrl_c");
+  const auto r = runCmd("timeout --preserve-status -s INT 6 " + bin("gcslam") + " run --no-progress --config " +
+                        kConfig + " --input sim:park --out " + (dir / "out").string());
+  ASSERT_EQ(r.code, 3) << r.output;
+  EXPECT_NE(r.output.find("stopped by SIGINT"), std::string::npos) << r.output;
+  const auto st = nlohmann::json::parse(readFile(dir / "out/status.json"));
+  EXPECT_FALSE(st["complete"].get<bool>());
+  EXPECT_NE(st["stopped"].get<std::string>().find("SIGINT"), std::string::npos);
+  const auto trajectory = readTum(dir / "out/trajectory.tum");
+  EXPECT_GE(trajectory.size(), 20u) << "six seconds of a run hold tens of keyframes";
+  for (const char* f : {"odometry.tum", "map.pcd", "map.bt", "metrics.json"})
+    EXPECT_TRUE(fs::exists(dir / "out" / f)) << f;
+  // The metrics are of the part that was read: the ground truth is cut to the trajectory's span.
+  const auto metrics = nlohmann::json::parse(readFile(dir / "out/metrics.json"));
+  EXPECT_LT(metrics["ate"]["rmse"].get<double>(), 1.0) << metrics.dump();
+}

@@ -1,6 +1,7 @@
 // gcslam-driver-gps: NMEA GPS (serial port, UDP, file or stdin) on the GPS channel.
 #include <CLI/CLI.hpp>
 
+#include "gcslam/common/cli.hpp"
 #include "gcslam/drivers/driver_node.hpp"
 #include "gcslam/drivers/drivers_config.hpp"
 #include "gcslam/drivers/line_source.hpp"
@@ -14,7 +15,7 @@ int main(int argc, char** argv) {
   dm.addOptions(&app);
   std::string source;
   app.add_option("--source", source, "serial:/dev/ttyUSB0?baud=4800, udp:PORT, file:PATH or stdin (drivers.gps.source)");
-  CLI11_PARSE(app, argc, argv);
+  if (const auto code = gcslam::cli::parse(app, argc, argv)) return *code;
   try {
     dm.open("gps");
     auto p = drivers::DriversParams::fromYaml(dm.stack.config.section("drivers")).gps;

@@ -5,6 +5,7 @@
 #include <chrono>
 #include <thread>
 
+#include "gcslam/common/cli.hpp"
 #include "gcslam/drivers/driver_node.hpp"
 #include "gcslam/drivers/drivers_config.hpp"
 #include "gcslam/drivers/imu_csv.hpp"
@@ -19,7 +20,7 @@ int main(int argc, char** argv) {
   dm.addOptions(&app);
   std::string source;
   app.add_option("--source", source, "serial:/dev/ttyUSB0?baud=N, udp:PORT, file:PATH, stdin or mrpt (drivers.imu.source)");
-  CLI11_PARSE(app, argc, argv);
+  if (const auto code = gcslam::cli::parse(app, argc, argv)) return *code;
   try {
     dm.open("imu");
     auto p = drivers::DriversParams::fromYaml(dm.stack.config.section("drivers")).imu;

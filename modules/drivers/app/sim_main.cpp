@@ -4,6 +4,7 @@
 
 #include <chrono>
 
+#include "gcslam/common/cli.hpp"
 #include "gcslam/drivers/driver_node.hpp"
 #include "gcslam/drivers/drivers_config.hpp"
 #include "gcslam/runtime/player.hpp"
@@ -20,7 +21,7 @@ int main(int argc, char** argv) {
   app.add_option("--scenario", scenario, "sim:<scenario>[?seed=N&duration=S] (drivers.sim)");
   app.add_option("--speed", speed, "1 = real time; 0 = as fast as possible")->capture_default_str()->check(CLI::Range(0.0, 1000.0));
   app.add_flag("--keep-stamps", keep_stamps, "keep the scenario's own start time instead of the current time");
-  CLI11_PARSE(app, argc, argv);
+  if (const auto code = gcslam::cli::parse(app, argc, argv)) return *code;
   try {
     // Live sensors stamp with the current time: the scenario starts now.
     if (!keep_stamps) {
@@ -34,9 +35,7 @@ int main(int argc, char** argv) {
     o.input = scenario.empty() ? p.sim : scenario;
     o.speed = speed;
     o.progress = false;
-    static volatile bool stop = false;
-    o.after_publish = [] { stop = drivers::DriverMain::stopRequested(); };
-    const auto s = runtime::play(*dm.lcm, o, dm.stack, &stop);
+    const auto s = runtime::play(*dm.lcm, o, dm.stack, drivers::DriverMain::stopRequested);
     std::string per_channel;
     for (const auto& [channel, n] : s.by_channel) per_channel += " " + channel + "=" + std::to_string(n);
     GCSLAM_INFO("sim", "stopped: " << s.messages << " messages (" << s.scans << " scans) in " << s.wall_s

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <thread>
 
+#include "gcslam/common/cli.hpp"
 #include "gcslam/common/time.hpp"
 #include "gcslam/drivers/driver_node.hpp"
 #include "gcslam/drivers/drivers_config.hpp"
@@ -19,7 +20,7 @@ int main(int argc, char** argv) {
   app.add_option("--pcap", pcap, "read this pcap instead of the live sensor (drivers.velodyne.pcap)");
   app.add_option("--speed", speed, "pcap pacing: 1 = the recording's rate, 0 = as fast as possible")
       ->capture_default_str()->check(CLI::Range(0.0, 1000.0));
-  CLI11_PARSE(app, argc, argv);
+  if (const auto code = gcslam::cli::parse(app, argc, argv)) return *code;
   try {
     dm.open("velodyne");
     auto p = drivers::DriversParams::fromYaml(dm.stack.config.section("drivers")).velodyne;

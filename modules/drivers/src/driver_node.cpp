@@ -2,17 +2,12 @@
 
 #include <CLI/CLI.hpp>
 
-#include <csignal>
-
-#include "gcslam/lcm/convert.hpp"
+#include "gcslam/common/stop.hpp"
 #include "gcslam/common/validate.hpp"
+#include "gcslam/lcm/convert.hpp"
 #include "gcslam/drivers/line_source.hpp"
 
 namespace gcslam::drivers {
-namespace {
-volatile std::sig_atomic_t g_stop = 0;
-void onSignal(int) { g_stop = 1; }
-}  // namespace
 
 DriverNode::DriverNode(::lcm::LCM& lcm, const lcm::StackConfig& sc, const std::string& name)
     : Node(lcm, name, sc.nodeOptions()), channels_(sc.channels) {}
@@ -76,11 +71,10 @@ void DriverMain::open(const std::string& name) {
   if (lcm_url.empty()) lcm_url = stack.runtime.lcm_url;
   lcm = std::make_unique<::lcm::LCM>(lcm_url);
   if (!lcm->good()) throw std::runtime_error("cannot open LCM " + lcm_url);
-  std::signal(SIGINT, onSignal);
-  std::signal(SIGTERM, onSignal);
+  stop::onSignals();
   GCSLAM_INFO(name, "publishing on " << lcm_url);
 }
 
-bool DriverMain::stopRequested() { return g_stop != 0; }
+bool DriverMain::stopRequested() { return stop::requested(); }
 
 }  // namespace gcslam::drivers

@@ -1,10 +1,13 @@
 #include "gcslam/drivers/velodyne_packets.hpp"
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <ctime>
 #include <stdexcept>
+
+#include "gcslam/common/fs.hpp"
 
 namespace gcslam::drivers {
 namespace {
@@ -123,15 +126,17 @@ void PcapWriter::writeUdp(int64_t utime, uint16_t dst_port, const std::vector<ui
   writeRaw<uint32_t>(out_, static_cast<uint32_t>(utime % 1'000'000));
   writeRaw<uint32_t>(out_, static_cast<uint32_t>(frame));
   writeRaw<uint32_t>(out_, static_cast<uint32_t>(frame));
+  errno = 0;
   out_.write(reinterpret_cast<const char*>(f.data()), static_cast<std::streamsize>(f.size()));
-  if (!out_) throw std::runtime_error("cannot write pcap file " + tmp_.string());
+  if (!out_) throw std::runtime_error("cannot write pcap file " + tmp_.string() + ": " + writeError(errno));
   ++packets_;
 }
 
 void PcapWriter::close() {
   if (closed_) return;
+  errno = 0;
   out_.flush();
-  if (!out_) throw std::runtime_error("cannot write pcap file " + tmp_.string());
+  if (!out_) throw std::runtime_error("cannot write pcap file " + tmp_.string() + ": " + writeError(errno));
   out_.close();
   std::filesystem::rename(tmp_, path_);
   closed_ = true;

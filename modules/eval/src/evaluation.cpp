@@ -2,6 +2,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
@@ -103,7 +105,28 @@ Evaluation evaluate(std::vector<StampedPose> gt, std::vector<StampedPose> est, P
   return e;
 }
 
-Evaluation evaluateFiles(const fs::path& gt, const fs::path& est, const EvalOptions& o) {
+std::optional<std::string> nonFiniteMetric(const Evaluation& e) {
+  const std::pair<const char*, const Stats*> stats[] = {{"ATE", &e.ate.stats},
+                                                        {"RPE translation", &e.rpe.trans_m},
+                                                        {"RPE translation %", &e.rpe.trans_pct},
+                                                        {"RPE rotation", &e.rpe.rot_deg},
+                                                        {"height error", &e.z.abs_err}};
+  for (const auto& [name, s] : stats)
+    for (double v : {s->rmse, s->mean, s->median, s->std, s->min, s->max})
+      if (!std::isfinite(v)) return std::string(name);
+  const std::pair<const char*, double> values[] = {{"KITTI t_rel", e.kitti.t_rel_pct},
+                                                   {"KITTI r_rel", e.kitti.r_rel_deg_per_100m},
+                                                   {"start-to-end height", e.z.start_end_height_m},
+                                                   {"path length", e.path_length_m}};
+  for (const auto& [name, v] : values)
+    if (!std::isfinite(v)) return std::string(name);
+  return std::nullopt;
+}
+
+namespace {
+
+/// Pairs and evaluates two trajectory files (see evaluateFiles).
+Evaluation evaluatePairedFiles(const fs::path& gt, const fs::path& est, const EvalOptions& o) {
   TrajectoryFormat fg, fe;
   const auto g = readTrajectory(gt, &fg);
   const auto e = readTrajectory(est, &fe);
@@ -116,6 +139,27 @@ Evaluation evaluateFiles(const fs::path& gt, const fs::path& est, const EvalOpti
   // One KITTI file has no time to match a TUM file with: pair by position.
   const bool one_kitti = fg == TrajectoryFormat::Kitti || fe == TrajectoryFormat::Kitti;
   return evaluate(g, e, one_kitti ? Pairing::ByIndex : Pairing::ByTime, o);
+}
+
+double largestCoordinate(const Matched& m) {
+  double big = 0;
+  for (const auto* list : {&m.gt, &m.est})
+    for (const auto& p : *list) big = std::max(big, p.T.translation().cwiseAbs().maxCoeff());
+  return big;
+}
+
+}  // namespace
+
+Evaluation evaluateFiles(const fs::path& gt, const fs::path& est, const EvalOptions& o) {
+  const Evaluation e = evaluatePairedFiles(gt, est, o);
+  // A metric that overflows (coordinates near 1e300 square to infinity) is an error, not a number.
+  if (const auto bad = nonFiniteMetric(e)) {
+    char largest[32];
+    std::snprintf(largest, sizeof largest, "%.3g", largestCoordinate(e.matched));
+    throw std::runtime_error(est.string() + " against " + gt.string() + ": the " + *bad +
+                             " metric is not finite: coordinates up to " + largest + " m are too large to compare");
+  }
+  return e;
 }
 
 namespace {

@@ -318,19 +318,20 @@ KittiDrive::KittiDrive(const fs::path& drive_dir, double vertical_correction_deg
     throw std::runtime_error(data.string() + ": no .bin or .bin.xz scans");
 
   const auto mid = readTimestamps(velo / "timestamps.txt");
+  std::vector<int64_t> start, end;
   if (fs::exists(velo / "timestamps_start.txt") && fs::exists(velo / "timestamps_end.txt")) {
-    scan_start_ = readTimestamps(velo / "timestamps_start.txt");
-    scan_end_ = readTimestamps(velo / "timestamps_end.txt");
+    start = readTimestamps(velo / "timestamps_start.txt");
+    end = readTimestamps(velo / "timestamps_end.txt");
   } else {
     for (int64_t t : mid) {
-      scan_start_.push_back(t - 50000);
-      scan_end_.push_back(t + 50000);
+      start.push_back(t - 50000);
+      end.push_back(t + 50000);
     }
   }
-  if (scan_start_.size() != scan_files_.size() || scan_end_.size() != scan_files_.size())
-    throw std::runtime_error(velo.string() + ": " + std::to_string(scan_files_.size()) +
-                             " scans but " + std::to_string(scan_start_.size()) + " start and " +
-                             std::to_string(scan_end_.size()) + " end timestamps");
+  if (start.size() != end.size())
+    throw std::runtime_error(velo.string() + ": " + std::to_string(start.size()) + " start but " +
+                             std::to_string(end.size()) + " end timestamps");
+  matchScansToTimestamps(velo, start, end);
   for (size_t i = 0; i < scan_start_.size(); ++i)
     if (scan_end_[i] <= scan_start_[i] || scan_end_[i] - scan_start_[i] > 1'000'000)
       throw std::runtime_error(velo.string() + ": scan " + std::to_string(i) +
@@ -367,6 +368,49 @@ KittiDrive::KittiDrive(const fs::path& drive_dir, double vertical_correction_deg
     throw std::runtime_error("KITTI drive " + dir_.string() +
                              ": calib_imu_to_velo.txt not found in it or its parent folder");
   T_body_lidar_ = readImuToVelo(calib).inverse();
+}
+
+void KittiDrive::matchScansToTimestamps(const fs::path& velo, const std::vector<int64_t>& start,
+                                        const std::vector<int64_t>& end) {
+  if (scan_files_.size() == start.size()) {
+    scan_start_ = start;
+    scan_end_ = end;
+    return;
+  }
+  // Files missing from the drive: the rest are matched to their timestamps by the index in
+  // their names (0000000042.bin.xz is line 42), and each run of missing ones is damage.
+  if (scan_files_.size() > start.size())
+    throw std::runtime_error(velo.string() + ": " + std::to_string(scan_files_.size()) + " scans but only " +
+                             std::to_string(start.size()) + " timestamps");
+  std::vector<bool> present(start.size(), false);
+  for (const auto& f : scan_files_) {
+    const std::string stem = f.filename().string().substr(0, f.filename().string().find('.'));
+    size_t used = 0;
+    long long index = -1;
+    try {
+      index = std::stoll(stem, &used);
+    } catch (const std::exception&) {
+    }
+    if (stem.empty() || used != stem.size() || index < 0 || index >= static_cast<long long>(start.size()))
+      throw std::runtime_error(f.string() + ": scans are missing from the drive, and this one's name is not the index of "
+                               "a timestamp (0 to " + std::to_string(start.size() - 1) + ")");
+    present[static_cast<size_t>(index)] = true;
+    scan_start_.push_back(start[static_cast<size_t>(index)]);
+    scan_end_.push_back(end[static_cast<size_t>(index)]);
+  }
+  for (size_t i = 0; i < present.size();) {
+    if (present[i]) {
+      ++i;
+      continue;
+    }
+    size_t j = i;
+    while (j < present.size() && !present[j]) ++j;
+    const std::string which = j - i == 1 ? "scan " + std::to_string(i)
+                                         : "scans " + std::to_string(i) + " to " + std::to_string(j - 1);
+    scan_damage_.push_back({(velo / "data").string(), which,
+                            "missing: its timestamp is skipped, the drive has a gap there"});
+    i = j;
+  }
 }
 
 LidarScan KittiDrive::readScan(size_t i) const {
@@ -459,7 +503,8 @@ KittiSource::KittiSource(const fs::path& drive_dir, double vertical_correction_d
     : drive_(drive_dir, vertical_correction_deg) {
   for (size_t i = 0; i < drive_.numScans(); ++i)
     order_.push_back({drive_.scanStartUtime(i), 0, i});
-  damage_ = drive_.oxtsDamage();
+  damage_ = drive_.scanDamage();
+  damage_.insert(damage_.end(), drive_.oxtsDamage().begin(), drive_.oxtsDamage().end());
   for (size_t i = 0; i < drive_.oxts().size(); ++i) {
     order_.push_back({drive_.oxts()[i].utime, 1, i});
     order_.push_back({drive_.oxts()[i].utime, 2, i});

@@ -214,6 +214,39 @@ TEST(Kitti, MissingPiecesAreNamed) {
   }
 }
 
+TEST(Kitti, ADriveMissingScanFilesKeepsTheOthersAtTheirOwnTimesAndNamesTheGap) {
+  const fs::path drive = testdata::kittiDrive0013();
+  GCSLAM_REQUIRE_DATA(drive);
+  // The drive with scans 5 and 40-41 gone: every other file linked, the calibration beside it.
+  const fs::path copy = fs::temp_directory_path() / "gcslam_kitti_gap" / drive.filename();
+  fs::remove_all(copy.parent_path());
+  fs::create_directories(copy / "velodyne_points" / "data");
+  fs::create_directory_symlink(drive / "oxts", copy / "oxts");
+  fs::create_symlink(drive.parent_path() / "calib_imu_to_velo.txt", copy.parent_path() / "calib_imu_to_velo.txt");
+  for (const char* t : {"timestamps.txt", "timestamps_start.txt", "timestamps_end.txt"})
+    fs::create_symlink(drive / "velodyne_points" / t, copy / "velodyne_points" / t);
+  io::KittiDrive whole(drive);
+  for (size_t i = 0; i < whole.numScans(); ++i)
+    if (i != 5 && i != 40 && i != 41)
+      fs::create_symlink(whole.scanFile(i), copy / "velodyne_points" / "data" / whole.scanFile(i).filename());
+  io::KittiDrive d(copy);
+  ASSERT_EQ(d.numScans(), whole.numScans() - 3);
+  EXPECT_EQ(d.scanStartUtime(4), whole.scanStartUtime(4));
+  EXPECT_EQ(d.scanStartUtime(5), whole.scanStartUtime(6)) << "matched by the index in the name";
+  EXPECT_EQ(d.scanStartUtime(38), whole.scanStartUtime(39));
+  EXPECT_EQ(d.scanStartUtime(39), whole.scanStartUtime(42));
+  ASSERT_EQ(d.scanDamage().size(), 2u);
+  EXPECT_EQ(d.scanDamage()[0].location, "scan 5");
+  EXPECT_EQ(d.scanDamage()[1].location, "scans 40 to 41");
+  // The source reads what is there and reports the gap as damage (a partial import).
+  io::KittiSource src(copy);
+  size_t scans = 0;
+  while (const auto e = src.next()) scans += std::holds_alternative<LidarScan>(*e);
+  EXPECT_EQ(scans, whole.numScans() - 3);
+  EXPECT_GE(src.damage().size(), 2u);
+  fs::remove_all(copy.parent_path());
+}
+
 TEST(Kitti, RingAndTimeOnSyntheticSweep) {
   // Four lasers (HDL-64E rings 23..20) stored top first, each a full clockwise turn in
   // increasing azimuth order, cut at -1.5 rad as KITTI's files are; the other 60 are missing.

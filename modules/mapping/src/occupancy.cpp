@@ -1,5 +1,6 @@
 #include "gcslam/mapping/occupancy.hpp"
 
+#include <cerrno>
 #include <algorithm>
 #include <cmath>
 #include <sstream>
@@ -377,8 +378,9 @@ std::string OccupancyMap::binary() const {
 
 void OccupancyMap::writeBt(const std::filesystem::path& path) const {
   AtomicFile f(path);
+  errno = 0;
   if (!tree_->writeBinaryConst(f.tempPath().string()))
-    throw std::runtime_error(path.string() + ": OctoMap could not write its temporary file");
+    throw std::runtime_error(path.string() + ": OctoMap could not write its temporary file: " + writeError(errno));
   f.commit();
 }
 

@@ -6,6 +6,7 @@
 #include <pcl/io/ply_io.h>
 #include <pcl/point_types.h>
 
+#include <cerrno>
 #include <cmath>
 #include <map>
 #include <stdexcept>
@@ -121,9 +122,10 @@ void writeCloud(const std::filesystem::path& path, const std::vector<Point>& poi
   c.is_dense = true;
   AtomicFile f(path);
   const std::string tmp = f.tempPath().string();
+  errno = 0;
   const int rc = format == CloudFormat::Pcd ? pcl::io::savePCDFileBinaryCompressed(tmp, c)
                                             : pcl::io::savePLYFileBinary(tmp, c);
-  if (rc != 0) throw std::runtime_error(path.string() + ": PCL could not write the map");
+  if (rc != 0) throw std::runtime_error(path.string() + ": PCL could not write the map: " + writeError(errno));
   f.commit();
 }
 

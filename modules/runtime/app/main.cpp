@@ -6,6 +6,7 @@
 
 #include <cerrno>
 #include <cstdlib>
+#include <optional>
 #include <cstring>
 
 #include <cmath>
@@ -17,8 +18,10 @@
 
 #include <nlohmann/json.hpp>
 
+#include "gcslam/common/cli.hpp"
 #include "gcslam/common/config.hpp"
 #include "gcslam/common/fs.hpp"
+#include "gcslam/common/stop.hpp"
 #include "gcslam/common/trajectory.hpp"
 #include "gcslam/common/validate.hpp"
 #include "gcslam/eval/evaluation.hpp"
@@ -126,6 +129,10 @@ Command addRun(CLI::App& app) {
   return {cmd, [a] {
             a->run.modules_given = a->modules.given();
             a->run.modules = a->modules.names();
+            // Ctrl-C or SIGTERM: stop reading, finish, write every output (exit 3); a second one aborts.
+            stop::onSignals();
+            a->run.stop = stop::requested;
+            a->run.stop_reason = [] { return std::string(stop::signalName(stop::signalNumber())); };
             const auto s = runtime::runOffline(a->run);
             std::printf("gcslam run: %lld input messages, %lld scans\n",
                         static_cast<long long>(s.messages_in), static_cast<long long>(s.scans));
@@ -143,6 +150,12 @@ Command addRun(CLI::App& app) {
             std::printf("\n");
             if (s.recorded >= 0)
               std::printf("recorded %lld messages into %s\n", static_cast<long long>(s.recorded), a->run.record.c_str());
+            if (!s.stopped.empty()) {
+              std::fprintf(stderr, "gcslam: partial: stopped by %s; the outputs hold what was read (exit code %d)\n",
+                           s.stopped.c_str(), kExitPartial);
+              partialExit(s.damage, "the outputs were written from every record read intact");
+              return kExitPartial;
+            }
             return partialExit(s.damage, "the outputs were written from every record read intact");
           }};
 }
@@ -363,7 +376,7 @@ config::Config runConfig(const fs::path& run_dir, const std::string& config) {
 Command addMap(CLI::App& app) {
   struct Args {
     std::string run, out, config;
-    double voxel = -1, resolution = -1;
+    std::optional<double> voxel, resolution;
   };
   auto a = std::make_shared<Args>();
   auto* cmd = app.add_subcommand("map", "re-export a finished run's map (PCD, PLY or OctoMap .bt) from its keyframes");
@@ -374,8 +387,21 @@ Command addMap(CLI::App& app) {
   cmd->add_option("--config", a->config, "take the mapping parameters from this config instead of the run's");
   return {cmd, [a] {
             config::Config c = runConfig(a->run, a->config);
-            if (a->voxel > 0) c.applyOverride("mapping.point_map.voxel_m=" + std::to_string(a->voxel));
-            if (a->resolution > 0) c.applyOverride("mapping.octomap.resolution_m=" + std::to_string(a->resolution));
+            // A value given here is checked as the config's own is (its range), and named by its option.
+            const std::pair<const char*, const std::optional<double>*> given[] = {
+                {"--voxel", &a->voxel}, {"--resolution", &a->resolution}};
+            const char* keys[] = {"mapping.point_map.voxel_m", "mapping.octomap.resolution_m"};
+            for (size_t i = 0; i < 2; ++i) {
+              if (!*given[i].second) continue;
+              char value[40];
+              std::snprintf(value, sizeof value, "%.17g", **given[i].second);
+              c.applyOverride(std::string(keys[i]) + "=" + value);
+              try {
+                mapping::Params::fromYaml(c.section("mapping"));
+              } catch (const config::ConfigError& e) {
+                throw std::invalid_argument(std::string(given[i].first) + " " + value + ": " + e.what());
+              }
+            }
             const mapping::Params p = mapping::Params::fromYaml(c.section("mapping"));
             const fs::path out(a->out);
             if (out.has_parent_path()) fs::create_directories(out.parent_path());
@@ -489,7 +515,7 @@ int main(int argc, char** argv) {
                                          addLaunch(app),        addMap(app),
                                          addEvalMap(app),       addSpy(app),
                                          addView(app)};
-  CLI11_PARSE(app, argc, argv);
+  if (const auto code = gcslam::cli::parse(app, argc, argv)) return *code;
   try {
     for (const auto& c : commands)
       if (*c.app) return c.run();

@@ -1,15 +1,11 @@
 // gcslam-player: publishes a rawlog, LCM log, KITTI drive or simulation on the input channels.
 #include <CLI/CLI.hpp>
-#include <signal.h>
 
 #include <cstdio>
 
+#include "gcslam/common/cli.hpp"
+#include "gcslam/common/stop.hpp"
 #include "gcslam/runtime/player.hpp"
-
-namespace {
-volatile bool g_stop = false;
-void onSignal(int) { g_stop = true; }
-}  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"Publish a rawlog, LCM log, KITTI drive or simulation on GC-SLAM's input channels"};
@@ -24,15 +20,14 @@ int main(int argc, char** argv) {
   app.add_option("--duration", o.duration_s, "play this many seconds (0 = all)")->capture_default_str();
   app.add_option("--set", overrides, "override a config value, key=value");
   app.add_flag("!--no-progress", o.progress, "no progress output");
-  CLI11_PARSE(app, argc, argv);
+  if (const auto code = gcslam::cli::parse(app, argc, argv)) return *code;
   try {
     const auto stack = gcslam::lcm::loadStackConfig(config_path, overrides);
     if (url.empty()) url = stack.runtime.lcm_url;
     ::lcm::LCM lcm(url);
     if (!lcm.good()) throw std::runtime_error("cannot open LCM " + url);
-    signal(SIGINT, onSignal);
-    signal(SIGTERM, onSignal);
-    const auto s = gcslam::runtime::play(lcm, o, stack, &g_stop);
+    gcslam::stop::onSignals();
+    const auto s = gcslam::runtime::play(lcm, o, stack, gcslam::stop::requested);
     std::printf("published %lld messages (%lld scans), %.1f MB in %.2f s: %.1f MB/s\n",
                 static_cast<long long>(s.messages), static_cast<long long>(s.scans), s.bytes / 1e6,
                 s.wall_s, s.wall_s > 0 ? s.bytes / 1e6 / s.wall_s : 0.0);

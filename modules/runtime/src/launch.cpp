@@ -2,6 +2,7 @@
 
 #include <fcntl.h>
 #include <signal.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -101,12 +102,17 @@ void sampleChildren(std::vector<Child>& children) {
 }
 
 pid_t spawn(Child& c) {
+  const pid_t launcher = ::getpid();
   const pid_t pid = ::fork();
   if (pid < 0) throw std::runtime_error(std::string("fork failed: ") + std::strerror(errno));
   if (pid == 0) {
     // Own process group, so that a terminal's Ctrl-C reaches only the launcher, which then
     // stops the children in order.
     ::setpgid(0, 0);
+    // A launcher that dies (SIGKILL, a crash) leaves no orphan: the child gets SIGTERM, saves what
+    // it holds and exits. Had the launcher died before this line, the child is already an orphan.
+    ::prctl(PR_SET_PDEATHSIG, SIGTERM);
+    if (::getppid() != launcher) ::_exit(1);
     // A restarted process appends to its log: what it printed before the crash stays.
     const int fd = ::open(c.log.c_str(), O_WRONLY | O_CREAT | (c.restarts > 0 ? O_APPEND : O_TRUNC), 0644);
     if (fd >= 0) {

@@ -33,7 +33,7 @@ class PlayerStatus : public lcm::Node {
 }  // namespace
 
 PlayerSummary play(::lcm::LCM& lcm, const PlayerOptions& o, const lcm::StackConfig& stack,
-                   const volatile bool* stop) {
+                   const std::function<bool()>& stop) {
   if (o.speed < 0) throw std::invalid_argument("--speed must be >= 0 (0: as fast as possible)");
   if (o.start_s < 0 || o.duration_s < 0)
     throw std::invalid_argument("--start and --duration must be >= 0");
@@ -45,7 +45,7 @@ PlayerSummary play(::lcm::LCM& lcm, const PlayerOptions& o, const lcm::StackConf
   int64_t first_utime = 0, play_utime0 = 0;
   bool have_first = false, started = false;
   while (auto m = input->next()) {
-    if (stop && *stop) break;
+    if (stop && stop()) break;
     if (!have_first) {
       first_utime = m->utime;
       have_first = true;

@@ -2,6 +2,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <cerrno>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -164,7 +165,9 @@ class LogRecorder {
     e.channel = channel;
     e.datalen = static_cast<int32_t>(rbuf->data_size);
     e.data = rbuf->data;
-    if (self->log_->writeEvent(&e) != 0) throw std::runtime_error("writing the LCM log failed");
+    errno = 0;
+    if (self->log_->writeEvent(&e) != 0)
+      throw std::runtime_error("writing the LCM log failed: " + writeError(errno));
   }
   ::lcm::LCM& lcm_;
   AtomicFile file_;
@@ -212,6 +215,13 @@ void feedInput(InputStream& input, Stack& s, const RunOptions& o, TimingTable& t
                eval::ResourceMonitor& resources, RunSummary& summary, LogRecorder* log) {
   Progress progress("gcslam run", input.totalScans());
   while (true) {
+    if (o.stop && o.stop()) {
+      summary.stopped = (o.stop_reason ? o.stop_reason() : std::string("asked to stop")) + " after " +
+                        std::to_string(summary.scans) + " scans (" + std::to_string(summary.messages_in) +
+                        " input messages)";
+      GCSLAM_WARN("run", "stopping: " << summary.stopped << "; finishing what is in flight and writing the outputs");
+      break;
+    }
     double input_ms = 0;
     std::optional<Encoded> msg;
     {
@@ -273,6 +283,9 @@ nlohmann::ordered_json statusJson(const InputStream& input, const std::vector<st
     }
   }
   st["trajectory"] = {{"source", summary.trajectory_source}, {"poses", summary.trajectory_poses}};
+  // Whether the outputs hold the whole input: false after damage or a stop, and why.
+  st["complete"] = summary.complete();
+  if (!summary.stopped.empty()) st["stopped"] = summary.stopped;
   return st;
 }
 
@@ -302,6 +315,10 @@ void writeEvaluation(const RunOptions& o, const InputStream& input,
     e = eval::evaluate(gt, *traj, gt_by_index ? eval::Pairing::ByIndex : eval::Pairing::ByTime, {});
   } catch (const std::exception& ex) {
     GCSLAM_WARN("run", "no metrics.json: " << ex.what());
+    return;
+  }
+  if (const auto bad = eval::nonFiniteMetric(e)) {
+    GCSLAM_WARN("run", "no metrics.json: the " << *bad << " metric is not finite");
     return;
   }
   writeFileAtomic(o.out_dir / "metrics.json", eval::toJson(e).dump(2) + "\n");
@@ -422,7 +439,7 @@ RunSummary runOffline(const RunOptions& o) {
   summary.damage = input->damage();
   writeOutputs(o, stack, *input, recorder, timing.finish(), resources.finish(), summary);
   writeMapAccuracy(o, stack, summary);
-  throwIfNothingToMap(*input, summary);
+  if (summary.stopped.empty()) throwIfNothingToMap(*input, summary);
   return summary;
 }
 

@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <thread>
 
+#include "gcslam/common/cli.hpp"
 #include "gcslam/lcm/stack_config.hpp"
 #include "gcslam/view/node.hpp"
 #include "gcslam/view/run_loader.hpp"
@@ -187,7 +188,7 @@ int main(int argc, char** argv) {
   app.add_option("--shot-view", o.shot_view, "picture from: top, side or 3d")->check(CLI::IsMember({"top", "side", "3d"}));
   app.add_option("--layers", o.layers, "picture layers, comma-separated (map,scan,odometry,path,keyframes,loops,gps); default all");
   app.add_option("--screenshot-after", o.screenshot_after_s, "live: seconds of data before the picture")->check(CLI::Range(0.0, 3600.0));
-  CLI11_PARSE(app, argc, argv);
+  if (const auto code = gcslam::cli::parse(app, argc, argv)) return *code;
   try {
     if (!o.screenshot.empty()) shotParams(o.size);  // a bad size fails before any work
     return run(o);

@@ -1,7 +1,7 @@
 #pragma once
-// Atomic file output: everything is written to a temporary file beside the target and renamed
-// over it only on commit(), so a crash or an error never leaves a half-written output and never
-// destroys the previous one.
+// Atomic file output: everything is written to a temporary file beside the target, synced to
+// disk and renamed over it only on commit(), so a crash, a power cut or an error (a full disk)
+// never leaves a half-written output and never destroys the previous one.
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -20,7 +20,8 @@ class AtomicFile {
   const std::filesystem::path& target() const { return target_; }
   /// A text stream on the temporary file (opened on first use).
   std::ofstream& stream();
-  /// Flushes, closes and renames onto the target. Throws std::runtime_error on failure.
+  /// Flushes, closes, syncs to disk and renames onto the target (then syncs its folder). Throws
+  /// std::runtime_error naming the file and the reason (strerror: "No space left on device").
   void commit();
 
  private:
@@ -28,6 +29,9 @@ class AtomicFile {
   std::ofstream out_;
   bool committed_ = false;
 };
+
+/// The reason of a failed write for a message: strerror(err), or "the stream failed" without one.
+std::string writeError(int err);
 
 /// Writes `content` to `path` atomically. Throws std::runtime_error naming the path.
 void writeFileAtomic(const std::filesystem::path& path, const std::string& content);

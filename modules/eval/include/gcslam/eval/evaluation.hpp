@@ -4,6 +4,7 @@
 #include <nlohmann/json_fwd.hpp>
 
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -48,8 +49,10 @@ std::vector<StampedPose> readTrajectory(const std::filesystem::path& path, Traje
 enum class Pairing { ByTime, ByIndex };
 /// Throws std::runtime_error with a message for the user (no matches, too few poses).
 Evaluation evaluate(std::vector<StampedPose> gt, std::vector<StampedPose> est, Pairing pairing, const EvalOptions& o);
+/// The first metric of `e` that is not finite (an overflow: coordinates near 1e300), if any.
+std::optional<std::string> nonFiniteMetric(const Evaluation& e);
 /// Reads both files. Two KITTI files pair by frame index, a KITTI and a TUM file by position,
-/// two TUM files by time.
+/// two TUM files by time. A metric that is not finite is an error naming the files.
 Evaluation evaluateFiles(const std::filesystem::path& gt, const std::filesystem::path& est,
                          const EvalOptions& o);
 

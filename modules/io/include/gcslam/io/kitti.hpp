@@ -92,6 +92,9 @@ class KittiDrive {
   const std::vector<OxtsRecord>& oxts() const { return oxts_; }
   /// OXTS records dropped because they cannot be a pose (non-finite, latitude at a pole, ...).
   const std::vector<InputDamage>& oxtsDamage() const { return oxts_damage_; }
+  /// Scan files missing from the drive (the others matched to their timestamps by the index in
+  /// their names), one entry per run of missing ones.
+  const std::vector<InputDamage>& scanDamage() const { return scan_damage_; }
   ImuSample imu(size_t i) const;
   GpsFix gps(size_t i) const;
   /// T_imu_velo: maps Velodyne coordinates into the IMU (body) frame.
@@ -102,11 +105,13 @@ class KittiDrive {
   const std::filesystem::path& dir() const { return dir_; }
 
  private:
+  void matchScansToTimestamps(const std::filesystem::path& velo, const std::vector<int64_t>& start,
+                              const std::vector<int64_t>& end);
   std::filesystem::path dir_;
   std::vector<std::filesystem::path> scan_files_;
   std::vector<int64_t> scan_start_, scan_end_;
   std::vector<OxtsRecord> oxts_;
-  std::vector<InputDamage> oxts_damage_;
+  std::vector<InputDamage> oxts_damage_, scan_damage_;
   Eigen::Isometry3d T_body_lidar_ = Eigen::Isometry3d::Identity();
   double vertical_correction_rad_ = 0;
 };

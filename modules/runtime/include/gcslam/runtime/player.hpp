@@ -32,8 +32,8 @@ struct PlayerSummary {
   std::map<std::string, int64_t> rejected;  ///< records dropped by validation, by reason
 };
 
-/// Stops early (returning what was done) when `stop` becomes true.
+/// Stops early (returning what was done) when `stop` (asked between messages) says so.
 PlayerSummary play(::lcm::LCM& lcm, const PlayerOptions& o, const lcm::StackConfig& stack,
-                   const volatile bool* stop = nullptr);
+                   const std::function<bool()>& stop = {});
 
 }  // namespace gcslam::runtime

@@ -2,6 +2,7 @@
 // `gcslam run`: every configured module's node on one memq:// LCM, the input fed in timestamp
 // order, the queue drained after each message. Same input and config, same output, bit for bit.
 #include <filesystem>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -20,6 +21,10 @@ struct RunOptions {
   std::filesystem::path gt;              ///< ground truth (TUM or KITTI): metrics.json + plots
   std::filesystem::path record;          ///< every message of the run into this LCM log
   std::string record_channels = ".*";    ///< which channels (LCM's regex)
+  /// Asked between input messages: true stops reading; what is in flight is finished and every
+  /// output written, marked incomplete (`stop_reason` says why). Empty: never.
+  std::function<bool()> stop;
+  std::function<std::string()> stop_reason;
 };
 
 struct RunSummary {
@@ -35,12 +40,16 @@ struct RunSummary {
   int64_t recorded = -1;           ///< messages written to --record's log (-1: none asked)
   /// Where the input was damaged (empty: intact); the outputs hold what came before.
   std::vector<InputDamage> damage;
+  /// Why the run stopped before the end of its input (empty: it read it all).
+  std::string stopped;
+  bool complete() const { return damage.empty() && stopped.empty(); }
 };
 
 /// Throws config::ConfigError or std::runtime_error with a message for the user. Writes every
 /// output atomically; outputs of a run that throws are not written. timing.csv and
 /// resources.json measure this machine and differ between runs; every other output is
-/// identical for the same input and config.
+/// identical for the same input and config. A run asked to stop (RunOptions::stop) writes its
+/// outputs from what it read, status.json's `complete` false and `stopped` saying why.
 RunSummary runOffline(const RunOptions& o);
 
 }  // namespace gcslam::runtime
