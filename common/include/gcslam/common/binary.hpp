@@ -48,6 +48,7 @@ class ByteReader {
   }
   size_t remaining() const { return bytes_.size() - pos_; }
   size_t position() const { return pos_; }
+  const std::string& name() const { return file_; }
 
  private:
   const std::string& bytes_;
