@@ -38,6 +38,18 @@ std::string encodeHeader(const Identity& id, uint8_t kind) {
   return w.bytes();
 }
 
+/// Runs `read`, a ByteReader's runtime_error becoming a Refused with the same message.
+template <class Read>
+auto refusing(Read&& read) {
+  try {
+    return read();
+  } catch (const Refused&) {
+    throw;
+  } catch (const std::runtime_error& e) {
+    throw Refused(e.what());
+  }
+}
+
 std::string hex(uint64_t v) {
   char b[20];
   std::snprintf(b, sizeof b, "%016llx", static_cast<unsigned long long>(v));
@@ -82,6 +94,23 @@ void checkHeader(ByteReader& r, const std::string& bytes, const Identity& expect
 }
 
 }  // namespace
+
+fs::path sessionFile(const fs::path& checkpoint_dir) { return checkpoint_dir / "session"; }
+
+std::optional<std::string> readSession(const fs::path& checkpoint_dir) {
+  const fs::path f = sessionFile(checkpoint_dir);
+  if (!fs::exists(f)) return std::nullopt;
+  std::string s = refusing([&] { return readFile(f); });
+  while (!s.empty() && (s.back() == '\n' || s.back() == '\r')) s.pop_back();
+  if (!isSessionId(s)) throw Refused(f.string() + ": byte 0: not a session (32 hex digits)");
+  return s;
+}
+
+void writeSession(const fs::path& checkpoint_dir, const std::string& session) {
+  if (!isSessionId(session)) throw std::invalid_argument("session '" + session + "' is not 32 hex digits");
+  fs::create_directories(checkpoint_dir);
+  writeFileAtomic(sessionFile(checkpoint_dir), session + "\n");
+}
 
 std::string newSessionId() {
   std::random_device rd;
@@ -134,18 +163,6 @@ void writeSnapshot(const fs::path& path, const Identity& id, uint32_t version, s
 }
 
 namespace {
-
-/// Runs `read`, a ByteReader's runtime_error becoming a Refused with the same message.
-template <class Read>
-auto refusing(Read&& read) {
-  try {
-    return read();
-  } catch (const Refused&) {
-    throw;
-  } catch (const std::runtime_error& e) {
-    throw Refused(e.what());
-  }
-}
 
 Snapshot decodeSnapshotBytes(const std::string& bytes, const std::string& name, const Identity& expected,
                              uint32_t max_version) {

@@ -32,8 +32,9 @@ Writer::~Writer() {
     if (runFront(lock) == Outcome::Kept) ++attempt;
 }
 
-void Writer::write(const fs::path& path, std::string bytes, Kind kind) {
+void Writer::write(const fs::path& path, std::string bytes, Kind kind, std::function<void()> then) {
   Job j;
+  j.then = std::move(then);
   j.op = Job::Op::Write;
   j.path = path;
   j.bytes = std::move(bytes);
@@ -58,14 +59,15 @@ void Writer::flush(JournalWriter& journal) {
 
 void Writer::enqueue(Job job) {
   std::unique_lock<std::mutex> lock(mutex_);
-  // A queued job not started yet that this one makes redundant takes its place.
-  const size_t first_waiting = running_job_ ? 1 : 0;
-  for (size_t i = first_waiting; i < jobs_.size(); ++i) {
+  // A queued job (not started: a running one is off the queue) that this one makes redundant
+  // takes its place.
+  for (size_t i = 0; i < jobs_.size(); ++i) {
     Job& q = jobs_[i];
     if (q.path != job.path || q.op != job.op) continue;
     if (job.op == Job::Op::Flush) return;  // one flush writes whatever is buffered by then
     if (job.op == Job::Op::Write && job.kind == Kind::Replace && q.kind == Kind::Replace) {
       q.bytes = std::move(job.bytes);
+      q.then = std::move(job.then);
       return;
     }
   }
@@ -81,7 +83,9 @@ void Writer::enqueue(Job job) {
 }
 
 Writer::Outcome Writer::runFront(std::unique_lock<std::mutex>& lock) {
-  Job job = jobs_.front();  // a copy: the queue may grow while the job runs
+  // Off the queue while it runs (the queue may grow meanwhile; `then` may queue jobs).
+  Job job = std::move(jobs_.front());
+  jobs_.pop_front();
   running_job_ = true;
   lock.unlock();
   const auto t0 = std::chrono::steady_clock::now();
@@ -106,12 +110,12 @@ Writer::Outcome Writer::runFront(std::unique_lock<std::mutex>& lock) {
   } catch (const std::exception& e) {
     error = e.what();
   }
+  if (error.empty() && job.then) job.then();
   const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   lock.lock();
   running_job_ = false;
   const std::string key = job.path.string();
   if (error.empty()) {
-    jobs_.pop_front();
     ++stats_.writes;
     stats_.bytes += bytes;
     stats_.total_ms += ms;
@@ -132,7 +136,7 @@ Writer::Outcome Writer::runFront(std::unique_lock<std::mutex>& lock) {
   const Outcome outcome = error.empty()                                              ? Outcome::Done
                           : job.op == Job::Op::Write && job.kind == Kind::Replace ? Outcome::Dropped
                                                                                    : Outcome::Kept;
-  if (outcome == Outcome::Dropped) jobs_.pop_front();
+  if (outcome == Outcome::Kept) jobs_.push_front(std::move(job));
   stats_.queued = static_cast<int64_t>(jobs_.size());
   idle_.notify_all();
   return outcome;

@@ -410,6 +410,16 @@ std::string emptyMapsAsBraces(const std::string& text) {
 
 }  // namespace
 
+std::string Config::sectionYaml(const std::string& name) const {
+  mrpt::containers::yaml copy = root_;
+  auto& m = copy.asMap();
+  for (auto it = m.begin(); it != m.end();) it = it->first.as<std::string>() == name ? std::next(it) : m.erase(it);
+  flowSequences(copy.node());
+  std::ostringstream ss;
+  copy.printAsYAML(ss);
+  return emptyMapsAsBraces(ss.str());
+}
+
 std::string Config::toYaml() const {
   mrpt::containers::yaml copy = root_;
   flowSequences(copy.node());

@@ -3,6 +3,7 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <cerrno>
 #include <cstring>
 #include <sstream>
@@ -14,8 +15,11 @@ AtomicFile::AtomicFile(std::filesystem::path target) : target_(std::move(target)
   if (target_.has_parent_path() && !std::filesystem::exists(target_.parent_path()))
     throw std::runtime_error("cannot write " + target_.string() + ": directory " +
                              target_.parent_path().string() + " does not exist");
+  // Unique per writer, so that two threads (a checkpoint writer and the module's own) writing
+  // the same file never share a temporary file: the last rename wins, each complete.
+  static std::atomic<uint64_t> counter{0};
   temp_ = target_;
-  temp_ += ".tmp." + std::to_string(::getpid());
+  temp_ += ".tmp." + std::to_string(::getpid()) + "." + std::to_string(counter.fetch_add(1));
 }
 
 AtomicFile::~AtomicFile() {

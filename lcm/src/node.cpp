@@ -5,6 +5,7 @@
 #include <exception>
 #include <numeric>
 
+#include "gcslam/common/binary.hpp"
 #include "gcslam/common/time.hpp"
 
 namespace gcslam::lcm {
@@ -52,6 +53,7 @@ void Node::dispatch(const ::lcm::ReceiveBuffer* rbuf, const std::string&, RawHan
     n.warn("unknown error handling message on " + h->channel);
   }
   try {
+    n.flushJournalLive();
     n.maybePublishStatus();
   } catch (...) {
     // A failed status report must never take the node down.
@@ -59,6 +61,10 @@ void Node::dispatch(const ::lcm::ReceiveBuffer* rbuf, const std::string&, RawHan
 }
 
 void Node::timed(const std::function<void()>& work) {
+  if (replaying_) {
+    work();
+    return;
+  }
   const auto t0 = std::chrono::steady_clock::now();
   work();
   const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -104,6 +110,33 @@ ModuleStatus Node::status() const {
   s.health = health_;
   s.message = last_message_;
   s.values = statusValues();
+  if (seen_dropped_ > 0) s.values.emplace_back("seen_dropped", static_cast<double>(seen_dropped_));
+  if (resume_.resumed) {
+    s.values.emplace_back("resumed", 1.0);
+    if (options_.execution == Execution::Background) s.values.emplace_back("resume_ms", resume_.ms);
+    s.values.emplace_back("resume_replayed_records", static_cast<double>(resume_.records));
+    s.values.emplace_back("resume_torn_bytes", static_cast<double>(resume_.torn_bytes));
+    // Where a source replaying to this node must start (gcslam launch --resume): the oldest of
+    // the newest times its channels had handled; anything before it is dropped as seen.
+    // Said for a while after the resume only: a module that starts later must not take an old
+    // resume for a new one.
+    int64_t from = INT64_MAX;
+    for (const int64_t u : resumed_utime_)
+      if (u != INT64_MIN) from = std::min(from, u);
+    const double since_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - resumed_at_).count();
+    if (from != INT64_MAX && since_s < kAdvertiseResumeS) s.values.emplace_back("resume_utime", static_cast<double>(from));
+  }
+  // Live only: how often and how fast the checkpoint is written (gcslam run's cuts depend on
+  // the wall clock, so its status.json leaves them out).
+  if (writer_ && options_.execution == Execution::Background) {
+    const auto w = writer_->stats();
+    s.values.emplace_back("checkpoint_writes", static_cast<double>(w.writes));
+    s.values.emplace_back("checkpoint_failures", static_cast<double>(w.failures));
+    s.values.emplace_back("checkpoint_queued", static_cast<double>(w.queued));
+    s.values.emplace_back("checkpoint_write_ms_mean", w.writes ? w.total_ms / static_cast<double>(w.writes) : 0.0);
+    s.values.emplace_back("checkpoint_write_ms_max", w.max_ms);
+    s.values.emplace_back("checkpoint_mb", static_cast<double>(w.bytes) / (1024.0 * 1024.0));
+  }
   return s;
 }
 
@@ -116,6 +149,193 @@ void Node::maybePublishStatus() {
     return;
   last_status_ = now;
   publishStatus();
+}
+
+// ---- checkpoint ---------------------------------------------------------------------------
+
+namespace {
+namespace fs = std::filesystem;
+fs::path snapshotFile(const CheckpointOptions& o, const std::string& module) { return o.dir / (module + ".snap"); }
+fs::path journalFile(const CheckpointOptions& o, const std::string& module) { return o.dir / (module + ".journal"); }
+}  // namespace
+
+checkpoint::Identity Node::checkpointIdentity() const {
+  return {module_, options_.checkpoint.session, options_.checkpoint.config_hash};
+}
+
+bool Node::seenBefore(size_t index, int64_t utime) {
+  int64_t& newest = newest_utime_[index];
+  // Without a checkpoint (gcslam run) only after a resume, so that its outputs stay as they were.
+  const int64_t seen = checkpointing() && !replaying_ ? newest : resumed_ ? resumed_utime_[index] : INT64_MIN;
+  if (utime <= seen) {
+    ++seen_dropped_;
+    return true;
+  }
+  newest = std::max(newest, utime);
+  return false;
+}
+
+void Node::markSeen(const std::string& channel, int64_t utime) {
+  for (size_t i = 0; i < handlers_.size(); ++i)
+    if (handlers_[i]->channel == channel) newest_utime_[i] = std::max(newest_utime_[i], utime);
+}
+
+void Node::journalMessage(size_t index, std::string bytes) {
+  if (!journal_ || replaying_) return;
+  journal_->append(static_cast<uint8_t>(index), bytes);
+}
+
+void Node::journalRecord(uint8_t type, std::string payload) {
+  if (type < kOwnRecords) throw std::logic_error("a module's own journal records are of type 128 or more");
+  if (!journal_ || replaying_) return;
+  journal_->append(type, payload);
+}
+
+void Node::flushJournalLive() {
+  if (journal_ && writer_ && options_.checkpoint.trigger == CheckpointOptions::Trigger::Module &&
+      journal_->bufferedBytes() > 0)
+    writer_->flush(*journal_);
+}
+
+void Node::replayRecord(const checkpoint::Record& r) {
+  throw std::runtime_error("a journal record of type " + std::to_string(r.type) + " this module does not write");
+}
+
+void Node::loadState(const std::string&, uint32_t, const std::string& file) {
+  throw std::runtime_error(file + ": a state for a module that keeps none");
+}
+
+std::string Node::envelope() const {
+  // The newest time handled per subscription (for drop_seen after a resume), then the module's state.
+  ByteWriter w;
+  w.put(static_cast<uint32_t>(newest_utime_.size()));
+  for (const int64_t t : newest_utime_) w.put(t);
+  const std::string state = saveState();
+  w.putBytes(state.data(), state.size());
+  return w.bytes();
+}
+
+void Node::loadEnvelope(const std::string& bytes, uint32_t version, const std::string& file) {
+  ByteReader r(bytes, file);
+  const auto n = r.get<uint32_t>("the number of channels");
+  if (n != newest_utime_.size())
+    r.fail("holds " + std::to_string(n) + " channels, the module subscribes to " + std::to_string(newest_utime_.size()));
+  for (auto& t : newest_utime_) t = r.get<int64_t>("a channel's newest time");
+  if (stateVersion() > 0) loadState(bytes.substr(r.position()), version, file);
+}
+
+void Node::replayJournal(const std::vector<checkpoint::Record>& records) {
+  replaying_ = true;
+  for (const auto& rec : records) {
+    if (rec.type >= kOwnRecords) {
+      replayRecord(rec);
+    } else if (rec.type < handlers_.size()) {
+      ::lcm::ReceiveBuffer rbuf{};
+      rbuf.data = const_cast<char*>(rec.payload.data());
+      rbuf.data_size = static_cast<uint32_t>(rec.payload.size());
+      dispatch(&rbuf, handlers_[rec.type]->channel, handlers_[rec.type].get());
+    } else {
+      replaying_ = false;
+      throw checkpoint::Refused("journal record at byte " + std::to_string(rec.offset) + " is of channel " +
+                                std::to_string(rec.type) + ", the module subscribes to " +
+                                std::to_string(handlers_.size()));
+    }
+  }
+  replaying_ = false;
+}
+
+ResumeReport Node::resume(const CutPart* cut) {
+  if (!checkpointing()) return {};
+  const auto t0 = std::chrono::steady_clock::now();
+  const CheckpointOptions& o = options_.checkpoint;
+  fs::create_directories(o.dir);
+  writer_ = std::make_unique<checkpoint::Writer>(
+      o.trigger == CheckpointOptions::Trigger::Module ? Execution::Background : Execution::Inline);
+  const fs::path snap = snapshotFile(o, module_), jour = journalFile(o, module_);
+  const checkpoint::Identity id = checkpointIdentity();
+  ResumeReport report;
+  const bool has_snap = fs::exists(snap), has_jour = fs::exists(jour);
+  if (!cut && !has_snap && !has_jour) {
+    if (keepsJournal()) journal_ = std::make_unique<checkpoint::JournalWriter>(jour, id);
+    report.summary = "no checkpoint in " + o.dir.string() + ": a fresh start";
+    resume_ = report;
+    return report;
+  }
+  if (keepsJournal() && !has_jour)
+    throw checkpoint::Refused(jour.string() + ": missing, although " + (cut ? "the run's cut" : snap.string()) +
+                              " exists (a checkpoint without its journal)");
+  resumed_utime_.assign(newest_utime_.size(), INT64_MIN);
+  if (cut) {
+    if (cut->version > stateVersion())
+      throw checkpoint::Refused("the run's cut holds " + module_ + " state version " + std::to_string(cut->version) +
+                                " (this build reads 1 to " + std::to_string(stateVersion()) + ")");
+    loadEnvelope(cut->state, cut->version, "the run's cut (" + module_ + ")");
+  } else if (has_snap) {
+    const checkpoint::Snapshot s = checkpoint::readSnapshot(snap, id, std::max<uint32_t>(1, stateVersion()));
+    loadEnvelope(s.payload, s.version, snap.string());
+  }
+  if (keepsJournal()) {
+    const uint64_t limit = cut ? cut->journal_bytes : UINT64_MAX;
+    const checkpoint::JournalContents c = checkpoint::readJournal(jour, id, limit);
+    if (cut && c.good_bytes != cut->journal_bytes)
+      throw checkpoint::Refused(jour.string() + ": byte " + std::to_string(c.good_bytes) + ": ends before the run's cut (at byte " +
+                                std::to_string(cut->journal_bytes) + ")");
+    replayJournal(c.records);
+    // The replay's newest times are the ones before the checkpoint (a snapshot may be older).
+    report.records = static_cast<int64_t>(c.records.size());
+    report.torn_bytes = c.torn_bytes;
+    journal_ = std::make_unique<checkpoint::JournalWriter>(jour, c.good_bytes);
+  }
+  resumed_utime_ = newest_utime_;
+  resumed_ = true;
+  resumed_at_ = std::chrono::steady_clock::now();
+  report.resumed = true;
+  afterResume();
+  report.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  report.summary = "resumed from " + o.dir.string() + (cut ? " (the run's cut)" : "") +
+                   (keepsJournal() ? ": " + std::to_string(report.records) + " journal records replayed" : "") +
+                   (report.torn_bytes ? ", a torn last record of " + std::to_string(report.torn_bytes) +
+                                            " bytes dropped (the crash cut it short)"
+                                      : "");
+  resume_ = report;
+  return report;
+}
+
+CutPart Node::cut() {
+  CutPart part;
+  if (!checkpointing()) return part;
+  part.version = stateVersion();
+  part.state = envelope();
+  if (journal_) {
+    journal_->flush();
+    part.journal_bytes = journal_->durableBytes();
+  }
+  return part;
+}
+
+void Node::saveStateNow(std::function<void()> then) {
+  if (!writer_ || stateVersion() == 0 || options_.checkpoint.trigger != CheckpointOptions::Trigger::Module) return;
+  writer_->write(snapshotFile(options_.checkpoint, module_),
+                 checkpoint::encodeSnapshot(checkpointIdentity(), stateVersion(), envelope()),
+                 checkpoint::Writer::Kind::Replace, std::move(then));
+}
+
+void Node::discardCheckpoint() {
+  std::error_code ec;
+  fs::remove(snapshotFile(options_.checkpoint, module_), ec);
+  fs::remove(journalFile(options_.checkpoint, module_), ec);
+}
+
+void Node::fail(const std::string& why) {
+  if (!fatal_.empty()) return;
+  fatal_ = why;
+  health_ = ModuleHealth::Error;
+  last_message_ = why;
+  GCSLAM_ERROR(module_, why);
+}
+
+void Node::drainCheckpoint() {
+  if (writer_) writer_->drain();
 }
 
 }  // namespace gcslam::lcm

@@ -100,4 +100,16 @@ std::vector<std::string> splitList(const std::string& text) {
   return out;
 }
 
+std::filesystem::path checkpointDir(const std::filesystem::path& run_dir) { return run_dir / "checkpoint"; }
+
+CheckpointOptions checkpointOptions(const StackConfig& sc, const std::string& module, const std::filesystem::path& run_dir,
+                                    const std::string& session, CheckpointOptions::Trigger trigger) {
+  CheckpointOptions o;
+  o.dir = checkpointDir(run_dir);
+  o.session = session;
+  o.config_hash = checkpoint::hashText(sc.config.sectionYaml(module));
+  o.trigger = trigger;
+  return o;
+}
+
 }  // namespace gcslam::lcm

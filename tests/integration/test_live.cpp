@@ -15,32 +15,15 @@
 #include "gcslam/common/fs.hpp"
 #include "gcslam/status2_t.hpp"
 #include "lcm_logs.hpp"
+#include "live_support.hpp"
 #include "process.hpp"
 
 using namespace gcslam;
 using namespace gcslam::testdata;
+using namespace gcslam::testdata::live;
 namespace fs = std::filesystem;
 
 namespace {
-
-const std::string kConfig = std::string(GCSLAM_SOURCE_DIR) + "/configs/sim_demo.yaml";
-const std::string kNetnsSetup = "ip link set lo up && ip route add 224.0.0.0/4 dev lo";
-
-bool haveNetns() {
-  static const bool ok = runCmd("unshare --net sh -c '" + kNetnsSetup + "'").code == 0;
-  return ok;
-}
-
-std::string inNetns(const std::string& cmd) { return "unshare --net sh -c '" + kNetnsSetup + " && " + cmd + "'"; }
-
-std::string gcslamExe() { return bin("gcslam"); }
-
-int processPid(const fs::path& run_dir, const std::string& name) {
-  const auto manifest = nlohmann::json::parse(readFile(run_dir / "launch.json"));
-  for (const auto& p : manifest["processes"])
-    if (p["name"] == name) return p["pid"].get<int>();
-  return -1;
-}
 
 /// Every status report of `module` in an LCM log.
 std::vector<gcslam::status2_t> statuses(const fs::path& log, const std::string& module) {
@@ -59,14 +42,6 @@ double value(const gcslam::status2_t& m, const std::string& name) {
   for (int i = 0; i < m.num_values; ++i)
     if (m.names[i] == name) return m.values[i];
   return NAN;
-}
-
-/// ATE [m] of `est` against `ref` (both TUM), SE(3)-aligned, by gcslam eval.
-double ate(const fs::path& ref, const fs::path& est, const fs::path& json) {
-  const auto r = runCmd(gcslamExe() + " eval --gt " + ref.string() + " --est " + est.string() + " --json " + json.string());
-  EXPECT_EQ(r.code, 0) << r.output;
-  if (r.code != 0) return NAN;
-  return nlohmann::json::parse(readFile(json))["ate"]["rmse"].get<double>();
 }
 
 /// The trajectory the multi-process stack published (its last GCSLAM_PATH), from a launch's
@@ -90,33 +65,6 @@ fs::path recordSensors(const fs::path& dir, double seconds) {
 }
 
 }  // namespace
-
-/// Runs `cmd` on a thread of its own (the launch), for the test to act on the run meanwhile.
-struct Background {
-  explicit Background(std::string cmd) : thread([this, cmd] { result = runCmd(cmd); }) {}
-  ~Background() {
-    if (thread.joinable()) thread.join();
-  }
-  CmdResult wait() {
-    thread.join();
-    return result;
-  }
-  CmdResult result;
-  std::thread thread;
-};
-
-/// Waits until the launch's recording has data (every process started) and `extra` more.
-bool waitUntilRecording(const fs::path& run, double extra_s) {
-  for (int i = 0; i < 300; ++i) {
-    std::error_code ec;
-    if (fs::exists(run / "launch.json") && fs::file_size(run / "run.lcmlog", ec) > 0 && !ec) {
-      std::this_thread::sleep_for(std::chrono::milliseconds(static_cast<int>(extra_s * 1000)));
-      return true;
-    }
-    std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  }
-  return false;
-}
 
 TEST(Live, CrashedModuleIsRestartedAndTheRunCompletes) {
   if (!haveNetns()) GTEST_SKIP() << "cannot create a private network namespace (needs root or user namespaces)";

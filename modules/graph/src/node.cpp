@@ -4,6 +4,13 @@
 
 namespace gcslam::graph {
 
+namespace {
+// Every input goes into the journal as it arrives (the keyframes without their clouds); a
+// resumed graph replays it and is the graph it was.
+constexpr lcm::Checkpointed kRaw{lcm::Checkpointed::Journal::Raw, /*drop_seen=*/true};
+constexpr lcm::Checkpointed kConverted{lcm::Checkpointed::Journal::Converted, /*drop_seen=*/true};
+}  // namespace
+
 GraphNode::GraphNode(::lcm::LCM& lcm, const Params& p, const lcm::Channels& ch, const lcm::NodeOptions& o)
     : Node(lcm, "graph", o), core_(p, o.execution), ch_(ch) {
   subscribe<gcslam::keyframe_t>(
@@ -12,17 +19,30 @@ GraphNode::GraphNode(::lcm::LCM& lcm, const Params& p, const lcm::Channels& ch, 
         report(core_.addKeyframe(k));
         publishPath(k.utime);
       },
-      [](const gcslam::keyframe_t& m) { return lcm::fromLcm(m, lcm::KeyframeCloud::Skip); });
-  subscribe<gcslam::odometry_t>(ch.odometry, [this](const OdometryEstimate& e) {
-    const StampedPose corrected = core_.addOdometry({e.utime, e.T_odom_body});
-    publish(ch_.pose, lcm::toLcm(CorrectedPose{corrected.utime, corrected.T, e.covariance}));
-  });
-  subscribe<gcslam::gravity_t>(ch.gravity, [this](const GravityMeasurement& g) { core_.addGravity(g); });
-  subscribe<gcslam::gps_fix_t>(ch.gps, [this](const GpsFix& f) { core_.addGps(f); });
-  subscribe<gcslam::loop_t>(ch.loop, [this](const LoopClosure& l) { core_.addLoop(l); });
+      [](const gcslam::keyframe_t& m) { return lcm::fromLcm(m, lcm::KeyframeCloud::Skip); }, kConverted);
+  subscribe<gcslam::odometry_t>(
+      ch.odometry,
+      [this](const OdometryEstimate& e) {
+        const StampedPose corrected = core_.addOdometry({e.utime, e.T_odom_body});
+        publish(ch_.pose, lcm::toLcm(CorrectedPose{corrected.utime, corrected.T, e.covariance}));
+      },
+      kRaw);
+  subscribe<gcslam::gravity_t>(ch.gravity, [this](const GravityMeasurement& g) { core_.addGravity(g); }, kRaw);
+  subscribe<gcslam::gps_fix_t>(ch.gps, [this](const GpsFix& f) { core_.addGps(f); }, kRaw);
+  subscribe<gcslam::loop_t>(ch.loop, [this](const LoopClosure& l) { core_.addLoop(l); }, kRaw);
+}
+
+void GraphNode::afterResume() {
+  const auto poses = core_.graph().keyframePoses();
+  GCSLAM_INFO("graph", "the graph of " << poses.size() << " keyframes rebuilt from its journal");
+  // A live restart: the mapping and the loop closer get the path at once. gcslam run's cut
+  // restored them with the path they had.
+  if (!poses.empty() && options().checkpoint.trigger == lcm::CheckpointOptions::Trigger::Module)
+    publishPath(poses.back().utime);
 }
 
 void GraphNode::report(const UpdateResult& r) {
+  if (replaying()) return;  // said before the restart
   for (const auto& n : r.notes) warn(n);
   for (const auto& n : r.info) GCSLAM_INFO("graph", n);
 }

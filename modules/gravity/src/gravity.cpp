@@ -1,5 +1,7 @@
 #include "gcslam/gravity/gravity.hpp"
 
+#include "gcslam/common/state_io.hpp"
+
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <algorithm>
@@ -16,6 +18,9 @@ namespace {
 constexpr int64_t kMatchOdometryWithinUs = 1000;  ///< [us] the keyframe's own odometry pose
 constexpr int kMinPoses = 4;                       ///< 3 per pose against 9 unknowns, plus one
 constexpr double kBufferMarginS = 1.0;             ///< [s] kept beyond the longest window
+/// Consecutive IMU samples of a window further apart than this: a hole (a restart, a dropout)
+/// the force integral cannot cross; the window is refused. KITTI's OXTS comes at 10 Hz.
+constexpr int64_t kMaxImuHoleUs = 500'000;          ///< [us]
 
 std::string fmt(double v) {
   std::ostringstream ss;
@@ -241,6 +246,12 @@ bool Extractor::gatherWindow(const Pending& kf, Window& w, std::string* why) con
   }
   for (const auto& s : imu_)
     if (s.utime >= w.t0 && s.utime <= w.t1) w.imu.push_back(s);
+  for (size_t i = 1; i < w.imu.size(); ++i)
+    if (w.imu[i].utime - w.imu[i - 1].utime > kMaxImuHoleUs) {
+      *why = "the IMU has a hole of " + std::to_string(utimeToSeconds(w.imu[i].utime - w.imu[i - 1].utime)) +
+             " s in the window";
+      return false;
+    }
   return true;
 }
 
@@ -404,6 +415,41 @@ std::optional<Measurement> Extractor::measure(const Pending& kf, std::string* wh
   }
   if (!finishMeasurement(kf, fit, m, why)) return std::nullopt;
   return m;
+}
+
+// Format of Extractor::save (the gravity node's checkpoint): the gyro bias (3 float64), its
+// covariance (9), int64 the bias's last update, int64 the last keyframe measured; the queued
+// keyframes (count + int64 id, int64 time); the odometry poses (count + int64 time, 12 float64);
+// the IMU buffer (count + samples, common/state_io.hpp; 0 when saved without it).
+void Extractor::save(ByteWriter& w, ImuBuffer imu) const {
+  state::put(w, gyro_bias_);
+  state::put(w, P_bias_);
+  w.put(bias_utime_), w.put(last_keyframe_utime_);
+  state::putAll(w, pending_, [](ByteWriter& o, const Pending& k) { o.put(k.id), o.put(k.utime); });
+  state::putAll(w, odometry_, [](ByteWriter& o, const OdometryPose& q) { o.put(q.utime), state::put(o, q.T_odom_body); });
+  if (imu == ImuBuffer::Keep) state::putAll(w, imu_, [](ByteWriter& o, const ImuSample& x) { state::put(o, x); });
+  else w.put(uint64_t{0});
+}
+
+void Extractor::restore(ByteReader& r) {
+  gyro_bias_ = state::get<Eigen::Vector3d>(r, "the gyro bias");
+  P_bias_ = state::get<Eigen::Matrix3d>(r, "the gyro bias covariance");
+  bias_utime_ = r.get<int64_t>("the bias's time");
+  last_keyframe_utime_ = r.get<int64_t>("the last keyframe's time");
+  state::getAll(r, 16, "the queued keyframes", pending_, [](ByteReader& i) {
+    Pending k{};
+    k.id = i.get<int64_t>("a keyframe id");
+    k.utime = i.get<int64_t>("a keyframe time");
+    return k;
+  });
+  state::getAll(r, 8 + 96, "the odometry poses", odometry_, [](ByteReader& i) {
+    OdometryPose q;
+    q.utime = i.get<int64_t>("an odometry time");
+    q.T_odom_body = state::getIsometry(i, "an odometry pose");
+    return q;
+  });
+  state::getAll(r, 8 + 8 + 48 + 1, "the IMU buffer", imu_, [](ByteReader& i) { return state::getImu(i); });
+  if (r.remaining() != 0) r.fail(std::to_string(r.remaining()) + " bytes after the gravity state");
 }
 
 }  // namespace gcslam::gravity

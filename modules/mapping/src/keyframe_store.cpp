@@ -5,6 +5,7 @@
 #include <stdexcept>
 
 #include "gcslam/common/binary.hpp"
+#include "gcslam/common/checkpoint_writer.hpp"
 #include "gcslam/common/fs.hpp"
 
 namespace gcslam::mapping {
@@ -56,7 +57,9 @@ fs::path KeyframeStore::fileOf(const fs::path& dir, int64_t id) {
   return dir / name;
 }
 
-void KeyframeStore::writeFile(const fs::path& path, const StoredKeyframe& kf) {
+void KeyframeStore::writeFile(const fs::path& path, const StoredKeyframe& kf) { writeFileAtomic(path, encode(kf)); }
+
+std::string KeyframeStore::encode(const StoredKeyframe& kf) {
   ByteWriter w;
   w.putBytes(kMagic, sizeof kMagic);
   w.put(kVersion);
@@ -66,7 +69,7 @@ void KeyframeStore::writeFile(const fs::path& path, const StoredKeyframe& kf) {
   const size_t n_bytes = kf.points.size() * sizeof(Point);
   w.putBytes(kf.points.data(), n_bytes);
   w.put(fnv1a(kf.points.data(), n_bytes));
-  writeFileAtomic(path, w.bytes());
+  return w.bytes();
 }
 
 StoredKeyframe KeyframeStore::readFile(const fs::path& path) {
@@ -110,15 +113,42 @@ void KeyframeStore::add(StoredKeyframe kf) {
                                 std::to_string(slots_.rbegin()->first) + ": ids must increase");
   bytes_ += kf.bytes();
   const int64_t id = kf.id;
-  slots_[id] = Slot{std::make_shared<const StoredKeyframe>(std::move(kf)), false};
+  auto cloud = std::make_shared<const StoredKeyframe>(std::move(kf));
+  slots_[id] = Slot{cloud, false, writer_ != nullptr};
+  if (writer_) {
+    writer_->write(fileOf(p_.dir, id), encode(*cloud), checkpoint::Writer::Kind::Keep, [this, id] {
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (const auto it = slots_.find(id); it != slots_.end()) {
+        it->second.on_disk = true;
+        it->second.writing = false;
+      }
+    });
+  }
   spillBeyondCap();
+}
+
+void KeyframeStore::writeThrough(checkpoint::Writer* writer) {
+  if (p_.dir.empty()) throw std::logic_error("a keyframe store without a folder cannot write through");
+  std::lock_guard<std::mutex> lock(mutex_);
+  writer_ = writer;
+}
+
+void KeyframeStore::adopt(int64_t id) {
+  const fs::path file = fileOf(p_.dir, id);
+  if (!fs::exists(file)) throw std::runtime_error(file.string() + ": missing");
+  readFile(file);  // whole, checksum and all: a damaged file is refused now, not when a map needs it
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (!slots_.empty() && id <= slots_.rbegin()->first)
+    throw std::invalid_argument("keyframe " + std::to_string(id) + " after keyframe " +
+                                std::to_string(slots_.rbegin()->first) + ": ids must increase");
+  slots_[id] = Slot{nullptr, true, false};
 }
 
 void KeyframeStore::spillBeyondCap() {
   if (p_.dir.empty()) return;
   for (auto& [id, slot] : slots_) {
     if (bytes_ <= p_.memory_cap_bytes) return;
-    if (!slot.cloud) continue;
+    if (!slot.cloud || slot.writing) continue;  // a cloud being written through stays until it is on disk
     if (!slot.on_disk) writeFile(fileOf(p_.dir, id), *slot.cloud);
     slot.on_disk = true;
     bytes_ -= slot.cloud->bytes();

@@ -71,6 +71,22 @@ Eigen::Isometry3d Mapper::mapPose(int64_t id) const {
   return T_map_odom_ * odom_.at(id);
 }
 
+Eigen::Isometry3d Mapper::placeNew(int64_t id, const Eigen::Isometry3d& T_odom_body) const {
+  if (const auto it = placed_.find(id); it != placed_.end()) return it->second;
+  return T_map_odom_ * T_odom_body;
+}
+
+double Mapper::restoreKeyframe(int64_t id, int64_t utime, const Eigen::Isometry3d& T_odom_body,
+                               const Eigen::Isometry3d& T_map_body_cast) {
+  store_.adopt(id);
+  odom_[id] = T_odom_body;
+  utime_[id] = utime;
+  double ms = 0;
+  if (occupancy_) ms = occupancy_->insert(id, T_map_body_cast);
+  insert_ms_.push_back(ms);
+  return ms;
+}
+
 double Mapper::addKeyframe(const Keyframe& k) {
   odom_[k.id] = k.T_odom_body;
   utime_[k.id] = k.utime;

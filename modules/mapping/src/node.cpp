@@ -1,5 +1,6 @@
 #include "gcslam/mapping/node.hpp"
 
+#include "gcslam/common/state_io.hpp"
 #include "gcslam/mapping/map_files.hpp"
 
 namespace gcslam::mapping {
@@ -19,19 +20,87 @@ MappingNode::MappingNode(::lcm::LCM& lcm, const Params& p, const lcm::Channels& 
     GCSLAM_WARN("mapping", "no output folder (gcslam run's --out or mapping.out_dir): keyframes stay in memory "
                            "and no map files are written");
   subscribe<gcslam::keyframe_t>(ch.keyframe, [this](const Keyframe& k) {
+    if (checkpointing()) {
+      // Live: keyframes the odometry publishes again for a module that resumed come in id order.
+      for (const Keyframe& next : catch_up_.offer(k)) addKeyframe(next);
+      return;
+    }
     if (last_id_ >= 0 && k.id <= last_id_)
       return drop("keyframe " + std::to_string(k.id) + " is not newer than keyframe " + std::to_string(last_id_));
-    noteRebuild(core_.poll());
-    last_insert_ms_ = core_.addKeyframe(k);
-    last_id_ = k.id;
-    last_utime_ = k.utime;
-    if (core_.publishDue(k.utime)) publishMap(k.utime);
+    addKeyframe(k);
   });
   subscribe<gcslam::path_t>(ch.path, [this](const KeyframePath& path) {
+    for (const Keyframe& next : catch_up_.expire()) addKeyframe(next);
     const size_t before = core_.occupancy() ? core_.occupancy()->rebuilds().size() : 0;
+    const Eigen::Isometry3d before_T = core_.mapFromOdom();
     core_.setPath(path.poses);
+    if (checkpointing() && !core_.mapFromOdom().isApprox(before_T, 0.0)) {
+      ByteWriter w;
+      state::put(w, core_.mapFromOdom());
+      journalRecord(kMapFromOdom, w.bytes());
+    }
     if (core_.occupancy() && core_.occupancy()->rebuilds().size() > before) noteRebuild(core_.occupancy()->rebuilds().back());
   });
+}
+
+void MappingNode::addKeyframe(const Keyframe& k) {
+  noteRebuild(core_.poll());
+  if (checkpointing() && !write_through_ && checkpointWriter()) {
+    core_.writeThrough(checkpointWriter());
+    write_through_ = true;
+  }
+  if (checkpointing()) {
+    ByteWriter w;
+    w.put(k.id);
+    w.put(k.utime);
+    state::put(w, k.T_odom_body);
+    state::put(w, core_.placeNew(k.id, k.T_odom_body));
+    journalRecord(kKeyframe, w.bytes());
+  }
+  last_insert_ms_ = core_.addKeyframe(k);
+  last_id_ = k.id;
+  last_utime_ = k.utime;
+  if (core_.publishDue(k.utime)) publishMap(k.utime);
+}
+
+MappingNode::~MappingNode() {
+  // The checkpoint writer's jobs mark the store's slots: they end before the store does.
+  drainCheckpoint();
+}
+
+void MappingNode::replayRecord(const checkpoint::Record& r) {
+  ByteReader in(r.payload, "mapping journal record at byte " + std::to_string(r.offset));
+  if (r.type == kMapFromOdom) {
+    core_.restoreMapFromOdom(state::getIsometry(in, "T_map_odom"));
+    return;
+  }
+  if (r.type != kKeyframe) Node::replayRecord(r);
+  const auto id = in.get<int64_t>("the keyframe id");
+  const auto utime = in.get<int64_t>("the keyframe time");
+  const Eigen::Isometry3d T_odom_body = state::getIsometry(in, "T_odom_body");
+  const Eigen::Isometry3d T_cast = state::getIsometry(in, "the cast pose");
+  if (last_id_ >= 0 && id <= last_id_)
+    throw std::runtime_error(in.name() + ": keyframe " + std::to_string(id) + " after " + std::to_string(last_id_));
+  try {
+    core_.restoreKeyframe(id, utime, T_odom_body, T_cast);
+  } catch (const std::exception& e) {
+    // Journaled, but the crash came before its cloud reached the disk: the keyframe in flight.
+    if (lost_on_resume_++ == 0) lost_first_ = e.what();
+    return;
+  }
+  last_id_ = id;
+  last_utime_ = utime;
+  catch_up_.handled(id);
+  core_.publishDue(utime);  // the map's publishing clock as it was
+}
+
+void MappingNode::afterResume() {
+  catch_up_.open(last_id_);
+  if (lost_on_resume_ > 0)
+    warn(std::to_string(lost_on_resume_) + " journaled keyframe(s) had no cloud on disk and are not in the map (" +
+         lost_first_ + ")");
+  GCSLAM_INFO("mapping", "resumed with " << core_.store().size() << " keyframes (the newest " << last_id_
+                                         << "), the OctoMap cast again");
 }
 
 void MappingNode::noteRebuild(const std::optional<RebuildReport>& r) {
@@ -55,6 +124,7 @@ void MappingNode::publishMap(int64_t utime) {
 }
 
 void MappingNode::finish() {
+  drainCheckpoint();
   try {
     const FinishedMap finished = core_.finish();
     if (finished.final_rebuild) noteRebuild(finished.final_rebuild);
@@ -81,6 +151,11 @@ std::vector<std::pair<std::string, double>> MappingNode::statusValues() const {
           {"octomap_memory_mb", map ? static_cast<double>(map->tree().memoryUsage()) / (1024.0 * 1024.0) : 0.0},
           {"octomap_published", static_cast<double>(published_)},
           {"rebuilds", static_cast<double>(rebuilds_)}};
+  if (resumeReport().resumed) v.emplace_back("resume_lost_keyframes", static_cast<double>(lost_on_resume_));
+  if (checkpointing()) {
+    v.emplace_back("keyframes_repeated", static_cast<double>(catch_up_.repeated()));
+    v.emplace_back("keyframe_gaps", static_cast<double>(catch_up_.gaps()));
+  }
   // Times only live: gcslam run's status.json must not depend on the machine (they are in
   // mapping_timing.csv and octomap_rebuilds.csv).
   if (options().execution == Execution::Background) {

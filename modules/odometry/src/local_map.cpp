@@ -50,15 +50,31 @@ int PointTree::nearest(const Eigen::Vector3f& q, int k, float max_dist, std::vec
 LocalMap::LocalMap(int max_keyframes, double edge_voxel, double plane_voxel, int threads)
     : max_keyframes_(max_keyframes), threads_(threads), edge_voxel_(edge_voxel), plane_voxel_(plane_voxel) {}
 
-void LocalMap::add(const Eigen::Isometry3d& T_odom_body, const std::vector<Eigen::Vector3f>& edges,
+void LocalMap::add(int64_t id, const Eigen::Isometry3d& T_odom_body, const std::vector<Eigen::Vector3f>& edges,
                    const std::vector<Eigen::Vector3f>& planes) {
   Frame f;
+  f.id = id;
   const Eigen::Matrix3f R = T_odom_body.linear().cast<float>();
   const Eigen::Vector3f t = T_odom_body.translation().cast<float>();
   for (const auto& p : edges) f.edges.push_back(R * p + t);
   for (const auto& p : planes) f.planes.push_back(R * p + t);
   frames_.push_front(std::move(f));
   while (static_cast<int>(frames_.size()) > max_keyframes_) frames_.pop_back();
+  rebuild();
+}
+
+void LocalMap::restore(std::vector<LocalMapFrame> frames) {
+  frames_.assign(std::make_move_iterator(frames.begin()), std::make_move_iterator(frames.end()));
+  while (static_cast<int>(frames_.size()) > max_keyframes_) frames_.pop_back();
+  if (frames_.empty()) {
+    edges_.reset();
+    planes_.reset();
+    return;
+  }
+  rebuild();
+}
+
+void LocalMap::rebuild() {
   // Newest first, so that a voxel keeps the most recent observation. The edge tree is built on
   // a second thread while this one builds the (larger) plane tree.
   auto build = [this](std::vector<Eigen::Vector3f> Frame::*member, double voxel) {

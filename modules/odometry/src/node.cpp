@@ -1,27 +1,188 @@
 #include "gcslam/odometry/node.hpp"
 
+#include <cstdio>
+
+#include "gcslam/common/state_io.hpp"
+
 namespace gcslam::odometry {
+namespace fs = std::filesystem;
+
+namespace {
+constexpr uint32_t kFeatureFileVersion = 1;  ///< int64 id, then the edges and the planes (state_io points)
+constexpr lcm::Checkpointed kSeen{lcm::Checkpointed::Journal::No, /*drop_seen=*/true};
+/// Keyframes held for modules that resume: about half a minute of driving, at most 48 MB.
+constexpr size_t kRecentKeyframes = 32;
+constexpr size_t kRecentBytes = size_t(48) << 20;
+}  // namespace
 
 OdometryNode::OdometryNode(::lcm::LCM& lcm, const Params& p, const lcm::Channels& ch, const lcm::NodeOptions& o)
     : Node(lcm, "odometry", o), core_(p), ch_(ch) {
-  subscribe<gcslam::lidar_scan_t>(ch.lidar, [this](LidarScan s) { publishAll(core_.addScan(std::move(s))); });
-  subscribe<gcslam::imu_t>(ch.imu, [this](const ImuSample& s) { publishAll(core_.addImu(s)); });
-  subscribe<gcslam::wheel_odom_t>(ch.wheel, [this](const WheelOdom& w) { publishAll(core_.addWheel(w)); });
+  if (checkpointing()) fs::create_directories(o.checkpoint.dir / "odometry_features");
+  subscribe<gcslam::lidar_scan_t>(
+      ch.lidar, [this](LidarScan s) { process([&] { return core_.addScan(std::move(s)); }); }, kSeen);
+  subscribe<gcslam::imu_t>(ch.imu, [this](const ImuSample& s) { process([&] { return core_.addImu(s); }); }, kSeen);
+  subscribe<gcslam::wheel_odom_t>(ch.wheel, [this](const WheelOdom& w) { process([&] { return core_.addWheel(w); }); },
+                                  kSeen);
+  if (checkpointing()) subscribe<gcslam::status2_t>(ch.status, [this](const ModuleStatus& s) { catchUp(s); });
 }
 
-void OdometryNode::finish() { publishAll(core_.flush()); }
+void OdometryNode::catchUp(const ModuleStatus& s) {
+  if (s.module == module()) return;
+  int64_t from = -1;
+  for (const auto& [name, value] : s.values)
+    if (name == "resume_utime") from = static_cast<int64_t>(value);
+  if (from < 0 || !caught_up_.emplace(s.module, from).second) return;
+  int64_t n = 0;
+  for (const auto& k : recent_)
+    if (k.utime > from) {
+      publish(ch_.keyframe, k);
+      ++n;
+    }
+  republished_ += n;
+  if (!recent_.empty() && recent_.front().utime > from) {
+    // Older keyframes may have been missed too, and are no longer held.
+    ++catch_up_short_;
+    warn(s.module + " resumed from " + std::to_string(from) + " us, but the oldest keyframe still held is at " +
+         std::to_string(recent_.front().utime) + " us: what it missed before that is not published again");
+  }
+  GCSLAM_INFO("odometry", s.module << " resumed: " << n << " keyframe(s) since its checkpoint published again");
+}
 
-std::unique_ptr<lcm::Node> makeNode(::lcm::LCM& lcm, const lcm::StackConfig& sc, const lcm::NodeOptions& o) {
-  return std::make_unique<OdometryNode>(lcm, Params::fromYaml(sc.config.section("odometry")), sc.channels, o);
+template <class Call>
+void OdometryNode::process(Call&& call) {
+  if (!fatal().empty()) return;
+  try {
+    publishAll(call());
+  } catch (const GapTooLong& e) {
+    fail(e.what());
+    return;
+  }
+  if (state_due_ && core_.pending() == 0) checkpointKeyframe();
+}
+
+void OdometryNode::finish() {
+  if (!fatal().empty()) return;
+  publishAll(core_.flush());
 }
 
 void OdometryNode::publishAll(const std::vector<Result>& results) {
   for (const auto& r : results) {
     if (r.health == OdometryHealth::Lost)
       warn("scan at " + std::to_string(r.utime) + ": too few correspondences, kept the prediction");
+    if (r.bridged_gap_s > 0) {
+      bridged_gap_s_ = r.bridged_gap_s;
+      GCSLAM_INFO("odometry", "bridged the " << r.bridged_gap_s << " s since the checkpoint's last scan with the "
+                                             << "motion model, matched against the restored local map ("
+                                             << r.edges << " edges, " << r.planes << " planes; health "
+                                             << static_cast<int>(r.health) << ")");
+    }
     publish(ch_.odometry, lcm::toLcm(r));
-    if (r.keyframe) publish(ch_.keyframe, lcm::toLcm(*r.keyframe));
+    if (r.keyframe) {
+      gcslam::keyframe_t msg = lcm::toLcm(*r.keyframe);
+      publish(ch_.keyframe, msg);
+      if (checkpointing()) {
+        recent_bytes_ += static_cast<size_t>(msg.getEncodedSize());
+        recent_.push_back(std::move(msg));
+        while (recent_.size() > kRecentKeyframes || recent_bytes_ > kRecentBytes) {
+          recent_bytes_ -= static_cast<size_t>(recent_.front().getEncodedSize());
+          recent_.pop_front();
+        }
+        // The keyframe's features, which the local map keeps, go to their own file at once.
+        const LocalMapFrame& f = core_.localMap().frames().front();
+        ByteWriter w;
+        w.put(f.id);
+        state::put(w, f.edges);
+        state::put(w, f.planes);
+        checkpointWriter()->write(featureFile(options().checkpoint.dir, f.id),
+                                  checkpoint::encodeSnapshot(checkpointIdentity(), kFeatureFileVersion, w.bytes()),
+                                  checkpoint::Writer::Kind::Keep);
+        state_due_ = true;
+      }
+    }
   }
+}
+
+fs::path OdometryNode::featureFile(const fs::path& dir, int64_t id) {
+  char name[48];
+  std::snprintf(name, sizeof name, "keyframe_%06lld.features", static_cast<long long>(id));
+  return dir / "odometry_features" / name;
+}
+
+void OdometryNode::checkpointKeyframe() {
+  state_due_ = false;
+  if (options().checkpoint.trigger != lcm::CheckpointOptions::Trigger::Module) return;  // gcslam run cuts
+  const auto& frames = core_.localMap().frames();
+  const int64_t oldest = frames.empty() ? 0 : frames.back().id;
+  checkpoint::Writer* writer = checkpointWriter();
+  saveStateNow([this, oldest, writer] { removeFeaturesBefore(oldest, *writer); });
+}
+
+void OdometryNode::removeFeaturesBefore(int64_t oldest, checkpoint::Writer& writer) {
+  // Runs on the writer's thread once a state needing nothing older is on disk; features_from_ is
+  // touched only here and in cutCommitted (gcslam run: the node's own thread, the writer inline).
+  for (; features_from_ < oldest; ++features_from_) writer.remove(featureFile(options().checkpoint.dir, features_from_));
+}
+
+void OdometryNode::cutCommitted() {
+  const auto& frames = core_.localMap().frames();
+  if (!frames.empty() && checkpointWriter()) removeFeaturesBefore(frames.back().id, *checkpointWriter());
+}
+
+std::string OdometryNode::saveState() const {
+  ByteWriter w;
+  core_.save(w);
+  return w.bytes();
+}
+
+LocalMapFrame OdometryNode::readFrame(int64_t id) const {
+  const fs::path file = featureFile(options().checkpoint.dir, id);
+  const checkpoint::Snapshot s = checkpoint::readSnapshot(file, checkpointIdentity(), kFeatureFileVersion);
+  ByteReader r(s.payload, file.string());
+  LocalMapFrame f;
+  f.id = r.get<int64_t>("the keyframe id");
+  if (f.id != id) r.fail("holds keyframe " + std::to_string(f.id) + ", not " + std::to_string(id));
+  f.edges = state::getPoints(r, "the edges");
+  f.planes = state::getPoints(r, "the planes");
+  if (r.remaining() != 0) r.fail(std::to_string(r.remaining()) + " bytes after the planes");
+  return f;
+}
+
+void OdometryNode::loadState(const std::string& state, uint32_t, const std::string& file) {
+  ByteReader r(state, file);
+  core_.restore(r, [this](int64_t id) { return readFrame(id); });
+  const auto& frames = core_.localMap().frames();
+  features_from_ = frames.empty() ? core_.nextKeyframeId() : frames.back().id;
+}
+
+void OdometryNode::afterResume() {
+  resumed_keyframes_ = core_.nextKeyframeId();
+  GCSLAM_INFO("odometry", "continues in the same odometry frame: keyframe ids from " << resumed_keyframes_
+                                                                                      << ", the local map of "
+                                                                                      << core_.localMap().frames().size()
+                                                                                      << " keyframes restored");
+}
+
+void OdometryNode::discardCheckpoint() {
+  Node::discardCheckpoint();
+  std::error_code ec;
+  fs::remove_all(options().checkpoint.dir / "odometry_features", ec);
+}
+
+std::vector<std::pair<std::string, double>> OdometryNode::statusValues() const {
+  std::vector<std::pair<std::string, double>> v;
+  if (resumed_keyframes_ >= 0) {
+    v.emplace_back("resumed_at_keyframe", static_cast<double>(resumed_keyframes_));
+    v.emplace_back("resume_gap_s", bridged_gap_s_);
+  }
+  if (!caught_up_.empty()) {
+    v.emplace_back("keyframes_republished", static_cast<double>(republished_));
+    v.emplace_back("catch_up_incomplete", static_cast<double>(catch_up_short_));
+  }
+  return v;
+}
+
+std::unique_ptr<lcm::Node> makeNode(::lcm::LCM& lcm, const lcm::StackConfig& sc, const lcm::NodeOptions& o) {
+  return std::make_unique<OdometryNode>(lcm, Params::fromYaml(sc.config.section("odometry")), sc.channels, o);
 }
 
 }  // namespace gcslam::odometry

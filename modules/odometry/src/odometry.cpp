@@ -3,8 +3,10 @@
 #include <algorithm>
 #include <cmath>
 #include <optional>
+#include <utility>
 
 #include "gcslam/common/se3.hpp"
+#include "gcslam/common/state_io.hpp"
 #include "gcslam/common/time.hpp"
 #include "gcslam/common/timer.hpp"
 
@@ -29,6 +31,8 @@ constexpr double kMatchRotationFloorVar = 9e-8;  ///< [rad^2] (3e-4 rad)^2 added
 constexpr double kChi2Gate3Dof999 = 16.27;       ///< 99.9 % quantile of chi-square, 3 DoF
 constexpr int kBiasResetAfterRejections = 20;    ///< gated innovations in a row
 constexpr double kMinWheelVariance = 1e-6;       ///< [m^2/s^2] floor of a wheel speed variance
+/// A fast IMU's samples further apart than this leave a hole (a restart's) the motion model bridges.
+constexpr int64_t kMaxImuHoleUs = 100'000;       ///< [us]
 
 // exp and log on SO(3) x R^3 (rotation through the SO(3) exponential, translation taken as
 // it is): not the SE(3) exponential, whose translation couples with the rotation. First order
@@ -74,7 +78,8 @@ Params Params::fromYaml(const config::Section& s) {
       .get("estimate_gyro_bias", p.estimate_gyro_bias)
       .get("lost_below_correspondences", p.lost_below_correspondences, {0, 1000000})
       .get("bootstrap_max_speed_mps", p.bootstrap_max_speed_mps, Range::positive(100))
-      .get("bootstrap_max_rate_radps", p.bootstrap_max_rate_radps, Range::positive(50));
+      .get("bootstrap_max_rate_radps", p.bootstrap_max_rate_radps, Range::positive(50))
+      .get("max_gap_s", p.max_gap_s, Range::positive(3600));
   const auto f = s.sub("features");
   f.get("sectors", p.features.sectors, {1, 360})
       .get("edges_per_sector", p.features.edges_per_sector, {0, 10000})
@@ -294,7 +299,7 @@ void Odometry::bootstrap(const LidarScan& first, const LidarScan& second) {
     };
     const Features f0 = deskewed(first), f1 = deskewed(second);
     LocalMap map(1, p_.map_edge_voxel_m, p_.map_plane_voxel_m);
-    map.add(T_odom_body_, f0.edges, f0.planes);
+    map.add(-1, T_odom_body_, f0.edges, f0.planes);
     const RegistrationResult r = registerScan(f1, map, T_init, p_.registration);
     if (r.edges_used + r.planes_used < p_.lost_below_correspondences) return;  // too little overlap: start from rest
     twist = logSO3xR3(T_odom_body_.inverse() * r.T) / dt;
@@ -350,9 +355,17 @@ Result Odometry::process(LidarScan& scan) {
 }
 
 void Odometry::processStages(LidarScan& scan, Result& res) {
+  if (restored_ && have_prev_) {
+    const double gap = utimeToSeconds(scan.utime - utime_prev_);
+    if (gap > p_.max_gap_s)
+      throw GapTooLong("the first scan after the restart (at " + std::to_string(scan.utime) + " us) comes " +
+                       std::to_string(gap) + " s after the last one the checkpoint holds, more than odometry.max_gap_s (" +
+                       std::to_string(p_.max_gap_s) + " s): the odometry cannot continue in the same frame");
+  }
+  const bool after_restart = std::exchange(restored_, false);
   res.utime = scan.utime;
   const bool fast = imuFast();
-  const Prediction pred = predict(scan, fast, res);
+  const Prediction pred = predict(scan, fast, res, after_restart);
   {
     // De-skew every point to the sweep start, in the LiDAR frame at that time (in place: the
     // pending scan is dropped after this).
@@ -398,7 +411,16 @@ std::optional<WheelVelocity> Odometry::wheelAt(int64_t utime) const {
   return wv;
 }
 
-Odometry::Prediction Odometry::predict(const LidarScan& scan, bool fast, Result& res) const {
+bool Odometry::imuCovers(int64_t t0, int64_t t1) const {
+  if (imu_.empty() || imu_.front().utime > t0 || imu_.back().utime < t1) return false;
+  for (size_t i = 0; i + 1 < imu_.size(); ++i) {
+    if (imu_[i + 1].utime < t0 || imu_[i].utime > t1) continue;
+    if (imu_[i + 1].utime - imu_[i].utime > kMaxImuHoleUs) return false;
+  }
+  return true;
+}
+
+Odometry::Prediction Odometry::predict(const LidarScan& scan, bool fast, Result& res, bool after_restart) const {
   // T_odom_body at the sweep start: the IMU pre-integration (fused with the wheels) with a fast
   // IMU, else the constant-velocity model on the body twist.
   Prediction pred;
@@ -408,6 +430,16 @@ Odometry::Prediction Odometry::predict(const LidarScan& scan, bool fast, Result&
   if (!have_prev_ || pred.dt_s <= 0) return pred;
   if (!fast) {
     pred.T_odom_body = T_odom_body_ * expSO3xR3(twist_body_ * pred.dt_s);
+    return pred;
+  }
+  if (after_restart && !imuCovers(utime_prev_, scan.utime)) {
+    // The process was down: the IMU of the gap never arrived. The motion model bridges it, with the
+    // last scan's velocity and rate; the matching against the restored local map corrects it.
+    Eigen::Matrix<double, 6, 1> twist;
+    twist << T_odom_body_.linear().transpose() * v_odom_, w_body_;
+    pred.T_odom_body = T_odom_body_ * expSO3xR3(twist * pred.dt_s);
+    pred.v_odom = pred.T_odom_body.linear() * twist.head<3>();
+    res.bridged_gap_s = pred.dt_s;
     return pred;
   }
   Preintegration& pre = pred.preintegration.emplace(gyro_bias_, accel_bias_, p_.imu_noise);
@@ -455,6 +487,7 @@ void Odometry::updateState(const Eigen::Isometry3d& T, const Prediction& pred, i
     }
     res.w_body = res.imu_prediction ? logSO3((T_odom_body_.inverse() * T).linear()) / dt
                                     : Eigen::Vector3d(twist_body_.tail<3>());
+    w_body_ = res.w_body;
   }
   res.v_body = T.linear().transpose() * v_odom_;
   T_odom_body_ = T;
@@ -474,7 +507,7 @@ void Odometry::addKeyframe(const LidarScan& scan, const Features& f, Result& res
   const Eigen::Isometry3d& T = res.T_odom_body;
   {
     ScopedTimer t(&res.map_ms);
-    map_.add(T, f.edges, f.planes);
+    map_.add(next_keyframe_id_, T, f.edges, f.planes);
   }
   ScopedTimer t(&res.keyframe_ms);
   Keyframe kf;
@@ -491,6 +524,60 @@ void Odometry::addKeyframe(const LidarScan& scan, const Features& f, Result& res
   res.keyframe = std::move(kf);
   T_odom_last_keyframe_ = T;
   utime_last_keyframe_ = scan.utime;
+}
+
+namespace {
+// Format of Odometry::save (its payload version in the odometry node's checkpoint):
+//   uint8 initialised, have_prev, bootstrapped; float64 gravity; gyro bias, accel bias (3 float64
+//   each), gyro bias covariance (9), int32 bias rejections; T_odom_body (12), body twist (6),
+//   velocity (3), body rate (3), int64 previous scan time; T_odom_last_keyframe (12), int64 its
+//   time, int64 next keyframe id; the IMU, wheel and pending scan buffers (count + items,
+//   common/state_io.hpp); the local map's keyframe ids, newest first (count + int64 each).
+constexpr size_t kMinImuBytes = 8 + 8 + 48 + 1, kMinWheelBytes = 8 + 8 + 96, kMinScanBytes = 8 + 8 + 4 + 4 + 96 + 8;
+}  // namespace
+
+void Odometry::save(ByteWriter& w) const {
+  w.put(static_cast<uint8_t>(initialised_)), w.put(static_cast<uint8_t>(have_prev_)), w.put(static_cast<uint8_t>(bootstrapped_));
+  w.put(gravity_mps2_);
+  state::put(w, gyro_bias_), state::put(w, accel_bias_), state::put(w, P_gyro_bias_);
+  w.put(static_cast<int32_t>(bias_rejections_));
+  state::put(w, T_odom_body_), state::put(w, twist_body_), state::put(w, v_odom_), state::put(w, w_body_);
+  w.put(utime_prev_);
+  state::put(w, T_odom_last_keyframe_);
+  w.put(utime_last_keyframe_), w.put(next_keyframe_id_);
+  state::putAll(w, imu_, [](ByteWriter& o, const ImuSample& x) { state::put(o, x); });
+  state::putAll(w, wheel_, [](ByteWriter& o, const WheelOdom& x) { state::put(o, x); });
+  state::putAll(w, pending_, [](ByteWriter& o, const LidarScan& x) { state::put(o, x); });
+  state::putAll(w, map_.frames(), [](ByteWriter& o, const LocalMapFrame& f) { o.put(f.id); });
+}
+
+void Odometry::restore(ByteReader& r, const std::function<LocalMapFrame(int64_t)>& frame) {
+  initialised_ = r.get<uint8_t>("the initialised flag") != 0;
+  have_prev_ = r.get<uint8_t>("the previous-scan flag") != 0;
+  bootstrapped_ = r.get<uint8_t>("the bootstrap flag") != 0;
+  gravity_mps2_ = r.get<double>("the gravity magnitude");
+  gyro_bias_ = state::get<Eigen::Vector3d>(r, "the gyro bias");
+  accel_bias_ = state::get<Eigen::Vector3d>(r, "the accelerometer bias");
+  P_gyro_bias_ = state::get<Eigen::Matrix3d>(r, "the gyro bias covariance");
+  bias_rejections_ = r.get<int32_t>("the bias rejections");
+  T_odom_body_ = state::getIsometry(r, "the pose");
+  twist_body_ = state::get<Eigen::Matrix<double, 6, 1>>(r, "the body twist");
+  v_odom_ = state::get<Eigen::Vector3d>(r, "the velocity");
+  w_body_ = state::get<Eigen::Vector3d>(r, "the body rate");
+  utime_prev_ = r.get<int64_t>("the previous scan's time");
+  T_odom_last_keyframe_ = state::getIsometry(r, "the last keyframe's pose");
+  utime_last_keyframe_ = r.get<int64_t>("the last keyframe's time");
+  next_keyframe_id_ = r.get<int64_t>("the next keyframe id");
+  state::getAll(r, kMinImuBytes, "the IMU buffer", imu_, [](ByteReader& i) { return state::getImu(i); });
+  state::getAll(r, kMinWheelBytes, "the wheel buffer", wheel_, [](ByteReader& i) { return state::getWheel(i); });
+  state::getAll(r, kMinScanBytes, "the pending scans", pending_, [](ByteReader& i) { return state::getScan(i); });
+  std::vector<int64_t> ids;
+  state::getAll(r, sizeof(int64_t), "the local map", ids, [](ByteReader& i) { return i.get<int64_t>("a keyframe id"); });
+  if (r.remaining() != 0) r.fail(std::to_string(r.remaining()) + " bytes after the odometry state");
+  std::vector<LocalMapFrame> frames;
+  for (const int64_t id : ids) frames.push_back(frame(id));
+  map_.restore(std::move(frames));
+  restored_ = true;
 }
 
 }  // namespace gcslam::odometry

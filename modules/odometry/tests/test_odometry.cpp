@@ -240,8 +240,8 @@ TEST(LocalMap, SlidingWindowIsTheSameOnOneAndTwoThreads) {
     for (auto& p : planes) p = {u(rng), u(rng), u(rng)};
     Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
     T.translation() << 0.5 * k, 0, 0;
-    one.add(T, edges, planes);
-    two.add(T, edges, planes);
+    one.add(k, T, edges, planes);
+    two.add(k, T, edges, planes);
     ASSERT_EQ(one.edges()->size(), two.edges()->size());
     ASSERT_EQ(one.planes()->size(), two.planes()->size());
     // The newest keyframe's points (those its own voxel filter keeps) are all in the map.
@@ -270,7 +270,7 @@ TEST(Registration, RecoversAKnownTransformOfARealKittiScan) {
   Features f = extractFeatures(s.points, 64, FeatureParams{});
   f.planes = voxelDownsample(f.planes, 0.5);
   LocalMap map(20, 0.2, 0.4);
-  map.add(Eigen::Isometry3d::Identity(), f.edges, f.planes);
+  map.add(0, Eigen::Isometry3d::Identity(), f.edges, f.planes);
   // The same scan moved by a known transform: registration from identity must undo it.
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
   T.linear() = rotationYpr(2.0 * M_PI / 180, 0.5 * M_PI / 180, -0.3 * M_PI / 180);

@@ -336,11 +336,17 @@ Command addLaunch(CLI::App& app) {
     runtime::LaunchOptions launch;
     ModulesOption modules;
     std::string drivers;
+    fs::path resume;
   };
   auto a = std::make_shared<Args>();
   auto& l = a->launch;
   auto* cmd = app.add_subcommand("launch", "run every module as its own process on udpm://, supervised");
-  cmd->add_option("--config", l.config, "YAML config")->required()->check(CLI::ExistingFile);
+  cmd->add_option("--config", l.config, "YAML config (with --resume: default the run's config_used.yaml)")
+      ->check(CLI::ExistingFile);
+  auto* resume = cmd->add_option("--resume", a->resume,
+                                 "continue the run folder RUN (logs/NAME) of a launch that was killed or stopped, "
+                                 "from its modules' checkpoints");
+  cmd->add_flag("--fresh", l.fresh, "discard the checkpoints in the run folder (--run-name) and start afresh");
   cmd->add_option("--replay", l.replay, "LCM log to replay with lcm-logplayer");
   cmd->add_option("--input", l.input, "rawlog or KITTI drive to publish with gcslam-player");
   cmd->add_option("--speed", l.speed, "replay/player speed (player: 0 = as fast as possible)")->capture_default_str();
@@ -356,7 +362,22 @@ Command addLaunch(CLI::App& app) {
       ->capture_default_str();
   auto* drivers = cmd->add_option("--drivers", a->drivers, "comma-separated drivers to start (velodyne, gps, imu, sim); overrides drivers.start");
   a->modules.addTo(cmd, "comma-separated modules, overrides the config's list");
-  return {cmd, [a, drivers] {
+  cmd->get_option("--run-name")->excludes(resume);
+  cmd->get_option("--logs-dir")->excludes(resume);
+  return {cmd, [a, drivers, resume] {
+            if (resume->count() > 0) {
+              // --resume RUN: the folder's parent holds the run folders, its name is the run's.
+              const fs::path run = a->resume.lexically_normal();
+              if (run.filename().empty()) throw std::runtime_error("--resume " + a->resume.string() + ": not a run folder");
+              a->launch.logs_dir = run.has_parent_path() ? run.parent_path() : fs::path(".");
+              a->launch.run_name = run.filename().string();
+              a->launch.resume = true;
+              if (a->launch.config.empty()) a->launch.config = run / "config_used.yaml";
+              if (!fs::exists(a->launch.config))
+                throw std::runtime_error("--resume " + a->resume.string() + ": no config_used.yaml in it; give --config");
+            } else if (a->launch.config.empty()) {
+              throw std::runtime_error("--config is required (or --resume RUN)");
+            }
             a->launch.drivers_given = drivers->count() > 0;
             a->launch.drivers = gcslam::lcm::splitList(a->drivers);
             a->launch.modules_given = a->modules.given();

@@ -17,6 +17,8 @@ int main(int argc, char** argv) {
   app.add_option("--lcm-url", url, "LCM URL (default: runtime.lcm_url of the config)");
   app.add_option("--speed", o.speed, "1 = real time, 0 = as fast as possible")->capture_default_str();
   app.add_option("--start", o.start_s, "skip this many seconds of input")->capture_default_str();
+  app.add_option("--start-utime", o.start_utime, "skip every message stamped before this time [us] (gcslam launch --resume)")
+      ->check(CLI::NonNegativeNumber);
   app.add_option("--duration", o.duration_s, "play this many seconds (0 = all)")->capture_default_str();
   app.add_option("--set", overrides, "override a config value, key=value");
   app.add_flag("!--no-progress", o.progress, "no progress output");

@@ -15,10 +15,14 @@
 #include <ctime>
 #include <thread>
 
+#include "gcslam/common/checkpoint.hpp"
+#include "gcslam/common/cli.hpp"
 #include "gcslam/common/fs.hpp"
 #include "gcslam/common/log.hpp"
+#include "gcslam/common/trajectory.hpp"
 #include "gcslam/eval/resources.hpp"
 #include "gcslam/runtime/modules.hpp"
+#include "gcslam/runtime/recorder.hpp"
 #include "gcslam/lcm/stack_config.hpp"
 #include "gcslam/lcm/node.hpp"
 #include "gcslam/drivers/drivers_config.hpp"
@@ -36,6 +40,8 @@ constexpr double kFirstBackoffS = 0.5;  ///< restart delay after the first crash
 constexpr double kMaxBackoffS = 8.0;
 /// A process that ran this long since its last start gets its backoff reset.
 constexpr double kStableAfterS = 30.0;
+/// [s] on --resume, how long the source waits for every module to say where it resumes from
+constexpr double kResumeWaitS = 20.0;
 
 volatile sig_atomic_t g_stop = 0;
 void onSignal(int) { g_stop = 1; }
@@ -221,19 +227,21 @@ Child makeChild(std::string name, std::vector<std::string> argv, fs::path log, R
 /// The processes of a launch, receivers first: lcm-logger, one per module, then the sources.
 std::vector<Child> planChildren(const LaunchOptions& o, const std::vector<std::string>& modules,
                                 const std::vector<std::string>& drivers, const std::string& url,
-                                const fs::path& dir, const fs::path& cfg_used) {
+                                const fs::path& dir, const fs::path& cfg_used, const std::string& session) {
   std::vector<Child> children;
   if (o.record) {
     const fs::path log = dir / "run.lcmlog";
-    // -f: a new run's log replaces an old one; a restarted logger appends (-a, see supervise).
+    // -f: a new run's log replaces an old one; a restarted logger, or one of a resumed launch,
+    // appends (-a, see supervise).
     children.push_back(makeChild("lcm-logger",
-                        {"lcm-logger", "--lcm-url=" + url, "-f", "-q", log.string()},
+                        {"lcm-logger", "--lcm-url=" + url, o.resume ? "-a" : "-f", "-q", log.string()},
                         dir / "lcm-logger.log", Role::Logger));
   }
   for (const auto& m : modules) {
     const fs::path exe = o.bin_dir / ("gcslam-" + m);
     children.push_back(makeChild(m,
-                        {exe.string(), "--config", cfg_used.string(), "--lcm-url", url, "--out", dir.string()},
+                        {exe.string(), "--config", cfg_used.string(), "--lcm-url", url, "--out", dir.string(),
+                         "--session", session},
                         dir / (m + ".log"), Role::Module));
   }
   for (const auto& d : drivers) {
@@ -259,19 +267,76 @@ std::vector<Child> planChildren(const LaunchOptions& o, const std::vector<std::s
   return children;
 }
 
-void writeManifest(const std::vector<Child>& children, const std::string& run, const std::string& url,
-                   const fs::path& dir) {
+/// What the launch is: its folder, bus, session and source, for launch.json.
+struct Run {
+  std::string name, url, session, input, replay;
+  fs::path dir;
+};
+
+void writeManifest(const std::vector<Child>& children, const Run& run) {
   nlohmann::ordered_json manifest;
-  manifest["run"] = run;
-  manifest["lcm_url"] = url;
+  manifest["run"] = run.name;
+  manifest["pid"] = ::getpid();  // the launcher
+  manifest["lcm_url"] = run.url;
+  manifest["session"] = run.session;
+  manifest["input"] = run.input;
+  manifest["replay"] = run.replay;
   for (const auto& c : children)
     manifest["processes"].push_back({{"name", c.name}, {"pid", c.pid}, {"argv", c.argv},
                                      {"log", c.log.string()}, {"restarts", c.restarts}});
-  writeFileAtomic(dir / "launch.json", manifest.dump(2) + "\n");
+  writeFileAtomic(run.dir / "launch.json", manifest.dump(2) + "\n");
 }
 
-/// Starts the receivers, gives them time to subscribe, then the sources.
-void startAll(std::vector<Child>& children) {
+/// The launcher's ear on the bus: its status and what the modules publish, for the run folder's
+/// outputs. Without a bus (no multicast route) the launch still runs, without them.
+struct Bus {
+  std::unique_ptr<::lcm::LCM> lcm;
+  std::unique_ptr<LaunchStatus> status;
+  std::unique_ptr<Recorder> recorder;
+  /// Handles what arrived for up to `wait` (sleeps when there is no bus).
+  void poll(std::chrono::milliseconds wait) {
+    if (!lcm) {
+      std::this_thread::sleep_for(wait);
+      return;
+    }
+    const auto until = std::chrono::steady_clock::now() + wait;
+    for (auto now = std::chrono::steady_clock::now(); now < until; now = std::chrono::steady_clock::now()) {
+      const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(until - now).count();
+      if (lcm->handleTimeout(static_cast<int>(std::max<int64_t>(1, left))) <= 0) break;
+    }
+  }
+};
+
+/// On --resume: the modules say on GCSLAM_STATUS where their checkpoints leave off
+/// (resume_utime); the player starts at the oldest of these, and what a module saw already it
+/// drops. Returns 0 when no module resumed (the player starts at the beginning).
+int64_t resumePoint(const std::vector<Child>& children, Bus& bus) {
+  if (!bus.recorder) return 0;
+  const auto t0 = std::chrono::steady_clock::now();
+  auto reported = [&] {
+    for (const auto& c : children)
+      if (c.role == Role::Module && !bus.recorder->statuses().count(c.name)) return false;
+    return true;
+  };
+  while (!reported() && std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() < kResumeWaitS)
+    bus.poll(kSupervisePeriod);
+  int64_t from = INT64_MAX;
+  for (const auto& c : children) {
+    if (c.role != Role::Module) continue;
+    const auto it = bus.recorder->statuses().find(c.name);
+    if (it == bus.recorder->statuses().end()) {
+      GCSLAM_WARN("launch", c.name << " did not report within " << kResumeWaitS << " s; the source starts without it");
+      continue;
+    }
+    for (const auto& [name, value] : it->second.values)
+      if (name == "resume_utime") from = std::min(from, static_cast<int64_t>(value));
+  }
+  return from == INT64_MAX ? 0 : from;
+}
+
+/// Starts the receivers, gives them time to subscribe, then the sources (a resumed player from
+/// where the modules' checkpoints leave off).
+void startAll(std::vector<Child>& children, const LaunchOptions& o, Bus& bus) {
   auto start = [&](auto wanted) {
     for (auto& c : children) {
       if (!wanted(c.role)) continue;
@@ -280,7 +345,15 @@ void startAll(std::vector<Child>& children) {
     }
   };
   start([](Role r) { return r != Role::Source; });  // the logger and the modules
-  std::this_thread::sleep_for(kReceiversHeadStart);
+  bus.poll(kReceiversHeadStart);
+  if (o.resume) {
+    const int64_t from = resumePoint(children, bus);
+    for (auto& c : children)
+      if (c.name == "player" && from > 0) {
+        c.argv.insert(c.argv.end(), {"--start-utime", std::to_string(from)});
+        GCSLAM_INFO("launch", "the player starts at utime " << from << ", where the modules' checkpoints leave off");
+      }
+  }
   start([](Role r) { return r == Role::Source; });
 }
 
@@ -289,26 +362,53 @@ struct Outcome {
   std::string reason;
 };
 
+/// The run folder's trajectory.tum (the best trajectory: the graph's path, else the corrected
+/// poses, else the odometry), pose.tum, odometry.tum and status.json, from what the modules
+/// published; `complete` only at the clean end of every source.
+void writeOutputs(const std::vector<Child>& children, const Run& run, const Recorder& rec,
+                  const std::vector<std::string>& modules, bool resumed, bool complete, const std::string& stopped) {
+  const auto [source, traj] = rec.trajectory();
+  if (traj) writeTum(run.dir / "trajectory.tum", *traj);
+  if (!rec.poses().empty()) writeTum(run.dir / "pose.tum", rec.poses());
+  if (!rec.odometry().empty()) writeTum(run.dir / "odometry.tum", rec.odometry());
+  nlohmann::ordered_json st;
+  st["launch"]["run"] = run.name;
+  st["launch"]["session"] = run.session;
+  st["launch"]["resumed"] = resumed;
+  for (const auto& c : children) st["launch"]["restarts"][c.name] = c.restarts;
+  st["modules"] = modulesJson(modules, rec);
+  st["trajectory"] = {{"source", source}, {"poses", traj ? traj->size() : 0}};
+  st["complete"] = complete;
+  if (!stopped.empty()) st["stopped"] = stopped;
+  writeFileAtomic(run.dir / "status.json", st.dump(2) + "\n");
+}
+
 /// Watches the processes until a signal, a process that failed for good, or `linger_s` after
 /// every source ended cleanly. A crashed restartable process is started again after its
 /// backoff (0.5 s, doubled per crash up to 8 s), at most `max_restarts` times in a row; a
-/// process that ran 30 s before it crashed starts the count and the backoff afresh.
-Outcome supervise(std::vector<Child>& children, const LaunchOptions& o, const std::string& run,
-                  const std::string& url, const fs::path& dir, LaunchStatus* status) {
+/// process that ran 30 s before it crashed starts the count and the backoff afresh. A module
+/// that refuses to go on (exit 4: a checkpoint it cannot resume from, a gap it cannot bridge)
+/// is not restarted: the launch fails, naming it. `tick` runs about every `outputs_period_s`.
+Outcome supervise(std::vector<Child>& children, const LaunchOptions& o, const Run& run, Bus& bus,
+                  const std::function<void()>& tick) {
   std::chrono::steady_clock::time_point sources_done{};
   bool sources_finished = false;
   const bool have_sources = std::any_of(children.begin(), children.end(),
                                         [](const Child& c) { return c.role == Role::Source; });
-  auto last_sample = std::chrono::steady_clock::now();
+  auto last_sample = std::chrono::steady_clock::now(), last_tick = last_sample;
   while (true) {
-    std::this_thread::sleep_for(kSupervisePeriod);
+    bus.poll(kSupervisePeriod);
     const auto now = std::chrono::steady_clock::now();
     if (now - last_sample > kResourceSamplePeriod) {
       sampleChildren(children);
       last_sample = now;
     }
+    if (std::chrono::duration<double>(now - last_tick).count() >= o.outputs_period_s) {
+      tick();
+      last_tick = now;
+    }
     reap(children);
-    if (status) status->maybePublishStatus();
+    if (bus.status) bus.status->maybePublishStatus();
     if (g_stop) return {0, "interrupted"};
     for (auto& c : children) {
       if (c.running || c.finished || c.restart_at) continue;
@@ -320,6 +420,8 @@ Outcome supervise(std::vector<Child>& children, const LaunchOptions& o, const st
       GCSLAM_ERROR("launch", c.name << " stopped unexpectedly (" << describeStatus(c.status)
                                     << "); see " << c.log.string());
       if (!c.restartable) return {1, c.name + " failed"};
+      if (c.role == Role::Module && WIFEXITED(c.status) && WEXITSTATUS(c.status) == cli::kExitRefused)
+        return {1, c.name + " refused to go on (exit 4, the reason is in " + c.log.string() + ")"};
       // A process that ran a while before it crashed starts a new count: a rare crash on a long
       // drive is restarted every time, a crash loop fails the launch.
       if (std::chrono::duration<double>(now - c.started).count() > kStableAfterS) {
@@ -342,8 +444,8 @@ Outcome supervise(std::vector<Child>& children, const LaunchOptions& o, const st
         if (c.role == Role::Logger) std::replace(c.argv.begin(), c.argv.end(), std::string("-f"), std::string("-a"));
         spawn(c);
         GCSLAM_WARN("launch", "restarted " << c.name << " (pid " << c.pid << ", restart " << c.restarts << ")");
-        writeManifest(children, run, url, dir);
-        if (status) status->publishStatus();
+        writeManifest(children, run);
+        if (bus.status) bus.status->publishStatus();
       }
     if (have_sources && !sources_finished &&
         std::all_of(children.begin(), children.end(),
@@ -376,9 +478,69 @@ void writeResources(const std::vector<Child>& children, std::chrono::steady_cloc
   writeFileAtomic(dir / "resources.json", res.dump(2) + "\n");
 }
 
+/// True if the run folder's checkpoint folder holds anything but its session file.
+bool holdsCheckpoints(const fs::path& ckdir) {
+  if (!fs::is_directory(ckdir)) return false;
+  for (const auto& e : fs::directory_iterator(ckdir))
+    if (e.path() != checkpoint::sessionFile(ckdir)) return true;
+  return false;
+}
+
+/// The run's session: on --resume the folder's, else a new one. A folder holding the
+/// checkpoints of a run that did not finish is refused unless --resume or --fresh says what to
+/// do with them.
+std::string prepareSession(const LaunchOptions& o, const fs::path& dir) {
+  const fs::path ckdir = lcm::checkpointDir(dir);
+  if (o.resume) {
+    if (!fs::is_directory(dir)) throw std::runtime_error("--resume " + dir.string() + ": no such run folder");
+    const auto session = checkpoint::readSession(ckdir);
+    if (!session || !holdsCheckpoints(ckdir))
+      throw std::runtime_error("--resume " + dir.string() + ": no checkpoint to resume from in " + ckdir.string() +
+                               " (a launch that finished removes its checkpoints)");
+    return *session;
+  }
+  if (holdsCheckpoints(ckdir)) {
+    if (!o.fresh) {
+      const auto session = checkpoint::readSession(ckdir);
+      throw std::runtime_error(dir.string() + " holds the checkpoints of a launch that did not finish (session " +
+                               session.value_or("unknown") + "): --resume continues it, --fresh discards them, "
+                               "or give another --run-name");
+    }
+    GCSLAM_INFO("launch", "--fresh: the checkpoints in " << ckdir.string() << " discarded");
+  }
+  fs::remove_all(ckdir);
+  const std::string session = checkpoint::newSessionId();
+  checkpoint::writeSession(ckdir, session);
+  return session;
+}
+
+/// On --resume, what the earlier launch wrote as it went: its corrected poses and odometry.
+void preloadOutputs(const fs::path& dir, Recorder& rec) {
+  auto read = [&](const char* name) {
+    const fs::path p = dir / name;
+    try {
+      return fs::exists(p) ? readTum(p) : std::vector<StampedPose>{};
+    } catch (const std::exception& e) {
+      GCSLAM_WARN("launch", "the earlier " << p.string() << " is not readable (" << e.what() << "): not kept");
+      return std::vector<StampedPose>{};
+    }
+  };
+  rec.preload(read("odometry.tum"), read("pose.tum"));
+}
+
 }  // namespace
 
-int launch(const LaunchOptions& o) {
+int launch(const LaunchOptions& given) {
+  LaunchOptions o = given;
+  if (o.resume && o.fresh) throw std::runtime_error("--resume and --fresh are exclusive");
+  const std::string run = o.run_name.empty() ? localRunName() : o.run_name;
+  const fs::path dir = o.logs_dir / run;
+  if (o.resume && o.input.empty() && o.replay.empty() && fs::exists(dir / "launch.json")) {
+    // The source of the launch being resumed, unless another is given.
+    const auto manifest = nlohmann::json::parse(readFile(dir / "launch.json"));
+    o.input = manifest.value("input", "");
+    o.replay = manifest.value("replay", "");
+  }
   const lcm::StackConfig sc = lcm::loadStackConfig(o.config, o.overrides);
   const std::string url = o.lcm_url.empty() ? sc.runtime.lcm_url : o.lcm_url;
   const std::vector<std::string> modules = o.modules_given ? o.modules : sc.modules;
@@ -397,27 +559,48 @@ int launch(const LaunchOptions& o) {
   if (!(o.stop_timeout_s > 0)) throw std::runtime_error("--stop-timeout must be > 0 seconds");
   if (!(o.linger_s >= 0)) throw std::runtime_error("--linger must be >= 0 seconds");
 
-  const std::string run = o.run_name.empty() ? localRunName() : o.run_name;
-  const fs::path dir = o.logs_dir / run;
   fs::create_directories(dir);
+  const std::string session = prepareSession(o, dir);
   const fs::path cfg_used = dir / "config_used.yaml";
   writeFileAtomic(cfg_used, sc.config.toYaml());
-  std::vector<Child> children = planChildren(o, modules, drivers, url, dir, cfg_used);
+  std::vector<Child> children = planChildren(o, modules, drivers, url, dir, cfg_used, session);
+  const Run r{run, url, session, o.input, o.replay, dir};
 
-  // The launcher's own status on the bus; without a bus (no multicast route) it still runs.
-  std::unique_ptr<::lcm::LCM> bus = std::make_unique<::lcm::LCM>(url);
-  std::unique_ptr<LaunchStatus> status;
-  if (bus->good()) status = std::make_unique<LaunchStatus>(*bus, sc, children);
-  else GCSLAM_WARN("launch", "cannot open LCM " << url << ": no launch status on " << sc.channels.status);
+  // The launcher's own status and ear on the bus; without a bus (no multicast route) it still
+  // runs, without the run folder's trajectory and status.
+  Bus bus;
+  bus.lcm = std::make_unique<::lcm::LCM>(url);
+  if (bus.lcm->good()) {
+    bus.status = std::make_unique<LaunchStatus>(*bus.lcm, sc, children);
+    bus.recorder = std::make_unique<Recorder>(*bus.lcm, sc.channels, "launch");
+    if (o.resume) preloadOutputs(dir, *bus.recorder);
+  } else {
+    GCSLAM_WARN("launch", "cannot open LCM " << url << ": no launch status on " << sc.channels.status
+                                             << ", no trajectory.tum or status.json");
+    bus.lcm.reset();
+  }
+  int64_t written = -1;
+  auto writeSoFar = [&](bool complete, const std::string& stopped) {
+    if (!bus.recorder) return;
+    try {
+      writeOutputs(children, r, *bus.recorder, modules, o.resume, complete, stopped);
+    } catch (const std::exception& e) {
+      GCSLAM_WARN("launch", "outputs not written: " << e.what());
+    }
+    written = bus.recorder->received();
+  };
 
   struct sigaction sa {};
   sa.sa_handler = onSignal;
   ::sigaction(SIGINT, &sa, nullptr);
   ::sigaction(SIGTERM, &sa, nullptr);
   g_stop = 0;
-  startAll(children);
-  writeManifest(children, run, url, dir);
-  Outcome outcome = supervise(children, o, run, url, dir, status.get());
+  GCSLAM_INFO("launch", (o.resume ? "resuming session " : "session ") << session << " in " << dir.string());
+  startAll(children, o, bus);
+  writeManifest(children, r);
+  Outcome outcome = supervise(children, o, r, bus, [&] {
+    if (bus.recorder && bus.recorder->received() != written) writeSoFar(false, "running");
+  });
   sampleChildren(children);
   const auto stop_time = std::chrono::steady_clock::now();
   // In order: the sources stop first; the modules get `linger` seconds to work through what is
@@ -431,14 +614,15 @@ int launch(const LaunchOptions& o) {
                                                               std::chrono::duration<double>(o.linger_s));
     while (std::chrono::steady_clock::now() < until && anyRunning(children, Role::Module)) {
       reap(children);
-      std::this_thread::sleep_for(kSupervisePeriod);
+      bus.poll(kSupervisePeriod);
     }
   }
   stopRole(children, Role::Module, o.stop_timeout_s);
-  if (status) status->publishStatus();
+  bus.poll(std::chrono::milliseconds(300));  // the modules' last path and status
+  if (bus.status) bus.status->publishStatus();
   stopRole(children, Role::Logger, kStopGraceS);
   writeResources(children, stop_time, dir);
-  writeManifest(children, run, url, dir);
+  writeManifest(children, r);
   int restarts = 0;
   for (const auto& c : children) {
     restarts += c.restarts;
@@ -448,6 +632,11 @@ int launch(const LaunchOptions& o) {
       outcome.rc = 1;
     }
   }
+  const bool complete = outcome.rc == 0 && outcome.reason == "source finished";
+  writeSoFar(complete, complete ? "" : outcome.reason);
+  // A launch that read its whole source needs its checkpoints no more; a stopped or failed one
+  // keeps them for --resume.
+  if (complete) fs::remove_all(lcm::checkpointDir(dir));
   GCSLAM_INFO("launch", "stopped (" << outcome.reason << "), " << restarts << " restart"
                                     << (restarts == 1 ? "" : "s") << "; logs in " << dir.string());
   return outcome.rc;

@@ -51,7 +51,7 @@ PlayerSummary play(::lcm::LCM& lcm, const PlayerOptions& o, const lcm::StackConf
       have_first = true;
     }
     const int64_t since_first = m->utime - first_utime;
-    if (since_first < secondsToUtime(o.start_s)) {
+    if (since_first < secondsToUtime(o.start_s) || m->utime < o.start_utime) {
       ++s.skipped;
       continue;
     }

@@ -21,49 +21,13 @@
 #include "gcslam/runtime/input.hpp"
 #include "gcslam/runtime/map_eval.hpp"
 #include "gcslam/runtime/modules.hpp"
+#include "gcslam/runtime/recorder.hpp"
 #include "gcslam/simulator/simulator.hpp"
 
 namespace gcslam::runtime {
 namespace fs = std::filesystem;
 
 namespace {
-
-/// Collects what the modules publish for the run's outputs.
-class Recorder : public lcm::Node {
- public:
-  Recorder(::lcm::LCM& lcm, const lcm::Channels& ch) : Node(lcm, "runner", lcm::NodeOptions{ch.status, 0}) {
-    subscribe<gcslam::odometry_t>(ch.odometry,
-                                  [this](const OdometryEstimate& e) { odometry_.push_back({e.utime, e.T_odom_body}); });
-    subscribe<gcslam::pose_t>(ch.pose, [this](const CorrectedPose& p) { poses_.push_back({p.utime, p.T_map_body}); });
-    subscribe<gcslam::path_t>(ch.path, [this](const KeyframePath& path) {
-      path_.clear();
-      for (const auto& k : path.poses) path_.push_back({k.utime, k.T_map_body});
-    });
-    subscribe<gcslam::status2_t>(ch.status, [this](ModuleStatus s) {
-      if (s.module != "runner") status_[s.module] = std::move(s);
-    });
-    subscribe<gcslam::gps_fix_t>(ch.gps, [this](const GpsFix& f) { gps_.push_back(f); });
-  }
-  /// The best trajectory available: the optimised path, else corrected poses, else odometry.
-  std::pair<std::string, const std::vector<StampedPose>*> trajectory() const {
-    if (!path_.empty()) return {"path", &path_};
-    if (!poses_.empty()) return {"pose", &poses_};
-    if (!odometry_.empty()) return {"odometry", &odometry_};
-    return {"", nullptr};
-  }
-  const std::map<std::string, ModuleStatus>& statuses() const { return status_; }
-  /// Every corrected pose (GCSLAM_POSE), at the odometry's rate.
-  const std::vector<StampedPose>& poses() const { return poses_; }
-  /// Every GCSLAM_ODOMETRY pose, the LiDAR-inertial odometry's own (frame odom).
-  const std::vector<StampedPose>& odometry() const { return odometry_; }
-  /// The GPS fixes the modules were given (after the input's validation).
-  const std::vector<GpsFix>& gps() const { return gps_; }
-
- private:
-  std::vector<StampedPose> odometry_, poses_, path_;
-  std::vector<GpsFix> gps_;
-  std::map<std::string, ModuleStatus> status_;
-};
 
 /// gps.csv: the fixes of a run, for the viewer and for plots (utime [us], WGS84, fix type,
 /// horizontal 1-sigma [m] from the ENU covariance).
@@ -265,23 +229,7 @@ nlohmann::ordered_json statusJson(const InputStream& input, const std::vector<st
     st["input"]["damage"].push_back({{"file", d.file}, {"location", d.location}, {"problem", d.problem}});
   st["input"]["complete"] = input.damage().empty();
   if (const auto truth = input.truth(); !truth.empty()) st["input"]["truth"] = truth;
-  st["modules"] = nlohmann::ordered_json::object();
-  for (const auto& name : modules) {
-    auto it = recorder.statuses().find(name);
-    if (it == recorder.statuses().end()) continue;
-    const auto& s = it->second;
-    st["modules"][name] = {{"messages_in", s.messages_in},
-                           {"messages_out", s.messages_out},
-                           {"drops", s.drops},
-                           {"errors", s.errors},
-                           {"health", static_cast<int>(s.health)},
-                           {"last_message", s.message}};
-    // The module's own figures (JSON has no NaN: a figure not known yet is null).
-    for (const auto& [figure, value] : s.values) {
-      if (std::isfinite(value)) st["modules"][name]["values"][figure] = value;
-      else st["modules"][name]["values"][figure] = nullptr;
-    }
-  }
+  st["modules"] = modulesJson(modules, recorder);
   st["trajectory"] = {{"source", summary.trajectory_source}, {"poses", summary.trajectory_poses}};
   // Whether the outputs hold the whole input: false after damage or a stop, and why.
   st["complete"] = summary.complete();

@@ -1,5 +1,7 @@
 #include "gcslam/scancontext/detector.hpp"
 
+#include "gcslam/common/state_io.hpp"
+
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -60,6 +62,44 @@ Detector::Detector(const Params& p) : p_(p), db_(p.descriptor, p.search) {
 }
 
 Eigen::Isometry3d Detector::mapPose(const Kf& k) const { return k.T_map_body ? *k.T_map_body : T_map_odom_ * k.T_odom_body; }
+
+void Detector::writePlace(ByteWriter& w, int64_t id) const {
+  const Kf& k = kfs_.at(id);
+  const Entry& e = db_.entry(k.entry);
+  w.put(id);
+  w.put(k.utime);
+  state::put(w, k.T_odom_body);
+  state::put(w, e.T_map_body);
+  w.put(static_cast<int32_t>(e.descriptor.rings));
+  w.put(static_cast<int32_t>(e.descriptor.sectors));
+  for (const float c : e.descriptor.cells) w.put(c);
+  state::put(w, k.cloud);
+}
+
+int64_t Detector::readPlace(ByteReader& r) {
+  Entry e;
+  Kf k;
+  e.id = r.get<int64_t>("the place's keyframe id");
+  e.utime = k.utime = r.get<int64_t>("the place's time");
+  k.T_odom_body = state::getIsometry(r, "the place's T_odom_body");
+  e.T_map_body = state::getIsometry(r, "the place's T_map_body");
+  e.descriptor.rings = r.get<int32_t>("the descriptor's rings");
+  e.descriptor.sectors = r.get<int32_t>("the descriptor's sectors");
+  if (e.descriptor.rings != p_.descriptor.rings || e.descriptor.sectors != p_.descriptor.sectors)
+    r.fail("a descriptor of " + std::to_string(e.descriptor.rings) + " x " + std::to_string(e.descriptor.sectors) +
+           " cells, the config's is " + std::to_string(p_.descriptor.rings) + " x " + std::to_string(p_.descriptor.sectors));
+  e.descriptor.cells.resize(static_cast<size_t>(e.descriptor.rings) * static_cast<size_t>(e.descriptor.sectors));
+  for (float& c : e.descriptor.cells) c = r.get<float>("a descriptor cell");
+  k.cloud = state::getPoints(r, "the place's verification cloud");
+  if (!kfs_.empty() && e.id <= kfs_.rbegin()->first)
+    r.fail("place " + std::to_string(e.id) + " after place " + std::to_string(kfs_.rbegin()->first));
+  e.ring_key = e.descriptor.ringKey();
+  k.entry = db_.size();
+  const int64_t utime = e.utime;
+  kfs_.emplace(e.id, std::move(k));
+  db_.add(std::move(e));
+  return utime;
+}
 
 void Detector::setPath(const std::vector<KeyframePose>& path) {
   const Kf* newest = nullptr;

@@ -4,6 +4,7 @@
 #include <sstream>
 
 #include "gcslam/common/fs.hpp"
+#include "gcslam/common/state_io.hpp"
 
 namespace gcslam::scancontext {
 
@@ -19,8 +20,65 @@ ScanContextNode::ScanContextNode(::lcm::LCM& lcm, const Params& p, const lcm::Ch
       "to_id,from_id,source,descriptor_distance,yaw_rad,converged,accepted,fitness_m2,overlap,points_from,"
       "points_to,x,y,z,qw,qx,qy,qz,reason\n";
   timing_csv_ = "keyframe_id,step,candidate_id,ms\n";
-  subscribe<gcslam::keyframe_t>(ch.keyframe, [this](const Keyframe& k) { handle(core_.addKeyframe(k)); });
-  subscribe<gcslam::path_t>(ch.path, [this](const KeyframePath& path) { core_.setPath(path.poses); });
+  subscribe<gcslam::keyframe_t>(ch.keyframe, [this](const Keyframe& k) {
+    if (!checkpointing()) return handle(core_.addKeyframe(k));
+    // Live: keyframes the odometry publishes again for a module that resumed come in id order.
+    for (const Keyframe& next : catch_up_.offer(k)) addKeyframe(next);
+  });
+  subscribe<gcslam::path_t>(ch.path, [this](const KeyframePath& path) {
+    for (const Keyframe& next : catch_up_.expire()) addKeyframe(next);
+    const Eigen::Isometry3d before = core_.mapFromOdom();
+    core_.setPath(path.poses);
+    if (checkpointing() && !core_.mapFromOdom().isApprox(before, 0.0)) {
+      ByteWriter w;
+      state::put(w, core_.mapFromOdom());
+      journalRecord(kMapFromOdom, w.bytes());
+    }
+  });
+}
+
+void ScanContextNode::addKeyframe(const Keyframe& k) {
+  const size_t q = queries_csv_.size(), a = attempts_csv_.size(), t = timing_csv_.size();
+  handle(core_.addKeyframe(k));
+  journalPlace(k.id, q, a, t);
+}
+
+void ScanContextNode::afterResume() { catch_up_.open(core_.newestId()); }
+
+void ScanContextNode::writeCounters(ByteWriter& w) const {
+  for (const int64_t c : {keyframes_, descriptor_candidates_, proximity_candidates_, loops_, loops_descriptor_,
+                          loops_proximity_, places_})
+    w.put(c);
+}
+
+void ScanContextNode::readCounters(ByteReader& r) {
+  for (int64_t* c : {&keyframes_, &descriptor_candidates_, &proximity_candidates_, &loops_, &loops_descriptor_,
+                     &loops_proximity_, &places_})
+    *c = r.get<int64_t>("a counter");
+}
+
+void ScanContextNode::journalPlace(int64_t id, size_t queries_from, size_t attempts_from, size_t timing_from) {
+  ByteWriter w;
+  core_.writePlace(w, id);
+  state::put(w, queries_csv_.substr(queries_from));
+  state::put(w, attempts_csv_.substr(attempts_from));
+  state::put(w, timing_csv_.substr(timing_from));
+  writeCounters(w);
+  journalRecord(kPlace, w.bytes());
+}
+
+void ScanContextNode::replayRecord(const checkpoint::Record& r) {
+  ByteReader in(r.payload, "scancontext journal record at byte " + std::to_string(r.offset));
+  if (r.type == kMapFromOdom) {
+    core_.restoreMapFromOdom(state::getIsometry(in, "T_map_odom"));
+    return;
+  }
+  if (r.type != kPlace) return Node::replayRecord(r);
+  core_.readPlace(in);
+  queries_csv_ += state::getString(in, "the query rows");
+  attempts_csv_ += state::getString(in, "the attempt rows");
+  timing_csv_ += state::getString(in, "the timing rows");
+  readCounters(in);
 }
 
 void ScanContextNode::handle(const Result& r) {
@@ -76,7 +134,7 @@ void ScanContextNode::finish() {
 }
 
 std::vector<std::pair<std::string, double>> ScanContextNode::statusValues() const {
-  return {{"keyframes", static_cast<double>(keyframes_)},
+  std::vector<std::pair<std::string, double>> v = {{"keyframes", static_cast<double>(keyframes_)},
           {"database_entries", static_cast<double>(core_.database().size())},
           {"earlier_sessions", static_cast<double>(core_.database().sessions())},
           {"descriptor_candidates", static_cast<double>(descriptor_candidates_)},
@@ -85,6 +143,11 @@ std::vector<std::pair<std::string, double>> ScanContextNode::statusValues() cons
           {"loops_descriptor", static_cast<double>(loops_descriptor_)},
           {"loops_proximity", static_cast<double>(loops_proximity_)},
           {"earlier_session_places", static_cast<double>(places_)}};
+  if (checkpointing()) {
+    v.emplace_back("keyframes_repeated", static_cast<double>(catch_up_.repeated()));
+    v.emplace_back("keyframe_gaps", static_cast<double>(catch_up_.gaps()));
+  }
+  return v;
 }
 
 std::unique_ptr<lcm::Node> makeNode(::lcm::LCM& lcm, const lcm::StackConfig& sc, const lcm::NodeOptions& o) {

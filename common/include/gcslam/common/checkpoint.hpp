@@ -23,6 +23,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <mutex>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <string_view>
@@ -36,6 +37,14 @@ struct Identity {
   std::string session;       ///< 32 hex digits (newSessionId)
   uint64_t config_hash = 0;  ///< hashText of the module's config section
 };
+
+/// The session a run folder's checkpoints belong to: RUN/checkpoint/session, its 32 hex digits
+/// and a newline (written by whoever starts the run: gcslam run, gcslam launch, or a module
+/// started with --out on a folder without one).
+std::filesystem::path sessionFile(const std::filesystem::path& checkpoint_dir);
+/// The session of `checkpoint_dir`, if it has one. Throws Refused on a malformed file.
+std::optional<std::string> readSession(const std::filesystem::path& checkpoint_dir);
+void writeSession(const std::filesystem::path& checkpoint_dir, const std::string& session);
 
 /// 128 random bits as 32 lowercase hex digits.
 std::string newSessionId();

@@ -40,8 +40,9 @@ class Writer {
   Writer(const Writer&) = delete;
   Writer& operator=(const Writer&) = delete;
 
-  /// Writes `bytes` to `path` atomically (temporary file, fsync, rename).
-  void write(const std::filesystem::path& path, std::string bytes, Kind kind);
+  /// Writes `bytes` to `path` atomically (temporary file, fsync, rename); `then` runs (on the
+  /// writer's thread) once it is on disk: what may go only after it (removing what it replaces).
+  void write(const std::filesystem::path& path, std::string bytes, Kind kind, std::function<void()> then = {});
   void remove(const std::filesystem::path& path);
   /// Flushes the journal's buffered records (the journal must outlive the writer's jobs: drain()).
   void flush(JournalWriter& journal);
@@ -56,6 +57,7 @@ class Writer {
     std::string bytes;
     Kind kind = Kind::Keep;
     JournalWriter* journal = nullptr;
+    std::function<void()> then;
   };
   void enqueue(Job job);
   /// What became of a job: written, dropped (a failed snapshot) or kept at the front for a retry.

@@ -64,6 +64,8 @@ class Config {
 
   /// The configuration in effect, as YAML text.
   std::string toYaml() const;
+  /// One top-level section as YAML text ("" without it): what a module's checkpoint is tied to.
+  std::string sectionYaml(const std::string& name) const;
   const std::string& source() const { return source_; }
   mrpt::containers::yaml& root() { return root_; }
   const mrpt::containers::yaml& root() const { return root_; }

@@ -13,6 +13,8 @@
 #include <utility>
 #include <vector>
 
+#include "gcslam/common/checkpoint.hpp"
+#include "gcslam/common/checkpoint_writer.hpp"
 #include "gcslam/common/log.hpp"
 #include "gcslam/common/messages.hpp"
 #include "gcslam/common/parallel.hpp"
@@ -20,6 +22,46 @@
 #include "gcslam/lcm/wire.hpp"
 
 namespace gcslam::lcm {
+
+/// Where and how a node keeps its checkpoint (docs/DECISIONS.md 78).
+struct CheckpointOptions {
+  std::filesystem::path dir;  ///< RUN/checkpoint; empty: the node keeps none
+  std::string session;        ///< 32 hex digits: whose checkpoint it may resume from
+  uint64_t config_hash = 0;   ///< of the module's config section (checkpoint::hashText)
+  /// Who decides when the state is saved: the module (a live process: after each keyframe, its
+  /// journal flushed after every message) or gcslam run, which takes every module's state at
+  /// one input position (a cut, Node::cut).
+  enum class Trigger { Module, Runner } trigger = Trigger::Module;
+};
+
+/// What a subscription does for the node's checkpoint.
+struct Checkpointed {
+  /// Into the node's journal before it is handled, replayed by a resumed node: No; Raw (the
+  /// bytes as received); Converted (the converted value encoded again: what the conversion left
+  /// out, a keyframe's cloud, stays out of the journal).
+  enum class Journal { No, Raw, Converted } journal = Journal::No;
+  /// With a checkpoint, a message no newer (by its utime) than the newest one handled on this
+  /// channel (before the checkpoint, or since) has been seen: dropped and counted (a source that
+  /// replays from an earlier time, gcslam launch --resume; the odometry publishing keyframes
+  /// again for a module that resumed). For streams whose time strictly increases.
+  bool drop_seen = false;
+};
+
+/// A node's part of a gcslam run cut: its state at that input position.
+struct CutPart {
+  uint32_t version = 0;        ///< of the state (0: none)
+  std::string state;           ///< Node::stateVersion's format, with the channels' newest times
+  uint64_t journal_bytes = 0;  ///< the journal's length at the cut (0: no journal)
+};
+
+/// How a node came back from its checkpoint.
+struct ResumeReport {
+  bool resumed = false;
+  double ms = 0;            ///< [ms] reading and restoring
+  int64_t records = 0;      ///< journal records replayed
+  uint64_t torn_bytes = 0;  ///< a journal's last record cut short by the crash (dropped)
+  std::string summary;      ///< for the log
+};
 
 struct NodeOptions {
   std::string status_channel = "GCSLAM_STATUS";
@@ -30,7 +72,16 @@ struct NodeOptions {
   /// gcslam run's output folder, where a node writes the files it keeps (empty: a standalone
   /// process, which writes only where its own parameters say).
   std::filesystem::path out_dir{};
+  CheckpointOptions checkpoint{};
 };
+
+/// An LCM message's bytes.
+template <class Msg>
+std::string encodeMessage(const Msg& msg) {
+  std::string bytes(static_cast<size_t>(msg.getEncodedSize()), '\0');
+  msg.encode(bytes.data(), 0, static_cast<int>(bytes.size()));
+  return bytes;
+}
 
 /// Per-message processing time statistics (all samples kept: a run has at most millions).
 class LatencyStats {
@@ -59,11 +110,11 @@ class Node {
   /// handler throws is caught, counted as an error and logged (throttled); one of type
   /// InvalidMessage is a drop.
   template <class Msg, class Handler>
-  void subscribe(const std::string& channel, Handler handler) {
-    subscribe<Msg>(channel, std::move(handler), [](const Msg& m) { return fromLcm(m); });
+  void subscribe(const std::string& channel, Handler handler, Checkpointed cp = {}) {
+    subscribe<Msg>(channel, std::move(handler), [](const Msg& m) { return fromLcm(m); }, cp);
   }
   template <class Msg, class Handler, class Convert>
-  void subscribe(const std::string& channel, Handler handler, Convert convert);
+  void subscribe(const std::string& channel, Handler handler, Convert convert, Checkpointed cp = {});
 
   /// Encodes and publishes; counts it.
   template <class Msg>
@@ -83,6 +134,30 @@ class Node {
   void maybePublishStatus();
   /// End of input (offline runs): process what is still waiting. Default: nothing waits.
   virtual void finish() {}
+
+  // Checkpoints (decision 78). A module with state between messages keeps it as a snapshot
+  // (stateVersion, saveState, loadState: written on its own trigger, saveStateNow), as a journal
+  // of what it received (subscriptions with Checkpointed::journal, replayed on resume) and its
+  // own records (journalRecord, replayRecord), or both.
+
+  /// Restores the node from its checkpoint in options().checkpoint.dir (its files `<module>.snap`
+  /// and `<module>.journal`), or from `cut` (gcslam run --resume); with no checkpoint there, a
+  /// fresh start. Throws checkpoint::Refused naming the file and the byte.
+  ResumeReport resume(const CutPart* cut = nullptr);
+  /// gcslam run's cut: the state now, the journal on disk up to now.
+  CutPart cut();
+  /// The cut holding this node's last CutPart is on disk: what only older cuts needed may go.
+  virtual void cutCommitted() {}
+  /// Removes the node's checkpoint (--fresh); a module with files of its own removes them too.
+  virtual void discardCheckpoint();
+  const ResumeReport& resumeReport() const { return resume_; }
+  /// Messages dropped as seen before (Checkpointed::drop_seen).
+  int64_t seenDropped() const { return seen_dropped_; }
+  /// Waits until the checkpoint files queued so far are written (or failing).
+  void drainCheckpoint();
+  /// Why the module cannot go on (empty while it can): its process ends with exit code 4
+  /// (module_main), gcslam run with an error.
+  const std::string& fatal() const { return fatal_; }
   const std::string& module() const { return module_; }
   int64_t messagesIn() const { return in_; }
   int64_t messagesOut() const { return out_; }
@@ -96,6 +171,35 @@ class Node {
   ::lcm::LCM& lcm() { return lcm_; }
   const NodeOptions& options() const { return options_; }
 
+  /// Version of saveState's format (0: the module keeps no snapshot).
+  virtual uint32_t stateVersion() const { return 0; }
+  virtual std::string saveState() const { return {}; }
+  /// Restores what saveState wrote in format `version` (<= stateVersion()). Throws
+  /// std::runtime_error naming the field (ByteReader).
+  virtual void loadState(const std::string& state, uint32_t version, const std::string& file);
+  /// After a resume, before the first new message (the graph publishes its path again).
+  virtual void afterResume() {}
+  /// True if the module writes a journal (journaled subscriptions, or records of its own).
+  virtual bool keepsJournal() const { return journaled_subscriptions_ > 0; }
+  /// A record of the module's own (type >= kOwnRecords) into the journal.
+  void journalRecord(uint8_t type, std::string payload);
+  /// Replays a record of the module's own.
+  virtual void replayRecord(const checkpoint::Record& r);
+  /// The module's trigger: its state written now (a live process; nothing under gcslam run,
+  /// which cuts). `then` runs once it is on disk (removing files only older states needed).
+  void saveStateNow(std::function<void()> then = {});
+  bool checkpointing() const { return !options_.checkpoint.dir.empty(); }
+  bool replaying() const { return replaying_; }
+  checkpoint::Identity checkpointIdentity() const;
+  /// Where the module's own checkpoint files are written (null without checkpoints).
+  checkpoint::Writer* checkpointWriter() { return writer_.get(); }
+  static constexpr uint8_t kOwnRecords = 128;
+  /// A module replaying records of its own: a message of `channel` at `utime` has been handled
+  /// (its drop_seen subscriptions then drop it when it comes again).
+  void markSeen(const std::string& channel, int64_t utime);
+  /// The module cannot go on (fatal()); logged as an error.
+  void fail(const std::string& why);
+
  private:
   struct RawHandler {
     Node* node;
@@ -105,6 +209,14 @@ class Node {
   static void dispatch(const ::lcm::ReceiveBuffer* rbuf, const std::string& channel, RawHandler* h);
   void publishRaw(const std::string& channel, const void* data, int size);
   void timed(const std::function<void()>& work);
+  /// True (and counted) if a message of subscription `index` at `utime` was seen before a resume.
+  bool seenBefore(size_t index, int64_t utime);
+  void journalMessage(size_t index, std::string bytes);
+  /// After a handler: a live node's journal goes to disk.
+  void flushJournalLive();
+  std::string envelope() const;
+  void loadEnvelope(const std::string& bytes, uint32_t version, const std::string& file);
+  void replayJournal(const std::vector<checkpoint::Record>& records);
 
   ::lcm::LCM& lcm_;
   std::string module_;
@@ -118,14 +230,32 @@ class Node {
   ModuleHealth health_ = ModuleHealth::Ok;
   log::Throttle warn_throttle_{5.0};
   std::chrono::steady_clock::time_point last_status_{};
+  // Checkpoint. journal_ before writer_: the writer's jobs use the journal, so it goes first.
+  int journaled_subscriptions_ = 0;
+  std::vector<int64_t> newest_utime_;  ///< by subscription, of drop_seen ones (INT64_MIN: none)
+  std::vector<int64_t> resumed_utime_;  ///< newest_utime_ as the checkpoint had it
+  bool replaying_ = false, resumed_ = false;
+  std::chrono::steady_clock::time_point resumed_at_{};
+  /// [s] how long after a resume its status says resume_utime (the odometry's catch-up and a
+  /// resumed launch's player read it within seconds)
+  static constexpr double kAdvertiseResumeS = 10.0;
+  int64_t seen_dropped_ = 0;
+  ResumeReport resume_;
+  std::string fatal_;
+  std::unique_ptr<checkpoint::JournalWriter> journal_;
+  std::unique_ptr<checkpoint::Writer> writer_;
 };
 
 template <class Msg, class Handler, class Convert>
-void Node::subscribe(const std::string& channel, Handler handler, Convert convert) {
+void Node::subscribe(const std::string& channel, Handler handler, Convert convert, Checkpointed cp) {
   auto h = std::make_unique<RawHandler>();
   h->node = this;
   h->channel = channel;
-  h->fn = [this, channel, handler = std::move(handler), convert = std::move(convert)](const ::lcm::ReceiveBuffer* rbuf) {
+  const size_t index = handlers_.size();
+  newest_utime_.push_back(INT64_MIN);
+  if (cp.journal != Checkpointed::Journal::No) ++journaled_subscriptions_;
+  h->fn = [this, index, cp, channel, handler = std::move(handler), convert = std::move(convert)](
+              const ::lcm::ReceiveBuffer* rbuf) {
     const auto check = wire::check<Msg>(rbuf->data, rbuf->data_size);
     if (!check.ok) {
       drop("message on " + channel + " rejected: " + check.error);
@@ -136,8 +266,16 @@ void Node::subscribe(const std::string& channel, Handler handler, Convert conver
       drop("message on " + channel + " failed to decode");
       return;
     }
-    ++in_;
-    timed([&] { handler(convert(msg)); });
+    if (!replaying_) ++in_;
+    timed([&] {
+      auto value = convert(msg);
+      if (cp.drop_seen && seenBefore(index, value.utime)) return;
+      if (cp.journal == Checkpointed::Journal::Raw)
+        journalMessage(index, std::string(static_cast<const char*>(rbuf->data), rbuf->data_size));
+      else if (cp.journal == Checkpointed::Journal::Converted)
+        journalMessage(index, encodeMessage(toLcm(value)));
+      handler(std::move(value));
+    });
   };
   subscriptions_.push_back(lcm_.subscribeFunction(channel, &Node::dispatch, h.get()));
   handlers_.push_back(std::move(h));
@@ -145,6 +283,7 @@ void Node::subscribe(const std::string& channel, Handler handler, Convert conver
 
 template <class Msg>
 void Node::publish(const std::string& channel, const Msg& msg) {
+  if (replaying_) return;  // a resumed node's replay repeats what it published before
   const int size = msg.getEncodedSize();
   std::vector<uint8_t> buf(static_cast<size_t>(size));
   msg.encode(buf.data(), 0, size);

@@ -73,6 +73,13 @@ const std::vector<std::string>& stackModules();
 /// and one per module of this build.
 std::set<std::string> stackSections();
 
+/// The checkpoint options of `module` keeping its checkpoint in RUN/checkpoint of `run_dir`, for
+/// `session`, tied to the module's config section.
+CheckpointOptions checkpointOptions(const StackConfig& sc, const std::string& module, const std::filesystem::path& run_dir,
+                                    const std::string& session, CheckpointOptions::Trigger trigger);
+/// RUN/checkpoint.
+std::filesystem::path checkpointDir(const std::filesystem::path& run_dir);
+
 /// Splits "a,b,c" (for --modules), dropping empty items.
 std::vector<std::string> splitList(const std::string& text);
 

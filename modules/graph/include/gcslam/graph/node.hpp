@@ -1,7 +1,8 @@
 #pragma once
 // The pose graph's LCM node: GCSLAM_KEYFRAME, GCSLAM_ODOMETRY, GCSLAM_GRAVITY, GCSLAM_GPS,
 // GCSLAM_LOOP in; GCSLAM_PATH after every update and GCSLAM_POSE for every odometry message
-// out; the tilt offset and the factor counters in its GCSLAM_STATUS.
+// out; the tilt offset and the factor counters in its GCSLAM_STATUS. Its checkpoint (decision
+// 78): a journal of every input (graph.journal), replayed by a restarted graph.
 #include <memory>
 
 #include "gcslam/lcm/node.hpp"
@@ -16,6 +17,9 @@ class GraphNode : public lcm::Node {
   /// The queued factors in, the whole graph solved, the final path published.
   void finish() override;
   std::vector<std::pair<std::string, double>> statusValues() const override;
+
+ protected:
+  void afterResume() override;
 
  private:
   void publishPath(int64_t utime);

@@ -22,6 +22,7 @@
 #include <string>
 #include <vector>
 
+#include "gcslam/common/binary.hpp"
 #include "gcslam/common/config.hpp"
 #include "gcslam/common/messages.hpp"
 #include "gcslam/common/types.hpp"
@@ -90,6 +91,15 @@ class Extractor {
   /// Measures what is still queued with the data there is (end of input).
   Output flush();
   size_t queued() const { return pending_.size(); }
+
+  /// Whether a saved state keeps the IMU buffer: gcslam run's cuts do (a resume then equals the
+  /// run it continues); a live process's do not (after a restart the IMU before the outage is of
+  /// no use: a window cannot cross the hole the outage leaves).
+  enum class ImuBuffer { Keep, Leave };
+  /// Its state for a checkpoint.
+  void save(ByteWriter& w, ImuBuffer imu) const;
+  /// Restores what save() wrote. Throws std::runtime_error naming the field.
+  void restore(ByteReader& r);
 
  private:
   struct Pending {

@@ -1,6 +1,8 @@
 #pragma once
 // The gravity extractor's LCM node: GCSLAM_IMU, GCSLAM_ODOMETRY, GCSLAM_KEYFRAME in;
-// GCSLAM_GRAVITY (one per keyframe whose window gave a measurement) out.
+// GCSLAM_GRAVITY (one per keyframe whose window gave a measurement) out. Its checkpoint
+// (decision 78): the extractor's state after every keyframe it measured (gravity.snap: the gyro
+// bias, the queued keyframes, the odometry poses; the IMU buffer only in gcslam run's cuts).
 #include <memory>
 
 #include "gcslam/lcm/node.hpp"
@@ -14,6 +16,11 @@ class GravityNode : public lcm::Node {
   GravityNode(::lcm::LCM& lcm, const Params& p, const lcm::Channels& ch, const lcm::NodeOptions& o);
   /// Measures the keyframes still waiting for data (end of an offline run).
   void finish() override;
+
+ protected:
+  uint32_t stateVersion() const override { return 1; }
+  std::string saveState() const override;
+  void loadState(const std::string& state, uint32_t version, const std::string& file) override;
 
  private:
   void publishAll(const Output& out);

@@ -11,6 +11,10 @@
 #include <mutex>
 #include <vector>
 
+namespace gcslam::checkpoint {
+class Writer;
+}
+
 namespace gcslam::mapping {
 
 struct Point {
@@ -46,11 +50,19 @@ class KeyframeStore {
   size_t spilled() const;  ///< keyframes whose cloud is only on disk
   /// Writes every keyframe still only in memory to the store's folder (end of a run).
   void persistAll();
+  /// From now on every added keyframe's file is written at once, by `writer` (a live module's
+  /// checkpoint: its thread), not only when memory overflows. `writer` outlives the store's use.
+  void writeThrough(checkpoint::Writer* writer);
+  /// A keyframe already on disk in the store's folder (a resumed module): its file is checked
+  /// (read whole) and the slot points at it; nothing is kept in memory. Throws naming the file.
+  void adopt(int64_t id);
   const std::filesystem::path& dir() const { return p_.dir; }
 
   /// The file of keyframe `id` in `dir`.
   static std::filesystem::path fileOf(const std::filesystem::path& dir, int64_t id);
   static void writeFile(const std::filesystem::path& path, const StoredKeyframe& kf);
+  /// The bytes of a keyframe file.
+  static std::string encode(const StoredKeyframe& kf);
   /// Reads one keyframe file; errors name the file and the byte offset.
   static StoredKeyframe readFile(const std::filesystem::path& path);
 
@@ -58,12 +70,14 @@ class KeyframeStore {
   struct Slot {
     std::shared_ptr<const StoredKeyframe> cloud;  ///< null once spilled
     bool on_disk = false;
+    bool writing = false;  ///< queued on the write-through writer, not on disk yet
   };
   void spillBeyondCap();  ///< with mutex_ held
   StoreParams p_;
   mutable std::mutex mutex_;
   std::map<int64_t, Slot> slots_;
   size_t bytes_ = 0;
+  checkpoint::Writer* writer_ = nullptr;
 };
 
 }  // namespace gcslam::mapping

@@ -17,6 +17,10 @@
 #include "gcslam/mapping/occupancy.hpp"
 #include "gcslam/mapping/point_map.hpp"
 
+namespace gcslam::checkpoint {
+class Writer;
+}
+
 namespace gcslam::mapping {
 
 struct Params {
@@ -61,6 +65,20 @@ class Mapper {
   bool publishDue(int64_t utime);
   /// Every keyframe's newest map pose.
   PoseMap poses() const;
+  /// Where a new keyframe goes into the map: its optimised pose if the path has it already,
+  /// else its odometry pose moved by the newest correction.
+  Eigen::Isometry3d placeNew(int64_t id, const Eigen::Isometry3d& T_odom_body) const;
+  const Eigen::Isometry3d& mapFromOdom() const { return T_map_odom_; }
+
+  // A resumed module (docs/DECISIONS.md 78): its journal replayed. The clouds are in the store's
+  // folder (written through); each keyframe is cast again at the pose it was cast at before, so
+  // the OctoMap is the one the crash interrupted, and the next path moves what moved since.
+  /// Every cloud added from now on is written to disk at once, by `writer`.
+  void writeThrough(checkpoint::Writer* writer) { store_.writeThrough(writer); }
+  /// Keyframe `id` again, its cloud from its file; throws naming the file if it is not there.
+  double restoreKeyframe(int64_t id, int64_t utime, const Eigen::Isometry3d& T_odom_body,
+                         const Eigen::Isometry3d& T_map_body_cast);
+  void restoreMapFromOdom(const Eigen::Isometry3d& T_map_odom) { T_map_odom_ = T_map_odom; }
   /// End of input: the OctoMap rebuilt wherever a keyframe was cast at another pose than its
   /// final one, every cloud persisted in the store (with a `dir`), the point map built.
   FinishedMap finish();

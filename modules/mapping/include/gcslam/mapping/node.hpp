@@ -1,9 +1,13 @@
 #pragma once
 // The mapping module's LCM node: GCSLAM_KEYFRAME and GCSLAM_PATH in; GCSLAM_OCTOMAP out at
 // `publish_period_s` of message time, each message the whole map (see README, "GCSLAM_OCTOMAP").
-// At the end it writes the maps into gcslam run's folder (or `mapping.out_dir`).
+// At the end it writes the maps into gcslam run's folder (or `mapping.out_dir`). With a
+// checkpoint (a live module started with --out) every keyframe's cloud is written to the store
+// at once and a journal holds each keyframe's poses and the newest correction: a restarted
+// mapping adopts the clouds and casts them again where they were (docs/DECISIONS.md 78).
 #include <memory>
 
+#include "gcslam/lcm/catch_up.hpp"
 #include "gcslam/lcm/node.hpp"
 #include "gcslam/lcm/stack_config.hpp"
 #include "gcslam/mapping/mapper.hpp"
@@ -13,10 +17,18 @@ namespace gcslam::mapping {
 class MappingNode : public lcm::Node {
  public:
   MappingNode(::lcm::LCM& lcm, const Params& p, const lcm::Channels& ch, const lcm::NodeOptions& o);
+  ~MappingNode() override;
   void finish() override;
   std::vector<std::pair<std::string, double>> statusValues() const override;
+  bool keepsJournal() const override { return checkpointing(); }
+  void replayRecord(const checkpoint::Record& r) override;
+  void afterResume() override;
 
  private:
+  /// Journal records: a keyframe (id, time, T_odom_body, the pose it was cast at) and a new
+  /// correction T_map_odom.
+  enum Record : uint8_t { kKeyframe = kOwnRecords, kMapFromOdom };
+  void addKeyframe(const Keyframe& k);
   void publishMap(int64_t utime);
   void noteRebuild(const std::optional<RebuildReport>& r);
   Mapper core_;
@@ -24,6 +36,10 @@ class MappingNode : public lcm::Node {
   int64_t last_id_ = -1, last_utime_ = 0;  ///< newest keyframe stored
   int64_t published_ = 0, rebuilds_ = 0;
   double last_rebuild_ms_ = 0, max_rebuild_ms_ = 0, last_insert_ms_ = 0;
+  bool write_through_ = false;
+  lcm::CatchUp<Keyframe> catch_up_;
+  int64_t lost_on_resume_ = 0;  ///< journaled keyframes whose cloud the crash kept off the disk
+  std::string lost_first_;      ///< the first of them, for the log
 };
 
 /// The node with the config's `mapping` section (gcslam run's registry and gcslam-mapping).

@@ -26,21 +26,30 @@ class PointTree {
   std::unique_ptr<Impl> impl_;
 };
 
+/// One keyframe's features in the local map.
+struct LocalMapFrame {
+  int64_t id = 0;  ///< the keyframe's
+  std::vector<Eigen::Vector3f> edges, planes;  ///< [m] odom frame
+};
+
 class LocalMap {
  public:
   /// `threads` >= 2 builds the edge and plane trees side by side.
   LocalMap(int max_keyframes, double edge_voxel, double plane_voxel, int threads = 1);
-  /// Adds a keyframe's features (body frame) at T_odom_body and rebuilds the trees.
-  void add(const Eigen::Isometry3d& T_odom_body, const std::vector<Eigen::Vector3f>& edges,
+  /// Adds keyframe `id`'s features (body frame) at T_odom_body and rebuilds the trees.
+  void add(int64_t id, const Eigen::Isometry3d& T_odom_body, const std::vector<Eigen::Vector3f>& edges,
            const std::vector<Eigen::Vector3f>& planes);
+  /// The map made of these frames (newest first, as frames() gives them), as it was saved.
+  void restore(std::vector<LocalMapFrame> frames);
   bool empty() const { return frames_.empty(); }
   const PointTree* edges() const { return edges_.get(); }
   const PointTree* planes() const { return planes_.get(); }
+  /// Newest first.
+  const std::deque<LocalMapFrame>& frames() const { return frames_; }
 
  private:
-  struct Frame {
-    std::vector<Eigen::Vector3f> edges, planes;  ///< odom frame
-  };
+  using Frame = LocalMapFrame;
+  void rebuild();
   int max_keyframes_, threads_;
   double edge_voxel_, plane_voxel_;
   std::deque<Frame> frames_;

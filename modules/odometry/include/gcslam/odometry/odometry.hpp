@@ -3,9 +3,12 @@
 // constant-velocity model when the IMU is absent or slower than `imu_min_rate_hz`, as KITTI's
 // 10 Hz OXTS), LOAM features, scan-to-map matching against recent keyframes, keyframes.
 #include <deque>
+#include <functional>
 #include <optional>
+#include <stdexcept>
 #include <vector>
 
+#include "gcslam/common/binary.hpp"
 #include "gcslam/common/config.hpp"
 #include "gcslam/common/messages.hpp"
 #include "gcslam/common/types.hpp"
@@ -43,6 +46,9 @@ struct Params {
   /// from rest): faster than any ground vehicle, 250 km/h and 5 rad/s.
   double bootstrap_max_speed_mps = 70.0;     ///< [m/s]
   double bootstrap_max_rate_radps = 5.0;     ///< [rad/s]
+  /// [s] the longest gap after a restart (restore) the first scan may bridge: predicted by the
+  /// motion model, then matched against the restored local map. Longer: GapTooLong (docs/BENCHMARKS.md "Resume").
+  double max_gap_s = 5.0;
 
   static Params fromYaml(const config::Section& s);
 };
@@ -59,7 +65,15 @@ struct Result : OdometryEstimate {
   double deskew_ms = 0, features_ms = 0, registration_ms = 0, map_ms = 0, keyframe_ms = 0;  ///< [ms] where the time went
   double search_ms = 0, solve_ms = 0;  ///< [ms] the two parts of registration_ms
   double total_ms = 0;  ///< [ms] the whole scan
+  /// [s] the time since the previous scan this one bridged without the IMU (after a restart), 0 if none
+  double bridged_gap_s = 0;
   std::optional<Keyframe> keyframe;
+};
+
+/// The first scan after a restore came longer than Params::max_gap_s after the state was saved:
+/// the odometry cannot continue in the same frame.
+struct GapTooLong : std::runtime_error {
+  using std::runtime_error::runtime_error;
 };
 
 /// Knots over a sweep on which de-skewing tabulates the body motion.
@@ -81,6 +95,20 @@ class Odometry {
   std::vector<Result> flush();
   bool initialised() const { return initialised_; }
 
+  /// The whole state for a checkpoint, every buffer included; the local map's frames by their
+  /// keyframe id only (the caller keeps them: localMap().frames().front() after each keyframe).
+  void save(ByteWriter& w) const;
+  /// Restores what save() wrote; `frame(id)` gives a local map frame back. The odometry goes on in
+  /// the same frame with the next keyframe id; a first scan after a gap bridges it (max_gap_s).
+  /// Throws std::runtime_error naming the field.
+  void restore(ByteReader& r, const std::function<LocalMapFrame(int64_t)>& frame);
+  const LocalMap& localMap() const { return map_; }
+  /// [us] the time of the newest scan processed (0 before the first)
+  int64_t lastScanUtime() const { return utime_prev_; }
+  int64_t nextKeyframeId() const { return next_keyframe_id_; }
+  /// Scans waiting for the IMU to cover their sweep.
+  size_t pending() const { return pending_.size(); }
+
  private:
   /// The pose predicted for a scan's sweep start, and what the update after matching needs.
   struct Prediction {
@@ -97,7 +125,10 @@ class Odometry {
   /// One scan, timed whole (Result::total_ms); de-skews the scan's points in place.
   Result process(LidarScan& scan);
   void processStages(LidarScan& scan, Result& res);
-  Prediction predict(const LidarScan& scan, bool fast, Result& res) const;
+  /// `after_restart`: the first scan after restore(), whose gap the IMU may not cover.
+  Prediction predict(const LidarScan& scan, bool fast, Result& res, bool after_restart) const;
+  /// True if the IMU buffer covers [t0, t1] [us] without a hole (a restart leaves one).
+  bool imuCovers(int64_t t0, int64_t t1) const;
   std::optional<WheelVelocity> wheelAt(int64_t utime) const;
   /// Scan-to-map matching from the prediction: the matched T_odom_body (the prediction if lost).
   Eigen::Isometry3d match(const Features& f, const Eigen::Isometry3d& T_pred, Result& res) const;
@@ -140,6 +171,8 @@ class Odometry {
   /// Body-frame (v [m/s], w [rad/s]) of the constant-velocity mode (no fast IMU).
   Eigen::Matrix<double, 6, 1> twist_body_ = Eigen::Matrix<double, 6, 1>::Zero();
   Eigen::Vector3d v_odom_ = Eigen::Vector3d::Zero();  ///< [m/s] velocity in the odom frame
+  Eigen::Vector3d w_body_ = Eigen::Vector3d::Zero();  ///< [rad/s] the last scan's body rate
+  bool restored_ = false;  ///< restored and no scan processed since (the gap check)
   int64_t utime_prev_ = 0;  ///< [us] the last scan's sweep start
   LocalMap map_;
   Eigen::Isometry3d T_odom_last_keyframe_ = Eigen::Isometry3d::Identity();

@@ -1,7 +1,9 @@
 #pragma once
 // `gcslam launch`: every module as its own process on udpm://, with drivers, a replay or a player
 // as sources and optional recording; logs per process under <logs>/<run>/; crashed processes
-// restarted with backoff and counted on GCSLAM_STATUS; an ordered stop on Ctrl-C or SIGTERM.
+// restarted with backoff and counted on GCSLAM_STATUS (each resumes from its checkpoint in the
+// run folder, docs/DECISIONS.md 78); an ordered stop on Ctrl-C or SIGTERM. The run folder gets
+// gcslam run's trajectory.tum, pose.tum, odometry.tum and status.json, rewritten as it goes.
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -30,6 +32,13 @@ struct LaunchOptions {
   /// of a long run take tens of seconds); sources and the logger get 5 s.
   double stop_timeout_s = 300;
   std::filesystem::path bin_dir;  ///< where gcslam-<module> and gcslam-player are
+  /// Continue the run folder <logs>/<run> from its modules' checkpoints (its session; its
+  /// launch.json's --input or --replay when none is given; the player starts where the
+  /// checkpoints leave off). Without it, a folder holding checkpoints is refused unless `fresh`.
+  bool resume = false;
+  bool fresh = false;  ///< discard the run folder's checkpoints and start a new session
+  /// [s] how often trajectory.tum, pose.tum, odometry.tum and status.json are rewritten
+  double outputs_period_s = 1.0;
 };
 
 /// Returns the process exit code: 0 if every process stopped cleanly.

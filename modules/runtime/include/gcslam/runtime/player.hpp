@@ -18,6 +18,9 @@ struct PlayerOptions {
   std::string input;        ///< rawlog, LCM log, KITTI drive or sim:<scenario>
   double speed = 1.0;       ///< 1 = real time, 2 = twice as fast, 0 = as fast as possible
   double start_s = 0.0;     ///< [s] skip this much of the input from its first message
+  /// [us] skip every message stamped before this (gcslam launch --resume: where the modules'
+  /// checkpoints leave off); 0: none
+  int64_t start_utime = 0;
   double duration_s = 0;    ///< [s] stop after this much input time; 0 = all
   bool progress = true;
   /// Called after each publish (in-process use: memq:// delivers only when handled).

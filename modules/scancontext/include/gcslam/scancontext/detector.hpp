@@ -14,6 +14,7 @@
 
 #include "gcslam/common/config.hpp"
 #include "gcslam/common/messages.hpp"
+#include "gcslam/common/binary.hpp"
 #include "gcslam/scancontext/database.hpp"
 #include "gcslam/scancontext/descriptor.hpp"
 #include "gcslam/scancontext/verify.hpp"
@@ -80,6 +81,17 @@ class Detector {
   void setPath(const std::vector<KeyframePose>& path);
   /// Saves the database with every keyframe at its best pose.
   void save(const std::filesystem::path& path);
+  // A resumed module (docs/DECISIONS.md 78): each place as the journal holds it, put back without
+  // querying or verifying again.
+  /// Keyframe `id`'s place: time, odometry pose, descriptor, pose in the map when added, and the
+  /// cloud kept for verification.
+  void writePlace(ByteWriter& w, int64_t id) const;
+  /// Adds a place writePlace wrote; returns its time. Throws naming the field and byte (ByteReader).
+  int64_t readPlace(ByteReader& r);
+  const Eigen::Isometry3d& mapFromOdom() const { return T_map_odom_; }
+  /// The newest keyframe's id (-1: none).
+  int64_t newestId() const { return kfs_.empty() ? -1 : kfs_.rbegin()->first; }
+  void restoreMapFromOdom(const Eigen::Isometry3d& T) { T_map_odom_ = T; }
   const Database& database() const { return db_; }
   Database& database() { return db_; }
   const Params& params() const { return p_; }

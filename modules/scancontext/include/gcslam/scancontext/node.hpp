@@ -2,11 +2,14 @@
 // The loop detector's LCM node: GCSLAM_KEYFRAME and GCSLAM_PATH in, GCSLAM_LOOP out. At the end
 // it saves the place database (scancontext.bin), what it tried (scancontext_queries.csv,
 // loop_attempts.csv: deterministic) and how long it took (scancontext_timing.csv) into gcslam
-// run's folder, or beside `save_path`.
+// run's folder, or beside `save_path`. With a checkpoint (a live module started with --out) its
+// journal gets each place as it is added, with what the keyframe added to the CSV files, and
+// each new correction: a restarted detector has its database back without querying again.
 #include <filesystem>
 #include <memory>
 #include <string>
 
+#include "gcslam/lcm/catch_up.hpp"
 #include "gcslam/lcm/node.hpp"
 #include "gcslam/lcm/stack_config.hpp"
 #include "gcslam/scancontext/detector.hpp"
@@ -18,8 +21,18 @@ class ScanContextNode : public lcm::Node {
   ScanContextNode(::lcm::LCM& lcm, const Params& p, const lcm::Channels& ch, const lcm::NodeOptions& o);
   void finish() override;
   std::vector<std::pair<std::string, double>> statusValues() const override;
+  bool keepsJournal() const override { return checkpointing(); }
+  void replayRecord(const checkpoint::Record& r) override;
+  void afterResume() override;
 
  private:
+  /// Journal records: a place (Detector::writePlace, the CSV rows, the counters after it) and
+  /// a new correction T_map_odom.
+  enum Record : uint8_t { kPlace = kOwnRecords, kMapFromOdom };
+  void addKeyframe(const Keyframe& k);
+  void journalPlace(int64_t id, size_t queries_from, size_t attempts_from, size_t timing_from);
+  void writeCounters(ByteWriter& w) const;
+  void readCounters(ByteReader& r);
   void handle(const Result& r);
   Detector core_;
   lcm::Channels ch_;
@@ -27,6 +40,7 @@ class ScanContextNode : public lcm::Node {
   std::string queries_csv_, attempts_csv_, timing_csv_;
   int64_t keyframes_ = 0, descriptor_candidates_ = 0, proximity_candidates_ = 0, loops_ = 0,
           loops_descriptor_ = 0, loops_proximity_ = 0, places_ = 0;
+  lcm::CatchUp<Keyframe> catch_up_;
 };
 
 /// The node with the config's `scancontext` section (gcslam run's registry and gcslam-scancontext).

@@ -1,0 +1,72 @@
+#include "gcslam/runtime/recorder.hpp"
+
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+
+namespace gcslam::runtime {
+
+Recorder::Recorder(::lcm::LCM& lcm, const lcm::Channels& ch, const std::string& self)
+    : Node(lcm, self, lcm::NodeOptions{ch.status, 0}), self_(self) {
+  // A restarted module may publish again what it had published before its crash: a pose is
+  // kept only when it is newer than the last one.
+  subscribe<gcslam::odometry_t>(ch.odometry, [this](const OdometryEstimate& e) {
+    if (!odometry_.empty() && e.utime <= odometry_.back().utime) return;
+    odometry_.push_back({e.utime, e.T_odom_body});
+    ++received_;
+  });
+  subscribe<gcslam::pose_t>(ch.pose, [this](const CorrectedPose& p) {
+    if (!poses_.empty() && p.utime <= poses_.back().utime) return;
+    poses_.push_back({p.utime, p.T_map_body});
+    ++received_;
+  });
+  subscribe<gcslam::path_t>(ch.path, [this](const KeyframePath& path) {
+    path_.clear();
+    for (const auto& k : path.poses) path_.push_back({k.utime, k.T_map_body});
+    ++received_;
+  });
+  subscribe<gcslam::status2_t>(ch.status, [this](ModuleStatus s) {
+    if (s.module == self_) return;
+    status_[s.module] = std::move(s);
+    ++received_;
+  });
+  subscribe<gcslam::gps_fix_t>(ch.gps, [this](const GpsFix& f) {
+    gps_.push_back(f);
+    ++received_;
+  });
+}
+
+void Recorder::preload(std::vector<StampedPose> odometry, std::vector<StampedPose> poses) {
+  odometry_ = std::move(odometry);
+  poses_ = std::move(poses);
+}
+
+std::pair<std::string, const std::vector<StampedPose>*> Recorder::trajectory() const {
+  if (!path_.empty()) return {"path", &path_};
+  if (!poses_.empty()) return {"pose", &poses_};
+  if (!odometry_.empty()) return {"odometry", &odometry_};
+  return {"", nullptr};
+}
+
+nlohmann::ordered_json modulesJson(const std::vector<std::string>& modules, const Recorder& recorder) {
+  nlohmann::ordered_json out = nlohmann::ordered_json::object();
+  for (const auto& name : modules) {
+    auto it = recorder.statuses().find(name);
+    if (it == recorder.statuses().end()) continue;
+    const auto& s = it->second;
+    out[name] = {{"messages_in", s.messages_in},
+                 {"messages_out", s.messages_out},
+                 {"drops", s.drops},
+                 {"errors", s.errors},
+                 {"health", static_cast<int>(s.health)},
+                 {"last_message", s.message}};
+    // The module's own figures (JSON has no NaN: a figure not known yet is null).
+    for (const auto& [figure, value] : s.values) {
+      if (std::isfinite(value)) out[name]["values"][figure] = value;
+      else out[name]["values"][figure] = nullptr;
+    }
+  }
+  return out;
+}
+
+}  // namespace gcslam::runtime
