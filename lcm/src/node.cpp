@@ -7,6 +7,7 @@
 
 #include "gcslam/common/binary.hpp"
 #include "gcslam/common/time.hpp"
+#include "gcslam/common/timer.hpp"
 
 namespace gcslam::lcm {
 
@@ -136,6 +137,7 @@ ModuleStatus Node::status() const {
     s.values.emplace_back("checkpoint_write_ms_mean", w.writes ? w.total_ms / static_cast<double>(w.writes) : 0.0);
     s.values.emplace_back("checkpoint_write_ms_max", w.max_ms);
     s.values.emplace_back("checkpoint_mb", static_cast<double>(w.bytes) / (1024.0 * 1024.0));
+    s.values.emplace_back("checkpoint_thread_ms", checkpoint_thread_ms_);
   }
   return s;
 }
@@ -182,19 +184,23 @@ void Node::markSeen(const std::string& channel, int64_t utime) {
 
 void Node::journalMessage(size_t index, std::string bytes) {
   if (!journal_ || replaying_) return;
+  const ScopedTimer t(&checkpoint_thread_ms_);
   journal_->append(static_cast<uint8_t>(index), bytes);
 }
 
 void Node::journalRecord(uint8_t type, std::string payload) {
   if (type < kOwnRecords) throw std::logic_error("a module's own journal records are of type 128 or more");
   if (!journal_ || replaying_) return;
+  const ScopedTimer t(&checkpoint_thread_ms_);
   journal_->append(type, payload);
 }
 
 void Node::flushJournalLive() {
   if (journal_ && writer_ && options_.checkpoint.trigger == CheckpointOptions::Trigger::Module &&
-      journal_->bufferedBytes() > 0)
+      journal_->bufferedBytes() > 0) {
+    const ScopedTimer t(&checkpoint_thread_ms_);
     writer_->flush(*journal_);
+  }
 }
 
 void Node::replayRecord(const checkpoint::Record& r) {
@@ -315,6 +321,7 @@ CutPart Node::cut() {
 
 void Node::saveStateNow(std::function<void()> then) {
   if (!writer_ || stateVersion() == 0 || options_.checkpoint.trigger != CheckpointOptions::Trigger::Module) return;
+  const ScopedTimer t(&checkpoint_thread_ms_);  // the encoding; the writing is on the writer's thread
   writer_->write(snapshotFile(options_.checkpoint, module_),
                  checkpoint::encodeSnapshot(checkpointIdentity(), stateVersion(), envelope()),
                  checkpoint::Writer::Kind::Replace, std::move(then));

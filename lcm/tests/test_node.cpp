@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "gcslam/lcm/catch_up.hpp"
 #include "gcslam/lcm/convert.hpp"
 #include "gcslam/lcm/node.hpp"
 
@@ -74,4 +75,36 @@ TEST(LatencyStats, Percentiles) {
   EXPECT_DOUBLE_EQ(l.percentile(100), 100);
   EXPECT_DOUBLE_EQ(l.max(), 100);
   EXPECT_DOUBLE_EQ(l.mean(), 50.5);
+}
+
+TEST(CatchUp, AfterAResumeKeyframesBeyondAGapWaitUntilItIsFilledAndComeInIdOrder) {
+  struct Kf {
+    int64_t id;
+  };
+  auto ids = [](const std::vector<Kf>& v) {
+    std::vector<int64_t> out;
+    for (const auto& k : v) out.push_back(k.id);
+    return out;
+  };
+  gcslam::lcm::CatchUp<Kf> c(60.0);
+  c.open(4);  // resumed with keyframes up to 4; 5 and 6 came while it was down
+  EXPECT_TRUE(c.offer({7}).empty());  // new, beyond the gap: held
+  EXPECT_TRUE(c.offer({3}).empty());  // a repeat
+  EXPECT_EQ(ids(c.offer({5})), (std::vector<int64_t>{5}));
+  EXPECT_EQ(ids(c.offer({6})), (std::vector<int64_t>{6, 7}));
+  EXPECT_TRUE(c.offer({6}).empty());
+  EXPECT_EQ(c.repeated(), 2);
+  EXPECT_EQ(c.gaps(), 0);
+  EXPECT_EQ(ids(c.offer({8})), (std::vector<int64_t>{8}));
+
+  // When the wait runs out, the held ones go on and the gap is counted.
+  gcslam::lcm::CatchUp<Kf> d(0.0);
+  d.open(4);
+  EXPECT_EQ(ids(d.offer({7})), (std::vector<int64_t>{7}));
+  EXPECT_EQ(d.gaps(), 2);
+  // Without a resume nothing waits.
+  gcslam::lcm::CatchUp<Kf> e(60.0);
+  EXPECT_EQ(ids(e.offer({0})), (std::vector<int64_t>{0}));
+  EXPECT_EQ(ids(e.offer({2})), (std::vector<int64_t>{2}));
+  EXPECT_EQ(e.gaps(), 1);
 }

@@ -1,7 +1,7 @@
 # Fuzz harnesses of every parser (docs/BENCHMARKS.md, "Hardening"). With GCSLAM_FUZZ (clang,
 # libFuzzer, ASan and UBSan: scripts/fuzz) each runs as a fuzzer; in the normal build each is a
 # plain program that replays its seeds and the committed regression inputs (tests/fuzz/regressions).
-set(harnesses lcm_log lcm_decode rawlog kitti rosbag config trajectory driver_lines)
+set(harnesses lcm_log lcm_decode rawlog kitti rosbag config trajectory driver_lines checkpoint)
 set(libs_lcm_log gcslam::common)
 set(libs_lcm_decode gcslam::lcm)
 set(libs_rawlog gcslam::io)
@@ -10,6 +10,7 @@ set(libs_rosbag gcslam::io gcslam_rosbag_deps)
 set(libs_config gcslam::lcm)
 set(libs_trajectory gcslam::eval)
 set(libs_driver_lines gcslam::drivers)
+set(libs_checkpoint gcslam::odometry gcslam::gravity gcslam::scancontext gcslam::mapping)
 
 set(GCSLAM_FUZZ_SECONDS 20 CACHE STRING "seconds of fuzzing per harness in the fuzz build's tests")
 
@@ -17,7 +18,8 @@ add_executable(gcslam-fuzz-seeds fuzz_seeds.cpp ${CMAKE_SOURCE_DIR}/lcm/tests/fi
 gcslam_set_target_options(gcslam-fuzz-seeds)
 target_include_directories(gcslam-fuzz-seeds PRIVATE ${CMAKE_SOURCE_DIR}/lcm/tests)
 target_compile_definitions(gcslam-fuzz-seeds PRIVATE GCSLAM_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
-target_link_libraries(gcslam-fuzz-seeds PRIVATE gcslam::io gcslam::lcm gcslam::drivers gcslam_rosbag_deps)
+target_link_libraries(gcslam-fuzz-seeds PRIVATE gcslam::io gcslam::lcm gcslam::drivers gcslam_rosbag_deps
+                      gcslam::odometry gcslam::gravity gcslam::scancontext gcslam::mapping)
 
 set(seeds ${CMAKE_BINARY_DIR}/fuzz/seeds)
 add_test(NAME FuzzSeeds COMMAND gcslam-fuzz-seeds ${seeds} ${GCSLAM_DATA_DIR_DEFAULT})

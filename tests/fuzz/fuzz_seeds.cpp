@@ -23,6 +23,11 @@
 #include "gcslam/drivers/imu_csv.hpp"
 #include "gcslam/drivers/nmea.hpp"
 #include "gcslam/io/rawlog.hpp"
+#include "gcslam/common/checkpoint.hpp"
+#include "gcslam/gravity/gravity.hpp"
+#include "gcslam/mapping/keyframe_store.hpp"
+#include "gcslam/odometry/odometry.hpp"
+#include "gcslam/scancontext/detector.hpp"
 
 namespace fs = std::filesystem;
 using namespace gcslam;
@@ -205,6 +210,42 @@ void textSeeds(const fs::path& out) {
   write(out / "driver_lines" / "imu.txt", imu);
 }
 
+/// checkpoint: selector byte 0 snapshot, 1 journal, 2 keyframe file, 3 odometry state, 4 gravity
+/// state, 5 Scan Context places (fuzz_checkpoint.cpp); the identity is the harness's.
+void checkpointSeeds(const fs::path& out) {
+  const checkpoint::Identity id{"fuzz", std::string(32, 'a'), 7};
+  ByteWriter odo_state;
+  odometry::Odometry(odometry::Params{}).save(odo_state);
+  write(out / "checkpoint" / "snapshot", std::string(1, '\0') + checkpoint::encodeSnapshot(id, 1, odo_state.bytes()));
+  const fs::path jpath = out / "checkpoint" / "journal.tmp";
+  {
+    checkpoint::JournalWriter j(jpath, id);
+    j.append(0, "first record");
+    j.append(128, std::string(40, 'x'));
+    j.flush();
+  }
+  write(out / "checkpoint" / "journal", std::string(1, '\1') + readFile(jpath));
+  fs::remove(jpath);
+  mapping::StoredKeyframe kf;
+  kf.id = 0;
+  kf.utime = 1700000000000000;
+  for (int i = 0; i < 20; ++i) kf.points.push_back({float(i), 1.0f, 0.5f, 3.0f});
+  write(out / "checkpoint" / "keyframe", std::string(1, '\2') + mapping::KeyframeStore::encode(kf));
+  write(out / "checkpoint" / "odometry_state", std::string(1, '\3') + odo_state.bytes());
+  ByteWriter grav;
+  gravity::Extractor(gravity::Params{}).save(grav, gravity::Extractor::ImuBuffer::Keep);
+  write(out / "checkpoint" / "gravity_state", std::string(1, '\4') + grav.bytes());
+  scancontext::Detector det{scancontext::Params{}};
+  Keyframe k;
+  k.id = 0;
+  k.utime = 1700000000000000;
+  for (int i = 0; i < 200; ++i) k.cloud.emplace_back(10.0f * std::cos(0.03f * i), 10.0f * std::sin(0.03f * i), 0.2f);
+  det.addKeyframe(k);
+  ByteWriter place;
+  det.writePlace(place, 0);
+  write(out / "checkpoint" / "place", std::string(1, '\5') + place.bytes());
+}
+
 void copyHead(const fs::path& from, const fs::path& to, size_t bytes, const std::string& prefix = "") {
   if (!fs::exists(from)) return;
   std::string s = readFile(from);
@@ -235,6 +276,7 @@ int main(int argc, char** argv) {
   rawlogSeeds(out);
   bagSeeds(out);
   textSeeds(out);
+  checkpointSeeds(out);
   // config: our configs are the seeds (copied so that the corpus folder is self-contained).
   for (const auto& e : fs::directory_iterator(fs::path(GCSLAM_SOURCE_DIR) / "configs"))
     if (e.path().extension() == ".yaml") copyHead(e.path(), out / "config" / e.path().filename(), 1 << 20);

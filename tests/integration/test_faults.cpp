@@ -207,3 +207,49 @@ TEST(Faults, ACheckpointOfAnotherSessionIsRefusedNamingTheFile) {
   EXPECT_NE(fresh.output.find("--fresh: its checkpoint"), std::string::npos) << fresh.output;
   EXPECT_NE(fresh.output.find("a fresh start"), std::string::npos) << fresh.output;
 }
+
+TEST(Faults, AFullDiskLosesNothingAndEveryFileIsWrittenWhenSpaceReturns) {
+  if (!haveNetns()) GTEST_SKIP() << "cannot create a private network namespace";
+  if (runCmd("unshare --mount true").code != 0) GTEST_SKIP() << "cannot create a private mount namespace";
+  const fs::path dir = freshDir("faults_disk_full");
+  const fs::path mnt = dir / "tmpfs", run = mnt / "r";
+  fs::create_directories(mnt);
+  // The run folder on a 96 MB tmpfs of a private mount namespace. 4 s in, a filler takes every
+  // byte left; 6 s later it goes: the modules write into a full disk for 6 s.
+  const std::string script =
+      "mount -t tmpfs -o size=96m tmpfs " + mnt.string() + " && " + kNetnsSetup + " && (" + gcslamExe() +
+      " launch --config " + kConfig + " --input " + demo(16) + " --run-name r --logs-dir " + mnt.string() +
+      " > " + (dir / "launch.out").string() + " 2>&1 & lp=$!; sleep 5; dd if=/dev/zero of=" + (mnt / "filler").string() +
+      " bs=1M 2>/dev/null; df " + mnt.string() + " | tail -1 > " + (dir / "df.txt").string() + "; sleep 6; rm " +
+      (mnt / "filler").string() + "; wait $lp; echo rc=$? >> " + (dir / "launch.out").string() +
+      "; cp -r " + run.string() + " " + (dir / "copy").string() + ")";
+  const auto r = runCmd("unshare --net --mount sh -c '" + script + "'");
+  const std::string out = readFile(dir / "launch.out");
+  EXPECT_NE(out.find("rc=0"), std::string::npos) << r.output << out;
+  EXPECT_NE(readFile(dir / "df.txt").find("100%"), std::string::npos) << readFile(dir / "df.txt");
+  const fs::path copy = dir / "copy";
+  // It kept running and said so, once per file, not once per attempt.
+  const auto status = nlohmann::json::parse(readFile(copy / "status.json"));
+  EXPECT_TRUE(status["complete"].get<bool>()) << status.dump(2);
+  double failures = 0;
+  for (const auto& [name, m] : status["modules"].items())
+    if (m.contains("values") && m["values"].contains("checkpoint_failures"))
+      failures += m["values"]["checkpoint_failures"].get<double>();
+  EXPECT_GT(failures, 0) << "nothing failed to write: the disk was never full?";
+  size_t warnings = 0;
+  for (const auto& e : fs::directory_iterator(copy))
+    if (e.path().extension() == ".log") {
+      const std::string log = readFile(e.path());
+      for (size_t p = log.find("No space left on device"); p != std::string::npos;
+           p = log.find("No space left on device", p + 1))
+        ++warnings;
+    }
+  EXPECT_GT(warnings, 0u);
+  EXPECT_LT(warnings, 60u) << "a warning per attempt, not per file";
+  // Nothing half-written, every keyframe on disk and readable, the trajectory has them all.
+  for (const auto& e : fs::recursive_directory_iterator(copy))
+    EXPECT_EQ(e.path().filename().string().find(".tmp."), std::string::npos) << e.path();
+  expectNoKeyframeLost(copy);
+  const auto map = runCmd(gcslamExe() + " map --run " + copy.string() + " --out " + (dir / "remap.pcd").string());
+  EXPECT_EQ(map.code, 0) << map.output;
+}

@@ -8,6 +8,7 @@
 #include <random>
 #include <thread>
 
+#include "gcslam/common/checkpoint_writer.hpp"
 #include "gcslam/common/fs.hpp"
 #include "gcslam/mapping/map_accuracy.hpp"
 #include "gcslam/mapping/map_files.hpp"
@@ -319,4 +320,52 @@ TEST(Mapping, ParametersOutOfRangeAreRefusedWithTheirKey) {
       EXPECT_NE(std::string(e.what()).find("mapping"), std::string::npos) << e.what();
     }
   }
+}
+
+TEST(KeyframeStore, WrittenThroughEveryCloudIsOnDiskAndAResumedStoreAdoptsOnlyWholeFiles) {
+  const fs::path dir = tempDir("store_through");
+  checkpoint::Writer writer(Execution::Background);
+  std::vector<StoredKeyframe> made;
+  {
+    // A cap far above the clouds: without write-through nothing would reach the disk.
+    KeyframeStore store(StoreParams{size_t(1) << 30, dir});
+    store.writeThrough(&writer);
+    for (int64_t id = 0; id < 5; ++id) {
+      StoredKeyframe kf;
+      kf.id = id;
+      kf.utime = 2000 + id;
+      for (int i = 0; i < 500; ++i) kf.points.push_back({float(i), float(id), 1.0f, 7.0f});
+      made.push_back(kf);
+      store.add(kf);
+    }
+    writer.drain();
+    EXPECT_EQ(store.spilled(), 0u);  // still in memory, and also on disk
+    for (const auto& kf : made) EXPECT_TRUE(fs::exists(KeyframeStore::fileOf(dir, kf.id))) << kf.id;
+  }
+  // A resumed store adopts the files: nothing in memory, each read back identical.
+  KeyframeStore resumed(StoreParams{size_t(1) << 30, dir});
+  for (const auto& kf : made) resumed.adopt(kf.id);
+  EXPECT_EQ(resumed.bytesInMemory(), 0u);
+  for (const auto& kf : made) {
+    const auto back = resumed.get(kf.id);
+    ASSERT_EQ(back->points.size(), kf.points.size());
+    EXPECT_EQ(std::memcmp(back->points.data(), kf.points.data(), kf.points.size() * sizeof(Point)), 0);
+  }
+  // A missing file, a truncated one: refused naming the file; ids must still increase.
+  const fs::path missing = KeyframeStore::fileOf(dir, 9);
+  try {
+    resumed.adopt(9);
+    FAIL() << "a missing keyframe file was adopted";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find(missing.string()), std::string::npos) << e.what();
+  }
+  StoredKeyframe late = made.back();
+  late.id = 10;
+  KeyframeStore::writeFile(KeyframeStore::fileOf(dir, 10), late);
+  const fs::path cut = KeyframeStore::fileOf(dir, 10);
+  std::string bytes = readFile(cut);
+  bytes.resize(bytes.size() / 2);
+  writeFileAtomic(cut, bytes);
+  EXPECT_THROW(resumed.adopt(10), std::runtime_error);
+  EXPECT_THROW(resumed.adopt(2), std::invalid_argument);
 }

@@ -14,6 +14,7 @@
 #include <cstring>
 #include <ctime>
 #include <thread>
+#include <utility>
 
 #include "gcslam/common/checkpoint.hpp"
 #include "gcslam/common/cli.hpp"
@@ -377,6 +378,13 @@ void writeOutputs(const std::vector<Child>& children, const Run& run, const Reco
   st["launch"]["resumed"] = resumed;
   for (const auto& c : children) st["launch"]["restarts"][c.name] = c.restarts;
   st["modules"] = modulesJson(modules, rec);
+  // Live figures gcslam run leaves out of its status.json: the handlers' time per message.
+  for (const auto& name : modules)
+    if (const auto it = rec.statuses().find(name); it != rec.statuses().end() && st["modules"].contains(name))
+      st["modules"][name]["latency_ms"] = {{"mean", it->second.latency_mean_ms},
+                                           {"p50", it->second.latency_p50_ms},
+                                           {"p99", it->second.latency_p99_ms},
+                                           {"max", it->second.latency_max_ms}};
   st["trajectory"] = {{"source", source}, {"poses", traj ? traj->size() : 0}};
   st["complete"] = complete;
   if (!stopped.empty()) st["stopped"] = stopped;
@@ -580,12 +588,15 @@ int launch(const LaunchOptions& given) {
     bus.lcm.reset();
   }
   int64_t written = -1;
+  bool failing = false;  // warned once while the outputs cannot be written (a full disk)
   auto writeSoFar = [&](bool complete, const std::string& stopped) {
     if (!bus.recorder) return;
     try {
       writeOutputs(children, r, *bus.recorder, modules, o.resume, complete, stopped);
+      if (std::exchange(failing, false)) GCSLAM_INFO("launch", "outputs written again in " << dir.string());
     } catch (const std::exception& e) {
-      GCSLAM_WARN("launch", "outputs not written: " << e.what());
+      if (!std::exchange(failing, true))
+        GCSLAM_WARN("launch", "outputs not written (the previous complete ones stay): " << e.what());
     }
     written = bus.recorder->received();
   };

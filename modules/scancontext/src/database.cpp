@@ -24,7 +24,6 @@ namespace {
 // Versions: 1 (first).
 constexpr char kMagic[8] = {'G', 'C', 'S', 'L', 'S', 'C', 'D', 'B'};
 constexpr uint32_t kVersion = 1;
-constexpr size_t kHeaderBytes = 8 + 4 + 4 + 4 + 8 + 8 + 8;
 constexpr float kRingKeyTolerance = 1e-4f;  ///< [m] stored against recomputed ring key
 
 size_t entryBytes(int rings, int sectors) {

@@ -311,3 +311,57 @@ TEST(ScanContext, ACopiedBlockElsewhereIsRejectedByVerification) {
   EXPECT_LT(E.translation().norm(), 0.2);
   EXPECT_LT(rotationAngle(E.linear()), 1 * kDeg);
 }
+
+TEST(ScanContext, PlacesWrittenForACheckpointReadBackIntoADetectorThatAnswersTheSame) {
+  // A resumed detector gets its places back without querying again: the next query, its
+  // candidates and its verification equal those of the detector that never stopped.
+  const auto world = straightWorld(block(-40, 0), 11);
+  sim::LidarParams lp;
+  lp.extrinsic_rot_error_deg = 0;
+  lp.extrinsic_trans_error_m = 0;
+  sim::LidarSim lidar(lp, 5);
+  const Params p = testParams();
+  Detector original(p);
+  std::vector<Keyframe> kfs;
+  for (int i = 0; i < 34; ++i) {
+    Keyframe k;
+    k.id = i;
+    k.utime = i < 30 ? i * 500'000 : 40'000'000 + (i - 30) * 500'000;
+    const double x = i < 30 ? -55 + i : -28.5 - 2 * (i - 30);
+    k.cloud = standingScan(*world, lidar, x, i < 30 ? 0 : 1.5, i < 30 ? 0 : M_PI, &k.T_odom_body);
+    kfs.push_back(k);
+  }
+  for (int i = 0; i < 33; ++i) original.addKeyframe(kfs[i]);
+  ByteWriter w;
+  for (int i = 0; i < 33; ++i) original.writePlace(w, i);
+  Detector resumed(p);
+  const std::string bytes = w.bytes();
+  ByteReader r(bytes, "the test's places");
+  for (int i = 0; i < 33; ++i) EXPECT_EQ(resumed.readPlace(r), kfs[i].utime);
+  EXPECT_EQ(r.remaining(), 0u);
+  ASSERT_EQ(resumed.database().size(), original.database().size());
+  EXPECT_EQ(resumed.newestId(), 32);
+  const Result a = original.addKeyframe(kfs[33]), b = resumed.addKeyframe(kfs[33]);
+  EXPECT_EQ(a.best_id, b.best_id);
+  ASSERT_TRUE(a.best && b.best);
+  EXPECT_EQ(a.best->alignment.distance, b.best->alignment.distance);
+  ASSERT_EQ(a.attempts.size(), b.attempts.size());
+  for (size_t i = 0; i < a.attempts.size(); ++i) {
+    EXPECT_EQ(a.attempts[i].candidate_id, b.attempts[i].candidate_id);
+    EXPECT_EQ(a.attempts[i].verification.accepted, b.attempts[i].verification.accepted);
+    EXPECT_EQ(a.attempts[i].verification.fitness_m2, b.attempts[i].verification.fitness_m2);
+  }
+  EXPECT_EQ(a.loop.has_value(), b.loop.has_value());
+  // Another descriptor size is refused naming the record and the field.
+  Params other = p;
+  other.descriptor.rings = p.descriptor.rings + 1;
+  Detector wrong(other);
+  ByteReader r2(bytes, "the test's places");
+  try {
+    wrong.readPlace(r2);
+    FAIL() << "a place of another descriptor size was read";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("the test's places"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("descriptor"), std::string::npos) << e.what();
+  }
+}

@@ -40,6 +40,7 @@ class ByteReader {
   /// Copies n bytes into `out`.
   void getBytes(void* out, size_t n, const char* what) {
     if (bytes_.size() - pos_ < n) fail(std::string("truncated in ") + what);
+    if (n == 0) return;  // `out` may be null (an empty vector's data()): memcpy must not see it
     std::memcpy(out, bytes_.data() + pos_, n);
     pos_ += n;
   }

@@ -236,6 +236,8 @@ class Node {
   std::vector<int64_t> resumed_utime_;  ///< newest_utime_ as the checkpoint had it
   bool replaying_ = false, resumed_ = false;
   std::chrono::steady_clock::time_point resumed_at_{};
+  /// [ms] spent on the checkpoint in the module's own thread (encoding, journal appends), summed
+  double checkpoint_thread_ms_ = 0;
   /// [s] how long after a resume its status says resume_utime (the odometry's catch-up and a
   /// resumed launch's player read it within seconds)
   static constexpr double kAdvertiseResumeS = 10.0;
