@@ -159,7 +159,8 @@ void Writer::drain() {
   std::unique_lock<std::mutex> lock(mutex_);
   if (execution_ == Execution::Inline) return;  // jobs run when queued
   const int64_t failures_before = stats_.failures;
-  idle_.wait(lock, [&] { return jobs_.empty() || (!running_job_ && stats_.failures > failures_before); });
+  // A running job is off the queue: the queue empty is not enough.
+  idle_.wait(lock, [&] { return !running_job_ && (jobs_.empty() || stats_.failures > failures_before); });
 }
 
 Writer::Stats Writer::stats() const {

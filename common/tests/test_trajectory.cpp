@@ -78,8 +78,14 @@ TEST(Trajectory, WriteIsAtomic) {
   const auto target = tmp("atomic.tum");
   writeTum(target, sample());
   const std::string before = readFile(target);
-  // The temporary file is the target's name + ".tmp." + this process's id.
-  auto tempOf = [](const fs::path& p) { return fs::path(p.string() + ".tmp." + std::to_string(::getpid())); };
+  // The temporary file is the target's name + ".tmp." + this process's id + "." + a counter
+  // (unique per writer, so that two threads writing one file never share it).
+  auto tempOf = [](const fs::path& p) {
+    const std::string prefix = p.filename().string() + ".tmp." + std::to_string(::getpid()) + ".";
+    for (const auto& e : fs::directory_iterator(p.parent_path()))
+      if (e.path().filename().string().rfind(prefix, 0) == 0) return e.path();
+    return fs::path(p.string() + ".tmp.none");
+  };
   auto noTempLeft = [&] { return !fs::exists(tempOf(target)); };
   // While a new version is being written the old one stays whole; a writer that stops before
   // commit() (an exception mid-write) leaves the old one and no temporary file.

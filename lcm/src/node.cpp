@@ -121,11 +121,11 @@ ModuleStatus Node::status() const {
     // the newest times its channels had handled; anything before it is dropped as seen.
     // Said for a while after the resume only: a module that starts later must not take an old
     // resume for a new one.
-    int64_t from = INT64_MAX;
-    for (const int64_t u : resumed_utime_)
-      if (u != INT64_MIN) from = std::min(from, u);
     const double since_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - resumed_at_).count();
-    if (from != INT64_MAX && since_s < kAdvertiseResumeS) s.values.emplace_back("resume_utime", static_cast<double>(from));
+    if (const auto from = resumedFromUtime(); from && since_s < kAdvertiseResumeS) {
+      s.values.emplace_back("resume_utime", static_cast<double>(*from));
+      s.values.emplace_back("resume_age_s", since_s);
+    }
   }
   // Live only: how often and how fast the checkpoint is written (gcslam run's cuts depend on
   // the wall clock, so its status.json leaves them out).
@@ -163,6 +163,14 @@ fs::path journalFile(const CheckpointOptions& o, const std::string& module) { re
 
 checkpoint::Identity Node::checkpointIdentity() const {
   return {module_, options_.checkpoint.session, options_.checkpoint.config_hash};
+}
+
+std::optional<int64_t> Node::resumedFromUtime() const {
+  int64_t from = INT64_MAX;
+  for (const int64_t u : resumed_utime_)
+    if (u != INT64_MIN) from = std::min(from, u);
+  if (from == INT64_MAX) return std::nullopt;
+  return from;
 }
 
 bool Node::seenBefore(size_t index, int64_t utime) {

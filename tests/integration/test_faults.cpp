@@ -81,14 +81,15 @@ TEST(Faults, EveryModuleKilledMidRunResumesAndNoKeyframeIsLost) {
   ASSERT_EQ(runCmd(launchCmd(dir, "ref", kSeconds)).code, 0);
   const double ref_ate = ate(offline / "gt.tum", dir / "ref/trajectory.tum", dir / "ref_ate.json");
 
-  // Each stateful module killed once, the graph and the mapping together, the odometry twice
-  // within a minute.
+  // Each stateful module killed alone, then the graph and the mapping together, and the
+  // odometry twice within a minute.
   Background launch(launchCmd(dir, "r", kSeconds));
   const fs::path run = dir / "r";
   ASSERT_TRUE(waitUntilRecording(run, 0.0));
   const auto t0 = std::chrono::steady_clock::now();
   const std::vector<std::pair<double, std::vector<std::string>>> kills = {
-      {6, {"odometry"}}, {10, {"gravity"}}, {14, {"scancontext"}}, {19, {"graph", "mapping"}}, {27, {"odometry"}}};
+      {6, {"odometry"}}, {10, {"gravity"}}, {14, {"mapping"}}, {18, {"scancontext"}}, {23, {"graph", "mapping"}},
+      {30, {"odometry"}}};
   for (const auto& [at, modules] : kills) {
     std::this_thread::sleep_until(t0 + std::chrono::milliseconds(static_cast<int>(at * 1000)));
     for (const auto& m : modules) {
@@ -99,7 +100,7 @@ TEST(Faults, EveryModuleKilledMidRunResumesAndNoKeyframeIsLost) {
   }
   const auto r = launch.wait();
   EXPECT_EQ(r.code, 0) << r.output;
-  EXPECT_NE(r.output.find("stopped (source finished), 6 restarts;"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("stopped (source finished), 7 restarts;"), std::string::npos) << r.output;
   for (const std::string m : {"odometry", "gravity", "scancontext", "graph", "mapping"}) {
     const std::string log = readFile(run / (m + ".log"));
     EXPECT_NE(log.find(m + ": resumed from"), std::string::npos) << m << ":\n" << log;
@@ -112,6 +113,9 @@ TEST(Faults, EveryModuleKilledMidRunResumesAndNoKeyframeIsLost) {
   const auto status = nlohmann::json::parse(readFile(run / "status.json"));
   EXPECT_TRUE(status["complete"].get<bool>()) << status.dump(2);
   EXPECT_EQ(status["launch"]["restarts"]["odometry"].get<int>(), 2);
+  EXPECT_EQ(status["launch"]["restarts"]["mapping"].get<int>(), 2);
+  // The mapping alone, the first time: the odometry published again what it missed.
+  EXPECT_NE(odo.find("mapping resumed: "), std::string::npos) << odo;
   // Within twice the uninterrupted run's error against the truth (it is about 1 cm: plus 5 mm),
   // and within 5 cm of the uninterrupted trajectory. Without resume the odometry's restart
   // starts a new frame: metres.

@@ -8,21 +8,26 @@ namespace {
 // Every input goes into the journal as it arrives (the keyframes without their clouds); a
 // resumed graph replays it and is the graph it was.
 constexpr lcm::Checkpointed kRaw{lcm::Checkpointed::Journal::Raw, /*drop_seen=*/true};
-constexpr lcm::Checkpointed kConverted{lcm::Checkpointed::Journal::Converted, /*drop_seen=*/true};
 }  // namespace
 
 GraphNode::GraphNode(::lcm::LCM& lcm, const Params& p, const lcm::Channels& ch, const lcm::NodeOptions& o)
     : Node(lcm, "graph", o), core_(p, o.execution), ch_(ch) {
+  // Live, keyframes the odometry publishes again for a graph that resumed come in id order
+  // (lcm::CatchUp), and each goes into the journal when it is added, in that order.
   subscribe<gcslam::keyframe_t>(
       ch.keyframe,
       [this](const Keyframe& k) {
-        report(core_.addKeyframe(k));
-        publishPath(k.utime);
+        if (!checkpointing()) return addKeyframe(k);
+        for (const Keyframe& next : catch_up_.offer(k)) {
+          journalRecord(kKeyframe, lcm::encodeMessage(lcm::toLcm(next)));
+          addKeyframe(next);
+        }
       },
-      [](const gcslam::keyframe_t& m) { return lcm::fromLcm(m, lcm::KeyframeCloud::Skip); }, kConverted);
+      [](const gcslam::keyframe_t& m) { return lcm::fromLcm(m, lcm::KeyframeCloud::Skip); });
   subscribe<gcslam::odometry_t>(
       ch.odometry,
       [this](const OdometryEstimate& e) {
+        releaseHeld();
         const StampedPose corrected = core_.addOdometry({e.utime, e.T_odom_body});
         publish(ch_.pose, lcm::toLcm(CorrectedPose{corrected.utime, corrected.T, e.covariance}));
       },
@@ -32,8 +37,36 @@ GraphNode::GraphNode(::lcm::LCM& lcm, const Params& p, const lcm::Channels& ch, 
   subscribe<gcslam::loop_t>(ch.loop, [this](const LoopClosure& l) { core_.addLoop(l); }, kRaw);
 }
 
+void GraphNode::addKeyframe(const Keyframe& k) {
+  report(core_.addKeyframe(k));
+  publishPath(k.utime);
+}
+
+void GraphNode::releaseHeld() {
+  if (!checkpointing()) return;
+  for (const Keyframe& next : catch_up_.expire()) {
+    journalRecord(kKeyframe, lcm::encodeMessage(lcm::toLcm(next)));
+    addKeyframe(next);
+  }
+}
+
+bool GraphNode::keepsJournal() const { return checkpointing(); }
+
+void GraphNode::replayRecord(const checkpoint::Record& r) {
+  if (r.type != kKeyframe) return Node::replayRecord(r);
+  gcslam::keyframe_t m;
+  if (m.decode(r.payload.data(), 0, static_cast<int>(r.payload.size())) < 0)
+    throw std::runtime_error("graph journal record at byte " + std::to_string(r.offset) + ": not a keyframe");
+  const Keyframe k = lcm::fromLcm(m, lcm::KeyframeCloud::Skip);
+  addKeyframe(k);
+  catch_up_.handled(k.id);
+  resumed_from_utime_ = k.utime;
+}
+
 void GraphNode::afterResume() {
-  const auto poses = core_.graph().keyframePoses();
+  const auto newest = core_.graph().keyframePoses();
+  catch_up_.open(newest.empty() ? -1 : newest.back().id);
+  const auto& poses = newest;
   GCSLAM_INFO("graph", "the graph of " << poses.size() << " keyframes rebuilt from its journal");
   // A live restart: the mapping and the loop closer get the path at once. gcslam run's cut
   // restored them with the path they had.

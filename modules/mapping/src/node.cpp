@@ -96,6 +96,7 @@ void MappingNode::replayRecord(const checkpoint::Record& r) {
 
 void MappingNode::afterResume() {
   catch_up_.open(last_id_);
+  resumed_from_utime_ = last_utime_;
   if (lost_on_resume_ > 0)
     warn(std::to_string(lost_on_resume_) + " journaled keyframe(s) had no cloud on disk and are not in the map (" +
          lost_first_ + ")");

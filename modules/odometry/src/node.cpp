@@ -13,6 +13,7 @@ constexpr lcm::Checkpointed kSeen{lcm::Checkpointed::Journal::No, /*drop_seen=*/
 /// Keyframes held for modules that resume: about half a minute of driving, at most 48 MB.
 constexpr size_t kRecentKeyframes = 32;
 constexpr size_t kRecentBytes = size_t(48) << 20;
+constexpr double kResumeMarginS = 2.0;  ///< [s] a resume this much before the odometry started is still served
 }  // namespace
 
 OdometryNode::OdometryNode(::lcm::LCM& lcm, const Params& p, const lcm::Channels& ch, const lcm::NodeOptions& o)
@@ -23,15 +24,23 @@ OdometryNode::OdometryNode(::lcm::LCM& lcm, const Params& p, const lcm::Channels
   subscribe<gcslam::imu_t>(ch.imu, [this](const ImuSample& s) { process([&] { return core_.addImu(s); }); }, kSeen);
   subscribe<gcslam::wheel_odom_t>(ch.wheel, [this](const WheelOdom& w) { process([&] { return core_.addWheel(w); }); },
                                   kSeen);
-  if (checkpointing()) subscribe<gcslam::status2_t>(ch.status, [this](const ModuleStatus& s) { catchUp(s); });
+  if (checkpointing())
+    subscribe<gcslam::status2_t>(ch.status, [this](const ModuleStatus& s) { catchUp(s); },
+                                 lcm::Checkpointed{lcm::Checkpointed::Journal::No, false, /*side_channel=*/true});
 }
 
 void OdometryNode::catchUp(const ModuleStatus& s) {
   if (s.module == module()) return;
   int64_t from = -1;
-  for (const auto& [name, value] : s.values)
+  double age_s = 0;
+  for (const auto& [name, value] : s.values) {
     if (name == "resume_utime") from = static_cast<int64_t>(value);
-  if (from < 0 || !caught_up_.emplace(s.module, from).second) return;
+    if (name == "resume_age_s") age_s = value;
+  }
+  // A resume from before this process started (with a margin for two started together) was
+  // served by the odometry that ran then.
+  const double uptime_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - started_).count();
+  if (from < 0 || age_s > uptime_s + kResumeMarginS || !caught_up_.emplace(s.module, from).second) return;
   int64_t n = 0;
   for (const auto& k : recent_)
     if (k.utime > from) {

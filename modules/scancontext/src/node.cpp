@@ -43,7 +43,10 @@ void ScanContextNode::addKeyframe(const Keyframe& k) {
   journalPlace(k.id, q, a, t);
 }
 
-void ScanContextNode::afterResume() { catch_up_.open(core_.newestId()); }
+void ScanContextNode::afterResume() {
+  catch_up_.open(core_.newestId());
+  resumed_from_utime_ = core_.newestUtime();
+}
 
 void ScanContextNode::writeCounters(ByteWriter& w) const {
   for (const int64_t c : {keyframes_, descriptor_candidates_, proximity_candidates_, loops_, loops_descriptor_,

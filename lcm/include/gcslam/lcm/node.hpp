@@ -6,6 +6,7 @@
 #include <lcm/lcm-cpp.hpp>
 
 #include <chrono>
+#include <optional>
 #include <filesystem>
 #include <functional>
 #include <memory>
@@ -45,6 +46,9 @@ struct Checkpointed {
   /// replays from an earlier time, gcslam launch --resume; the odometry publishing keyframes
   /// again for a module that resumed). For streams whose time strictly increases.
   bool drop_seen = false;
+  /// A channel the module only listens to for its checkpoint (the odometry hears GCSLAM_STATUS
+  /// for modules that resumed): not counted in messages_in nor in the handler latency.
+  bool side_channel = false;
 };
 
 /// A node's part of a gcslam run cut: its state at that input position.
@@ -179,6 +183,10 @@ class Node {
   virtual void loadState(const std::string& state, uint32_t version, const std::string& file);
   /// After a resume, before the first new message (the graph publishes its path again).
   virtual void afterResume() {}
+  /// After a resume: from when the module missed messages, said as resume_utime on its status
+  /// (the odometry publishes again the keyframes after it; a resumed launch's player starts
+  /// there). Default: the oldest of the newest times its drop_seen subscriptions had handled.
+  virtual std::optional<int64_t> resumedFromUtime() const;
   /// True if the module writes a journal (journaled subscriptions, or records of its own).
   virtual bool keepsJournal() const { return journaled_subscriptions_ > 0; }
   /// A record of the module's own (type >= kOwnRecords) into the journal.
@@ -268,8 +276,7 @@ void Node::subscribe(const std::string& channel, Handler handler, Convert conver
       drop("message on " + channel + " failed to decode");
       return;
     }
-    if (!replaying_) ++in_;
-    timed([&] {
+    auto run = [&] {
       auto value = convert(msg);
       if (cp.drop_seen && seenBefore(index, value.utime)) return;
       if (cp.journal == Checkpointed::Journal::Raw)
@@ -277,7 +284,10 @@ void Node::subscribe(const std::string& channel, Handler handler, Convert conver
       else if (cp.journal == Checkpointed::Journal::Converted)
         journalMessage(index, encodeMessage(toLcm(value)));
       handler(std::move(value));
-    });
+    };
+    if (cp.side_channel) return run();
+    if (!replaying_) ++in_;
+    timed(run);
   };
   subscriptions_.push_back(lcm_.subscribeFunction(channel, &Node::dispatch, h.get()));
   handlers_.push_back(std::move(h));

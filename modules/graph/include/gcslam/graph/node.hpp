@@ -5,6 +5,7 @@
 // 78): a journal of every input (graph.journal), replayed by a restarted graph.
 #include <memory>
 
+#include "gcslam/lcm/catch_up.hpp"
 #include "gcslam/lcm/node.hpp"
 #include "gcslam/lcm/stack_config.hpp"
 #include "gcslam/graph/backend.hpp"
@@ -20,12 +21,22 @@ class GraphNode : public lcm::Node {
 
  protected:
   void afterResume() override;
+  bool keepsJournal() const override;
+  void replayRecord(const checkpoint::Record& r) override;
+  /// The newest keyframe restored: the odometry publishes again those after it.
+  std::optional<int64_t> resumedFromUtime() const override { return resumed_from_utime_; }
 
  private:
+  enum Record : uint8_t { kKeyframe = kOwnRecords };  ///< a keyframe as added (without its cloud)
+  void addKeyframe(const Keyframe& k);
+  /// Held keyframes whose wait ran out (lcm::CatchUp), added now.
+  void releaseHeld();
   void publishPath(int64_t utime);
   void report(const UpdateResult& r);
   Backend core_;
   lcm::Channels ch_;
+  lcm::CatchUp<Keyframe> catch_up_;
+  int64_t resumed_from_utime_ = 0;  ///< [us] the newest keyframe restored
 };
 
 /// The node with the config's `graph` section (gcslam run's registry and gcslam-graph).

@@ -23,6 +23,8 @@ class MappingNode : public lcm::Node {
   bool keepsJournal() const override { return checkpointing(); }
   void replayRecord(const checkpoint::Record& r) override;
   void afterResume() override;
+  /// The newest keyframe restored: the odometry publishes again those after it.
+  std::optional<int64_t> resumedFromUtime() const override { return resumed_from_utime_; }
 
  private:
   /// Journal records: a keyframe (id, time, T_odom_body, the pose it was cast at) and a new
@@ -37,6 +39,7 @@ class MappingNode : public lcm::Node {
   int64_t published_ = 0, rebuilds_ = 0;
   double last_rebuild_ms_ = 0, max_rebuild_ms_ = 0, last_insert_ms_ = 0;
   bool write_through_ = false;
+  int64_t resumed_from_utime_ = 0;  ///< [us] the newest keyframe restored
   lcm::CatchUp<Keyframe> catch_up_;
   int64_t lost_on_resume_ = 0;  ///< journaled keyframes whose cloud the crash kept off the disk
   std::string lost_first_;      ///< the first of them, for the log

@@ -4,6 +4,7 @@
 // keyframe (odometry.snap: pose, velocity, biases, buffers, the keyframe id counter and the
 // local map's keyframe ids) and each keyframe's features in odometry_features/ (written once,
 // removed when no saved state needs them).
+#include <chrono>
 #include <deque>
 #include <memory>
 #include <set>
@@ -55,6 +56,7 @@ class OdometryNode : public lcm::Node {
   size_t recent_bytes_ = 0;
   std::set<std::pair<std::string, int64_t>> caught_up_;  ///< (module, resume_utime) served
   int64_t republished_ = 0, catch_up_short_ = 0;
+  std::chrono::steady_clock::time_point started_ = std::chrono::steady_clock::now();
 };
 
 /// The node with the config's `odometry` section (gcslam run's registry and gcslam-odometry).

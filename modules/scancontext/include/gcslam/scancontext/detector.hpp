@@ -91,6 +91,8 @@ class Detector {
   const Eigen::Isometry3d& mapFromOdom() const { return T_map_odom_; }
   /// The newest keyframe's id (-1: none).
   int64_t newestId() const { return kfs_.empty() ? -1 : kfs_.rbegin()->first; }
+  /// The newest keyframe's time [us] (0: none).
+  int64_t newestUtime() const { return kfs_.empty() ? 0 : kfs_.rbegin()->second.utime; }
   void restoreMapFromOdom(const Eigen::Isometry3d& T) { T_map_odom_ = T; }
   const Database& database() const { return db_; }
   Database& database() { return db_; }

@@ -24,6 +24,8 @@ class ScanContextNode : public lcm::Node {
   bool keepsJournal() const override { return checkpointing(); }
   void replayRecord(const checkpoint::Record& r) override;
   void afterResume() override;
+  /// The newest place restored: the odometry publishes again the keyframes after it.
+  std::optional<int64_t> resumedFromUtime() const override { return resumed_from_utime_; }
 
  private:
   /// Journal records: a place (Detector::writePlace, the CSV rows, the counters after it) and
@@ -41,6 +43,7 @@ class ScanContextNode : public lcm::Node {
   int64_t keyframes_ = 0, descriptor_candidates_ = 0, proximity_candidates_ = 0, loops_ = 0,
           loops_descriptor_ = 0, loops_proximity_ = 0, places_ = 0;
   lcm::CatchUp<Keyframe> catch_up_;
+  int64_t resumed_from_utime_ = 0;  ///< [us] the newest place restored
 };
 
 /// The node with the config's `scancontext` section (gcslam run's registry and gcslam-scancontext).
