@@ -259,8 +259,11 @@ TEST(Hardening, CtrlCOnALongRunWritesTheOutputsOfWhatWasRead) {
   // Defect: Ctrl-C on gcslam run ended it with nothing written. Now the first SIGINT stops the
   // input, the stack finishes what is in flight and every output is written; exit 3 (partial).
   const fs::path dir = freshDir("ctrl_c");
-  const auto r = runCmd("timeout --preserve-status -s INT 6 " + bin("gcslam") + " run --no-progress --config " +
-                        kConfig + " --input sim:park --out " + (dir / "out").string());
+  // SIGINT 5 s after the run made its output folder (its handler is installed before that; a
+  // fixed delay from the start raced with a slow start on a loaded machine).
+  const std::string out = (dir / "out").string();
+  const auto r = runCmd("sh -c '" + bin("gcslam") + " run --no-progress --config " + kConfig + " --input sim:park --out " +
+                        out + " & p=$!; while [ ! -d " + out + " ]; do sleep 0.05; done; sleep 5; kill -INT $p; wait $p'");
   ASSERT_EQ(r.code, 3) << r.output;
   EXPECT_NE(r.output.find("stopped by SIGINT"), std::string::npos) << r.output;
   const auto st = nlohmann::json::parse(readFile(dir / "out/status.json"));
