@@ -5,7 +5,8 @@
 # launch started. Per fault: keyframes in the final trajectory and in the map and whether their
 # ids have a gap (a lost keyframe), ATE against the truth and against the uninterrupted run,
 # height error at the end, time from the kill to the module's first output after its restart
-# (its data channel, or for mapping and scancontext its first status), the resume time, and the
+# (on its data channel after its first status, or for mapping and scancontext that status), the
+# resume time, and the
 # checkpoint's size and time per keyframe (writer thread, and the module's own thread).
 # Usage: bench/faults.sh [KILL_AT (default 30)] [BUILD_DIR (default build)] [MODULES...]
 set -euo pipefail
@@ -82,10 +83,18 @@ for m in modules:
     st = json.load(open(f"{out}/{run}/status.json"))
     k = ids(run)
     killed = int(open(f"{out}/{run}.killed").read())
-    first = None
+    # The restarted process's first status (said right after its resume), then, for a module
+    # with a data channel, its first message there (one published just before the kill and
+    # logged just after it is not the restarted module's).
+    first = restarted = None
     for utime, ch, p in events(f"{out}/{run}/run.lcmlog"):
         if utime <= killed: continue
-        if (m in channel and ch == channel[m]) or (m not in channel and ch == "GCSLAM_STATUS" and status_module(p) == m):
+        if restarted is None and ch == "GCSLAM_STATUS" and status_module(p) == m:
+            restarted = utime
+            if m not in channel:
+                first = (utime - killed) / 1e6
+                break
+        elif restarted is not None and m in channel and ch == channel[m]:
             first = (utime - killed) / 1e6
             break
     resume = st["modules"].get(m, {}).get("values", {}).get("resume_ms")
