@@ -486,6 +486,44 @@ void writeResources(const std::vector<Child>& children, std::chrono::steady_cloc
   writeFileAtomic(dir / "resources.json", res.dump(2) + "\n");
 }
 
+/// Throws std::runtime_error naming the option that is wrong.
+void checkOptions(const LaunchOptions& o, const std::vector<std::string>& modules,
+                  const std::vector<std::string>& drivers) {
+  for (const auto& m : modules) findModule(m);
+  for (const auto& d : drivers)
+    if (std::find(drivers::driverNames().begin(), drivers::driverNames().end(), d) == drivers::driverNames().end())
+      throw std::runtime_error("--drivers: '" + d + "' is not a driver (velodyne, gps, imu, sim)");
+  if (!o.replay.empty() && !o.input.empty())
+    throw std::runtime_error("--replay and --input are exclusive: give one source");
+  if (modules.empty() && drivers.empty() && o.replay.empty() && o.input.empty() && !o.record)
+    throw std::runtime_error("nothing to launch: no modules or drivers configured, and no --replay, "
+                             "--input or --record");
+  if (o.max_restarts < 0) throw std::runtime_error("--max-restarts must be >= 0");
+  if (!(o.stop_timeout_s > 0)) throw std::runtime_error("--stop-timeout must be > 0 seconds");
+  if (!(o.linger_s >= 0)) throw std::runtime_error("--linger must be >= 0 seconds");
+}
+
+/// In order: the sources stop first; the modules get `linger` seconds to work through what is
+/// queued (after a source's own end the linger has passed already); then the modules stop and
+/// save their outputs; the logger stops last, having recorded their final status.
+void stopInOrder(std::vector<Child>& children, const LaunchOptions& o, const Outcome& outcome, Bus& bus) {
+  for (auto& c : children) c.restart_at.reset();
+  stopRole(children, Role::Source, kStopGraceS);
+  if (outcome.reason == "interrupted" && anyRunning(children, Role::Module)) {
+    GCSLAM_INFO("launch", "sources stopped; modules drain for " << o.linger_s << " s");
+    const auto until = std::chrono::steady_clock::now() + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                                              std::chrono::duration<double>(o.linger_s));
+    while (std::chrono::steady_clock::now() < until && anyRunning(children, Role::Module)) {
+      reap(children);
+      bus.poll(kSupervisePeriod);
+    }
+  }
+  stopRole(children, Role::Module, o.stop_timeout_s);
+  bus.poll(std::chrono::milliseconds(300));  // the modules' last path and status
+  if (bus.status) bus.status->publishStatus();
+  stopRole(children, Role::Logger, kStopGraceS);
+}
+
 /// True if the run folder's checkpoint folder holds anything but its session file.
 bool holdsCheckpoints(const fs::path& ckdir) {
   if (!fs::is_directory(ckdir)) return false;
@@ -552,20 +590,9 @@ int launch(const LaunchOptions& given) {
   const lcm::StackConfig sc = lcm::loadStackConfig(o.config, o.overrides);
   const std::string url = o.lcm_url.empty() ? sc.runtime.lcm_url : o.lcm_url;
   const std::vector<std::string> modules = o.modules_given ? o.modules : sc.modules;
-  for (const auto& m : modules) findModule(m);
   std::vector<std::string> drivers =
       o.drivers_given ? o.drivers : drivers::DriversParams::fromYaml(sc.config.section("drivers")).start;
-  for (const auto& d : drivers)
-    if (std::find(drivers::driverNames().begin(), drivers::driverNames().end(), d) == drivers::driverNames().end())
-      throw std::runtime_error("--drivers: '" + d + "' is not a driver (velodyne, gps, imu, sim)");
-  if (!o.replay.empty() && !o.input.empty())
-    throw std::runtime_error("--replay and --input are exclusive: give one source");
-  if (modules.empty() && drivers.empty() && o.replay.empty() && o.input.empty() && !o.record)
-    throw std::runtime_error("nothing to launch: no modules or drivers configured, and no --replay, "
-                             "--input or --record");
-  if (o.max_restarts < 0) throw std::runtime_error("--max-restarts must be >= 0");
-  if (!(o.stop_timeout_s > 0)) throw std::runtime_error("--stop-timeout must be > 0 seconds");
-  if (!(o.linger_s >= 0)) throw std::runtime_error("--linger must be >= 0 seconds");
+  checkOptions(o, modules, drivers);
 
   fs::create_directories(dir);
   const std::string session = prepareSession(o, dir);
@@ -614,24 +641,7 @@ int launch(const LaunchOptions& given) {
   });
   sampleChildren(children);
   const auto stop_time = std::chrono::steady_clock::now();
-  // In order: the sources stop first; the modules get `linger` seconds to work through what is
-  // queued (after a source's own end the linger has passed already); then the modules stop and
-  // save their outputs; the logger stops last, having recorded their final status.
-  for (auto& c : children) c.restart_at.reset();
-  stopRole(children, Role::Source, kStopGraceS);
-  if (outcome.reason == "interrupted" && anyRunning(children, Role::Module)) {
-    GCSLAM_INFO("launch", "sources stopped; modules drain for " << o.linger_s << " s");
-    const auto until = std::chrono::steady_clock::now() + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-                                                              std::chrono::duration<double>(o.linger_s));
-    while (std::chrono::steady_clock::now() < until && anyRunning(children, Role::Module)) {
-      reap(children);
-      bus.poll(kSupervisePeriod);
-    }
-  }
-  stopRole(children, Role::Module, o.stop_timeout_s);
-  bus.poll(std::chrono::milliseconds(300));  // the modules' last path and status
-  if (bus.status) bus.status->publishStatus();
-  stopRole(children, Role::Logger, kStopGraceS);
+  stopInOrder(children, o, outcome, bus);
   writeResources(children, stop_time, dir);
   writeManifest(children, r);
   int restarts = 0;
