@@ -185,11 +185,6 @@ bool Node::seenBefore(size_t index, int64_t utime) {
   return false;
 }
 
-void Node::markSeen(const std::string& channel, int64_t utime) {
-  for (size_t i = 0; i < handlers_.size(); ++i)
-    if (handlers_[i]->channel == channel) newest_utime_[i] = std::max(newest_utime_[i], utime);
-}
-
 void Node::journalMessage(size_t index, std::string bytes) {
   if (!journal_ || replaying_) return;
   const ScopedTimer t(&checkpoint_thread_ms_);

@@ -155,8 +155,6 @@ class Node {
   /// Removes the node's checkpoint (--fresh); a module with files of its own removes them too.
   virtual void discardCheckpoint();
   const ResumeReport& resumeReport() const { return resume_; }
-  /// Messages dropped as seen before (Checkpointed::drop_seen).
-  int64_t seenDropped() const { return seen_dropped_; }
   /// Waits until the checkpoint files queued so far are written (or failing).
   void drainCheckpoint();
   /// Why the module cannot go on (empty while it can): its process ends with exit code 4
@@ -202,9 +200,6 @@ class Node {
   /// Where the module's own checkpoint files are written (null without checkpoints).
   checkpoint::Writer* checkpointWriter() { return writer_.get(); }
   static constexpr uint8_t kOwnRecords = 128;
-  /// A module replaying records of its own: a message of `channel` at `utime` has been handled
-  /// (its drop_seen subscriptions then drop it when it comes again).
-  void markSeen(const std::string& channel, int64_t utime);
   /// The module cannot go on (fatal()); logged as an error.
   void fail(const std::string& why);
 
