@@ -17,10 +17,23 @@ out=${3:-$(mktemp -d /tmp/gcslam_soak.XXXXXX)}
 mkdir -p "$out"
 bin=$build/bin
 run=$out/soak
-echo "bench/soak.sh: ${seconds} s of sim:park live; run folder $run"
+# The park's loop is 3.1 km, about 1820 s at its speeds. A longer soak drives a longer loop in a
+# larger park (1400 m x 700 m instead of 1000 m x 500 m, the same density of trees, buildings and
+# hills): 7.3 km, the longest loop that fits its 1340 m x 640 m extent, over an hour at its
+# speeds (the simulator refuses a longer one, and a duration beyond the route).
+longer=()
+if (( seconds > 1800 )); then
+  route_m=7300
+  longer=(--set simulator.world.size_x_m=1400 --set simulator.world.size_y_m=700
+          --set simulator.route.extent_x_m=1340 --set simulator.route.extent_y_m=640
+          --set simulator.route.length_m=$route_m)
+else
+  route_m=3100
+fi
+echo "bench/soak.sh: ${seconds} s of sim:park live (route ${route_m} m); run folder $run"
 unshare --net bash -c "ip link set lo up && ip route add 224.0.0.0/4 dev lo && \
   '$bin/gcslam' launch --config '$here/configs/sim_park.yaml' --drivers sim \
-    --set 'drivers.sim=sim:park?duration=$seconds' --record --run-name soak --logs-dir '$out' --linger 5 \
+    --set 'drivers.sim=sim:park?duration=$seconds' ${longer[*]} --record --run-name soak --logs-dir '$out' --linger 5 \
     > '$out/launch.out' 2>&1" &
 launcher=$!
 # Samples every 10 s: seconds since start, process, RSS [MiB], CPU [% of one core] over the

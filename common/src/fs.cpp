@@ -67,14 +67,17 @@ void AtomicFile::commit() {
   }
   if (!std::filesystem::exists(temp_))
     throw std::runtime_error("nothing was written for " + target_.string());
-  syncPath(temp_, O_RDONLY);
-  std::error_code ec;
-  std::filesystem::rename(temp_, target_, ec);
-  if (ec) throw std::runtime_error("cannot rename " + temp_.string() + " to " +
-                                   target_.string() + ": " + ec.message());
+  renameDurably(temp_, target_);
   committed_ = true;
+}
+
+void renameDurably(const std::filesystem::path& from, const std::filesystem::path& to) {
+  syncPath(from, O_RDONLY);
+  std::error_code ec;
+  std::filesystem::rename(from, to, ec);
+  if (ec) throw std::runtime_error("cannot rename " + from.string() + " to " + to.string() + ": " + ec.message());
   // The rename itself, durable (best effort: a folder that cannot be opened keeps the file).
-  const std::filesystem::path dir = target_.has_parent_path() ? target_.parent_path() : ".";
+  const std::filesystem::path dir = to.has_parent_path() ? to.parent_path() : ".";
   const int fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
   if (fd >= 0) {
     ::fsync(fd);

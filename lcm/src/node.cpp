@@ -6,6 +6,7 @@
 #include <numeric>
 
 #include "gcslam/common/binary.hpp"
+#include "gcslam/common/state_io.hpp"
 #include "gcslam/common/time.hpp"
 #include "gcslam/common/timer.hpp"
 
@@ -112,9 +113,9 @@ ModuleStatus Node::status() const {
   s.message = last_message_;
   s.values = statusValues();
   if (seen_dropped_ > 0) s.values.emplace_back("seen_dropped", static_cast<double>(seen_dropped_));
-  if (resume_.resumed) {
+  if (reportsResume()) {
     s.values.emplace_back("resumed", 1.0);
-    if (options_.execution == Execution::Background) s.values.emplace_back("resume_ms", resume_.ms);
+    s.values.emplace_back("resume_ms", resume_.ms);
     s.values.emplace_back("resume_replayed_records", static_cast<double>(resume_.records));
     s.values.emplace_back("resume_torn_bytes", static_cast<double>(resume_.torn_bytes));
     // Where a source replaying to this node must start (gcslam launch --resume): the oldest of
@@ -300,6 +301,8 @@ ResumeReport Node::resume(const CutPart* cut) {
   resumed_at_ = std::chrono::steady_clock::now();
   report.resumed = true;
   afterResume();
+  // The cut's counters last: the replay and afterResume count nothing the run had not counted.
+  if (cut && !cut->counters.empty()) restoreCounters(cut->counters);
   report.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   report.summary = "resumed from " + o.dir.string() + (cut ? " (the run's cut)" : "") +
                    (keepsJournal() ? ": " + std::to_string(report.records) + " journal records replayed" : "") +
@@ -310,11 +313,32 @@ ResumeReport Node::resume(const CutPart* cut) {
   return report;
 }
 
+std::string Node::encodeCounters() const {
+  ByteWriter w;
+  for (const int64_t c : {in_, out_, drops_, errors_, seen_dropped_}) w.put(c);
+  w.put(busy_ms_);
+  w.put(static_cast<uint8_t>(health_));
+  state::put(w, last_message_);
+  return w.bytes();
+}
+
+void Node::restoreCounters(const std::string& bytes) {
+  ByteReader r(bytes, "the run's cut (" + module_ + " counters)");
+  for (int64_t* c : {&in_, &out_, &drops_, &errors_, &seen_dropped_}) *c = r.get<int64_t>("a message counter");
+  busy_ms_ = r.get<double>("the busy time");
+  const auto health = r.get<uint8_t>("the health");
+  if (health > static_cast<uint8_t>(ModuleHealth::Error)) r.fail("health " + std::to_string(health) + " is not one");
+  health_ = static_cast<ModuleHealth>(health);
+  last_message_ = state::getString(r, "the last message");
+  if (r.remaining() != 0) r.fail(std::to_string(r.remaining()) + " bytes after the counters");
+}
+
 CutPart Node::cut() {
   CutPart part;
   if (!checkpointing()) return part;
   part.version = stateVersion();
   part.state = envelope();
+  part.counters = encodeCounters();
   if (journal_) {
     journal_->flush();
     part.journal_bytes = journal_->durableBytes();

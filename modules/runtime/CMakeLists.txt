@@ -1,7 +1,7 @@
 # gcslam::runtime: module registry, input streams, the offline runner and the launcher; the
 # `gcslam` command and `gcslam-player`. The top of the layering: it links every module's node.
 gcslam_add_library(runtime
-  SOURCES src/input.cpp src/launch.cpp src/map_eval.cpp src/modules.cpp src/player.cpp src/recorder.cpp src/runner.cpp
+  SOURCES src/input.cpp src/launch.cpp src/map_eval.cpp src/modules.cpp src/player.cpp src/recorder.cpp src/run_cut.cpp src/runner.cpp
   PUBLIC gcslam::lcm gcslam::io gcslam::eval gcslam::simulator gcslam::odometry_node gcslam::gravity_node
                 gcslam::scancontext_node gcslam::graph_node
                 gcslam::mapping_node gcslam::drivers

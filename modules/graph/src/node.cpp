@@ -2,6 +2,9 @@
 
 #include <cmath>
 
+#include "gcslam/common/binary.hpp"
+#include "gcslam/common/state_io.hpp"
+
 namespace gcslam::graph {
 
 namespace {
@@ -19,7 +22,7 @@ GraphNode::GraphNode(::lcm::LCM& lcm, const Params& p, const lcm::Channels& ch, 
       [this](const Keyframe& k) {
         if (!checkpointing()) return addKeyframe(k);
         for (const Keyframe& next : catch_up_.offer(k)) {
-          journalRecord(kKeyframe, lcm::encodeMessage(lcm::toLcm(next)));
+          journalKeyframe(next);
           addKeyframe(next);
         }
       },
@@ -45,19 +48,32 @@ void GraphNode::addKeyframe(const Keyframe& k) {
 void GraphNode::releaseHeld() {
   if (!checkpointing()) return;
   for (const Keyframe& next : catch_up_.expire()) {
-    journalRecord(kKeyframe, lcm::encodeMessage(lcm::toLcm(next)));
+    journalKeyframe(next);
     addKeyframe(next);
   }
 }
 
 bool GraphNode::keepsJournal() const { return checkpointing(); }
 
+void GraphNode::journalKeyframe(const Keyframe& k) {
+  // The pose as the graph holds it, bit for bit (an LCM message's quaternion would round it), so
+  // that the replayed graph is the graph it was.
+  ByteWriter w;
+  w.put(k.id), w.put(k.utime);
+  state::put(w, k.T_odom_body);
+  state::put(w, k.rel_covariance);
+  journalRecord(kKeyframe, w.bytes());
+}
+
 void GraphNode::replayRecord(const checkpoint::Record& r) {
   if (r.type != kKeyframe) return Node::replayRecord(r);
-  gcslam::keyframe_t m;
-  if (m.decode(r.payload.data(), 0, static_cast<int>(r.payload.size())) < 0)
-    throw std::runtime_error("graph journal record at byte " + std::to_string(r.offset) + ": not a keyframe");
-  const Keyframe k = lcm::fromLcm(m, lcm::KeyframeCloud::Skip);
+  ByteReader in(r.payload, "graph journal record at byte " + std::to_string(r.offset) + " (a keyframe)");
+  Keyframe k;
+  k.id = in.get<int64_t>("the keyframe id");
+  k.utime = in.get<int64_t>("the keyframe time");
+  k.T_odom_body = state::getIsometry(in, "the keyframe pose");
+  k.rel_covariance = state::get<Matrix6d>(in, "the keyframe covariance");
+  if (in.remaining() != 0) in.fail(std::to_string(in.remaining()) + " bytes after the keyframe");
   addKeyframe(k);
   catch_up_.handled(k.id);
   resumed_from_utime_ = k.utime;

@@ -107,16 +107,22 @@ StoredKeyframe KeyframeStore::readFile(const fs::path& path) {
 }
 
 void KeyframeStore::add(StoredKeyframe kf) {
-  std::lock_guard<std::mutex> lock(mutex_);
-  if (!slots_.empty() && kf.id <= slots_.rbegin()->first)
-    throw std::invalid_argument("keyframe " + std::to_string(kf.id) + " after keyframe " +
-                                std::to_string(slots_.rbegin()->first) + ": ids must increase");
-  bytes_ += kf.bytes();
   const int64_t id = kf.id;
-  auto cloud = std::make_shared<const StoredKeyframe>(std::move(kf));
-  slots_[id] = Slot{cloud, false, writer_ != nullptr};
-  if (writer_) {
-    writer_->write(fileOf(p_.dir, id), encode(*cloud), checkpoint::Writer::Kind::Keep, [this, id] {
+  std::shared_ptr<const StoredKeyframe> cloud;
+  checkpoint::Writer* writer = nullptr;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (!slots_.empty() && kf.id <= slots_.rbegin()->first)
+      throw std::invalid_argument("keyframe " + std::to_string(kf.id) + " after keyframe " +
+                                  std::to_string(slots_.rbegin()->first) + ": ids must increase");
+    bytes_ += kf.bytes();
+    cloud = std::make_shared<const StoredKeyframe>(std::move(kf));
+    slots_[id] = Slot{cloud, false, writer_ != nullptr};
+    writer = writer_;
+  }
+  // Outside the lock: an inline writer (gcslam run) runs the job, and its completion, at once.
+  if (writer) {
+    writer->write(fileOf(p_.dir, id), encode(*cloud), checkpoint::Writer::Kind::Keep, [this, id] {
       std::lock_guard<std::mutex> lock(mutex_);
       if (const auto it = slots_.find(id); it != slots_.end()) {
         it->second.on_disk = true;
@@ -124,6 +130,7 @@ void KeyframeStore::add(StoredKeyframe kf) {
       }
     });
   }
+  std::lock_guard<std::mutex> lock(mutex_);
   spillBeyondCap();
 }
 
@@ -136,12 +143,16 @@ void KeyframeStore::writeThrough(checkpoint::Writer* writer) {
 void KeyframeStore::adopt(int64_t id) {
   const fs::path file = fileOf(p_.dir, id);
   if (!fs::exists(file)) throw std::runtime_error(file.string() + ": missing");
-  readFile(file);  // whole, checksum and all: a damaged file is refused now, not when a map needs it
+  // Whole, checksum and all: a damaged file is refused now, not when a map needs it. The cloud
+  // stays in memory as it did before the restart, within the cap.
+  auto cloud = std::make_shared<const StoredKeyframe>(readFile(file));
   std::lock_guard<std::mutex> lock(mutex_);
   if (!slots_.empty() && id <= slots_.rbegin()->first)
     throw std::invalid_argument("keyframe " + std::to_string(id) + " after keyframe " +
                                 std::to_string(slots_.rbegin()->first) + ": ids must increase");
-  slots_[id] = Slot{nullptr, true, false};
+  bytes_ += cloud->bytes();
+  slots_[id] = Slot{std::move(cloud), true, false};
+  spillBeyondCap();
 }
 
 void KeyframeStore::spillBeyondCap() {

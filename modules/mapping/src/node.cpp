@@ -94,6 +94,37 @@ void MappingNode::replayRecord(const checkpoint::Record& r) {
   core_.publishDue(utime);  // the map's publishing clock as it was
 }
 
+std::string MappingNode::saveState() const {
+  ByteWriter w;
+  w.put(published_), w.put(rebuilds_);
+  w.put(last_rebuild_ms_), w.put(max_rebuild_ms_);
+  const std::vector<RebuildReport> none;
+  state::putAll(w, core_.occupancy() ? core_.occupancy()->rebuilds() : none, [](ByteWriter& o, const RebuildReport& r) {
+    o.put(static_cast<uint64_t>(r.blocks)), o.put(static_cast<uint64_t>(r.keyframes)), o.put(static_cast<uint64_t>(r.moved));
+    o.put(r.ms);
+  });
+  return w.bytes();
+}
+
+void MappingNode::loadState(const std::string& state, uint32_t, const std::string& file) {
+  ByteReader r(state, file);
+  published_ = r.get<int64_t>("the maps published");
+  rebuilds_ = r.get<int64_t>("the rebuilds");
+  last_rebuild_ms_ = r.get<double>("the last rebuild's time");
+  max_rebuild_ms_ = r.get<double>("the longest rebuild's time");
+  std::vector<RebuildReport> reports;
+  state::getAll(r, 4 * sizeof(uint64_t), "the rebuilds", reports, [](ByteReader& i) {
+    RebuildReport x;
+    x.blocks = static_cast<size_t>(i.get<uint64_t>("a rebuild's blocks"));
+    x.keyframes = static_cast<size_t>(i.get<uint64_t>("a rebuild's keyframes"));
+    x.moved = static_cast<size_t>(i.get<uint64_t>("a rebuild's moved keyframes"));
+    x.ms = i.get<double>("a rebuild's time");
+    return x;
+  });
+  if (r.remaining() != 0) r.fail(std::to_string(r.remaining()) + " bytes after the mapping's state");
+  if (core_.occupancy()) core_.occupancy()->restoreRebuilds(std::move(reports));
+}
+
 void MappingNode::afterResume() {
   catch_up_.open(last_id_);
   resumed_from_utime_ = last_utime_;
@@ -152,8 +183,8 @@ std::vector<std::pair<std::string, double>> MappingNode::statusValues() const {
           {"octomap_memory_mb", map ? static_cast<double>(map->tree().memoryUsage()) / (1024.0 * 1024.0) : 0.0},
           {"octomap_published", static_cast<double>(published_)},
           {"rebuilds", static_cast<double>(rebuilds_)}};
-  if (resumeReport().resumed) v.emplace_back("resume_lost_keyframes", static_cast<double>(lost_on_resume_));
-  if (checkpointing()) {
+  if (reportsResume()) v.emplace_back("resume_lost_keyframes", static_cast<double>(lost_on_resume_));
+  if (liveCheckpoint()) {
     v.emplace_back("keyframes_repeated", static_cast<double>(catch_up_.repeated()));
     v.emplace_back("keyframe_gaps", static_cast<double>(catch_up_.gaps()));
   }

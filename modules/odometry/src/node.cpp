@@ -179,7 +179,7 @@ void OdometryNode::discardCheckpoint() {
 
 std::vector<std::pair<std::string, double>> OdometryNode::statusValues() const {
   std::vector<std::pair<std::string, double>> v;
-  if (resumed_keyframes_ >= 0) {
+  if (resumed_keyframes_ >= 0 && reportsResume()) {
     v.emplace_back("resumed_at_keyframe", static_cast<double>(resumed_keyframes_));
     v.emplace_back("resume_gap_s", bridged_gap_s_);
   }

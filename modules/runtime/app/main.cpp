@@ -18,6 +18,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "gcslam/common/checkpoint.hpp"
 #include "gcslam/common/cli.hpp"
 #include "gcslam/common/config.hpp"
 #include "gcslam/common/fs.hpp"
@@ -113,20 +114,42 @@ Command addRun(CLI::App& app) {
   };
   auto a = std::make_shared<Args>();
   auto* cmd = app.add_subcommand("run", "run the stack offline, deterministically");
-  cmd->add_option("--config", a->run.config, "YAML config")->required()->check(CLI::ExistingFile);
-  cmd->add_option("--input", a->run.input, "rawlog, LCM log or KITTI raw drive folder")->required();
-  cmd->add_option("--out", a->run.out_dir, "output directory")->required();
-  cmd->add_option("--set", a->run.overrides, "override a config value, key=value (repeatable)");
+  // --config, --input and --out are required unless --resume, which takes them from the run.
+  auto* config = cmd->add_option("--config", a->run.config, "YAML config")->check(CLI::ExistingFile);
+  auto* input = cmd->add_option("--input", a->run.input, "rawlog, LCM log or KITTI raw drive folder");
+  auto* out = cmd->add_option("--out", a->run.out_dir, "output directory");
+  auto* sets = cmd->add_option("--set", a->run.overrides, "override a config value, key=value (repeatable)");
   a->modules.addTo(cmd, "comma-separated modules, overrides the config's list");
   cmd->add_flag("!--no-progress", a->run.progress, "no progress output");
-  cmd->add_option("--gt", a->run.gt, "ground truth (TUM or KITTI): writes metrics.json and plots")
-      ->check(CLI::ExistingFile);
-  cmd->add_option("--record", a->run.record,
-                  "record every message of the run (inputs and modules' outputs) into this LCM log");
-  cmd->add_option("--record-channels", a->run.record_channels,
-                  "the channels --record keeps, as a regex (e.g. 'GCSLAM_(IMU|GPS|ODOMETRY|KEYFRAME)')")
+  auto* gt = cmd->add_option("--gt", a->run.gt, "ground truth (TUM or KITTI): writes metrics.json and plots")
+                 ->check(CLI::ExistingFile);
+  auto* record = cmd->add_option("--record", a->run.record,
+                                 "record every message of the run (inputs and modules' outputs) into this LCM log");
+  auto* record_channels =
+      cmd->add_option("--record-channels", a->run.record_channels,
+                      "the channels --record keeps, as a regex (e.g. 'GCSLAM_(IMU|GPS|ODOMETRY|KEYFRAME)')")
+          ->capture_default_str();
+  auto* no_checkpoint = cmd->add_flag("!--no-checkpoint", a->run.checkpoint,
+                                      "keep no checkpoint in OUT/checkpoint (a killed run then cannot be resumed)");
+  cmd->add_option("--checkpoint-period", a->run.checkpoint_period_s,
+                  "seconds of processing between two checkpoints of the run's state")
+      ->check(CLI::Range(0.0, 86400.0))
       ->capture_default_str();
-  return {cmd, [a] {
+  auto* fresh = cmd->add_flag("--fresh", a->run.fresh,
+                              "discard the checkpoint of an unfinished run in OUT and start afresh");
+  auto* resume = cmd->add_option("--resume", a->run.resume,
+                                 "continue the run in RUN (its OUT), killed or stopped, from its checkpoint: "
+                                 "the same config, input and options, the same outputs as a run never stopped")
+                     ->check(CLI::ExistingDirectory);
+  for (auto* o : {config, input, out, sets, a->modules.option, gt, record, record_channels, no_checkpoint, fresh})
+    resume->excludes(o);
+  return {cmd, [a, config, input, out] {
+            if (a->run.resume.empty()) {
+              for (auto* o : {config, input, out})
+                if (o->count() == 0) throw CLI::RequiredError(o->get_name() + " is required (or --resume RUN)");
+            } else {
+              a->run.out_dir = a->run.resume;
+            }
             a->run.modules_given = a->modules.given();
             a->run.modules = a->modules.names();
             // Ctrl-C or SIGTERM: stop reading, finish, write every output (exit 3); a second one aborts.
@@ -153,6 +176,9 @@ Command addRun(CLI::App& app) {
             if (!s.stopped.empty()) {
               std::fprintf(stderr, "gcslam: partial: stopped by %s; the outputs hold what was read (exit code %d)\n",
                            s.stopped.c_str(), kExitPartial);
+              if (s.resumable)
+                std::fprintf(stderr, "gcslam: its checkpoint is kept: gcslam run --resume %s continues it\n",
+                             a->run.out_dir.c_str());
               partialExit(s.damage, "the outputs were written from every record read intact");
               return kExitPartial;
             }
@@ -540,6 +566,9 @@ int main(int argc, char** argv) {
   try {
     for (const auto& c : commands)
       if (*c.app) return c.run();
+  } catch (const checkpoint::Refused& e) {
+    std::fprintf(stderr, "gcslam: refused: %s\n", e.what());
+    return cli::kExitRefused;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "gcslam: %s\n", e.what());
     return 1;

@@ -4,6 +4,9 @@
 
 #include <cmath>
 
+#include "gcslam/common/binary.hpp"
+#include "gcslam/common/state_io.hpp"
+
 namespace gcslam::runtime {
 
 Recorder::Recorder(::lcm::LCM& lcm, const lcm::Channels& ch, const std::string& self)
@@ -39,6 +42,71 @@ Recorder::Recorder(::lcm::LCM& lcm, const lcm::Channels& ch, const std::string& 
 void Recorder::preload(std::vector<StampedPose> odometry, std::vector<StampedPose> poses) {
   odometry_ = std::move(odometry);
   poses_ = std::move(poses);
+}
+
+namespace {
+
+void putPoses(ByteWriter& w, const std::vector<StampedPose>& poses) {
+  state::putAll(w, poses, [](ByteWriter& o, const StampedPose& p) {
+    o.put(p.utime);
+    state::put(o, p.T);
+  });
+}
+
+std::vector<StampedPose> getPoses(ByteReader& r, const char* what) {
+  std::vector<StampedPose> out;
+  state::getAll(r, sizeof(int64_t) + 12 * sizeof(double), what, out, [&](ByteReader& i) {
+    StampedPose p;
+    p.utime = i.get<int64_t>("a pose's time");
+    p.T = state::getIsometry(i, "a pose");
+    return p;
+  });
+  return out;
+}
+
+/// An LCM message of the recorder's, back from its bytes (checked as a subscription checks it).
+template <class Msg>
+auto decodeMessage(ByteReader& r, const char* what) {
+  const std::string bytes = state::getString(r, what);
+  Msg m;
+  if (m.decode(bytes.data(), 0, static_cast<int>(bytes.size())) != static_cast<int>(bytes.size()))
+    r.fail(std::string("does not decode as ") + what);
+  try {
+    return lcm::fromLcm(m);
+  } catch (const std::exception& e) {
+    r.fail(std::string(what) + ": " + e.what());
+  }
+}
+
+}  // namespace
+
+std::string Recorder::save() const {
+  ByteWriter w;
+  putPoses(w, odometry_);
+  putPoses(w, poses_);
+  putPoses(w, path_);
+  state::putAll(w, gps_, [](ByteWriter& o, const GpsFix& f) { state::put(o, lcm::encodeMessage(lcm::toLcm(f))); });
+  state::putAll(w, status_, [](ByteWriter& o, const auto& entry) {
+    state::put(o, lcm::encodeMessage(lcm::toLcm(entry.second)));
+  });
+  w.put(received_);
+  return w.bytes();
+}
+
+void Recorder::restore(const std::string& bytes, const std::string& name) {
+  ByteReader r(bytes, name);
+  odometry_ = getPoses(r, "the odometry poses");
+  poses_ = getPoses(r, "the corrected poses");
+  path_ = getPoses(r, "the keyframe path");
+  state::getAll(r, sizeof(uint64_t), "the GPS fixes", gps_,
+                [](ByteReader& i) { return decodeMessage<gcslam::gps_fix_t>(i, "a GPS fix"); });
+  std::vector<ModuleStatus> statuses;
+  state::getAll(r, sizeof(uint64_t), "the module statuses", statuses,
+                [](ByteReader& i) { return decodeMessage<gcslam::status2_t>(i, "a module status"); });
+  status_.clear();
+  for (auto& st : statuses) status_[st.module] = std::move(st);
+  received_ = r.get<int64_t>("the messages received");
+  if (r.remaining() != 0) r.fail(std::to_string(r.remaining()) + " bytes after the recorder's state");
 }
 
 std::pair<std::string, const std::vector<StampedPose>*> Recorder::trajectory() const {

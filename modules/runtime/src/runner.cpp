@@ -2,13 +2,18 @@
 
 #include <nlohmann/json.hpp>
 
+#include <unistd.h>
+
 #include <cerrno>
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <map>
 #include <optional>
 #include <sstream>
+
+#include <lcm/eventlog.h>
 
 #include "gcslam/common/fs.hpp"
 #include "gcslam/common/log.hpp"
@@ -22,6 +27,7 @@
 #include "gcslam/runtime/map_eval.hpp"
 #include "gcslam/runtime/modules.hpp"
 #include "gcslam/runtime/recorder.hpp"
+#include "gcslam/runtime/run_cut.hpp"
 #include "gcslam/simulator/simulator.hpp"
 
 namespace gcslam::runtime {
@@ -51,11 +57,22 @@ void drain(::lcm::LCM& lcm) {
 /// the IMU to cover the sweep): each row holds what the modules did from this scan to the next.
 class TimingTable {
  public:
-  TimingTable(const std::vector<std::string>& modules, const std::vector<std::unique_ptr<lcm::Node>>& nodes)
+  /// `earlier`: the rows of the run before its cut (rowsSoFar), which a resumed run continues.
+  TimingTable(const std::vector<std::string>& modules, const std::vector<std::unique_ptr<lcm::Node>>& nodes,
+              const std::string& earlier = {})
       : nodes_(nodes), busy_at_scan_(nodes.size(), 0.0) {
+    if (!earlier.empty()) {
+      csv_ << earlier;
+      return;
+    }
     csv_ << "scan,utime,input_ms";
     for (const auto& m : modules) csv_ << "," << m << "_ms";
     csv_ << ",total_ms\n";
+  }
+  /// The rows so far (the current one closed): a cut's.
+  std::string rowsSoFar() {
+    closeRow();
+    return csv_.str();
   }
   /// A new scan begins a new row (and closes the previous one).
   void beginScan(int64_t scan, int64_t utime) {
@@ -100,42 +117,79 @@ class TimingTable {
 
 /// Every message of the run into an LCM log (`--record`), stamped with the input time of the
 /// message that caused it (so the log replays at the data's pace and is the same for the same
-/// run); written to a temporary file and renamed when the run ends, like every output.
+/// run); written to `<log>.recording` and renamed when the run ends, like every output. A cut
+/// takes its length; a resumed run cuts it back to that length and appends.
 class LogRecorder {
  public:
-  LogRecorder(::lcm::LCM& lcm, const fs::path& path, const std::string& channels) : lcm_(lcm), file_(path) {
-    log_.emplace(file_.tempPath().string(), "w");
-    if (!log_->good()) throw std::runtime_error("cannot write the LCM log " + path.string());
+  /// `keep_unfinished`: a run that fails leaves `<log>.recording` for its resume (a run with
+  /// checkpoints) rather than removing it.
+  LogRecorder(::lcm::LCM& lcm, const fs::path& path, const std::string& channels, const RunCut* cut,
+              bool keep_unfinished)
+      : lcm_(lcm), path_(path), temp_(path.string() + ".recording"), keep_unfinished_(keep_unfinished) {
+    if (cut) {
+      // A stopped run had renamed its recording into place: it continues from there.
+      if (!fs::exists(temp_) && fs::exists(path_)) fs::rename(path_, temp_);
+      if (!fs::exists(temp_))
+        throw checkpoint::Refused("cannot continue the recording: neither " + temp_.string() + " nor " + path_.string() +
+                                  " exists any more");
+      if (fs::file_size(temp_) < cut->record_bytes)
+        throw checkpoint::Refused(temp_.string() + ": " + std::to_string(fs::file_size(temp_)) +
+                                  " bytes, shorter than at the run's cut (" + std::to_string(cut->record_bytes) + ")");
+      fs::resize_file(temp_, cut->record_bytes);
+      events_ = cut->record_events;
+    }
+    // LCM's C API: its event counter is the log's event numbers, which a resumed log continues.
+    log_.reset(lcm_eventlog_create(temp_.c_str(), cut ? "a" : "w"));
+    if (!log_) throw std::runtime_error("cannot write the LCM log " + temp_.string() + ": " + writeError(errno));
+    log_->eventcount = events_;
     subscription_ = lcm.subscribeFunction(channels, &LogRecorder::onMessage, this);
   }
   ~LogRecorder() {
     if (subscription_) lcm_.unsubscribe(subscription_);
+    if (log_ && !keep_unfinished_) {
+      log_.reset();
+      std::error_code ec;
+      fs::remove(temp_, ec);
+    }
   }
   void setTime(int64_t utime) { utime_ = utime; }
+  /// On disk up to now: the events and the length [byte] (for a cut).
+  std::pair<int64_t, uint64_t> sync() {
+    FILE* f = log_->f;
+    errno = 0;
+    if (std::fflush(f) != 0 || ::fsync(fileno(f)) != 0)
+      throw std::runtime_error("writing the LCM log " + temp_.string() + " failed: " + writeError(errno));
+    return {events_, static_cast<uint64_t>(ftello(f))};
+  }
   /// Closes and renames the log; returns the messages recorded.
   int64_t close() {
     lcm_.unsubscribe(subscription_);
     subscription_ = nullptr;
     log_.reset();
-    file_.commit();
+    renameDurably(temp_, path_);
     return events_;
   }
 
  private:
   static void onMessage(const ::lcm::ReceiveBuffer* rbuf, const std::string& channel, LogRecorder* self) {
-    ::lcm::LogEvent e;
+    lcm_eventlog_event_t e{};
     e.eventnum = self->events_++;
     e.timestamp = self->utime_;
-    e.channel = channel;
+    e.channellen = static_cast<int32_t>(channel.size());
     e.datalen = static_cast<int32_t>(rbuf->data_size);
+    e.channel = const_cast<char*>(channel.c_str());
     e.data = rbuf->data;
     errno = 0;
-    if (self->log_->writeEvent(&e) != 0)
-      throw std::runtime_error("writing the LCM log failed: " + writeError(errno));
+    if (lcm_eventlog_write_event(self->log_.get(), &e) != 0)
+      throw std::runtime_error("writing the LCM log " + self->temp_.string() + " failed: " + writeError(errno));
   }
+  struct Closer {
+    void operator()(lcm_eventlog_t* l) const { lcm_eventlog_destroy(l); }
+  };
   ::lcm::LCM& lcm_;
-  AtomicFile file_;
-  std::optional<::lcm::LogFile> log_;
+  fs::path path_, temp_;
+  bool keep_unfinished_;
+  std::unique_ptr<lcm_eventlog_t, Closer> log_;
   ::lcm::Subscription* subscription_ = nullptr;
   int64_t events_ = 0, utime_ = 0;
 };
@@ -148,7 +202,8 @@ struct Stack {
   std::vector<std::unique_ptr<lcm::Node>> nodes;
 };
 
-void setUp(const RunOptions& o, Stack& s) {
+/// `session`: the run's checkpoint session (empty: no checkpoint).
+void setUp(const RunOptions& o, Stack& s, const std::string& session) {
   s.config = lcm::loadStackConfig(o.config, o.overrides);
   log::setLevel(s.config.runtime.logLevel());
   s.modules = o.modules_given ? o.modules : s.config.modules;
@@ -158,8 +213,108 @@ void setUp(const RunOptions& o, Stack& s) {
   if (!o.gt.empty()) eval::detectFormat(o.gt);  // a bad ground truth fails before the run
   if (!s.lcm.good()) throw std::runtime_error("cannot create the in-process memq:// LCM");
   // Status only on demand (period 0): wall-clock reports would make runs differ.
-  const lcm::NodeOptions node_options{s.config.channels.status, 0, Execution::Inline, o.out_dir};
-  for (const auto& m : s.modules) s.nodes.push_back(findModule(m).create(s.lcm, s.config, node_options));
+  for (const auto& m : s.modules) {
+    lcm::NodeOptions node_options{s.config.channels.status, 0, Execution::Inline, o.out_dir};
+    if (!session.empty())
+      node_options.checkpoint =
+          lcm::checkpointOptions(s.config, m, o.out_dir, session, lcm::CheckpointOptions::Trigger::Runner);
+    s.nodes.push_back(findModule(m).create(s.lcm, s.config, node_options));
+  }
+}
+
+/// A new run's checkpoint folder: a checkpoint of an earlier run there (killed or stopped) is
+/// refused unless --fresh discards it; then the session and the config in effect.
+void startCheckpoint(const RunOptions& o, const Stack& s, const std::string& session) {
+  const fs::path dir = lcm::checkpointDir(o.out_dir);
+  fs::create_directories(dir);
+  checkpoint::writeSession(dir, session);
+  writeFileAtomic(runConfigFile(o.out_dir), s.config.config.toYaml());
+}
+
+void refuseEarlierCheckpoint(const RunOptions& o) {
+  const fs::path dir = lcm::checkpointDir(o.out_dir);
+  std::error_code ec;
+  if (!fs::exists(dir, ec) || fs::is_empty(dir, ec)) return;
+  if (o.fresh) {
+    fs::remove_all(dir);
+    GCSLAM_INFO("run", "--fresh: the checkpoint in " << dir.string() << " discarded");
+    return;
+  }
+  throw checkpoint::Refused(o.out_dir.string() + " holds the checkpoint of a run that did not finish (" + dir.string() +
+                            "): gcslam run --resume " + o.out_dir.string() + " continues it, --fresh discards it");
+}
+
+/// The run's cuts (docs/DECISIONS.md 79): every module's state and the run's own at one input
+/// position, into RUN/checkpoint/run.cut, atomically. A cut that cannot be written (a full disk)
+/// is warned about and the run goes on with the previous one.
+class Cutter {
+ public:
+  Cutter(const RunOptions& o, Stack& s, Recorder& recorder, const std::string& session, RunCut base)
+      : o_(o), stack_(s), recorder_(recorder), base_(std::move(base)),
+        identity_(runIdentity(session, readFile(runConfigFile(o.out_dir)))), last_(Clock::now()) {}
+  bool due() const { return std::chrono::duration<double>(Clock::now() - last_).count() >= o_.checkpoint_period_s; }
+  /// `next`: the input message about to be published (null: the run is stopping).
+  void cut(const RunSummary& summary, TimingTable& timing, LogRecorder* log, const Encoded* next) {
+    const auto t0 = Clock::now();
+    RunCut c = base_;
+    c.messages_in = summary.messages_in;
+    c.scans = summary.scans;
+    if (next) {
+      c.next_known = true;
+      c.next_utime = next->utime;
+      c.next_channel = next->channel;
+    }
+    c.timing_csv = timing.rowsSoFar();
+    try {
+      if (log) std::tie(c.record_events, c.record_bytes) = log->sync();
+      c.recorder = recorder_.save();
+      for (auto& n : stack_.nodes) c.parts.push_back(n->cut());
+      checkpoint::writeSnapshot(runCutFile(o_.out_dir), identity_, kRunCutVersion, encodeRunCut(c));
+      for (auto& n : stack_.nodes) n->cutCommitted();
+      ++cuts_;
+    } catch (const std::runtime_error& e) {
+      if (failures_++ == 0) GCSLAM_WARN("run", "a cut of the run's state was not written (the previous one stays): " << e.what());
+    }
+    last_ = Clock::now();
+    ms_ += std::chrono::duration<double, std::milli>(last_ - t0).count();
+  }
+  int64_t cuts() const { return cuts_; }
+  double msMean() const { return cuts_ ? ms_ / static_cast<double>(cuts_) : 0.0; }
+  int64_t failures() const { return failures_; }
+
+ private:
+  using Clock = std::chrono::steady_clock;
+  const RunOptions& o_;
+  Stack& stack_;
+  Recorder& recorder_;
+  RunCut base_;
+  checkpoint::Identity identity_;
+  Clock::time_point last_;
+  int64_t cuts_ = 0, failures_ = 0;
+  double ms_ = 0;
+};
+
+/// A resumed run reads its input again up to the cut, without the modules (the input's own
+/// counts and checks are then those of the whole run), and checks that the message after it is
+/// the one the cut saw.
+void readToCut(InputStream& input, const RunCut& cut, const RunOptions& o) {
+  Progress progress("gcslam run --resume: reading to the cut", cut.scans);
+  int64_t scans = 0;
+  for (int64_t i = 0; i < cut.messages_in; ++i) {
+    const auto msg = input.next();
+    if (!msg)
+      throw checkpoint::Refused(input.describe() + " ends after " + std::to_string(i) + " messages, but the run's cut was made after " +
+                                std::to_string(cut.messages_in) + ": not the input the run read");
+    if (msg->is_scan && o.progress) progress.update(++scans, input.progress());
+  }
+  if (o.progress) progress.finish(scans);
+}
+
+void checkAfterCut(const Encoded& msg, const RunCut& cut, const InputStream& input) {
+  if (msg.utime != cut.next_utime || msg.channel != cut.next_channel)
+    throw checkpoint::Refused(input.describe() + ": message " + std::to_string(cut.messages_in) + " is " + msg.channel + " at " +
+                              std::to_string(msg.utime) + " us, the run's cut expects " + cut.next_channel + " at " +
+                              std::to_string(cut.next_utime) + " us: not the input the run read");
 }
 
 /// lcm::Channels an LCM log input also replays: those of the modules that are not running (a
@@ -175,8 +330,16 @@ std::map<std::string, std::string> replayedOutputs(const Stack& s) {
 
 /// Publishes every input message, draining the queue after each (deterministic), then lets
 /// every node finish and report its status.
+/// `cutter`: the run's checkpoint (null: none); `resumed`: the cut a resumed run continues from.
 void feedInput(InputStream& input, Stack& s, const RunOptions& o, TimingTable& timing,
-               eval::ResourceMonitor& resources, RunSummary& summary, LogRecorder* log) {
+               eval::ResourceMonitor& resources, RunSummary& summary, LogRecorder* log, Cutter* cutter,
+               const RunCut* resumed) {
+  if (resumed) {
+    readToCut(input, *resumed, o);
+    summary.messages_in = resumed->messages_in;
+    summary.scans = resumed->scans;
+  }
+  bool check_next = resumed && resumed->next_known;
   Progress progress("gcslam run", input.totalScans());
   while (true) {
     if (o.stop && o.stop()) {
@@ -184,6 +347,8 @@ void feedInput(InputStream& input, Stack& s, const RunOptions& o, TimingTable& t
                         std::to_string(summary.scans) + " scans (" + std::to_string(summary.messages_in) +
                         " input messages)";
       GCSLAM_WARN("run", "stopping: " << summary.stopped << "; finishing what is in flight and writing the outputs");
+      // Before the modules finish what is in flight: a resume continues from here.
+      if (cutter) cutter->cut(summary, timing, log, nullptr);
       break;
     }
     double input_ms = 0;
@@ -193,6 +358,12 @@ void feedInput(InputStream& input, Stack& s, const RunOptions& o, TimingTable& t
       msg = input.next();
     }
     if (!msg) break;
+    if (check_next) {
+      checkAfterCut(*msg, *resumed, input);
+      check_next = false;
+    } else if (cutter && msg->is_scan && cutter->due()) {
+      cutter->cut(summary, timing, log, &*msg);
+    }
     if (msg->is_scan) {
       timing.beginScan(summary.scans, msg->utime);
       ++summary.scans;
@@ -215,7 +386,8 @@ void feedInput(InputStream& input, Stack& s, const RunOptions& o, TimingTable& t
 }
 
 nlohmann::ordered_json statusJson(const InputStream& input, const std::vector<std::string>& modules,
-                                  const Recorder& recorder, const RunSummary& summary) {
+                                  const Recorder& recorder, const RunSummary& summary,
+                                  const std::vector<RunResume>& resumes) {
   nlohmann::ordered_json st;
   st["input"]["source"] = input.describe();
   st["input"]["messages"] = summary.messages_in;
@@ -234,6 +406,12 @@ nlohmann::ordered_json statusJson(const InputStream& input, const std::vector<st
   // Whether the outputs hold the whole input: false after damage or a stop, and why.
   st["complete"] = summary.complete();
   if (!summary.stopped.empty()) st["stopped"] = summary.stopped;
+  if (summary.resumable) st["resumable"] = true;  // gcslam run --resume OUT continues it
+  // Where the run was resumed (gcslam run --resume): the one difference from a run never stopped.
+  if (!resumes.empty()) {
+    st["resumes"] = nlohmann::ordered_json::array();
+    for (const auto& r : resumes) st["resumes"].push_back({{"at_input_message", r.messages_in}, {"at_scan", r.scans}});
+  }
   return st;
 }
 
@@ -281,7 +459,8 @@ void writeEvaluation(const RunOptions& o, const InputStream& input,
 
 /// Every output, each written atomically, only after the whole input was processed.
 void writeOutputs(const RunOptions& o, const Stack& s, const InputStream& input, const Recorder& recorder,
-                  const std::string& timing_csv, const eval::Resources& resources, RunSummary& summary) {
+                  const std::string& timing_csv, const eval::Resources& resources, RunSummary& summary,
+                  const std::vector<RunResume>& resumes) {
   writeFileAtomic(o.out_dir / "config_used.yaml", s.config.config.toYaml());
   const auto [source, traj] = recorder.trajectory();
   summary.trajectory_source = source;
@@ -306,7 +485,7 @@ void writeOutputs(const RunOptions& o, const Stack& s, const InputStream& input,
     writeGpsCsv(o.out_dir / "gps.csv", recorder.gps());
     summary.gps_file_written = true;
   }
-  writeFileAtomic(o.out_dir / "status.json", statusJson(input, s.modules, recorder, summary).dump(2) + "\n");
+  writeFileAtomic(o.out_dir / "status.json", statusJson(input, s.modules, recorder, summary, resumes).dump(2) + "\n");
   writeFileAtomic(o.out_dir / "timing.csv", timing_csv);
   writeFileAtomic(o.out_dir / "resources.json", eval::toJson(resources).dump(2) + "\n");
   writeEvaluation(o, input, traj, summary);
@@ -361,15 +540,83 @@ void throwIfNothingToMap(const InputStream& input, const RunSummary& summary) {
 
 }  // namespace
 
-RunSummary runOffline(const RunOptions& o) {
+namespace {
+
+/// --resume RUN: the options the run had, from its cut.
+RunOptions resumedOptions(const RunOptions& given, const RunCut& cut) {
+  RunOptions o = given;
+  o.out_dir = given.resume;
+  o.config = runConfigFile(given.resume);
+  o.overrides.clear();
+  o.input = cut.input;
+  o.modules = cut.modules;
+  o.modules_given = true;
+  o.gt = cut.gt;
+  o.record = cut.record;
+  o.record_channels = cut.record_channels;
+  o.checkpoint = true;
+  return o;
+}
+
+/// An input or file path as the cut keeps it: absolute, so that a resume works from anywhere.
+std::string absoluteIfPath(const std::string& p) {
+  std::error_code ec;
+  if (p.empty() || !fs::exists(p, ec)) return p;
+  return fs::absolute(p).lexically_normal().string();
+}
+
+/// The part of every cut that does not change during the run.
+RunCut cutBase(const RunOptions& o, const Stack& s, const RunCut* resumed) {
+  RunCut c;
+  c.input = absoluteIfPath(o.input);
+  c.modules = s.modules;
+  c.gt = o.gt.empty() ? std::string() : absoluteIfPath(o.gt.string());
+  c.record = o.record.empty() ? std::string() : fs::absolute(o.record).lexically_normal().string();
+  c.record_channels = o.record_channels;
+  if (resumed) {
+    c.resumes = resumed->resumes;
+    c.resumes.push_back({resumed->messages_in, resumed->scans});
+  }
+  return c;
+}
+
+/// Every module from its part of the cut (a resume) or afresh with its checkpoint started.
+void resumeNodes(Stack& s, const RunCut* cut) {
+  if (cut && cut->modules != s.modules)
+    throw checkpoint::Refused("the run's cut holds the modules of another run");
+  for (size_t i = 0; i < s.nodes.size(); ++i) {
+    const lcm::ResumeReport r = s.nodes[i]->resume(cut ? &cut->parts[i] : nullptr);
+    if (cut) GCSLAM_INFO(s.modules[i], r.summary << " in " << r.ms << " ms");
+  }
+}
+
+}  // namespace
+
+RunSummary runOffline(const RunOptions& given) {
+  std::optional<RunCut> resumed;
+  std::string session;
+  if (!given.resume.empty()) {
+    resumed = readRunCut(given.resume, &session);
+    GCSLAM_INFO("run", "resuming " << given.resume.string() << " from its cut after " << resumed->scans << " scans ("
+                                   << resumed->messages_in << " input messages)");
+  }
+  const RunOptions o = resumed ? resumedOptions(given, *resumed) : given;
+  const bool checkpointing = o.checkpoint && !o.out_dir.empty();
+  if (!resumed && !o.out_dir.empty()) refuseEarlierCheckpoint(o);
+  if (checkpointing && !resumed) session = checkpoint::newSessionId();
   Stack stack;
-  setUp(o, stack);
+  setUp(o, stack, checkpointing ? session : std::string());
   Recorder recorder(stack.lcm, stack.config.channels);
+  if (resumed) recorder.restore(resumed->recorder, runCutFile(o.out_dir).string() + " (the recorder)");
   auto input = openInput(o.input, stack.config, replayedOutputs(stack));
+  fs::create_directories(o.out_dir);
+  if (checkpointing && !resumed) startCheckpoint(o, stack, session);
+  if (checkpointing) resumeNodes(stack, resumed ? &*resumed : nullptr);
   std::unique_ptr<LogRecorder> log;
   if (!o.record.empty()) {
     if (o.record.has_parent_path()) fs::create_directories(o.record.parent_path());
-    log = std::make_unique<LogRecorder>(stack.lcm, o.record, o.record_channels);
+    log = std::make_unique<LogRecorder>(stack.lcm, o.record, o.record_channels, resumed ? &*resumed : nullptr,
+                                        checkpointing);
   }
   const std::string names = stack.modules.empty() ? std::string("none") : [&] {
     std::string s;
@@ -377,16 +624,35 @@ RunSummary runOffline(const RunOptions& o) {
     return s;
   }();
   GCSLAM_INFO("run", "input: " << input->describe() << "; modules: " << names);
-  fs::create_directories(o.out_dir);
 
   RunSummary summary;
+  if (resumed) {
+    summary.resumed_at_messages = resumed->messages_in;
+    summary.resumed_at_scans = resumed->scans;
+  }
   eval::ResourceMonitor resources;
-  TimingTable timing(stack.modules, stack.nodes);
-  feedInput(*input, stack, o, timing, resources, summary, log.get());
+  TimingTable timing(stack.modules, stack.nodes, resumed ? resumed->timing_csv : std::string());
+  const RunCut base = cutBase(o, stack, resumed ? &*resumed : nullptr);
+  std::unique_ptr<Cutter> cutter;
+  if (checkpointing) cutter = std::make_unique<Cutter>(o, stack, recorder, session, base);
+  feedInput(*input, stack, o, timing, resources, summary, log.get(), cutter.get(), resumed ? &*resumed : nullptr);
   if (log) summary.recorded = log->close();
   summary.damage = input->damage();
-  writeOutputs(o, stack, *input, recorder, timing.finish(), resources.finish(), summary);
+  if (cutter) {
+    summary.cuts = cutter->cuts();
+    summary.cut_ms_mean = cutter->msMean();
+    summary.resumable = !summary.stopped.empty() && summary.cuts > 0;
+    GCSLAM_INFO("run", "checkpoint: " << summary.cuts << " cuts, " << summary.cut_ms_mean << " ms each"
+                                      << (cutter->failures() ? ", " + std::to_string(cutter->failures()) + " not written" : ""));
+  }
+  writeOutputs(o, stack, *input, recorder, timing.finish(), resources.finish(), summary, base.resumes);
   writeMapAccuracy(o, stack, summary);
+  // The whole input read: nothing to resume. A stopped run keeps its checkpoint for --resume.
+  if (checkpointing && summary.stopped.empty()) {
+    for (auto& n : stack.nodes) n->drainCheckpoint();
+    std::error_code ec;
+    fs::remove_all(lcm::checkpointDir(o.out_dir), ec);
+  }
   if (summary.stopped.empty()) throwIfNothingToMap(*input, summary);
   return summary;
 }

@@ -146,7 +146,7 @@ std::vector<std::pair<std::string, double>> ScanContextNode::statusValues() cons
           {"loops_descriptor", static_cast<double>(loops_descriptor_)},
           {"loops_proximity", static_cast<double>(loops_proximity_)},
           {"earlier_session_places", static_cast<double>(places_)}};
-  if (checkpointing()) {
+  if (liveCheckpoint()) {
     v.emplace_back("keyframes_repeated", static_cast<double>(catch_up_.repeated()));
     v.emplace_back("keyframe_gaps", static_cast<double>(catch_up_.gaps()));
   }

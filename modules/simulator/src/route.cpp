@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <random>
 #include <stdexcept>
 
@@ -71,8 +72,17 @@ std::vector<Eigen::Vector2d> meander(double X, double amp, double periods) {
   return p;
 }
 
+// The parameter in [lo, hi] whose shape is `target` long (infinite: the longest, hi). A target
+// beyond the longest shape the range allows is refused rather than silently shortened (a soak or
+// a benchmark would otherwise drive a shorter route than it asked for).
 template <class Make>
 double solveForLength(Make make, Polyline shape, double target, double lo, double hi) {
+  const double longest = polylineLength(make(hi), shape);
+  if (std::isfinite(target) && longest < target * 0.999)
+    throw std::invalid_argument("route length " + std::to_string(static_cast<int>(target)) +
+                                " m does not fit in the route's extent (at most " +
+                                std::to_string(static_cast<int>(longest)) +
+                                " m there): enlarge route.extent_x_m / extent_y_m (and world.size_x_m / size_y_m)");
   for (int it = 0; it < 60; ++it) {
     const double mid = 0.5 * (lo + hi);
     if (polylineLength(make(mid), shape) < target) lo = mid;
@@ -129,17 +139,22 @@ double Route::curvature(double q) const {
 }
 
 Route makeRoute(const RouteParams& p) {
-  if (p.length_m <= 0) throw std::invalid_argument("route length must be positive");
+  if (!(p.length_m >= 0)) throw std::invalid_argument("route length must be positive (or 0: the longest loop that fits)");
+  const bool longest = p.length_m == 0;
+  if (longest && p.shape != "loop" && p.shape != "demo")
+    throw std::invalid_argument("route length 0 (the longest loop that fits its extent) is for the loop and demo shapes, not '" +
+                                p.shape + "'");
   if (p.shape == "loop" || p.shape == "demo") {
+    const double target = longest ? std::numeric_limits<double>::infinity() : p.length_m;
     const double A = p.extent_x / 2, B = p.extent_y / 2;
     const int k = p.shape == "loop" ? 9 : 3;
     const double base = polylineLength(starLoop(A, B, k, 0), Polyline::Closed);
-    if (base > p.length_m)
+    if (base > target)
       throw std::invalid_argument("route extent too large for the length: an ellipse of " +
                                   std::to_string(static_cast<int>(base)) + " m");
     // Wiggles shrink the star radius to 1 - w at worst: it stays inside the extent.
     const double w = solveForLength([&](double x) { return starLoop(A / (1 + x), B / (1 + x), k, x); },
-                                    Polyline::Closed, p.length_m, 0.0, 0.6);
+                                    Polyline::Closed, target, 0.0, 0.6);
     return fromPolyline(starLoop(A / (1 + w), B / (1 + w), k, w), Polyline::Closed);
   }
   if (p.shape == "meander") {

@@ -28,7 +28,7 @@ void demoPreset(ScenarioParams& p) {
   p.route.shape = "demo";
   p.route.extent_x = 40;
   p.route.extent_y = 26;
-  p.route.length_m = 110;
+  p.route.length_m = 0;  // the longest loop of 40 m x 26 m: 104 m
   p.route.speed_min = 1.5;
   p.route.speed_max = 2.5;
   p.wheel.enabled = true;

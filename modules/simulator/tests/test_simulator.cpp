@@ -249,6 +249,23 @@ TEST(Simulator, ParkIsAClosedLoopOfAtLeast3kmWithoutRevisits) {
   EXPECT_LT(max_grade, 0.15);
 }
 
+TEST(Simulator, ARouteTooLongForItsExtentIsRefusedNotShortened) {
+  RouteParams r;  // the park's loop: 3.1 km in 940 m x 440 m
+  r.shape = "loop";
+  r.length_m = 8100;
+  try {
+    makeRoute(r);
+    FAIL() << "an 8.1 km loop in 940 m x 440 m was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("8100 m does not fit"), std::string::npos) << e.what();
+  }
+  // Enlarged, as bench/soak.sh does for the hour, a 7.3 km loop is as long as asked.
+  r.extent_x = 1340;
+  r.extent_y = 640;
+  r.length_m = 7300;
+  EXPECT_NEAR(makeRoute(r).length(), 7300, 7.3);
+}
+
 TEST(Simulator, UrbanRevisitsAStreet) {
   Simulator s(ScenarioParams::preset("urban"));
   const auto gt = s.groundTruthAtScans();

@@ -33,6 +33,11 @@ class AtomicFile {
 /// The reason of a failed write for a message: strerror(err), or "the stream failed" without one.
 std::string writeError(int err);
 
+/// Syncs `from` to disk, renames it onto `to` and syncs the folder: the last step of an atomic
+/// write, for writers that keep their temporary file themselves (gcslam run --record, which a
+/// resumed run continues). Throws std::runtime_error naming the files and the reason.
+void renameDurably(const std::filesystem::path& from, const std::filesystem::path& to);
+
 /// Writes `content` to `path` atomically. Throws std::runtime_error naming the path.
 void writeFileAtomic(const std::filesystem::path& path, const std::string& content);
 

@@ -56,6 +56,9 @@ struct CutPart {
   uint32_t version = 0;        ///< of the state (0: none)
   std::string state;           ///< Node::stateVersion's format, with the channels' newest times
   uint64_t journal_bytes = 0;  ///< the journal's length at the cut (0: no journal)
+  /// The node's counters (messages in and out, drops, errors, health, last message), so that a
+  /// resumed run's status.json counts the whole run.
+  std::string counters;
 };
 
 /// How a node came back from its checkpoint.
@@ -195,7 +198,15 @@ class Node {
   /// which cuts). `then` runs once it is on disk (removing files only older states needed).
   void saveStateNow(std::function<void()> then = {});
   bool checkpointing() const { return !options_.checkpoint.dir.empty(); }
+  /// A live process's checkpoint (its own trigger), whose catch-up figures its status reports;
+  /// gcslam run's cuts leave its modules' figures as they are without a checkpoint.
+  bool liveCheckpoint() const {
+    return checkpointing() && options_.checkpoint.trigger == CheckpointOptions::Trigger::Module;
+  }
   bool replaying() const { return replaying_; }
+  /// A live process says on its status that and how it resumed; gcslam run says it once, in
+  /// status.json's `resumes`, so that its modules' figures are those of an uninterrupted run.
+  bool reportsResume() const { return resume_.resumed && options_.execution == Execution::Background; }
   checkpoint::Identity checkpointIdentity() const;
   /// Where the module's own checkpoint files are written (null without checkpoints).
   checkpoint::Writer* checkpointWriter() { return writer_.get(); }
@@ -218,6 +229,8 @@ class Node {
   /// After a handler: a live node's journal goes to disk.
   void flushJournalLive();
   std::string envelope() const;
+  std::string encodeCounters() const;
+  void restoreCounters(const std::string& bytes);
   void loadEnvelope(const std::string& bytes, uint32_t version, const std::string& file);
   void replayJournal(const std::vector<checkpoint::Record>& records);
 

@@ -28,6 +28,7 @@ class GraphNode : public lcm::Node {
 
  private:
   enum Record : uint8_t { kKeyframe = kOwnRecords };  ///< a keyframe as added (without its cloud)
+  void journalKeyframe(const Keyframe& k);
   void addKeyframe(const Keyframe& k);
   /// Held keyframes whose wait ran out (lcm::CatchUp), added now.
   void releaseHeld();

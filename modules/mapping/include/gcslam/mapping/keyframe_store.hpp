@@ -54,7 +54,8 @@ class KeyframeStore {
   /// checkpoint: its thread), not only when memory overflows. `writer` outlives the store's use.
   void writeThrough(checkpoint::Writer* writer);
   /// A keyframe already on disk in the store's folder (a resumed module): its file is checked
-  /// (read whole) and the slot points at it; nothing is kept in memory. Throws naming the file.
+  /// (read whole) and its cloud kept in memory within the cap, as add() keeps it (the oldest
+  /// spilled beyond). Throws naming the file.
   void adopt(int64_t id);
   const std::filesystem::path& dir() const { return p_.dir; }
 

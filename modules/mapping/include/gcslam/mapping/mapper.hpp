@@ -85,6 +85,7 @@ class Mapper {
 
   const KeyframeStore& store() const { return store_; }
   const OccupancyMap* occupancy() const { return occupancy_.get(); }
+  OccupancyMap* occupancy() { return occupancy_.get(); }
   const Params& params() const { return p_; }
   const std::filesystem::path& dir() const { return dir_; }
 

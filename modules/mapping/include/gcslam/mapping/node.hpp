@@ -23,6 +23,11 @@ class MappingNode : public lcm::Node {
   bool keepsJournal() const override { return checkpointing(); }
   void replayRecord(const checkpoint::Record& r) override;
   void afterResume() override;
+  /// gcslam run's cut only (a live mapping writes no snapshot): its counters and the rebuilds so
+  /// far, so that a resumed run's status.json and octomap_rebuilds.csv count the whole run.
+  uint32_t stateVersion() const override { return 1; }
+  std::string saveState() const override;
+  void loadState(const std::string& state, uint32_t version, const std::string& file) override;
   /// The newest keyframe restored: the odometry publishes again those after it.
   std::optional<int64_t> resumedFromUtime() const override { return resumed_from_utime_; }
 

@@ -110,6 +110,12 @@ class OccupancyMap {
   /// DIR/map.bt, atomically.
   void writeBt(const std::filesystem::path& path) const;
   const std::vector<RebuildReport>& rebuilds() const { return reports_; }
+  /// The rebuilds an earlier process of the run made (gcslam run --resume: octomap_rebuilds.csv
+  /// lists the whole run's), before those of this one.
+  void restoreRebuilds(std::vector<RebuildReport> earlier) {
+    earlier.insert(earlier.end(), reports_.begin(), reports_.end());
+    reports_ = std::move(earlier);
+  }
 
   /// A tree with this map's resolution and sensor model (empty).
   static std::unique_ptr<octomap::OcTree> makeTree(const OccupancyParams& p);

@@ -33,6 +33,10 @@ class Recorder : public lcm::Node {
   void preload(std::vector<StampedPose> odometry, std::vector<StampedPose> poses);
   /// Messages of any kind received since construction (a cheap "something changed").
   int64_t received() const { return received_; }
+  /// Everything it holds, for gcslam run's cut; restore() takes it back (throws
+  /// std::runtime_error naming `name` and the byte).
+  std::string save() const;
+  void restore(const std::string& bytes, const std::string& name);
 
  private:
   std::vector<StampedPose> odometry_, poses_, path_;

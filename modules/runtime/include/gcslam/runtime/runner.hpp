@@ -25,6 +25,18 @@ struct RunOptions {
   /// output written, marked incomplete (`stop_reason` says why). Empty: never.
   std::function<bool()> stop;
   std::function<std::string()> stop_reason;
+  /// Checkpoints (docs/DECISIONS.md 79): every `checkpoint_period_s` of wall time, before a
+  /// scan, and when the run is stopped, a cut of every module's state and the run's own into
+  /// OUT/checkpoint (removed when the run ends with its whole input read).
+  bool checkpoint = true;
+  double checkpoint_period_s = 2.0;  ///< [s] of wall time between cuts
+  /// --resume RUN: the run in RUN, killed or stopped, continues from its last cut; its config,
+  /// input and options come from RUN's checkpoint (every field above but progress, stop and
+  /// stop_reason is ignored) and the outputs are those of a run never stopped.
+  std::filesystem::path resume;
+  /// Discards a checkpoint in out_dir (a run killed or stopped there), which otherwise refuses
+  /// the new run.
+  bool fresh = false;
 };
 
 struct RunSummary {
@@ -42,6 +54,13 @@ struct RunSummary {
   std::vector<InputDamage> damage;
   /// Why the run stopped before the end of its input (empty: it read it all).
   std::string stopped;
+  /// A stopped run's checkpoint was kept: `gcslam run --resume OUT` continues it.
+  bool resumable = false;
+  /// --resume: the input messages and scans the cut it resumed from had behind it (-1: a run
+  /// from the start).
+  int64_t resumed_at_messages = -1, resumed_at_scans = -1;
+  int64_t cuts = 0;          ///< cuts written
+  double cut_ms_mean = 0;    ///< [ms] per cut (taking every state and writing it)
   bool complete() const { return damage.empty() && stopped.empty(); }
 };
 
@@ -49,7 +68,10 @@ struct RunSummary {
 /// output atomically; outputs of a run that throws are not written. timing.csv and
 /// resources.json measure this machine and differ between runs; every other output is
 /// identical for the same input and config. A run asked to stop (RunOptions::stop) writes its
-/// outputs from what it read, status.json's `complete` false and `stopped` saying why.
+/// outputs from what it read, status.json's `complete` false and `stopped` saying why. A run
+/// resumed from its cut (RunOptions::resume) writes the same outputs as one never stopped, and
+/// says in status.json's `resumes` where it resumed. Throws checkpoint::Refused naming the file
+/// and the byte when a checkpoint cannot be resumed (or is in the way of a new run).
 RunSummary runOffline(const RunOptions& o);
 
 }  // namespace gcslam::runtime
