@@ -139,7 +139,7 @@ with open(f"{out}/rss.gp", "w") as g:
             "plot " + ", ".join(f"'< grep \",{p},\" {out}/samples.csv' using ($1/60):3 with lines title '{p}'" for p in procs) + "\n")
 with open(f"{out}/latency.gp", "w") as g:
     g.write(f"set terminal pngcairo size 900,500\nset output '{out}/soak_latency.png'\n"
-            "set title 'End-to-end latency, scan arrival to GCSLAM_POSE, per minute'\nset xlabel 'time [min]'\n"
+            "set title 'End-to-end latency, scan arrival to GCSLAM\\_POSE, per minute'\nset xlabel 'time [min]'\n"
             f"set ylabel 'latency [ms]'\nplot '{out}/latency.dat' using 1:2 with lines title 'p50', '' using 1:3 with lines title 'p99'\n")
 PY
 gnuplot "$out/rss.gp" && gnuplot "$out/latency.gp" && echo "plots: $out/soak_rss.png $out/soak_latency.png"

@@ -76,11 +76,11 @@ TEST(RunResume, ARunKilledTwiceAndResumedEndsWithTheOutputsOfAnUninterruptedRun)
   for (const char* f : {"trajectory.tum", "trajectory_kitti.txt", "pose.tum", "odometry.tum", "gps.csv", "gt.tum",
                         "metrics.json", "map.pcd", "map.bt", "scancontext.bin", "scancontext_queries.csv",
                         "loop_attempts.csv", "config_used.yaml"})
-    EXPECT_EQ(readFile(whole / f), readFile(killed / f)) << f << " differs from the uninterrupted run's";
+    EXPECT_TRUE(readFile(whole / f) == readFile(killed / f)) << f << " differs from the uninterrupted run's";
   size_t keyframe_files = 0;
   for (const auto& e : fs::directory_iterator(whole / "keyframes")) {
     ++keyframe_files;
-    EXPECT_EQ(readFile(e.path()), readFile(killed / "keyframes" / e.path().filename())) << e.path().filename();
+    EXPECT_TRUE(readFile(e.path()) == readFile(killed / "keyframes" / e.path().filename())) << e.path().filename();
   }
   EXPECT_GT(keyframe_files, 100u);
 
@@ -93,7 +93,7 @@ TEST(RunResume, ARunKilledTwiceAndResumedEndsWithTheOutputsOfAnUninterruptedRun)
   EXPECT_GT(b["resumes"][0]["at_scan"].get<int>(), 0);
   b.erase("resumes");
   for (auto* s : {&a, &b}) (*s)["modules"]["mapping"]["values"].erase("rebuilds");
-  EXPECT_EQ(a.dump(2), b.dump(2));
+  EXPECT_TRUE(a == b) << "status.json differs beyond resumes and rebuilds:\n" << a.dump(2) << "\n" << b.dump(2);
 
   // timing.csv: one row per scan of the whole input, each once (the killed processes' rows kept).
   std::ifstream timing(killed / "timing.csv");

@@ -299,6 +299,7 @@ class Cutter {
 /// the one the cut saw.
 void readToCut(InputStream& input, const RunCut& cut, const RunOptions& o) {
   Progress progress("gcslam run --resume: reading to the cut", cut.scans);
+  const auto t0 = std::chrono::steady_clock::now();
   int64_t scans = 0;
   for (int64_t i = 0; i < cut.messages_in; ++i) {
     const auto msg = input.next();
@@ -308,6 +309,9 @@ void readToCut(InputStream& input, const RunCut& cut, const RunOptions& o) {
     if (msg->is_scan && o.progress) progress.update(++scans, input.progress());
   }
   if (o.progress) progress.finish(scans);
+  GCSLAM_INFO("run", "read the input again to the cut (" << cut.messages_in << " messages) in "
+                                                          << std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()
+                                                          << " s");
 }
 
 void checkAfterCut(const Encoded& msg, const RunCut& cut, const InputStream& input) {
