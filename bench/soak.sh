@@ -34,7 +34,7 @@ echo "bench/soak.sh: ${seconds} s of sim:park live (route ${route_m} m); run fol
 unshare --net bash -c "ip link set lo up && ip route add 224.0.0.0/4 dev lo && \
   '$bin/gcslam' launch --config '$here/configs/sim_park.yaml' --drivers sim \
     --set 'drivers.sim=sim:park?duration=$seconds' ${longer[*]} --record --run-name soak --logs-dir '$out' --linger 5 \
-    > '$out/launch.out' 2>&1" &
+    > '$out/launch.out' 2>&1; rc=\$?; grep '^Udp' /proc/net/snmp > '$out/udp_counters.txt'; exit \$rc" &
 launcher=$!
 # Samples every 10 s: seconds since start, process, RSS [MiB], CPU [% of one core] over the
 # last 10 s (utime + stime from /proc/PID/stat).
@@ -74,6 +74,17 @@ with open(csv, "w") as f:
         time.sleep(10)
 PY
 wait "$launcher" || echo "bench/soak.sh: the launch ended with exit code $? (see $run/*.log)"
+# The namespace's UDP counters: datagrams the kernel dropped because a socket's receive buffer
+# was full (RcvbufErrors) are losses below LCM, before any module saw them.
+if [ -f "$out/udp_counters.txt" ]; then
+  python3 - "$out/udp_counters.txt" <<'PY'
+import sys
+head, values = [l.split()[1:] for l in open(sys.argv[1])][:2]
+c = dict(zip(head, values))
+print(f"UDP in the namespace: {c.get('InDatagrams')} datagrams in, {c.get('RcvbufErrors')} dropped for a full "
+      f"receive buffer, {c.get('InErrors')} in errors")
+PY
+fi
 "$bin/bench_live" "$run" | tee "$out/bench_live.txt"
 
 # Latency per minute from the recording, the route length, the table and the plots.

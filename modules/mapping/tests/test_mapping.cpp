@@ -342,10 +342,22 @@ TEST(KeyframeStore, WrittenThroughEveryCloudIsOnDiskAndAResumedStoreAdoptsOnlyWh
     EXPECT_EQ(store.spilled(), 0u);  // still in memory, and also on disk
     for (const auto& kf : made) EXPECT_TRUE(fs::exists(KeyframeStore::fileOf(dir, kf.id))) << kf.id;
   }
-  // A resumed store adopts the files: nothing in memory, each read back identical.
+  // A resumed store adopts the files and keeps their clouds in memory as the store before it
+  // did (within its cap); each reads back identical.
+  size_t in_memory = 0;
+  for (const auto& kf : made) in_memory += kf.bytes();
   KeyframeStore resumed(StoreParams{size_t(1) << 30, dir});
   for (const auto& kf : made) resumed.adopt(kf.id);
-  EXPECT_EQ(resumed.bytesInMemory(), 0u);
+  EXPECT_EQ(resumed.bytesInMemory(), in_memory);
+  EXPECT_EQ(resumed.spilled(), 0u);
+  {
+    // Beyond a cap of two clouds, the oldest stay on disk only.
+    KeyframeStore capped(StoreParams{2 * made.front().bytes(), dir});
+    for (const auto& kf : made) capped.adopt(kf.id);
+    EXPECT_EQ(capped.bytesInMemory(), 2 * made.front().bytes());
+    EXPECT_EQ(capped.spilled(), made.size() - 2);
+    EXPECT_EQ(capped.get(0)->points.size(), made.front().points.size());
+  }
   for (const auto& kf : made) {
     const auto back = resumed.get(kf.id);
     ASSERT_EQ(back->points.size(), kf.points.size());
