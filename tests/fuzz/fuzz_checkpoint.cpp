@@ -1,6 +1,6 @@
-// The checkpoint readers (common/checkpoint.hpp, docs/DECISIONS.md 78): a snapshot file, a
-// journal file, a keyframe store file, and the module states inside them: the odometry's, the
-// gravity extractor's and a Scan Context place. The first byte picks the reader.
+// The checkpoint readers (common/checkpoint.hpp, docs/DECISIONS.md 78 and 79): a snapshot file, a
+// journal file, a keyframe store file, the module states inside them (the odometry's, the
+// gravity extractor's, a Scan Context place) and gcslam run's cut. The first byte picks the reader.
 #include <stdexcept>
 
 #include "fuzz_input.hpp"
@@ -8,6 +8,7 @@
 #include "gcslam/gravity/gravity.hpp"
 #include "gcslam/mapping/keyframe_store.hpp"
 #include "gcslam/odometry/odometry.hpp"
+#include "gcslam/runtime/run_cut.hpp"
 #include "gcslam/scancontext/detector.hpp"
 
 namespace {
@@ -26,9 +27,11 @@ void state(uint8_t which, const std::string& payload) {
   } else if (which == 4) {
     gcslam::gravity::Extractor ex{gcslam::gravity::Params{}};
     ex.restore(r);
-  } else {
+  } else if (which == 5) {
     gcslam::scancontext::Detector det{gcslam::scancontext::Params{}};
     while (r.remaining() > 0) det.readPlace(r);
+  } else {
+    (void)gcslam::runtime::decodeRunCut(payload, "fuzz run.cut");
   }
 }
 
@@ -36,7 +39,7 @@ void state(uint8_t which, const std::string& payload) {
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   if (size < 1) return 0;
-  const uint8_t which = data[0] % 6;
+  const uint8_t which = data[0] % 7;
   try {
     if (which <= 2) {
       const auto p = gcslam::fuzz::writeScratch(data + 1, size - 1, which == 2 ? "keyframe_000000.bin" : ".ckpt");

@@ -24,6 +24,7 @@
 #include "gcslam/drivers/nmea.hpp"
 #include "gcslam/io/rawlog.hpp"
 #include "gcslam/common/checkpoint.hpp"
+#include "gcslam/runtime/run_cut.hpp"
 #include "gcslam/gravity/gravity.hpp"
 #include "gcslam/mapping/keyframe_store.hpp"
 #include "gcslam/odometry/odometry.hpp"
@@ -211,7 +212,7 @@ void textSeeds(const fs::path& out) {
 }
 
 /// checkpoint: selector byte 0 snapshot, 1 journal, 2 keyframe file, 3 odometry state, 4 gravity
-/// state, 5 Scan Context places (fuzz_checkpoint.cpp); the identity is the harness's.
+/// state, 5 Scan Context places, 6 gcslam run's cut (fuzz_checkpoint.cpp); the identity is the harness's.
 void checkpointSeeds(const fs::path& out) {
   const checkpoint::Identity id{"fuzz", std::string(32, 'a'), 7};
   ByteWriter odo_state;
@@ -244,6 +245,18 @@ void checkpointSeeds(const fs::path& out) {
   ByteWriter place;
   det.writePlace(place, 0);
   write(out / "checkpoint" / "place", std::string(1, '\5') + place.bytes());
+  runtime::RunCut cut;
+  cut.input = "sim:demo";
+  cut.modules = {"odometry", "graph"};
+  cut.messages_in = 120;
+  cut.scans = 5;
+  cut.next_known = true;
+  cut.next_utime = 1700000000500000;
+  cut.next_channel = "GCSLAM_LIDAR";
+  cut.timing_csv = "scan,utime,input_ms,odometry_ms,graph_ms,total_ms\n0,1700000000000000,1.0,2.0,0.5,3.5\n";
+  cut.parts = {gcslam::lcm::CutPart{1, odo_state.bytes(), 0, std::string(45, '\0')}, gcslam::lcm::CutPart{0, std::string(12, '\0'), 63, {}}};
+  cut.resumes = {runtime::RunResume{60, 2}};
+  write(out / "checkpoint" / "run_cut", std::string(1, '\6') + runtime::encodeRunCut(cut));
 }
 
 void copyHead(const fs::path& from, const fs::path& to, size_t bytes, const std::string& prefix = "") {
