@@ -10,7 +10,7 @@ set(libs_rosbag gcslam::io gcslam_rosbag_deps)
 set(libs_config gcslam::lcm)
 set(libs_trajectory gcslam::eval)
 set(libs_driver_lines gcslam::drivers)
-set(libs_checkpoint gcslam::odometry gcslam::gravity gcslam::scancontext gcslam::mapping gcslam::runtime)
+set(libs_checkpoint gcslam::odometry gcslam::gravity gcslam::scancontext gcslam::mapping gcslam::run_cut)
 
 set(GCSLAM_FUZZ_SECONDS 20 CACHE STRING "seconds of fuzzing per harness in the fuzz build's tests")
 
@@ -19,7 +19,7 @@ gcslam_set_target_options(gcslam-fuzz-seeds)
 target_include_directories(gcslam-fuzz-seeds PRIVATE ${CMAKE_SOURCE_DIR}/lcm/tests)
 target_compile_definitions(gcslam-fuzz-seeds PRIVATE GCSLAM_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 target_link_libraries(gcslam-fuzz-seeds PRIVATE gcslam::io gcslam::lcm gcslam::drivers gcslam_rosbag_deps
-                      gcslam::odometry gcslam::gravity gcslam::scancontext gcslam::mapping gcslam::runtime)
+                      gcslam::odometry gcslam::gravity gcslam::scancontext gcslam::mapping gcslam::run_cut)
 
 set(seeds ${CMAKE_BINARY_DIR}/fuzz/seeds)
 add_test(NAME FuzzSeeds COMMAND gcslam-fuzz-seeds ${seeds} ${GCSLAM_DATA_DIR_DEFAULT})
