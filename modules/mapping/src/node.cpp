@@ -1,5 +1,7 @@
 #include "gcslam/mapping/node.hpp"
 
+#include <chrono>
+
 #include "gcslam/common/state_io.hpp"
 #include "gcslam/mapping/map_files.hpp"
 
@@ -142,14 +144,31 @@ void MappingNode::noteRebuild(const std::optional<RebuildReport>& r) {
   max_rebuild_ms_ = std::max(max_rebuild_ms_, r->ms);
 }
 
+const MappingNode::MapFigures& MappingNode::mapFigures() const {
+  const OccupancyMap* map = core_.occupancy();
+  if (!map) return map_figures_;
+  // Each figure is a walk of the whole tree (about 0.5 s at 10 M leaves): a live node takes them
+  // again only once ten times their cost has passed, so that its 1 Hz status spends at most a
+  // tenth of its time on them. gcslam run reports at the end only: always fresh.
+  const auto now = std::chrono::steady_clock::now();
+  const double since_s = std::chrono::duration<double>(now - map_figures_at_).count();
+  if (options().execution == Execution::Background && map_figures_.taken && since_s < 10 * map_figures_.cost_s)
+    return map_figures_;
+  map_figures_.leaves = static_cast<double>(map->tree().getNumLeafNodes());
+  map_figures_.memory_mb = static_cast<double>(map->tree().memoryUsage()) / (1024.0 * 1024.0);
+  map_figures_at_ = std::chrono::steady_clock::now();
+  map_figures_.cost_s = std::chrono::duration<double>(map_figures_at_ - now).count();
+  map_figures_.taken = true;
+  return map_figures_;
+}
+
 void MappingNode::publishMap(int64_t utime) {
   const OccupancyMap* map = core_.occupancy();
   if (!map) return;
   OctomapBinary m;
   m.utime = utime;
   m.resolution_m = map->tree().getResolution();
-  map->tree().getMetricMin(m.min_xyz.x(), m.min_xyz.y(), m.min_xyz.z());
-  map->tree().getMetricMax(m.max_xyz.x(), m.max_xyz.y(), m.max_xyz.z());
+  map->metricBounds(&m.min_xyz, &m.max_xyz);
   m.data = map->binary();
   publish(ch_.octomap, lcm::toLcm(m));
   ++published_;
@@ -174,13 +193,12 @@ void MappingNode::finish() {
 }
 
 std::vector<std::pair<std::string, double>> MappingNode::statusValues() const {
-  const OccupancyMap* map = core_.occupancy();
   std::vector<std::pair<std::string, double>> v = {
           {"keyframes", static_cast<double>(core_.store().size())},
           {"keyframes_spilled", static_cast<double>(core_.store().spilled())},
           {"store_memory_mb", static_cast<double>(core_.store().bytesInMemory()) / (1024.0 * 1024.0)},
-          {"octomap_leaves", map ? static_cast<double>(map->tree().getNumLeafNodes()) : 0.0},
-          {"octomap_memory_mb", map ? static_cast<double>(map->tree().memoryUsage()) / (1024.0 * 1024.0) : 0.0},
+          {"octomap_leaves", mapFigures().leaves},
+          {"octomap_memory_mb", mapFigures().memory_mb},
           {"octomap_published", static_cast<double>(published_)},
           {"rebuilds", static_cast<double>(rebuilds_)}};
   if (reportsResume()) v.emplace_back("resume_lost_keyframes", static_cast<double>(lost_on_resume_));

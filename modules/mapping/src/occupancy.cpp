@@ -2,6 +2,7 @@
 
 #include <cerrno>
 #include <algorithm>
+#include <limits>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
@@ -368,6 +369,26 @@ std::optional<RebuildReport> OccupancyMap::finalize(const PoseMap& poses) {
   const RebuildReport r = apply(*job_);
   job_.reset();
   return r;
+}
+
+void OccupancyMap::metricBounds(Eigen::Vector3d* min, Eigen::Vector3d* max) const {
+  if (tree_->size() == 0) {
+    min->setZero();
+    max->setZero();
+    return;
+  }
+  min->setConstant(std::numeric_limits<double>::max());
+  max->setConstant(-std::numeric_limits<double>::max());
+  // The same arithmetic as OcTreeBaseImpl's const getMetricMin / getMetricMax (centre -/+ half
+  // the leaf's size), so the bounds are theirs bit for bit.
+  for (auto it = tree_->begin_leafs(), end = tree_->end_leafs(); it != end; ++it) {
+    const double half = it.getSize() / 2.0;
+    const Eigen::Vector3d c(it.getX(), it.getY(), it.getZ());
+    for (int i = 0; i < 3; ++i) {
+      (*min)[i] = std::min((*min)[i], c[i] - half);
+      (*max)[i] = std::max((*max)[i], c[i] + half);
+    }
+  }
 }
 
 std::string OccupancyMap::binary() const {

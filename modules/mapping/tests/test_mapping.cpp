@@ -163,6 +163,15 @@ TEST(Occupancy, BoxSceneIsFreeInFrontOccupiedOnItsFaceAndUnknownBehind) {
   EXPECT_STREQ(state(16, 0, 1.0), "unknown");    // in its shadow
   EXPECT_STREQ(state(6.3, 0, 0.1), "occupied");  // the ground where the -9 deg ring meets it
   EXPECT_STREQ(state(0, 0, 30), "unknown");      // beyond the rays
+  // The bounds GCSLAM_OCTOMAP carries, in one pass: OctoMap's own two, bit for bit.
+  Eigen::Vector3d lo, hi, lo_ref, hi_ref;
+  map.metricBounds(&lo, &hi);
+  t.getMetricMin(lo_ref.x(), lo_ref.y(), lo_ref.z());
+  t.getMetricMax(hi_ref.x(), hi_ref.y(), hi_ref.z());
+  EXPECT_EQ(lo, lo_ref);
+  EXPECT_EQ(hi, hi_ref);
+  EXPECT_LT(lo.x(), 0.0);
+  EXPECT_GT(hi.x(), 10.0);
 }
 
 TEST(Occupancy, AKeyframeMovedByTheGraphMovesItsPointsInBothMapsAndTheRebuildEqualsAMapFromScratch) {

@@ -5,6 +5,7 @@
 // checkpoint (a live module started with --out) every keyframe's cloud is written to the store
 // at once and a journal holds each keyframe's poses and the newest correction: a restarted
 // mapping adopts the clouds and casts them again where they were (docs/DECISIONS.md 78).
+#include <chrono>
 #include <memory>
 
 #include "gcslam/lcm/catch_up.hpp"
@@ -38,6 +39,15 @@ class MappingNode : public lcm::Node {
   void addKeyframe(const Keyframe& k);
   void publishMap(int64_t utime);
   void noteRebuild(const std::optional<RebuildReport>& r);
+  /// The status's OctoMap figures (leaves, memory), taken again live only when due (mapFigures).
+  struct MapFigures {
+    double leaves = 0, memory_mb = 0;
+    double cost_s = 0;  ///< [s] taking them last time
+    bool taken = false;
+  };
+  const MapFigures& mapFigures() const;
+  mutable MapFigures map_figures_;
+  mutable std::chrono::steady_clock::time_point map_figures_at_{};
   Mapper core_;
   lcm::Channels ch_;
   int64_t last_id_ = -1, last_utime_ = 0;  ///< newest keyframe stored

@@ -105,6 +105,9 @@ class OccupancyMap {
   const octomap::OcTree& tree() const { return *tree_; }
   const OccupancyParams& params() const { return p_; }
   size_t inserted() const { return footprint_.size(); }
+  /// The tree's metric bounds, as OcTree's const getMetricMin and getMetricMax give them, in one
+  /// pass over its leaves instead of two (each is a walk of the whole tree; zeros when empty).
+  void metricBounds(Eigen::Vector3d* min, Eigen::Vector3d* max) const;
   /// OcTree::writeBinary() bytes (the maximum-likelihood map, as GCSLAM_OCTOMAP carries it).
   std::string binary() const;
   /// DIR/map.bt, atomically.
