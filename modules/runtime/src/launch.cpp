@@ -576,6 +576,24 @@ void preloadOutputs(const fs::path& dir, Recorder& rec) {
 
 }  // namespace
 
+/// The launcher's own status and ear on the bus; without a bus (no multicast route) it still
+/// runs, without the run folder's trajectory and status.
+Bus openBus(const std::string& url, const lcm::StackConfig& sc, const std::vector<Child>& children, bool resume,
+            const fs::path& dir) {
+  Bus bus;
+  bus.lcm = std::make_unique<::lcm::LCM>(url);
+  if (bus.lcm->good()) {
+    bus.status = std::make_unique<LaunchStatus>(*bus.lcm, sc, children);
+    bus.recorder = std::make_unique<Recorder>(*bus.lcm, sc.channels, "launch");
+    if (resume) preloadOutputs(dir, *bus.recorder);
+  } else {
+    GCSLAM_WARN("launch", "cannot open LCM " << url << ": no launch status on " << sc.channels.status
+                                             << ", no trajectory.tum or status.json");
+    bus.lcm.reset();
+  }
+  return bus;
+}
+
 int launch(const LaunchOptions& given) {
   LaunchOptions o = given;
   if (o.resume && o.fresh) throw std::runtime_error("--resume and --fresh are exclusive");
@@ -601,19 +619,7 @@ int launch(const LaunchOptions& given) {
   std::vector<Child> children = planChildren(o, modules, drivers, url, dir, cfg_used, session);
   const Run r{run, url, session, o.input, o.replay, dir};
 
-  // The launcher's own status and ear on the bus; without a bus (no multicast route) it still
-  // runs, without the run folder's trajectory and status.
-  Bus bus;
-  bus.lcm = std::make_unique<::lcm::LCM>(url);
-  if (bus.lcm->good()) {
-    bus.status = std::make_unique<LaunchStatus>(*bus.lcm, sc, children);
-    bus.recorder = std::make_unique<Recorder>(*bus.lcm, sc.channels, "launch");
-    if (o.resume) preloadOutputs(dir, *bus.recorder);
-  } else {
-    GCSLAM_WARN("launch", "cannot open LCM " << url << ": no launch status on " << sc.channels.status
-                                             << ", no trajectory.tum or status.json");
-    bus.lcm.reset();
-  }
+  Bus bus = openBus(url, sc, children, o.resume, dir);
   int64_t written = -1;
   bool failing = false;  // warned once while the outputs cannot be written (a full disk)
   auto writeSoFar = [&](bool complete, const std::string& stopped) {
