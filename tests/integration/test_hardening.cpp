@@ -259,18 +259,19 @@ TEST(Hardening, CtrlCOnALongRunWritesTheOutputsOfWhatWasRead) {
   // Defect: Ctrl-C on gcslam run ended it with nothing written. Now the first SIGINT stops the
   // input, the stack finishes what is in flight and every output is written; exit 3 (partial).
   const fs::path dir = freshDir("ctrl_c");
-  // SIGINT 5 s after the run made its output folder (its handler is installed before that; a
-  // fixed delay from the start raced with a slow start on a loaded machine).
+  // SIGINT once the run's store holds 25 keyframes (at most 5 minutes): a fixed delay raced with
+  // a slow start, and a fixed time counted fewer keyframes on a loaded machine.
   const std::string out = (dir / "out").string();
   const auto r = runCmd("sh -c '" + bin("gcslam") + " run --no-progress --config " + kConfig + " --input sim:park --out " +
-                        out + " & p=$!; while [ ! -d " + out + " ]; do sleep 0.05; done; sleep 5; kill -INT $p; wait $p'");
+                        out + " & p=$!; i=0; while [ $(ls " + out + "/keyframes 2>/dev/null | grep -c bin) -lt 25 ] && " +
+                        "[ $i -lt 3000 ]; do sleep 0.1; i=$((i+1)); done; kill -INT $p; wait $p'");
   ASSERT_EQ(r.code, 3) << r.output;
   EXPECT_NE(r.output.find("stopped by SIGINT"), std::string::npos) << r.output;
   const auto st = nlohmann::json::parse(readFile(dir / "out/status.json"));
   EXPECT_FALSE(st["complete"].get<bool>());
   EXPECT_NE(st["stopped"].get<std::string>().find("SIGINT"), std::string::npos);
   const auto trajectory = readTum(dir / "out/trajectory.tum");
-  EXPECT_GE(trajectory.size(), 20u) << "six seconds of a run hold tens of keyframes";
+  EXPECT_GE(trajectory.size(), 25u) << "every keyframe stored before the stop is in the trajectory";
   for (const char* f : {"odometry.tum", "map.pcd", "map.bt", "metrics.json"})
     EXPECT_TRUE(fs::exists(dir / "out" / f)) << f;
   // The metrics are of the part that was read: the ground truth is cut to the trajectory's span.
