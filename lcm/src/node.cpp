@@ -4,6 +4,7 @@
 #include <cmath>
 #include <exception>
 #include <numeric>
+#include <stdexcept>
 
 #include "gcslam/common/binary.hpp"
 #include "gcslam/common/state_io.hpp"
@@ -37,6 +38,16 @@ Node::Node(::lcm::LCM& lcm, std::string module, NodeOptions options)
 
 Node::~Node() {
   for (auto* s : subscriptions_) lcm_.unsubscribe(s);
+}
+
+void Node::setQueueCapacity(const std::string& channel, int messages) {
+  bool found = false;
+  for (size_t i = 0; i < handlers_.size(); ++i) {
+    if (handlers_[i]->channel != channel) continue;
+    subscriptions_[i]->setQueueCapacity(messages);
+    found = true;
+  }
+  if (!found) throw std::logic_error(module_ + ": setQueueCapacity on " + channel + ", which it does not subscribe to");
 }
 
 void Node::dispatch(const ::lcm::ReceiveBuffer* rbuf, const std::string&, RawHandler* h) {

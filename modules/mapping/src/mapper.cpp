@@ -11,7 +11,8 @@ Params Params::fromYaml(const config::Section& s) {
   Params p;
   std::vector<double> origin{0, 0, 0};
   s.get("memory_cap_mb", p.memory_cap_mb).get("publish_period_s", p.publish_period_s).get("plots", p.plots)
-      .get("sensor_origin_m", origin).get("out_dir", p.out_dir);
+      .get("sensor_origin_m", origin).get("out_dir", p.out_dir)
+      .get("queue_keyframes", p.queue_keyframes).get("queue_paths", p.queue_paths);
   const config::Section c = s.sub("point_map");
   PointMapParams& m = p.cloud;
   c.get("enabled", p.point_map).get("voxel_m", m.voxel_m).get("max_range_m", m.max_range_m)
@@ -33,6 +34,8 @@ Params Params::fromYaml(const config::Section& s) {
   const std::string at = s.path() + ".", cat = c.path() + ".", oat = o.path() + ".";
   require(p.memory_cap_mb >= 0 && p.memory_cap_mb <= 1e6, at + "memory_cap_mb", "in [0, 1e6]");
   require(p.publish_period_s >= 0 && std::isfinite(p.publish_period_s), at + "publish_period_s", ">= 0");
+  require(p.queue_keyframes >= 1 && p.queue_keyframes <= 100000, at + "queue_keyframes", "in [1, 100000]");
+  require(p.queue_paths >= 1 && p.queue_paths <= 100000, at + "queue_paths", "in [1, 100000]");
   require(origin.size() == 3 && std::isfinite(origin[0] + origin[1] + origin[2]), at + "sensor_origin_m",
           "a list of 3 finite numbers [m]");
   p.sensor_origin_m = Eigen::Vector3d(origin[0], origin[1], origin[2]);

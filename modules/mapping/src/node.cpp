@@ -36,6 +36,7 @@ MappingNode::MappingNode(::lcm::LCM& lcm, const Params& p, const lcm::Channels& 
     const size_t before = core_.occupancy() ? core_.occupancy()->rebuilds().size() : 0;
     const Eigen::Isometry3d before_T = core_.mapFromOdom();
     core_.setPath(path.poses);
+    if (publish_pending_ && publishAffordable()) publishMap(last_utime_);
     if (checkpointing() && !core_.mapFromOdom().isApprox(before_T, 0.0)) {
       ByteWriter w;
       state::put(w, core_.mapFromOdom());
@@ -43,6 +44,10 @@ MappingNode::MappingNode(::lcm::LCM& lcm, const Params& p, const lcm::Channels& 
     }
     if (core_.occupancy() && core_.occupancy()->rebuilds().size() > before) noteRebuild(core_.occupancy()->rebuilds().back());
   });
+  // A rebuild applied or a whole map published keeps the handler busy for up to seconds on a
+  // large map: LCM's default queue of 30 messages lost keyframes in the hour's soak.
+  setQueueCapacity(ch.keyframe, core_.params().queue_keyframes);
+  setQueueCapacity(ch.path, core_.params().queue_paths);
 }
 
 void MappingNode::addKeyframe(const Keyframe& k) {
@@ -59,10 +64,26 @@ void MappingNode::addKeyframe(const Keyframe& k) {
     state::put(w, core_.placeNew(k.id, k.T_odom_body));
     journalRecord(kKeyframe, w.bytes());
   }
+  if (last_id_ >= 0 && k.id > last_id_ + 1) {
+    missed_ += k.id - last_id_ - 1;
+    warn("keyframes " + std::to_string(last_id_ + 1) + (k.id > last_id_ + 2 ? " to " + std::to_string(k.id - 1) : "") +
+         " never reached the mapping (LCM's queue full while it was busy, or the network): the maps lack them");
+  }
   last_insert_ms_ = core_.addKeyframe(k);
   last_id_ = k.id;
   last_utime_ = k.utime;
-  if (core_.publishDue(k.utime)) publishMap(k.utime);
+  if (core_.publishDue(k.utime)) {
+    if (publish_pending_) ++publish_deferred_;  // the one before never went out: superseded
+    publish_pending_ = true;
+  }
+  if (publish_pending_ && publishAffordable()) publishMap(k.utime);
+}
+
+bool MappingNode::publishAffordable() const {
+  // gcslam run publishes on message time alone (its output must not depend on the machine).
+  if (options().execution != Execution::Background) return true;
+  const double since_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - published_at_).count();
+  return published_ == 0 || since_s >= kPublishShare * last_publish_ms_ / 1000.0;
 }
 
 MappingNode::~MappingNode() {
@@ -165,6 +186,7 @@ const MappingNode::MapFigures& MappingNode::mapFigures() const {
 void MappingNode::publishMap(int64_t utime) {
   const OccupancyMap* map = core_.occupancy();
   if (!map) return;
+  const auto start = std::chrono::steady_clock::now();
   OctomapBinary m;
   m.utime = utime;
   m.resolution_m = map->tree().getResolution();
@@ -172,6 +194,9 @@ void MappingNode::publishMap(int64_t utime) {
   m.data = map->binary();
   publish(ch_.octomap, lcm::toLcm(m));
   ++published_;
+  publish_pending_ = false;
+  published_at_ = std::chrono::steady_clock::now();
+  last_publish_ms_ = std::chrono::duration<double, std::milli>(published_at_ - start).count();
 }
 
 void MappingNode::finish() {
@@ -200,7 +225,8 @@ std::vector<std::pair<std::string, double>> MappingNode::statusValues() const {
           {"octomap_leaves", mapFigures().leaves},
           {"octomap_memory_mb", mapFigures().memory_mb},
           {"octomap_published", static_cast<double>(published_)},
-          {"rebuilds", static_cast<double>(rebuilds_)}};
+          {"rebuilds", static_cast<double>(rebuilds_)},
+          {"keyframes_missed", static_cast<double>(missed_)}};
   if (reportsResume()) v.emplace_back("resume_lost_keyframes", static_cast<double>(lost_on_resume_));
   if (liveCheckpoint()) {
     v.emplace_back("keyframes_repeated", static_cast<double>(catch_up_.repeated()));
@@ -212,6 +238,9 @@ std::vector<std::pair<std::string, double>> MappingNode::statusValues() const {
     v.emplace_back("rebuild_last_ms", last_rebuild_ms_);
     v.emplace_back("rebuild_max_ms", max_rebuild_ms_);
     v.emplace_back("insert_last_ms", last_insert_ms_);
+    v.emplace_back("publish_last_ms", last_publish_ms_);
+    v.emplace_back("octomap_publishes_deferred", static_cast<double>(publish_deferred_));
+    if (core_.occupancy()) v.emplace_back("rebuild_late_on_worker", static_cast<double>(core_.occupancy()->lateCastOnWorker()));
   }
   return v;
 }

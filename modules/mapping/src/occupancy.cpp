@@ -241,18 +241,26 @@ void OccupancyMap::runJob(Job& job, const KeyframeStore& store, const OccupancyP
   for (const auto& [id, T] : job.keyframes) cast(*job.scratch, *store.get(id), T, p, InnerNodes::Skip);
 }
 
+std::vector<std::pair<int64_t, Eigen::Isometry3d>> OccupancyMap::lateReaching(const Job& job) const {
+  std::vector<std::pair<int64_t, Eigen::Isometry3d>> out;
+  for (size_t i = job.late_seen; i < late_.size(); ++i) {
+    const auto& [id, T] = late_[i];
+    const auto mine = blocksOf(id, T);
+    if (std::any_of(mine.begin(), mine.end(), [&](BlockId b) { return job.blocks.count(b) > 0; })) out.emplace_back(id, T);
+  }
+  return out;
+}
+
 RebuildReport OccupancyMap::apply(Job& job) {
   double ms = 0;
   {
     ScopedTimer timer(&ms);
-    // Keyframes inserted while the worker ran reach the blocks too: cast them after the others.
-    std::vector<std::pair<int64_t, Eigen::Isometry3d>> late;
-    for (const auto& [id, T] : late_) {
-      const auto mine = blocksOf(id, T);
-      if (std::any_of(mine.begin(), mine.end(), [&](BlockId b) { return job.blocks.count(b) > 0; })) {
-        cast(*job.scratch, *store_.get(id), T, p_, InnerNodes::Skip);
-        late.emplace_back(id, T);
-      }
+    // Keyframes inserted while the worker ran reach the blocks too: cast after the others (the
+    // worker cast the first of them in its late rounds), in the order they were inserted.
+    std::vector<std::pair<int64_t, Eigen::Isometry3d>> late = std::move(job.late_cast);
+    for (const auto& [id, T] : lateReaching(job)) {
+      cast(*job.scratch, *store_.get(id), T, p_, InnerNodes::Skip);
+      late.emplace_back(id, T);
     }
     const unsigned s = static_cast<unsigned>(p_.block_bits);
     const unsigned span = 1u << s;
@@ -325,6 +333,26 @@ void OccupancyMap::updatePoses(const PoseMap& poses) {
 
 std::optional<RebuildReport> OccupancyMap::poll() {
   if (!job_ || !worker_.done()) return std::nullopt;
+  if (late_.size() - job_->late_seen > kLateOnApply && job_->late_rounds < kMaxLateRounds) {
+    // Many keyframes came while it ran: the worker casts those that reach its blocks, then
+    // the next poll looks again.
+    worker_.wait();
+    auto todo = lateReaching(*job_);
+    job_->late_seen = late_.size();
+    ++job_->late_rounds;
+    job_->late_cast.insert(job_->late_cast.end(), todo.begin(), todo.end());
+    late_on_worker_ += todo.size();
+    Job* job = job_.get();
+    worker_.start([this, job, todo = std::move(todo)] {
+      double ms = 0;
+      {
+        ScopedTimer timer(&ms);
+        for (const auto& [id, T] : todo) cast(*job->scratch, *store_.get(id), T, p_, InnerNodes::Skip);
+      }
+      job->worker_ms += ms;
+    });
+    return std::nullopt;
+  }
   return waitAndApply();
 }
 

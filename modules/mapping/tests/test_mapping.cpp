@@ -228,6 +228,47 @@ TEST(Occupancy, AKeyframeMovedByTheGraphMovesItsPointsInBothMapsAndTheRebuildEqu
   fs::remove_all(dir);
 }
 
+TEST(Occupancy, KeyframesInsertedWhileARebuildRunsAreCastIntoItOnTheWorkerAndTheMapEqualsOneFromScratch) {
+  // Live, a rebuild on a large map runs for seconds while keyframes keep coming; those that
+  // reach its blocks go into it after the others. Cast all at once when it is applied, they held
+  // up the node's messages for seconds (the hour's soak); now the worker casts them in further
+  // rounds and the map is still the one made from scratch.
+  const auto w = boxScene();
+  sim::LidarSim lidar(sim::LidarParams::noiseFree(), 3);
+  const fs::path dir = tempDir("late");
+  KeyframeStore store(StoreParams{1 << 20, dir / "keyframes"});
+  OccupancyParams q = testOctomap();
+  OccupancyMap map(q, store, Execution::Background);
+  PoseMap truth, drifted;
+  for (int64_t i = 0; i < 22; ++i) {
+    truth[i] = i < 12 ? pose(-20 + 2.0 * i, 0.5 * std::sin(i), 1.0, 0.05 * i) : pose(-19 + 1.5 * (i - 12), 1.0, 1.0, 0.03 * i);
+    drifted[i] = truth[i];
+    if (i >= 6 && i < 12) drifted[i].translation() += Eigen::Vector3d(0, 0.8, 0.3);
+    store.add(standingScan(*w, lidar, truth[i], i));
+  }
+  for (int64_t i = 0; i < 12; ++i) map.insert(i, drifted[i]);
+  PoseMap first(truth.begin(), truth.find(12));
+  map.updatePoses(first);
+  ASSERT_TRUE(map.rebuilding());
+  // Ten keyframes while the rebuild is not applied: more than it applies with, so the worker
+  // casts them first.
+  for (int64_t i = 12; i < 22; ++i) map.insert(i, truth[i]);
+  ASSERT_GT(10u, OccupancyMap::kLateOnApply);
+  for (int i = 0; i < 1000 && !map.poll(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  ASSERT_EQ(map.rebuilds().size(), 1u);
+  EXPECT_FALSE(map.rebuilding());
+  EXPECT_EQ(map.rebuilds()[0].moved, 6u);
+  EXPECT_GT(map.lateCastOnWorker(), 0u) << "the keyframes that came meanwhile were cast on the owner's thread";
+  const auto scratch = OccupancyMap::makeTree(q);
+  for (const auto& [id, T] : truth) OccupancyMap::cast(*scratch, *store.get(id), T, q, OccupancyMap::InnerNodes::Update);
+  const TreeDifference d = compareTrees(map.tree(), *scratch);
+  EXPECT_GT(d.compared, 10000u);
+  EXPECT_EQ(d.different, 0u);
+  EXPECT_EQ(d.only_in_a, 0u);
+  EXPECT_EQ(d.only_in_b, 0u);
+  fs::remove_all(dir);
+}
+
 TEST(Mapping, MapFromTheTruePosesLiesOnTheTrueSurfacesWithinTheSensorNoise) {
   sim::ScenarioParams sp = sim::ScenarioParams::preset("demo");
   sim::Simulator simulator(sp);

@@ -123,6 +123,12 @@ class Node {
   template <class Msg, class Handler, class Convert>
   void subscribe(const std::string& channel, Handler handler, Convert convert, Checkpointed cp = {});
 
+  /// How many messages of `channel` (subscribed before) LCM holds for this node while its
+  /// handler is busy. LCM's default is 30, and beyond it LCM drops what arrives without a word:
+  /// a module whose handler can be busy for seconds (the mapping during a rebuild or a publish)
+  /// sets a larger one. The memory is at most this many messages.
+  void setQueueCapacity(const std::string& channel, int messages);
+
   /// Encodes and publishes; counts it.
   template <class Msg>
   void publish(const std::string& channel, const Msg& msg);

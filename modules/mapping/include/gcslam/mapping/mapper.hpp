@@ -28,6 +28,11 @@ struct Params {
   bool point_map = true;           ///< write map.pcd at the end
   bool octomap = true;             ///< keep the OctoMap (GCSLAM_OCTOMAP, map.bt)
   double publish_period_s = 5.0;   ///< [s] of message time between GCSLAM_OCTOMAP; 0: never
+  /// Live: messages LCM holds while the node is busy (a rebuild applied, a map published), per
+  /// channel; beyond them LCM drops what arrives. Memory: at most this many messages (a VLP-16
+  /// keyframe about 60 kB, an HDL-64E one about 0.4 MB; a path 64 bytes per keyframe).
+  int queue_keyframes = 256;
+  int queue_paths = 64;
   bool plots = true;               ///< plots/map_top.png and map_side.png
   Eigen::Vector3d sensor_origin_m = Eigen::Vector3d::Zero();  ///< the LiDAR in the body frame
   std::string out_dir;             ///< standalone process: where outputs go (gcslam run: its folder)

@@ -38,6 +38,11 @@ class MappingNode : public lcm::Node {
   enum Record : uint8_t { kKeyframe = kOwnRecords, kMapFromOdom };
   void addKeyframe(const Keyframe& k);
   void publishMap(int64_t utime);
+  /// A live node publishes a due map only once kPublishShare times the last one's cost has
+  /// passed since it (a tenth of its time at most, however large the map); until then it is
+  /// pending, and a later one due meanwhile supersedes it (counted). gcslam run: always.
+  bool publishAffordable() const;
+  static constexpr double kPublishShare = 10.0;
   void noteRebuild(const std::optional<RebuildReport>& r);
   /// The status's OctoMap figures (leaves, memory), taken again live only when due (mapFigures).
   struct MapFigures {
@@ -53,6 +58,11 @@ class MappingNode : public lcm::Node {
   int64_t last_id_ = -1, last_utime_ = 0;  ///< newest keyframe stored
   int64_t published_ = 0, rebuilds_ = 0;
   double last_rebuild_ms_ = 0, max_rebuild_ms_ = 0, last_insert_ms_ = 0;
+  bool publish_pending_ = false;
+  int64_t publish_deferred_ = 0;
+  double last_publish_ms_ = 0;
+  std::chrono::steady_clock::time_point published_at_{};
+  int64_t missed_ = 0;  ///< keyframe ids that never arrived
   bool write_through_ = false;
   int64_t resumed_from_utime_ = 0;  ///< [us] the newest keyframe restored
   lcm::CatchUp<Keyframe> catch_up_;

@@ -101,6 +101,14 @@ class OccupancyMap {
   std::optional<RebuildReport> finalize(const PoseMap& poses);
   /// A rebuild has started and is not applied yet.
   bool rebuilding() const { return job_ != nullptr; }
+  /// A finished rebuild is applied (on the owner's thread) once at most this many keyframes
+  /// inserted meanwhile are left to cast into it; more go to the worker first, for at most
+  /// kMaxLateRounds rounds (a long rebuild on a busy map would otherwise cast tens of keyframes
+  /// on the owner's thread in one go: seconds the owner's messages wait).
+  static constexpr size_t kLateOnApply = 4;
+  static constexpr int kMaxLateRounds = 8;
+  /// Keyframes inserted during rebuilds that the worker cast into them (the rest: on apply).
+  size_t lateCastOnWorker() const { return late_on_worker_; }
 
   const octomap::OcTree& tree() const { return *tree_; }
   const OccupancyParams& params() const { return p_; }
@@ -143,7 +151,14 @@ class OccupancyMap {
     int64_t newest_id = -1;  ///< newest keyframe inserted when the job started
     std::unique_ptr<octomap::OcTree> scratch;
     double worker_ms = 0;
+    /// Keyframes inserted while it ran that reach its blocks, cast into `scratch` by the worker
+    /// in further rounds (poll), in insertion order; `late_seen` of late_ have been looked at.
+    std::vector<std::pair<int64_t, Eigen::Isometry3d>> late_cast;
+    size_t late_seen = 0;
+    int late_rounds = 0;
   };
+  /// Of late_ from job.late_seen on, those that reach the job's blocks.
+  std::vector<std::pair<int64_t, Eigen::Isometry3d>> lateReaching(const Job& job) const;
 
   std::set<BlockId> blocksOf(int64_t id, const Eigen::Isometry3d& T_map_body) const;
   /// Blocks to rebuild for `poses` with the given thresholds; `moved` counts the cause.
@@ -169,6 +184,7 @@ class OccupancyMap {
   std::unique_ptr<Job> job_;
   Worker worker_;  ///< after job_: destroyed first, a running rebuild ends before job_ goes
   std::vector<std::pair<int64_t, Eigen::Isometry3d>> late_;  ///< inserted while job_ runs
+  size_t late_on_worker_ = 0;
   std::vector<RebuildReport> reports_;
 };
 
