@@ -82,8 +82,7 @@ void MappingNode::addKeyframe(const Keyframe& k) {
 bool MappingNode::publishAffordable() const {
   // gcslam run publishes on message time alone (its output must not depend on the machine).
   if (options().execution != Execution::Background) return true;
-  const double since_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - published_at_).count();
-  return published_ == 0 || since_s >= kPublishShare * last_publish_ms_ / 1000.0;
+  return publish_pace_.due();
 }
 
 MappingNode::~MappingNode() {
@@ -171,15 +170,11 @@ const MappingNode::MapFigures& MappingNode::mapFigures() const {
   // Each figure is a walk of the whole tree (about 0.5 s at 10 M leaves): a live node takes them
   // again only once ten times their cost has passed, so that its 1 Hz status spends at most a
   // tenth of its time on them. gcslam run reports at the end only: always fresh.
-  const auto now = std::chrono::steady_clock::now();
-  const double since_s = std::chrono::duration<double>(now - map_figures_at_).count();
-  if (options().execution == Execution::Background && map_figures_.taken && since_s < 10 * map_figures_.cost_s)
-    return map_figures_;
+  if (options().execution == Execution::Background && !map_figures_pace_.due()) return map_figures_;
+  const auto start = std::chrono::steady_clock::now();
   map_figures_.leaves = static_cast<double>(map->tree().getNumLeafNodes());
   map_figures_.memory_mb = static_cast<double>(map->tree().memoryUsage()) / (1024.0 * 1024.0);
-  map_figures_at_ = std::chrono::steady_clock::now();
-  map_figures_.cost_s = std::chrono::duration<double>(map_figures_at_ - now).count();
-  map_figures_.taken = true;
+  map_figures_pace_.done(start);
   return map_figures_;
 }
 
@@ -195,8 +190,7 @@ void MappingNode::publishMap(int64_t utime) {
   publish(ch_.octomap, lcm::toLcm(m));
   ++published_;
   publish_pending_ = false;
-  published_at_ = std::chrono::steady_clock::now();
-  last_publish_ms_ = std::chrono::duration<double, std::milli>(published_at_ - start).count();
+  publish_pace_.done(start);
 }
 
 void MappingNode::finish() {
@@ -238,7 +232,7 @@ std::vector<std::pair<std::string, double>> MappingNode::statusValues() const {
     v.emplace_back("rebuild_last_ms", last_rebuild_ms_);
     v.emplace_back("rebuild_max_ms", max_rebuild_ms_);
     v.emplace_back("insert_last_ms", last_insert_ms_);
-    v.emplace_back("publish_last_ms", last_publish_ms_);
+    v.emplace_back("publish_last_ms", 1000 * publish_pace_.cost_s);
     v.emplace_back("octomap_publishes_deferred", static_cast<double>(publish_deferred_));
     if (core_.occupancy()) v.emplace_back("rebuild_late_on_worker", static_cast<double>(core_.occupancy()->lateCastOnWorker()));
   }

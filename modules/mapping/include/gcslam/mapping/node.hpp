@@ -38,21 +38,34 @@ class MappingNode : public lcm::Node {
   enum Record : uint8_t { kKeyframe = kOwnRecords, kMapFromOdom };
   void addKeyframe(const Keyframe& k);
   void publishMap(int64_t utime);
-  /// A live node publishes a due map only once kPublishShare times the last one's cost has
-  /// passed since it (a tenth of its time at most, however large the map); until then it is
-  /// pending, and a later one due meanwhile supersedes it (counted). gcslam run: always.
+  /// A live node publishes a due map only once kShare times the last one's cost has passed
+  /// since it (a tenth of its time at most, however large the map); until then it is pending,
+  /// and a later one due meanwhile supersedes it (counted). gcslam run: always.
   bool publishAffordable() const;
-  static constexpr double kPublishShare = 10.0;
   void noteRebuild(const std::optional<RebuildReport>& r);
+  /// Work a live node repeats only once kShare times its last cost has passed since it ended:
+  /// the whole-tree walks of the status's OctoMap figures and the whole-map publish.
+  struct Paced {
+    static constexpr double kShare = 10.0;
+    double cost_s = 0;  ///< [s] the last time
+    std::chrono::steady_clock::time_point ended{};
+    bool once = false;
+    bool due() const {
+      return !once || std::chrono::duration<double>(std::chrono::steady_clock::now() - ended).count() >= kShare * cost_s;
+    }
+    void done(std::chrono::steady_clock::time_point start) {
+      ended = std::chrono::steady_clock::now();
+      cost_s = std::chrono::duration<double>(ended - start).count();
+      once = true;
+    }
+  };
   /// The status's OctoMap figures (leaves, memory), taken again live only when due (mapFigures).
   struct MapFigures {
     double leaves = 0, memory_mb = 0;
-    double cost_s = 0;  ///< [s] taking them last time
-    bool taken = false;
   };
   const MapFigures& mapFigures() const;
   mutable MapFigures map_figures_;
-  mutable std::chrono::steady_clock::time_point map_figures_at_{};
+  mutable Paced map_figures_pace_;
   Mapper core_;
   lcm::Channels ch_;
   int64_t last_id_ = -1, last_utime_ = 0;  ///< newest keyframe stored
@@ -60,8 +73,7 @@ class MappingNode : public lcm::Node {
   double last_rebuild_ms_ = 0, max_rebuild_ms_ = 0, last_insert_ms_ = 0;
   bool publish_pending_ = false;
   int64_t publish_deferred_ = 0;
-  double last_publish_ms_ = 0;
-  std::chrono::steady_clock::time_point published_at_{};
+  Paced publish_pace_;
   int64_t missed_ = 0;  ///< keyframe ids that never arrived
   bool write_through_ = false;
   int64_t resumed_from_utime_ = 0;  ///< [us] the newest keyframe restored
