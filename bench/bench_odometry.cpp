@@ -142,12 +142,9 @@ int run(int argc, char** argv) {
   const Args a = parseArgs(argc, argv);
   std::unique_ptr<io::EventSource> src;
   const io::KittiSource* kitti = nullptr;
-  std::string name;
-  std::optional<uint32_t> seed;
-  std::optional<double> duration;
-  if (sim::parseSimSpec(a.input, &name, &seed, &duration)) {
-    auto p = sim::ScenarioParams::preset(name);
-    if (duration) p.duration_s = *duration;
+  if (const auto spec = sim::parseSimSpec(a.input)) {
+    auto p = sim::ScenarioParams::preset(spec->scenario);
+    spec->applyTo(p);
     src = std::make_unique<sim::Simulator>(p);
   } else {
     auto k = std::make_unique<io::KittiSource>(a.input, a.vertical_correction_deg);

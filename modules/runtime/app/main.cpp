@@ -190,9 +190,9 @@ Command addSim(CLI::App& app) {
   struct Args {
     std::string scenario, out, config;
     std::vector<std::string> sets;
-    int64_t seed = -1;
-    double duration = -1;
-    CLI::Option* duration_opt = nullptr;
+    int64_t seed = -1, world_seed = -1;
+    double duration = -1, start = 0;
+    CLI::Option *duration_opt = nullptr, *start_opt = nullptr;
     bool gt_only = false, progress = true;
   };
   auto a = std::make_shared<Args>();
@@ -204,6 +204,11 @@ Command addSim(CLI::App& app) {
   cmd->add_option("--seed", a->seed, "random seed (default: the scenario's)");
   a->duration_opt = cmd->add_option("--duration", a->duration, "seconds to simulate (default: the whole route)");
   cmd->get_option("--seed")->check(CLI::Range(int64_t{0}, int64_t{UINT32_MAX}));
+  cmd->add_option("--world-seed", a->world_seed, "seed of the world and the route (default: --seed); sessions of one "
+                                                 "world seed share the world frame")
+      ->check(CLI::Range(int64_t{0}, int64_t{UINT32_MAX}));
+  a->start_opt = cmd->add_option("--start", a->start, "seconds into the route where the recording starts (default 0)")
+      ->check(CLI::NonNegativeNumber);
   cmd->add_flag("--gt-only", a->gt_only, "write only the ground-truth route (no sensors), in seconds");
   cmd->add_flag("!--no-progress", a->progress, "no progress output");
   return {cmd, [a] {
@@ -211,6 +216,8 @@ Command addSim(CLI::App& app) {
             for (const auto& kv : a->sets) cfg.applyOverride(kv);
             auto p = sim::ScenarioParams::fromYaml(cfg.section("simulator"), a->scenario);
             if (a->seed >= 0) p.seed = static_cast<uint32_t>(a->seed);
+            if (a->world_seed >= 0) p.world_seed = static_cast<uint32_t>(a->world_seed);
+            if (a->start_opt->count() > 0) p.start_s = a->start;
             if (a->duration_opt->count() > 0) {
               if (!(a->duration > 0) || !std::isfinite(a->duration))
                 throw std::invalid_argument("--duration " + std::to_string(a->duration) +

@@ -120,13 +120,9 @@ std::unique_ptr<InputStream> openInput(const std::string& spec, const lcm::Stack
                                        const std::map<std::string, std::string>& also_from_logs) {
   const lcm::Channels& channels = stack.channels;
   const int64_t gap = secondsToUtime(stack.runtime.max_input_gap_s);
-  std::string scenario;
-  std::optional<uint32_t> seed;
-  std::optional<double> duration;
-  if (sim::parseSimSpec(spec, &scenario, &seed, &duration)) {
-    auto p = sim::ScenarioParams::fromYaml(stack.config.section("simulator"), scenario);
-    if (seed) p.seed = *seed;
-    if (duration) p.duration_s = *duration;
+  if (const auto sim_spec = sim::parseSimSpec(spec)) {
+    auto p = sim::ScenarioParams::fromYaml(stack.config.section("simulator"), sim_spec->scenario);
+    sim_spec->applyTo(p);
     return std::make_unique<EventInput>(std::make_unique<sim::Simulator>(p), channels, gap);
   }
   const fs::path p(spec);

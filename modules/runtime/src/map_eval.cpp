@@ -25,17 +25,14 @@ nlohmann::ordered_json toJson(const mapping::DistanceSummary& d) {
 }  // namespace
 
 nlohmann::ordered_json evaluateMap(const std::string& world, const config::Section& simulator, const fs::path& map_dir) {
-  std::string scenario;
-  std::optional<uint32_t> seed;
-  std::optional<double> duration;
-  if (!sim::parseSimSpec(world, &scenario, &seed, &duration))
+  const auto spec = sim::parseSimSpec(world);
+  if (!spec)
     throw std::invalid_argument("--world '" + world + "': only simulated worlds (sim:<scenario>[?seed=N]) are known");
   const fs::path pcd = map_dir / "map.pcd", bt = map_dir / "map.bt";
   if (!fs::exists(pcd) && !fs::exists(bt))
     throw std::runtime_error(map_dir.string() + ": neither map.pcd nor map.bt (a run with the mapping module writes them)");
-  sim::ScenarioParams p = sim::ScenarioParams::fromYaml(simulator, scenario);
-  if (seed) p.seed = *seed;
-  if (duration) p.duration_s = *duration;  // as the run had it (the same world either way)
+  sim::ScenarioParams p = sim::ScenarioParams::fromYaml(simulator, spec->scenario);
+  spec->applyTo(p);  // as the run had it: the world of its world seed, its part of the route
   const fs::path traj = map_dir / "trajectory.tum";
   if (!fs::exists(traj))
     throw std::runtime_error(map_dir.string() + ": no trajectory.tum to place the map in the simulated world");

@@ -505,10 +505,7 @@ void writeOutputs(const RunOptions& o, const Stack& s, const InputStream& input,
 /// A simulated run that built maps: their accuracy against the true world, in metrics.json.
 void writeMapAccuracy(const RunOptions& o, const Stack& s, RunSummary& summary) {
   if (std::find(s.modules.begin(), s.modules.end(), "mapping") == s.modules.end()) return;
-  std::string scenario;
-  std::optional<uint32_t> seed;
-  std::optional<double> duration;
-  if (!sim::parseSimSpec(o.input, &scenario, &seed, &duration)) return;
+  if (!sim::parseSimSpec(o.input)) return;
   if (!fs::exists(o.out_dir / "map.pcd") && !fs::exists(o.out_dir / "map.bt")) return;
   try {
     const auto j = evaluateMap(o.input, s.config.config.section("simulator"), o.out_dir);

@@ -126,8 +126,11 @@ ScenarioParams ScenarioParams::fromYaml(const config::Section& s, const std::str
   if (!scenario.empty()) name = scenario;  // the input spec names the scenario
   ScenarioParams p = preset(name);
   int64_t seed = p.seed;
-  s.get("seed", seed).get("duration_s", p.duration_s).get("start_utime", p.start_utime);
+  int64_t world_seed = -1;
+  s.get("seed", seed).get("world_seed", world_seed).get("start_s", p.start_s).get("duration_s", p.duration_s)
+      .get("start_utime", p.start_utime);
   p.seed = static_cast<uint32_t>(seed);
+  if (world_seed >= 0) p.world_seed = static_cast<uint32_t>(world_seed);
   const auto w = s.sub("world");
   w.get("size_x_m", p.world.size_x).get("size_y_m", p.world.size_y).get("grid_m", p.world.grid_m)
       .get("hill_amplitude_m", p.world.hill_amplitude).get("hill_wavelength_m", p.world.hill_wavelength)
@@ -192,48 +195,75 @@ ScenarioParams ScenarioParams::fromYaml(const config::Section& s, const std::str
   return p;
 }
 
-bool parseSimSpec(const std::string& spec, std::string* name, std::optional<uint32_t>* seed,
-                  std::optional<double>* duration) {
-  if (spec.rfind("sim:", 0) != 0) return false;
+std::optional<SimSpec> parseSimSpec(const std::string& spec) {
+  if (spec.rfind("sim:", 0) != 0) return std::nullopt;
+  SimSpec out;
   const std::string rest = spec.substr(4);
   const auto q = rest.find('?');
-  *name = rest.substr(0, q);
-  if (q == std::string::npos) return true;
+  out.scenario = rest.substr(0, q);
+  if (q == std::string::npos) return out;
+  auto seedOf = [&](const std::string& k, const std::string& v) {
+    const int64_t n = config::parseInt(v, "input " + spec + ": " + k);
+    if (n < 0 || n > UINT32_MAX) throw std::invalid_argument("input " + spec + ": " + k + " must be in 0.." + std::to_string(UINT32_MAX));
+    return static_cast<uint32_t>(n);
+  };
   std::stringstream ss(rest.substr(q + 1));
   for (std::string kv; std::getline(ss, kv, '&');) {
     const auto eq = kv.find('=');
     if (eq == std::string::npos) throw std::invalid_argument("input " + spec + ": '" + kv + "' is not key=value");
     const std::string k = kv.substr(0, eq), v = kv.substr(eq + 1);
     if (k == "seed") {
-      const int64_t n = config::parseInt(v, "input " + spec + ": seed");
-      if (n < 0 || n > UINT32_MAX) throw std::invalid_argument("input " + spec + ": seed must be in 0.." + std::to_string(UINT32_MAX));
-      *seed = static_cast<uint32_t>(n);
+      out.seed = seedOf(k, v);
+    } else if (k == "world_seed") {
+      out.world_seed = seedOf(k, v);
     } else if (k == "duration") {
-      *duration = config::parseDouble(v, "input " + spec + ": duration");
-      if (!(*duration > 0)) throw std::invalid_argument("input " + spec + ": duration must be a positive number of seconds");
+      out.duration_s = config::parseDouble(v, "input " + spec + ": duration");
+      if (!(*out.duration_s > 0) || !std::isfinite(*out.duration_s))
+        throw std::invalid_argument("input " + spec + ": duration must be a positive number of seconds");
+    } else if (k == "start") {
+      out.start_s = config::parseDouble(v, "input " + spec + ": start");
+      if (!(*out.start_s >= 0) || !std::isfinite(*out.start_s))
+        throw std::invalid_argument("input " + spec + ": start must be a number of seconds >= 0");
+    } else {
+      throw std::invalid_argument("input " + spec + ": unknown option '" + k + "' (seed, world_seed, start, duration)");
     }
-    else throw std::invalid_argument("input " + spec + ": unknown option '" + k + "' (seed, duration)");
   }
-  return true;
+  return out;
+}
+
+void SimSpec::applyTo(ScenarioParams& p) const {
+  if (seed) p.seed = *seed;
+  if (world_seed) p.world_seed = *world_seed;
+  if (start_s) p.start_s = *start_s;
+  if (duration_s) p.duration_s = *duration_s;
 }
 
 Simulator::Simulator(const ScenarioParams& p)
     : p_(p),
       route_(makeRoute(p.route)),
-      world_(std::make_unique<World>(p.world, route_.points, p.seed)),
-      traj_(makeTrajectory(route_, p.route, world_->terrain(), p.seed)),
+      world_(std::make_unique<World>(p.world, route_.points, p.worldSeed())),
+      traj_(makeTrajectory(route_, p.route, world_->terrain(), p.worldSeed())),
       lidar_(p.lidar, p.seed),
       imu_(p.imu, p.seed),
       wheel_(p.wheel, p.seed),
       gps_(p.gps, p.seed) {
-  t_begin_ = traj_.startTime();
   t_end_ = traj_.endTime();
+  if (!std::isfinite(p.start_s) || p.start_s < 0)
+    throw std::invalid_argument("simulation start " + std::to_string(p.start_s) + " s: must be a number of seconds >= 0");
+  // At least a second of route after the start: the odometry needs two scans.
+  if (p.start_s > t_end_ - traj_.startTime() - 1.0) {
+    char b[160];
+    std::snprintf(b, sizeof b, "simulation start %g s is at or beyond the end of the %s route (%.1f s)", p.start_s,
+                  p.route.shape.c_str(), t_end_ - traj_.startTime());
+    throw std::invalid_argument(b);
+  }
+  t_begin_ = traj_.startTime() + p.start_s;
   if (!std::isfinite(p.duration_s) || p.duration_s < 0)
     throw std::invalid_argument("simulation duration " + std::to_string(p.duration_s) +
                                 " s: must be a positive number of seconds (0: the whole route)");
   if (p.duration_s > t_end_ - t_begin_ + 1e-6) {
     char b[160];
-    std::snprintf(b, sizeof b, "simulation duration %g s is longer than the %s route (%.1f s); leave it out for the whole route",
+    std::snprintf(b, sizeof b, "simulation duration %g s is longer than the %s route after its start (%.1f s); leave it out for the whole route",
                   p.duration_s, p.route.shape.c_str(), t_end_ - t_begin_);
     throw std::invalid_argument(b);
   }
@@ -280,7 +310,10 @@ double Simulator::progress() const {
 
 std::string Simulator::describe() const {
   std::ostringstream ss;
-  ss << "simulator " << p_.scenario << " (seed " << p_.seed << ", " << static_cast<int>(route_.length())
+  ss << "simulator " << p_.scenario << " (seed " << p_.seed;
+  if (p_.worldSeed() != p_.seed) ss << ", world seed " << p_.worldSeed();
+  if (p_.start_s > 0) ss << ", from " << p_.start_s << " s";
+  ss << ", " << static_cast<int>(route_.length())
      << " m route, " << static_cast<int>(t_end_ - t_begin_) << " s)";
   return ss.str();
 }

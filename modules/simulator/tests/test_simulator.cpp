@@ -203,6 +203,61 @@ TEST(Simulator, SameSeedSameOutputOtherSeedDifferent) {
   EXPECT_NE(a, c);
 }
 
+TEST(Simulator, SessionsOfOneWorldSeedShareTheWorldFrameAndDifferInNoise) {
+  // Two sessions of world 5: the whole route with sensor seed 5, and one starting 40 s into it
+  // with sensor seed 9. Their truths agree at equal times; their sensors do not.
+  auto p = ScenarioParams::preset("demo");
+  p.seed = 5;
+  const Simulator whole(p);
+  p.seed = 9;
+  p.world_seed = 5;
+  p.start_s = 40;
+  p.duration_s = 5;
+  Simulator later(p);
+  const auto a = whole.groundTruthAtImuRate(), b = later.groundTruthAtImuRate();
+  ASSERT_GT(b.size(), 400u);
+  EXPECT_EQ(b.front().utime - a.front().utime, 40'000'000);
+  EXPECT_NEAR(static_cast<double>(b.back().utime - b.front().utime), 5e6, 1e4);
+  size_t compared = 0;
+  for (const auto& pb : b) {
+    const auto it = std::find_if(a.begin(), a.end(), [&](const StampedPose& pa) { return pa.utime == pb.utime; });
+    if (it == a.end()) continue;
+    EXPECT_LT((it->T.translation() - pb.T.translation()).norm(), 1e-9);
+    ++compared;
+  }
+  EXPECT_EQ(compared, b.size());
+  // The same world: the same distances to its surfaces.
+  std::vector<Eigen::Vector3d> probes;
+  for (int i = 0; i < 20; ++i) probes.push_back(b.front().T.translation() + Eigen::Vector3d(i - 10, 0.5 * i - 3, 0.2 * i));
+  const auto da = whole.world().distanceToSurface(probes, 50), db = later.world().distanceToSurface(probes, 50);
+  EXPECT_EQ(da, db);
+  EXPECT_TRUE(std::any_of(da.begin(), da.end(), [](double d) { return std::isfinite(d); }));
+  // Other noise: the first IMU sample of the later session is not the whole route's at that time.
+  std::optional<ImuSample> first;
+  while (auto e = later.next())
+    if (auto* imu = std::get_if<ImuSample>(&*e)) { first = *imu; break; }
+  ASSERT_TRUE(first);
+  auto q = ScenarioParams::preset("demo");
+  q.seed = 5;
+  q.start_s = 40;
+  q.duration_s = 5;
+  Simulator same_noise(q);
+  std::optional<ImuSample> other;
+  while (auto e = same_noise.next())
+    if (auto* imu = std::get_if<ImuSample>(&*e)) { other = *imu; break; }
+  ASSERT_TRUE(other);
+  EXPECT_EQ(first->utime, other->utime);
+  EXPECT_NE(first->specific_force.x(), other->specific_force.x());
+  // A start beyond the route is refused, naming it.
+  p.start_s = 1e6;
+  try {
+    Simulator s(p);
+    FAIL() << "a start beyond the route was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("start"), std::string::npos) << e.what();
+  }
+}
+
 TEST(Simulator, ParkIsAClosedLoopOfAtLeast3kmWithoutRevisits) {
   auto p = ScenarioParams::preset("park");
   Simulator s(p);
@@ -310,15 +365,29 @@ TEST(Simulator, ConfigIsStrict) {
   EXPECT_EQ(p.seed, 9u);
   EXPECT_EQ(p.lidar.model, "rs16");
   EXPECT_THROW(ScenarioParams::preset("moon"), std::invalid_argument);
-  std::string name;
-  std::optional<uint32_t> seed;
-  std::optional<double> dur;
-  EXPECT_TRUE(parseSimSpec("sim:park?seed=3&duration=60", &name, &seed, &dur));
-  EXPECT_EQ(name, "park");
-  EXPECT_EQ(*seed, 3u);
-  EXPECT_DOUBLE_EQ(*dur, 60);
-  EXPECT_FALSE(parseSimSpec("park.rawlog", &name, &seed, &dur));
-  EXPECT_THROW(parseSimSpec("sim:park?speed=3", &name, &seed, &dur), std::invalid_argument);
+  const auto spec = parseSimSpec("sim:park?seed=3&duration=60");
+  ASSERT_TRUE(spec);
+  EXPECT_EQ(spec->scenario, "park");
+  EXPECT_EQ(*spec->seed, 3u);
+  EXPECT_DOUBLE_EQ(*spec->duration_s, 60);
+  EXPECT_FALSE(spec->world_seed || spec->start_s);
+  const auto both = parseSimSpec("sim:urban?seed=4&world_seed=7&start=120.5");
+  ASSERT_TRUE(both);
+  EXPECT_EQ(*both->world_seed, 7u);
+  EXPECT_DOUBLE_EQ(*both->start_s, 120.5);
+  ScenarioParams q = ScenarioParams::preset("urban");
+  both->applyTo(q);
+  EXPECT_EQ(q.seed, 4u);
+  EXPECT_EQ(q.worldSeed(), 7u);
+  EXPECT_FALSE(parseSimSpec("park.rawlog"));
+  EXPECT_THROW(parseSimSpec("sim:park?speed=3"), std::invalid_argument);
+  EXPECT_THROW(parseSimSpec("sim:park?start=-1"), std::invalid_argument);
+  try {
+    parseSimSpec("sim:park?world_seed=x");
+    ADD_FAILURE() << "world_seed=x was accepted";
+  } catch (const std::exception& e) {
+    EXPECT_NE(std::string(e.what()).find("world_seed"), std::string::npos) << e.what();
+  }
 }
 
 TEST(World, DistanceToSurfaceOfKnownShapes) {

@@ -3,6 +3,7 @@
 // timestamp order (scans stamped at their sweep start), deterministic for a seed.
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <string>
 
 #include "gcslam/common/config.hpp"
@@ -14,8 +15,12 @@ namespace gcslam::sim {
 
 struct ScenarioParams {
   std::string scenario = "demo";
-  uint32_t seed = 1;
-  double duration_s = 0;   ///< [s] 0: the whole route
+  uint32_t seed = 1;        ///< the sensors' noise and errors
+  /// the world and the route (default: `seed`); two sessions of one world seed share the world
+  /// frame, so their ground truths compare directly
+  std::optional<uint32_t> world_seed;
+  double start_s = 0;      ///< [s] the recording starts this far into the route
+  double duration_s = 0;   ///< [s] from the start; 0: to the route's end
   int64_t start_utime = 1700000000000000;  ///< [us] time of the trajectory's t = 0
   WorldParams world;
   RouteParams route;
@@ -28,12 +33,21 @@ struct ScenarioParams {
   static ScenarioParams preset(const std::string& name);
   /// `preset(scenario)` with the section's keys applied (strict: unknown keys are an error).
   static ScenarioParams fromYaml(const config::Section& s, const std::string& scenario);
+  uint32_t worldSeed() const { return world_seed ? *world_seed : seed; }
 };
 
-/// Parses "sim:NAME[?seed=N&duration=S]" into the scenario name and overrides; false if the
-/// text does not start with "sim:". Throws std::invalid_argument on a malformed query.
-bool parseSimSpec(const std::string& spec, std::string* name, std::optional<uint32_t>* seed,
-                  std::optional<double>* duration);
+/// "sim:NAME[?seed=N&world_seed=W&start=T&duration=D]": the scenario and its overrides.
+struct SimSpec {
+  std::string scenario;
+  std::optional<uint32_t> seed, world_seed;
+  std::optional<double> start_s, duration_s;
+  /// The overrides given, onto `p`.
+  void applyTo(ScenarioParams& p) const;
+};
+
+/// Parses a `sim:` input; nullopt if the text does not start with "sim:". Throws
+/// std::invalid_argument naming the option on a malformed query.
+std::optional<SimSpec> parseSimSpec(const std::string& spec);
 
 class Simulator : public io::EventSource {
  public:
