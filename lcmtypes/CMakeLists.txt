@@ -12,7 +12,8 @@ set(gcslam_lcm_files
   gcslam_pose_t.lcm
   gcslam_octomap_t.lcm
   gcslam_status_t.lcm
-  gcslam_status2_t.lcm)
+  gcslam_status2_t.lcm
+  gcslam_map_match_t.lcm)
 gcslam_lcm_generate(gcslam_lcmtypes gcslam ${gcslam_lcm_files})
 add_library(gcslam::lcmtypes ALIAS gcslam_lcmtypes)
 

@@ -327,6 +327,38 @@ LoopClosure fromLcm(const gcslam::loop_t& m) {
   return l;
 }
 
+gcslam::map_match_t toLcm(const MapMatch& mm) {
+  gcslam::map_match_t m{};
+  m.utime = mm.utime;
+  m.keyframe_id = mm.keyframe_id;
+  m.map_keyframe_id = mm.map_keyframe_id;
+  toPositionQwxyz(mm.T_map_prior, m.map_position, m.map_q_wxyz);
+  toPositionQwxyz(mm.T_prior_body, m.position, m.q_wxyz);
+  toRowMajor(mm.covariance, m.covariance);
+  m.fitness = mm.fitness_m2;
+  m.relocalising = mm.relocalising;
+  toPositionQwxyz(mm.T_map_session, m.session_position, m.session_q_wxyz);
+  return m;
+}
+
+MapMatch fromLcm(const gcslam::map_match_t& m) {
+  MapMatch mm;
+  mm.utime = m.utime;
+  mm.keyframe_id = m.keyframe_id;
+  mm.map_keyframe_id = m.map_keyframe_id;
+  mm.T_map_prior = fromPositionQwxyz(m.map_position, m.map_q_wxyz);
+  mm.T_prior_body = fromPositionQwxyz(m.position, m.q_wxyz);
+  mm.covariance = fromRowMajor(m.covariance);
+  mm.fitness_m2 = m.fitness;
+  mm.relocalising = m.relocalising;
+  mm.T_map_session = fromPositionQwxyz(m.session_position, m.session_q_wxyz);
+  if (!isFinite(mm.T_map_prior) || !isFinite(mm.T_prior_body) || !isFinite(mm.T_map_session) ||
+      !mm.covariance.allFinite() || !std::isfinite(mm.fitness_m2))
+    throw InvalidMessage("map match of keyframe " + std::to_string(m.keyframe_id) + " onto map keyframe " +
+                         std::to_string(m.map_keyframe_id) + ": non-finite");
+  return mm;
+}
+
 gcslam::path_t toLcm(const KeyframePath& p) {
   gcslam::path_t m{};
   m.utime = p.utime;

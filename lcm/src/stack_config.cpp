@@ -47,7 +47,8 @@ Channels Channels::fromYaml(const config::Section& s) {
       {"lidar", &c.lidar},     {"imu", &c.imu},           {"wheel", &c.wheel},
       {"gps", &c.gps},         {"odometry", &c.odometry}, {"keyframe", &c.keyframe},
       {"gravity", &c.gravity}, {"loop", &c.loop},         {"path", &c.path},
-      {"pose", &c.pose},       {"octomap", &c.octomap},   {"status", &c.status}};
+      {"pose", &c.pose},       {"octomap", &c.octomap},   {"status", &c.status},
+      {"map_match", &c.map_match}};
   for (const auto& [key, value] : all) {
     s.get(key, *value);
     checkChannel(key, *value, s.path());
@@ -62,8 +63,16 @@ RuntimeParams RuntimeParams::fromYaml(const config::Section& s) {
       .get("log_level", p.log_level)
       .get("status_period_s", p.status_period_s, config::Range::positive(3600))
       .get("max_input_gap_s", p.max_input_gap_s, config::Range::positive(3600))
-      .get("max_record_mb", p.max_record_mb, {1, 65536});
+      .get("max_record_mb", p.max_record_mb, {1, 65536})
+      .get("map", p.map)
+      .get("map_mode", p.map_mode);
   s.checkNoUnknownKeys();
+  if (p.map_mode != "localise") {
+    if (p.map_mode == "extend")
+      throw config::ConfigError(s.path() + ".map_mode: extend (joining a saved map and growing it) is not built yet; "
+                                "localise is");
+    throw config::ConfigError(s.path() + ".map_mode must be localise, not '" + p.map_mode + "'");
+  }
   try {
     p.logLevel();
   } catch (const std::invalid_argument& e) {

@@ -10,6 +10,7 @@
 #include "gcslam/keyframe_t.hpp"
 #include "gcslam/lidar_scan_t.hpp"
 #include "gcslam/loop_t.hpp"
+#include "gcslam/map_match_t.hpp"
 #include "gcslam/octomap_t.hpp"
 #include "gcslam/odometry_t.hpp"
 #include "gcslam/path_t.hpp"
@@ -41,6 +42,7 @@ template <> const char* layoutOf<gcslam::gravity_t>() {
   return "q q d3 d d i d d d d d b";
 }
 template <> const char* layoutOf<gcslam::loop_t>() { return "q q q d3 d4 d36 d d"; }
+template <> const char* layoutOf<gcslam::map_match_t>() { return "q q q d3 d4 d3 d4 d36 d b d3 d4"; }
 template <> const char* layoutOf<gcslam::path_t>() {
   return "q s N q[0] q[0] d[0]*3 d[0]*4";
 }

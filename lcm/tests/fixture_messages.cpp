@@ -6,6 +6,7 @@
 #include "gcslam/keyframe_t.hpp"
 #include "gcslam/lidar_scan_t.hpp"
 #include "gcslam/loop_t.hpp"
+#include "gcslam/map_match_t.hpp"
 #include "gcslam/octomap_t.hpp"
 #include "gcslam/odometry_t.hpp"
 #include "gcslam/path_t.hpp"
@@ -211,6 +212,22 @@ std::vector<Message> messagesAddedIn(int release) {
     m.names = {"tilt_offset_x_rad", "gps_rejected"};
     m.values = {0.002, 3};
     v.push_back(enc("status2_t", m));
+  }
+  if (release == 3) {
+    gcslam::map_match_t m{};
+    m.utime = 1000014;
+    m.keyframe_id = 12;
+    m.map_keyframe_id = 340;
+    fill(m.map_position, 25.5);
+    m.map_q_wxyz[0] = 1;
+    fill(m.position, 0.3);
+    m.q_wxyz[0] = 1;
+    fill(m.covariance, 0.01);
+    m.fitness = 0.02;
+    m.relocalising = true;
+    fill(m.session_position, -4);
+    m.session_q_wxyz[0] = 1;
+    v.push_back(enc("map_match_t", m));
   }
   return v;
 }

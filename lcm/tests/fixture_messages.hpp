@@ -16,9 +16,9 @@ struct Message {
 
 /// The types of the first release (tests/data/lcmtypes_v1.lcmlog).
 std::vector<Message> messages();
-/// The types added in release `release` (1: the first ones; 2: status2_t), one log each:
+/// The types added in release `release` (1: the first ones; 2: status2_t; 3: map_match_t), one log each:
 /// tests/data/lcmtypes_v<release>.lcmlog.
 std::vector<Message> messagesAddedIn(int release);
-constexpr int kLatestRelease = 2;
+constexpr int kLatestRelease = 3;
 
 }  // namespace gcslam::fixture

@@ -186,6 +186,26 @@ TEST(LcmConvert, EveryModuleMessageRoundTrips) {
   EXPECT_EQ(rl.descriptor_distance, 0.21);
   EXPECT_EQ(rl.fitness_m2, 0.004);
 
+  MapMatch mm;
+  mm.utime = e.utime;
+  mm.keyframe_id = 14;
+  mm.map_keyframe_id = 377;
+  mm.T_map_prior = somePose(2.0);
+  mm.T_prior_body = somePose(0.3);
+  mm.covariance = someCovariance();
+  mm.fitness_m2 = 0.03;
+  mm.relocalising = true;
+  mm.T_map_session = somePose(-1.5);
+  const MapMatch rm = glcm::fromLcm(overTheWire(glcm::toLcm(mm)));
+  EXPECT_EQ(rm.keyframe_id, 14);
+  EXPECT_EQ(rm.map_keyframe_id, 377);
+  EXPECT_TRUE(rm.T_map_prior.isApprox(mm.T_map_prior, 1e-12));
+  EXPECT_TRUE(rm.T_prior_body.isApprox(mm.T_prior_body, 1e-12));
+  EXPECT_TRUE(rm.T_map_session.isApprox(mm.T_map_session, 1e-12));
+  EXPECT_EQ(rm.covariance, mm.covariance);
+  EXPECT_EQ(rm.fitness_m2, 0.03);
+  EXPECT_TRUE(rm.relocalising);
+
   KeyframePath p;
   p.utime = e.utime;
   p.poses = {{0, 10, somePose(0)}, {1, 20, somePose(1)}, {5, 30, somePose(3)}};
@@ -289,6 +309,12 @@ TEST(LcmConvert, ContentChecksRefuseWithTheMessageAndTheReason) {
   l.to_id = 2;
   l.covariance(3, 3) = nan;
   EXPECT_EQ(refusal([&] { glcm::fromLcm(glcm::toLcm(l)); }), "loop 1 -> 2: non-finite");
+
+  MapMatch mm;
+  mm.keyframe_id = 5;
+  mm.map_keyframe_id = 80;
+  mm.T_map_prior.translation().x() = nan;
+  EXPECT_EQ(refusal([&] { glcm::fromLcm(glcm::toLcm(mm)); }), "map match of keyframe 5 onto map keyframe 80: non-finite");
 
   KeyframePath p;
   p.utime = 11;

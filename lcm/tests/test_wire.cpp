@@ -10,6 +10,7 @@
 #include "gcslam/keyframe_t.hpp"
 #include "gcslam/lidar_scan_t.hpp"
 #include "gcslam/loop_t.hpp"
+#include "gcslam/map_match_t.hpp"
 #include "gcslam/octomap_t.hpp"
 #include "gcslam/odometry_t.hpp"
 #include "gcslam/path_t.hpp"
@@ -81,6 +82,7 @@ TEST(LcmWire, LayoutsMatchEveryType) {
   exercise<octomap_t>(fixtureOf("octomap_t"));
   exercise<status_t>(fixtureOf("status_t"));
   exercise<status2_t>(fixtureOf("status2_t"));
+  exercise<map_match_t>(fixtureOf("map_match_t"));
 }
 
 TEST(LcmWire, ForgedCountIsRejectedBeforeDecode) {

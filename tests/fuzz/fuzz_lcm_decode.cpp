@@ -25,7 +25,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   if (size < 1) return 0;
   const uint8_t* d = data + 1;
   const size_t n = size - 1;
-  switch (data[0] % 13) {
+  switch (data[0] % 14) {
     case 0: decode<gcslam::lidar_scan_t>(d, n); break;
     case 1: decode<gcslam::imu_t>(d, n); break;
     case 2: decode<gcslam::wheel_odom_t>(d, n); break;
@@ -38,7 +38,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     case 9: decode<gcslam::pose_t>(d, n); break;
     case 10: decode<gcslam::octomap_t>(d, n); break;
     case 11: decode<gcslam::status_t>(d, n); break;
-    default: decode<gcslam::status2_t>(d, n); break;
+    case 12: decode<gcslam::status2_t>(d, n); break;
+    default: decode<gcslam::map_match_t>(d, n); break;
   }
   return 0;
 }

@@ -85,7 +85,7 @@ void lcmSeeds(const fs::path& out) {
   // fuzz_lcm_decode.cpp's switch).
   const std::vector<std::string> order = {"lidar_scan_t", "imu_t",   "wheel_odom_t", "gps_fix_t", "odometry_t",
                                           "keyframe_t",   "gravity_t", "loop_t",      "path_t",    "pose_t",
-                                          "octomap_t",    "status_t",  "status2_t"};
+                                          "octomap_t",    "status_t",  "status2_t",  "map_match_t"};
   std::vector<fixture::Message> all;
   for (int r = 1; r <= fixture::kLatestRelease; ++r) {
     auto m = fixture::messagesAddedIn(r);

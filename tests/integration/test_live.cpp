@@ -193,7 +193,7 @@ TEST(Live, SpyFindsEveryMessageClass) {
   const auto r = runCmd(gcslamExe() + " spy --list-types");
   ASSERT_EQ(r.code, 0) << r.output;
   for (const char* t : {"lidar_scan_t", "imu_t", "wheel_odom_t", "gps_fix_t", "odometry_t", "keyframe_t", "gravity_t",
-                        "loop_t", "path_t", "pose_t", "octomap_t", "status_t", "status2_t"})
+                        "loop_t", "path_t", "pose_t", "octomap_t", "status_t", "status2_t", "map_match_t"})
     EXPECT_NE(r.output.find(std::string("class gcslam.") + t + "\n"), std::string::npos) << t << "\n" << r.output;
   const auto headless = runCmd("env -u DISPLAY -u WAYLAND_DISPLAY " + gcslamExe() + " spy --lcm-url udpm://239.255.76.67:7667?ttl=0");
   EXPECT_EQ(headless.code, 1);

@@ -162,6 +162,22 @@ Evaluation evaluateFiles(const fs::path& gt, const fs::path& est, const EvalOpti
   return e;
 }
 
+Evaluation evaluateInFrameOf(const fs::path& gt, const fs::path& est, const fs::path& prior_gt,
+                             const fs::path& prior_est, const EvalOptions& o, Evaluation* prior) {
+  EvalOptions po = o;
+  po.align = Align::SE3;
+  const Evaluation p = evaluateFiles(prior_gt, prior_est, po);
+  std::vector<StampedPose> placed = readTrajectory(est);
+  for (auto& s : placed) s.T = p.alignment.apply(s.T);
+  EvalOptions so = o;
+  so.align = Align::None;
+  Evaluation e = evaluate(readTrajectory(gt), std::move(placed), Pairing::ByTime, so);
+  if (const auto bad = nonFiniteMetric(e))
+    throw std::runtime_error(est.string() + " against " + gt.string() + ": the " + *bad + " metric is not finite");
+  if (prior) *prior = p;
+  return e;
+}
+
 namespace {
 nlohmann::ordered_json statsJson(const Stats& s) {
   return {{"rmse", s.rmse}, {"mean", s.mean}, {"median", s.median}, {"std", s.std},

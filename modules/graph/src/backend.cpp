@@ -97,7 +97,7 @@ void Backend::attachGps() {
 
 UpdateResult Backend::finish() {
   attachGps();
-  if (!factors_.gravity.empty() || !factors_.gps.empty() || !factors_.loops.empty()) {
+  if (!factors_.gravity.empty() || !factors_.gps.empty() || !factors_.loops.empty() || !factors_.map_matches.empty()) {
     NewFactors f;
     std::swap(f, factors_);
     graph_.update(f, NewValues{});

@@ -369,6 +369,69 @@ void PoseGraph::addLoop(const LoopClosure& l, UpdateResult& res) {
   global_wanted_ = true;
 }
 
+void PoseGraph::relocalise(const MapMatch& m, UpdateResult& res) {
+  // A global solve still out works on the session's frame: its result goes in first.
+  if (const auto job = global_.wait()) applyGlobal(static_cast<Job&>(*job), res);
+  const Eigen::Isometry3d& T = m.T_map_session;
+  for (Vertex& v : keyframes_) fromIsometry(T * toIsometry(v.p, v.q), v.p, v.q);
+  if (enu_ready_) {
+    // p_enu = Rz(psi) p_session + t, p_session = T^-1 p_map, T's rotation taken as its yaw (both
+    // frames are levelled by gravity): psi' = psi - yaw, t' = t - Rz(psi') t_T.
+    const double yaw = std::atan2(T.linear()(1, 0), T.linear()(0, 0));
+    enu_block_[0] -= yaw;
+    const Eigen::Vector2d t = Eigen::Rotation2Dd(enu_block_[0]) * T.translation().head<2>();
+    enu_block_[1] -= t.x();
+    enu_block_[2] -= t.y();
+    enu_block_[3] -= T.translation().z();
+  }
+  // The map fixes the gauge now: the first keyframe's prior would hold the session where its
+  // own frame put it.
+  for (auto& f : factors_)
+    if (f->kind == "prior") f->active = false;
+  in_session_frame_ = false;
+  T_map_session_ = T;
+  relocalised_at_utime_ = m.utime;
+  res.relocalised = true;
+  res.info.push_back("relocalised in the saved map at keyframe " + std::to_string(m.keyframe_id) +
+                     ": the session's " + std::to_string(keyframes_.size()) + " keyframes moved into its frame");
+  global_wanted_ = true;
+}
+
+void PoseGraph::addAnchor(const MapMatch& m, UpdateResult& res) {
+  auto reject = [&](const std::string& why) {
+    ++res.anchors_rejected;
+    ++counters_.anchors_rejected;
+    res.notes.push_back("map match of keyframe " + std::to_string(m.keyframe_id) + " onto map keyframe " +
+                        std::to_string(m.map_keyframe_id) + " rejected: " + why);
+  };
+  const auto k = indexOf(m.keyframe_id);
+  if (!k) return reject("keyframe not in the graph");
+  if (in_session_frame_) return reject("the session is not placed in the map yet");
+  Eigen::Matrix<double, 6, 1> floor;
+  floor.head<3>().setConstant(p_.odometry_sigma_floor_m);
+  floor.tail<3>().setConstant(p_.odometry_sigma_floor_rad);
+  const Eigen::Matrix<double, 6, 6> S = sqrtInformation<6>(m.covariance, floor);
+  // Gate against the estimate, allowing the odometry's drift since the newest anchored keyframe
+  // (a session back on the map after a stretch on odometry alone).
+  const double path = last_anchored_ < 0 ? 0 : pathBetween(last_anchored_, *k);
+  Eigen::Matrix<double, 6, 6> cov = (S.transpose() * S).inverse();
+  cov.diagonal().head<3>().array() += std::pow(p_.loop_drift_per_m * path, 2);
+  cov.diagonal().tail<3>().array() += std::pow(p_.loop_drift_rad_per_m * path, 2);
+  AnchorCost gate(m.T_map_prior, m.T_prior_body, sqrtInformation<6>(cov, floor));
+  double r[6];
+  gate(keyframes_[*k].p, keyframes_[*k].q, r);
+  const double chi2 = Eigen::Map<Eigen::Matrix<double, 6, 1>>(r).squaredNorm();
+  if (!m.relocalising && chi2 > p_.loop_gate_chi2)
+    return reject("disagrees with the estimate (chi2 " + fmt(chi2) + " over " + fmt(path) + " m of path)");
+  Factor& f = newFactor(AnchorCost::Create(m.T_map_prior, m.T_prior_body, S), loop_loss_.get(), {*k}, "anchor");
+  f.blocks = {{Block::P, *k}, {Block::Q, *k}};
+  ++res.anchors_added;
+  ++counters_.anchors_added;
+  // Back on the map after more than a window on odometry: the whole graph follows.
+  if (last_anchored_ >= 0 && *k - last_anchored_ > p_.window_keyframes) global_wanted_ = true;
+  last_anchored_ = std::max(last_anchored_, *k);
+}
+
 // --- solving ----------------------------------------------------------------------------
 
 void PoseGraph::solveLocal(const std::vector<int>& touched, UpdateResult& res) {
@@ -528,6 +591,8 @@ UpdateResult PoseGraph::update(const NewFactors& factors, const NewValues& value
   // A global solve whose result is due first (its solver says when: global_solve.hpp).
   if (const auto job = global_.due(static_cast<int>(keyframes_.size() + values.keyframes.size())))
     applyGlobal(static_cast<Job&>(*job), res);
+  for (const auto& m : factors.map_matches)
+    if (m.relocalising && in_session_frame_) relocalise(m, res);
   const size_t before = keyframes_.size();
   for (const auto& k : values.keyframes) addKeyframe(k);
   std::vector<int> touched;
@@ -550,6 +615,10 @@ UpdateResult PoseGraph::update(const NewFactors& factors, const NewValues& value
       for (int64_t id : {l.from_id, l.to_id})
         if (auto k = indexOf(id)) touched.push_back(*k);
     }
+  for (const auto& m : factors.map_matches) {
+    addAnchor(m, res);
+    if (auto k = indexOf(m.keyframe_id)) touched.push_back(*k);
+  }
   res.keyframes = static_cast<int>(keyframes_.size());
   if (keyframes_.empty()) return res;
   if (p_.mode == "batch") {

@@ -38,6 +38,7 @@ GraphNode::GraphNode(::lcm::LCM& lcm, const Params& p, const lcm::Channels& ch, 
   subscribe<gcslam::gravity_t>(ch.gravity, [this](const GravityMeasurement& g) { core_.addGravity(g); }, kRaw);
   subscribe<gcslam::gps_fix_t>(ch.gps, [this](const GpsFix& f) { core_.addGps(f); }, kRaw);
   subscribe<gcslam::loop_t>(ch.loop, [this](const LoopClosure& l) { core_.addLoop(l); }, kRaw);
+  subscribe<gcslam::map_match_t>(ch.map_match, [this](const MapMatch& m) { core_.addMapMatch(m); }, kRaw);
 }
 
 void GraphNode::addKeyframe(const Keyframe& k) {
@@ -100,6 +101,7 @@ void GraphNode::publishPath(int64_t utime) {
   KeyframePath path;
   path.utime = utime;
   path.poses = core_.graph().keyframePoses();
+  path.frame_id = core_.graph().frameName();
   publish(ch_.path, lcm::toLcm(path));
 }
 
@@ -129,12 +131,20 @@ std::vector<std::pair<std::string, double>> GraphNode::statusValues() const {
       {"loops_rejected", static_cast<double>(c.loops_rejected)},
       {"loops_retracted", static_cast<double>(c.loops_retracted)},
       {"global_solves", static_cast<double>(c.global_solves)}};
+  if (const auto& T = g.mapFromSession(); T || std::string(g.frameName()) == "session") {
+    v.emplace_back("relocalised", T ? 1.0 : 0.0);
+    v.emplace_back("relocalised_at_utime", static_cast<double>(g.relocalisedAtUtime()));
+    v.emplace_back("anchors", static_cast<double>(c.anchors_added));
+    v.emplace_back("anchors_rejected", static_cast<double>(c.anchors_rejected));
+  }
   if (const auto enu = g.enuAlignment()) v.emplace_back("map_to_enu_yaw_rad", enu->first);
   return v;
 }
 
 std::unique_ptr<lcm::Node> makeNode(::lcm::LCM& lcm, const lcm::StackConfig& sc, const lcm::NodeOptions& o) {
-  return std::make_unique<GraphNode>(lcm, Params::fromYaml(sc.config.section("graph")), sc.channels, o);
+  auto node = std::make_unique<GraphNode>(lcm, Params::fromYaml(sc.config.section("graph")), sc.channels, o);
+  if (!sc.runtime.map.empty()) node->localiseInMap();
+  return node;
 }
 
 }  // namespace gcslam::graph

@@ -107,10 +107,32 @@ struct ModulesOption {
   std::vector<std::string> names() const { return gcslam::lcm::splitList(list); }
 };
 
+/// --map DIR and --map-mode M (gcslam run, gcslam launch): the config's runtime.map and
+/// runtime.map_mode, appended to the --set overrides so that config_used.yaml (and a resumed
+/// run) has them.
+struct MapOption {
+  std::string dir, mode;
+  CLI::Option* option = nullptr;
+  void addTo(CLI::App* cmd) {
+    option = cmd->add_option("--map", dir, "a finished run folder to come back to: the session is placed in its map "
+                                           "(runtime.map)")
+                 ->check(CLI::ExistingDirectory);
+    cmd->add_option("--map-mode", mode,
+                    "localise: the map is fixed and the session placed in its frame (runtime.map_mode; extend is "
+                    "not built yet)")
+        ->needs(option);
+  }
+  void appendTo(std::vector<std::string>& overrides) const {
+    if (!dir.empty()) overrides.push_back("runtime.map=" + fs::absolute(dir).lexically_normal().string());
+    if (!mode.empty()) overrides.push_back("runtime.map_mode=" + mode);
+  }
+};
+
 Command addRun(CLI::App& app) {
   struct Args {
     runtime::RunOptions run;
     ModulesOption modules;
+    MapOption map;
   };
   auto a = std::make_shared<Args>();
   auto* cmd = app.add_subcommand("run", "run the stack offline, deterministically");
@@ -120,6 +142,7 @@ Command addRun(CLI::App& app) {
   auto* out = cmd->add_option("--out", a->run.out_dir, "output directory");
   auto* sets = cmd->add_option("--set", a->run.overrides, "override a config value, key=value (repeatable)");
   a->modules.addTo(cmd, "comma-separated modules, overrides the config's list");
+  a->map.addTo(cmd);
   cmd->add_flag("!--no-progress", a->run.progress, "no progress output");
   auto* gt = cmd->add_option("--gt", a->run.gt, "ground truth (TUM or KITTI): writes metrics.json and plots")
                  ->check(CLI::ExistingFile);
@@ -141,7 +164,7 @@ Command addRun(CLI::App& app) {
                                  "continue the run in RUN (its OUT), killed or stopped, from its checkpoint: "
                                  "the same config, input and options, the same outputs as a run never stopped")
                      ->check(CLI::ExistingDirectory);
-  for (auto* o : {config, input, out, sets, a->modules.option, gt, record, record_channels, no_checkpoint, fresh})
+  for (auto* o : {config, input, out, sets, a->modules.option, gt, record, record_channels, no_checkpoint, fresh, a->map.option})
     resume->excludes(o);
   return {cmd, [a, config, input, out] {
             if (a->run.resume.empty()) {
@@ -152,6 +175,7 @@ Command addRun(CLI::App& app) {
             }
             a->run.modules_given = a->modules.given();
             a->run.modules = a->modules.names();
+            a->map.appendTo(a->run.overrides);
             // Ctrl-C or SIGTERM: stop reading, finish, write every output (exit 3); a second one aborts.
             stop::onSignals();
             a->run.stop = stop::requested;
@@ -247,7 +271,7 @@ Command addSim(CLI::App& app) {
 
 Command addEval(CLI::App& app) {
   struct Args {
-    std::string gt, est, align = "se3", segments, json, plots, rpe_unit = "frames";
+    std::string gt, est, align = "se3", segments, json, plots, rpe_unit = "frames", in_frame_of;
     eval::EvalOptions options;
   };
   auto a = std::make_shared<Args>();
@@ -262,6 +286,11 @@ Command addEval(CLI::App& app) {
   cmd->add_option("--up", a->options.up_axis, "vertical axis of the world frame: z, or -y for KITTI odometry ground truth (camera frame)")->capture_default_str();
   cmd->add_option("--json", a->json, "write the metrics as JSON");
   cmd->add_option("--plots", a->plots, "write PNG plots into this folder");
+  auto* in_frame = cmd->add_option("--in-frame-of", a->in_frame_of,
+                                   "RUN: the estimate is in RUN's map frame (gcslam run --map RUN); it is placed by the "
+                                   "fit of RUN/trajectory.tum onto RUN/gt.tum, with no fit of its own")
+                       ->check(CLI::ExistingDirectory);
+  cmd->get_option("--align")->excludes(in_frame);
   return {cmd, [a] {
             eval::EvalOptions o = a->options;
             o.align = eval::parseAlign(a->align);
@@ -275,7 +304,14 @@ Command addEval(CLI::App& app) {
                 o.segments.push_back(len);
               }
             }
-            const auto e = eval::evaluateFiles(a->gt, a->est, o);
+            eval::Evaluation prior;
+            const auto e = a->in_frame_of.empty()
+                               ? eval::evaluateFiles(a->gt, a->est, o)
+                               : eval::evaluateInFrameOf(a->gt, a->est, fs::path(a->in_frame_of) / "gt.tum",
+                                                         fs::path(a->in_frame_of) / "trajectory.tum", o, &prior);
+            if (!a->in_frame_of.empty())
+              std::printf("in the map frame of %s (its own ATE %.3f m over %lld poses)\n", a->in_frame_of.c_str(),
+                          prior.ate.stats.rmse, static_cast<long long>(prior.ate.stats.n));
             std::printf("%s", eval::toTable(e).c_str());
             if (!a->json.empty()) writeFileAtomic(a->json, eval::toJson(e).dump(2) + "\n");
             if (!a->plots.empty())
@@ -368,6 +404,7 @@ Command addLaunch(CLI::App& app) {
   struct Args {
     runtime::LaunchOptions launch;
     ModulesOption modules;
+    MapOption map;
     std::string drivers;
     fs::path resume;
   };
@@ -395,6 +432,7 @@ Command addLaunch(CLI::App& app) {
       ->capture_default_str();
   auto* drivers = cmd->add_option("--drivers", a->drivers, "comma-separated drivers to start (velodyne, gps, imu, sim); overrides drivers.start");
   a->modules.addTo(cmd, "comma-separated modules, overrides the config's list");
+  a->map.addTo(cmd);
   cmd->get_option("--run-name")->excludes(resume);
   cmd->get_option("--logs-dir")->excludes(resume);
   return {cmd, [a, drivers, resume] {
@@ -415,6 +453,7 @@ Command addLaunch(CLI::App& app) {
             a->launch.drivers = gcslam::lcm::splitList(a->drivers);
             a->launch.modules_given = a->modules.given();
             a->launch.modules = a->modules.names();
+            a->map.appendTo(a->launch.overrides);
             a->launch.bin_dir = selfDir();
             return runtime::launch(a->launch);
           }};

@@ -1,3 +1,4 @@
+#include "gcslam/runtime/session.hpp"
 #include "gcslam/runtime/launch.hpp"
 
 #include <fcntl.h>
@@ -272,6 +273,7 @@ std::vector<Child> planChildren(const LaunchOptions& o, const std::vector<std::s
 struct Run {
   std::string name, url, session, input, replay;
   fs::path dir;
+  lcm::RuntimeParams runtime;
 };
 
 void writeManifest(const std::vector<Child>& children, const Run& run) {
@@ -378,6 +380,7 @@ void writeOutputs(const std::vector<Child>& children, const Run& run, const Reco
   st["launch"]["resumed"] = resumed;
   for (const auto& c : children) st["launch"]["restarts"][c.name] = c.restarts;
   st["modules"] = modulesJson(modules, rec);
+  if (!run.runtime.map.empty()) st["session"] = sessionJson(run.runtime, rec);
   // Live figures gcslam run leaves out of its status.json: the handlers' time per message.
   for (const auto& name : modules)
     if (const auto it = rec.statuses().find(name); it != rec.statuses().end() && st["modules"].contains(name))
@@ -611,13 +614,14 @@ int launch(const LaunchOptions& given) {
   std::vector<std::string> drivers =
       o.drivers_given ? o.drivers : drivers::DriversParams::fromYaml(sc.config.section("drivers")).start;
   checkOptions(o, modules, drivers);
+  checkMapPrior(sc, modules);
 
   fs::create_directories(dir);
   const std::string session = prepareSession(o, dir);
   const fs::path cfg_used = dir / "config_used.yaml";
   writeFileAtomic(cfg_used, sc.config.toYaml());
   std::vector<Child> children = planChildren(o, modules, drivers, url, dir, cfg_used, session);
-  const Run r{run, url, session, o.input, o.replay, dir};
+  const Run r{run, url, session, o.input, o.replay, dir, sc.runtime};
 
   Bus bus = openBus(url, sc, children, o.resume, dir);
   int64_t written = -1;

@@ -1,4 +1,5 @@
 #include "gcslam/runtime/runner.hpp"
+#include "gcslam/runtime/session.hpp"
 
 #include <nlohmann/json.hpp>
 
@@ -208,6 +209,7 @@ void setUp(const RunOptions& o, Stack& s, const std::string& session) {
   log::setLevel(s.config.runtime.logLevel());
   s.modules = o.modules_given ? o.modules : s.config.modules;
   for (const auto& m : s.modules) findModule(m);  // fail before any work on a bad name
+  checkMapPrior(s.config, s.modules);
   if (o.input.empty()) throw std::runtime_error("no --input given");
   if (o.out_dir.empty()) throw std::runtime_error("no --out directory given");
   if (!o.gt.empty()) eval::detectFormat(o.gt);  // a bad ground truth fails before the run
@@ -389,7 +391,7 @@ void feedInput(InputStream& input, Stack& s, const RunOptions& o, TimingTable& t
   if (o.progress) progress.finish(summary.scans);
 }
 
-nlohmann::ordered_json statusJson(const InputStream& input, const std::vector<std::string>& modules,
+nlohmann::ordered_json statusJson(const InputStream& input, const lcm::StackConfig& sc, const std::vector<std::string>& modules,
                                   const Recorder& recorder, const RunSummary& summary,
                                   const std::vector<RunResume>& resumes) {
   nlohmann::ordered_json st;
@@ -407,6 +409,7 @@ nlohmann::ordered_json statusJson(const InputStream& input, const std::vector<st
   if (const auto truth = input.truth(); !truth.empty()) st["input"]["truth"] = truth;
   st["modules"] = modulesJson(modules, recorder);
   st["trajectory"] = {{"source", summary.trajectory_source}, {"poses", summary.trajectory_poses}};
+  if (!sc.runtime.map.empty()) st["session"] = sessionJson(sc.runtime, recorder);
   // Whether the outputs hold the whole input: false after damage or a stop, and why.
   st["complete"] = summary.complete();
   if (!summary.stopped.empty()) st["stopped"] = summary.stopped;
@@ -489,7 +492,7 @@ void writeOutputs(const RunOptions& o, const Stack& s, const InputStream& input,
     writeGpsCsv(o.out_dir / "gps.csv", recorder.gps());
     summary.gps_file_written = true;
   }
-  writeFileAtomic(o.out_dir / "status.json", statusJson(input, s.modules, recorder, summary, resumes).dump(2) + "\n");
+  writeFileAtomic(o.out_dir / "status.json", statusJson(input, s.config, s.modules, recorder, summary, resumes).dump(2) + "\n");
   writeFileAtomic(o.out_dir / "timing.csv", timing_csv);
   writeFileAtomic(o.out_dir / "resources.json", eval::toJson(resources).dump(2) + "\n");
   writeEvaluation(o, input, traj, summary);

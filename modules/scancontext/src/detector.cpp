@@ -2,6 +2,7 @@
 
 #include "gcslam/common/state_io.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -19,6 +20,13 @@ Params Params::fromYaml(const config::Section& s) {
       .get("distance_threshold", p.distance_threshold).get("proximity", p.proximity)
       .get("proximity_radius_m", p.proximity_radius_m).get("submap_keyframes", p.submap_keyframes)
       .get("load_path", p.load_path).get("save_path", p.save_path);
+  const config::Section rl = s.sub("relocalise");
+  RelocaliseParams& r = p.relocalise;
+  rl.get("matches", r.matches, config::Range{2, 10}).get("agree_m", r.agree_m, config::Range{0.05, 20})
+      .get("agree_deg", r.agree_deg, config::Range{0.1, 30}).get("agree_drift_per_m", r.agree_drift_per_m, config::Range{0, 0.5})
+      .get("separation_m", r.separation_m, config::Range{0, 1000}).get("hypothesis_s", r.hypothesis_s, config::Range{1, 36000})
+      .get("off_map_m", r.off_map_m, config::Range{1, 10000}).get("cache_keyframes", r.cache_keyframes, config::Range{1, 100000});
+  rl.checkNoUnknownKeys();
   const config::Section v = s.sub("verify");
   VerifyParams& q = p.verify;
   v.get("method", q.method).get("coarse_voxel_m", q.coarse_voxel_m).get("coarse_max_distance_m", q.coarse_max_distance_m)
@@ -58,6 +66,14 @@ Params Params::fromYaml(const config::Section& s) {
 }
 
 Detector::Detector(const Params& p) : p_(p), db_(p.descriptor, p.search) {
+  if (!p.map_dir.empty()) {
+    // The map's places first: they are session 1 of the database.
+    prior_ = std::make_unique<PriorMap>(p.map_dir, p.descriptor, p.verify.voxel_m, p.relocalise.cache_keyframes);
+    db_.load(prior_->databasePath());
+    prior_session_ = 1;
+    for (size_t i = 0; i < db_.size(); ++i)
+      if (db_.entry(i).session == prior_session_) prior_entry_[db_.entry(i).id] = i;
+  }
   if (!p.load_path.empty()) db_.load(p.load_path);
 }
 
@@ -95,23 +111,148 @@ int64_t Detector::readPlace(ByteReader& r) {
     r.fail("place " + std::to_string(e.id) + " after place " + std::to_string(kfs_.rbegin()->first));
   e.ring_key = e.descriptor.ringKey();
   k.entry = db_.size();
+  if (!kfs_.empty()) path_total_m_ += (kfs_.rbegin()->second.T_odom_body.translation() - k.T_odom_body.translation()).norm();
   const int64_t utime = e.utime;
   kfs_.emplace(e.id, std::move(k));
   db_.add(std::move(e));
   return utime;
 }
 
-void Detector::setPath(const std::vector<KeyframePose>& path) {
+void Detector::setPath(const std::vector<KeyframePose>& path, bool session_frame) {
   const Kf* newest = nullptr;
-  const Eigen::Isometry3d* T_newest = nullptr;
+  Eigen::Isometry3d T_newest = Eigen::Isometry3d::Identity();
   int64_t newest_id = std::numeric_limits<int64_t>::min();
+  const bool move = session_frame && session_.relocalised;
   for (const auto& k : path) {
     auto it = kfs_.find(k.id);
     if (it == kfs_.end()) continue;
-    it->second.T_map_body = k.T_map_body;
-    if (k.id > newest_id) newest = &it->second, T_newest = &k.T_map_body, newest_id = k.id;
+    it->second.T_map_body = move ? session_.T_map_session * k.T_map_body : k.T_map_body;
+    if (k.id > newest_id) newest = &it->second, T_newest = *it->second.T_map_body, newest_id = k.id;
   }
-  if (newest) T_map_odom_ = *T_newest * newest->T_odom_body.inverse();
+  if (newest) T_map_odom_ = T_newest * newest->T_odom_body.inverse();
+}
+
+void Detector::restoreRelocalisation(const SessionState& s) { session_ = s; }
+
+void Detector::relocalise(const Eigen::Isometry3d& T_map_session, int64_t utime, int64_t id) {
+  session_.relocalised = true;
+  session_.relocalised_at_utime = utime;
+  session_.relocalised_keyframe = id;
+  session_.T_map_session = T_map_session;
+  session_.path_until_m = path_total_m_;
+  session_.on_map = true;
+  hypotheses_.clear();
+  // Everything this session holds moves into the map's frame.
+  T_map_odom_ = T_map_session * T_map_odom_;
+  for (auto& [kid, k] : kfs_) {
+    if (k.T_map_body) k.T_map_body = T_map_session * *k.T_map_body;
+    Entry& e = db_.entry(k.entry);
+    e.T_map_body = T_map_session * e.T_map_body;
+  }
+}
+
+bool Detector::confirm(MapMatch& m, const Eigen::Isometry3d& T_frame_query, Result& out) {
+  const RelocaliseParams& rp = p_.relocalise;
+  const Eigen::Isometry3d H = m.T_map_prior * m.T_prior_body * T_frame_query.inverse();
+  hypotheses_.erase(std::remove_if(hypotheses_.begin(), hypotheses_.end(),
+                                   [&](const Hypothesis& h) {
+                                     return static_cast<double>(m.utime - h.match.utime) > rp.hypothesis_s * 1e6;
+                                   }),
+                    hypotheses_.end());
+  std::vector<const Hypothesis*> agreeing;
+  for (const Hypothesis& h : hypotheses_) {
+    const double between = path_total_m_ - h.path_m;
+    if (between < rp.separation_m) continue;
+    const Eigen::Isometry3d d = h.T_map_session.inverse() * H;
+    const double angle = Eigen::AngleAxisd(d.linear()).angle();
+    if (d.translation().norm() <= rp.agree_m + rp.agree_drift_per_m * between && angle <= rp.agree_deg * M_PI / 180)
+      agreeing.push_back(&h);
+  }
+  if (static_cast<int>(agreeing.size()) + 1 < rp.matches) {
+    if (!hypotheses_.empty()) ++session_.rejected_hypotheses;  // none of the earlier ones agreed (yet)
+    hypotheses_.push_back({m, H, path_total_m_});
+    return false;
+  }
+  for (const Hypothesis* h : agreeing) {
+    MapMatch earlier = h->match;
+    earlier.relocalising = true;
+    earlier.T_map_session = H;
+    out.map_matches.push_back(earlier);
+  }
+  m.relocalising = true;
+  m.T_map_session = H;
+  out.map_matches.push_back(m);
+  session_.matches += static_cast<int64_t>(out.map_matches.size());
+  out.relocalised_now = true;
+  relocalise(H, m.utime, m.keyframe_id);
+  return true;
+}
+
+void Detector::matchPrior(int64_t id, const std::vector<Candidate>& candidates, const Eigen::Matrix3d& R_level_query,
+                          Result& out) {
+  const Kf& q = kfs_.at(id);
+  std::vector<Eigen::Vector3f> query;
+  std::vector<int64_t> tried;
+  auto verifyOnto = [&](Source s, int64_t map_id, const Alignment& al, const Eigen::Isometry3d& guess) {
+    tried.push_back(map_id);
+    const std::vector<Eigen::Vector3f> from = prior_->submap(map_id, p_.submap_keyframes);
+    if (from.empty()) return false;
+    if (query.empty()) query = submap(id, Submap::UpToIt);
+    Attempt a;
+    a.source = s;
+    a.candidate_id = map_id;
+    a.descriptor_distance = al.distance;
+    a.yaw_rad = al.yaw_rad;
+    a.verification = verify(from, query, guess, p_.verify);
+    out.map_attempts.push_back(a);
+    ++session_.attempts;
+    if (!a.verification.accepted) return false;
+    MapMatch m;
+    m.utime = q.utime;
+    m.keyframe_id = id;
+    m.map_keyframe_id = map_id;
+    m.T_map_prior = prior_->place(map_id).T_map_body;
+    m.T_prior_body = a.verification.T_from_to;
+    m.covariance = a.verification.covariance;
+    m.fitness_m2 = a.verification.fitness_m2;
+    if (!session_.relocalised) return confirm(m, mapPose(q), out);
+    out.map_matches.push_back(m);
+    ++session_.matches;
+    return true;
+  };
+  // The best of the map's descriptor candidates: its yaw between the levelled frames.
+  for (const Candidate& c : candidates) {
+    const Entry& ce = db_.entry(c.index);
+    if (ce.session != prior_session_ || !prior_->contains(ce.id)) continue;
+    if (c.alignment.distance >= p_.distance_threshold) break;
+    const Eigen::Matrix3d R_level_cand = levellingRotation(prior_->place(ce.id).T_map_body.linear());
+    Eigen::Isometry3d guess = Eigen::Isometry3d::Identity();
+    guess.linear() = R_level_cand.transpose() * Eigen::AngleAxisd(c.alignment.yaw_rad, Eigen::Vector3d::UnitZ()) *
+                     R_level_query;
+    if (verifyOnto(Source::Descriptor, ce.id, c.alignment, guess)) return;
+    break;
+  }
+  if (!session_.relocalised) return;
+  // Placed: the map's keyframe nearest to the estimate, the estimate's relative pose as the guess.
+  const Eigen::Isometry3d T_map_query = mapPose(q);
+  const auto near = prior_->nearest(T_map_query.translation(), p_.proximity_radius_m);
+  if (near && std::find(tried.begin(), tried.end(), *near) == tried.end()) {
+    const auto e = prior_entry_.find(*near);
+    const Alignment al = e == prior_entry_.end() ? Alignment{}
+                                                 : align(db_.entry(q.entry).descriptor, db_.entry(e->second).descriptor,
+                                                         p_.search.shift_search_radius);
+    verifyOnto(Source::Proximity, *near, al, prior_->place(*near).T_map_body.inverse() * T_map_query);
+  }
+}
+
+void Detector::trimClouds() {
+  // A query's submap is it and submap_keyframes before it; older clouds are not needed again.
+  int kept = 0;
+  for (auto it = kfs_.rbegin(); it != kfs_.rend(); ++it) {
+    if (kept++ <= p_.submap_keyframes) continue;
+    if (it->second.cloud.empty()) break;
+    std::vector<Eigen::Vector3f>().swap(it->second.cloud);
+  }
 }
 
 std::vector<Eigen::Vector3f> Detector::submap(int64_t centre, Submap extent) const {
@@ -160,6 +301,7 @@ Result Detector::addKeyframe(const Keyframe& k) {
   Result res;
   res.id = k.id;
   res.utime = k.utime;
+  if (!kfs_.empty()) path_total_m_ += (kfs_.rbegin()->second.T_odom_body.translation() - k.T_odom_body.translation()).norm();
   const Eigen::Isometry3d T_map_query = T_map_odom_ * k.T_odom_body;
   const Eigen::Matrix3d R_level_query = levellingRotation(T_map_query.linear());
 
@@ -175,7 +317,7 @@ Result Detector::addKeyframe(const Keyframe& k) {
   for (const Candidate& c : candidates) {
     const Entry& ce = db_.entry(c.index);
     if (ce.session == 0 && !res.best) res.best = c, res.best_id = ce.id;
-    if (ce.session != 0 && !res.place && c.alignment.distance < p_.distance_threshold)
+    if (ce.session != 0 && ce.session != prior_session_ && !res.place && c.alignment.distance < p_.distance_threshold)
       res.place = Place{ce.session, ce.id, c.alignment.distance, c.alignment.yaw_rad, ce.T_map_body};
   }
 
@@ -186,6 +328,22 @@ Result Detector::addKeyframe(const Keyframe& k) {
   kf.cloud = voxelDownsample(k.cloud, p_.verify.voxel_m);
   kfs_.emplace(k.id, std::move(kf));
   db_.add(std::move(e));
+
+  if (prior_) {
+    // Localising in a saved map: its places are the candidates; this session's own loops are not
+    // looked for (the map, fixed, holds every place it knows).
+    matchPrior(k.id, candidates, R_level_query, res);
+    if (session_.relocalised) {
+      const bool on = prior_->distanceToNearest(mapPose(kfs_.at(k.id)).translation()) <= p_.relocalise.off_map_m;
+      if (on != session_.on_map) {
+        res.on_map_now = on;
+        ++(on ? session_.returned : session_.left_map);
+        session_.on_map = on;
+      }
+    }
+    trimClouds();
+    return res;
+  }
 
   // The descriptor's candidate: its yaw between the levelled frames, no translation (a revisit).
   if (res.best && res.best->alignment.distance < p_.distance_threshold) {

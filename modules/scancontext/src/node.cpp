@@ -12,6 +12,10 @@ ScanContextNode::ScanContextNode(::lcm::LCM& lcm, const Params& p, const lcm::Ch
     : Node(lcm, "scancontext", o), core_(p), ch_(ch) {
   if (!p.save_path.empty()) save_path_ = p.save_path;
   else if (!o.out_dir.empty()) save_path_ = o.out_dir / "scancontext.bin";
+  if (const PriorMap* m = core_.prior()) {
+    GCSLAM_INFO("scancontext", "localising in the map of " << m->dir().string() << ": " << m->size() << " places");
+    for (const auto& why : m->leftOut()) warn("the map is used without " + why);
+  }
   if (core_.database().sessions() > 0)
     GCSLAM_INFO("scancontext", "loaded " << core_.database().size() << " places of " << core_.database().sessions()
                                          << " earlier session(s) from " << p.load_path);
@@ -28,7 +32,7 @@ ScanContextNode::ScanContextNode(::lcm::LCM& lcm, const Params& p, const lcm::Ch
   subscribe<gcslam::path_t>(ch.path, [this](const KeyframePath& path) {
     for (const Keyframe& next : catch_up_.expire()) addKeyframe(next);
     const Eigen::Isometry3d before = core_.mapFromOdom();
-    core_.setPath(path.poses);
+    core_.setPath(path.poses, path.frame_id == "session");
     if (checkpointing() && !core_.mapFromOdom().isApprox(before, 0.0)) {
       ByteWriter w;
       state::put(w, core_.mapFromOdom());
@@ -39,7 +43,19 @@ ScanContextNode::ScanContextNode(::lcm::LCM& lcm, const Params& p, const lcm::Ch
 
 void ScanContextNode::addKeyframe(const Keyframe& k) {
   const size_t q = queries_csv_.size(), a = attempts_csv_.size(), t = timing_csv_.size();
-  handle(core_.addKeyframe(k));
+  const Result r = core_.addKeyframe(k);
+  handle(r);
+  if (r.relocalised_now) {
+    // Before the place: a resumed detector replays the move into the map's frame, then the
+    // places after it, which were added in that frame.
+    const SessionState& s = core_.session();
+    ByteWriter w;
+    w.put(s.relocalised_at_utime), w.put(s.relocalised_keyframe);
+    state::put(w, s.T_map_session);
+    w.put(s.path_until_m);
+    state::put(w, core_.mapFromOdom());
+    journalRecord(kRelocalised, w.bytes());
+  }
   journalPlace(k.id, q, a, t);
 }
 
@@ -76,12 +92,56 @@ void ScanContextNode::replayRecord(const checkpoint::Record& r) {
     core_.restoreMapFromOdom(state::getIsometry(in, "T_map_odom"));
     return;
   }
+  if (r.type == kRelocalised) {
+    SessionState s;
+    s.relocalised = s.on_map = true;
+    s.relocalised_at_utime = in.get<int64_t>("the relocalisation's time");
+    s.relocalised_keyframe = in.get<int64_t>("the relocalisation's keyframe");
+    s.T_map_session = state::getIsometry(in, "T_map_session");
+    s.path_until_m = in.get<double>("the path until the relocalisation");
+    core_.restoreRelocalisation(s);
+    core_.restoreMapFromOdom(state::getIsometry(in, "T_map_odom"));
+    return;
+  }
   if (r.type != kPlace) return Node::replayRecord(r);
   core_.readPlace(in);
   queries_csv_ += state::getString(in, "the query rows");
   attempts_csv_ += state::getString(in, "the attempt rows");
   timing_csv_ += state::getString(in, "the timing rows");
   readCounters(in);
+}
+
+void ScanContextNode::attemptRow(int64_t to_id, const Attempt& a, const char* source) {
+  const Verification& v = a.verification;
+  const Eigen::Quaterniond qt(v.T_from_to.linear());
+  const Eigen::Vector3d t = v.T_from_to.translation();
+  std::ostringstream s;
+  s.precision(10);
+  s << to_id << "," << a.candidate_id << "," << source << "," << a.descriptor_distance << "," << a.yaw_rad
+    << "," << v.converged << "," << v.accepted << "," << v.fitness_m2 << "," << v.overlap << "," << v.points_from
+    << "," << v.points_to << "," << t.x() << "," << t.y() << "," << t.z() << "," << qt.w() << ","
+    << qt.x() << "," << qt.y() << "," << qt.z() << ",\"" << v.reason << "\"\n";
+  attempts_csv_ += s.str();
+  timing_csv_ += std::to_string(to_id) + ",verify," + std::to_string(a.candidate_id) + "," + std::to_string(v.ms) + "\n";
+}
+
+void ScanContextNode::handleMap(const Result& r) {
+  // The map's attempts in loop_attempts.csv, their source prefixed map_ (from_id: the map's keyframe).
+  for (const Attempt& a : r.map_attempts)
+    attemptRow(r.id, a, a.source == Source::Descriptor ? "map_descriptor" : "map_proximity");
+  const SessionState& s = core_.session();
+  if (r.relocalised_now) {
+    const Eigen::Vector3d t = s.T_map_session.translation();
+    GCSLAM_INFO("scancontext", "relocalised at keyframe " << r.id << " after " << s.path_until_m
+                                                          << " m: the session is at (" << t.x() << ", " << t.y() << ", "
+                                                          << t.z() << ") in the map's frame");
+  }
+  if (r.on_map_now) {
+    if (*r.on_map_now) GCSLAM_INFO("scancontext", "keyframe " << r.id << ": back on the map");
+    else warn("keyframe " + std::to_string(r.id) + " is more than " + std::to_string(core_.params().relocalise.off_map_m) +
+              " m from every keyframe of the map: on odometry until it is back");
+  }
+  for (const MapMatch& m : r.map_matches) publish(ch_.map_match, lcm::toLcm(m));
 }
 
 void ScanContextNode::handle(const Result& r) {
@@ -94,18 +154,9 @@ void ScanContextNode::handle(const Result& r) {
   timing_csv_ += std::to_string(r.id) + ",query,-1," + std::to_string(r.query_ms) + "\n";
   for (const Attempt& a : r.attempts) {
     ++(a.source == Source::Descriptor ? descriptor_candidates_ : proximity_candidates_);
-    const Verification& v = a.verification;
-    const Eigen::Quaterniond qt(v.T_from_to.linear());
-    const Eigen::Vector3d t = v.T_from_to.translation();
-    std::ostringstream s;
-    s.precision(10);
-    s << r.id << "," << a.candidate_id << "," << name(a.source) << "," << a.descriptor_distance << "," << a.yaw_rad
-      << "," << v.converged << "," << v.accepted << "," << v.fitness_m2 << "," << v.overlap << "," << v.points_from
-      << "," << v.points_to << "," << t.x() << "," << t.y() << "," << t.z() << "," << qt.w() << ","
-      << qt.x() << "," << qt.y() << "," << qt.z() << ",\"" << v.reason << "\"\n";
-    attempts_csv_ += s.str();
-    timing_csv_ += std::to_string(r.id) + ",verify," + std::to_string(a.candidate_id) + "," + std::to_string(v.ms) + "\n";
+    attemptRow(r.id, a, name(a.source));
   }
+  if (core_.prior()) handleMap(r);
   if (r.place) {
     ++places_;
     GCSLAM_INFO("scancontext", "keyframe " << r.id << " is place " << r.place->id << " of earlier session "
@@ -146,6 +197,28 @@ std::vector<std::pair<std::string, double>> ScanContextNode::statusValues() cons
           {"loops_descriptor", static_cast<double>(loops_descriptor_)},
           {"loops_proximity", static_cast<double>(loops_proximity_)},
           {"earlier_session_places", static_cast<double>(places_)}};
+  if (const PriorMap* m = core_.prior()) {
+    const SessionState& s = core_.session();
+    const Eigen::Vector3d t = s.T_map_session.translation();
+    const Eigen::Quaterniond q(s.T_map_session.linear());
+    for (const auto& kv : std::vector<std::pair<std::string, double>>{
+             {"map_places", static_cast<double>(m->size())},
+             {"map_keyframes_left_out", static_cast<double>(m->leftOut().size())},
+             {"relocalised", s.relocalised ? 1.0 : 0.0},
+             {"relocalised_at_utime", static_cast<double>(s.relocalised_at_utime)},
+             {"relocalised_keyframe", static_cast<double>(s.relocalised_keyframe)},
+             {"relocalised_after_m", s.relocalised ? s.path_until_m : NAN},
+             {"T_map_session_x_m", t.x()}, {"T_map_session_y_m", t.y()}, {"T_map_session_z_m", t.z()},
+             {"T_map_session_qw", q.w()}, {"T_map_session_qx", q.x()}, {"T_map_session_qy", q.y()},
+             {"T_map_session_qz", q.z()},
+             {"on_map", s.on_map ? 1.0 : 0.0},
+             {"left_map", static_cast<double>(s.left_map)},
+             {"returned_to_map", static_cast<double>(s.returned)},
+             {"map_attempts", static_cast<double>(s.attempts)},
+             {"map_matches", static_cast<double>(s.matches)},
+             {"map_hypotheses_unconfirmed", static_cast<double>(s.rejected_hypotheses)}})
+      v.push_back(kv);
+  }
   if (liveCheckpoint()) {
     v.emplace_back("keyframes_repeated", static_cast<double>(catch_up_.repeated()));
     v.emplace_back("keyframe_gaps", static_cast<double>(catch_up_.gaps()));
@@ -154,7 +227,9 @@ std::vector<std::pair<std::string, double>> ScanContextNode::statusValues() cons
 }
 
 std::unique_ptr<lcm::Node> makeNode(::lcm::LCM& lcm, const lcm::StackConfig& sc, const lcm::NodeOptions& o) {
-  return std::make_unique<ScanContextNode>(lcm, Params::fromYaml(sc.config.section("scancontext")), sc.channels, o);
+  Params p = Params::fromYaml(sc.config.section("scancontext"));
+  p.map_dir = sc.runtime.map;
+  return std::make_unique<ScanContextNode>(lcm, p, sc.channels, o);
 }
 
 }  // namespace gcslam::scancontext

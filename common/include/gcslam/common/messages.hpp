@@ -65,6 +65,23 @@ struct LoopClosure {
   double fitness_m2 = 0;           ///< [m^2] mean squared inlier distance of the verification
 };
 
+/// A keyframe of this session verified against a keyframe of a saved map (GCSLAM_MAP_MATCH,
+/// `gcslam run --map`): the saved keyframe's pose in the prior's map frame and this keyframe's
+/// pose in the saved one's, so that T_map_body = T_map_prior T_prior_body.
+struct MapMatch {
+  int64_t utime = 0;            ///< [us] time of keyframe keyframe_id
+  int64_t keyframe_id = 0;      ///< this session's
+  int64_t map_keyframe_id = 0;  ///< the saved map's
+  Eigen::Isometry3d T_map_prior = Eigen::Isometry3d::Identity();
+  Eigen::Isometry3d T_prior_body = Eigen::Isometry3d::Identity();
+  Matrix6d covariance = Matrix6d::Identity();  ///< of T_prior_body (x y z [m], rx ry rz [rad])
+  double fitness_m2 = 0;        ///< [m^2] of the verification
+  /// One of the matches that confirmed the session's place in the map: T_map_session takes the
+  /// session's own frame (where its poses were until then) into the map's.
+  bool relocalising = false;
+  Eigen::Isometry3d T_map_session = Eigen::Isometry3d::Identity();
+};
+
 /// One keyframe's optimised pose.
 struct KeyframePose {
   int64_t id = 0;

@@ -15,6 +15,7 @@
 #include "gcslam/keyframe_t.hpp"
 #include "gcslam/lidar_scan_t.hpp"
 #include "gcslam/loop_t.hpp"
+#include "gcslam/map_match_t.hpp"
 #include "gcslam/octomap_t.hpp"
 #include "gcslam/odometry_t.hpp"
 #include "gcslam/path_t.hpp"
@@ -67,6 +68,9 @@ GravityMeasurement fromLcm(const gcslam::gravity_t& m);
 gcslam::loop_t toLcm(const LoopClosure& l);
 /// The transform and the covariance must be finite.
 LoopClosure fromLcm(const gcslam::loop_t& m);
+gcslam::map_match_t toLcm(const MapMatch& m);
+/// The transforms and the covariance must be finite.
+MapMatch fromLcm(const gcslam::map_match_t& m);
 gcslam::path_t toLcm(const KeyframePath& p);
 KeyframePath fromLcm(const gcslam::path_t& m);
 gcslam::pose_t toLcm(const CorrectedPose& p);

@@ -24,6 +24,7 @@ struct Channels {
   std::string keyframe = "GCSLAM_KEYFRAME";
   std::string gravity = "GCSLAM_GRAVITY";
   std::string loop = "GCSLAM_LOOP";
+  std::string map_match = "GCSLAM_MAP_MATCH";
   std::string path = "GCSLAM_PATH";
   std::string pose = "GCSLAM_POSE";
   std::string octomap = "GCSLAM_OCTOMAP";
@@ -44,6 +45,11 @@ struct RuntimeParams {
   /// [MB] largest record an input file may hold (an LCM log event, a rawlog object, a bag
   /// message): a length field above it is damage, never an allocation.
   double max_record_mb = 512;
+  /// A finished run folder to come back to (`--map`): the session localises in its map.
+  std::string map;
+  /// What the session does with it: `localise` (the map is fixed; the session is placed in its
+  /// frame). `extend` (join the map's graph and grow it) is not built yet and is refused.
+  std::string map_mode = "localise";
 
   static RuntimeParams fromYaml(const config::Section& s);
   log::Level logLevel() const { return log::parseLevel(log_level); }

@@ -56,6 +56,14 @@ std::optional<std::string> nonFiniteMetric(const Evaluation& e);
 Evaluation evaluateFiles(const std::filesystem::path& gt, const std::filesystem::path& est,
                          const EvalOptions& o);
 
+/// A trajectory in another run's map frame (a session localised in a saved map, `--map`): it is
+/// placed in the ground truth's frame by the SE(3) fit of that run's own trajectory onto its own
+/// ground truth, and evaluated there without any fit of its own (o.align is not used). `prior`
+/// receives the saved run's evaluation (its ATE is the map's own).
+Evaluation evaluateInFrameOf(const std::filesystem::path& gt, const std::filesystem::path& est,
+                             const std::filesystem::path& prior_gt, const std::filesystem::path& prior_est,
+                             const EvalOptions& o, Evaluation* prior = nullptr);
+
 nlohmann::ordered_json toJson(const Evaluation& e);
 std::string toTable(const Evaluation& e);
 

@@ -28,6 +28,8 @@ class Backend {
   StampedPose addOdometry(const StampedPose& pose);
   void addGravity(const GravityMeasurement& g) { factors_.gravity.push_back(g); }
   void addLoop(const LoopClosure& l) { factors_.loops.push_back(l); }
+  void addMapMatch(const MapMatch& m) { factors_.map_matches.push_back(m); }
+  PoseGraph& graph() { return graph_; }
   void addGps(const GpsFix& fix);
   /// End of input: the queued factors in, then the whole graph solved.
   UpdateResult finish();

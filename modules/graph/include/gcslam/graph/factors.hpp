@@ -45,6 +45,32 @@ struct BetweenCost {
   Eigen::Matrix<double, 6, 6> sqrt_info_;
 };
 
+/// A keyframe verified against a keyframe of a saved map whose pose T_map_prior is fixed
+/// (`--map`, localise): the between factor from that pose, r = BetweenCost(T_prior_body)
+/// evaluated with the first pose held at T_map_prior (6 residuals, unary on the keyframe).
+struct AnchorCost {
+  AnchorCost(const Eigen::Isometry3d& T_map_prior, const Eigen::Isometry3d& T_prior_body,
+             const Eigen::Matrix<double, 6, 6>& sqrt_info)
+      : p_m_(T_map_prior.translation()), q_m_(Eigen::Quaterniond(T_map_prior.linear()).normalized()),
+        between_(T_prior_body, sqrt_info) {}
+
+  template <class T>
+  bool operator()(const T* p_ptr, const T* q_ptr, T* r_ptr) const {
+    const T p_m[3] = {T(p_m_.x()), T(p_m_.y()), T(p_m_.z())};
+    const T q_m[4] = {T(q_m_.x()), T(q_m_.y()), T(q_m_.z()), T(q_m_.w())};
+    return between_(p_m, q_m, p_ptr, q_ptr, r_ptr);
+  }
+  static ceres::CostFunction* Create(const Eigen::Isometry3d& T_map_prior, const Eigen::Isometry3d& T_prior_body,
+                                     const Eigen::Matrix<double, 6, 6>& sqrt_info) {
+    return new ceres::AutoDiffCostFunction<AnchorCost, 6, 3, 4>(new AnchorCost(T_map_prior, T_prior_body, sqrt_info));
+  }
+
+ private:
+  Eigen::Vector3d p_m_;
+  Eigen::Quaterniond q_m_;
+  BetweenCost between_;
+};
+
 /// The gravity factor, unary on the keyframe's rotation and on the shared tilt offset.
 ///
 /// The IMU measures the up direction u_k in its own frame; the pose predicts it in the body

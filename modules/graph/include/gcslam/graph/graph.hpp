@@ -59,6 +59,7 @@ struct NewFactors {
   std::vector<GravityMeasurement> gravity;  ///< the graph uses keyframe_id, up_body, sigma_rad
   std::vector<GpsIn> gps;
   std::vector<LoopClosure> loops;           ///< the graph uses from_id, to_id, T_from_to, covariance
+  std::vector<MapMatch> map_matches;        ///< keyframes verified against a saved map (anchors)
 };
 
 /// New keyframes (their pose in the odom frame and relative covariance; the cloud is not used).
@@ -82,6 +83,8 @@ struct UpdateResult {
   double ms = 0;                ///< [ms] wall time of the update
   // Gating, this update.
   int gps_added = 0, gps_rejected = 0, loops_added = 0, loops_rejected = 0, loops_retracted = 0;
+  int anchors_added = 0, anchors_rejected = 0;
+  bool relocalised = false;  ///< this update moved the graph into the saved map's frame
   std::vector<std::string> notes;  ///< why factors were rejected or retracted (warnings)
   std::vector<std::string> info;   ///< what else happened (the GPS alignment)
 };
@@ -90,7 +93,7 @@ struct UpdateResult {
 struct Counters {
   int64_t gravity = 0, gravity_unmatched = 0, gps_added = 0, gps_rejected = 0, gps_pending = 0,
           headings = 0, loops_added = 0, loops_rejected = 0, loops_retracted = 0, global_solves = 0,
-          keyframes = 0;
+          keyframes = 0, anchors_added = 0, anchors_rejected = 0;
 };
 
 class PoseGraph {
@@ -124,6 +127,13 @@ class PoseGraph {
   /// The map-to-ENU yaw [rad] and offset [m], once the GPS alignment exists.
   std::optional<std::pair<double, Eigen::Vector3d>> enuAlignment() const;
   const Counters& counters() const { return counters_; }
+  /// Localising in a saved map: the session's own frame until the first relocalising match,
+  /// the map's from then on (`frameName()`: "session", then "map").
+  void localiseInMap() { in_session_frame_ = true; }
+  const char* frameName() const { return in_session_frame_ ? "session" : "map"; }
+  /// T_map_session applied when the session was placed in the map (nullopt: not yet, or no map).
+  const std::optional<Eigen::Isometry3d>& mapFromSession() const { return T_map_session_; }
+  int64_t relocalisedAtUtime() const { return relocalised_at_utime_; }
   /// Half the sum of the squared whitened residuals of every active factor at the estimate.
   double cost() const;
 
@@ -144,6 +154,9 @@ class PoseGraph {
   void addGravity(const GravityMeasurement& g);
   void addGps(const GpsIn& g, UpdateResult& res);
   void addLoop(const LoopClosure& l, UpdateResult& res);
+  /// Moves every keyframe (and the map-to-ENU block) by T_map_session: the session is placed.
+  void relocalise(const MapMatch& m, UpdateResult& res);
+  void addAnchor(const MapMatch& m, UpdateResult& res);
   bool initialiseEnu(UpdateResult& res);
   void addGpsFactor(const GpsIn& g, UpdateResult& res);
   Factor& newFactor(ceres::CostFunction* cost, ceres::LossFunction* loss, std::vector<int> keyframes,
@@ -172,6 +185,10 @@ class PoseGraph {
   std::vector<GravityMeasurement> unmatched_gravity_;  ///< waiting for their keyframe
   std::vector<GpsIn> pending_gps_;            ///< before the ENU alignment
   GpsGate gps_gate_;
+  bool in_session_frame_ = false;
+  std::optional<Eigen::Isometry3d> T_map_session_;
+  int64_t relocalised_at_utime_ = 0;
+  int last_anchored_ = -1;  ///< the newest keyframe with an anchor
   std::vector<int> moved_;                    ///< keyframes the last update moved
   bool global_out_ = false;                   ///< a global solve started and not applied yet
   int since_global_ = 0;

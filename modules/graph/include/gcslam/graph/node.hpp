@@ -18,6 +18,8 @@ class GraphNode : public lcm::Node {
   /// The queued factors in, the whole graph solved, the final path published.
   void finish() override;
   std::vector<std::pair<std::string, double>> statusValues() const override;
+  /// `--map`: the session starts in its own frame and is moved into the map's by its matches.
+  void localiseInMap() { core_.graph().localiseInMap(); }
 
  protected:
   void afterResume() override;

@@ -17,9 +17,25 @@
 #include "gcslam/common/binary.hpp"
 #include "gcslam/scancontext/database.hpp"
 #include "gcslam/scancontext/descriptor.hpp"
+#include "gcslam/scancontext/prior_map.hpp"
 #include "gcslam/scancontext/verify.hpp"
 
 namespace gcslam::scancontext {
+
+/// Coming back to a saved map (`--map`, section `scancontext.relocalise`): when a session's place
+/// in the map counts as found, and when it has left the map.
+struct RelocaliseParams {
+  /// verified matches onto the map whose session-to-map transforms agree before one is accepted
+  /// (a single verification can be of a look-alike place; two at places apart rarely agree)
+  int matches = 2;
+  double agree_m = 1.0;             ///< [m] their transforms' positions agree this well ...
+  double agree_deg = 2.0;           ///< [deg] ... and their rotations
+  double agree_drift_per_m = 0.02;  ///< plus this per metre of odometry between them (its drift)
+  double separation_m = 5.0;        ///< [m] of odometry between two matches that count (not one view twice)
+  double hypothesis_s = 120.0;      ///< [s] an unconfirmed match is forgotten after this
+  double off_map_m = 20.0;          ///< [m] from every keyframe of the map: the session is off it
+  int cache_keyframes = 200;        ///< the map's downsampled clouds kept in memory
+};
 
 struct Params {
   DescriptorParams descriptor;
@@ -31,6 +47,9 @@ struct Params {
   int submap_keyframes = 5;          ///< neighbours on each side of the older keyframe, before the newer
   std::string load_path;             ///< a saved database to recognise earlier runs' places in
   std::string save_path;             ///< where the node saves it (empty: DIR/scancontext.bin of gcslam run)
+  RelocaliseParams relocalise;
+  /// A finished run to localise in (`runtime.map`, `--map`): its places and clouds; empty: none.
+  std::string map_dir;
 
   static Params fromYaml(const config::Section& s);
 };
@@ -60,6 +79,18 @@ struct Place {
   Eigen::Isometry3d T_map_body = Eigen::Isometry3d::Identity();  ///< in the earlier run's map
 };
 
+/// Where the session stands against the saved map.
+struct SessionState {
+  bool relocalised = false;
+  int64_t relocalised_at_utime = 0;  ///< [us] the keyframe that confirmed it
+  int64_t relocalised_keyframe = -1;
+  Eigen::Isometry3d T_map_session = Eigen::Isometry3d::Identity();
+  double path_until_m = 0;           ///< [m] of odometry from the first keyframe until then
+  bool on_map = false;               ///< within off_map_m of the map's keyframes (relocalised)
+  int64_t left_map = 0, returned = 0;  ///< times it went off the map and came back
+  int64_t matches = 0, attempts = 0, rejected_hypotheses = 0;
+};
+
 struct Result {
   int64_t id = 0, utime = 0;
   /// The best descriptor candidate of this run, whether below the threshold or not.
@@ -69,6 +100,12 @@ struct Result {
   std::optional<Loop> loop;
   std::optional<Place> place;
   double query_ms = 0;  ///< [ms] descriptor, search and column shift
+  /// With a saved map: the verifications onto it, the matches accepted (with `relocalising`
+  /// set on those that placed the session, the older first), and a change of on_map.
+  std::vector<Attempt> map_attempts;
+  std::vector<MapMatch> map_matches;
+  bool relocalised_now = false;
+  std::optional<bool> on_map_now;
 };
 
 class Detector {
@@ -78,7 +115,13 @@ class Detector {
   Result addKeyframe(const Keyframe& k);
   /// The graph's optimised T_map_body of keyframes (GCSLAM_PATH): proximity and levelling use
   /// them, and the odometry's pose moved by the newest one's correction for those after.
-  void setPath(const std::vector<KeyframePose>& path);
+  /// `session_frame`: the path is still in the session's own frame (the graph has not applied
+  /// the relocalisation yet), so T_map_session is applied to it here.
+  void setPath(const std::vector<KeyframePose>& path, bool session_frame = false);
+  const SessionState& session() const { return session_; }
+  const PriorMap* prior() const { return prior_.get(); }
+  /// A resumed module: the relocalisation as it was (the journal's record).
+  void restoreRelocalisation(const SessionState& s);
   /// Saves the database with every keyframe at its best pose.
   void save(const std::filesystem::path& path);
   // A resumed module (docs/DECISIONS.md 78): each place as the journal holds it, put back without
@@ -114,8 +157,27 @@ class Detector {
   std::optional<int64_t> nearest(const Eigen::Isometry3d& T_map_query, int64_t utime) const;
   Attempt attempt(Source s, int64_t cand, int64_t query, const Alignment& al, const Eigen::Isometry3d& guess) const;
 
+  /// The saved map's candidates for keyframe `id`: verified, the accepted ones matches.
+  void matchPrior(int64_t id, const std::vector<Candidate>& candidates, const Eigen::Matrix3d& R_level_query, Result& out);
+  /// Accepts or remembers a match before the relocalisation; true once confirmed.
+  bool confirm(MapMatch& m, const Eigen::Isometry3d& T_frame_query, Result& out);
+  void relocalise(const Eigen::Isometry3d& T_map_session, int64_t utime, int64_t id);
+  /// Localise mode keeps only the clouds its own submaps need.
+  void trimClouds();
+
+  struct Hypothesis {
+    MapMatch match;
+    Eigen::Isometry3d T_map_session;
+    double path_m = 0;
+  };
   Params p_;
   Database db_;
+  std::unique_ptr<PriorMap> prior_;
+  int32_t prior_session_ = -1;  ///< the database's session number of the map's places (-1: none)
+  std::map<int64_t, size_t> prior_entry_;  ///< the map's keyframe id -> its database entry
+  SessionState session_;
+  std::vector<Hypothesis> hypotheses_;
+  double path_total_m_ = 0;  ///< [m] odometry path up to the newest keyframe
   std::map<int64_t, Kf> kfs_;
   Eigen::Isometry3d T_map_odom_ = Eigen::Isometry3d::Identity();  ///< of the newest keyframe on the path
 };

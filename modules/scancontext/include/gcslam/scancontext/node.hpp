@@ -1,5 +1,6 @@
 #pragma once
-// The loop detector's LCM node: GCSLAM_KEYFRAME and GCSLAM_PATH in, GCSLAM_LOOP out. At the end
+// The loop detector's LCM node: GCSLAM_KEYFRAME and GCSLAM_PATH in, GCSLAM_LOOP out; with a
+// saved map (`--map`), GCSLAM_MAP_MATCH out instead: the keyframes verified against the map's. At the end
 // it saves the place database (scancontext.bin), what it tried (scancontext_queries.csv,
 // loop_attempts.csv: deterministic) and how long it took (scancontext_timing.csv) into gcslam
 // run's folder, or beside `save_path`. With a checkpoint (a live module started with --out) its
@@ -30,12 +31,14 @@ class ScanContextNode : public lcm::Node {
  private:
   /// Journal records: a place (Detector::writePlace, the CSV rows, the counters after it) and
   /// a new correction T_map_odom.
-  enum Record : uint8_t { kPlace = kOwnRecords, kMapFromOdom };
+  enum Record : uint8_t { kPlace = kOwnRecords, kMapFromOdom, kRelocalised };
   void addKeyframe(const Keyframe& k);
   void journalPlace(int64_t id, size_t queries_from, size_t attempts_from, size_t timing_from);
   void writeCounters(ByteWriter& w) const;
   void readCounters(ByteReader& r);
   void handle(const Result& r);
+  void handleMap(const Result& r);
+  void attemptRow(int64_t to_id, const Attempt& a, const char* source);
   Detector core_;
   lcm::Channels ch_;
   std::filesystem::path save_path_;

@@ -1,0 +1,28 @@
+#pragma once
+// Coming back to a saved map (`--map DIR`, `runtime.map`) as gcslam run and gcslam launch see
+// it: the prior checked before any module starts, and status.json's "session" block from the
+// modules' figures. The work itself is the modules': scancontext places the session in the map
+// (GCSLAM_MAP_MATCH), the graph moves into its frame and anchors keyframes to it, the mapping
+// serves its OctoMap.
+#include <nlohmann/json.hpp>
+
+#include <string>
+#include <vector>
+
+#include "gcslam/lcm/stack_config.hpp"
+
+namespace gcslam::runtime {
+
+class Recorder;
+
+/// With `runtime.map` set: the modules it needs are in `modules` (scancontext, graph), the
+/// folder is a finished run, and its config_used.yaml describes the same platform (the LiDAR,
+/// its mount, the place descriptor). Throws std::runtime_error naming the file and the key that
+/// differs. Nothing without a map.
+void checkMapPrior(const lcm::StackConfig& sc, const std::vector<std::string>& modules);
+
+/// status.json's "session": the map, the mode, whether and when the session was placed in it,
+/// T_map_session, whether it is on the map (null without a map).
+nlohmann::ordered_json sessionJson(const lcm::RuntimeParams& runtime, const Recorder& recorder);
+
+}  // namespace gcslam::runtime

@@ -1,0 +1,103 @@
+#include "gcslam/runtime/session.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <map>
+#include <sstream>
+#include <stdexcept>
+
+#include "gcslam/common/config.hpp"
+#include "gcslam/runtime/recorder.hpp"
+
+namespace fs = std::filesystem;
+
+namespace gcslam::runtime {
+
+namespace {
+
+/// The value of a dotted key as text ("" when absent): a scalar, or a list of numbers.
+std::string valueOf(const config::Config& c, const std::string& dotted) {
+  const auto dot = dotted.find('.');
+  config::Section s = c.section(dotted.substr(0, dot));
+  std::string rest = dotted.substr(dot + 1);
+  for (auto d = rest.find('.'); d != std::string::npos; d = rest.find('.')) {
+    if (!s.has(rest.substr(0, d))) return "";
+    s = s.sub(rest.substr(0, d));
+    rest = rest.substr(d + 1);
+  }
+  if (!s.has(rest)) return "";
+  try {
+    std::string v;
+    s.get(rest, v);
+    return v;
+  } catch (const config::ConfigError&) {
+    std::vector<double> v;
+    s.get(rest, v);
+    std::ostringstream ss;
+    for (size_t i = 0; i < v.size(); ++i) ss << (i ? ", " : "[") << v[i];
+    ss << "]";
+    return ss.str();
+  }
+}
+
+}  // namespace
+
+void checkMapPrior(const lcm::StackConfig& sc, const std::vector<std::string>& modules) {
+  const std::string& dir = sc.runtime.map;
+  if (dir.empty()) return;
+  for (const char* needed : {"scancontext", "graph"})
+    if (std::find(modules.begin(), modules.end(), needed) == modules.end())
+      throw std::runtime_error(std::string("--map needs the ") + needed + " module (" +
+                               (std::string(needed) == "graph" ? "it moves the session into the map's frame"
+                                                               : "it finds the session's place in the map") +
+                               "); it is not in the modules run");
+  const fs::path cfg = fs::path(dir) / "config_used.yaml";
+  if (!fs::is_directory(dir)) throw std::runtime_error("--map " + dir + ": no such folder");
+  if (!fs::exists(cfg)) throw std::runtime_error("--map " + dir + ": not a run folder (no config_used.yaml)");
+  const config::Config prior = config::Config::fromFile(cfg);
+  // What makes the map's clouds and places comparable with this session's: the LiDAR, where it
+  // sits, and the descriptor of its places. A key absent on one side takes its default there.
+  for (const char* key : {"drivers.velodyne.model", "simulator.lidar.model", "mapping.sensor_origin_m",
+                          "scancontext.rings", "scancontext.sectors", "scancontext.max_range_m",
+                          "scancontext.sensor_height_m", "scancontext.verify.voxel_m"}) {
+    const std::string there = valueOf(prior, key), here = valueOf(sc.config, key);
+    if (there.empty() || here.empty() || there == here) continue;
+    auto clean = [](std::string s) {
+      s.erase(std::remove(s.begin(), s.end(), '\n'), s.end());
+      return s;
+    };
+    throw std::runtime_error("--map " + dir + ": made on another platform: " + key + " is " + clean(there) + " in " +
+                             cfg.string() + ", " + clean(here) + " in this run's config");
+  }
+}
+
+nlohmann::ordered_json sessionJson(const lcm::RuntimeParams& runtime, const Recorder& recorder) {
+  if (runtime.map.empty()) return nullptr;
+  nlohmann::ordered_json s;
+  s["map"] = fs::absolute(runtime.map).lexically_normal().string();
+  s["mode"] = runtime.map_mode;
+  std::map<std::string, double> v;
+  if (const auto it = recorder.statuses().find("scancontext"); it != recorder.statuses().end())
+    for (const auto& [name, value] : it->second.values) v[name] = value;
+  auto get = [&](const std::string& k) { return v.count(k) ? v.at(k) : NAN; };
+  const bool relocalised = get("relocalised") == 1.0;
+  s["relocalised"] = relocalised;
+  s["relocalised_at_utime"] = relocalised ? nlohmann::ordered_json(static_cast<int64_t>(get("relocalised_at_utime"))) : nullptr;
+  s["relocalised_keyframe"] = relocalised ? nlohmann::ordered_json(static_cast<int64_t>(get("relocalised_keyframe"))) : nullptr;
+  s["relocalised_after_m"] = relocalised ? nlohmann::ordered_json(get("relocalised_after_m")) : nullptr;
+  if (relocalised)
+    s["T_map_session"] = {{"position", {get("T_map_session_x_m"), get("T_map_session_y_m"), get("T_map_session_z_m")}},
+                          {"q_wxyz", {get("T_map_session_qw"), get("T_map_session_qx"), get("T_map_session_qy"),
+                                      get("T_map_session_qz")}}};
+  else
+    s["T_map_session"] = nullptr;
+  s["on_map"] = get("on_map") == 1.0;
+  for (const char* k : {"left_map", "returned_to_map", "map_attempts", "map_matches", "map_places",
+                        "map_keyframes_left_out"})
+    if (std::isfinite(get(k))) s[k] = static_cast<int64_t>(get(k));
+  s["trajectory_frame"] = relocalised ? "map" : "session";
+  return s;
+}
+
+}  // namespace gcslam::runtime
