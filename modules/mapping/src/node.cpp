@@ -1,4 +1,5 @@
 #include "gcslam/mapping/node.hpp"
+#include "gcslam/mapping/map_server.hpp"
 
 #include <chrono>
 
@@ -240,7 +241,10 @@ std::vector<std::pair<std::string, double>> MappingNode::statusValues() const {
 }
 
 std::unique_ptr<lcm::Node> makeNode(::lcm::LCM& lcm, const lcm::StackConfig& sc, const lcm::NodeOptions& o) {
-  return std::make_unique<MappingNode>(lcm, Params::fromYaml(sc.config.section("mapping")), sc.channels, o);
+  const Params p = Params::fromYaml(sc.config.section("mapping"));
+  // Localising in a saved map: that map is served as it is.
+  if (!sc.runtime.map.empty()) return std::make_unique<MapServerNode>(lcm, p, sc.runtime.map, sc.channels, o);
+  return std::make_unique<MappingNode>(lcm, p, sc.channels, o);
 }
 
 }  // namespace gcslam::mapping

@@ -464,6 +464,36 @@ void writeEvaluation(const RunOptions& o, const InputStream& input,
   }
 }
 
+/// A session localised in a saved map (`--map`) whose map has its ground truth: the trajectory in
+/// the map's frame against the truth, with no fit of its own (the map's fit places it), into
+/// metrics.json's "in_map_frame" beside the map's own ATE.
+void writeMapFrameEvaluation(const RunOptions& o, const lcm::RuntimeParams& runtime, RunSummary& summary) {
+  const fs::path prior(runtime.map), metrics = o.out_dir / "metrics.json";
+  if (runtime.map.empty() || !summary.metrics_written || !fs::exists(prior / "gt.tum")) return;
+  const fs::path gt = o.gt.empty() ? o.out_dir / "gt.tum" : o.gt;
+  try {
+    const auto status = nlohmann::json::parse(readFile(o.out_dir / "status.json"));
+    if (!status["session"].value("relocalised", false)) {
+      GCSLAM_INFO("run", "not placed in the map: the trajectory is in the session's own frame");
+      return;
+    }
+    eval::Evaluation map_own;
+    const eval::Evaluation e = eval::evaluateInFrameOf(gt, o.out_dir / "trajectory.tum", prior / "gt.tum",
+                                                       prior / "trajectory.tum", eval::EvalOptions{}, &map_own);
+    nlohmann::ordered_json m = nlohmann::ordered_json::parse(readFile(metrics));
+    m["in_map_frame"] = {{"map", prior.string()},
+                         {"map_ate_rmse_m", map_own.ate.stats.rmse},
+                         {"ate_rmse_m", e.ate.stats.rmse},
+                         {"ate_max_m", e.ate.stats.max},
+                         {"poses", e.ate.stats.n}};
+    writeFileAtomic(metrics, m.dump(2) + "\n");
+    GCSLAM_INFO("run", "in the map's frame: ATE " << e.ate.stats.rmse << " m (max " << e.ate.stats.max
+                                                  << " m); the map's own " << map_own.ate.stats.rmse << " m");
+  } catch (const std::exception& ex) {
+    GCSLAM_WARN("run", "no evaluation in the map's frame: " << ex.what());
+  }
+}
+
 /// Every output, each written atomically, only after the whole input was processed.
 void writeOutputs(const RunOptions& o, const Stack& s, const InputStream& input, const Recorder& recorder,
                   const std::string& timing_csv, const eval::Resources& resources, RunSummary& summary,
@@ -496,6 +526,7 @@ void writeOutputs(const RunOptions& o, const Stack& s, const InputStream& input,
   writeFileAtomic(o.out_dir / "timing.csv", timing_csv);
   writeFileAtomic(o.out_dir / "resources.json", eval::toJson(resources).dump(2) + "\n");
   writeEvaluation(o, input, traj, summary);
+  writeMapFrameEvaluation(o, s.config.runtime, summary);
   if (summary.scans > 0) {
     try {
       eval::writeTimingPlot(o.out_dir / "timing.csv", o.out_dir / "plots");

@@ -1,0 +1,135 @@
+// Coming back to a saved map (`gcslam run --map`): a session started with no pose is placed in
+// the map and localises within the map's own accuracy; one in a world the map never saw is never
+// placed; a prior that cannot be used is refused naming the file and what is wrong.
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <fstream>
+#include <vector>
+
+#include "gcslam/common/fs.hpp"
+#include "process.hpp"
+
+using namespace gcslam;
+using namespace gcslam::testdata;
+namespace fs = std::filesystem;
+
+namespace {
+
+const std::string kDemo = std::string(GCSLAM_SOURCE_DIR) + "/configs/sim_demo.yaml";
+
+/// The saved map: the demo of world 4 (not a seed the defaults were tuned on), every module.
+const fs::path& prior() {
+  static const fs::path dir = [] {
+    const fs::path d = freshDir("sessions_prior") / "map";
+    const auto r = runCmd(bin("gcslam") + " run --no-progress --config " + kDemo + " --input 'sim:demo?seed=4' --out " +
+                          d.string());
+    EXPECT_EQ(r.code, 0) << r.output;
+    return d;
+  }();
+  return dir;
+}
+
+nlohmann::json readJson(const fs::path& p) { return nlohmann::json::parse(readFile(p)); }
+
+/// The keyframe files of a run's store, in id order.
+std::vector<fs::path> keyframeFiles(const fs::path& run) {
+  std::vector<fs::path> v;
+  for (const auto& e : fs::directory_iterator(run / "keyframes"))
+    if (e.path().filename().string().rfind("keyframe_", 0) == 0) v.push_back(e.path());
+  std::sort(v.begin(), v.end());
+  return v;
+}
+
+CmdResult session(const std::string& input, const fs::path& out, const fs::path& map, const std::string& extra = "") {
+  return runCmd(bin("gcslam") + " run --no-progress --no-checkpoint --config " + kDemo + " --input '" + input +
+                "' --out " + out.string() + " --map " + map.string() + " " + extra);
+}
+
+}  // namespace
+
+TEST(Sessions, AStartWithNoPoseIsPlacedInTheSavedMapAndLocalisesWithinTheMapsAccuracy) {
+  // The same world, other sensor noise (seed 9), starting 25 s into the route: nothing tells the
+  // session where it is but the map.
+  const fs::path out = freshDir("sessions_localise") / "run";
+  const auto r = session("sim:demo?world_seed=4&seed=9&start=25&duration=25", out, prior());
+  ASSERT_EQ(r.code, 0) << r.output;
+  const auto st = readJson(out / "status.json");
+  const auto& s = st["session"];
+  ASSERT_TRUE(s["relocalised"].get<bool>()) << s.dump(1);
+  EXPECT_EQ(s["mode"], "localise");
+  EXPECT_EQ(s["trajectory_frame"], "map");
+  EXPECT_TRUE(s["on_map"].get<bool>());
+  EXPECT_GE(s["map_matches"].get<int>(), 10) << s.dump(1);
+  // Placed within the first 20 m (measured: 9 m on world 1).
+  EXPECT_LT(s["relocalised_after_m"].get<double>(), 20.0) << s.dump(1);
+  ASSERT_TRUE(s["T_map_session"].is_object());
+  // In the map's frame, with no fit of its own: at most the map's ATE + 5 cm (the issue's
+  // target), and never a metre off (a wrong placement).
+  const auto m = readJson(out / "metrics.json")["in_map_frame"];
+  std::printf("in the map's frame: ATE %.3f m (max %.3f), the map's own %.3f m; placed after %.1f m\n",
+              m["ate_rmse_m"].get<double>(), m["ate_max_m"].get<double>(), m["map_ate_rmse_m"].get<double>(),
+              s["relocalised_after_m"].get<double>());
+  EXPECT_LE(m["ate_rmse_m"].get<double>(), m["map_ate_rmse_m"].get<double>() + 0.05);
+  EXPECT_LT(m["ate_max_m"].get<double>(), 0.5);
+  // The mapping serves the saved OctoMap, unchanged, and makes none of its own.
+  const auto& mapping = st["modules"]["mapping"]["values"];
+  EXPECT_EQ(mapping["serving_saved_map"].get<double>(), 1);
+  EXPECT_GE(mapping["octomap_published"].get<double>(), 1);
+  EXPECT_FALSE(fs::exists(out / "map.bt"));
+  EXPECT_FALSE(fs::exists(out / "keyframes"));
+  // The graph moved into the map's frame and anchored keyframes to it.
+  const auto& graph = st["modules"]["graph"]["values"];
+  EXPECT_EQ(graph["relocalised"].get<double>(), 1);
+  EXPECT_GE(graph["anchors"].get<double>(), 10);
+}
+
+TEST(Sessions, AStartInAWorldTheMapNeverSawIsNeverPlaced) {
+  const fs::path out = freshDir("sessions_elsewhere") / "run";
+  const auto r = session("sim:demo?world_seed=11&seed=5&duration=30", out, prior());
+  ASSERT_EQ(r.code, 0) << r.output;
+  const auto s = readJson(out / "status.json")["session"];
+  EXPECT_FALSE(s["relocalised"].get<bool>()) << s.dump(1);
+  EXPECT_EQ(s["map_matches"].get<int>(), 0);
+  EXPECT_EQ(s["trajectory_frame"], "session");
+  EXPECT_TRUE(s["T_map_session"].is_null());
+  EXPECT_FALSE(readJson(out / "metrics.json").contains("in_map_frame"));
+}
+
+TEST(Sessions, APriorThatCannotBeUsedIsRefusedNamingTheFileAndWhatIsWrong) {
+  const fs::path dir = freshDir("sessions_bad");
+  const std::string input = "sim:demo?world_seed=4&seed=9&start=25&duration=8";
+  auto refused = [&](const fs::path& map, const std::string& extra, const std::string& says) {
+    const auto r = session(input, dir / "out", map, extra);
+    EXPECT_EQ(r.code, 1) << r.output;
+    EXPECT_NE(r.output.find(says), std::string::npos) << "expected '" << says << "' in:\n" << r.output;
+  };
+  // Not a run folder.
+  fs::create_directories(dir / "empty");
+  refused(dir / "empty", "", "not a run folder (no config_used.yaml)");
+  // Another platform: a different LiDAR.
+  refused(prior(), "--set drivers.velodyne.model=HDL64", "drivers.velodyne.model is VLP16 in");
+  // A place database of another descriptor configuration.
+  refused(prior(), "--set scancontext.sectors=30", "scancontext.bin");
+  // extend is not built.
+  refused(prior(), "--map-mode extend", "extend (joining a saved map and growing it) is not built yet");
+  // A keyframe store that is not the places' own: another run's clouds under the same ids.
+  const fs::path other = dir / "other";
+  fs::copy(prior(), other, fs::copy_options::recursive);
+  const fs::path first = keyframeFiles(other).front();
+  {
+    std::string bytes = readFile(first);
+    bytes[20] ^= 0x01;  // the time field (after the 8-byte magic, the version and the id)
+    std::ofstream(first, std::ios::binary | std::ios::trunc) << bytes;
+  }
+  refused(other, "", "the keyframe store and the places are not of one run");
+  // A damaged keyframe file: used without it, and said.
+  const fs::path damaged = dir / "damaged";
+  fs::copy(prior(), damaged, fs::copy_options::recursive);
+  fs::resize_file(keyframeFiles(damaged).back(), 30);
+  const auto r = session(input, dir / "with_damage", damaged);
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find("the map is used without keyframe"), std::string::npos) << r.output;
+  EXPECT_EQ(readJson(dir / "with_damage/status.json")["session"]["map_keyframes_left_out"].get<int>(), 1);
+}
