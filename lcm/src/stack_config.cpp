@@ -65,7 +65,9 @@ RuntimeParams RuntimeParams::fromYaml(const config::Section& s) {
       .get("max_input_gap_s", p.max_input_gap_s, config::Range::positive(3600))
       .get("max_record_mb", p.max_record_mb, {1, 65536})
       .get("map", p.map)
-      .get("map_mode", p.map_mode);
+      .get("map_mode", p.map_mode)
+      .get("input_start_s", p.input_start_s, {0, 1e7})
+      .get("input_duration_s", p.input_duration_s, {0, 1e7});
   s.checkNoUnknownKeys();
   if (p.map_mode != "localise") {
     if (p.map_mode == "extend")

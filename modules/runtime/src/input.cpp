@@ -116,7 +116,61 @@ bool isLcmLog(const fs::path& path) {
   return b[0] == 0xED && b[1] == 0xA1 && b[2] == 0xDA && b[3] == 0x01;
 }
 
+namespace {
+
+/// The part of an input from `start_s` after its first message, for `duration_s` (0: to the
+/// end): `runtime.input_start_s` and `input_duration_s` (a recording split into sessions).
+class WindowedInput : public InputStream {
+ public:
+  WindowedInput(std::unique_ptr<InputStream> in, double start_s, double duration_s)
+      : in_(std::move(in)), start_(secondsToUtime(start_s)), end_(duration_s > 0 ? secondsToUtime(start_s + duration_s) : -1) {}
+  std::optional<Encoded> next() override {
+    while (auto m = in_->next()) {
+      if (first_ < 0) first_ = m->utime;
+      const int64_t since = m->utime - first_;
+      if (end_ >= 0 && since > end_) return std::nullopt;
+      if (since < start_) continue;
+      return m;
+    }
+    return std::nullopt;
+  }
+  double progress() const override { return in_->progress(); }
+  std::string describe() const override {
+    std::ostringstream ss;
+    ss << in_->describe() << ", from " << start_ / 1e6 << " s";
+    if (end_ >= 0) ss << " to " << end_ / 1e6 << " s";
+    return ss.str();
+  }
+  std::map<std::string, int64_t> rejected() const override { return in_->rejected(); }
+  /// What was read, the skipped part included.
+  std::map<std::string, int64_t> counts() const override { return in_->counts(); }
+  std::map<std::string, std::map<std::string, int64_t>> timing() const override { return in_->timing(); }
+  std::vector<InputDamage> damage() const override { return in_->damage(); }
+  std::map<std::string, int64_t> unused() const override { return in_->unused(); }
+  std::optional<std::vector<StampedPose>> groundTruth() const override { return in_->groundTruth(); }
+  std::map<std::string, double> truth() const override { return in_->truth(); }
+
+ private:
+  std::unique_ptr<InputStream> in_;
+  int64_t start_, end_, first_ = -1;
+};
+
+std::unique_ptr<InputStream> openWhole(const std::string& spec, const lcm::StackConfig& stack,
+                                       const std::map<std::string, std::string>& also_from_logs);
+
+}  // namespace
+
 std::unique_ptr<InputStream> openInput(const std::string& spec, const lcm::StackConfig& stack,
+                                       const std::map<std::string, std::string>& also_from_logs) {
+  auto in = openWhole(spec, stack, also_from_logs);
+  const double start = stack.runtime.input_start_s, duration = stack.runtime.input_duration_s;
+  if (start <= 0 && duration <= 0) return in;
+  return std::make_unique<WindowedInput>(std::move(in), start, duration);
+}
+
+namespace {
+
+std::unique_ptr<InputStream> openWhole(const std::string& spec, const lcm::StackConfig& stack,
                                        const std::map<std::string, std::string>& also_from_logs) {
   const lcm::Channels& channels = stack.channels;
   const int64_t gap = secondsToUtime(stack.runtime.max_input_gap_s);
@@ -136,6 +190,8 @@ std::unique_ptr<InputStream> openInput(const std::string& spec, const lcm::Stack
   return std::make_unique<EventInput>(
       std::make_unique<io::RawlogReader>(p, stack.runtime.maxRecordBytes()), channels, gap);
 }
+
+}  // namespace
 
 ValidatingInput::ValidatingInput(lcm::Channels channels, int64_t max_gap_us)
     : channels_(std::move(channels)), max_gap_us_(max_gap_us) {}

@@ -480,8 +480,13 @@ void writeMapFrameEvaluation(const RunOptions& o, const lcm::RuntimeParams& runt
     eval::Evaluation map_own;
     const eval::Evaluation e = eval::evaluateInFrameOf(gt, o.out_dir / "trajectory.tum", prior / "gt.tum",
                                                        prior / "trajectory.tum", eval::EvalOptions{}, &map_own);
+    // The largest rotation error: a placement a little turned shows here before the ATE grows.
+    double rot_max = 0;
+    for (size_t i = 0; i < e.matched.est.size(); ++i)
+      rot_max = std::max(rot_max, Eigen::AngleAxisd(e.matched.gt[i].T.linear().transpose() * e.matched.est[i].T.linear()).angle());
     nlohmann::ordered_json m = nlohmann::ordered_json::parse(readFile(metrics));
     m["in_map_frame"] = {{"map", prior.string()},
+                         {"rot_max_deg", rot_max * 180 / M_PI},
                          {"map_ate_rmse_m", map_own.ate.stats.rmse},
                          {"ate_rmse_m", e.ate.stats.rmse},
                          {"ate_max_m", e.ate.stats.max},

@@ -50,6 +50,9 @@ struct RuntimeParams {
   /// What the session does with it: `localise` (the map is fixed; the session is placed in its
   /// frame). `extend` (join the map's graph and grow it) is not built yet and is refused.
   std::string map_mode = "localise";
+  /// [s] gcslam run reads its input from this long after the input's first message, for
+  /// input_duration_s (0: to the end): one recording split into sessions.
+  double input_start_s = 0, input_duration_s = 0;
 
   static RuntimeParams fromYaml(const config::Section& s);
   log::Level logLevel() const { return log::parseLevel(log_level); }
