@@ -4,6 +4,7 @@
 #include <limits>
 #include <stdexcept>
 
+#include "gcslam/common/trajectory.hpp"
 #include "gcslam/mapping/keyframe_store.hpp"
 #include "gcslam/scancontext/database.hpp"
 #include "gcslam/scancontext/verify.hpp"
@@ -39,6 +40,18 @@ PriorMap::PriorMap(const fs::path& dir, const DescriptorParams& descriptor, doub
     if (e.session == 1) places_[e.id] = Place{e.utime, e.T_map_body};
   }
   if (places_.empty()) throw notARun(dir, databasePath().string() + " holds no place of that run");
+  // The poses are the run's final trajectory (trajectory.tum, by keyframe time): the database was
+  // saved before the graph's last solve, which moves keyframes by decimetres (KITTI: 0.5 m).
+  const fs::path traj = dir / "trajectory.tum";
+  std::map<int64_t, Eigen::Isometry3d> final_pose;
+  for (const StampedPose& p : readTum(traj)) final_pose[p.utime] = p.T;
+  size_t matched = 0;
+  for (auto& [id, p] : places_)
+    if (const auto it = final_pose.find(p.utime); it != final_pose.end()) p.T_map_body = it->second, ++matched;
+  if (matched != places_.size())
+    throw std::runtime_error("--map " + dir.string() + ": " + traj.string() + " has a pose for " + std::to_string(matched) +
+                             " of the " + std::to_string(places_.size()) + " places of " + databasePath().string() +
+                             ": the trajectory and the places are not of one run");
 
   store_ = mapping::KeyframeStore::open(dir / "keyframes");
   for (const int64_t id : store_->ids())
