@@ -18,7 +18,7 @@ bin=${5:-$here/build}/bin
 config=$here/configs/sim_$scenario.yaml
 case $scenario in
   park) prior_s=600; duration=60; off_world=1; off_first=900; off_step=100 ;;
-  urban) prior_s=240; duration=40; off_world=2; off_first=20; off_step=30 ;;
+  urban) prior_s=110; duration=30; off_world=2; off_first=20; off_step=15 ;;
   *) echo "scenario must be park or urban" >&2; exit 1 ;;
 esac
 mkdir -p "$out"
