@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <cstdio>
+#include <tuple>
 #include <fstream>
 
 #include "data_dir.hpp"
@@ -283,4 +284,76 @@ TEST(Graph, AMalformedG2oFileIsNamedWithItsLine) {
     EXPECT_NE(what.find("bad.g2o:2:"), std::string::npos) << what;
     EXPECT_NE(what.find("information"), std::string::npos) << what;
   }
+}
+
+TEST(Graph, ASessionPlacedInASavedMapMovesIntoItsFrameAndItsAnchorsHoldItThere) {
+  // The saved map's keyframes at the true poses (its frame is the truth's). The session's own
+  // frame is elsewhere (turned 1 rad, 50 m away): its odometry starts there. At keyframe 100 two
+  // matches place it; afterwards every 10th keyframe is matched onto the map.
+  RouteOptions o;
+  o.keyframes = 400;
+  o.odometry_sigma_m = 0.01;
+  const Route r = makeRoute(o);
+  Eigen::Isometry3d S = Eigen::Isometry3d::Identity();
+  S.linear() = Eigen::AngleAxisd(1.0, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  S.translation() = Eigen::Vector3d(50, -20, 2);
+  auto run = [&](bool anchors) {
+    PoseGraph g(quiet());
+    g.localiseInMap();
+    for (size_t k = 0; k < r.values.keyframes.size(); ++k) {
+      NewValues v;
+      Keyframe kf = r.values.keyframes[k];
+      kf.T_odom_body = S * kf.T_odom_body;
+      v.keyframes.push_back(kf);
+      NewFactors f;
+      f.gravity.push_back(r.gravity[k]);
+      auto match = [&](size_t at, bool relocalising) {
+        MapMatch m;
+        m.keyframe_id = static_cast<int64_t>(at);
+        m.map_keyframe_id = 1000 + static_cast<int64_t>(at);
+        m.T_map_prior = r.truth[at];
+        m.T_prior_body = Eigen::Isometry3d::Identity();
+        m.covariance = Matrix6d::Identity() * 1e-4;
+        m.relocalising = relocalising;
+        if (relocalising) m.T_map_session = r.truth[at] * g.pose(static_cast<int64_t>(at))->inverse();
+        return m;
+      };
+      if (k == 100) {
+        EXPECT_STREQ(g.frameName(), "session");
+        f.map_matches = {match(95, true), match(99, true)};
+      } else if (anchors && k > 100 && k % 10 == 0) {
+        f.map_matches = {match(k - 1, false)};
+      }
+      g.update(f, v);
+    }
+    g.finish();
+    // After the placement (the keyframes before it carry the odometry's drift back to the start).
+    const auto traj = g.trajectory();
+    double s2 = 0;
+    for (size_t k = 100; k < traj.size(); ++k) s2 += (traj[k].T.translation() - r.truth[k].translation()).squaredNorm();
+    return std::make_tuple(positionRmse(g, r), std::sqrt(s2 / (traj.size() - 100)), g.counters().anchors_added);
+  };
+  const auto [with, with_after, added] = run(true);
+  const auto [placed_only, placed_only_after, added_once] = run(false);
+  std::printf("in the map's frame: rmse %.3f m (%.3f m after the placement) with %lld anchors; placed only %.3f m (%.3f)\n",
+              with, with_after, static_cast<long long>(added), placed_only, placed_only_after);
+  EXPECT_EQ(added, 2 + 29);
+  EXPECT_EQ(added_once, 2);
+  // Placed right: the whole session (before the placement too) is near the truth (measured 0.061 m:
+  // 100 keyframes of 1 cm odometry noise back to the start), and the anchors keep it there
+  // (0.02 m) while the odometry alone drifts away.
+  EXPECT_LT(with, 0.08);
+  EXPECT_LT(with_after, 0.03);
+  EXPECT_LT(with_after, 0.25 * placed_only_after);
+  // Before any match nothing moves: the graph stays in the session's own frame.
+  PoseGraph g(quiet());
+  g.localiseInMap();
+  NewValues v;
+  Keyframe kf = r.values.keyframes[0];
+  kf.T_odom_body = S * kf.T_odom_body;
+  v.keyframes.push_back(kf);
+  g.update({}, v);
+  EXPECT_STREQ(g.frameName(), "session");
+  EXPECT_TRUE(g.pose(0)->isApprox(kf.T_odom_body, 1e-9));
+  EXPECT_FALSE(g.mapFromSession());
 }
