@@ -73,6 +73,14 @@ TEST(Sessions, AStartWithNoPoseIsPlacedInTheSavedMapAndLocalisesWithinTheMapsAcc
               s["relocalised_after_m"].get<double>());
   EXPECT_LE(m["ate_rmse_m"].get<double>(), m["map_ate_rmse_m"].get<double>() + 0.05);
   EXPECT_LT(m["ate_max_m"].get<double>(), 0.5);
+  // pose.tum, every corrected pose, is in the map's frame too (those published before the
+  // placement re-expressed).
+  const auto e = runCmd(bin("gcslam") + " eval --segments 10 --gt " + (out / "gt.tum").string() + " --est " +
+                        (out / "pose.tum").string() + " --in-frame-of " + prior().string() + " --json " +
+                        (out / "pose_in_map.json").string());
+  ASSERT_EQ(e.code, 0) << e.output;
+  EXPECT_LE(readJson(out / "pose_in_map.json")["ate"]["rmse"].get<double>(), m["map_ate_rmse_m"].get<double>() + 0.05)
+      << e.output;
   // The mapping serves the saved OctoMap, unchanged, and makes none of its own.
   const auto& mapping = st["modules"]["mapping"]["values"];
   EXPECT_EQ(mapping["serving_saved_map"].get<double>(), 1);

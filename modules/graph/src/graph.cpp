@@ -390,7 +390,7 @@ void PoseGraph::relocalise(const MapMatch& m, UpdateResult& res) {
     if (f->kind == "prior") f->active = false;
   in_session_frame_ = false;
   T_map_session_ = T;
-  relocalised_at_utime_ = m.utime;
+  relocalised_at_utime_ = relocalised_applied_utime_ = m.utime;
   res.relocalised = true;
   res.info.push_back("relocalised in the saved map at keyframe " + std::to_string(m.keyframe_id) +
                      ": the session's " + std::to_string(keyframes_.size()) + " keyframes moved into its frame");
@@ -592,7 +592,11 @@ UpdateResult PoseGraph::update(const NewFactors& factors, const NewValues& value
   if (const auto job = global_.due(static_cast<int>(keyframes_.size() + values.keyframes.size())))
     applyGlobal(static_cast<Job&>(*job), res);
   for (const auto& m : factors.map_matches)
-    if (m.relocalising && in_session_frame_) relocalise(m, res);
+    if (m.relocalising && in_session_frame_) {
+      relocalise(m, res);
+      // Corrected poses from this update's keyframe on are in the map's frame.
+      if (!values.keyframes.empty()) relocalised_applied_utime_ = values.keyframes.front().utime;
+    }
   const size_t before = keyframes_.size();
   for (const auto& k : values.keyframes) addKeyframe(k);
   std::vector<int> touched;

@@ -134,6 +134,7 @@ std::vector<std::pair<std::string, double>> GraphNode::statusValues() const {
   if (const auto& T = g.mapFromSession(); T || std::string(g.frameName()) == "session") {
     v.emplace_back("relocalised", T ? 1.0 : 0.0);
     v.emplace_back("relocalised_at_utime", static_cast<double>(g.relocalisedAtUtime()));
+    v.emplace_back("relocalised_applied_utime", static_cast<double>(g.relocalisedAppliedUtime()));
     v.emplace_back("anchors", static_cast<double>(c.anchors_added));
     v.emplace_back("anchors_rejected", static_cast<double>(c.anchors_rejected));
   }

@@ -372,7 +372,7 @@ void writeOutputs(const std::vector<Child>& children, const Run& run, const Reco
                   const std::vector<std::string>& modules, bool resumed, bool complete, const std::string& stopped) {
   const auto [source, traj] = rec.trajectory();
   if (traj) writeTum(run.dir / "trajectory.tum", *traj);
-  if (!rec.poses().empty()) writeTum(run.dir / "pose.tum", rec.poses());
+  if (!rec.poses().empty()) writeTum(run.dir / "pose.tum", posesInMapFrame(run.runtime, rec));
   if (!rec.odometry().empty()) writeTum(run.dir / "odometry.tum", rec.odometry());
   nlohmann::ordered_json st;
   st["launch"]["run"] = run.name;

@@ -511,7 +511,7 @@ void writeOutputs(const RunOptions& o, const Stack& s, const InputStream& input,
     writeKitti(o.out_dir / "trajectory_kitti.txt", *traj);
     summary.trajectory_poses = static_cast<int64_t>(traj->size());
     if (source == "path" && !recorder.poses().empty()) {
-      writeTum(o.out_dir / "pose.tum", recorder.poses());
+      writeTum(o.out_dir / "pose.tum", posesInMapFrame(s.config.runtime, recorder));
       summary.pose_file_written = true;
     }
     if (source != "odometry" && !recorder.odometry().empty()) {

@@ -100,4 +100,24 @@ nlohmann::ordered_json sessionJson(const lcm::RuntimeParams& runtime, const Reco
   return s;
 }
 
+std::vector<StampedPose> posesInMapFrame(const lcm::RuntimeParams& runtime, const Recorder& recorder) {
+  std::vector<StampedPose> poses = recorder.poses();
+  if (runtime.map.empty()) return poses;
+  const auto graph = recorder.statuses().find("graph");
+  const auto sc = recorder.statuses().find("scancontext");
+  if (graph == recorder.statuses().end() || sc == recorder.statuses().end()) return poses;
+  std::map<std::string, double> g(graph->second.values.begin(), graph->second.values.end()),
+      s(sc->second.values.begin(), sc->second.values.end());
+  if (g["relocalised"] != 1.0 || s["relocalised"] != 1.0) return poses;
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.translation() = Eigen::Vector3d(s["T_map_session_x_m"], s["T_map_session_y_m"], s["T_map_session_z_m"]);
+  T.linear() = Eigen::Quaterniond(s["T_map_session_qw"], s["T_map_session_qx"], s["T_map_session_qy"], s["T_map_session_qz"])
+                   .normalized()
+                   .toRotationMatrix();
+  const auto applied = static_cast<int64_t>(g["relocalised_applied_utime"]);
+  for (auto& p : poses)
+    if (p.utime <= applied) p.T = T * p.T;  // the keyframe's own scan was corrected before its update
+  return poses;
+}
+
 }  // namespace gcslam::runtime

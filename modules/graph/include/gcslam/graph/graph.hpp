@@ -134,6 +134,9 @@ class PoseGraph {
   /// T_map_session applied when the session was placed in the map (nullopt: not yet, or no map).
   const std::optional<Eigen::Isometry3d>& mapFromSession() const { return T_map_session_; }
   int64_t relocalisedAtUtime() const { return relocalised_at_utime_; }
+  /// [us] the keyframe whose update applied the placement: corrected poses up to its time (its
+  /// own scan's included) were published in the session's frame.
+  int64_t relocalisedAppliedUtime() const { return relocalised_applied_utime_; }
   /// Half the sum of the squared whitened residuals of every active factor at the estimate.
   double cost() const;
 
@@ -187,7 +190,7 @@ class PoseGraph {
   GpsGate gps_gate_;
   bool in_session_frame_ = false;
   std::optional<Eigen::Isometry3d> T_map_session_;
-  int64_t relocalised_at_utime_ = 0;
+  int64_t relocalised_at_utime_ = 0, relocalised_applied_utime_ = 0;
   int last_anchored_ = -1;  ///< the newest keyframe with an anchor
   std::vector<int> moved_;                    ///< keyframes the last update moved
   bool global_out_ = false;                   ///< a global solve started and not applied yet

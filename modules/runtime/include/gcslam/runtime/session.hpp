@@ -9,6 +9,8 @@
 #include <string>
 #include <vector>
 
+#include "gcslam/common/types.hpp"
+
 #include "gcslam/lcm/stack_config.hpp"
 
 namespace gcslam::runtime {
@@ -24,5 +26,10 @@ void checkMapPrior(const lcm::StackConfig& sc, const std::vector<std::string>& m
 /// status.json's "session": the map, the mode, whether and when the session was placed in it,
 /// T_map_session, whether it is on the map (null without a map).
 nlohmann::ordered_json sessionJson(const lcm::RuntimeParams& runtime, const Recorder& recorder);
+
+/// The corrected poses (GCSLAM_POSE) with those the graph published before it placed the session
+/// in the map re-expressed in the map's frame (T_map_session applied), so that pose.tum is in
+/// one frame; unchanged without a map or a placement.
+std::vector<StampedPose> posesInMapFrame(const lcm::RuntimeParams& runtime, const Recorder& recorder);
 
 }  // namespace gcslam::runtime
