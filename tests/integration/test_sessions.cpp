@@ -1,6 +1,7 @@
 // Coming back to a saved map (`gcslam run --map`): a session started with no pose is placed in
 // the map and localises within the map's own accuracy; one in a world the map never saw is never
-// placed; a prior that cannot be used is refused naming the file and what is wrong.
+// placed; one that leaves the map runs on odometry and is held again when it comes back; a prior
+// that cannot be used is refused naming the file and what is wrong.
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -140,4 +141,27 @@ TEST(Sessions, APriorThatCannotBeUsedIsRefusedNamingTheFileAndWhatIsWrong) {
   ASSERT_EQ(r.code, 0) << r.output;
   EXPECT_NE(r.output.find("the map is used without keyframe"), std::string::npos) << r.output;
   EXPECT_EQ(readJson(dir / "with_damage/status.json")["session"]["map_keyframes_left_out"].get<int>(), 1);
+}
+
+TEST(Sessions, ASessionThatLeavesTheMapGoesOnOdometryAndIsHeldAgainWhenItComesBack) {
+  // The map: the first 25 s of the demo's loop. The session drives on around the loop (off the
+  // map, more than 6 m from its keyframes, for about 15 s) and back onto it.
+  const fs::path dir = freshDir("sessions_return");
+  const auto p = runCmd(bin("gcslam") + " run --no-progress --no-checkpoint --config " + kDemo +
+                        " --input 'sim:demo?seed=4&duration=25' --out " + (dir / "map").string());
+  ASSERT_EQ(p.code, 0) << p.output;
+  const auto r = session("sim:demo?world_seed=4&seed=12&start=20&duration=38", dir / "run", dir / "map",
+                         "--set scancontext.relocalise.off_map_m=6");
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find("on odometry until it is back"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("back on the map"), std::string::npos) << r.output;
+  const auto s = readJson(dir / "run/status.json")["session"];
+  ASSERT_TRUE(s["relocalised"].get<bool>()) << s.dump(1);
+  EXPECT_GE(s["left_map"].get<int>(), 1) << s.dump(1);
+  EXPECT_GE(s["returned_to_map"].get<int>(), 1) << s.dump(1);
+  EXPECT_TRUE(s["on_map"].get<bool>()) << s.dump(1);
+  const auto m = readJson(dir / "run/metrics.json")["in_map_frame"];
+  std::printf("left and came back: ATE %.3f m in the map's frame (max %.3f), the map's own %.3f m\n",
+              m["ate_rmse_m"].get<double>(), m["ate_max_m"].get<double>(), m["map_ate_rmse_m"].get<double>());
+  EXPECT_LE(m["ate_rmse_m"].get<double>(), m["map_ate_rmse_m"].get<double>() + 0.05);
 }

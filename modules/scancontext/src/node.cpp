@@ -16,7 +16,7 @@ ScanContextNode::ScanContextNode(::lcm::LCM& lcm, const Params& p, const lcm::Ch
     GCSLAM_INFO("scancontext", "localising in the map of " << m->dir().string() << ": " << m->size() << " places");
     for (const auto& why : m->leftOut()) warn("the map is used without " + why);
   }
-  if (core_.database().sessions() > 0)
+  if (!p.load_path.empty())
     GCSLAM_INFO("scancontext", "loaded " << core_.database().size() << " places of " << core_.database().sessions()
                                          << " earlier session(s) from " << p.load_path);
   queries_csv_ = "keyframe_id,utime,best_id,best_distance,best_yaw_rad\n";
