@@ -334,6 +334,17 @@ bool PoseGraph::initialiseEnu(UpdateResult& res) {
   return true;
 }
 
+std::pair<Matrix6d, Matrix6d> PoseGraph::loopInformation(const Matrix6d& covariance, double path_m) const {
+  Eigen::Matrix<double, 6, 1> floor;
+  floor.head<3>().setConstant(p_.odometry_sigma_floor_m);
+  floor.tail<3>().setConstant(p_.odometry_sigma_floor_rad);
+  const Matrix6d S = sqrtInformation<6>(covariance, floor);
+  Matrix6d cov = (S.transpose() * S).inverse();
+  cov.diagonal().head<3>().array() += std::pow(p_.loop_drift_per_m * path_m, 2);
+  cov.diagonal().tail<3>().array() += std::pow(p_.loop_drift_rad_per_m * path_m, 2);
+  return {S, sqrtInformation<6>(cov, floor)};
+}
+
 void PoseGraph::addLoop(const LoopClosure& l, UpdateResult& res) {
   auto reject = [&](const std::string& why) {
     ++res.loops_rejected;
@@ -344,16 +355,9 @@ void PoseGraph::addLoop(const LoopClosure& l, UpdateResult& res) {
   if (!a || !b) return reject("keyframe not in the graph");
   if (*a == *b) return reject("a keyframe with itself");
   if (!isFinite(l.T_from_to) || !l.covariance.allFinite()) return reject("non-finite transform or covariance");
-  Eigen::Matrix<double, 6, 1> floor;
-  floor.head<3>().setConstant(p_.odometry_sigma_floor_m);
-  floor.tail<3>().setConstant(p_.odometry_sigma_floor_rad);
-  const Eigen::Matrix<double, 6, 6> S = sqrtInformation<6>(l.covariance, floor);
   // Gate against the estimate, allowing the odometry's drift over the path between the ends.
   const double path = pathBetween(*a, *b);
-  Eigen::Matrix<double, 6, 6> cov = (S.transpose() * S).inverse();
-  cov.diagonal().head<3>().array() += std::pow(p_.loop_drift_per_m * path, 2);
-  cov.diagonal().tail<3>().array() += std::pow(p_.loop_drift_rad_per_m * path, 2);
-  const Eigen::Matrix<double, 6, 6> S_gate = sqrtInformation<6>(cov, floor);
+  const auto [S, S_gate] = loopInformation(l.covariance, path);
   BetweenCost gate_cost(l.T_from_to, S_gate);
   double r[6];
   gate_cost(keyframes_[*a].p, keyframes_[*a].q, keyframes_[*b].p, keyframes_[*b].q, r);
@@ -407,17 +411,11 @@ void PoseGraph::addAnchor(const MapMatch& m, UpdateResult& res) {
   const auto k = indexOf(m.keyframe_id);
   if (!k) return reject("keyframe not in the graph");
   if (in_session_frame_) return reject("the session is not placed in the map yet");
-  Eigen::Matrix<double, 6, 1> floor;
-  floor.head<3>().setConstant(p_.odometry_sigma_floor_m);
-  floor.tail<3>().setConstant(p_.odometry_sigma_floor_rad);
-  const Eigen::Matrix<double, 6, 6> S = sqrtInformation<6>(m.covariance, floor);
   // Gate against the estimate, allowing the odometry's drift since the newest anchored keyframe
   // (a session back on the map after a stretch on odometry alone).
   const double path = last_anchored_ < 0 ? 0 : pathBetween(last_anchored_, *k);
-  Eigen::Matrix<double, 6, 6> cov = (S.transpose() * S).inverse();
-  cov.diagonal().head<3>().array() += std::pow(p_.loop_drift_per_m * path, 2);
-  cov.diagonal().tail<3>().array() += std::pow(p_.loop_drift_rad_per_m * path, 2);
-  AnchorCost gate(m.T_map_prior, m.T_prior_body, sqrtInformation<6>(cov, floor));
+  const auto [S, S_gate] = loopInformation(m.covariance, path);
+  AnchorCost gate(m.T_map_prior, m.T_prior_body, S_gate);
   double r[6];
   gate(keyframes_[*k].p, keyframes_[*k].q, r);
   const double chi2 = Eigen::Map<Eigen::Matrix<double, 6, 1>>(r).squaredNorm();

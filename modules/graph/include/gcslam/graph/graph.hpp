@@ -157,6 +157,9 @@ class PoseGraph {
   void addGravity(const GravityMeasurement& g);
   void addGps(const GpsIn& g, UpdateResult& res);
   void addLoop(const LoopClosure& l, UpdateResult& res);
+  /// A loop's or an anchor's square-root information (its covariance, floored) and its gate's
+  /// (that covariance plus the odometry's drift over `path_m` of path).
+  std::pair<Matrix6d, Matrix6d> loopInformation(const Matrix6d& covariance, double path_m) const;
   /// Moves every keyframe (and the map-to-ENU block) by T_map_session: the session is placed.
   void relocalise(const MapMatch& m, UpdateResult& res);
   void addAnchor(const MapMatch& m, UpdateResult& res);
