@@ -132,7 +132,59 @@ void Detector::setPath(const std::vector<KeyframePose>& path, bool session_frame
   if (newest) T_map_odom_ = T_newest * newest->T_odom_body.inverse();
 }
 
-void Detector::restoreRelocalisation(const SessionState& s) { session_ = s; }
+void Detector::writeSession(ByteWriter& w) const {
+  const SessionState& s = session_;
+  w.put(static_cast<uint8_t>(s.relocalised)), w.put(static_cast<uint8_t>(s.on_map));
+  for (const int64_t v : {s.relocalised_at_utime, s.relocalised_keyframe, s.left_map, s.returned, s.matches, s.attempts,
+                          s.rejected_hypotheses})
+    w.put(v);
+  state::put(w, s.T_map_session);
+  w.put(s.path_until_m), w.put(path_total_m_);
+  state::put(w, T_map_odom_);
+  w.put(static_cast<uint64_t>(hypotheses_.size()));
+  for (const Hypothesis& h : hypotheses_) {
+    w.put(h.match.utime), w.put(h.match.keyframe_id), w.put(h.match.map_keyframe_id);
+    state::put(w, h.match.T_map_prior);
+    state::put(w, h.match.T_prior_body);
+    state::put(w, h.match.covariance);
+    w.put(h.match.fitness_m2);
+    state::put(w, h.T_map_session);
+    w.put(h.path_m);
+  }
+}
+
+void Detector::readSession(ByteReader& r) {
+  SessionState s;
+  s.relocalised = r.get<uint8_t>("whether placed") != 0;
+  s.on_map = r.get<uint8_t>("whether on the map") != 0;
+  for (int64_t* v : {&s.relocalised_at_utime, &s.relocalised_keyframe, &s.left_map, &s.returned, &s.matches, &s.attempts,
+                     &s.rejected_hypotheses})
+    *v = r.get<int64_t>("a session counter");
+  s.T_map_session = state::getIsometry(r, "T_map_session");
+  s.path_until_m = r.get<double>("the path until placed");
+  const double path = r.get<double>("the path");
+  const Eigen::Isometry3d T_map_odom = state::getIsometry(r, "T_map_odom");
+  const auto n = r.get<uint64_t>("the waiting matches");
+  std::vector<Hypothesis> hypotheses;
+  for (uint64_t i = 0; i < n; ++i) {
+    Hypothesis h;
+    h.match.utime = r.get<int64_t>("a match's time");
+    h.match.keyframe_id = r.get<int64_t>("a match's keyframe");
+    h.match.map_keyframe_id = r.get<int64_t>("a match's map keyframe");
+    h.match.T_map_prior = state::getIsometry(r, "a match's T_map_prior");
+    h.match.T_prior_body = state::getIsometry(r, "a match's T_prior_body");
+    h.match.covariance = state::get<Matrix6d>(r, "a match's covariance");
+    h.match.fitness_m2 = r.get<double>("a match's fitness");
+    h.T_map_session = state::getIsometry(r, "a match's T_map_session");
+    h.path_m = r.get<double>("a match's path");
+    hypotheses.push_back(h);
+  }
+  if (s.relocalised && !session_.relocalised) relocalise(s.T_map_session, s.relocalised_at_utime, s.relocalised_keyframe);
+  session_ = s;
+  path_total_m_ = path;
+  T_map_odom_ = T_map_odom;
+  hypotheses_ = std::move(hypotheses);
+}
 
 void Detector::relocalise(const Eigen::Isometry3d& T_map_session, int64_t utime, int64_t id) {
   session_.relocalised = true;

@@ -43,20 +43,15 @@ ScanContextNode::ScanContextNode(::lcm::LCM& lcm, const Params& p, const lcm::Ch
 
 void ScanContextNode::addKeyframe(const Keyframe& k) {
   const size_t q = queries_csv_.size(), a = attempts_csv_.size(), t = timing_csv_.size();
-  const Result r = core_.addKeyframe(k);
-  handle(r);
-  if (r.relocalised_now) {
-    // Before the place: a resumed detector replays the move into the map's frame, then the
-    // places after it, which were added in that frame.
-    const SessionState& s = core_.session();
-    ByteWriter w;
-    w.put(s.relocalised_at_utime), w.put(s.relocalised_keyframe);
-    state::put(w, s.T_map_session);
-    w.put(s.path_until_m);
-    state::put(w, core_.mapFromOdom());
-    journalRecord(kRelocalised, w.bytes());
-  }
+  handle(core_.addKeyframe(k));
   journalPlace(k.id, q, a, t);
+  if (core_.prior()) {
+    // After the place: the session's state it left (a resumed detector confirms, or not, as
+    // this one would).
+    ByteWriter w;
+    core_.writeSession(w);
+    journalRecord(kSession, w.bytes());
+  }
 }
 
 void ScanContextNode::afterResume() {
@@ -92,15 +87,9 @@ void ScanContextNode::replayRecord(const checkpoint::Record& r) {
     core_.restoreMapFromOdom(state::getIsometry(in, "T_map_odom"));
     return;
   }
-  if (r.type == kRelocalised) {
-    SessionState s;
-    s.relocalised = s.on_map = true;
-    s.relocalised_at_utime = in.get<int64_t>("the relocalisation's time");
-    s.relocalised_keyframe = in.get<int64_t>("the relocalisation's keyframe");
-    s.T_map_session = state::getIsometry(in, "T_map_session");
-    s.path_until_m = in.get<double>("the path until the relocalisation");
-    core_.restoreRelocalisation(s);
-    core_.restoreMapFromOdom(state::getIsometry(in, "T_map_odom"));
+  if (r.type == kSession) {
+    core_.readSession(in);
+    if (in.remaining() != 0) in.fail(std::to_string(in.remaining()) + " bytes after the session's state");
     return;
   }
   if (r.type != kPlace) return Node::replayRecord(r);

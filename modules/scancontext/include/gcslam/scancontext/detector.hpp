@@ -120,8 +120,11 @@ class Detector {
   void setPath(const std::vector<KeyframePose>& path, bool session_frame = false);
   const SessionState& session() const { return session_; }
   const PriorMap* prior() const { return prior_.get(); }
-  /// A resumed module: the relocalisation as it was (the journal's record).
-  void restoreRelocalisation(const SessionState& s);
+  /// With a saved map, a resumed module: the session's state after each keyframe (placed or
+  /// not, the matches waiting for confirmation, T_map_odom), written and read back whole; a
+  /// record that crosses the placement moves the places restored before it into the map's frame.
+  void writeSession(ByteWriter& w) const;
+  void readSession(ByteReader& r);
   /// Saves the database with every keyframe at its best pose.
   void save(const std::filesystem::path& path);
   // A resumed module (docs/DECISIONS.md 78): each place as the journal holds it, put back without

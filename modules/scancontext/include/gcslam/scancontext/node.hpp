@@ -31,7 +31,8 @@ class ScanContextNode : public lcm::Node {
  private:
   /// Journal records: a place (Detector::writePlace, the CSV rows, the counters after it) and
   /// a new correction T_map_odom.
-  enum Record : uint8_t { kPlace = kOwnRecords, kMapFromOdom, kRelocalised };
+  /// With a saved map also the session's state after each keyframe (Detector::writeSession).
+  enum Record : uint8_t { kPlace = kOwnRecords, kMapFromOdom, kSession };
   void addKeyframe(const Keyframe& k);
   void journalPlace(int64_t id, size_t queries_from, size_t attempts_from, size_t timing_from);
   void writeCounters(ByteWriter& w) const;
