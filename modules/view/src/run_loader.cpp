@@ -177,6 +177,9 @@ struct RunReader {
     if (!fs::exists(f)) return;
     for (const auto& row : readCsv(f)) {
       if (number(row, "accepted", f) == 0) continue;
+      // A session's matches onto a saved map (`--map`): from_id is the map's keyframe, not one of
+      // this run's; not a loop of this trajectory.
+      if (const auto src = row.find("source"); src != row.end() && src->second.rfind("map_", 0) == 0) continue;
       const auto to = int64_t(number(row, "to_id", f));
       const auto t = keyframe_utimes.find(to);
       assembler.loop(LoopEdge{int64_t(number(row, "from_id", f)), to, t == keyframe_utimes.end() ? 0 : t->second});
