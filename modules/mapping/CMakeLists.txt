@@ -9,7 +9,7 @@ gcslam_add_library(mapping
   PRIVATE gcslam::eval ${PCL_LIBRARIES})
 target_include_directories(gcslam_mapping SYSTEM PUBLIC ${OCTOMAP_INCLUDE_DIRS})
 target_include_directories(gcslam_mapping SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
-gcslam_add_module_node(mapping SOURCES src/node.cpp src/map_server.cpp MAIN app/main.cpp)
+gcslam_add_module_node(mapping SOURCES src/node.cpp MAIN app/main.cpp)
 
 if(GCSLAM_BUILD_TESTS)
   add_subdirectory(tests)

@@ -20,16 +20,15 @@ namespace {
 
 const std::string kDemo = std::string(GCSLAM_SOURCE_DIR) + "/configs/sim_demo.yaml";
 
-/// The saved map: the demo of world 4 (not a seed the defaults were tuned on), every module.
-const fs::path& prior() {
-  static const fs::path dir = [] {
-    const fs::path d = freshDir("sessions_prior") / "map";
-    const auto r = runCmd(bin("gcslam") + " run --no-progress --config " + kDemo + " --input 'sim:demo?seed=4' --out " +
-                          d.string());
-    EXPECT_EQ(r.code, 0) << r.output;
-    return d;
-  }();
-  return dir;
+/// The saved map: the demo of world 4 (not a seed the defaults were tuned on), every module. One
+/// per test (ctest runs tests in parallel processes: a shared folder would be made twice at once).
+fs::path prior() {
+  const std::string test = ::testing::UnitTest::GetInstance()->current_test_info()->name();
+  const fs::path d = freshDir("sessions_prior_" + test) / "map";
+  const auto r = runCmd(bin("gcslam") + " run --no-progress --no-checkpoint --config " + kDemo +
+                        " --input 'sim:demo?seed=4' --out " + d.string());
+  EXPECT_EQ(r.code, 0) << r.output;
+  return d;
 }
 
 nlohmann::json readJson(const fs::path& p) { return nlohmann::json::parse(readFile(p)); }
@@ -54,7 +53,8 @@ TEST(Sessions, AStartWithNoPoseIsPlacedInTheSavedMapAndLocalisesWithinTheMapsAcc
   // The same world, other sensor noise (seed 9), starting 25 s into the route: nothing tells the
   // session where it is but the map.
   const fs::path out = freshDir("sessions_localise") / "run";
-  const auto r = session("sim:demo?world_seed=4&seed=9&start=25&duration=25", out, prior());
+  const fs::path map = prior();
+  const auto r = session("sim:demo?world_seed=4&seed=9&start=25&duration=25", out, map);
   ASSERT_EQ(r.code, 0) << r.output;
   const auto st = readJson(out / "status.json");
   const auto& s = st["session"];
@@ -77,7 +77,7 @@ TEST(Sessions, AStartWithNoPoseIsPlacedInTheSavedMapAndLocalisesWithinTheMapsAcc
   // pose.tum, every corrected pose, is in the map's frame too (those published before the
   // placement re-expressed).
   const auto e = runCmd(bin("gcslam") + " eval --segments 10 --gt " + (out / "gt.tum").string() + " --est " +
-                        (out / "pose.tum").string() + " --in-frame-of " + prior().string() + " --json " +
+                        (out / "pose.tum").string() + " --in-frame-of " + map.string() + " --json " +
                         (out / "pose_in_map.json").string());
   ASSERT_EQ(e.code, 0) << e.output;
   EXPECT_LE(readJson(out / "pose_in_map.json")["ate"]["rmse"].get<double>(), m["map_ate_rmse_m"].get<double>() + 0.05)
@@ -108,6 +108,7 @@ TEST(Sessions, AStartInAWorldTheMapNeverSawIsNeverPlaced) {
 
 TEST(Sessions, APriorThatCannotBeUsedIsRefusedNamingTheFileAndWhatIsWrong) {
   const fs::path dir = freshDir("sessions_bad");
+  const fs::path map = prior();
   const std::string input = "sim:demo?world_seed=4&seed=9&start=25&duration=8";
   auto refused = [&](const fs::path& map, const std::string& extra, const std::string& says) {
     const auto r = session(input, dir / "out", map, extra);
@@ -118,14 +119,14 @@ TEST(Sessions, APriorThatCannotBeUsedIsRefusedNamingTheFileAndWhatIsWrong) {
   fs::create_directories(dir / "empty");
   refused(dir / "empty", "", "not a run folder (no config_used.yaml)");
   // Another platform: a different LiDAR.
-  refused(prior(), "--set drivers.velodyne.model=HDL64", "drivers.velodyne.model is VLP16 in");
+  refused(map, "--set drivers.velodyne.model=HDL64", "drivers.velodyne.model is VLP16 in");
   // A place database of another descriptor configuration.
-  refused(prior(), "--set scancontext.sectors=30", "scancontext.bin");
+  refused(map, "--set scancontext.sectors=30", "scancontext.bin");
   // extend is not built.
-  refused(prior(), "--map-mode extend", "extend (joining a saved map and growing it) is not built yet");
+  refused(map, "--map-mode extend", "extend (joining a saved map and growing it) is not built yet");
   // A keyframe store that is not the places' own: another run's clouds under the same ids.
   const fs::path other = dir / "other";
-  fs::copy(prior(), other, fs::copy_options::recursive);
+  fs::copy(map, other, fs::copy_options::recursive);
   const fs::path first = keyframeFiles(other).front();
   {
     std::string bytes = readFile(first);
@@ -135,7 +136,7 @@ TEST(Sessions, APriorThatCannotBeUsedIsRefusedNamingTheFileAndWhatIsWrong) {
   refused(other, "", "the keyframe store and the places are not of one run");
   // A damaged keyframe file: used without it, and said.
   const fs::path damaged = dir / "damaged";
-  fs::copy(prior(), damaged, fs::copy_options::recursive);
+  fs::copy(map, damaged, fs::copy_options::recursive);
   fs::resize_file(keyframeFiles(damaged).back(), 30);
   const auto r = session(input, dir / "with_damage", damaged);
   ASSERT_EQ(r.code, 0) << r.output;

@@ -7,6 +7,7 @@
 // mapping adopts the clouds and casts them again where they were (docs/DECISIONS.md 78).
 #include <chrono>
 #include <memory>
+#include <string>
 
 #include "gcslam/lcm/catch_up.hpp"
 #include "gcslam/lcm/node.hpp"
@@ -80,6 +81,28 @@ class MappingNode : public lcm::Node {
   lcm::CatchUp<Keyframe> catch_up_;
   int64_t lost_on_resume_ = 0;  ///< journaled keyframes whose cloud the crash kept off the disk
   std::string lost_first_;      ///< the first of them, for the log
+};
+
+/// The mapping module of a session localising in a saved map (`--map DIR`, localise): the map is
+/// fixed, so nothing is cast or kept. DIR/map.bt is read once and served on GCSLAM_OCTOMAP every
+/// `publish_period_s` of message time (the session's paths give the time), so a planner that
+/// planned on the saved map keeps its frame. Memory: the map's bytes, nothing per keyframe.
+class MapServerNode : public lcm::Node {
+ public:
+  /// Throws std::runtime_error naming DIR/map.bt if it is missing or not an OctoMap.
+  MapServerNode(::lcm::LCM& lcm, const Params& p, const std::string& map_dir, const lcm::Channels& ch,
+                const lcm::NodeOptions& o);
+  void finish() override;
+  std::vector<std::pair<std::string, double>> statusValues() const override;
+
+ private:
+  void serve(int64_t utime);
+  Params p_;
+  std::string map_file_;
+  OctomapBinary map_;
+  size_t leaves_ = 0;
+  lcm::Channels ch_;
+  int64_t last_published_utime_ = -1, newest_utime_ = 0, published_ = 0, keyframes_seen_ = 0;
 };
 
 /// The node with the config's `mapping` section (gcslam run's registry and gcslam-mapping).
