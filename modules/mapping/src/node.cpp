@@ -1,5 +1,6 @@
 #include "gcslam/mapping/node.hpp"
 
+#include <malloc.h>
 #include <octomap/OcTree.h>
 
 #include <chrono>
@@ -250,19 +251,24 @@ MapServerNode::MapServerNode(::lcm::LCM& lcm, const Params& p, const std::string
     : Node(lcm, "mapping", o), p_(p), map_file_((std::filesystem::path(map_dir) / "map.bt").string()), ch_(ch) {
   if (!std::filesystem::exists(map_file_))
     throw std::runtime_error("--map " + map_dir + ": no map.bt (the saved run had no mapping module)");
-  // Read whole and parsed once: a damaged file is refused here, not served.
+  // Read whole and parsed once: a damaged file is refused here, not served. The parsed tree is
+  // about a hundred times its file (a 3 MB park map: 300 MB of nodes) and only needed for this
+  // check and the bounds; its memory goes back to the system afterwards.
   map_.data = readFile(map_file_);
-  std::istringstream in(map_.data);
-  octomap::OcTree tree(0.1);
-  if (!tree.readBinary(in) || tree.size() == 0)
-    throw std::runtime_error(map_file_ + ": not a binary OctoMap (octomap::OcTree::readBinary failed)");
-  map_.resolution_m = tree.getResolution();
-  double x0, y0, z0, x1, y1, z1;
-  tree.getMetricMin(x0, y0, z0);
-  tree.getMetricMax(x1, y1, z1);
-  map_.min_xyz = {x0, y0, z0};
-  map_.max_xyz = {x1, y1, z1};
-  leaves_ = tree.getNumLeafNodes();
+  {
+    std::istringstream in(map_.data);
+    octomap::OcTree tree(0.1);
+    if (!tree.readBinary(in) || tree.size() == 0)
+      throw std::runtime_error(map_file_ + ": not a binary OctoMap (octomap::OcTree::readBinary failed)");
+    map_.resolution_m = tree.getResolution();
+    double x0, y0, z0, x1, y1, z1;
+    tree.getMetricMin(x0, y0, z0);
+    tree.getMetricMax(x1, y1, z1);
+    map_.min_xyz = {x0, y0, z0};
+    map_.max_xyz = {x1, y1, z1};
+    leaves_ = tree.getNumLeafNodes();
+  }
+  ::malloc_trim(0);
   GCSLAM_INFO("mapping", "localising: serving " << map_file_ << " (" << leaves_ << " leaves, " << map_.resolution_m
                                                 << " m) on " << ch.octomap << "; no new map is made");
   subscribe<gcslam::keyframe_t>(
