@@ -68,9 +68,10 @@ Params Params::fromYaml(const config::Section& s) {
 Detector::Detector(const Params& p) : p_(p), db_(p.descriptor, p.search) {
   if (!p.map_dir.empty()) {
     // The map's places first: they are session 1 of the database.
-    prior_ = std::make_unique<PriorMap>(p.map_dir, p.descriptor, p.verify.voxel_m, p.relocalise.cache_keyframes);
-    db_.load(prior_->databasePath());
+    PriorMap::checkFolder(p.map_dir);
+    db_.load(std::filesystem::path(p.map_dir) / "scancontext.bin");
     prior_session_ = 1;
+    prior_ = std::make_unique<PriorMap>(p.map_dir, db_, prior_session_, p.verify.voxel_m, p.relocalise.cache_keyframes);
     for (size_t i = 0; i < db_.size(); ++i)
       if (db_.entry(i).session == prior_session_) prior_entry_[db_.entry(i).id] = i;
   }

@@ -21,8 +21,7 @@ std::runtime_error notARun(const fs::path& dir, const std::string& what) {
 
 }  // namespace
 
-PriorMap::PriorMap(const fs::path& dir, const DescriptorParams& descriptor, double voxel_m, int cache_keyframes)
-    : dir_(dir), voxel_m_(voxel_m), cache_keyframes_(static_cast<size_t>(std::max(cache_keyframes, 1))) {
+void PriorMap::checkFolder(const fs::path& dir) {
   if (!fs::is_directory(dir)) throw notARun(dir, "no such folder");
   if (fs::exists(dir / "checkpoint"))
     throw notARun(dir, "it holds a checkpoint (the run was stopped or killed): finish it with gcslam run --resume " +
@@ -30,14 +29,16 @@ PriorMap::PriorMap(const fs::path& dir, const DescriptorParams& descriptor, doub
   for (const char* f : {"scancontext.bin", "trajectory.tum"})
     if (!fs::exists(dir / f)) throw notARun(dir, std::string("no ") + f + " (a run with the scancontext, graph and mapping modules writes it)");
   if (!fs::is_directory(dir / "keyframes")) throw notARun(dir, "no keyframes/ (a run with the mapping module writes it)");
+}
 
-  // The places: the prior run's own keyframes (session 0 in its file, 1 once loaded here), not
+PriorMap::PriorMap(const fs::path& dir, const Database& db, int32_t session, double voxel_m, int cache_keyframes)
+    : dir_(dir), voxel_m_(voxel_m), cache_keyframes_(static_cast<size_t>(std::max(cache_keyframes, 1))) {
+  checkFolder(dir);
+  // The places: the prior run's own keyframes (session 0 in its file, `session` once loaded), not
   // those of sessions it had loaded itself, whose clouds it never kept.
-  Database db(descriptor, SearchParams{});
-  db.load(databasePath());
   for (size_t i = 0; i < db.size(); ++i) {
     const Entry& e = db.entry(i);
-    if (e.session == 1) places_[e.id] = Place{e.utime, e.T_map_body};
+    if (e.session == session) places_[e.id] = Place{e.utime, e.T_map_body};
   }
   if (places_.empty()) throw notARun(dir, databasePath().string() + " holds no place of that run");
   // The poses are the run's final trajectory (trajectory.tum, by keyframe time): the database was

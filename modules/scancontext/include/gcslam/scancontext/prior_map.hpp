@@ -21,7 +21,7 @@ class KeyframeStore;
 
 namespace gcslam::scancontext {
 
-struct DescriptorParams;
+class Database;
 
 class PriorMap {
  public:
@@ -31,12 +31,15 @@ class PriorMap {
     Eigen::Isometry3d T_map_body = Eigen::Isometry3d::Identity();
   };
 
-  /// Opens run folder `dir`. Throws std::runtime_error naming the file and what is wrong: not a
-  /// finished run folder (no scancontext.bin, keyframes/ or trajectory.tum; a checkpoint left
-  /// in it), a place database made with other descriptor parameters, a store whose keyframes
-  /// are not the database's (ids or times disagree). Keyframe files that are missing are left
-  /// out and listed in leftOut(); `cache_keyframes` downsampled clouds are kept in memory.
-  PriorMap(const std::filesystem::path& dir, const DescriptorParams& descriptor, double voxel_m, int cache_keyframes);
+  /// Throws std::runtime_error unless `dir` is a finished run folder: scancontext.bin,
+  /// trajectory.tum and keyframes/ in it, and no checkpoint left (a run stopped or killed).
+  static void checkFolder(const std::filesystem::path& dir);
+  /// Opens run folder `dir` (checkFolder first) whose place database `db` has loaded as its
+  /// session `session`. Throws std::runtime_error naming the file and what is wrong: a
+  /// trajectory or keyframe store not of the places' run (ids or times disagree). Keyframe files
+  /// that are missing or damaged are left out and listed in leftOut(); `cache_keyframes`
+  /// downsampled clouds are kept in memory.
+  PriorMap(const std::filesystem::path& dir, const Database& db, int32_t session, double voxel_m, int cache_keyframes);
   ~PriorMap();
   PriorMap(const PriorMap&) = delete;
   PriorMap& operator=(const PriorMap&) = delete;
