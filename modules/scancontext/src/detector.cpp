@@ -298,6 +298,22 @@ void Detector::matchPrior(int64_t id, const std::vector<Candidate>& candidates, 
   }
 }
 
+void Detector::localise(int64_t id, const std::vector<Candidate>& candidates, const Eigen::Matrix3d& R_level_query,
+                        Result& res) {
+  // The map's places are the candidates; this session's own loops are not looked for (the map,
+  // fixed, holds every place it knows).
+  matchPrior(id, candidates, R_level_query, res);
+  if (session_.relocalised) {
+    const bool on = prior_->distanceToNearest(mapPose(kfs_.at(id)).translation()) <= p_.relocalise.off_map_m;
+    if (on != session_.on_map) {
+      res.on_map_now = on;
+      ++(on ? session_.returned : session_.left_map);
+      session_.on_map = on;
+    }
+  }
+  trimClouds();
+}
+
 void Detector::trimClouds() {
   // A query's submap is it and submap_keyframes before it; older clouds are not needed again.
   int kept = 0;
@@ -383,18 +399,7 @@ Result Detector::addKeyframe(const Keyframe& k) {
   db_.add(std::move(e));
 
   if (prior_) {
-    // Localising in a saved map: its places are the candidates; this session's own loops are not
-    // looked for (the map, fixed, holds every place it knows).
-    matchPrior(k.id, candidates, R_level_query, res);
-    if (session_.relocalised) {
-      const bool on = prior_->distanceToNearest(mapPose(kfs_.at(k.id)).translation()) <= p_.relocalise.off_map_m;
-      if (on != session_.on_map) {
-        res.on_map_now = on;
-        ++(on ? session_.returned : session_.left_map);
-        session_.on_map = on;
-      }
-    }
-    trimClouds();
+    localise(k.id, candidates, R_level_query, res);
     return res;
   }
 

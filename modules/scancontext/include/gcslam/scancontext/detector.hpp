@@ -160,6 +160,9 @@ class Detector {
   std::optional<int64_t> nearest(const Eigen::Isometry3d& T_map_query, int64_t utime) const;
   Attempt attempt(Source s, int64_t cand, int64_t query, const Alignment& al, const Eigen::Isometry3d& guess) const;
 
+  /// Keyframe `id` of a session localising in the saved map: its candidates there, whether it
+  /// is on the map, the clouds it no longer needs dropped.
+  void localise(int64_t id, const std::vector<Candidate>& candidates, const Eigen::Matrix3d& R_level_query, Result& res);
   /// The saved map's candidates for keyframe `id`: verified, the accepted ones matches.
   void matchPrior(int64_t id, const std::vector<Candidate>& candidates, const Eigen::Matrix3d& R_level_query, Result& out);
   /// Accepts or remembers a match before the relocalisation; true once confirmed.
