@@ -41,6 +41,19 @@ std::string valueOf(const config::Config& c, const std::string& dotted) {
   }
 }
 
+/// A module's last figures by name (empty if it never reported); a figure it did not send is NaN.
+std::map<std::string, double> valuesOf(const Recorder& recorder, const std::string& module) {
+  std::map<std::string, double> v;
+  if (const auto it = recorder.statuses().find(module); it != recorder.statuses().end())
+    for (const auto& [name, value] : it->second.values) v[name] = value;
+  return v;
+}
+
+double figure(const std::map<std::string, double>& v, const std::string& name) {
+  const auto it = v.find(name);
+  return it == v.end() ? NAN : it->second;
+}
+
 }  // namespace
 
 void checkMapPrior(const lcm::StackConfig& sc, const std::vector<std::string>& modules) {
@@ -63,12 +76,8 @@ void checkMapPrior(const lcm::StackConfig& sc, const std::vector<std::string>& m
                           "scancontext.sensor_height_m", "scancontext.verify.voxel_m"}) {
     const std::string there = valueOf(prior, key), here = valueOf(sc.config, key);
     if (there.empty() || here.empty() || there == here) continue;
-    auto clean = [](std::string s) {
-      s.erase(std::remove(s.begin(), s.end(), '\n'), s.end());
-      return s;
-    };
-    throw std::runtime_error("--map " + dir + ": made on another platform: " + key + " is " + clean(there) + " in " +
-                             cfg.string() + ", " + clean(here) + " in this run's config");
+    throw std::runtime_error("--map " + dir + ": made on another platform: " + key + " is " + there + " in " +
+                             cfg.string() + ", " + here + " in this run's config");
   }
 }
 
@@ -77,10 +86,8 @@ nlohmann::ordered_json sessionJson(const lcm::RuntimeParams& runtime, const Reco
   nlohmann::ordered_json s;
   s["map"] = fs::absolute(runtime.map).lexically_normal().string();
   s["mode"] = runtime.map_mode;
-  std::map<std::string, double> v;
-  if (const auto it = recorder.statuses().find("scancontext"); it != recorder.statuses().end())
-    for (const auto& [name, value] : it->second.values) v[name] = value;
-  auto get = [&](const std::string& k) { return v.count(k) ? v.at(k) : NAN; };
+  const auto v = valuesOf(recorder, "scancontext");
+  auto get = [&](const std::string& k) { return figure(v, k); };
   const bool relocalised = get("relocalised") == 1.0;
   s["relocalised"] = relocalised;
   s["relocalised_at_utime"] = relocalised ? nlohmann::ordered_json(static_cast<int64_t>(get("relocalised_at_utime"))) : nullptr;
@@ -103,18 +110,15 @@ nlohmann::ordered_json sessionJson(const lcm::RuntimeParams& runtime, const Reco
 std::vector<StampedPose> posesInMapFrame(const lcm::RuntimeParams& runtime, const Recorder& recorder) {
   std::vector<StampedPose> poses = recorder.poses();
   if (runtime.map.empty()) return poses;
-  const auto graph = recorder.statuses().find("graph");
-  const auto sc = recorder.statuses().find("scancontext");
-  if (graph == recorder.statuses().end() || sc == recorder.statuses().end()) return poses;
-  std::map<std::string, double> g(graph->second.values.begin(), graph->second.values.end()),
-      s(sc->second.values.begin(), sc->second.values.end());
-  if (g["relocalised"] != 1.0 || s["relocalised"] != 1.0) return poses;
+  const auto g = valuesOf(recorder, "graph"), s = valuesOf(recorder, "scancontext");
+  if (figure(g, "relocalised") != 1.0 || figure(s, "relocalised") != 1.0) return poses;
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  T.translation() = Eigen::Vector3d(s["T_map_session_x_m"], s["T_map_session_y_m"], s["T_map_session_z_m"]);
-  T.linear() = Eigen::Quaterniond(s["T_map_session_qw"], s["T_map_session_qx"], s["T_map_session_qy"], s["T_map_session_qz"])
+  T.translation() = Eigen::Vector3d(figure(s, "T_map_session_x_m"), figure(s, "T_map_session_y_m"), figure(s, "T_map_session_z_m"));
+  T.linear() = Eigen::Quaterniond(figure(s, "T_map_session_qw"), figure(s, "T_map_session_qx"),
+                                  figure(s, "T_map_session_qy"), figure(s, "T_map_session_qz"))
                    .normalized()
                    .toRotationMatrix();
-  const auto applied = static_cast<int64_t>(g["relocalised_applied_utime"]);
+  const auto applied = static_cast<int64_t>(figure(g, "relocalised_applied_utime"));
   for (auto& p : poses)
     if (p.utime <= applied) p.T = T * p.T;  // the keyframe's own scan was corrected before its update
   return poses;
