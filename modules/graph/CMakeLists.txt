@@ -2,7 +2,7 @@
 find_package(Ceres 2 REQUIRED)
 
 gcslam_add_library(graph
-  SOURCES src/backend.cpp src/g2o.cpp src/global_solve.cpp src/gps_gate.cpp src/graph.cpp src/params.cpp src/solve.cpp
+  SOURCES src/backend.cpp src/g2o.cpp src/global_solve.cpp src/joint.cpp src/gps_gate.cpp src/graph.cpp src/params.cpp src/solve.cpp
           src/tilt_offset.cpp
   PUBLIC gcslam::common Ceres::ceres
   PRIVATE mrpt::topography)

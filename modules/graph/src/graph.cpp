@@ -27,15 +27,6 @@ std::string fmt(double v, int precision = 3) {
   return ss.str();
 }
 
-/// Upper-triangular S with S^T S = cov^-1, the covariance's diagonal floored at floor^2.
-template <int N>
-Eigen::Matrix<double, N, N> sqrtInformation(Eigen::Matrix<double, N, N> cov, const Eigen::Matrix<double, N, 1>& floor) {
-  cov = 0.5 * (cov + cov.transpose());
-  for (int i = 0; i < N; ++i) cov(i, i) = std::max(cov(i, i), floor[i] * floor[i]);
-  const Eigen::Matrix<double, N, N> info = cov.inverse();
-  return Eigen::LLT<Eigen::Matrix<double, N, N>>(0.5 * (info + info.transpose())).matrixU();
-}
-
 Eigen::Isometry3d toIsometry(const double* p, const double* q) {
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
   T.linear() = Eigen::Quaterniond(q[3], q[0], q[1], q[2]).normalized().toRotationMatrix();

@@ -216,6 +216,7 @@ Command addSim(CLI::App& app) {
     std::vector<std::string> sets;
     int64_t seed = -1, world_seed = -1;
     double duration = -1, start = 0;
+    int day = 0;
     CLI::Option *duration_opt = nullptr, *start_opt = nullptr;
     bool gt_only = false, progress = true;
   };
@@ -233,6 +234,8 @@ Command addSim(CLI::App& app) {
       ->check(CLI::Range(int64_t{0}, int64_t{UINT32_MAX}));
   a->start_opt = cmd->add_option("--start", a->start, "seconds into the route where the recording starts (default 0)")
       ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--day", a->day, "recorded this many days later (the clock moved by 86,400 s a day; the world unchanged)")
+      ->check(CLI::Range(0, 36500));
   cmd->add_flag("--gt-only", a->gt_only, "write only the ground-truth route (no sensors), in seconds");
   cmd->add_flag("!--no-progress", a->progress, "no progress output");
   return {cmd, [a] {
@@ -242,6 +245,7 @@ Command addSim(CLI::App& app) {
             if (a->seed >= 0) p.seed = static_cast<uint32_t>(a->seed);
             if (a->world_seed >= 0) p.world_seed = static_cast<uint32_t>(a->world_seed);
             if (a->start_opt->count() > 0) p.start_s = a->start;
+            p.start_utime += int64_t{a->day} * 86400 * 1000000;
             if (a->duration_opt->count() > 0) {
               if (!(a->duration > 0) || !std::isfinite(a->duration))
                 throw std::invalid_argument("--duration " + std::to_string(a->duration) +

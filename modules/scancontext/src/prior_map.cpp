@@ -6,6 +6,7 @@
 
 #include "gcslam/common/trajectory.hpp"
 #include "gcslam/mapping/keyframe_store.hpp"
+#include "gcslam/mapping/map_files.hpp"
 #include "gcslam/scancontext/database.hpp"
 #include "gcslam/scancontext/verify.hpp"
 
@@ -41,18 +42,26 @@ PriorMap::PriorMap(const fs::path& dir, const Database& db, int32_t session, dou
     if (e.session == session) places_[e.id] = Place{e.utime, e.T_map_body};
   }
   if (places_.empty()) throw notARun(dir, databasePath().string() + " holds no place of that run");
-  // The poses are the run's final trajectory (trajectory.tum, by keyframe time): the database was
-  // saved before the graph's last solve, which moves keyframes by decimetres (KITTI: 0.5 m).
-  const fs::path traj = dir / "trajectory.tum";
-  std::map<int64_t, Eigen::Isometry3d> final_pose;
-  for (const StampedPose& p : readTum(traj)) final_pose[p.utime] = p.T;
+  // The poses are the run's final ones: the database was saved before the graph's last solve,
+  // which moves keyframes by decimetres (KITTI: 0.5 m). keyframes/poses.csv holds them by id (the
+  // mapping writes it at the end, `gcslam merge` too, where two sessions' times may coincide);
+  // a folder without it gives them by keyframe time in trajectory.tum.
+  const fs::path by_id = dir / "keyframes" / "poses.csv", traj = dir / "trajectory.tum";
   size_t matched = 0;
-  for (auto& [id, p] : places_)
-    if (const auto it = final_pose.find(p.utime); it != final_pose.end()) p.T_map_body = it->second, ++matched;
+  if (fs::exists(by_id)) {
+    const mapping::PoseMap final_pose = mapping::readPoses(by_id);
+    for (auto& [id, p] : places_)
+      if (const auto it = final_pose.find(id); it != final_pose.end()) p.T_map_body = it->second, ++matched;
+  } else {
+    std::map<int64_t, Eigen::Isometry3d> final_pose;
+    for (const StampedPose& p : readTum(traj)) final_pose[p.utime] = p.T;
+    for (auto& [id, p] : places_)
+      if (const auto it = final_pose.find(p.utime); it != final_pose.end()) p.T_map_body = it->second, ++matched;
+  }
   if (matched != places_.size())
-    throw std::runtime_error("--map " + dir.string() + ": " + traj.string() + " has a pose for " + std::to_string(matched) +
-                             " of the " + std::to_string(places_.size()) + " places of " + databasePath().string() +
-                             ": the trajectory and the places are not of one run");
+    throw std::runtime_error("--map " + dir.string() + ": " + (fs::exists(by_id) ? by_id : traj).string() + " has a pose for " +
+                             std::to_string(matched) + " of the " + std::to_string(places_.size()) + " places of " +
+                             databasePath().string() + ": the poses and the places are not of one run");
 
   store_ = mapping::KeyframeStore::open(dir / "keyframes");
   for (const int64_t id : store_->ids())

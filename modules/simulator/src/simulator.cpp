@@ -224,8 +224,12 @@ std::optional<SimSpec> parseSimSpec(const std::string& spec) {
       out.start_s = config::parseDouble(v, "input " + spec + ": start");
       if (!(*out.start_s >= 0) || !std::isfinite(*out.start_s))
         throw std::invalid_argument("input " + spec + ": start must be a number of seconds >= 0");
+    } else if (k == "day") {
+      const int64_t n = config::parseInt(v, "input " + spec + ": day");
+      if (n < 0 || n > 36500) throw std::invalid_argument("input " + spec + ": day must be in 0..36500");
+      out.day = static_cast<int>(n);
     } else {
-      throw std::invalid_argument("input " + spec + ": unknown option '" + k + "' (seed, world_seed, start, duration)");
+      throw std::invalid_argument("input " + spec + ": unknown option '" + k + "' (seed, world_seed, start, duration, day)");
     }
   }
   return out;
@@ -236,6 +240,7 @@ void SimSpec::applyTo(ScenarioParams& p) const {
   if (world_seed) p.world_seed = *world_seed;
   if (start_s) p.start_s = *start_s;
   if (duration_s) p.duration_s = *duration_s;
+  if (day) p.start_utime += int64_t{*day} * 86400 * 1000000;
 }
 
 Simulator::Simulator(const ScenarioParams& p)

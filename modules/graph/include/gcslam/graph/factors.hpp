@@ -6,9 +6,21 @@
 #include <ceres/autodiff_cost_function.h>
 #include <ceres/rotation.h>
 
+#include <Eigen/Cholesky>
 #include <Eigen/Geometry>
 
+#include <algorithm>
+
 namespace gcslam::graph {
+
+/// Upper-triangular S with S^T S = cov^-1, the covariance's diagonal floored at floor^2.
+template <int N>
+Eigen::Matrix<double, N, N> sqrtInformation(Eigen::Matrix<double, N, N> cov, const Eigen::Matrix<double, N, 1>& floor) {
+  cov = 0.5 * (cov + cov.transpose());
+  for (int i = 0; i < N; ++i) cov(i, i) = std::max(cov(i, i), floor[i] * floor[i]);
+  const Eigen::Matrix<double, N, N> info = cov.inverse();
+  return Eigen::LLT<Eigen::Matrix<double, N, N>>(0.5 * (info + info.transpose())).matrixU();
+}
 
 /// An orthonormal basis (3x2) of the plane perpendicular to the unit vector u.
 Eigen::Matrix<double, 3, 2> tangentBasis(const Eigen::Vector3d& u);

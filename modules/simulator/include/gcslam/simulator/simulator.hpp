@@ -36,11 +36,14 @@ struct ScenarioParams {
   uint32_t worldSeed() const { return world_seed ? *world_seed : seed; }
 };
 
-/// "sim:NAME[?seed=N&world_seed=W&start=T&duration=D]": the scenario and its overrides.
+/// "sim:NAME[?seed=N&world_seed=W&start=T&duration=D&day=K]": the scenario and its overrides.
 struct SimSpec {
   std::string scenario;
   std::optional<uint32_t> seed, world_seed;
   std::optional<double> start_s, duration_s;
+  /// Recorded this many days after day 0 (the clock, start_utime, moved by 86,400 s per day; the
+  /// world and route unchanged): a later session of one map has later times.
+  std::optional<int> day;
   /// The overrides given, onto `p`.
   void applyTo(ScenarioParams& p) const;
 };
