@@ -65,7 +65,7 @@ void writePoses(const fs::path& path, const PoseMap& poses, const std::map<int64
   writeFileAtomic(path, os.str());
 }
 
-PoseMap readPoses(const fs::path& path) {
+PoseMap readPoses(const fs::path& path, std::map<int64_t, int64_t>* utimes) {
   std::ifstream f(path);
   if (!f) throw std::runtime_error(path.string() + ": cannot open (a run of gcslam with the mapping module writes it)");
   PoseMap out;
@@ -86,6 +86,7 @@ PoseMap readPoses(const fs::path& path) {
     T.linear() = q.toRotationMatrix();
     T.translation() = Eigen::Vector3d(v[0], v[1], v[2]);
     if (!out.emplace(id, T).second) throw std::runtime_error(path.string() + ":" + std::to_string(n) + ": keyframe " + std::to_string(id) + " twice");
+    if (utimes) (*utimes)[id] = utime;
   }
   if (out.empty()) throw std::runtime_error(path.string() + ": no poses");
   return out;

@@ -36,6 +36,7 @@
 #include "gcslam/runtime/input.hpp"
 #include "gcslam/runtime/launch.hpp"
 #include "gcslam/runtime/map_eval.hpp"
+#include "gcslam/runtime/merge.hpp"
 #include "gcslam/runtime/runner.hpp"
 #include "gcslam/simulator/simulator.hpp"
 
@@ -513,6 +514,24 @@ Command addMap(CLI::App& app) {
           }};
 }
 
+Command addMerge(CLI::App& app) {
+  struct Args {
+    std::string a, b, out;
+    bool progress = true;
+  };
+  auto a = std::make_shared<Args>();
+  auto* cmd = app.add_subcommand("merge", "two finished sessions of one place into one run folder: one graph, map, "
+                                          "OctoMap and place database, in A's frame");
+  cmd->add_option("A", a->a, "the first session's run folder (its frame is kept)")->required();
+  cmd->add_option("B", a->b, "the second, recorded later; placed in A by its places, no pose needed")->required();
+  cmd->add_option("-o,--out", a->out, "the merged run folder (absent or empty); usable as --map or as the next A")->required();
+  cmd->add_flag("!--no-progress", a->progress, "no progress output");
+  return {cmd, [a] {
+            runtime::mergeRuns(a->a, a->b, a->out, runtime::MergeOptions{a->progress});
+            return 0;
+          }};
+}
+
 Command addEvalMap(CLI::App& app) {
   struct Args {
     std::string world, map, json, config;
@@ -611,7 +630,7 @@ int main(int argc, char** argv) {
                                          addImportRosbag(*import), addSim(app),
                                          addLaunch(app),        addMap(app),
                                          addEvalMap(app),       addSpy(app),
-                                         addView(app)};
+                                         addView(app),          addMerge(app)};
   if (const auto code = gcslam::cli::parse(app, argc, argv)) return *code;
   try {
     for (const auto& c : commands)

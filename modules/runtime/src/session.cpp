@@ -65,19 +65,23 @@ void checkMapPrior(const lcm::StackConfig& sc, const std::vector<std::string>& m
                                (std::string(needed) == "graph" ? "it moves the session into the map's frame"
                                                                : "it finds the session's place in the map") +
                                "); it is not in the modules run");
-  const fs::path cfg = fs::path(dir) / "config_used.yaml";
   if (!fs::is_directory(dir)) throw std::runtime_error("--map " + dir + ": no such folder");
-  if (!fs::exists(cfg)) throw std::runtime_error("--map " + dir + ": not a run folder (no config_used.yaml)");
-  const config::Config prior = config::Config::fromFile(cfg);
+  checkSamePlatform(sc.config, dir, "--map", "this run's config");
+}
+
+void checkSamePlatform(const config::Config& here, const fs::path& dir, const std::string& what, const std::string& here_name) {
+  const fs::path cfg = dir / "config_used.yaml";
+  if (!fs::exists(cfg)) throw std::runtime_error(what + " " + dir.string() + ": not a run folder (no config_used.yaml)");
+  const config::Config there_cfg = config::Config::fromFile(cfg);
   // What makes the map's clouds and places comparable with this session's: the LiDAR, where it
   // sits, and the descriptor of its places. A key absent on one side takes its default there.
   for (const char* key : {"drivers.velodyne.model", "simulator.lidar.model", "mapping.sensor_origin_m",
                           "scancontext.rings", "scancontext.sectors", "scancontext.max_range_m",
                           "scancontext.sensor_height_m", "scancontext.verify.voxel_m"}) {
-    const std::string there = valueOf(prior, key), here = valueOf(sc.config, key);
-    if (there.empty() || here.empty() || there == here) continue;
-    throw std::runtime_error("--map " + dir + ": made on another platform: " + key + " is " + there + " in " +
-                             cfg.string() + ", " + here + " in this run's config");
+    const std::string there = valueOf(there_cfg, key), mine = valueOf(here, key);
+    if (there.empty() || mine.empty() || there == mine) continue;
+    throw std::runtime_error(what + " " + dir.string() + ": made on another platform: " + key + " is " + there + " in " +
+                             cfg.string() + ", " + mine + " in " + here_name);
   }
 }
 

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <sstream>
 
 namespace gcslam::scancontext {
 
@@ -361,6 +362,23 @@ Attempt Detector::attempt(Source s, int64_t cand, int64_t query, const Alignment
   a.yaw_rad = al.yaw_rad;
   a.verification = verify(submap(cand, Submap::AroundIt), submap(query, Submap::UpToIt), guess, p_.verify);
   return a;
+}
+
+const char* const kAttemptsCsvHeader =
+    "to_id,from_id,source,descriptor_distance,yaw_rad,converged,accepted,fitness_m2,overlap,points_from,"
+    "points_to,x,y,z,qw,qx,qy,qz,reason\n";
+
+std::string attemptCsvRow(int64_t to_id, const Attempt& a, const char* source) {
+  const Verification& v = a.verification;
+  const Eigen::Quaterniond qt(v.T_from_to.linear());
+  const Eigen::Vector3d t = v.T_from_to.translation();
+  std::ostringstream s;
+  s.precision(10);
+  s << to_id << "," << a.candidate_id << "," << source << "," << a.descriptor_distance << "," << a.yaw_rad
+    << "," << v.converged << "," << v.accepted << "," << v.fitness_m2 << "," << v.overlap << "," << v.points_from
+    << "," << v.points_to << "," << t.x() << "," << t.y() << "," << t.z() << "," << qt.w() << ","
+    << qt.x() << "," << qt.y() << "," << qt.z() << ",\"" << v.reason << "\"\n";
+  return s.str();
 }
 
 Result Detector::addKeyframe(const Keyframe& k) {

@@ -20,9 +20,7 @@ ScanContextNode::ScanContextNode(::lcm::LCM& lcm, const Params& p, const lcm::Ch
     GCSLAM_INFO("scancontext", "loaded " << core_.database().size() << " places of " << core_.database().sessions()
                                          << " earlier session(s) from " << p.load_path);
   queries_csv_ = "keyframe_id,utime,best_id,best_distance,best_yaw_rad\n";
-  attempts_csv_ =
-      "to_id,from_id,source,descriptor_distance,yaw_rad,converged,accepted,fitness_m2,overlap,points_from,"
-      "points_to,x,y,z,qw,qx,qy,qz,reason\n";
+  attempts_csv_ = kAttemptsCsvHeader;
   timing_csv_ = "keyframe_id,step,candidate_id,ms\n";
   subscribe<gcslam::keyframe_t>(ch.keyframe, [this](const Keyframe& k) {
     if (!checkpointing()) return handle(core_.addKeyframe(k));
@@ -101,17 +99,8 @@ void ScanContextNode::replayRecord(const checkpoint::Record& r) {
 }
 
 void ScanContextNode::attemptRow(int64_t to_id, const Attempt& a, const char* source) {
-  const Verification& v = a.verification;
-  const Eigen::Quaterniond qt(v.T_from_to.linear());
-  const Eigen::Vector3d t = v.T_from_to.translation();
-  std::ostringstream s;
-  s.precision(10);
-  s << to_id << "," << a.candidate_id << "," << source << "," << a.descriptor_distance << "," << a.yaw_rad
-    << "," << v.converged << "," << v.accepted << "," << v.fitness_m2 << "," << v.overlap << "," << v.points_from
-    << "," << v.points_to << "," << t.x() << "," << t.y() << "," << t.z() << "," << qt.w() << ","
-    << qt.x() << "," << qt.y() << "," << qt.z() << ",\"" << v.reason << "\"\n";
-  attempts_csv_ += s.str();
-  timing_csv_ += std::to_string(to_id) + ",verify," + std::to_string(a.candidate_id) + "," + std::to_string(v.ms) + "\n";
+  attempts_csv_ += attemptCsvRow(to_id, a, source);
+  timing_csv_ += std::to_string(to_id) + ",verify," + std::to_string(a.candidate_id) + "," + std::to_string(a.verification.ms) + "\n";
 }
 
 void ScanContextNode::handleMap(const Result& r) {

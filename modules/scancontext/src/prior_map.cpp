@@ -16,20 +16,21 @@ namespace gcslam::scancontext {
 
 namespace {
 
-std::runtime_error notARun(const fs::path& dir, const std::string& what) {
-  return std::runtime_error("--map " + dir.string() + ": not a finished run folder: " + what);
+std::runtime_error notARun(const fs::path& dir, const std::string& what, const std::string& label = "--map") {
+  return std::runtime_error(label + " " + dir.string() + ": not a finished run folder: " + what);
 }
 
 }  // namespace
 
-void PriorMap::checkFolder(const fs::path& dir) {
-  if (!fs::is_directory(dir)) throw notARun(dir, "no such folder");
+void PriorMap::checkFolder(const fs::path& dir, const std::string& what) {
+  if (!fs::is_directory(dir)) throw notARun(dir, "no such folder", what);
   if (fs::exists(dir / "checkpoint"))
     throw notARun(dir, "it holds a checkpoint (the run was stopped or killed): finish it with gcslam run --resume " +
-                           dir.string() + " first");
+                           dir.string() + " first",
+                           what);
   for (const char* f : {"scancontext.bin", "trajectory.tum"})
-    if (!fs::exists(dir / f)) throw notARun(dir, std::string("no ") + f + " (a run with the scancontext, graph and mapping modules writes it)");
-  if (!fs::is_directory(dir / "keyframes")) throw notARun(dir, "no keyframes/ (a run with the mapping module writes it)");
+    if (!fs::exists(dir / f)) throw notARun(dir, std::string("no ") + f + " (a run with the scancontext, graph and mapping modules writes it)", what);
+  if (!fs::is_directory(dir / "keyframes")) throw notARun(dir, "no keyframes/ (a run with the mapping module writes it)", what);
 }
 
 PriorMap::PriorMap(const fs::path& dir, const Database& db, int32_t session, double voxel_m, int cache_keyframes)

@@ -23,8 +23,8 @@ WrittenMap writeMapFiles(const std::filesystem::path& dir, const FinishedMap& ma
 
 /// keyframes/poses.csv: id, utime and T_map_body of every keyframe at full precision.
 void writePoses(const std::filesystem::path& path, const PoseMap& poses, const std::map<int64_t, int64_t>& utimes);
-/// Reads it back; errors name the file and the line.
-PoseMap readPoses(const std::filesystem::path& path);
+/// Reads it back (with `utimes`, each keyframe's time too); errors name the file and the line.
+PoseMap readPoses(const std::filesystem::path& path, std::map<int64_t, int64_t>* utimes = nullptr);
 
 /// plots/map_top.png (height-coloured top view with the trajectory) and map_side.png (x against
 /// height, where a bent map shows), from at most `max_points` of the map.

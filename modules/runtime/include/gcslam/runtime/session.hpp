@@ -6,9 +6,11 @@
 // serves its OctoMap.
 #include <nlohmann/json.hpp>
 
+#include <filesystem>
 #include <string>
 #include <vector>
 
+#include "gcslam/common/config.hpp"
 #include "gcslam/common/types.hpp"
 
 #include "gcslam/lcm/stack_config.hpp"
@@ -22,6 +24,12 @@ class Recorder;
 /// its mount, the place descriptor). Throws std::runtime_error naming the file and the key that
 /// differs. Nothing without a map.
 void checkMapPrior(const lcm::StackConfig& sc, const std::vector<std::string>& modules);
+
+/// Run folder `dir`'s config_used.yaml describes the platform `here` does (the LiDAR, its mount,
+/// the place descriptor). Throws std::runtime_error beginning with `what` and the folder, naming
+/// the key, its value in each and `here_name` (where `here` comes from).
+void checkSamePlatform(const config::Config& here, const std::filesystem::path& dir, const std::string& what,
+                       const std::string& here_name);
 
 /// status.json's "session": the map, the mode, whether and when the session was placed in it,
 /// T_map_session, whether it is on the map (null without a map).

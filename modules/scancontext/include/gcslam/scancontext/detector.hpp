@@ -66,6 +66,11 @@ struct Attempt {
   Verification verification;
 };
 
+/// loop_attempts.csv, one row per verification: its header, and the row of attempt `a` for
+/// keyframe `to_id` (from_id the candidate, `source` how it was found).
+extern const char* const kAttemptsCsvHeader;
+std::string attemptCsvRow(int64_t to_id, const Attempt& a, const char* source);
+
 /// A verified loop (what GCSLAM_LOOP carries) and how its candidate was found.
 struct Loop : LoopClosure {
   Source source = Source::Descriptor;

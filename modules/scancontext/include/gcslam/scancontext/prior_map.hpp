@@ -33,7 +33,8 @@ class PriorMap {
 
   /// Throws std::runtime_error unless `dir` is a finished run folder: scancontext.bin,
   /// trajectory.tum and keyframes/ in it, and no checkpoint left (a run stopped or killed).
-  static void checkFolder(const std::filesystem::path& dir);
+  /// Errors begin with `what` and the folder (the option or command that named it).
+  static void checkFolder(const std::filesystem::path& dir, const std::string& what = "--map");
   /// Opens run folder `dir` (checkFolder first) whose place database `db` has loaded as its
   /// session `session`. Throws std::runtime_error naming the file and what is wrong: a
   /// trajectory or keyframe store not of the places' run (ids or times disagree). Keyframe files
