@@ -69,12 +69,8 @@ RuntimeParams RuntimeParams::fromYaml(const config::Section& s) {
       .get("input_start_s", p.input_start_s, {0, 1e7})
       .get("input_duration_s", p.input_duration_s, {0, 1e7});
   s.checkNoUnknownKeys();
-  if (p.map_mode != "localise") {
-    if (p.map_mode == "extend")
-      throw config::ConfigError(s.path() + ".map_mode: extend (joining a saved map and growing it) is not built yet; "
-                                "localise is");
-    throw config::ConfigError(s.path() + ".map_mode must be localise, not '" + p.map_mode + "'");
-  }
+  if (p.map_mode != "localise" && p.map_mode != "extend")
+    throw config::ConfigError(s.path() + ".map_mode must be localise or extend, not '" + p.map_mode + "'");
   try {
     p.logLevel();
   } catch (const std::invalid_argument& e) {

@@ -304,8 +304,9 @@ std::vector<std::pair<std::string, double>> MapServerNode::statusValues() const 
 
 std::unique_ptr<lcm::Node> makeNode(::lcm::LCM& lcm, const lcm::StackConfig& sc, const lcm::NodeOptions& o) {
   const Params p = Params::fromYaml(sc.config.section("mapping"));
-  // Localising in a saved map: that map is served as it is.
-  if (!sc.runtime.map.empty()) return std::make_unique<MapServerNode>(lcm, p, sc.runtime.map, sc.channels, o);
+  // Localising in a saved map: that map is served as it is. Extending it, the session's own map is
+  // built (in the map's frame once placed) and joined to the saved one at the end (gcslam merge).
+  if (!sc.runtime.map.empty() && sc.runtime.map_mode == "localise") return std::make_unique<MapServerNode>(lcm, p, sc.runtime.map, sc.channels, o);
   return std::make_unique<MappingNode>(lcm, p, sc.channels, o);
 }
 

@@ -119,8 +119,8 @@ struct MapOption {
                                            "(runtime.map)")
                  ->check(CLI::ExistingDirectory);
     cmd->add_option("--map-mode", mode,
-                    "localise: the map is fixed and the session placed in its frame (runtime.map_mode; extend is "
-                    "not built yet)")
+                    "localise: the map is fixed and the session placed in its frame; extend: the same, then the "
+                    "session and the map merged into OUT/extended (runtime.map_mode, default localise)")
         ->needs(option);
   }
   void appendTo(std::vector<std::string>& overrides) const {

@@ -668,6 +668,14 @@ int launch(const LaunchOptions& given) {
   // A launch that read its whole source needs its checkpoints no more; a stopped or failed one
   // keeps them for --resume.
   if (complete) fs::remove_all(lcm::checkpointDir(dir));
+  if (complete) {
+    try {
+      extendMap(sc.runtime, dir);
+    } catch (const std::exception& e) {
+      GCSLAM_WARN("launch", e.what());
+      outcome.rc = 1;
+    }
+  }
   GCSLAM_INFO("launch", "stopped (" << outcome.reason << "), " << restarts << " restart"
                                     << (restarts == 1 ? "" : "s") << "; logs in " << dir.string());
   return outcome.rc;

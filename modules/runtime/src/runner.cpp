@@ -693,7 +693,10 @@ RunSummary runOffline(const RunOptions& given) {
     std::error_code ec;
     fs::remove_all(lcm::checkpointDir(o.out_dir), ec);
   }
-  if (summary.stopped.empty()) throwIfNothingToMap(*input, summary);
+  if (summary.stopped.empty()) {
+    throwIfNothingToMap(*input, summary);
+    extendMap(stack.config.runtime, o.out_dir);
+  }
   return summary;
 }
 

@@ -8,6 +8,8 @@
 #include <stdexcept>
 
 #include "gcslam/common/config.hpp"
+#include "gcslam/common/fs.hpp"
+#include "gcslam/runtime/merge.hpp"
 #include "gcslam/runtime/recorder.hpp"
 
 namespace fs = std::filesystem;
@@ -83,6 +85,27 @@ void checkSamePlatform(const config::Config& here, const fs::path& dir, const st
     throw std::runtime_error(what + " " + dir.string() + ": made on another platform: " + key + " is " + there + " in " +
                              cfg.string() + ", " + mine + " in " + here_name);
   }
+}
+
+void extendMap(const lcm::RuntimeParams& runtime, const fs::path& out_dir) {
+  if (runtime.map.empty() || runtime.map_mode != "extend") return;
+  const fs::path status = out_dir / "status.json", extended = out_dir / "extended";
+  nlohmann::ordered_json st = fs::exists(status) ? nlohmann::ordered_json::parse(readFile(status)) : nlohmann::ordered_json::object();
+  std::string error;
+  try {
+    fs::remove_all(extended);  // a resumed run that had extended once before its last stop
+    const MergeReport r = mergeRuns(runtime.map, out_dir, extended);
+    st["session"]["extended"] = r.toJson();
+    st["session"]["extended"]["folder"] = fs::absolute(extended).lexically_normal().string();
+    st["session"]["extended"]["sessions"] = r.sessions;
+  } catch (const std::exception& e) {
+    error = e.what();
+    st["session"]["extend_error"] = error;
+  }
+  writeFileAtomic(status, st.dump(2) + "\n");
+  if (!error.empty())
+    throw std::runtime_error("--map-mode extend: the map was not extended (" + error + "); the session's own outputs in " +
+                             out_dir.string() + " are complete");
 }
 
 nlohmann::ordered_json sessionJson(const lcm::RuntimeParams& runtime, const Recorder& recorder) {

@@ -48,7 +48,8 @@ struct RuntimeParams {
   /// A finished run folder to come back to (`--map`): the session localises in its map.
   std::string map;
   /// What the session does with it: `localise` (the map is fixed; the session is placed in its
-  /// frame). `extend` (join the map's graph and grow it) is not built yet and is refused.
+  /// frame; the map's OctoMap served). `extend`: placed the same way, the session's own map built,
+  /// and at the end the map and the session merged into OUT/extended (gcslam merge).
   std::string map_mode = "localise";
   /// [s] gcslam run reads its input from this long after the input's first message, for
   /// input_duration_s (0: to the end): one recording split into sessions.

@@ -31,6 +31,12 @@ void checkMapPrior(const lcm::StackConfig& sc, const std::vector<std::string>& m
 void checkSamePlatform(const config::Config& here, const std::filesystem::path& dir, const std::string& what,
                        const std::string& here_name);
 
+/// `--map-mode extend`, at the end of a run that read its whole input into `out_dir`: the map and
+/// the session merged into out_dir/extended (gcslam merge), status.json's "session" given
+/// "extended" (the folder and the merge's figures) or, when the session was never placed in the
+/// map, "extend_error"; throws std::runtime_error then (the session's own outputs stay).
+void extendMap(const lcm::RuntimeParams& runtime, const std::filesystem::path& out_dir);
+
 /// status.json's "session": the map, the mode, whether and when the session was placed in it,
 /// T_map_session, whether it is on the map (null without a map).
 nlohmann::ordered_json sessionJson(const lcm::RuntimeParams& runtime, const Recorder& recorder);
