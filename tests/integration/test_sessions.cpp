@@ -122,8 +122,8 @@ TEST(Sessions, APriorThatCannotBeUsedIsRefusedNamingTheFileAndWhatIsWrong) {
   refused(map, "--set drivers.velodyne.model=HDL64", "drivers.velodyne.model is VLP16 in");
   // A place database of another descriptor configuration.
   refused(map, "--set scancontext.sectors=30", "scancontext.bin");
-  // extend is not built.
-  refused(map, "--map-mode extend", "extend (joining a saved map and growing it) is not built yet");
+  // A mode that does not exist.
+  refused(map, "--map-mode merge", "map_mode must be localise or extend, not 'merge'");
   // A keyframe store that is not the places' own: another run's clouds under the same ids.
   const fs::path other = dir / "other";
   fs::copy(map, other, fs::copy_options::recursive);
