@@ -17,7 +17,7 @@ bin=${3:-$here/build}/bin
 config=$here/configs/sim_$scenario.yaml
 case $scenario in
   park) a="duration=600"; b="seed=2&start=300&duration=600&day=1"; d="seed=3&start=700&duration=400&day=2" ;;
-  urban) a="duration=110"; b="seed=2&start=50&duration=110&day=1"; d="seed=3&start=120&duration=80&day=2" ;;
+  urban) a="duration=70"; b="seed=2&start=35&day=1"; d="seed=3&start=60&day=2" ;;  # the route is 116 s
   *) echo "scenario must be park or urban" >&2; exit 1 ;;
 esac
 mkdir -p "$out"

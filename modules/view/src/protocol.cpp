@@ -10,11 +10,11 @@ static_assert(__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__, "the viewer's frames ar
 
 class Writer {
  public:
-  Writer(FrameType type, size_t count, size_t payload_bytes) {
+  Writer(FrameType type, size_t count, size_t payload_bytes, uint8_t layer = 0) {
     out_.reserve(kHeaderBytes + payload_bytes);
     put<uint32_t>(kFrameMagic);
     put<uint8_t>(static_cast<uint8_t>(type));
-    put<uint8_t>(0);
+    put<uint8_t>(layer);
     put<uint16_t>(0);
     put<uint32_t>(static_cast<uint32_t>(count));
     put<uint32_t>(0);
@@ -42,11 +42,14 @@ class Reader {
     if (frameType(bytes) != expected)
       throw std::runtime_error("view frame: type " + std::to_string(int(frameType(bytes))) + ", expected " +
                                std::to_string(int(expected)));
+    pos_ = 5;
+    layer_ = get<uint8_t>();
     pos_ = 8;
     count_ = get<uint32_t>();
     pos_ = kHeaderBytes;
   }
   uint32_t count() const { return count_; }
+  uint8_t layer() const { return layer_; }
   template <class T>
   T get() {
     need(sizeof(T));
@@ -81,6 +84,7 @@ class Reader {
   const std::string& b_;
   size_t pos_ = 0;
   uint32_t count_ = 0;
+  uint8_t layer_ = 0;
 };
 
 void putPoints(Writer& w, const std::vector<PointXYZI>& pts) {
@@ -98,7 +102,7 @@ std::vector<PointXYZI> getPoints(Reader& r) {
 }  // namespace
 
 Frame encodeChunk(const ChunkData& c) {
-  Writer w(FrameType::Chunk, c.points.size(), 72 + c.points.size() * 16);
+  Writer w(FrameType::Chunk, c.points.size(), 72 + c.points.size() * 16, c.layer);
   w.put<int64_t>(c.id);
   w.put<int64_t>(c.utime);
   w.putPose(c.T_map_chunk);
@@ -169,6 +173,7 @@ FrameType frameType(const std::string& bytes) {
 ChunkData decodeChunk(const std::string& bytes) {
   Reader r(bytes, FrameType::Chunk);
   ChunkData c;
+  c.layer = r.layer();
   c.id = r.get<int64_t>();
   c.utime = r.get<int64_t>();
   c.T_map_chunk = r.getPose();

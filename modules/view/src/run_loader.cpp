@@ -7,6 +7,7 @@
 #include <stdexcept>
 
 #include "gcslam/common/fs.hpp"
+#include "gcslam/common/log.hpp"
 #include "gcslam/common/trajectory.hpp"
 #include "gcslam/mapping/keyframe_store.hpp"
 #include "gcslam/mapping/map_files.hpp"
@@ -58,8 +59,31 @@ double number(const std::map<std::string, std::string>& row, const std::string& 
   }
 }
 
+/// status.json, parsed (null when absent); an unreadable one is an error naming it.
+nlohmann::json readStatus(const fs::path& dir) {
+  const fs::path f = dir / "status.json";
+  if (!fs::exists(f)) return nullptr;
+  try {
+    return nlohmann::json::parse(readFile(f));
+  } catch (const std::exception& e) {
+    throw std::runtime_error(f.string() + ": " + e.what());
+  }
+}
+
+/// A merged folder's earlier sessions (every one but the last of status.json's merge.sessions),
+/// as time spans: their keyframes are drawn as an earlier session's.
+std::vector<std::pair<int64_t, int64_t>> earlierSessions(const nlohmann::json& status) {
+  std::vector<std::pair<int64_t, int64_t>> spans;
+  if (!status.is_object() || !status.contains("merge") || !status["merge"].contains("sessions")) return spans;
+  const auto& list = status["merge"]["sessions"];
+  for (size_t i = 0; i + 1 < list.size(); ++i)
+    spans.emplace_back(list[i].value("first_utime", int64_t(0)), list[i].value("last_utime", int64_t(0)));
+  return spans;
+}
+
 void loadMap(const fs::path& dir, Assembler& assembler, Scene& scene, RunSummary& s,
-             const std::function<void(size_t, size_t)>& progress, std::map<int64_t, int64_t>& keyframe_utimes) {
+             const std::function<void(size_t, size_t)>& progress, std::map<int64_t, int64_t>& keyframe_utimes,
+             const std::vector<std::pair<int64_t, int64_t>>& earlier) {
   const fs::path store_dir = dir / "keyframes";
   if (fs::exists(store_dir / "poses.csv")) {
     const auto store = mapping::KeyframeStore::open(store_dir);
@@ -74,7 +98,10 @@ void loadMap(const fs::path& dir, Assembler& assembler, Scene& scene, RunSummary
       pts.reserve(kf->points.size());
       for (const auto& p : kf->points) pts.push_back(PointXYZI{p.x, p.y, p.z, p.intensity});
       s.map_points += pts.size();
-      scene.addChunk(ChunkData{kf->id, kf->utime, pose->second, std::move(pts)});
+      const bool is_earlier = std::any_of(earlier.begin(), earlier.end(), [&](const auto& span) {
+        return kf->utime >= span.first && kf->utime <= span.second;
+      });
+      scene.addChunk(ChunkData{kf->id, kf->utime, pose->second, std::move(pts), uint8_t(is_earlier ? 1 : 0)});
       path.push_back(KeyframePose{kf->id, kf->utime, pose->second});
       keyframe_utimes[kf->id] = kf->utime;
       if (progress) progress(i + 1, ids.size());
@@ -100,10 +127,32 @@ void loadMap(const fs::path& dir, Assembler& assembler, Scene& scene, RunSummary
 
 }  // namespace
 
+size_t loadPriorMap(const fs::path& map_dir, Scene& scene) {
+  const fs::path store_dir = map_dir / "keyframes";
+  if (!fs::exists(store_dir / "poses.csv"))
+    throw std::runtime_error(map_dir.string() + ": no keyframes/poses.csv (the saved map's keyframes)");
+  const auto store = mapping::KeyframeStore::open(store_dir);
+  const auto poses = mapping::readPoses(store_dir / "poses.csv");
+  size_t n = 0;
+  for (const auto& [id, T] : poses) {
+    if (!store->contains(id)) continue;
+    const auto kf = store->get(id);
+    std::vector<PointXYZI> pts;
+    pts.reserve(kf->points.size());
+    for (const auto& p : kf->points) pts.push_back(PointXYZI{p.x, p.y, p.z, p.intensity});
+    scene.addChunk(ChunkData{kPriorChunkIds - id, kf->utime, T, std::move(pts), 1});
+    ++n;
+  }
+  return n;
+}
+
 nlohmann::json runInfo(const fs::path& dir, const RunSummary& r, const Scene& scene) {
-  return {{"mode", "run"},           {"source", dir.string()},          {"complete", true},
-          {"first_utime", r.first_utime}, {"last_utime", r.last_utime}, {"chunks", scene.stats().chunks},
-          {"keyframes", r.keyframes}};
+  nlohmann::json j = {{"mode", "run"},           {"source", dir.string()},          {"complete", true},
+                      {"first_utime", r.first_utime}, {"last_utime", r.last_utime}, {"chunks", scene.stats().chunks},
+                      {"keyframes", r.keyframes}};
+  if (!r.prior_map.empty()) j["map"] = {{"dir", r.prior_map}, {"keyframes", r.prior_keyframes}};
+  if (r.sessions > 1) j["sessions"] = r.sessions;
+  return j;
 }
 
 std::vector<ModuleStatus> statusesFromJson(const nlohmann::json& status_json) {
@@ -206,15 +255,8 @@ struct RunReader {
     assembler.fitGpsNow();
     s.files.push_back("gps.csv");
   }
-  void statuses() {
-    const fs::path f = dir / "status.json";
-    if (!fs::exists(f)) return;
-    nlohmann::json j;
-    try {
-      j = nlohmann::json::parse(readFile(f));
-    } catch (const std::exception& e) {
-      throw std::runtime_error(f.string() + ": " + e.what());
-    }
+  void statuses(const nlohmann::json& j) {
+    if (j.is_null()) return;
     for (auto& m : statusesFromJson(j)) {
       assembler.status(std::move(m));
       ++s.modules;
@@ -229,12 +271,28 @@ RunSummary loadRun(const fs::path& dir, Assembler& assembler, Scene& scene,
                    const std::function<void(size_t, size_t)>& progress) {
   if (!fs::is_directory(dir)) throw std::runtime_error(dir.string() + ": not a folder (--run wants a run's output folder)");
   RunReader r(dir, assembler, scene);
+  const nlohmann::json status = readStatus(dir);
   r.trajectories();
-  loadMap(dir, assembler, scene, r.s, progress, r.keyframe_utimes);
+  const auto earlier = earlierSessions(status);
+  if (!earlier.empty()) r.s.sessions = earlier.size() + 1;
+  loadMap(dir, assembler, scene, r.s, progress, r.keyframe_utimes, earlier);
+  // A session of `--map DIR`: DIR's keyframes, drawn as the saved map's. Gone or moved since,
+  // the run is still shown, without them (and said).
+  if (status.is_object() && status.contains("session") && status["session"].is_object() &&
+      status["session"].value("map", std::string()) != "") {
+    const fs::path map = status["session"]["map"].get<std::string>();
+    try {
+      r.s.prior_keyframes = loadPriorMap(map, scene);
+      r.s.prior_map = map.string();
+      r.s.files.push_back(map.string() + "/keyframes/ (the saved map)");
+    } catch (const std::exception& e) {
+      GCSLAM_WARN("view", "the saved map of this session is not shown: " << e.what());
+    }
+  }
   r.pathFromTrajectory();
   r.loops();
   r.gps();
-  r.statuses();
+  r.statuses(status);
   const RunSummary& s = r.s;
   if (s.keyframes == 0 && s.map_points == 0 && s.odometry == 0 && s.poses == 0)
     throw std::runtime_error(dir.string() + ": no trajectory (trajectory.tum, pose.tum, odometry.tum) and no map "

@@ -32,6 +32,12 @@ TEST(ViewProtocol, ChunkRoundTrip) {
   const ChunkData d = decodeChunk(f.bytes);
   EXPECT_EQ(d.id, 42);
   EXPECT_EQ(d.utime, 1700000000123456);
+  EXPECT_EQ(d.layer, 0);
+  // A saved map's chunk says so in its header's layer byte, which the page reads.
+  c.layer = 1;
+  const Frame prior = encodeChunk(c);
+  EXPECT_EQ(static_cast<uint8_t>(prior.bytes[5]), 1);
+  EXPECT_EQ(decodeChunk(prior.bytes).layer, 1);
   expectPose(d.T_map_chunk, c.T_map_chunk);
   ASSERT_EQ(d.points.size(), 1000u);
   for (size_t i = 0; i < 1000; ++i) {

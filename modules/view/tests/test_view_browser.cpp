@@ -2,13 +2,16 @@
 // not blank and the optimised trajectory's colour lies along its projected path.
 #include <gtest/gtest.h>
 #include <png.h>
+#include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <fstream>
 
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include "gcslam/common/fs.hpp"
 #include "gcslam/common/trajectory.hpp"
 #include "gcslam/mapping/map_files.hpp"
 #include "gcslam/mapping/mapper.hpp"
@@ -153,6 +156,65 @@ TEST_F(ViewBrowser, ScreenshotOfAFinishedRunShowsThePathWhereItProjects) {
   const double beside = pathColourShare(img, framing, samples, {25, 25});
   EXPECT_LT(beside, 0.3) << "the path's colour is everywhere";
   std::printf("path colour along the projected path: %.1f %%, 25 px beside it: %.1f %%\n", 100 * on_path, 100 * beside);
+}
+
+TEST_F(ViewBrowser, ASessionInASavedMapShowsTheMapInGreyAndAMarkWhereItWasPlaced) {
+  // The suite's run as the saved map; a session of the same world, other noise, started 12 s in
+  // with no pose: it keeps no map of its own, so what the view draws of a map is the saved one.
+  const fs::path map = dir_ / "run", session = dir_ / "session", png = dir_ / "session.png";
+  const auto run = runCmd(bin("gcslam") + " run --no-progress --no-checkpoint --config " GCSLAM_SOURCE_DIR
+                          "/configs/sim_demo.yaml --input 'sim:demo?world_seed=3&seed=8&start=12&duration=20' --out " +
+                          session.string() + " --map " + map.string());
+  ASSERT_EQ(run.code, 0) << run.output;
+  const auto status = nlohmann::json::parse(readFile(session / "status.json"))["session"];
+  ASSERT_TRUE(status["relocalised"].get<bool>()) << status.dump(1);
+  const auto shot = runCmd(bin("gcslam") + " view --run " + session.string() + " --port 0 --size 1280x800 --screenshot " +
+                           png.string());
+  ASSERT_EQ(shot.code, 0) << shot.output;
+  const Image img = readPng(png);
+  const int view_w = 1280 - 330;
+
+  // The saved map in greys (r = g = b between 0.28 and 0.78), nothing in the map's colour ramp.
+  size_t grey = 0, coloured = 0;
+  for (int y = 0; y < img.h; ++y)
+    for (int x = 0; x < view_w; ++x) {
+      const uint8_t* p = img.at(x, y);
+      if (near(p, 0x11, 0x14, 0x18, 6)) continue;
+      const int lo = std::min({p[0], p[1], p[2]}), hi = std::max({p[0], p[1], p[2]});
+      if (hi - lo <= 6 && lo >= 60 && hi <= 205) ++grey;
+      else if (!near(p, 0, 229, 255, 60) && !near(p, 255, 140, 0, 60) && !near(p, 255, 48, 48, 60) &&
+               !near(p, 156, 255, 60, 60) && !near(p, 255, 255, 255, 30))
+        ++coloured;  // neither grey nor a trajectory's, the GPS fixes', the vehicle's or the mark's
+    }
+  std::printf("grey (the saved map) %.1f %% of the view, other colours %.1f %%\n", 100.0 * grey / (view_w * img.h),
+              100.0 * coloured / (view_w * img.h));
+  EXPECT_GT(grey, size_t(view_w) * img.h / 20) << "the saved map is not drawn";
+  EXPECT_LT(coloured * 10, grey) << "the saved map is drawn in the run's own colours";
+
+  // The red mark at the keyframe that placed the session, where the page's framing projects it.
+  const auto traj = readTum(session / "trajectory.tum");
+  ASSERT_FALSE(traj.empty());
+  std::vector<Eigen::Vector3d> bounds;
+  for (const auto& p : traj) bounds.push_back(p.T.translation());
+  for (const char* f : {"odometry.tum", "pose.tum"})
+    for (const auto& p : readTum(session / f)) bounds.push_back(p.T.translation());
+  const Framing framing = topFraming(bounds, view_w, img.h);
+  const int64_t at = status["relocalised_at_utime"].get<int64_t>();
+  const auto placed = std::min_element(traj.begin(), traj.end(), [&](const StampedPose& a, const StampedPose& b) {
+    return std::llabs(a.utime - at) < std::llabs(b.utime - at);
+  });
+  auto redNear = [&](Eigen::Vector2d px) {
+    int n = 0;
+    for (int dy = -8; dy <= 8; ++dy)
+      for (int dx = -8; dx <= 8; ++dx) {
+        const int x = int(px.x()) + dx, y = int(px.y()) + dy;
+        if (x >= 0 && y >= 0 && x < view_w && y < img.h) n += near(img.at(x, y), 255, 48, 48, 40);
+      }
+    return n;
+  };
+  const Eigen::Vector2d mark = framing.pixel(placed->T.translation());
+  EXPECT_GE(redNear(mark), 20) << "no mark where the session was placed (" << mark.transpose() << ")";
+  EXPECT_EQ(redNear(mark + Eigen::Vector2d(60, 60)), 0) << "red beside the mark too";
 }
 
 TEST_F(ViewBrowser, ThePageGetsTheWholeRunOverTheWebSocket) {

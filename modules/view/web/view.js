@@ -9,7 +9,7 @@
   const BENCH = params.get('bench') === '1';
   const MAGIC = 0x31564347;
   const COLOURS = { odometry: 0xff8c00, path: 0x00e5ff, keyframes: 0x00e5ff, loops: 0xff3cdc, gps: 0x9cff3c,
-                    scan: 0xf2f2f2, pose: 0xffffff };
+                    scan: 0xf2f2f2, pose: 0xffffff, placed: 0xff3030 };
   const SHOT_MARGIN = 1.25, SHOT_PAD_M = 5;  // a picture from above frames the trajectories so (test_view_browser)
 
   if (SHOT) document.body.classList.add('shot');
@@ -47,13 +47,14 @@
   let orthoCentre = new THREE.Vector3(), orthoHalf = 50;
 
   // ---- map: one THREE.Points per chunk, coloured in the shader by world height or intensity
+  // A saved map's keyframes (a session of --map) and a merged folder's earlier sessions (chunk
+  // layer 1) are drawn in greys by the same height or intensity, the run's own in colour.
   const mapUniforms = { zmin: { value: -2 }, zmax: { value: 8 }, imax: { value: 1 }, mode: { value: 0 },
-                        size: { value: 2 }, zscale: { value: 1 } };
-  const mapMaterial = new THREE.ShaderMaterial({
-    uniforms: mapUniforms,
+                        size: { value: 2 }, zscale: { value: 1 }, prior: { value: 0 } };
+  const mapShader = {
     vertexShader: `
       attribute float intensity;
-      uniform float zmin, zmax, imax, mode, size, zscale;
+      uniform float zmin, zmax, imax, mode, size, zscale, prior;
       varying vec3 vColour;
       vec3 ramp(float t) {  // dark blue, teal, green, yellow: never the trajectories' colours
         vec3 a = vec3(0.27, 0.00, 0.33), b = vec3(0.13, 0.57, 0.55), c = vec3(0.37, 0.79, 0.38), d = vec3(0.99, 0.91, 0.14);
@@ -62,16 +63,20 @@
       void main() {
         vec4 w = modelMatrix * vec4(position, 1.0);
         float t = mode < 0.5 ? (w.z / zscale - zmin) / max(zmax - zmin, 1e-3) : intensity / max(imax, 1e-6);
-        vColour = ramp(clamp(t, 0.0, 1.0));
+        vColour = prior > 0.5 ? mix(vec3(0.28), vec3(0.78), clamp(t, 0.0, 1.0)) : ramp(clamp(t, 0.0, 1.0));
         gl_Position = projectionMatrix * viewMatrix * w;
         gl_PointSize = size;
       }`,
     fragmentShader: `
       varying vec3 vColour;
       void main() { gl_FragColor = vec4(vColour, 1.0); }`,
-  });
-  const mapGroup = new THREE.Group();
+  };
+  const mapMaterial = new THREE.ShaderMaterial(Object.assign({ uniforms: mapUniforms }, mapShader));
+  const priorMaterial = new THREE.ShaderMaterial(
+    Object.assign({ uniforms: Object.assign({}, mapUniforms, { prior: { value: 1 } }) }, mapShader));
+  const mapGroup = new THREE.Group(), priorGroup = new THREE.Group();
   world.add(mapGroup);
+  world.add(priorGroup);
   const chunks = new Map();  // id -> { obj, utime, T (default pose) }
   let zSamples = [], intensityMax = 1;
 
@@ -140,6 +145,25 @@
   vehicle.renderOrder = 14;
   vehicle.visible = false;
   world.add(vehicle);
+  // Where a session of --map was placed in the saved map: at the keyframe that confirmed it
+  // (the scancontext module's relocalised_at_utime), from that moment on.
+  const placedGeom = new THREE.BufferGeometry();
+  placedGeom.setAttribute('position', new THREE.BufferAttribute(new Float32Array(3), 3));
+  const placedMarker = new THREE.Points(placedGeom, new THREE.PointsMaterial({ color: COLOURS.placed, size: 15, sizeAttenuation: false, depthTest: false }));
+  placedMarker.frustumCulled = false;
+  placedMarker.renderOrder = 15;
+  placedMarker.visible = false;
+  world.add(placedMarker);
+  const placed = { utime: null };
+  function placeMarker() {
+    if (placed.utime === null || keyframes.ids.length === 0) return;
+    let best = 0;
+    for (let i = 1; i < keyframes.utimes.length; ++i)
+      if (Math.abs(keyframes.utimes[i] - placed.utime) < Math.abs(keyframes.utimes[best] - placed.utime)) best = i;
+    const m = keyframes.pose.get(keyframes.ids[best]).m.elements;
+    placedGeom.getAttribute('position').array.set([m[12], m[13], m[14]]);
+    placedGeom.getAttribute('position').needsUpdate = true;
+  }
 
   // ---- frames
   function poseMatrix(f64, o) {
@@ -167,13 +191,15 @@
   function onChunk(buf, n) {
     const head = new Float64Array(buf, 16, 9);
     const id = Number(new BigInt64Array(buf, 16, 1)[0]), utime = Number(new BigInt64Array(buf, 24, 1)[0]);
+    const layer = new Uint8Array(buf, 5, 1)[0];
     const old = chunks.get(id);
-    if (old) { mapGroup.remove(old.obj); old.obj.geometry.dispose(); }
-    const { obj, data } = pointsObject(buf, 88, n, mapMaterial);
-    const c = { obj, utime, T: poseMatrix(head, 2), n };
+    if (old) { (old.layer ? priorGroup : mapGroup).remove(old.obj); old.obj.geometry.dispose(); }
+    const { obj, data } = pointsObject(buf, 88, n, layer ? priorMaterial : mapMaterial);
+    obj.renderOrder = layer ? 1 : 2;  // the run's own map over the saved one where they coincide
+    const c = { obj, utime, T: poseMatrix(head, 2), n, layer };
     chunks.set(id, c);
     placeChunk(id, c);
-    mapGroup.add(obj);
+    (layer ? priorGroup : mapGroup).add(obj);
     for (let i = 0; i < n; i += Math.max(1, Math.floor(n / 200))) {
       const p = new THREE.Vector3(data[4 * i], data[4 * i + 1], data[4 * i + 2]).applyMatrix4(obj.matrix);
       zSamples.push(p.z);
@@ -199,6 +225,7 @@
     setLine(path, 0, utimes, xyz);
     kfGeom.setAttribute('position', new THREE.BufferAttribute(xyz, 3));
     for (const [id, c] of chunks) placeChunk(id, c);
+    placeMarker();
     rebuildLoops();
   }
   function onTrajectory(buf, n) {
@@ -306,7 +333,8 @@
     path.geom.setDrawRange(0, live ? path.n : upper(path.utimes, tCut));
     kfGeom.setDrawRange(0, live ? keyframes.ids.length : upper(keyframes.utimes, tCut));
     gpsGeom.setDrawRange(0, live ? gps.utimes.length : upper(gps.utimes, tCut));
-    for (const c of chunks.values()) c.obj.visible = live || c.utime <= tCut;
+    for (const c of chunks.values()) c.obj.visible = live || c.layer > 0 || c.utime <= tCut;
+    placedMarker.visible = placed.utime !== null && (live || placed.utime <= tCut);
     if (scanObj) scanObj.obj.visible = live && layerOn('scan');
     const k = live ? corrected.utimes.length : upper(corrected.utimes, tCut);
     if (k > 0) { vehicle.position.set(corrected.xyz[3 * k - 3], corrected.xyz[3 * k - 2], corrected.xyz[3 * k - 1]); vehicle.visible = true; }
@@ -327,6 +355,7 @@
   function layerOn(k) { return layerBoxes[k].checked; }
   function applyLayers() {
     mapGroup.visible = layerOn('map');
+    priorGroup.visible = layerOn('saved');
     odometry.line.visible = layerOn('odometry');
     path.line.visible = layerOn('path');
     kfPoints.visible = layerOn('keyframes');
@@ -413,6 +442,21 @@
   // ---- panel
   const esc = (s) => String(s).replace(/[&<>"]/g, (c) => ({ '&': '&amp;', '<': '&lt;', '>': '&gt;', '"': '&quot;' }[c]));
   const num = (v, d) => (v === undefined || v === null || !isFinite(v) ? '–' : Number(v).toFixed(d));
+  /// A session of --map: the saved map, whether and when the session was placed in it.
+  function sessionLine() {
+    const sc = (status.modules.find((m) => m.module === 'scancontext') || {}).values || {};
+    const map = info.map ? `saved map ${esc(info.map.dir)} (${info.map.keyframes} keyframes, grey)` : '';
+    if (sc.relocalised === undefined) return map || (info.sessions ? `${info.sessions} sessions merged (the earlier ones grey)` : '');
+    const was = placed.utime;
+    placed.utime = sc.relocalised ? Number(sc.relocalised_at_utime) : null;
+    if (placed.utime !== was) { placeMarker(); dataDirty = true; }
+    const t0 = info.first_utime || 0;
+    const where = sc.relocalised
+      ? `placed in the map at t = ${num((placed.utime - t0) / 1e6, 1)} s after ${num(sc.relocalised_after_m, 1)} m (red), ` +
+        `${num(sc.map_matches, 0)} matches` + (sc.on_map ? '' : '; now off the map, on odometry')
+      : 'not placed in the map yet: in its own frame';
+    return (map ? map + '<br>' : '') + where;
+  }
   function updatePanel() {
     if (!panelDirty) return;
     panelDirty = false;
@@ -435,6 +479,7 @@
     }
     document.querySelector('#modules tbody').innerHTML = rows.join('');
     document.getElementById('tilt').innerHTML = tilt;
+    document.getElementById('session').innerHTML = sessionLine();
     document.getElementById('messages').innerHTML = msgs.join('');
     const v = status.view || {};
     let pts = 0;

@@ -3,8 +3,9 @@
 // as GET /snapshot). Geometry travels as binary frames the page reads with typed arrays; the
 // module statuses and the session's description as JSON text frames. Little-endian; every array
 // starts at a multiple of 8 bytes from the frame's start. Layouts (after the 16-byte header
-// `u32 magic "GCV1", u8 type, u8 0, u16 0, u32 count, u32 0`):
-//   Chunk      i64 id, i64 utime, f64[7] T_map_chunk (x y z qw qx qy qz), f32[count*4] x y z i
+// `u32 magic "GCV1", u8 type, u8 layer, u16 0, u32 count, u32 0`; layer 0 but in a Chunk):
+//   Chunk      i64 id, i64 utime, f64[7] T_map_chunk (x y z qw qx qy qz), f32[count*4] x y z i;
+//              layer 0: this run's, 1: a saved map's or an earlier session's (drawn apart)
 //   Keyframes  i64 ids[count], i64 utimes[count], f64[count*7] T_map_body (the optimised path)
 //   Trajectory u32 which (0 odometry, 1 corrected pose), u32 first, i64 utimes[count],
 //              f64[count*3] positions; the page keeps its first `first` points and appends these
@@ -45,6 +46,7 @@ struct ChunkData {
   int64_t utime = 0;  ///< [us]
   Eigen::Isometry3d T_map_chunk = Eigen::Isometry3d::Identity();
   std::vector<PointXYZI> points;
+  uint8_t layer = 0;  ///< 0: this run's; 1: a saved map's (--map) or an earlier session's (merged)
 };
 
 struct TrajectoryPoint {

@@ -3,7 +3,8 @@
 // keyframe store at its final poses (keyframes/, poses.csv), or map.pcd when there is no store;
 // the optimised path; odometry.tum and pose.tum; accepted loops (loop_attempts.csv); GPS fixes
 // (gps.csv); each module's final status (status.json). Every file is optional except that the
-// folder must hold a trajectory or a map; a damaged file is an error naming it.
+// folder must hold a trajectory or a map; a damaged file is an error naming it. A session of
+// `--map DIR` also shows DIR's keyframes, and a merged folder its earlier sessions, as layer 1.
 #include <filesystem>
 #include <functional>
 #include <string>
@@ -16,7 +17,18 @@ struct RunSummary {
   size_t keyframes = 0, map_points = 0, odometry = 0, poses = 0, loops = 0, gps = 0, modules = 0;
   int64_t first_utime = 0, last_utime = 0;  ///< [us] the data's time span
   std::vector<std::string> files;           ///< what was read
+  std::string prior_map;                    ///< a session of --map DIR: DIR, when its keyframes were shown
+  size_t prior_keyframes = 0;
+  size_t sessions = 1;                      ///< a merged folder (gcslam merge): the sessions it holds
 };
+
+/// Chunk ids of a saved map's keyframes: kPriorChunkIds - id, never a keyframe id of this run
+/// (nor a map.pcd piece's, -1 - piece), so the run's path never moves them.
+constexpr int64_t kPriorChunkIds = -(int64_t{1} << 40);
+
+/// The keyframes of a saved map (`--map DIR`'s folder) at their final poses, as layer-1 chunks.
+/// Returns how many; throws naming the folder when it has no keyframe store.
+size_t loadPriorMap(const std::filesystem::path& map_dir, Scene& scene);
 
 /// `progress(done, total)` is called while keyframes load.
 RunSummary loadRun(const std::filesystem::path& dir, Assembler& assembler, Scene& scene,
