@@ -186,7 +186,7 @@ int main(int argc, char** argv) {
   app.add_option("--screenshot", o.screenshot, "write the page as a PNG (headless Chromium) and exit");
   app.add_option("--size", o.size, "picture size, WIDTHxHEIGHT");
   app.add_option("--shot-view", o.shot_view, "picture from: top, side or 3d")->check(CLI::IsMember({"top", "side", "3d"}));
-  app.add_option("--layers", o.layers, "picture layers, comma-separated (map,scan,odometry,path,keyframes,loops,gps); default all");
+  app.add_option("--layers", o.layers, "picture layers, comma-separated (map,saved,scan,odometry,path,keyframes,loops,gps); default all");
   app.add_option("--screenshot-after", o.screenshot_after_s, "live: seconds of data before the picture")->check(CLI::Range(0.0, 3600.0));
   if (const auto code = gcslam::cli::parse(app, argc, argv)) return *code;
   try {

@@ -138,22 +138,21 @@
   gpsPoints.frustumCulled = false;
   gpsGroup.add(gpsPoints);
   let scanObj = null;
-  const vehicleGeom = new THREE.BufferGeometry();
-  vehicleGeom.setAttribute('position', new THREE.BufferAttribute(new Float32Array(3), 3));
-  const vehicle = new THREE.Points(vehicleGeom, new THREE.PointsMaterial({ color: COLOURS.pose, size: 11, sizeAttenuation: false, depthTest: false }));
-  vehicle.frustumCulled = false;
-  vehicle.renderOrder = 14;
-  vehicle.visible = false;
-  world.add(vehicle);
+  /// One screen-sized dot at the origin, moved by its position (the vehicle, the placement mark).
+  function dot(colour, size, order) {
+    const geom = new THREE.BufferGeometry();
+    geom.setAttribute('position', new THREE.BufferAttribute(new Float32Array(3), 3));
+    const obj = new THREE.Points(geom, new THREE.PointsMaterial({ color: colour, size, sizeAttenuation: false, depthTest: false }));
+    obj.frustumCulled = false;
+    obj.renderOrder = order;
+    obj.visible = false;
+    world.add(obj);
+    return obj;
+  }
+  const vehicle = dot(COLOURS.pose, 11, 14);
   // Where a session of --map was placed in the saved map: at the keyframe that confirmed it
   // (the scancontext module's relocalised_at_utime), from that moment on.
-  const placedGeom = new THREE.BufferGeometry();
-  placedGeom.setAttribute('position', new THREE.BufferAttribute(new Float32Array(3), 3));
-  const placedMarker = new THREE.Points(placedGeom, new THREE.PointsMaterial({ color: COLOURS.placed, size: 15, sizeAttenuation: false, depthTest: false }));
-  placedMarker.frustumCulled = false;
-  placedMarker.renderOrder = 15;
-  placedMarker.visible = false;
-  world.add(placedMarker);
+  const placedMarker = dot(COLOURS.placed, 15, 15);
   const placed = { utime: null };
   function placeMarker() {
     if (placed.utime === null || keyframes.ids.length === 0) return;
@@ -161,8 +160,7 @@
     for (let i = 1; i < keyframes.utimes.length; ++i)
       if (Math.abs(keyframes.utimes[i] - placed.utime) < Math.abs(keyframes.utimes[best] - placed.utime)) best = i;
     const m = keyframes.pose.get(keyframes.ids[best]).m.elements;
-    placedGeom.getAttribute('position').array.set([m[12], m[13], m[14]]);
-    placedGeom.getAttribute('position').needsUpdate = true;
+    placedMarker.position.set(m[12], m[13], m[14]);
   }
 
   // ---- frames
