@@ -2,6 +2,7 @@
 
 #include <ceres/ceres.h>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <map>
@@ -59,6 +60,55 @@ double translationResidual(const State& a, const State& b, const Eigen::Isometry
   return ((poseOf(a) * T_a_b).translation() - poseOf(b).translation()).norm();
 }
 
+/// The yaw and translation that best move `from` onto `to` (least squares, closed form): both
+/// sessions are levelled, so a rigid correction between them is a turn about the vertical.
+Eigen::Isometry3d fitYawTranslation(const std::vector<Eigen::Vector3d>& from, const std::vector<Eigen::Vector3d>& to) {
+  Eigen::Vector3d cf = Eigen::Vector3d::Zero(), ct = Eigen::Vector3d::Zero();
+  for (size_t i = 0; i < from.size(); ++i) cf += from[i], ct += to[i];
+  cf /= double(from.size());
+  ct /= double(to.size());
+  double s = 0, c = 0;
+  for (size_t i = 0; i < from.size(); ++i) {
+    const Eigen::Vector3d f = from[i] - cf, t = to[i] - ct;
+    c += f.x() * t.x() + f.y() * t.y();
+    s += f.x() * t.y() - f.y() * t.x();
+  }
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = Eigen::AngleAxisd(std::atan2(s, c), Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  T.translation() = ct - T.linear() * cf;
+  return T;
+}
+
+/// B's placement refined by all the matches at once: the placement came from the first two
+/// that agreed, and a tenth of a degree of its yaw is decimetres a few hundred metres on, which
+/// the joint solve would otherwise take out by bending both sessions. Fitted, the matches more
+/// than three times the median (and 0.2 m) off are left out, and fitted again.
+Eigen::Isometry3d refinePlacement(const JointSession& a, const JointSession& b, const Eigen::Isometry3d& T_a_b,
+                                  const std::vector<JointMatch>& matches) {
+  std::map<int64_t, Eigen::Isometry3d> pa, pb;
+  for (const auto& k : a.poses) pa[k.id] = k.T_map_body;
+  for (const auto& k : b.poses) pb[k.id] = T_a_b * k.T_map_body;
+  std::vector<Eigen::Vector3d> from, to;
+  for (const JointMatch& m : matches) {
+    const auto ia = pa.find(m.a_id), ib = pb.find(m.b_id);
+    if (ia == pa.end() || ib == pb.end()) continue;  // named in the error of solveJoint
+    from.push_back(ib->second.translation());
+    to.push_back((ia->second * m.T_a_b).translation());
+  }
+  if (from.size() < 3) return T_a_b;
+  Eigen::Isometry3d fit = fitYawTranslation(from, to);
+  std::vector<double> r;
+  for (size_t i = 0; i < from.size(); ++i) r.push_back((fit * from[i] - to[i]).norm());
+  std::vector<double> sorted = r;
+  std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+  const double keep = std::max(3 * sorted[sorted.size() / 2], 0.2);
+  std::vector<Eigen::Vector3d> f2, t2;
+  for (size_t i = 0; i < from.size(); ++i)
+    if (r[i] <= keep) f2.push_back(from[i]), t2.push_back(to[i]);
+  if (f2.size() >= 3) fit = fitYawTranslation(f2, t2);
+  return fit * T_a_b;
+}
+
 }  // namespace
 
 JointParams JointParams::from(const Params& p) {
@@ -69,6 +119,8 @@ JointParams JointParams::from(const Params& p) {
   j.shape_sigma_rad_per_m = p.odometry_sigma_rad_per_m;
   j.match_sigma_floor_m = p.odometry_sigma_floor_m;
   j.match_sigma_floor_rad = p.odometry_sigma_floor_rad;
+  j.session_sigma_m = p.merge_session_sigma_m;
+  j.session_sigma_rad = p.merge_session_sigma_rad;
   j.match_cauchy = p.loop_cauchy;
   return j;
 }
@@ -76,7 +128,8 @@ JointParams JointParams::from(const Params& p) {
 JointResult solveJoint(const JointSession& a, const JointSession& b, const Eigen::Isometry3d& T_a_b,
                        const std::vector<JointMatch>& matches, const JointParams& p) {
   if (!finite(T_a_b)) throw std::invalid_argument("joint solve: non-finite T_a_b");
-  Vertices va = verticesOf(a, Eigen::Isometry3d::Identity(), "A"), vb = verticesOf(b, T_a_b, "B");
+  const Eigen::Isometry3d T_start = refinePlacement(a, b, T_a_b, matches);
+  Vertices va = verticesOf(a, Eigen::Isometry3d::Identity(), "A"), vb = verticesOf(b, T_start, "B");
   const std::map<int64_t, State> a0 = va.x, b0 = vb.x;
 
   // The manifold and the loss outlive the problem, which does not own them.
@@ -88,6 +141,20 @@ JointResult solveJoint(const JointSession& a, const JointSession& b, const Eigen
   ceres::Problem problem(po);
   double level_tilt[2] = {0, 0};  // the gravity factor's tilt-offset block, held at zero
 
+  // Each session's frame: A's held at the identity, B's free from the refined placement. Every
+  // keyframe is tied to its solved pose in it.
+  State frame_a = stateOf(Eigen::Isometry3d::Identity()), frame_b = stateOf(T_start);
+  Eigen::Matrix<double, 6, 1> session_sigma;
+  session_sigma << Eigen::Vector3d::Constant(p.session_sigma_m), Eigen::Vector3d::Constant(p.session_sigma_rad);
+  const Matrix6d S_session = session_sigma.cwiseInverse().asDiagonal();
+  auto addSession = [&](const JointSession& s, Vertices& v, State& frame) {
+    for (const KeyframePose& k : s.poses) {
+      State& x = v.x.at(k.id);
+      problem.AddResidualBlock(BetweenCost::Create(k.T_map_body, S_session), nullptr, frame.data(), frame.data() + 3,
+                               x.data(), x.data() + 3);
+    }
+    problem.SetManifold(frame.data() + 3, quaternion.get());
+  };
   // Each session's shape: consecutive keyframes and the ends of its loops, from its own poses.
   auto addShape = [&](const JointSession& s, Vertices& v, const char* name) {
     auto between = [&](int64_t i, int64_t j) {
@@ -114,6 +181,10 @@ JointResult solveJoint(const JointSession& a, const JointSession& b, const Eigen
   };
   addShape(a, va, "A");
   addShape(b, vb, "B");
+  addSession(a, va, frame_a);
+  addSession(b, vb, frame_b);
+  problem.SetParameterBlockConstant(frame_a.data());
+  problem.SetParameterBlockConstant(frame_a.data() + 3);
   problem.SetParameterBlockConstant(level_tilt);
   problem.SetParameterBlockConstant(va.x.begin()->second.data());
   problem.SetParameterBlockConstant(va.x.begin()->second.data() + 3);
@@ -146,6 +217,8 @@ JointResult solveJoint(const JointSession& a, const JointSession& b, const Eigen
   out.cost_after = summary.final_cost;
   out.iterations = static_cast<int>(summary.iterations.size());
   out.converged = summary.termination_type == ceres::CONVERGENCE;
+  out.T_a_b_refined = T_start;
+  out.T_a_b_solved = poseOf(frame_b);
 
   for (const JointMatch& m : matches)
     out.match_after_m.push_back(translationResidual(va.x.at(m.a_id), vb.x.at(m.b_id), m.T_a_b));

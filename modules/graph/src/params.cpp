@@ -25,7 +25,8 @@ Params Params::fromYaml(const config::Section& s) {
       .get("heading_sigma_floor_rad", p.heading_sigma_floor_rad)
       .get("loop_cauchy", p.loop_cauchy).get("loop_gate_chi2", p.loop_gate_chi2)
       .get("loop_drift_per_m", p.loop_drift_per_m).get("loop_drift_rad_per_m", p.loop_drift_rad_per_m)
-      .get("loop_retract_chi2", p.loop_retract_chi2);
+      .get("loop_retract_chi2", p.loop_retract_chi2)
+      .get("merge_session_sigma_m", p.merge_session_sigma_m).get("merge_session_sigma_rad", p.merge_session_sigma_rad);
   s.checkNoUnknownKeys();
   if (p.mode != "incremental" && p.mode != "batch")
     throw config::ConfigError(s.path() + ".mode must be incremental or batch, not '" + p.mode + "'");
@@ -44,7 +45,8 @@ Params Params::fromYaml(const config::Section& s) {
       {"gps_gate_chi2", p.gps_gate_chi2}, {"gps_huber", p.gps_huber}, {"gps_init_spread_m", p.gps_init_spread_m},
       {"gps_gate_floor_m", p.gps_gate_floor_m},
       {"heading_sigma_floor_rad", p.heading_sigma_floor_rad},
-      {"loop_gate_chi2", p.loop_gate_chi2}, {"loop_retract_chi2", p.loop_retract_chi2}};
+      {"loop_gate_chi2", p.loop_gate_chi2}, {"loop_retract_chi2", p.loop_retract_chi2},
+      {"merge_session_sigma_m", p.merge_session_sigma_m}, {"merge_session_sigma_rad", p.merge_session_sigma_rad}};
   for (const auto& [key, v] : positive)
     if (!(v > 0)) throw config::ConfigError(s.path() + "." + key + " must be positive");
   if (!(p.loop_cauchy >= 0)) throw config::ConfigError(s.path() + ".loop_cauchy must be positive, or 0 for no loss");

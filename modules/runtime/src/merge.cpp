@@ -230,9 +230,12 @@ nlohmann::ordered_json MergeReport::toJson() const {
   j["placed_at_b_keyframe"] = placed_at_b_keyframe;
   j["placed_after_m"] = placed_after_m;
   j["T_a_b"] = poseJson(T_a_b);
+  j["T_a_b_solved"] = poseJson(T_a_b_solved);
   j["attempts"] = attempts;
   j["matches"] = matches;
-  j["solve"] = {{"a_moved_max_m", moved_a_max_m},
+  j["solve"] = {{"iterations", iterations},
+                {"converged", converged},
+                {"a_moved_max_m", moved_a_max_m},
                 {"b_moved_max_m", moved_b_max_m},
                 {"match_residual_median_before_m", match_median_before_m},
                 {"match_residual_median_after_m", match_median_after_m}};
@@ -278,6 +281,9 @@ MergeReport mergeRuns(const fs::path& a_dir, const fs::path& b_dir, const fs::pa
   const graph::JointParams jp = graph::JointParams::from(graph::Params::fromYaml(a.config.section("graph")));
   const graph::JointResult solved = graph::solveJoint(jointSessionOf(a), jointSessionOf(b), rep.T_a_b, matches, jp);
   rep.moved_a_max_m = solved.moved_a_max_m;
+  rep.T_a_b_solved = solved.T_a_b_solved;
+  rep.iterations = solved.iterations;
+  rep.converged = solved.converged;
   rep.moved_b_max_m = solved.moved_b_max_m;
   rep.match_median_before_m = median(solved.match_before_m);
   rep.match_median_after_m = median(solved.match_after_m);

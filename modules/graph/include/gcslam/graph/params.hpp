@@ -56,7 +56,11 @@ struct Params {
   double loop_gate_chi2 = 22.46;        ///< 99.9 % of chi-square, 6 DoF
   double loop_drift_per_m = 0.02;       ///< [m/m] odometry drift allowed between the loop's ends
   double loop_drift_rad_per_m = 5e-4;   ///< [rad/m]
-  double loop_retract_chi2 = 22.46;     ///< after a global solve, a loop beyond this leaves
+  double loop_retract_chi2 = 22.46;
+  /// Merging finished sessions (graph/joint.hpp): how far [m], [rad] a keyframe may move from
+  /// where its own session's solve left it, in that session's frame (its accuracy: the simulated
+  /// sessions' ATE is about 0.02 m).
+  double merge_session_sigma_m = 0.05, merge_session_sigma_rad = 1e-3;     ///< after a global solve, a loop beyond this leaves
 
   static Params fromYaml(const config::Section& s);
 };

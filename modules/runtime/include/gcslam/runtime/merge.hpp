@@ -39,6 +39,9 @@ struct MergeReport {
   double placed_after_m = 0;        ///< [m] of B's path before it was placed
   size_t attempts = 0, matches = 0; ///< verifications onto A, and those accepted as matches
   Eigen::Isometry3d T_a_b = Eigen::Isometry3d::Identity();  ///< B's frame in A's, as placed
+  Eigen::Isometry3d T_a_b_solved = Eigen::Isometry3d::Identity();  ///< and after the joint solve
+  int iterations = 0;
+  bool converged = false;
   double moved_a_max_m = 0, moved_b_max_m = 0;              ///< [m] by the joint solve
   double match_median_before_m = 0, match_median_after_m = 0;
   size_t sessions = 0;              ///< sessions in C (A's own count, plus one)
