@@ -7,7 +7,9 @@
 # no initial pose. Prints one row per session and the summary: success rate, wrong placements
 # (more than 1 m or 2 deg from the truth anywhere on the session, in the map's frame), distance
 # and time until placed (median, worst), the ATE in the map's frame against the map's own.
-# Usage: bench/sessions.sh park|urban [N (20)] [M (5)] [OUT_DIR] [BUILD_DIR (build)]
+# The farm is the look-alike case: crop rows 0.75 m apart, driven across in a meander, so its
+# later rows (where the off-map sessions start) look like the mapped ones without being them.
+# Usage: bench/sessions.sh park|urban|farm [N (20)] [M (5)] [OUT_DIR] [BUILD_DIR (build)]
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
 scenario=$1
@@ -19,7 +21,8 @@ config=$here/configs/sim_$scenario.yaml
 case $scenario in
   park) prior_s=600; duration=60; off_world=1; off_first=900; off_step=100 ;;
   urban) prior_s=110; duration=30; off_world=2; off_first=20; off_step=15 ;;
-  *) echo "scenario must be park or urban" >&2; exit 1 ;;
+  farm) prior_s=250; duration=60; off_world=1; off_first=330; off_step=40 ;;
+  *) echo "scenario must be park, urban or farm" >&2; exit 1 ;;
 esac
 mkdir -p "$out"
 prior=$out/prior
@@ -59,7 +62,7 @@ for i in $(seq 0 $((n - 1))); do
   start=$(python3 -c "print(round(20 + $i * ($prior_s - $duration - 20) / max($n - 1, 1), 1))")
   run_one on "$start" $((101 + i)) 1
 done
-# Off the map: the park's later route (no revisits), the urban's other world.
+# Off the map: the park's and the farm's later route (no revisits), the urban's other world.
 for i in $(seq 0 $((m - 1))); do
   run_one off $((off_first + i * off_step)) $((201 + i)) "$off_world"
 done
@@ -79,5 +82,7 @@ for k, unit in [("after_m", "m"), ("after_s", "s"), ("ate_m", "m"), ("ate_max_m"
 if placed:
     excess = [float(r["ate_m"]) - float(r["map_ate_m"]) for r in placed]
     print(f"  ATE minus the map's own: median {st.median(excess):+.3f} m, worst {max(excess):+.3f} m (map ATE {placed[0]['map_ate_m']} m)")
-print(f"off the map: {sum(r['relocalised'] == '1' for r in off)} of {len(off)} placed (target 0)")
+off_placed = [r for r in off if r["relocalised"] == "1"]
+off_wrong = [r for r in off_placed if float(r["ate_max_m"]) > 1.0 or float(r["rot_max_deg"]) > 2.0]
+print(f"off the map: {len(off_placed)} of {len(off)} placed (target 0), {len(off_wrong)} of them wrong")
 PY
