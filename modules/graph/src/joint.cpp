@@ -80,11 +80,16 @@ Eigen::Isometry3d fitYawTranslation(const std::vector<Eigen::Vector3d>& from, co
 }
 
 /// B's placement refined by all the matches at once: the placement came from the first two
-/// that agreed, and a tenth of a degree of its yaw is decimetres a few hundred metres on, which
-/// the joint solve would otherwise take out by bending both sessions. Fitted, the matches more
-/// than three times the median (and 0.2 m) off are left out, and fitted again.
-Eigen::Isometry3d refinePlacement(const JointSession& a, const JointSession& b, const Eigen::Isometry3d& T_a_b,
+/// that agreed, and a tenth of a degree of its yaw (or tilt) is decimetres a few hundred metres
+/// on, which the joint solve would otherwise take out by bending both sessions. Both sessions
+/// are levelled, so the placement's tilt is dropped (its yaw kept), then yaw and translation are
+/// fitted; the matches more than three times the median (and 0.2 m) off are left out, and
+/// fitted again.
+Eigen::Isometry3d refinePlacement(const JointSession& a, const JointSession& b, const Eigen::Isometry3d& T_placed,
                                   const std::vector<JointMatch>& matches) {
+  Eigen::Isometry3d T_a_b = T_placed;
+  T_a_b.linear() =
+      Eigen::AngleAxisd(std::atan2(T_placed.linear()(1, 0), T_placed.linear()(0, 0)), Eigen::Vector3d::UnitZ()).toRotationMatrix();
   std::map<int64_t, Eigen::Isometry3d> pa, pb;
   for (const auto& k : a.poses) pa[k.id] = k.T_map_body;
   for (const auto& k : b.poses) pb[k.id] = T_a_b * k.T_map_body;

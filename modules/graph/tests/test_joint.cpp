@@ -86,10 +86,12 @@ TEST(Joint, ASecondSessionInAFrameOfItsOwnIsPlacedByItsMatchesAndNothingTilts) {
   bad.a_id = 65;
   bad.T_a_b.translation() = Eigen::Vector3d(4, 0, 0);
   matches.push_back(bad);
-  // B placed as its first two matches would place it: 1 deg and half a metre off.
+  // B placed as its first two matches would place it: 1 deg of yaw, 0.2 deg of tilt and half a
+  // metre off.
   Eigen::Isometry3d T_a_b = T_true_b;
-  T_a_b.translation() += Eigen::Vector3d(0.5, 0, 0);
-  T_a_b.linear() = T_a_b.linear() * Eigen::AngleAxisd(M_PI / 180, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  T_a_b.translation() += Eigen::Vector3d(0.5, 0, 0.3);
+  T_a_b.linear() = T_a_b.linear() * Eigen::AngleAxisd(M_PI / 180, Eigen::Vector3d::UnitZ()).toRotationMatrix() *
+                   Eigen::AngleAxisd(0.2 * M_PI / 180, Eigen::Vector3d::UnitX()).toRotationMatrix();
 
   const JointResult r = solveJoint(a, b, T_a_b, matches, JointParams{});
   ASSERT_EQ(r.a.size(), a.poses.size());
