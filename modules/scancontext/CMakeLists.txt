@@ -6,7 +6,7 @@ find_package(nanoflann 1.4 REQUIRED)
 gcslam_add_library(scancontext
   SOURCES src/database.cpp src/descriptor.cpp src/detector.cpp src/icp.cpp src/prior_map.cpp src/verify.cpp
   PUBLIC gcslam::common
-  PRIVATE gcslam::mapping nanoflann::nanoflann ${PCL_LIBRARIES})
+  PRIVATE gcslam::mapping nanoflann::nanoflann mrpt::topography ${PCL_LIBRARIES})
 target_include_directories(gcslam_scancontext SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
 # GCC 12 reports Eigen's umeyama (instantiated by PCL's registration) as reading past a vector:
 # a known false positive of -Warray-bounds with SSE loads, in headers we do not own.

@@ -94,6 +94,30 @@ TEST(Sessions, AStartWithNoPoseIsPlacedInTheSavedMapAndLocalisesWithinTheMapsAcc
   EXPECT_GE(graph["anchors"].get<double>(), 10);
 }
 
+TEST(Sessions, WhereNoDescriptorMatchesTheMapsOwnGpsFixesProposeThePlaceToVerify) {
+  // Descriptors that never pass (threshold 0.0001): the map's places can then only be proposed
+  // by the GPS fixes, the map's own (its gps.csv) against the session's. Verified and confirmed
+  // as any other, they place the session; without them it is never placed.
+  const fs::path dir = freshDir("sessions_gps"), map = prior();
+  const std::string input = "sim:demo?world_seed=4&seed=9&start=25&duration=25";
+  const std::string no_descriptors = "--set scancontext.distance_threshold=0.0001";
+  const auto r = session(input, dir / "gps", map, no_descriptors);
+  ASSERT_EQ(r.code, 0) << r.output;
+  const auto s = readJson(dir / "gps" / "status.json")["session"];
+  ASSERT_TRUE(s["relocalised"].get<bool>()) << s.dump(1);
+  const std::string attempts = readFile(dir / "gps" / "loop_attempts.csv");
+  EXPECT_NE(attempts.find(",map_gps,"), std::string::npos);
+  EXPECT_EQ(attempts.find(",map_descriptor,"), std::string::npos);
+  const auto m = readJson(dir / "gps" / "metrics.json")["in_map_frame"];
+  std::printf("placed by GPS guesses after %.1f m: ATE %.3f m in the map's frame (the map's own %.3f m)\n",
+              s["relocalised_after_m"].get<double>(), m["ate_rmse_m"].get<double>(), m["map_ate_rmse_m"].get<double>());
+  EXPECT_LE(m["ate_rmse_m"].get<double>(), m["map_ate_rmse_m"].get<double>() + 0.05);
+
+  const auto off = session(input, dir / "no_gps", map, no_descriptors + " --set scancontext.relocalise.gps=false");
+  ASSERT_EQ(off.code, 0) << off.output;
+  EXPECT_FALSE(readJson(dir / "no_gps" / "status.json")["session"]["relocalised"].get<bool>());
+}
+
 TEST(Sessions, AStartInAWorldTheMapNeverSawIsNeverPlaced) {
   const fs::path out = freshDir("sessions_elsewhere") / "run";
   const auto r = session("sim:demo?world_seed=11&seed=5&duration=30", out, prior());

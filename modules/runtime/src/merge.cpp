@@ -204,7 +204,10 @@ void writeDatabase(const Run& a, const Run& b, int64_t offset, const mapping::Po
       merged.add(std::move(e));
       ++added;
     }
-    if (added == 0) throw run->error("scancontext.bin holds no place of the run itself");
+    // C is the prior of a next session, which needs a place for every keyframe it stores.
+    if (added != run->poses.size())
+      throw run->error("scancontext.bin holds " + std::to_string(added) + " places of the run, keyframes/poses.csv " +
+                       std::to_string(run->poses.size()) + " keyframes: not of one run");
   }
   merged.save(path);
 }
@@ -216,8 +219,7 @@ void writeAttempts(const Run& a, const Run& b, int64_t offset, const Placement& 
   for (const AttemptRow& r : b.attempts)
     csv += std::to_string(r.to_id + offset) + "," + std::to_string(r.from_id + offset) + "," + r.rest + "\n";
   for (const auto& [b_id, at] : placement.attempts)
-    csv += scancontext::attemptCsvRow(b_id + offset, at,
-                                      at.source == scancontext::Source::Descriptor ? "session_descriptor" : "session_proximity");
+    csv += scancontext::attemptCsvRow(b_id + offset, at, (std::string("session_") + scancontext::name(at.source)).c_str());
   writeFileAtomic(path, csv);
 }
 

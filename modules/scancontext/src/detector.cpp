@@ -10,7 +10,14 @@
 
 namespace gcslam::scancontext {
 
-const char* name(Source s) { return s == Source::Descriptor ? "descriptor" : "proximity"; }
+const char* name(Source s) {
+  switch (s) {
+    case Source::Descriptor: return "descriptor";
+    case Source::Proximity: return "proximity";
+    case Source::Gps: return "gps";
+  }
+  return "?";
+}
 
 Params Params::fromYaml(const config::Section& s) {
   Params p;
@@ -26,7 +33,9 @@ Params Params::fromYaml(const config::Section& s) {
   rl.get("matches", r.matches, config::Range{2, 10}).get("agree_m", r.agree_m, config::Range{0.05, 20})
       .get("agree_deg", r.agree_deg, config::Range{0.1, 30}).get("agree_drift_per_m", r.agree_drift_per_m, config::Range{0, 0.5})
       .get("separation_m", r.separation_m, config::Range{0, 1000}).get("hypothesis_s", r.hypothesis_s, config::Range{1, 36000})
-      .get("off_map_m", r.off_map_m, config::Range{1, 10000}).get("cache_keyframes", r.cache_keyframes, config::Range{1, 100000});
+      .get("off_map_m", r.off_map_m, config::Range{1, 10000}).get("cache_keyframes", r.cache_keyframes, config::Range{1, 100000})
+      .get("gps", r.gps).get("gps_radius_m", r.gps_radius_m, config::Range{0.5, 1000})
+      .get("gps_max_age_s", r.gps_max_age_s, config::Range{0.01, 60});
   rl.checkNoUnknownKeys();
   const config::Section v = s.sub("verify");
   VerifyParams& q = p.verify;
@@ -181,6 +190,7 @@ void Detector::readSession(ByteReader& r) {
     h.path_m = r.get<double>("a match's path");
     hypotheses.push_back(h);
   }
+
   if (s.relocalised && !session_.relocalised) relocalise(s.T_map_session, s.relocalised_at_utime, s.relocalised_keyframe);
   session_ = s;
   path_total_m_ = path;
@@ -286,7 +296,23 @@ void Detector::matchPrior(int64_t id, const std::vector<Candidate>& candidates, 
     if (verifyOnto(Source::Descriptor, ce.id, c.alignment, guess)) return;
     break;
   }
-  if (!session_.relocalised) return;
+  if (!session_.relocalised) {
+    // Not placed yet, with a GPS fix: the map's place nearest to it by the map's own fixes, the
+    // descriptors' yaw between the two as the guess (a fix says where, not which way).
+    if (!p_.relocalise.gps || !last_fix_ || std::llabs(q.utime - last_fix_->utime) > p_.relocalise.gps_max_age_s * 1e6)
+      return;
+    const double sigma_h = std::sqrt(std::max(last_fix_->cov_enu(0, 0), last_fix_->cov_enu(1, 1)));
+    const auto g = prior_->nearestToFix(*last_fix_, p_.relocalise.gps_radius_m + 3 * sigma_h);
+    if (!g || std::find(tried.begin(), tried.end(), *g) != tried.end()) return;
+    const auto e = prior_entry_.find(*g);
+    if (e == prior_entry_.end()) return;
+    const Alignment al = align(db_.entry(q.entry).descriptor, db_.entry(e->second).descriptor, p_.search.shift_search_radius);
+    Eigen::Isometry3d guess = Eigen::Isometry3d::Identity();
+    guess.linear() = levellingRotation(prior_->place(*g).T_map_body.linear()).transpose() *
+                     Eigen::AngleAxisd(al.yaw_rad, Eigen::Vector3d::UnitZ()) * R_level_query;
+    verifyOnto(Source::Gps, *g, al, guess);
+    return;
+  }
   // Placed: the map's keyframe nearest to the estimate, the estimate's relative pose as the guess.
   const Eigen::Isometry3d T_map_query = mapPose(q);
   const auto near = prior_->nearest(T_map_query.translation(), p_.proximity_radius_m);
@@ -379,6 +405,12 @@ std::string attemptCsvRow(int64_t to_id, const Attempt& a, const char* source) {
     << "," << v.points_to << "," << t.x() << "," << t.y() << "," << t.z() << "," << qt.w() << ","
     << qt.x() << "," << qt.y() << "," << qt.z() << ",\"" << v.reason << "\"\n";
   return s.str();
+}
+
+void Detector::addGps(const GpsFix& f) {
+  if (f.fix_type == FixType::None || !f.cov_enu.allFinite()) return;
+  if (last_fix_ && f.utime < last_fix_->utime) return;
+  last_fix_ = f;
 }
 
 Result Detector::addKeyframe(const Keyframe& k) {

@@ -27,6 +27,11 @@ ScanContextNode::ScanContextNode(::lcm::LCM& lcm, const Params& p, const lcm::Ch
     // Live: keyframes the odometry publishes again for a module that resumed come in id order.
     for (const Keyframe& next : catch_up_.offer(k)) addKeyframe(next);
   });
+  // Localising with GPS: the fixes propose the map's place to verify before the session is
+  // placed. Journalled as received, so a resumed module has the newest one.
+  if (core_.prior() && p.relocalise.gps)
+    subscribe<gcslam::gps_fix_t>(ch.gps, [this](const GpsFix& f) { core_.addGps(f); },
+                                 lcm::Checkpointed{lcm::Checkpointed::Journal::Raw, /*drop_seen=*/true});
   subscribe<gcslam::path_t>(ch.path, [this](const KeyframePath& path) {
     for (const Keyframe& next : catch_up_.expire()) addKeyframe(next);
     const Eigen::Isometry3d before = core_.mapFromOdom();
@@ -106,7 +111,7 @@ void ScanContextNode::attemptRow(int64_t to_id, const Attempt& a, const char* so
 void ScanContextNode::handleMap(const Result& r) {
   // The map's attempts in loop_attempts.csv, their source prefixed map_ (from_id: the map's keyframe).
   for (const Attempt& a : r.map_attempts)
-    attemptRow(r.id, a, a.source == Source::Descriptor ? "map_descriptor" : "map_proximity");
+    attemptRow(r.id, a, (std::string("map_") + name(a.source)).c_str());
   const SessionState& s = core_.session();
   if (r.relocalised_now) {
     const Eigen::Vector3d t = s.T_map_session.translation();

@@ -1,8 +1,12 @@
 #include "gcslam/scancontext/prior_map.hpp"
 
 #include <cmath>
+#include <fstream>
+#include <sstream>
 #include <limits>
 #include <stdexcept>
+
+#include <mrpt/topography/conversions.h>
 
 #include "gcslam/common/trajectory.hpp"
 #include "gcslam/mapping/keyframe_store.hpp"
@@ -93,6 +97,57 @@ PriorMap::PriorMap(const fs::path& dir, const Database& db, int32_t session, dou
       leaveOut(id, e.what());  // a damaged file: used without it
     }
   }
+  if (fs::exists(dir / "gps.csv")) readFixes(dir / "gps.csv");
+}
+
+void PriorMap::readFixes(const fs::path& gps_csv) {
+  // gps.csv (gcslam run's): utime,latitude_deg,longitude_deg,altitude_m,fix_type,sigma_h_m. A
+  // file that cannot be read costs the GPS guess only: placement by the places goes on.
+  std::ifstream f(gps_csv);
+  std::string line;
+  if (!std::getline(f, line) || line.rfind("utime,latitude_deg,longitude_deg,altitude_m,fix_type", 0) != 0) return;
+  std::map<int64_t, Eigen::Vector3d> fixes;  // by time: latitude, longitude, altitude
+  while (std::getline(f, line)) {
+    long long utime = 0;
+    double lat = 0, lon = 0, alt = 0;
+    int fix = 0;
+    if (std::sscanf(line.c_str(), "%lld,%lf,%lf,%lf,%d", &utime, &lat, &lon, &alt, &fix) != 5) continue;
+    if (fix <= 0 || !std::isfinite(lat + lon + alt)) continue;
+    fixes[utime] = Eigen::Vector3d(lat, lon, alt);
+  }
+  if (fixes.empty()) return;
+  enu_origin_ = fixes.begin()->second;
+  const mrpt::topography::TGeodeticCoords origin(enu_origin_[0], enu_origin_[1], enu_origin_[2]);
+  for (const auto& [id, p] : places_) {
+    // The fix nearest in time to the keyframe, within 0.25 s.
+    auto it = fixes.lower_bound(p.utime);
+    auto best = fixes.end();
+    for (auto c : {it, it == fixes.begin() ? fixes.end() : std::prev(it)})
+      if (c != fixes.end() && std::llabs(c->first - p.utime) <= 250000 &&
+          (best == fixes.end() || std::llabs(c->first - p.utime) < std::llabs(best->first - p.utime)))
+        best = c;
+    if (best == fixes.end()) continue;
+    mrpt::math::TPoint3D enu;
+    mrpt::topography::geodeticToENU_WGS84(
+        mrpt::topography::TGeodeticCoords(best->second[0], best->second[1], best->second[2]), enu, origin);
+    place_enu_.push_back({id, Eigen::Vector3d(enu.x, enu.y, enu.z)});
+  }
+}
+
+std::optional<int64_t> PriorMap::nearestToFix(const GpsFix& fix, double radius_m) const {
+  if (place_enu_.empty()) return std::nullopt;
+  mrpt::math::TPoint3D enu;
+  mrpt::topography::geodeticToENU_WGS84(
+      mrpt::topography::TGeodeticCoords(fix.latitude_deg, fix.longitude_deg, fix.altitude_m), enu,
+      mrpt::topography::TGeodeticCoords(enu_origin_[0], enu_origin_[1], enu_origin_[2]));
+  std::optional<int64_t> best;
+  double best_d = radius_m;
+  for (const auto& [id, p] : place_enu_) {
+    if (!places_.count(id)) continue;  // left out since
+    const double d = std::hypot(p.x() - enu.x, p.y() - enu.y);
+    if (d <= best_d) best_d = d, best = id;
+  }
+  return best;
 }
 
 PriorMap::~PriorMap() = default;

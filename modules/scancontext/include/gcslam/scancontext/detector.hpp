@@ -35,6 +35,13 @@ struct RelocaliseParams {
   double hypothesis_s = 120.0;      ///< [s] an unconfirmed match is forgotten after this
   double off_map_m = 20.0;          ///< [m] from every keyframe of the map: the session is off it
   int cache_keyframes = 200;        ///< the map's downsampled clouds kept in memory
+  /// With a GPS fix and a map that recorded its own (DIR/gps.csv): before the session is placed,
+  /// the map's keyframe whose fix is nearest to the session's newest one (within gps_radius_m
+  /// plus 3 sigma of the fix, the fix at most gps_max_age_s older than the keyframe) is verified
+  /// too. A guess to verify, not to trust: its match is confirmed as any other.
+  bool gps = true;
+  double gps_radius_m = 10.0;   ///< [m]
+  double gps_max_age_s = 0.5;   ///< [s]
 };
 
 struct Params {
@@ -54,7 +61,7 @@ struct Params {
   static Params fromYaml(const config::Section& s);
 };
 
-enum class Source { Descriptor, Proximity };
+enum class Source { Descriptor, Proximity, Gps };
 const char* name(Source s);
 
 /// One candidate verified.
@@ -118,6 +125,8 @@ class Detector {
   explicit Detector(const Params& p);
 
   Result addKeyframe(const Keyframe& k);
+  /// A GPS fix of the session (GCSLAM_GPS), kept for the map's GPS candidate (RelocaliseParams::gps).
+  void addGps(const GpsFix& f);
   /// The graph's optimised T_map_body of keyframes (GCSLAM_PATH): proximity and levelling use
   /// them, and the odometry's pose moved by the newest one's correction for those after.
   /// `session_frame`: the path is still in the session's own frame (the graph has not applied
@@ -191,6 +200,7 @@ class Detector {
   double path_total_m_ = 0;  ///< [m] odometry path up to the newest keyframe
   std::map<int64_t, Kf> kfs_;
   Eigen::Isometry3d T_map_odom_ = Eigen::Isometry3d::Identity();  ///< of the newest keyframe on the path
+  std::optional<GpsFix> last_fix_;  ///< the session's newest usable fix
 };
 
 }  // namespace gcslam::scancontext

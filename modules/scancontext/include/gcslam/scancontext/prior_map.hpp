@@ -15,6 +15,8 @@
 #include <string>
 #include <vector>
 
+#include "gcslam/common/types.hpp"
+
 namespace gcslam::mapping {
 class KeyframeStore;
 }
@@ -60,6 +62,10 @@ class PriorMap {
   std::vector<Eigen::Vector3f> submap(int64_t centre, int neighbours);
   /// The keyframes left out, each with the reason (missing or damaged file).
   const std::vector<std::string>& leftOut() const { return left_out_; }
+  /// The map's place whose own GPS fix (DIR/gps.csv, the fix within 0.25 s of the keyframe) is
+  /// nearest horizontally to `fix`, within `radius_m`; nullopt without fixes in the map.
+  std::optional<int64_t> nearestToFix(const GpsFix& fix, double radius_m) const;
+  size_t placesWithFix() const { return place_enu_.size(); }
 
  private:
   /// The downsampled cloud of keyframe `id`, from the cache or read; null if its file is bad.
@@ -73,6 +79,10 @@ class PriorMap {
   std::unique_ptr<mapping::KeyframeStore> store_;
   std::list<std::pair<int64_t, std::shared_ptr<const std::vector<Eigen::Vector3f>>>> cache_;  ///< most recent first
   std::vector<std::string> left_out_;
+  /// Each place's fix in the local ENU frame about the map's first fix (geodetic origin).
+  std::vector<std::pair<int64_t, Eigen::Vector3d>> place_enu_;
+  Eigen::Vector3d enu_origin_ = Eigen::Vector3d::Zero();  ///< latitude [deg], longitude [deg], altitude [m]
+  void readFixes(const std::filesystem::path& gps_csv);
 };
 
 }  // namespace gcslam::scancontext
