@@ -2,8 +2,9 @@
 # Sessions joined into one map (issue 26): `gcslam merge` and `--map-mode extend`, measured on a
 # simulated scenario. A maps the first part of the route (world seed 1, sensor seed 1); B, a day
 # later with other sensor noise, starts inside A's part and drives on beyond it, mapped on its
-# own; C = gcslam merge A B. D, two days later, starts inside B's new part and drives beyond it
-# with --map C --map-mode extend (D/extended: three sessions). Prints for each folder the map
+# own; C = gcslam merge A B. D, two days later, starts inside B's new part (and on the park
+# drives beyond it; the urban route ends first) with --map C --map-mode extend (D/extended:
+# three sessions). Prints for each folder the map
 # against the true world (gcslam eval-map: map.pcd's distance to the true surface, median and
 # p95; map.bt's voxels within one voxel of a surface) and the trajectories' ATE: each session
 # alone (its own SE(3) fit), and the merged ones in A's frame with no fit of their own, over
