@@ -9,6 +9,7 @@
 #include <memory>
 #include <stdexcept>
 #include <string>
+#include <tuple>
 
 #include "gcslam/graph/factors.hpp"
 
@@ -114,6 +115,48 @@ Eigen::Isometry3d refinePlacement(const JointSession& a, const JointSession& b, 
   return fit * T_a_b;
 }
 
+/// A session's shape: between factors from its own final relative poses (consecutive keyframes
+/// and the ends of its loops, the odometry's sigmas over the path between), and a level factor
+/// on every keyframe (its final up direction).
+void addShape(ceres::Problem& problem, const JointSession& s, Vertices& v, const char* name, const JointParams& p,
+              ceres::Manifold* quaternion, double* level_tilt) {
+  auto between = [&](int64_t i, int64_t j) {
+    const auto xi = v.x.find(i), xj = v.x.find(j);
+    if (xi == v.x.end() || xj == v.x.end())
+      throw std::invalid_argument(std::string("joint solve: session ") + name + " loop " + std::to_string(i) + " -> " +
+                                  std::to_string(j) + " names a keyframe it does not have");
+    const double d = std::abs(v.path_m.at(j) - v.path_m.at(i));
+    Eigen::Matrix<double, 6, 1> sigma;
+    sigma.head<3>().setConstant(p.shape_sigma_floor_m + p.shape_sigma_per_m * d);
+    sigma.tail<3>().setConstant(p.shape_sigma_floor_rad + p.shape_sigma_rad_per_m * d);
+    const Matrix6d S = sigma.cwiseInverse().asDiagonal();
+    const Eigen::Isometry3d T_ij = poseOf(xi->second).inverse() * poseOf(xj->second);
+    problem.AddResidualBlock(BetweenCost::Create(T_ij, S), nullptr, xi->second.data(), xi->second.data() + 3,
+                             xj->second.data(), xj->second.data() + 3);
+  };
+  for (size_t i = 1; i < s.poses.size(); ++i) between(s.poses[i - 1].id, s.poses[i].id);
+  for (const auto& [i, j] : s.loops) between(i, j);
+  for (auto& [id, x] : v.x) {
+    const Eigen::Vector3d up_body = poseOf(x).linear().transpose() * Eigen::Vector3d::UnitZ();
+    problem.AddResidualBlock(GravityCost::Create(up_body, p.level_sigma_rad), nullptr, x.data() + 3, level_tilt);
+    problem.SetManifold(x.data() + 3, quaternion);
+  }
+}
+
+/// Every keyframe of a session tied to its solved pose in the session's frame block.
+void addSessionFactors(ceres::Problem& problem, const JointSession& s, Vertices& v, State& frame, const JointParams& p,
+                       ceres::Manifold* quaternion) {
+  Eigen::Matrix<double, 6, 1> sigma;
+  sigma << Eigen::Vector3d::Constant(p.session_sigma_m), Eigen::Vector3d::Constant(p.session_sigma_rad);
+  const Matrix6d S = sigma.cwiseInverse().asDiagonal();
+  for (const KeyframePose& k : s.poses) {
+    State& x = v.x.at(k.id);
+    problem.AddResidualBlock(BetweenCost::Create(k.T_map_body, S), nullptr, frame.data(), frame.data() + 3, x.data(),
+                             x.data() + 3);
+  }
+  problem.SetManifold(frame.data() + 3, quaternion);
+}
+
 }  // namespace
 
 JointParams JointParams::from(const Params& p) {
@@ -146,48 +189,12 @@ JointResult solveJoint(const JointSession& a, const JointSession& b, const Eigen
   ceres::Problem problem(po);
   double level_tilt[2] = {0, 0};  // the gravity factor's tilt-offset block, held at zero
 
-  // Each session's frame: A's held at the identity, B's free from the refined placement. Every
-  // keyframe is tied to its solved pose in it.
+  // Each session's frame: A's held at the identity, B's free from the refined placement.
   State frame_a = stateOf(Eigen::Isometry3d::Identity()), frame_b = stateOf(T_start);
-  Eigen::Matrix<double, 6, 1> session_sigma;
-  session_sigma << Eigen::Vector3d::Constant(p.session_sigma_m), Eigen::Vector3d::Constant(p.session_sigma_rad);
-  const Matrix6d S_session = session_sigma.cwiseInverse().asDiagonal();
-  auto addSession = [&](const JointSession& s, Vertices& v, State& frame) {
-    for (const KeyframePose& k : s.poses) {
-      State& x = v.x.at(k.id);
-      problem.AddResidualBlock(BetweenCost::Create(k.T_map_body, S_session), nullptr, frame.data(), frame.data() + 3,
-                               x.data(), x.data() + 3);
-    }
-    problem.SetManifold(frame.data() + 3, quaternion.get());
-  };
-  // Each session's shape: consecutive keyframes and the ends of its loops, from its own poses.
-  auto addShape = [&](const JointSession& s, Vertices& v, const char* name) {
-    auto between = [&](int64_t i, int64_t j) {
-      const auto xi = v.x.find(i), xj = v.x.find(j);
-      if (xi == v.x.end() || xj == v.x.end())
-        throw std::invalid_argument(std::string("joint solve: session ") + name + " loop " + std::to_string(i) + " -> " +
-                                    std::to_string(j) + " names a keyframe it does not have");
-      const double d = std::abs(v.path_m.at(j) - v.path_m.at(i));
-      Eigen::Matrix<double, 6, 1> sigma;
-      sigma.head<3>().setConstant(p.shape_sigma_floor_m + p.shape_sigma_per_m * d);
-      sigma.tail<3>().setConstant(p.shape_sigma_floor_rad + p.shape_sigma_rad_per_m * d);
-      const Matrix6d S = sigma.cwiseInverse().asDiagonal();
-      const Eigen::Isometry3d T_ij = poseOf(xi->second).inverse() * poseOf(xj->second);
-      problem.AddResidualBlock(BetweenCost::Create(T_ij, S), nullptr, xi->second.data(), xi->second.data() + 3,
-                               xj->second.data(), xj->second.data() + 3);
-    };
-    for (size_t i = 1; i < s.poses.size(); ++i) between(s.poses[i - 1].id, s.poses[i].id);
-    for (const auto& [i, j] : s.loops) between(i, j);
-    for (auto& [id, x] : v.x) {
-      const Eigen::Vector3d up_body = poseOf(x).linear().transpose() * Eigen::Vector3d::UnitZ();
-      problem.AddResidualBlock(GravityCost::Create(up_body, p.level_sigma_rad), nullptr, x.data() + 3, level_tilt);
-      problem.SetManifold(x.data() + 3, quaternion.get());
-    }
-  };
-  addShape(a, va, "A");
-  addShape(b, vb, "B");
-  addSession(a, va, frame_a);
-  addSession(b, vb, frame_b);
+  for (auto [session, v, frame, name] : {std::tuple{&a, &va, &frame_a, "A"}, std::tuple{&b, &vb, &frame_b, "B"}}) {
+    addShape(problem, *session, *v, name, p, quaternion.get(), level_tilt);
+    addSessionFactors(problem, *session, *v, *frame, p, quaternion.get());
+  }
   problem.SetParameterBlockConstant(frame_a.data());
   problem.SetParameterBlockConstant(frame_a.data() + 3);
   problem.SetParameterBlockConstant(level_tilt);

@@ -365,6 +365,18 @@ struct Outcome {
   std::string reason;
 };
 
+/// `--map-mode extend`, after a launch that read its whole source: the map and the session merged
+/// into DIR/extended (session.hpp extendMap). False, and said, when it could not be.
+bool extendLaunched(const lcm::RuntimeParams& runtime, const fs::path& dir) {
+  try {
+    extendMap(runtime, dir);
+    return true;
+  } catch (const std::exception& e) {
+    GCSLAM_WARN("launch", e.what());
+    return false;
+  }
+}
+
 /// The run folder's trajectory.tum (the best trajectory: the graph's path, else the corrected
 /// poses, else the odometry), pose.tum, odometry.tum and status.json, from what the modules
 /// published; `complete` only at the clean end of every source.
@@ -668,14 +680,7 @@ int launch(const LaunchOptions& given) {
   // A launch that read its whole source needs its checkpoints no more; a stopped or failed one
   // keeps them for --resume.
   if (complete) fs::remove_all(lcm::checkpointDir(dir));
-  if (complete) {
-    try {
-      extendMap(sc.runtime, dir);
-    } catch (const std::exception& e) {
-      GCSLAM_WARN("launch", e.what());
-      outcome.rc = 1;
-    }
-  }
+  if (complete && !extendLaunched(sc.runtime, dir)) outcome.rc = 1;
   GCSLAM_INFO("launch", "stopped (" << outcome.reason << "), " << restarts << " restart"
                                     << (restarts == 1 ? "" : "s") << "; logs in " << dir.string());
   return outcome.rc;

@@ -223,6 +223,47 @@ void writeAttempts(const Run& a, const Run& b, int64_t offset, const Placement& 
   writeFileAtomic(path, csv);
 }
 
+/// C's files into `tmp` (all but status.json): the keyframe store with B's ids shifted, the
+/// merged poses and trajectory, the place database, the loops, A's config, the truths of both,
+/// and the maps rebuilt from every keyframe. Returns the maps' sizes.
+std::pair<mapping::ReexportReport, mapping::ReexportReport> writeMerged(const Run& a, const Run& b, int64_t offset,
+                                                                        const Placement& placed,
+                                                                        const graph::JointResult& solved,
+                                                                        const fs::path& tmp, bool progress) {
+  fs::remove_all(tmp);
+  fs::create_directories(tmp / "keyframes");
+  mapping::PoseMap poses;
+  std::map<int64_t, int64_t> utimes;
+  std::vector<StampedPose> trajectory;
+  for (const auto& k : solved.a) poses[k.id] = k.T_map_body, utimes[k.id] = k.utime;
+  for (const auto& k : solved.b) poses[k.id + offset] = k.T_map_body, utimes[k.id + offset] = k.utime;
+  for (const auto& [id, T] : poses) trajectory.push_back({utimes.at(id), T});
+  const auto byTime = [](const StampedPose& x, const StampedPose& y) { return x.utime < y.utime; };
+  std::sort(trajectory.begin(), trajectory.end(), byTime);
+  for (const auto& [id, T] : a.poses)
+    fs::copy_file(mapping::KeyframeStore::fileOf(a.dir / "keyframes", id), mapping::KeyframeStore::fileOf(tmp / "keyframes", id));
+  for (const auto& [id, T] : b.poses) {
+    mapping::StoredKeyframe k = mapping::KeyframeStore::readFile(mapping::KeyframeStore::fileOf(b.dir / "keyframes", id));
+    k.id += offset;
+    mapping::KeyframeStore::writeFile(mapping::KeyframeStore::fileOf(tmp / "keyframes", k.id), k);
+  }
+  mapping::writePoses(tmp / "keyframes" / "poses.csv", poses, utimes);
+  writeTum(tmp / "trajectory.tum", trajectory);
+  writeDatabase(a, b, offset, poses, tmp / "scancontext.bin");
+  writeAttempts(a, b, offset, placed, tmp / "loop_attempts.csv");
+  fs::copy_file(a.dir / "config_used.yaml", tmp / "config_used.yaml");
+  if (fs::exists(a.dir / "gt.tum") && fs::exists(b.dir / "gt.tum")) {
+    std::vector<StampedPose> gt = readTum(a.dir / "gt.tum");
+    const std::vector<StampedPose> gt_b = readTum(b.dir / "gt.tum");
+    gt.insert(gt.end(), gt_b.begin(), gt_b.end());
+    std::sort(gt.begin(), gt.end(), byTime);
+    writeTum(tmp / "gt.tum", gt);
+  }
+  const mapping::Params mp = mapping::Params::fromYaml(a.config.section("mapping"));
+  if (progress) std::printf("  maps: rebuilding map.pcd and map.bt from %zu keyframes\n", poses.size());
+  return {mapping::reexport(tmp, tmp / "map.pcd", mp), mapping::reexport(tmp, tmp / "map.bt", mp)};
+}
+
 }  // namespace
 
 nlohmann::ordered_json MergeReport::toJson() const {
@@ -297,38 +338,7 @@ MergeReport mergeRuns(const fs::path& a_dir, const fs::path& b_dir, const fs::pa
   // C, built beside its place.
   fs::path tmp = out;
   tmp += ".merging";
-  fs::remove_all(tmp);
-  fs::create_directories(tmp / "keyframes");
-  mapping::PoseMap poses;
-  std::map<int64_t, int64_t> utimes;
-  std::vector<StampedPose> trajectory;
-  for (const auto& k : solved.a) poses[k.id] = k.T_map_body, utimes[k.id] = k.utime;
-  for (const auto& k : solved.b) poses[k.id + rep.id_offset] = k.T_map_body, utimes[k.id + rep.id_offset] = k.utime;
-  for (const auto& [id, T] : poses) trajectory.push_back({utimes.at(id), T});
-  std::sort(trajectory.begin(), trajectory.end(), [](const StampedPose& x, const StampedPose& y) { return x.utime < y.utime; });
-  for (const auto& [id, T] : a.poses)
-    fs::copy_file(mapping::KeyframeStore::fileOf(a.dir / "keyframes", id), mapping::KeyframeStore::fileOf(tmp / "keyframes", id));
-  for (const auto& [id, T] : b.poses) {
-    mapping::StoredKeyframe k = mapping::KeyframeStore::readFile(mapping::KeyframeStore::fileOf(b.dir / "keyframes", id));
-    k.id += rep.id_offset;
-    mapping::KeyframeStore::writeFile(mapping::KeyframeStore::fileOf(tmp / "keyframes", k.id), k);
-  }
-  mapping::writePoses(tmp / "keyframes" / "poses.csv", poses, utimes);
-  writeTum(tmp / "trajectory.tum", trajectory);
-  writeDatabase(a, b, rep.id_offset, poses, tmp / "scancontext.bin");
-  writeAttempts(a, b, rep.id_offset, placed, tmp / "loop_attempts.csv");
-  fs::copy_file(a.dir / "config_used.yaml", tmp / "config_used.yaml");
-  if (fs::exists(a.dir / "gt.tum") && fs::exists(b.dir / "gt.tum")) {
-    std::vector<StampedPose> gt = readTum(a.dir / "gt.tum");
-    const std::vector<StampedPose> gt_b = readTum(b.dir / "gt.tum");
-    gt.insert(gt.end(), gt_b.begin(), gt_b.end());
-    std::sort(gt.begin(), gt.end(), [](const StampedPose& x, const StampedPose& y) { return x.utime < y.utime; });
-    writeTum(tmp / "gt.tum", gt);
-  }
-  const mapping::Params mp = mapping::Params::fromYaml(a.config.section("mapping"));
-  if (o.progress) std::printf("  maps: rebuilding map.pcd and map.bt from %zu keyframes\n", poses.size());
-  const auto cloud = mapping::reexport(tmp, tmp / "map.pcd", mp);
-  const auto octo = mapping::reexport(tmp, tmp / "map.bt", mp);
+  const auto [cloud, octo] = writeMerged(a, b, rep.id_offset, placed, solved, tmp, o.progress);
 
   nlohmann::ordered_json sessions = sessionsOf(a);
   for (const auto& s : sessionsOf(b)) sessions.push_back(s);
@@ -346,7 +356,7 @@ MergeReport mergeRuns(const fs::path& a_dir, const fs::path& b_dir, const fs::pa
   renameDurably(tmp, out);
   if (o.progress)
     std::printf("gcslam merge: %s holds %zu sessions, %zu keyframes (%zu map points, %zu OctoMap leaves), in %.1f s\n",
-                out.c_str(), rep.sessions, poses.size(), cloud.points, octo.leaves, rep.ms / 1000);
+                out.c_str(), rep.sessions, rep.a_keyframes + rep.b_keyframes, cloud.points, octo.leaves, rep.ms / 1000);
   return rep;
 }
 
