@@ -59,6 +59,14 @@ double number(const std::map<std::string, std::string>& row, const std::string& 
   }
 }
 
+/// A stored keyframe's cloud as the page's points (body frame).
+std::vector<PointXYZI> pointsOf(const mapping::StoredKeyframe& kf) {
+  std::vector<PointXYZI> pts;
+  pts.reserve(kf.points.size());
+  for (const auto& p : kf.points) pts.push_back(PointXYZI{p.x, p.y, p.z, p.intensity});
+  return pts;
+}
+
 /// status.json, parsed (null when absent); an unreadable one is an error naming it.
 nlohmann::json readStatus(const fs::path& dir) {
   const fs::path f = dir / "status.json";
@@ -94,9 +102,7 @@ void loadMap(const fs::path& dir, Assembler& assembler, Scene& scene, RunSummary
       const auto kf = store->get(ids[i]);
       const auto pose = poses.find(ids[i]);
       if (pose == poses.end()) continue;  // stored but never placed: not in the map either
-      std::vector<PointXYZI> pts;
-      pts.reserve(kf->points.size());
-      for (const auto& p : kf->points) pts.push_back(PointXYZI{p.x, p.y, p.z, p.intensity});
+      std::vector<PointXYZI> pts = pointsOf(*kf);
       s.map_points += pts.size();
       const bool is_earlier = std::any_of(earlier.begin(), earlier.end(), [&](const auto& span) {
         return kf->utime >= span.first && kf->utime <= span.second;
@@ -137,10 +143,7 @@ size_t loadPriorMap(const fs::path& map_dir, Scene& scene) {
   for (const auto& [id, T] : poses) {
     if (!store->contains(id)) continue;
     const auto kf = store->get(id);
-    std::vector<PointXYZI> pts;
-    pts.reserve(kf->points.size());
-    for (const auto& p : kf->points) pts.push_back(PointXYZI{p.x, p.y, p.z, p.intensity});
-    scene.addChunk(ChunkData{kPriorChunkIds - id, kf->utime, T, std::move(pts), 1});
+    scene.addChunk(ChunkData{kPriorChunkIds - id, kf->utime, T, pointsOf(*kf), 1});
     ++n;
   }
   return n;
