@@ -1,6 +1,7 @@
 #include "gcslam/odometry/node.hpp"
 
 #include <cstdio>
+#include <map>
 
 #include "gcslam/common/state_io.hpp"
 
@@ -9,6 +10,7 @@ namespace fs = std::filesystem;
 
 namespace {
 constexpr uint32_t kFeatureFileVersion = 1;  ///< int64 id, then the edges and the planes (state_io points)
+constexpr uint32_t kKeyframeFileVersion = 1;  ///< the keyframe_t message as published (LCM encoding)
 constexpr lcm::Checkpointed kSeen{lcm::Checkpointed::Journal::No, /*drop_seen=*/true};
 /// Keyframes held for modules that resume: about half a minute of driving, at most 48 MB.
 constexpr size_t kRecentKeyframes = 32;
@@ -19,6 +21,7 @@ constexpr double kResumeMarginS = 2.0;  ///< [s] a resume this much before the o
 OdometryNode::OdometryNode(::lcm::LCM& lcm, const Params& p, const lcm::Channels& ch, const lcm::NodeOptions& o)
     : Node(lcm, "odometry", o), core_(p), ch_(ch) {
   if (checkpointing()) fs::create_directories(o.checkpoint.dir / "odometry_features");
+  if (liveCheckpoint()) fs::create_directories(o.checkpoint.dir / "odometry_keyframes");
   subscribe<gcslam::lidar_scan_t>(
       ch.lidar, [this](LidarScan s) { process([&] { return core_.addScan(std::move(s)); }); }, kSeen);
   subscribe<gcslam::imu_t>(ch.imu, [this](const ImuSample& s) { process([&] { return core_.addImu(s); }); }, kSeen);
@@ -90,12 +93,15 @@ void OdometryNode::publishAll(const std::vector<Result>& results) {
       gcslam::keyframe_t msg = lcm::toLcm(*r.keyframe);
       publish(ch_.keyframe, msg);
       if (checkpointing()) {
-        recent_bytes_ += static_cast<size_t>(msg.getEncodedSize());
-        recent_.push_back(std::move(msg));
-        while (recent_.size() > kRecentKeyframes || recent_bytes_ > kRecentBytes) {
-          recent_bytes_ -= static_cast<size_t>(recent_.front().getEncodedSize());
-          recent_.pop_front();
+        if (liveCheckpoint()) {
+          // Before the state that counts it: a downstream module killed with this process
+          // (a power cut) may not have it yet, and a restarted odometry publishes it again.
+          checkpointWriter()->write(keyframeFile(options().checkpoint.dir, msg.id),
+                                    checkpoint::encodeSnapshot(checkpointIdentity(), kKeyframeFileVersion,
+                                                               lcm::encodeMessage(msg)),
+                                    checkpoint::Writer::Kind::Keep);
         }
+        hold(std::move(msg));
         // The keyframe's features, which the local map keeps, go to their own file at once.
         const LocalMapFrame& f = core_.localMap().frames().front();
         ByteWriter w;
@@ -109,6 +115,22 @@ void OdometryNode::publishAll(const std::vector<Result>& results) {
       }
     }
   }
+}
+
+void OdometryNode::hold(gcslam::keyframe_t msg) {
+  recent_bytes_ += static_cast<size_t>(msg.getEncodedSize());
+  recent_.push_back(std::move(msg));
+  while (recent_.size() > kRecentKeyframes || recent_bytes_ > kRecentBytes) {
+    recent_bytes_ -= static_cast<size_t>(recent_.front().getEncodedSize());
+    if (liveCheckpoint()) checkpointWriter()->remove(keyframeFile(options().checkpoint.dir, recent_.front().id));
+    recent_.pop_front();
+  }
+}
+
+fs::path OdometryNode::keyframeFile(const fs::path& dir, int64_t id) {
+  char name[48];
+  std::snprintf(name, sizeof name, "keyframe_%06lld.lcm", static_cast<long long>(id));
+  return dir / "odometry_keyframes" / name;
 }
 
 fs::path OdometryNode::featureFile(const fs::path& dir, int64_t id) {
@@ -161,6 +183,39 @@ void OdometryNode::loadState(const std::string& state, uint32_t, const std::stri
   core_.restore(r, [this](int64_t id) { return readFrame(id); });
   const auto& frames = core_.localMap().frames();
   features_from_ = frames.empty() ? core_.nextKeyframeId() : frames.back().id;
+  if (liveCheckpoint()) restoreRecent();
+}
+
+void OdometryNode::restoreRecent() {
+  // The keyframes published before the saved state, the newest kRecentKeyframes of them; one
+  // written after it is made again from the scans replayed, so its file goes.
+  const fs::path dir = options().checkpoint.dir / "odometry_keyframes";
+  std::map<int64_t, fs::path> files;
+  for (const auto& e : fs::directory_iterator(dir)) {
+    long long id = -1;
+    char tail = 0;
+    if (std::sscanf(e.path().filename().c_str(), "keyframe_%lld.lc%c", &id, &tail) == 2 && tail == 'm' && id >= 0)
+      files.emplace(id, e.path());
+  }
+  const int64_t next = core_.nextKeyframeId();
+  for (auto it = files.lower_bound(next); it != files.end(); it = files.erase(it)) fs::remove(it->second);
+  const int64_t first = next - static_cast<int64_t>(kRecentKeyframes);
+  for (const auto& [id, path] : files) {
+    if (id < first) {
+      fs::remove(path);
+      continue;
+    }
+    const checkpoint::Snapshot s = checkpoint::readSnapshot(path, checkpointIdentity(), kKeyframeFileVersion);
+    gcslam::keyframe_t msg;
+    const auto check = lcm::wire::check<gcslam::keyframe_t>(s.payload.data(), static_cast<int64_t>(s.payload.size()));
+    if (!check.ok || check.size != static_cast<int64_t>(s.payload.size()) ||
+        msg.decode(s.payload.data(), 0, static_cast<int>(s.payload.size())) < 0)
+      throw std::runtime_error(path.string() + ": not a keyframe message" + (check.ok ? "" : ": " + check.error));
+    if (msg.id != id)
+      throw std::runtime_error(path.string() + ": holds keyframe " + std::to_string(msg.id) + ", not " +
+                               std::to_string(id));
+    hold(std::move(msg));
+  }
 }
 
 void OdometryNode::afterResume() {
@@ -174,7 +229,13 @@ void OdometryNode::afterResume() {
 void OdometryNode::discardCheckpoint() {
   Node::discardCheckpoint();
   std::error_code ec;
-  fs::remove_all(options().checkpoint.dir / "odometry_features", ec);
+  // Emptied, not gone: the node, made before the discard, writes into them.
+  for (const char* sub : {"odometry_features", "odometry_keyframes"}) {
+    const fs::path dir = options().checkpoint.dir / sub;
+    if (!fs::exists(dir)) continue;
+    fs::remove_all(dir, ec);
+    fs::create_directories(dir, ec);
+  }
 }
 
 std::vector<std::pair<std::string, double>> OdometryNode::statusValues() const {

@@ -3,7 +3,9 @@
 // scan and GCSLAM_KEYFRAME out. Its checkpoint (decision 78): the whole core state after every
 // keyframe (odometry.snap: pose, velocity, biases, buffers, the keyframe id counter and the
 // local map's keyframe ids) and each keyframe's features in odometry_features/ (written once,
-// removed when no saved state needs them).
+// removed when no saved state needs them); live, each keyframe message too, in
+// odometry_keyframes/ (the newest 32 kept: published again to a module that resumes, also
+// after this process restarted with it).
 #include <chrono>
 #include <deque>
 #include <memory>
@@ -26,6 +28,8 @@ class OdometryNode : public lcm::Node {
 
   /// The file of keyframe `id`'s local map features in the checkpoint folder `dir`.
   static std::filesystem::path featureFile(const std::filesystem::path& dir, int64_t id);
+  /// The file of keyframe `id`'s message as published (a live checkpoint's recent keyframes).
+  static std::filesystem::path keyframeFile(const std::filesystem::path& dir, int64_t id);
 
  protected:
   uint32_t stateVersion() const override { return 1; }
@@ -42,6 +46,10 @@ class OdometryNode : public lcm::Node {
   /// Removes feature files of keyframes older than `oldest` (the oldest a saved state needs).
   void removeFeaturesBefore(int64_t oldest, checkpoint::Writer& writer);
   LocalMapFrame readFrame(int64_t id) const;
+  /// Keeps a published keyframe among the recent ones (the oldest beyond the bound let go).
+  void hold(gcslam::keyframe_t msg);
+  /// The recent keyframes from their files, those before the restored state.
+  void restoreRecent();
   /// A module that resumed says on GCSLAM_STATUS from when (resume_utime): the keyframes it
   /// missed while it was down, still held here, are published again (once per resume).
   void catchUp(const ModuleStatus& s);
