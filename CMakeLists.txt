@@ -43,6 +43,10 @@ find_package(ZLIB REQUIRED)
 # libyaml: the strict check of config files before MRPT's reader sees them (common/src/config.cpp).
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(LIBYAML REQUIRED IMPORTED_TARGET yaml-0.1)
+# ROS 2 bags (issue 29): sqlite3 storage, zstd and lz4 compressed MCAP chunks and bags.
+find_package(SQLite3 REQUIRED)
+pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET libzstd)
+pkg_check_modules(LZ4 REQUIRED IMPORTED_TARGET liblz4)
 include(GcslamRosbag)
 
 if(GCSLAM_BUILD_TESTS)

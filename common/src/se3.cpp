@@ -1,5 +1,7 @@
 #include "gcslam/common/se3.hpp"
 
+#include <sstream>
+
 #include <stdexcept>
 
 #include <mrpt/math/CMatrixFixed.h>
@@ -83,6 +85,32 @@ Eigen::Isometry3d fromXyzRpyDeg(const std::vector<double>& v) {
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
   T.translation() = Eigen::Vector3d(v[0], v[1], v[2]);
   T.linear() = rotationYpr(v[5] * kDeg, v[4] * kDeg, v[3] * kDeg);
+  return T;
+}
+
+Eigen::Isometry3d parseExtrinsic(const std::string& text, const std::string& what) {
+  std::istringstream ss(text);
+  std::vector<double> v;
+  for (double d; ss >> d;) {
+    v.push_back(d);
+    if (ss.peek() == ',') ss.ignore();
+  }
+  if (v.size() != 7)
+    throw std::invalid_argument(what + " wants 7 numbers 'x y z qw qx qy qz', got '" +
+                                text + "'");
+  for (double d : v)
+    if (!std::isfinite(d)) throw std::invalid_argument(what + " '" + text + "': non-finite number");
+  const Eigen::Quaterniond q(v[3], v[4], v[5], v[6]);
+  // A hand-typed quaternion is normalised when it is nearly unit (rounded digits), refused
+  // when it is far from it (zero, or not a rotation at all).
+  if (std::abs(q.norm() - 1.0) > 1e-2)
+    throw std::invalid_argument(what + " '" + text + "': the quaternion (qw qx qy qz) has norm " +
+                                std::to_string(q.norm()) + ", not 1");
+  if (Eigen::Vector3d(v[0], v[1], v[2]).norm() > 100)
+    throw std::invalid_argument(what + " '" + text + "': a lever arm above 100 m");
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.translation() = Eigen::Vector3d(v[0], v[1], v[2]);
+  T.linear() = q.normalized().toRotationMatrix();
   return T;
 }
 

@@ -1,5 +1,7 @@
 #include "gcslam/lcm/stack_config.hpp"
 
+#include "gcslam/common/se3.hpp"
+
 #include <algorithm>
 #include <sstream>
 
@@ -67,10 +69,22 @@ RuntimeParams RuntimeParams::fromYaml(const config::Section& s) {
       .get("map", p.map)
       .get("map_mode", p.map_mode)
       .get("input_start_s", p.input_start_s, {0, 1e7})
-      .get("input_duration_s", p.input_duration_s, {0, 1e7});
+      .get("input_duration_s", p.input_duration_s, {0, 1e7})
+      .get("bag_lidar", p.bag_lidar)
+      .get("bag_imu", p.bag_imu)
+      .get("bag_gps", p.bag_gps)
+      .get("bag_odom", p.bag_odom)
+      .get("bag_T_body_lidar", p.bag_T_body_lidar);
   s.checkNoUnknownKeys();
   if (p.map_mode != "localise" && p.map_mode != "extend")
     throw config::ConfigError(s.path() + ".map_mode must be localise or extend, not '" + p.map_mode + "'");
+  if (!p.bag_T_body_lidar.empty()) {
+    try {
+      parseExtrinsic(p.bag_T_body_lidar, s.path() + ".bag_T_body_lidar");
+    } catch (const std::invalid_argument& e) {
+      throw config::ConfigError(e.what());
+    }
+  }
   try {
     p.logLevel();
   } catch (const std::invalid_argument& e) {

@@ -17,6 +17,7 @@
 
 #include "gcslam/common/alloc_guard.hpp"
 #include "gcslam/common/time.hpp"
+#include "gcslam/io/pointcloud.hpp"
 
 namespace gcslam::io {
 namespace {
@@ -25,49 +26,6 @@ constexpr int64_t kReorderWindowUs = 1'000'000;
 
 int64_t rosUtime(const ros::Time& t) {
   return static_cast<int64_t>(t.sec) * 1'000'000 + static_cast<int64_t>(t.nsec) / 1000;
-}
-
-struct FieldReader {
-  int offset = -1;
-  uint8_t datatype = 0;
-  bool valid() const { return offset >= 0; }
-  double read(const uint8_t* p, bool big_endian) const {
-    uint8_t b[8];
-    const int size = datatype == 1 || datatype == 2 ? 1 : datatype <= 4 ? 2 : datatype <= 7 ? 4 : 8;
-    std::memcpy(b, p + offset, size);
-    if (big_endian) std::reverse(b, b + size);
-    switch (datatype) {
-      case sensor_msgs::PointField::INT8: return static_cast<int8_t>(b[0]);
-      case sensor_msgs::PointField::UINT8: return b[0];
-      case sensor_msgs::PointField::INT16: { int16_t v; std::memcpy(&v, b, 2); return v; }
-      case sensor_msgs::PointField::UINT16: { uint16_t v; std::memcpy(&v, b, 2); return v; }
-      case sensor_msgs::PointField::INT32: { int32_t v; std::memcpy(&v, b, 4); return v; }
-      case sensor_msgs::PointField::UINT32: { uint32_t v; std::memcpy(&v, b, 4); return v; }
-      case sensor_msgs::PointField::FLOAT32: { float v; std::memcpy(&v, b, 4); return v; }
-      case sensor_msgs::PointField::FLOAT64: { double v; std::memcpy(&v, b, 8); return v; }
-      default: return std::numeric_limits<double>::quiet_NaN();
-    }
-  }
-  bool isInteger() const { return datatype >= 1 && datatype <= 6; }
-};
-
-int fieldSize(uint8_t datatype) {
-  switch (datatype) {
-    case 1: case 2: return 1;
-    case 3: case 4: return 2;
-    case 5: case 6: case 7: return 4;
-    case 8: return 8;
-    default: return 0;
-  }
-}
-
-FieldReader findField(const sensor_msgs::PointCloud2& pc, std::initializer_list<const char*> names) {
-  for (const char* n : names)
-    for (const auto& f : pc.fields)
-      if (f.name == n && f.count >= 1 && fieldSize(f.datatype) > 0 &&
-          f.offset + fieldSize(f.datatype) <= pc.point_step)
-        return FieldReader{static_cast<int>(f.offset), f.datatype};
-  return {};
 }
 
 /// The name=value fields of a bag record header (each an int32 length and its bytes), checked
@@ -373,72 +331,41 @@ RosbagSource::RosbagSource(const std::filesystem::path& bag, const RosbagTopics&
 
 RosbagSource::~RosbagSource() = default;
 
+std::vector<BagTopic> listRos1Bag(const std::filesystem::path& path, uint64_t max_record_bytes) {
+  const BagLayout layout = bagLayout(path, max_record_bytes);
+  if (layout.damage) throw std::runtime_error(*layout.damage);
+  rosbag::Bag bag;
+  try {
+    AllocationCeiling ceiling(static_cast<size_t>(max_record_bytes));
+    bag.open(path.string(), rosbag::bagmode::Read);
+  } catch (const std::exception& e) {
+    throw std::runtime_error("cannot open bag " + path.string() + ": " + e.what());
+  }
+  std::map<std::string, BagTopic> topics;
+  rosbag::View all(bag);
+  for (const auto* c : all.getConnections()) topics[c->topic] = BagTopic{c->topic, c->datatype, "ros1", 0};
+  std::vector<BagTopic> out;
+  for (auto& [name, t] : topics) {
+    t.messages = static_cast<int64_t>(rosbag::View(bag, rosbag::TopicQuery(name)).size());
+    out.push_back(t);
+  }
+  return out;
+}
+
 namespace {
 
-// Per-point time fields: integers are nanoseconds after the stamp, floats seconds after it,
-// and a float above this is an absolute time [s] (Hesai's `timestamp`).
-constexpr double kAbsoluteTimeAboveS = 1e6;
-// A GBAS (RTK) NavSatFix is fixed below this horizontal sigma, float below the second.
-constexpr double kRtkFixedBelowSigmaM = 0.05, kRtkFloatBelowSigmaM = 0.5;
-
-struct CloudCounts {
-  int64_t dropped_points = 0;
-  bool had_time = true;
-};
-
+/// The PointCloud2 as the shared conversion reads it.
 LidarScan fromPointCloud2(const sensor_msgs::PointCloud2& pc, const Eigen::Isometry3d& T_body_lidar,
                           CloudCounts* counts) {
-  const size_t n = static_cast<size_t>(pc.width) * pc.height;
-  if (pc.point_step == 0 || pc.data.size() < n * pc.point_step)
-    throw std::runtime_error("data size " + std::to_string(pc.data.size()) +
-                             " smaller than width*height*point_step");
-  const FieldReader fx = findField(pc, {"x"}), fy = findField(pc, {"y"}), fz = findField(pc, {"z"});
-  if (!fx.valid() || !fy.valid() || !fz.valid()) throw std::runtime_error("cloud without x, y, z fields");
-  const FieldReader fi = findField(pc, {"intensity", "reflectivity"});
-  const FieldReader fr = findField(pc, {"ring", "laser_id", "channel"});
-  const FieldReader ft = findField(pc, {"time", "t", "timestamp", "offset_time"});
-  const int64_t stamp = rosUtime(pc.header.stamp);
-  std::vector<double> abs_t;
-  LidarScan s;
-  s.frame_id = pc.header.frame_id.empty() ? "lidar" : pc.header.frame_id;
-  s.T_body_lidar = T_body_lidar;
-  s.points.reserve(n);
-  abs_t.reserve(n);
-  int max_ring = -1;
-  const bool be = pc.is_bigendian;
-  for (size_t i = 0; i < n; ++i) {
-    const uint8_t* p = pc.data.data() + i * pc.point_step;
-    LidarPoint q;
-    q.x = static_cast<float>(fx.read(p, be));
-    q.y = static_cast<float>(fy.read(p, be));
-    q.z = static_cast<float>(fz.read(p, be));
-    if (!std::isfinite(q.x) || !std::isfinite(q.y) || !std::isfinite(q.z) || (q.x == 0 && q.y == 0 && q.z == 0)) {
-      ++counts->dropped_points;
-      continue;
-    }
-    q.intensity = fi.valid() ? static_cast<float>(fi.read(p, be)) : 0.0f;
-    q.ring = fr.valid() ? static_cast<int16_t>(fr.read(p, be)) : int16_t{-1};
-    max_ring = std::max<int>(max_ring, q.ring);
-    double t_abs = utimeToSeconds(stamp);
-    if (ft.valid()) {
-      const double v = ft.read(p, be);
-      if (ft.isInteger()) t_abs += v * 1e-9;
-      else if (v > kAbsoluteTimeAboveS) t_abs = v;
-      else t_abs += v;
-    }
-    s.points.push_back(q);
-    abs_t.push_back(t_abs);
-  }
-  counts->had_time = ft.valid();
-  // The sweep starts at its earliest point.
-  const double t0 = abs_t.empty() ? utimeToSeconds(stamp) : *std::min_element(abs_t.begin(), abs_t.end());
-  const double t1 = abs_t.empty() ? t0 : *std::max_element(abs_t.begin(), abs_t.end());
-  s.utime = static_cast<int64_t>(std::llround(t0 * 1e6));
-  const double t0_exact = utimeToSeconds(s.utime);
-  for (size_t i = 0; i < s.points.size(); ++i) s.points[i].t = static_cast<float>(std::max(0.0, abs_t[i] - t0_exact));
-  s.sweep_duration = ft.valid() ? static_cast<float>(t1 - t0) : 0.0f;
-  s.num_rings = max_ring + 1;
-  return s;
+  CloudView v;
+  v.stamp_utime = rosUtime(pc.header.stamp);
+  v.frame_id = pc.header.frame_id;
+  v.height = pc.height, v.width = pc.width, v.point_step = pc.point_step;
+  v.big_endian = pc.is_bigendian;
+  for (const auto& f : pc.fields) v.fields.push_back({f.name, f.offset, f.datatype, f.count});
+  v.data = pc.data.data();
+  v.size = pc.data.size();
+  return scanFromCloud(v, T_body_lidar, counts);
 }
 
 ImuSample fromImu(const sensor_msgs::Imu& msg) {
@@ -447,11 +374,8 @@ ImuSample fromImu(const sensor_msgs::Imu& msg) {
   s.frame_id = msg.header.frame_id.empty() ? "body" : msg.header.frame_id;
   s.angular_velocity = {msg.angular_velocity.x, msg.angular_velocity.y, msg.angular_velocity.z};
   s.specific_force = {msg.linear_acceleration.x, msg.linear_acceleration.y, msg.linear_acceleration.z};
-  // REP 145: orientation_covariance[0] == -1 means no orientation.
-  if (msg.orientation_covariance[0] != -1.0) {
-    Eigen::Quaterniond q(msg.orientation.w, msg.orientation.x, msg.orientation.y, msg.orientation.z);
-    if (q.norm() > 0.5) s.q_world_body = q.normalized();
-  }
+  s.q_world_body = imuOrientation(msg.orientation.w, msg.orientation.x, msg.orientation.y, msg.orientation.z,
+                                  msg.orientation_covariance[0]);
   return s;
 }
 
@@ -464,18 +388,7 @@ GpsFix fromNavSatFix(const sensor_msgs::NavSatFix& msg) {
   f.altitude_m = msg.altitude;
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 3; ++c) f.cov_enu(r, c) = msg.position_covariance[3 * r + c];
-  const double sigma_h = std::sqrt(std::max(0.0, 0.5 * (f.cov_enu(0, 0) + f.cov_enu(1, 1))));
-  switch (msg.status.status) {
-    case sensor_msgs::NavSatStatus::STATUS_NO_FIX: f.fix_type = FixType::None; break;
-    case sensor_msgs::NavSatStatus::STATUS_FIX: f.fix_type = FixType::Single; break;
-    case sensor_msgs::NavSatStatus::STATUS_SBAS_FIX: f.fix_type = FixType::Dgps; break;
-    case sensor_msgs::NavSatStatus::STATUS_GBAS_FIX:
-      f.fix_type = sigma_h > 0 && sigma_h < kRtkFixedBelowSigmaM  ? FixType::Fixed
-                   : sigma_h > 0 && sigma_h < kRtkFloatBelowSigmaM ? FixType::Float
-                                                                   : FixType::Dgps;
-      break;
-    default: f.fix_type = FixType::None;
-  }
+  f.fix_type = navSatFixType(msg.status.status, f.cov_enu);
   return f;
 }
 

@@ -18,6 +18,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "gcslam/common/se3.hpp"
 #include "gcslam/common/checkpoint.hpp"
 #include "gcslam/common/cli.hpp"
 #include "gcslam/common/config.hpp"
@@ -30,6 +31,7 @@
 #include "gcslam/eval/report.hpp"
 #include "gcslam/io/import.hpp"
 #include "gcslam/io/kitti.hpp"
+#include "gcslam/io/ros2bag.hpp"
 #include "gcslam/io/rosbag.hpp"
 #include "gcslam/mapping/map_files.hpp"
 #include "gcslam/mapping/mapper.hpp"
@@ -57,32 +59,6 @@ fs::path selfDir() {
   return ec ? fs::current_path() : exe.parent_path();
 }
 
-Eigen::Isometry3d parseExtrinsic(const std::string& text) {
-  std::istringstream ss(text);
-  std::vector<double> v;
-  for (double d; ss >> d;) {
-    v.push_back(d);
-    if (ss.peek() == ',') ss.ignore();
-  }
-  if (v.size() != 7)
-    throw std::invalid_argument("--T-body-lidar wants 7 numbers 'x y z qw qx qy qz', got '" +
-                                text + "'");
-  for (double d : v)
-    if (!std::isfinite(d)) throw std::invalid_argument("--T-body-lidar '" + text + "': non-finite number");
-  const Eigen::Quaterniond q(v[3], v[4], v[5], v[6]);
-  // A hand-typed quaternion is normalised when it is nearly unit (rounded digits), refused
-  // when it is far from it (zero, or not a rotation at all).
-  if (std::abs(q.norm() - 1.0) > 1e-2)
-    throw std::invalid_argument("--T-body-lidar '" + text + "': the quaternion (qw qx qy qz) has norm " +
-                                std::to_string(q.norm()) + ", not 1");
-  if (Eigen::Vector3d(v[0], v[1], v[2]).norm() > 100)
-    throw std::invalid_argument("--T-body-lidar '" + text + "': a lever arm above 100 m");
-  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  T.translation() = Eigen::Vector3d(v[0], v[1], v[2]);
-  T.linear() = q.normalized().toRotationMatrix();
-  return T;
-}
-
 /// Prints where the input was damaged; the exit code: kExitPartial if it was, else 0.
 int partialExit(const std::vector<InputDamage>& damage, const char* what_was_kept) {
   if (damage.empty()) return 0;
@@ -97,6 +73,20 @@ void printImport(const io::ImportSummary& s) {
               static_cast<long long>(s.imu), static_cast<long long>(s.gps),
               static_cast<long long>(s.wheel));
   if (!s.reference.empty()) std::printf("reference trajectory: %s\n", s.reference.c_str());
+}
+
+/// `gcslam import rosbag BAG --list`: the storage, then one line per topic and the total.
+void printBagListing(const io::BagListing& l) {
+  std::printf("%s\n", l.storage.c_str());
+  size_t width = 5;
+  for (const auto& t : l.topics) width = std::max(width, t.name.size());
+  int64_t total = 0;
+  for (const auto& t : l.topics) {
+    std::printf("  %-*s  %-40s %10s\n", static_cast<int>(width), t.name.c_str(), t.type.c_str(),
+                t.messages < 0 ? "?" : std::to_string(t.messages).c_str());
+    total += std::max<int64_t>(0, t.messages);
+  }
+  std::printf("  %-*s  %-40s %10lld\n", static_cast<int>(width), "total", "", static_cast<long long>(total));
 }
 
 /// `--modules a,b`: overrides the config's list when given (even empty).
@@ -376,30 +366,43 @@ Command addImportRosbag(CLI::App& import) {
   struct Args {
     std::string bag, out, extrinsic;
     io::RosbagTopics topics;
-    bool progress = true;
+    bool progress = true, list = false;
     uint64_t max_record_mb = 512;
   };
   auto a = std::make_shared<Args>();
-  auto* cmd = import.add_subcommand("rosbag", "ROS1 bag (PointCloud2, Imu, NavSatFix, Odometry)");
-  cmd->add_option("bag", a->bag, "the .bag file")->required();
-  cmd->add_option("-o,--output", a->out, "output rawlog")->required();
-  cmd->add_option("--lidar", a->topics.lidar, "sensor_msgs/PointCloud2 topic")->required();
-  cmd->add_option("--imu", a->topics.imu, "sensor_msgs/Imu topic")->required();
-  cmd->add_option("--gps", a->topics.gps, "sensor_msgs/NavSatFix topic");
-  cmd->add_option("--odom", a->topics.odom, "nav_msgs/Odometry topic (wheel odometry)");
+  auto* cmd = import.add_subcommand(
+      "rosbag", "ROS 1 or ROS 2 bag (PointCloud2 or Livox CustomMsg, Imu, NavSatFix, Odometry), told apart by content");
+  cmd->add_option("bag", a->bag, "a ROS 1 .bag, or a ROS 2 bag: its folder, its metadata.yaml, or one .db3 / .mcap")
+      ->required();
+  cmd->add_option("-o,--output", a->out, "output rawlog");
+  cmd->add_flag("--list", a->list, "list the bag's topics with their types and message counts, and stop");
+  cmd->add_option("--lidar", a->topics.lidar,
+                  "sensor_msgs/PointCloud2 or livox_ros_driver2/msg/CustomMsg topic (default: the bag's only one)");
+  cmd->add_option("--imu", a->topics.imu, "sensor_msgs/Imu topic (default: the bag's only one)");
+  cmd->add_option("--gps", a->topics.gps, "sensor_msgs/NavSatFix topic (default: the bag's only one, if any)");
+  cmd->add_option("--odom", a->topics.odom, "nav_msgs/Odometry topic, as wheel odometry (default: the bag's only one, if any)");
   cmd->add_option("--T-body-lidar", a->extrinsic, "LiDAR extrinsic 'x y z qw qx qy qz' (default identity)");
   cmd->add_option("--max-record-mb", a->max_record_mb, "largest message the bag may hold; larger length fields are damage")
       ->capture_default_str()
       ->check(CLI::Range(1, 65536));
   cmd->add_flag("!--no-progress", a->progress, "no progress output");
   return {cmd, [a] {
+            const uint64_t max_bytes = a->max_record_mb << 20;
+            if (a->list) {
+              printBagListing(io::listBag(a->bag, max_bytes));
+              return 0;
+            }
+            if (a->out.empty()) throw std::runtime_error("gcslam import rosbag: -o OUT.rawlog is required (or --list)");
             const Eigen::Isometry3d T =
-                a->extrinsic.empty() ? Eigen::Isometry3d::Identity() : parseExtrinsic(a->extrinsic);
-            io::RosbagSource src(a->bag, a->topics, T, a->max_record_mb << 20);
-            const auto s = runtime::writeRawlogWithProgress(src, a->out, "gcslam import rosbag", a->progress);
-            if (src.scansWithoutTime() > 0)
+                a->extrinsic.empty() ? Eigen::Isometry3d::Identity() : parseExtrinsic(a->extrinsic, "--T-body-lidar");
+            const auto src = io::openBag(a->bag, a->topics, T, max_bytes);
+            const auto s = runtime::writeRawlogWithProgress(*src, a->out, "gcslam import rosbag", a->progress);
+            int64_t without_time = 0;
+            if (const auto* r1 = dynamic_cast<const io::RosbagSource*>(src.get())) without_time = r1->scansWithoutTime();
+            if (const auto* r2 = dynamic_cast<const io::Ros2BagSource*>(src.get())) without_time = r2->scansWithoutTime();
+            if (without_time > 0)
               std::fprintf(stderr, "warning: %lld scans had no per-point time field (time 0 for every point)\n",
-                           static_cast<long long>(src.scansWithoutTime()));
+                           static_cast<long long>(without_time));
             printImport(s);
             return partialExit(s.damage, "the rawlog holds everything read before the damage");
           }};

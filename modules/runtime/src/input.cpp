@@ -13,6 +13,8 @@
 #include "gcslam/common/time.hpp"
 #include "gcslam/io/kitti.hpp"
 #include "gcslam/io/rawlog.hpp"
+#include "gcslam/io/ros2bag.hpp"
+#include "gcslam/common/se3.hpp"
 #include "gcslam/simulator/simulator.hpp"
 
 namespace gcslam::runtime {
@@ -182,7 +184,14 @@ std::unique_ptr<InputStream> openWhole(const std::string& spec, const lcm::Stack
   const fs::path p(spec);
   if (!fs::exists(p))
     throw std::runtime_error("input " + spec + " does not exist (expected a rawlog, an LCM log, "
-                             "a KITTI raw drive folder or sim:<scenario>)");
+                             "a KITTI raw drive folder, a ROS 1 or ROS 2 bag or sim:<scenario>)");
+  if (io::bagKind(p) != io::BagKind::None) {
+    const lcm::RuntimeParams& r = stack.runtime;
+    const Eigen::Isometry3d T = r.bag_T_body_lidar.empty() ? Eigen::Isometry3d::Identity()
+                                                           : parseExtrinsic(r.bag_T_body_lidar, "runtime.bag_T_body_lidar");
+    return std::make_unique<EventInput>(
+        io::openBag(p, {r.bag_lidar, r.bag_imu, r.bag_gps, r.bag_odom}, T, r.maxRecordBytes()), channels, gap);
+  }
   if (fs::is_directory(p))
     return std::make_unique<EventInput>(std::make_unique<io::KittiSource>(p), channels, gap);
   if (isLcmLog(p))

@@ -2,6 +2,7 @@
 // SE(3) conversions between mrpt::poses::CPose3D, Eigen and the `position[3]` + `q_wxyz[4]`
 // layout of our LCM messages. Rotation helpers: so3.hpp.
 #include <Eigen/Geometry>
+#include <string>
 #include <vector>
 
 #include "gcslam/common/so3.hpp"
@@ -38,5 +39,10 @@ YawTranslation fitYawTranslation(const std::vector<Eigen::Vector3d>& a, const st
 
 /// True if every coefficient is finite.
 bool isFinite(const Eigen::Isometry3d& T);
+
+/// A hand-typed extrinsic "x y z qw qx qy qz" (spaces or commas): the quaternion normalised
+/// when nearly unit, refused when far from it; a lever arm above 100 m refused. Errors
+/// (std::invalid_argument) start with `what` (the option or key).
+Eigen::Isometry3d parseExtrinsic(const std::string& text, const std::string& what);
 
 }  // namespace gcslam

@@ -18,11 +18,22 @@
 #include <map>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "gcslam/common/types.hpp"
 #include "gcslam/io/event_source.hpp"
 
 namespace gcslam::io {
+
+/// A topic of a bag (either ROS version) with its message type and count.
+struct BagTopic {
+  std::string name, type;
+  std::string serialization = "cdr";  ///< ROS 2; ROS 1 bags are "ros1"
+  int64_t messages = -1;              ///< -1: unknown until read
+};
+
+/// The topics of a ROS 1 bag, from its index (rosbag's connections). Throws naming the bag.
+std::vector<BagTopic> listRos1Bag(const std::filesystem::path& bag, uint64_t max_record_bytes = 512ull << 20);
 
 struct RosbagTopics {
   std::string lidar;  ///< required
