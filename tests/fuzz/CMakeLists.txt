@@ -1,12 +1,15 @@
 # Fuzz harnesses of every parser (docs/BENCHMARKS.md, "Hardening"). With GCSLAM_FUZZ (clang,
 # libFuzzer, ASan and UBSan: scripts/fuzz) each runs as a fuzzer; in the normal build each is a
 # plain program that replays its seeds and the committed regression inputs (tests/fuzz/regressions).
-set(harnesses lcm_log lcm_decode rawlog kitti rosbag config trajectory driver_lines checkpoint)
+set(harnesses lcm_log lcm_decode rawlog kitti rosbag mcap ros2_sqlite cdr config trajectory driver_lines checkpoint)
 set(libs_lcm_log gcslam::common)
 set(libs_lcm_decode gcslam::lcm)
 set(libs_rawlog gcslam::io)
 set(libs_kitti gcslam::io)
 set(libs_rosbag gcslam::io gcslam_rosbag_deps)
+set(libs_mcap gcslam::io)
+set(libs_ros2_sqlite gcslam::io)
+set(libs_cdr gcslam::io)
 set(libs_config gcslam::lcm)
 set(libs_trajectory gcslam::eval)
 set(libs_driver_lines gcslam::drivers)
@@ -18,7 +21,7 @@ add_executable(gcslam-fuzz-seeds fuzz_seeds.cpp ${CMAKE_SOURCE_DIR}/lcm/tests/fi
 gcslam_set_target_options(gcslam-fuzz-seeds)
 target_include_directories(gcslam-fuzz-seeds PRIVATE ${CMAKE_SOURCE_DIR}/lcm/tests)
 target_compile_definitions(gcslam-fuzz-seeds PRIVATE GCSLAM_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
-target_link_libraries(gcslam-fuzz-seeds PRIVATE gcslam::io gcslam::lcm gcslam::drivers gcslam_rosbag_deps
+target_link_libraries(gcslam-fuzz-seeds PRIVATE gcslam::io gcslam::lcm gcslam::drivers gcslam_rosbag_deps gcslam_ros2_bag_writer
                       gcslam::odometry gcslam::gravity gcslam::scancontext gcslam::mapping gcslam::run_cut)
 
 set(seeds ${CMAKE_BINARY_DIR}/fuzz/seeds)

@@ -15,6 +15,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <unistd.h>
 
 #include "fixture_messages.hpp"
 #include "gcslam/common/fs.hpp"
@@ -29,6 +30,7 @@
 #include "gcslam/mapping/keyframe_store.hpp"
 #include "gcslam/odometry/odometry.hpp"
 #include "gcslam/scancontext/detector.hpp"
+#include "ros2_bag_writer.hpp"
 
 namespace fs = std::filesystem;
 using namespace gcslam;
@@ -170,6 +172,55 @@ void bagSeeds(const fs::path& out) {
   }
 }
 
+void copyHead(const fs::path& from, const fs::path& to, size_t bytes, const std::string& prefix = "") {
+  if (!fs::exists(from)) return;
+  std::string s = readFile(from);
+  if (s.size() > bytes) s.resize(bytes);
+  write(to, prefix + s);
+}
+
+/// ROS 2: a small bag of each storage written from hand-made sensor events (MCAP with zstd,
+/// lz4 and no compression; sqlite3), and each sensor message's CDR for the decoders.
+void ros2Seeds(const fs::path& out) {
+  std::vector<SensorEvent> events;
+  for (int k = 0; k < 4; ++k) {
+    ImuSample imu;
+    imu.utime = 1'700'000'000'000'000 + k * 10'000;
+    imu.specific_force = {0, 0, 9.81};
+    events.push_back(imu);
+  }
+  LidarScan scan;
+  scan.utime = 1'700'000'000'005'000;
+  for (int i = 0; i < 40; ++i) scan.points.push_back({5.0f + i, 1.0f, 0.5f, 10.0f, static_cast<int16_t>(i % 16), 0.0025f * i});
+  events.push_back(scan);
+  GpsFix fix;
+  fix.utime = 1'700'000'000'006'000;
+  fix.fix_type = FixType::Fixed;
+  events.push_back(fix);
+  WheelOdom odom;
+  odom.utime = 1'700'000'000'007'000;
+  events.push_back(odom);
+  const fs::path tmp = fs::temp_directory_path() / ("gcslam_fuzz_seed_bag_" + std::to_string(::getpid()));
+  int n = 0;
+  for (const std::string c : {"zstd", "lz4", ""}) {
+    testdata::Ros2BagOptions o;
+    o.chunk_compression = c;
+    o.summary = c != "";
+    testdata::writeRos2Bag(tmp, events, o);
+    copyHead(tmp / (tmp.filename().string() + "_0.mcap"), out / "mcap" / ("own_" + std::to_string(n++) + ".mcap"), 1 << 16);
+  }
+  testdata::Ros2BagOptions o;
+  o.storage = testdata::Ros2BagOptions::Storage::Sqlite;
+  testdata::writeRos2Bag(tmp, events, o);
+  copyHead(tmp / (tmp.filename().string() + "_0.db3"), out / "ros2_sqlite" / "own.db3", 1 << 16);
+  fs::remove_all(tmp);
+  const int kind[] = {2, 2, 2, 2, 0, 3, 4};
+  for (size_t i = 0; i < events.size(); ++i)
+    write(out / "cdr" / ("own_" + std::to_string(i)), std::string(1, static_cast<char>(kind[i])) + testdata::encodeRos2(events[i]));
+  write(out / "cdr" / "own_livox", std::string(1, '\1') + testdata::encodeRos2(events[4], false, true));
+  write(out / "cdr" / "own_big_endian_cloud", std::string(1, '\0') + testdata::encodeRos2(events[4], true));
+}
+
 void textSeeds(const fs::path& out) {
   // kitti: selector byte 0 scan, 1 OXTS, 2 calibration, 3 timestamps (fuzz_kitti.cpp).
   std::string scan(1, '\0');
@@ -259,13 +310,6 @@ void checkpointSeeds(const fs::path& out) {
   write(out / "checkpoint" / "run_cut", std::string(1, '\6') + runtime::encodeRunCut(cut));
 }
 
-void copyHead(const fs::path& from, const fs::path& to, size_t bytes, const std::string& prefix = "") {
-  if (!fs::exists(from)) return;
-  std::string s = readFile(from);
-  if (s.size() > bytes) s.resize(bytes);
-  write(to, prefix + s);
-}
-
 void realDataSeeds(const fs::path& out, const fs::path& data) {
   const fs::path date = data / "kitti_raw_0013/raw_data/2011_09_26";
   const fs::path drive = date / "2011_09_26_drive_0013_sync";
@@ -275,6 +319,13 @@ void realDataSeeds(const fs::path& out, const fs::path& data) {
   copyHead(drive / "velodyne_points/timestamps_start.txt", out / "kitti/real_timestamps", 300, std::string(1, '\3'));
   copyHead(data / "kitti_odom_eval/dataset/kitti_odom/gt_poses/07.txt", out / "trajectory/real_kitti07.txt", 2000);
   copyHead(data / "mrpt_common_samples/test_rtk_path.rawlog", out / "rawlog/real_rtk_path.rawlog", 1 << 20);
+  // rosbag2's own bags (the small ones: the fuzzers' inputs are at most 64 kB).
+  for (const std::string b : {"talker/talker", "cdr_test/cdr_test_0", "wbag/wbag_0"}) {
+    copyHead(data / "ros2_bags/mcap" / (b + ".mcap"), out / "mcap" / ("real_" + fs::path(b).filename().string() + ".mcap"), 1 << 16);
+    const fs::path db = data / "ros2_bags/sqlite3" / (b + ".db3");
+    if (fs::exists(db) && fs::file_size(db) <= (1 << 16))
+      copyHead(db, out / "ros2_sqlite" / ("real_" + fs::path(b).filename().string() + ".db3"), 1 << 16);
+  }
 }
 
 }  // namespace
@@ -288,6 +339,7 @@ int main(int argc, char** argv) {
   lcmSeeds(out);
   rawlogSeeds(out);
   bagSeeds(out);
+  ros2Seeds(out);
   textSeeds(out);
   checkpointSeeds(out);
   // config: our configs are the seeds (copied so that the corpus folder is self-contained).
