@@ -53,3 +53,7 @@ target_link_libraries(bench_live PRIVATE gcslam::lcmtypes nlohmann_json::nlohman
 add_executable(bench_view bench_view.cpp)
 gcslam_set_target_options(bench_view)
 target_link_libraries(bench_view PRIVATE gcslam::view gcslam::mapping gcslam::eval CLI11::CLI11)
+
+add_executable(bench_ros2bag bench_ros2bag.cpp)
+gcslam_set_target_options(bench_ros2bag)
+target_link_libraries(bench_ros2bag PRIVATE gcslam::io gcslam::simulator gcslam_ros2_bag_writer gcslam_rosbag_deps)

@@ -34,11 +34,11 @@ function(gcslam_add_module_node name)
   set_property(GLOBAL APPEND PROPERTY GCSLAM_MODULES ${name})
 endfunction()
 
-# gcslam_add_test(<target> SOURCES <src>... LIBS <dep>... [TIMEOUT <s>])
+# gcslam_add_test(<target> SOURCES <src>... LIBS <dep>... [TIMEOUT <s>] [PROCESSORS <n>])
 # A GoogleTest executable, discovered by ctest; tests/common (data folder, process helpers) on
 # its include path and the default location of the shared real data compiled in.
 function(gcslam_add_test target)
-  cmake_parse_arguments(arg "" "TIMEOUT" "SOURCES;LIBS" ${ARGN})
+  cmake_parse_arguments(arg "" "TIMEOUT;PROCESSORS" "SOURCES;LIBS" ${ARGN})
   add_executable(${target} ${arg_SOURCES})
   gcslam_set_target_options(${target})
   target_link_libraries(${target} PRIVATE ${arg_LIBS} GTest::gtest_main)
@@ -49,7 +49,10 @@ function(gcslam_add_test target)
   if(NOT arg_TIMEOUT)
     set(arg_TIMEOUT 300)
   endif()
-  gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${arg_TIMEOUT})
+  if(NOT arg_PROCESSORS)
+    set(arg_PROCESSORS 1)
+  endif()
+  gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${arg_TIMEOUT} PROCESSORS ${arg_PROCESSORS})
 endfunction()
 
 # gcslam_write_stack_modules(): after every module's folder, writes the list of the modules of

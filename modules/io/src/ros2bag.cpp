@@ -21,7 +21,6 @@ namespace fs = std::filesystem;
 namespace {
 
 constexpr int kNewestMetadata = 9;  ///< rosbag2's metadata.yaml versions this reader knows
-constexpr int64_t kReorderWindowUs = 1'000'000;
 constexpr char kMcapMagic[] = "\x89MCAP0\r\n";
 constexpr char kSqliteMagic[] = "SQLite format 3";  // and a NUL: 16 bytes
 constexpr char kZstdMagic[] = "\x28\xb5\x2f\xfd";
@@ -365,13 +364,6 @@ std::string Ros2Bag::summary() const {
 
 namespace {
 
-int tieOrder(const SensorEvent& e) {
-  if (std::holds_alternative<ImuSample>(e)) return 0;
-  if (std::holds_alternative<WheelOdom>(e)) return 1;
-  if (std::holds_alternative<GpsFix>(e)) return 2;
-  return 3;
-}
-
 /// ROS 1 and ROS 2 name a type with and without its "/msg/".
 bool sameType(std::string a, std::string b) {
   for (std::string* s : {&a, &b})
@@ -448,31 +440,25 @@ bool Ros2BagSource::readOne() {
     throw DamagedInput({msg->where, "a " + bag_->topics()[msg->topic].type + " message on " + bag_->topics()[msg->topic].name,
                         e.what()});
   }
-  const int64_t t = eventUtime(*ev);
-  newest_ = std::max(newest_, t);
-  buffer_.emplace(std::pair{t, tieOrder(*ev)}, std::move(*ev));
+  window_.push(std::move(*ev));
   return true;
 }
 
 std::optional<SensorEvent> Ros2BagSource::next() {
-  std::optional<DamagedInput> damage;
-  while (!done_ && (buffer_.empty() || newest_ - buffer_.begin()->first.first < kReorderWindowUs)) {
+  while (!done_ && !window_.ready()) {
     try {
       if (!readOne()) done_ = true;
     } catch (const DamagedInput& d) {
-      damage = d;
+      pending_damage_ = d;
     }
   }
-  if (damage) pending_damage_ = std::move(damage);
   // After damage, the events read before it are still returned, then the damage.
-  if (buffer_.empty() && pending_damage_) {
+  if (window_.empty() && pending_damage_) {
     auto d = std::move(*pending_damage_);
     pending_damage_.reset();
     throw d;
   }
-  if (buffer_.empty()) return std::nullopt;
-  auto node = buffer_.extract(buffer_.begin());
-  return std::move(node.mapped());
+  return window_.pop();
 }
 
 double Ros2BagSource::progress() const { return bag_->progress(); }

@@ -22,8 +22,6 @@
 namespace gcslam::io {
 namespace {
 
-constexpr int64_t kReorderWindowUs = 1'000'000;
-
 int64_t rosUtime(const ros::Time& t) {
   return static_cast<int64_t>(t.sec) * 1'000'000 + static_cast<int64_t>(t.nsec) / 1000;
 }
@@ -406,15 +404,6 @@ WheelOdom fromOdometry(const nav_msgs::Odometry& msg) {
   return w;
 }
 
-/// Events at the same time in a fixed order whatever the bag's record order (rosbag's index
-/// and the records disagree on ties): IMU, wheel, GPS, then the scan that starts there.
-int tieOrder(const SensorEvent& e) {
-  if (std::holds_alternative<ImuSample>(e)) return 0;
-  if (std::holds_alternative<WheelOdom>(e)) return 1;
-  if (std::holds_alternative<GpsFix>(e)) return 2;
-  return 3;
-}
-
 /// A message record's bytes as `Msg` (ros::serialization throws on a short buffer).
 template <class Msg>
 Msg deserializeRaw(const uint8_t* data, uint32_t size) {
@@ -497,16 +486,12 @@ bool RosbagSource::readOne() {
     throw damaged(e.what());
   }
   ++messages_;
-  if (ev) {
-    const int64_t t = eventUtime(*ev);
-    newest_ = std::max(newest_, t);
-    buffer_.emplace(std::pair{t, tieOrder(*ev)}, std::move(*ev));
-  }
+  if (ev) window_.push(std::move(*ev));
   return true;
 }
 
 std::optional<SensorEvent> RosbagSource::next() {
-  while (!done_ && (buffer_.empty() || newest_ - buffer_.begin()->first.first < kReorderWindowUs)) {
+  while (!done_ && !window_.ready()) {
     try {
       if (!readOne()) done_ = true;
     } catch (const DamagedInput& d) {
@@ -514,14 +499,12 @@ std::optional<SensorEvent> RosbagSource::next() {
     }
   }
   // After damage, the events read before it are still returned, then the damage.
-  if (buffer_.empty() && pending_damage_) {
+  if (window_.empty() && pending_damage_) {
     auto d = std::move(*pending_damage_);
     pending_damage_.reset();
     throw d;
   }
-  if (buffer_.empty()) return std::nullopt;
-  auto node = buffer_.extract(buffer_.begin());
-  return std::move(node.mapped());
+  return window_.pop();
 }
 
 double RosbagSource::progress() const {

@@ -25,6 +25,7 @@
 
 #include "gcslam/common/types.hpp"
 #include "gcslam/io/event_source.hpp"
+#include "gcslam/io/reorder.hpp"
 #include "gcslam/io/rosbag.hpp"
 
 namespace gcslam::io {
@@ -100,8 +101,7 @@ class Ros2BagSource : public EventSource {
   Eigen::Isometry3d T_body_lidar_;
   std::vector<int> role_;  ///< per bag topic: -1 unused, 0 lidar, 1 imu, 2 gps, 3 odom
   bool livox_ = false;     ///< the LiDAR topic is a Livox CustomMsg
-  std::multimap<std::pair<int64_t, int>, SensorEvent> buffer_;
-  int64_t newest_ = INT64_MIN;
+  ReorderWindow window_;
   int64_t total_scans_ = -1, dropped_points_ = 0, scans_without_time_ = 0;
   std::optional<DamagedInput> pending_damage_;
   bool done_ = false;

@@ -22,6 +22,7 @@
 
 #include "gcslam/common/types.hpp"
 #include "gcslam/io/event_source.hpp"
+#include "gcslam/io/reorder.hpp"
 
 namespace gcslam::io {
 
@@ -60,11 +61,10 @@ class RosbagSource : public EventSource {
   int64_t scansWithoutTime() const { return scans_without_time_; }
 
  private:
-  bool readOne();  ///< converts one bag message into buffer_; false at the end
+  bool readOne();  ///< converts one bag message into window_; false at the end
   struct Impl;
   std::unique_ptr<Impl> impl_;
-  std::multimap<std::pair<int64_t, int>, SensorEvent> buffer_;  ///< by time, then tieOrder()
-  int64_t newest_ = INT64_MIN;
+  ReorderWindow window_;
   int64_t total_scans_ = -1, dropped_points_ = 0, scans_without_time_ = 0, messages_ = 0;
   uint64_t max_record_bytes_;
   std::optional<DamagedInput> pending_damage_;
