@@ -2,6 +2,8 @@
 // sqlite3 bag, listed, imported and run directly; the trajectory is the rawlog's.
 #include <gtest/gtest.h>
 
+#include <fstream>
+
 #include "gcslam/common/fs.hpp"
 #include "gcslam/io/rawlog.hpp"
 #include "live_support.hpp"
@@ -60,4 +62,16 @@ TEST(Ros2BagInput, TheDemoFromARos2BagGivesTheTrajectoryOfItsRawlog) {
                                " --T-body-lidar \"0 0 0.3 1 0 0 0\" --no-progress -o " + (dir / "imported.rawlog").string());
   EXPECT_EQ(imported.code, 0) << imported.output;
   EXPECT_EQ(readFile(run(dir / "imported.rawlog", "from_import")), readFile(from_mcap));
+  // A bag cut short (the recorder's disk full): imported to its last intact chunk, the cut
+  // named, exit code 3 (partial).
+  const fs::path cut = dir / "cut_bag";
+  fs::create_directories(cut);
+  fs::copy_file(dir / "mcap_bag" / "metadata.yaml", cut / "metadata.yaml");
+  const std::string name = "mcap_bag_0.mcap";
+  const std::string whole = readFile(dir / "mcap_bag" / name);
+  std::ofstream(cut / name, std::ios::binary) << whole.substr(0, whole.size() / 2);
+  const auto partial = runCmd(gcslam + " import rosbag " + cut.string() + " --no-progress -o " + (dir / "cut.rawlog").string());
+  EXPECT_EQ(partial.code, 3) << partial.output;
+  EXPECT_NE(partial.output.find(name + ", byte "), std::string::npos) << partial.output;
+  EXPECT_NE(partial.output.find("cut short"), std::string::npos) << partial.output;
 }

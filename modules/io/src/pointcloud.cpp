@@ -14,6 +14,10 @@ namespace {
 // Per-point time fields: integers are nanoseconds after the stamp, floats seconds after it,
 // and a float above this is an absolute time [s] (Hesai's `timestamp`).
 constexpr double kAbsoluteTimeAboveS = 1e6;
+// Coordinates, intensities beyond this are damage (and beyond a float's range, undefined to
+// convert); a ring index beyond int16; a point time further than this from the stamp [s].
+constexpr double kMaxCoordinate = 1e6, kMaxRing = 32767, kMaxPointTimeS = 60;
+bool plausible(double v) { return std::isfinite(v) && std::abs(v) <= kMaxCoordinate; }
 // A GBAS (RTK) NavSatFix is fixed below this horizontal sigma, float below the second.
 constexpr double kRtkFixedBelowSigmaM = 0.05, kRtkFloatBelowSigmaM = 0.5;
 
@@ -99,15 +103,16 @@ LidarScan scanFromCloud(const CloudView& pc, const Eigen::Isometry3d& T_body_lid
   for (size_t i = 0; i < n; ++i) {
     const uint8_t* p = pc.data + i * pc.point_step;
     LidarPoint q;
-    q.x = static_cast<float>(fx.read(p, be));
-    q.y = static_cast<float>(fy.read(p, be));
-    q.z = static_cast<float>(fz.read(p, be));
-    if (!std::isfinite(q.x) || !std::isfinite(q.y) || !std::isfinite(q.z) || (q.x == 0 && q.y == 0 && q.z == 0)) {
+    const double x = fx.read(p, be), y = fy.read(p, be), z = fz.read(p, be);
+    if (!plausible(x) || !plausible(y) || !plausible(z) || (x == 0 && y == 0 && z == 0)) {
       ++counts->dropped_points;
       continue;
     }
-    q.intensity = fi.valid() ? static_cast<float>(fi.read(p, be)) : 0.0f;
-    q.ring = fr.valid() ? static_cast<int16_t>(fr.read(p, be)) : int16_t{-1};
+    q.x = static_cast<float>(x), q.y = static_cast<float>(y), q.z = static_cast<float>(z);
+    const double intensity = fi.valid() ? fi.read(p, be) : 0.0;
+    q.intensity = plausible(intensity) ? static_cast<float>(intensity) : 0.0f;
+    const double ring = fr.valid() ? fr.read(p, be) : -1.0;
+    q.ring = ring >= 0 && ring <= kMaxRing ? static_cast<int16_t>(ring) : int16_t{-1};
     max_ring = std::max<int>(max_ring, q.ring);
     double rel = 0;
     if (ft.valid()) {
@@ -116,6 +121,9 @@ LidarScan scanFromCloud(const CloudView& pc, const Eigen::Isometry3d& T_body_lid
       else if (ft.isInteger()) rel = v * 1e-9;
       else if (v > kAbsoluteTimeAboveS) rel = v - stamp_s;
       else rel = v;
+      // A time a minute away from the stamp is not a point of this sweep's: clamped, so that
+      // the arithmetic below stays in range (the scan's checks refuse such a sweep later).
+      rel = std::clamp(rel, -kMaxPointTimeS, kMaxPointTimeS);
     }
     s.points.push_back(q);
     rel_t.push_back(rel);

@@ -92,7 +92,8 @@ LidarScan decodeLivoxCustomMsg(std::string_view cdr, const Eigen::Isometry3d& T_
     p.reflectivity = r.get<uint8_t>("points[].reflectivity");
     r.get<uint8_t>("points[].tag");
     p.line = r.get<uint8_t>("points[].line");
-    if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z) || (p.x == 0 && p.y == 0 && p.z == 0)) {
+    if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z) || std::abs(p.x) > 1e6 || std::abs(p.y) > 1e6 ||
+        std::abs(p.z) > 1e6 || (p.x == 0 && p.y == 0 && p.z == 0)) {
       ++counts->dropped_points;
       continue;
     }
@@ -102,7 +103,10 @@ LidarScan decodeLivoxCustomMsg(std::string_view cdr, const Eigen::Isometry3d& T_
   if (pts.empty()) t0 = t1 = 0;
   // The time base is absolute [ns]; a driver without a synchronised clock gives one near zero,
   // and then the header stamp is the time.
-  const int64_t base_ns = timebase > 1'000'000'000'000'000ull ? static_cast<int64_t>(timebase) : h.utime * 1000;
+  // Accepted between 2001 and 2096.
+  const int64_t base_ns = timebase > 1'000'000'000'000'000'000ull && timebase < 4'000'000'000'000'000'000ull
+                              ? static_cast<int64_t>(timebase)
+                              : h.utime * 1000;
   LidarScan s;
   s.frame_id = h.frame_id.empty() ? "livox" : h.frame_id;
   s.T_body_lidar = T_body_lidar;

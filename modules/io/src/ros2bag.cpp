@@ -147,6 +147,10 @@ std::string zstdDecompress(std::string_view frame, uint64_t max_bytes) {
 }
 
 void zstdDecompressFile(const fs::path& from, const fs::path& to) {
+  // A bag file compresses 1.3-3x; beyond 200x (and 16 MiB) it is a decompression bomb, refused
+  // before it fills the disk.
+  const uint64_t limit = std::max<uint64_t>(uint64_t{16} << 20, 200 * fs::file_size(from));
+  uint64_t written = 0;
   std::ifstream in(from, std::ios::binary);
   std::ofstream out(to, std::ios::binary);
   if (!in) throw std::runtime_error("cannot open " + from.string());
@@ -165,6 +169,12 @@ void zstdDecompressFile(const fs::path& from, const fs::path& to) {
         throw std::runtime_error(from.string() + ", byte " + std::to_string(read + i.pos) + ": zstd: " + ZSTD_getErrorName(rc));
       }
       out.write(obuf.data(), static_cast<std::streamsize>(o.pos));
+      written += o.pos;
+      if (written > limit) {
+        ZSTD_freeDStream(z);
+        throw std::runtime_error(from.string() + ": decompresses to more than " + std::to_string(limit >> 20) +
+                                 " MiB (200 times its size): not a bag file");
+      }
     }
     read += i.size;
   }
@@ -172,7 +182,7 @@ void zstdDecompressFile(const fs::path& from, const fs::path& to) {
   for (ZSTD_inBuffer none{nullptr, 0, 0}; rc != 0;) {
     ZSTD_outBuffer o{obuf.data(), obuf.size(), 0};
     rc = ZSTD_decompressStream(z, &o, &none);
-    if (ZSTD_isError(rc) || o.pos == 0) break;
+    if (ZSTD_isError(rc) || o.pos == 0 || (written += o.pos) > limit) break;
     out.write(obuf.data(), static_cast<std::streamsize>(o.pos));
   }
   ZSTD_freeDStream(z);
@@ -213,7 +223,14 @@ struct Ros2Bag::Impl {
 
   size_t topicFor(const ros2::StorageTopic& t) {
     const auto [it, fresh] = topic_index.emplace(t.name, topics.size());
-    if (fresh) topics.push_back({t.name, t.type, t.serialization, t.messages});
+    if (fresh) {
+      topics.push_back({t.name, t.type, t.serialization, t.messages});
+    } else if (!t.type.empty() && !topics[it->second].type.empty() && t.type != topics[it->second].type) {
+      // The schema (MCAP) or the topics table (sqlite3) and metadata.yaml disagree: which one
+      // describes the bytes is not known, so neither is trusted.
+      throw std::runtime_error(files[file].string() + ": topic " + t.name + " is " + t.type + " in the file, but " +
+                               topics[it->second].type + (meta ? " in metadata.yaml" : " in an earlier file"));
+    }
     return it->second;
   }
   void mapTopics() {
@@ -445,20 +462,7 @@ bool Ros2BagSource::readOne() {
 }
 
 std::optional<SensorEvent> Ros2BagSource::next() {
-  while (!done_ && !window_.ready()) {
-    try {
-      if (!readOne()) done_ = true;
-    } catch (const DamagedInput& d) {
-      pending_damage_ = d;
-    }
-  }
-  // After damage, the events read before it are still returned, then the damage.
-  if (window_.empty() && pending_damage_) {
-    auto d = std::move(*pending_damage_);
-    pending_damage_.reset();
-    throw d;
-  }
-  return window_.pop();
+  return window_.next([this] { return readOne(); }, &done_, &pending_damage_);
 }
 
 double Ros2BagSource::progress() const { return bag_->progress(); }
@@ -490,7 +494,9 @@ std::unique_ptr<EventSource> openBag(const fs::path& path, RosbagTopics topics, 
   const BagKind kind = bagKind(path);
   if (kind == BagKind::None)
     throw std::runtime_error(path.string() + " is neither a ROS 1 bag nor a ROS 2 bag");
-  if (topics.lidar.empty() || topics.imu.empty() || topics.gps.empty() || topics.odom.empty()) {
+  // Named LiDAR and IMU topics: the bag is not listed first (a ROS 1 bag cut short has no index
+  // to list), and GPS and odometry are read only when named too, as before topics were chosen.
+  if (topics.lidar.empty() || topics.imu.empty()) {
     const std::vector<BagTopic> all =
         kind == BagKind::Ros1 ? listRos1Bag(path, max_record_bytes) : Ros2Bag(path, max_record_bytes).topics();
     auto pick = [&](std::string& chosen, std::vector<std::string> types, const char* what, bool required) {

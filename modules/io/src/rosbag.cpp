@@ -491,20 +491,7 @@ bool RosbagSource::readOne() {
 }
 
 std::optional<SensorEvent> RosbagSource::next() {
-  while (!done_ && !window_.ready()) {
-    try {
-      if (!readOne()) done_ = true;
-    } catch (const DamagedInput& d) {
-      pending_damage_ = d;
-    }
-  }
-  // After damage, the events read before it are still returned, then the damage.
-  if (window_.empty() && pending_damage_) {
-    auto d = std::move(*pending_damage_);
-    pending_damage_.reset();
-    throw d;
-  }
-  return window_.pop();
+  return window_.next([this] { return readOne(); }, &done_, &pending_damage_);
 }
 
 double RosbagSource::progress() const {

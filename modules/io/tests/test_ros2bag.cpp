@@ -13,6 +13,7 @@
 #include <map>
 
 #include "data_dir.hpp"
+#include "gcslam/common/fs.hpp"
 #include "gcslam/io/cdr.hpp"
 #include "gcslam/io/ros2_messages.hpp"
 #include "gcslam/io/ros2bag.hpp"
@@ -339,6 +340,23 @@ TEST(Ros2Bag, DamageIsNamedWithTheFileAndWhereAndThePartBeforeItIsKept) {
       ADD_FAILURE() << "a bag without its file opened";
     } catch (const std::runtime_error& e) {
       EXPECT_NE(std::string(e.what()).find(name + ": missing"), std::string::npos) << e.what();
+    }
+  }
+  // A schema that does not match the type metadata.yaml names.
+  {
+    const fs::path dir = variant("schema", bytes);
+    std::string meta = readFile(dir / "metadata.yaml");
+    const auto at = meta.find("type: sensor_msgs/msg/Imu");
+    ASSERT_NE(at, std::string::npos);
+    meta.replace(at, 25, "type: sensor_msgs/msg/NavSatFix");
+    std::ofstream(dir / "metadata.yaml") << meta;
+    try {
+      io::Ros2Bag bag(dir);
+      ADD_FAILURE() << "a schema at odds with the metadata opened";
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find("topic /imu is sensor_msgs/msg/Imu in the file, but sensor_msgs/msg/NavSatFix in metadata.yaml"),
+                std::string::npos)
+          << e.what();
     }
   }
   // A topic of another type than asked for.

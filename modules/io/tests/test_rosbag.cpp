@@ -9,8 +9,10 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <optional>
 
+#include "gcslam/io/ros2bag.hpp"
 #include "gcslam/io/rosbag.hpp"
 
 using namespace gcslam;
@@ -132,6 +134,14 @@ TEST(Rosbag, ImportsCloudsImuGpsOdomInTimeOrder) {
   EXPECT_EQ(gps, 1);
   EXPECT_EQ(odom, 1);
   EXPECT_EQ(src.droppedPoints(), 5);
+  // --list (the ROS 2 reader's listing does the same for ROS 1): every topic, its type, its count.
+  const auto l = io::listBag(bag_path);
+  EXPECT_EQ(l.kind, io::BagKind::Ros1);
+  std::map<std::string, std::pair<std::string, int64_t>> topics;
+  for (const auto& t : l.topics) topics[t.name] = {t.type, t.messages};
+  EXPECT_EQ(topics["/velodyne_points"], std::make_pair(std::string("sensor_msgs/PointCloud2"), int64_t{5}));
+  EXPECT_EQ(topics["/imu"], std::make_pair(std::string("sensor_msgs/Imu"), int64_t{60}));
+  EXPECT_EQ(topics["/odom"].second, 1);
 }
 
 TEST(Rosbag, WrongTopicIsNamedWithTheBagsTopics) {

@@ -379,8 +379,8 @@ Command addImportRosbag(CLI::App& import) {
   cmd->add_option("--lidar", a->topics.lidar,
                   "sensor_msgs/PointCloud2 or livox_ros_driver2/msg/CustomMsg topic (default: the bag's only one)");
   cmd->add_option("--imu", a->topics.imu, "sensor_msgs/Imu topic (default: the bag's only one)");
-  cmd->add_option("--gps", a->topics.gps, "sensor_msgs/NavSatFix topic (default: the bag's only one, if any)");
-  cmd->add_option("--odom", a->topics.odom, "nav_msgs/Odometry topic, as wheel odometry (default: the bag's only one, if any)");
+  cmd->add_option("--gps", a->topics.gps, "sensor_msgs/NavSatFix topic (default: none; without --lidar and --imu, the bag's only one if any)");
+  cmd->add_option("--odom", a->topics.odom, "nav_msgs/Odometry topic, as wheel odometry (default: none; without --lidar and --imu, the bag's only one if any)");
   cmd->add_option("--T-body-lidar", a->extrinsic, "LiDAR extrinsic 'x y z qw qx qy qz' (default identity)");
   cmd->add_option("--max-record-mb", a->max_record_mb, "largest message the bag may hold; larger length fields are damage")
       ->capture_default_str()

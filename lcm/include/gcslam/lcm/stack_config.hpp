@@ -54,9 +54,9 @@ struct RuntimeParams {
   /// [s] gcslam run reads its input from this long after the input's first message, for
   /// input_duration_s (0: to the end): one recording split into sessions.
   double input_start_s = 0, input_duration_s = 0;
-  /// A ROS 1 or ROS 2 bag as gcslam run's input: its topics (empty: the bag's only one of the
-  /// type; the LiDAR and the IMU must exist, GPS and odometry are used if there is one) and
-  /// the LiDAR's extrinsic "x y z qw qx qy qz" (empty: identity).
+  /// A ROS 1 or ROS 2 bag as gcslam run's input: its topics (chosen as `gcslam import rosbag`
+  /// chooses them: with the LiDAR or the IMU empty, each empty one is the bag's only one of its
+  /// type) and the LiDAR's extrinsic "x y z qw qx qy qz" (empty: identity).
   std::string bag_lidar, bag_imu, bag_gps, bag_odom, bag_T_body_lidar;
 
   static RuntimeParams fromYaml(const config::Section& s);

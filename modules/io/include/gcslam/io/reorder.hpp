@@ -8,6 +8,7 @@
 #include <utility>
 
 #include "gcslam/common/types.hpp"
+#include "gcslam/io/event_source.hpp"
 
 namespace gcslam::io {
 
@@ -28,6 +29,25 @@ class ReorderWindow {
     if (buffer_.empty()) return std::nullopt;
     auto node = buffer_.extract(buffer_.begin());
     return std::move(node.mapped());
+  }
+  /// A bag source's next(): `read_one()` pushes what it read into this window and returns
+  /// false at the end (then *done), or throws DamagedInput; reads until the oldest event may
+  /// go. After damage the events read before it come out first, then the damage.
+  template <class ReadOne>
+  std::optional<SensorEvent> next(ReadOne&& read_one, bool* done, std::optional<DamagedInput>* pending) {
+    while (!*done && !ready()) {
+      try {
+        if (!read_one()) *done = true;
+      } catch (const DamagedInput& d) {
+        *pending = d;
+      }
+    }
+    if (empty() && *pending) {
+      DamagedInput d = std::move(**pending);
+      pending->reset();
+      throw d;
+    }
+    return pop();
   }
 
  private:

@@ -117,9 +117,10 @@ struct BagListing {
 BagListing listBag(const std::filesystem::path& path, uint64_t max_record_bytes = 512ull << 20);
 
 /// The bag's source for `gcslam import rosbag` and `gcslam run --input`: ROS 1 or ROS 2 by
-/// content. Topics left empty are chosen when the bag has exactly one of the type (the LiDAR
-/// and the IMU must then exist; GPS and odometry only if there is exactly one); otherwise the
-/// error lists the candidates.
+/// content. When the LiDAR or the IMU topic is left empty, every empty topic is chosen as the
+/// bag's only one of its type (the LiDAR and the IMU must then exist; GPS and odometry are used
+/// if there is exactly one); otherwise the error lists the candidates. With both named, GPS and
+/// odometry are read only if named.
 std::unique_ptr<EventSource> openBag(const std::filesystem::path& path, RosbagTopics topics,
                                      const Eigen::Isometry3d& T_body_lidar, uint64_t max_record_bytes);
 
