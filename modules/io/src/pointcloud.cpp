@@ -80,7 +80,8 @@ FieldReader findField(const CloudView& pc, std::initializer_list<const char*> na
 LidarScan scanFromCloud(const CloudView& pc, const Eigen::Isometry3d& T_body_lidar, CloudCounts* counts) {
   const uint64_t n = uint64_t{pc.width} * pc.height;
   if (pc.point_step == 0 && n > 0) throw std::runtime_error("point_step 0 with " + std::to_string(n) + " points");
-  if (pc.size < n * pc.point_step)
+  // Divided, not multiplied: width x height x point_step can pass 2^64.
+  if (n > 0 && n > pc.size / pc.point_step)
     throw std::runtime_error("data size " + std::to_string(pc.size) + " smaller than width*height*point_step (" +
                              std::to_string(pc.width) + " x " + std::to_string(pc.height) + " x " +
                              std::to_string(pc.point_step) + ")");

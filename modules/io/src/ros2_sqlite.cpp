@@ -34,22 +34,6 @@ class SqliteStorage : public Storage {
   }
 
   const std::vector<StorageTopic>& topics() const override { return topics_; }
-  void open(const fs::path& file) {
-    if (sqlite3_open_v2(file.c_str(), &db_, SQLITE_OPEN_READONLY | SQLITE_OPEN_NOMUTEX, nullptr) != SQLITE_OK)
-      fail("cannot open it");
-    sqlite3_busy_timeout(db_, kBusyTimeoutMs);
-    if (!hasTable("messages") || !hasTable("topics"))
-      throw std::runtime_error(shown_ + ": an sqlite3 database without rosbag2's `topics` and `messages` tables");
-    schema_ = readSchemaVersion();
-    if (schema_ > kNewestSchema)
-      throw std::runtime_error(shown_ + ": rosbag2 sqlite3 schema version " + std::to_string(schema_) +
-                               ", newer than this reader knows (1 to " + std::to_string(kNewestSchema) + ")");
-    readTopics();
-    if (sqlite3_prepare_v2(db_, "SELECT id, topic_id, timestamp, data FROM messages ORDER BY timestamp, id", -1,
-                           &stmt_, nullptr) != SQLITE_OK)
-      fail("cannot read its messages table");
-  }
-
   double progress() const override {
     return rows_ > 0 ? std::min(1.0, static_cast<double>(read_) / static_cast<double>(rows_)) : (done_ ? 1.0 : -1.0);
   }
@@ -86,6 +70,23 @@ class SqliteStorage : public Storage {
   }
 
  private:
+  /// Opens the database and checks its tables and schema; throws what is wrong.
+  void open(const fs::path& file) {
+    if (sqlite3_open_v2(file.c_str(), &db_, SQLITE_OPEN_READONLY | SQLITE_OPEN_NOMUTEX, nullptr) != SQLITE_OK)
+      fail("cannot open it");
+    sqlite3_busy_timeout(db_, kBusyTimeoutMs);
+    if (!hasTable("messages") || !hasTable("topics"))
+      throw std::runtime_error(shown_ + ": an sqlite3 database without rosbag2's `topics` and `messages` tables");
+    schema_ = readSchemaVersion();
+    if (schema_ > kNewestSchema)
+      throw std::runtime_error(shown_ + ": rosbag2 sqlite3 schema version " + std::to_string(schema_) +
+                               ", newer than this reader knows (1 to " + std::to_string(kNewestSchema) + ")");
+    readTopics();
+    if (sqlite3_prepare_v2(db_, "SELECT id, topic_id, timestamp, data FROM messages ORDER BY timestamp, id", -1,
+                           &stmt_, nullptr) != SQLITE_OK)
+      fail("cannot read its messages table");
+  }
+
   [[noreturn]] void fail(const std::string& what) const { throw std::runtime_error(shown_ + ": " + what + ": " + why(db_ ? sqlite3_errcode(db_) : SQLITE_ERROR)); }
 
   std::string why(int rc) const {

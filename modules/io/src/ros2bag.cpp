@@ -408,7 +408,8 @@ Ros2BagSource::Ros2BagSource(const fs::path& bag, const RosbagTopics& topics, co
       {topics.odom, {ros2::kOdometry}}};
   role_.assign(all.size(), -1);
   for (size_t r = 0; r < wanted.size(); ++r) {
-    const auto& [name, types] = wanted[r];
+    const std::string& name = wanted[r].first;  // (a structured binding cannot be captured in C++17)
+    const std::vector<std::string>& types = wanted[r].second;
     if (name.empty()) continue;
     const auto it = std::find_if(all.begin(), all.end(), [&](const BagTopic& t) { return t.name == name; });
     if (it == all.end()) throw std::runtime_error("bag " + bag.string() + " has no topic " + name + "; its topics are:" + topicList(all));

@@ -473,6 +473,25 @@ TEST(Ros2Cdr, ForgedLengthsAndBadLayoutsAreRefusedBeforeAnyAllocation) {
               std::string::npos)
         << e.what();
   }
+  // width x height x point_step past 2^64: refused, not wrapped into a small size.
+  {
+    io::cdr::Writer big;
+    big.put(int32_t{1}), big.put(uint32_t{0}), big.putString("lidar");
+    big.put(uint32_t{0xFFFFFFFF}), big.put(uint32_t{0xFFFFFFFF});
+    big.putCount(3);
+    for (const auto& [name, off] : std::vector<std::pair<const char*, uint32_t>>{{"x", 0}, {"y", 4}, {"z", 8}}) {
+      big.putString(name), big.put(off), big.put(uint8_t{7}), big.put(uint32_t{1});
+    }
+    big.put(uint8_t{0}), big.put(uint32_t{0x80000001}), big.put(uint32_t{0});
+    big.putCount(16), big.putBytes(std::string(16, '\1'));
+    big.put(uint8_t{1});
+    try {
+      io::ros2::decodePointCloud2(big.bytes(), Eigen::Isometry3d::Identity(), &counts);
+      ADD_FAILURE() << "a cloud of 2^64 points decoded";
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find("smaller than width*height*point_step"), std::string::npos) << e.what();
+    }
+  }
   // XCDR2 and a message cut short.
   EXPECT_THROW(io::ros2::decodeImu(std::string("\0\x07\0\0", 4)), io::cdr::Error);
   std::string imu;
