@@ -57,3 +57,20 @@ target_link_libraries(bench_view PRIVATE gcslam::view gcslam::mapping gcslam::ev
 add_executable(bench_ros2bag bench_ros2bag.cpp)
 gcslam_set_target_options(bench_ros2bag)
 target_link_libraries(bench_ros2bag PRIVATE gcslam::io gcslam::simulator gcslam_ros2_bag_writer gcslam_rosbag_deps)
+
+# scripts/bench's tables, plots and results.json (bench/results/results.hpp: the work folder).
+add_library(gcslam_bench_results STATIC results/collect.cpp results/tables.cpp results/plots.cpp)
+gcslam_set_target_options(gcslam_bench_results)
+target_link_libraries(gcslam_bench_results PUBLIC gcslam::eval gcslam::io nlohmann_json::nlohmann_json)
+target_include_directories(gcslam_bench_results PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/results)
+add_executable(bench_results results/main.cpp)
+gcslam_set_target_options(bench_results)
+target_link_libraries(bench_results PRIVATE gcslam_bench_results CLI11::CLI11)
+
+# scripts/bench end to end at its smoke size, and the tables from known trajectories (label
+# bench; the two cores to itself, since the suite runs the stack one run after another).
+if(GCSLAM_BUILD_TESTS)
+  gcslam_add_test(gcslam_bench_tests SOURCES tests/test_bench.cpp LIBS gcslam_bench_results TIMEOUT 900 PROCESSORS 2
+    LABELS bench)
+  add_dependencies(gcslam_bench_tests gcslam bench_graph bench_results gcslam-player)
+endif()

@@ -1,5 +1,5 @@
 // The pose graph's update time per keyframe, incremental against batch. Usage:
-//   bench_graph [--keyframes N] [--mode incremental|batch] [--json FILE] [--deterministic]
+//   bench_graph [--keyframes N] [--mode incremental|batch] [--json FILE] [--times-csv FILE] [--deterministic]
 //       a synthetic route (modules/graph/tests/synthetic_route.hpp): a keyframe per metre on
 //       hills, turning so that it comes back on itself, with odometry, gravity, a GPS fix every
 //       10 keyframes and loop closures where it revisits;
@@ -10,7 +10,8 @@
 //       whitened between residuals of every edge at the end, and the same for one standard
 //       Ceres solve of the whole file from its initial poses (as Ceres' pose_graph_3d does).
 // --json writes {"keyframes", "median_ms", "p99_ms", "max_ms", ...} (with --g2o also "chi2",
-// "reference_chi2", "total_s"). Global solves run on a worker thread and are applied when they
+// "reference_chi2", "total_s"). --times-csv writes every update's time of the synthetic route
+// (keyframes in the graph, ms), which scripts/bench plots. Global solves run on a worker thread and are applied when they
 // are done, as live (their timing varies the result a little from run to run); --deterministic
 // runs them inline and applies them a fixed 10 keyframes after they start, as `gcslam run` does
 // (the update that starts one then includes its solve).
@@ -35,7 +36,7 @@ namespace {
 
 struct Args {
   int keyframes = 5000;
-  std::string mode = "incremental", json, g2o;
+  std::string mode = "incremental", json, g2o, times_csv;
   bool deterministic = false;  ///< global solves applied at fixed keyframes (as gcslam run does)
 };
 
@@ -50,6 +51,7 @@ Args parseArgs(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--mode")) a.mode = value("--mode");
     else if (!std::strcmp(argv[i], "--json")) a.json = value("--json");
     else if (!std::strcmp(argv[i], "--g2o")) a.g2o = value("--g2o");
+    else if (!std::strcmp(argv[i], "--times-csv")) a.times_csv = value("--times-csv");
     else if (!std::strcmp(argv[i], "--deterministic")) a.deterministic = true;
     else throw std::invalid_argument(std::string("unknown argument ") + argv[i]);
   }
@@ -68,6 +70,17 @@ double pct(std::vector<double> v, double p) {
 
 double seconds(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+/// One line per update: the keyframes in the graph after it, its time.
+void writeTimes(const std::string& path, const std::vector<double>& ms) {
+  std::string csv = "keyframes,ms\n";
+  char b[64];
+  for (size_t k = 0; k < ms.size(); ++k) {
+    std::snprintf(b, sizeof b, "%zu,%.4f\n", k + 1, ms[k]);
+    csv += b;
+  }
+  writeFileAtomic(path, csv);
 }
 
 nlohmann::ordered_json runG2o(const Args& a) {
@@ -117,6 +130,7 @@ nlohmann::ordered_json runSynthetic(const Args& a) {
     ms.push_back(results[k].ms);
     if (k >= results.size() * 9 / 10) ms_last_tenth.push_back(results[k].ms);
   }
+  if (!a.times_csv.empty()) writeTimes(a.times_csv, ms);
   const auto t1 = std::chrono::steady_clock::now();
   const UpdateResult final_solve = graph.finish();
   const double finish_s = seconds(t1);

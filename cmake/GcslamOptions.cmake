@@ -34,11 +34,11 @@ function(gcslam_add_module_node name)
   set_property(GLOBAL APPEND PROPERTY GCSLAM_MODULES ${name})
 endfunction()
 
-# gcslam_add_test(<target> SOURCES <src>... LIBS <dep>... [TIMEOUT <s>] [PROCESSORS <n>])
+# gcslam_add_test(<target> SOURCES <src>... LIBS <dep>... [TIMEOUT <s>] [PROCESSORS <n>] [LABELS <l>...])
 # A GoogleTest executable, discovered by ctest; tests/common (data folder, process helpers) on
 # its include path and the default location of the shared real data compiled in.
 function(gcslam_add_test target)
-  cmake_parse_arguments(arg "" "TIMEOUT;PROCESSORS" "SOURCES;LIBS" ${ARGN})
+  cmake_parse_arguments(arg "" "TIMEOUT;PROCESSORS" "SOURCES;LIBS;LABELS" ${ARGN})
   add_executable(${target} ${arg_SOURCES})
   gcslam_set_target_options(${target})
   target_link_libraries(${target} PRIVATE ${arg_LIBS} GTest::gtest_main)
@@ -52,7 +52,12 @@ function(gcslam_add_test target)
   if(NOT arg_PROCESSORS)
     set(arg_PROCESSORS 1)
   endif()
-  gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${arg_TIMEOUT} PROCESSORS ${arg_PROCESSORS})
+  set(labels "")
+  if(arg_LABELS)
+    set(labels LABELS "${arg_LABELS}")
+  endif()
+  gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${arg_TIMEOUT} PROCESSORS ${arg_PROCESSORS}
+                       ${labels})
 endfunction()
 
 # gcslam_write_stack_modules(): after every module's folder, writes the list of the modules of
