@@ -50,9 +50,9 @@ namespace {
 
 /// The truth at each estimate's time (linear in position, slerp in rotation), for the
 /// estimates within its span or one sample interval beyond (KITTI's first scan starts before the
-/// first OXTS record; interpolatePose extrapolates that far at constant velocity): KITTI's OXTS reference runs on its own clock, 10 Hz like the scans
-/// but offset from them (and KISS-ICP stamps sweep middles), so nearest-time pairing would pair
-/// poses up to 50 ms apart.
+/// first OXTS record; interpolatePose extrapolates that far at constant velocity): KITTI's OXTS reference runs on its
+/// own clock, 10 Hz like the scans but offset from them (and KISS-ICP stamps sweep middles), so nearest-time pairing
+/// would pair poses up to 50 ms apart.
 std::vector<StampedPose> truthAt(const std::vector<StampedPose>& gt, const std::vector<StampedPose>& est) {
   std::vector<StampedPose> out;
   if (gt.size() < 2) return gt;
@@ -138,8 +138,10 @@ void readTiming(const fs::path& csv, RunCost& c) {
     c.per_scan_ms[name] = {percentile(values[k], 0.5), percentile(values[k], 0.99)};
     double sum = 0;
     for (double x : values[k]) sum += x;
-    if (name == "total") all = sum;
-    else if (name != "input" && name != "odometry") backend += sum;
+    if (name == "total")
+      all = sum;
+    else if (name != "input" && name != "odometry")
+      backend += sum;
   }
   c.backend_share = all > 0 ? backend / all : 0;
 }
@@ -167,7 +169,8 @@ Cell cellOf(const fs::path& gt, const fs::path& run, bool with_cost, bool interp
     return c;
   }
   try {
-    c.traj = trajectoryFigures(gt, fs::is_directory(run) ? run / "trajectory.tum" : run, interpolate_truth, height_align);
+    c.traj =
+        trajectoryFigures(gt, fs::is_directory(run) ? run / "trajectory.tum" : run, interpolate_truth, height_align);
   } catch (const std::exception& e) {
     c.missing = e.what();
   }
@@ -231,15 +234,15 @@ Results collect(const fs::path& work, const fs::path& data_dir) {
   r.machine = firstLineOf(work / "machine.txt");
   r.mode = firstLineOf(work / "mode.txt");
   r.experiments = readExperiments(work / "experiments.tsv");
-  for (const auto& [id, label] : std::vector<std::pair<std::string, std::string>>{
-           {"park", "simulated park (VLP-16, closed loop)"},
-           {"farm", "simulated farm (RS-16, RTK GPS)"},
-           {"urban", "simulated urban (HDL-64E)"}})
+  for (const auto& [id, label] :
+       std::vector<std::pair<std::string, std::string>>{{"park", "simulated park (VLP-16, closed loop)"},
+                                                        {"farm", "simulated farm (RS-16, RTK GPS)"},
+                                                        {"urban", "simulated urban (HDL-64E)"}})
     if (fs::is_directory(work / id)) r.scenarios.push_back(scenarioOf(work / id, id, label));
   r.kitti_absent = firstLineOf(work / "kitti" / "absent.txt");
-  for (const auto& [id, label] : std::vector<std::pair<std::string, std::string>>{
-           {"corrected", "KITTI 0013 (0.205 deg beam correction)"},
-           {"uncorrected", "KITTI 0013 without the beam correction"}}) {
+  for (const auto& [id, label] :
+       std::vector<std::pair<std::string, std::string>>{{"corrected", "KITTI 0013 (0.205 deg beam correction)"},
+                                                        {"uncorrected", "KITTI 0013 without the beam correction"}}) {
     const fs::path dir = work / "kitti" / id;
     if (!fs::is_directory(dir)) continue;
     Scenario s{id, label, {0}, {}};
@@ -251,10 +254,11 @@ Results collect(const fs::path& work, const fs::path& data_dir) {
   const fs::path peers = data_dir / "peers" / "kiss_icp";
   const auto origin = eval::Align::Origin;
   if (fs::is_directory(work / "kitti" / "corrected"))
-    r.peers["kitti_corrected"] = cellOf(work / "kitti/corrected/gt.tum", peers / "kitti_0013_body.tum", false, true, origin);
+    r.peers["kitti_corrected"] =
+        cellOf(work / "kitti/corrected/gt.tum", peers / "kitti_0013_body.tum", false, true, origin);
   if (fs::is_directory(work / "kitti" / "uncorrected"))
-    r.peers["kitti_uncorrected"] =
-        cellOf(work / "kitti/uncorrected/gt.tum", peers / "kitti_0013_no_vertical_correction_body.tum", false, true, origin);
+    r.peers["kitti_uncorrected"] = cellOf(work / "kitti/uncorrected/gt.tum",
+                                          peers / "kitti_0013_no_vertical_correction_body.tum", false, true, origin);
   if (firstLineOf(work / "park" / "full_route.txt") == "yes")
     r.peers["park_seed1"] = cellOf(work / "park/seed1/gt.tum", peers / "park_seed1_body.tum", false, false, origin);
   for (const char* id : {"park", "farm", "urban", "kitti"}) {

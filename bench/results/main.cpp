@@ -2,7 +2,6 @@
 //   bench_results --work WORK --out docs/results [--data ../shared/data]
 // results.hpp describes what WORK holds. Every output is written atomically.
 #include <CLI/CLI.hpp>
-
 #include <cstdio>
 
 #include "gcslam/common/cli.hpp"

@@ -1,5 +1,7 @@
 // The PNG plots of RESULTS.md, through gnuplot (the data and scripts are kept beside them in
 // WORK/plots, so a plot can be restyled and re-run by hand).
+#include "gcslam/eval/plots.hpp"
+
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -8,7 +10,6 @@
 #include "gcslam/common/fs.hpp"
 #include "gcslam/common/log.hpp"
 #include "gcslam/eval/evaluation.hpp"
-#include "gcslam/eval/plots.hpp"
 #include "results.hpp"
 
 namespace gcslam::bench {
@@ -65,8 +66,8 @@ std::vector<Series> writeParkSeries(const Results& r, const fs::path& dir, int s
 std::string plotLines(const std::vector<Series>& series, const std::string& columns) {
   std::string s;
   for (const auto& x : series)
-    s += (s.empty() ? "plot " : ", ") + ("'" + x.data.string() + "' using " + columns + " with lines lw 2 title '" +
-                                         labelOf(x.id) + "'");
+    s += (s.empty() ? "plot " : ", ") +
+         ("'" + x.data.string() + "' using " + columns + " with lines lw 2 title '" + labelOf(x.id) + "'");
   return s;
 }
 
@@ -94,10 +95,9 @@ std::optional<std::string> atePlot(const std::vector<Series>& series, const fs::
   if (series.empty()) return std::nullopt;
   const fs::path png = out / "park_ate_over_time.png";
   const fs::path script = dir / "park_ate.gp";
-  writeFileAtomic(script,
-                  eval::gnuplotHeader(png, "Park, seed " + std::to_string(seed) + ": ATE over time (SE(3) fit)",
-                                      "time [s]", "position error [m]") +
-                      "set key outside bottom center horizontal maxcols 2\n" + plotLines(series, "2:4") + "\n");
+  writeFileAtomic(script, eval::gnuplotHeader(png, "Park, seed " + std::to_string(seed) + ": ATE over time (SE(3) fit)",
+                                              "time [s]", "position error [m]") +
+                              "set key outside bottom center horizontal maxcols 2\n" + plotLines(series, "2:4") + "\n");
   eval::runGnuplot(script);
   return png.filename().string();
 }
@@ -120,8 +120,10 @@ bool binnedGraphTimes(const fs::path& csv, const fs::path& data) {
   for (size_t i = 0; i < rows.size(); i += bin) {
     std::vector<double> ms;
     double worst = 0;
-    for (size_t k = i; k < std::min(rows.size(), i + bin); ++k) ms.push_back(rows[k].second), worst = std::max(worst, rows[k].second);
-    f.stream() << rows[std::min(rows.size() - 1, i + bin - 1)].first << " " << percentile(ms, 0.5) << " " << worst << "\n";
+    for (size_t k = i; k < std::min(rows.size(), i + bin); ++k)
+      ms.push_back(rows[k].second), worst = std::max(worst, rows[k].second);
+    f.stream() << rows[std::min(rows.size() - 1, i + bin - 1)].first << " " << percentile(ms, 0.5) << " " << worst
+               << "\n";
   }
   f.commit();
   return true;
@@ -132,8 +134,8 @@ std::optional<std::string> graphPlot(const Results& r, const fs::path& dir, cons
   for (const char* mode : {"incremental", "batch"}) {
     const fs::path data = dir / (std::string("graph_") + mode + ".dat");
     if (!binnedGraphTimes(r.work / "graph" / (std::string(mode) + ".csv"), data)) continue;
-    plot += (plot.empty() ? "plot " : ", ") + ("'" + data.string() + "' using 1:2 with linespoints lw 2 title '" + mode +
-                                               ", median per bin'");
+    plot += (plot.empty() ? "plot " : ", ") +
+            ("'" + data.string() + "' using 1:2 with linespoints lw 2 title '" + mode + ", median per bin'");
   }
   if (plot.empty()) return std::nullopt;
   const fs::path png = out / "graph_update_time.png";

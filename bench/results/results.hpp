@@ -8,11 +8,10 @@
 //   WORK/cost/<scenario>/                 the whole stack at once (timing.csv, resources.json)
 //   WORK/graph/{incremental,batch}.csv    bench_graph --times-csv: keyframes, update ms
 //   WORK/maps/{gravity,no_gravity}/plots/map_side.png   the park's side view
-#include <nlohmann/json.hpp>
-
 #include <filesystem>
 #include <functional>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <vector>
@@ -26,9 +25,9 @@ namespace gcslam::bench {
 /// z RMSE and the KITTI metric after an SE(3) fit.
 struct TrajectoryFigures {
   double ate_rmse_m = 0, ate_max_m = 0, ate_min_m = 0;
-  double z_rmse_m = 0;              ///< [m] after the SE(3) fit
+  double z_rmse_m = 0;                ///< [m] after the SE(3) fit
   double start_end_height_err_m = 0;  ///< [m] (z_end - z_start) estimated minus true
-  double worst_height_err_m = 0;    ///< [m] largest |z_est - z_gt| along the route
+  double worst_height_err_m = 0;      ///< [m] largest |z_est - z_gt| along the route
   double t_rel_pct = 0, r_rel_deg_per_100m = 0;
   int64_t kitti_segments = 0;
   double path_length_m = 0;
@@ -76,11 +75,11 @@ struct Results {
   std::filesystem::path work;
   std::string commit, machine, mode, data_dir;
   std::vector<ExperimentLog> experiments;
-  std::vector<Scenario> scenarios;     ///< park, farm, urban (simulated, over seeds)
-  std::vector<Scenario> kitti;         ///< corrected and uncorrected imports (one "seed": 0)
-  std::string kitti_absent;            ///< why the KITTI rows are empty, or empty
-  std::map<std::string, Cell> peers;   ///< "kitti_corrected", "kitti_uncorrected", "park_seed1"
-  std::map<std::string, Cell> cost;    ///< per scenario: the whole stack at once
+  std::vector<Scenario> scenarios;    ///< park, farm, urban (simulated, over seeds)
+  std::vector<Scenario> kitti;        ///< corrected and uncorrected imports (one "seed": 0)
+  std::string kitti_absent;           ///< why the KITTI rows are empty, or empty
+  std::map<std::string, Cell> peers;  ///< "kitti_corrected", "kitti_uncorrected", "park_seed1"
+  std::map<std::string, Cell> cost;   ///< per scenario: the whole stack at once
 };
 
 /// Figures of `est` against `gt`, paired by time within 10 ms, or with `interpolate_truth` against

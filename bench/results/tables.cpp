@@ -98,9 +98,10 @@ void parkTable(std::ostream& os, const Results& r) {
   os << "Start-to-end height error (the estimate's end-minus-start height minus the truth's; the route is a "
         "closed loop) and the worst height error along the route, both aligned at the first position and yaw; "
         "mean ± standard deviation over seeds "
-     << seedsText(*s) << ". The paper's line: a map whose start and end differ by more than "
-     << num(kWarpLimitM, 0) << " m in height is unusable for navigation.\n\n";
-  os << "| configuration | start-to-end [m] | abs(start-to-end) [m] | worst on the way [m] | seeds beyond 2 m | ATE RMSE [m] |\n"
+     << seedsText(*s) << ". The paper's line: a map whose start and end differ by more than " << num(kWarpLimitM, 0)
+     << " m in height is unusable for navigation.\n\n";
+  os << "| configuration | start-to-end [m] | abs(start-to-end) [m] | worst on the way [m] | seeds beyond 2 m | ATE "
+        "RMSE [m] |\n"
         "|---|---|---|---|---|---|\n";
   for (const auto& v : variants()) {
     const auto& cells = s->cells.at(v.id);
@@ -118,7 +119,9 @@ void parkTable(std::ostream& os, const Results& r) {
        << meanCell({p}, traj(&TrajectoryFigures::start_end_height_err_m)) << " | "
        << meanCell({p}, absTraj(&TrajectoryFigures::start_end_height_err_m)) << " | "
        << meanCell({p}, traj(&TrajectoryFigures::worst_height_err_m)) << " | "
-       << (p.traj && std::fabs(p.traj->start_end_height_err_m) > kWarpLimitM ? "1 of 1" : p.traj ? "0 of 1" : "-")
+       << (p.traj && std::fabs(p.traj->start_end_height_err_m) > kWarpLimitM ? "1 of 1"
+           : p.traj                                                          ? "0 of 1"
+                                                                             : "-")
        << " | " << meanCell({p}, traj(&TrajectoryFigures::ate_rmse_m)) << " |\n";
   }
   os << "\n";
@@ -167,12 +170,14 @@ void urbanKittiTable(std::ostream& os, const Results& r) {
   os << "| input | configuration | ATE RMSE [m] | t_rel [%] | r_rel [deg/100 m] | height at the end [m] |\n"
         "|---|---|---|---|---|---|\n";
   if (const Scenario* s = find(r.scenarios, "urban"))
-    for (const auto& v : variants()) accuracyRow(os, "urban (seeds " + seedsText(*s) + ") | " + v.label, s->cells.at(v.id));
+    for (const auto& v : variants())
+      accuracyRow(os, "urban (seeds " + seedsText(*s) + ") | " + v.label, s->cells.at(v.id));
   for (const auto& k : r.kitti) {
     for (const auto& v : variants()) accuracyRow(os, k.label + " | " + v.label, k.cells.at(v.id));
     const std::string peer = "kitti_" + k.id;
     if (r.peers.count(peer))
-      accuracyRow(os, k.label + " | peer: KISS-ICP (run elsewhere, evaluated here; height aligned at its whole first pose)",
+      accuracyRow(os,
+                  k.label + " | peer: KISS-ICP (run elsewhere, evaluated here; height aligned at its whole first pose)",
                   {r.peers.at(peer)});
   }
   os << "\n";
@@ -326,32 +331,37 @@ double worstOf(const std::vector<Cell>& cells, const Getter& get) {
 
 void targetLine(std::ostream& os, const std::string& what, double value, const std::string& unit, double target,
                 bool at_most, const std::string& source) {
-  os << "| " << what << " | " << num(value, 3) << unit << " | " << (at_most ? "<= " : ">= ") << num(target, 2) << unit
-     << " (" << source << ") | ";
-  if (!std::isfinite(value)) os << "not measured |\n";
-  else os << ((at_most ? value <= target : value >= target) ? "met" : "**missed**") << " |\n";
+  const int decimals = unit == " MiB" ? 0 : unit == "x" ? 2 : 3;
+  os << "| " << what << " | " << num(value, decimals) << unit << " | " << (at_most ? "<= " : ">= ")
+     << num(target, decimals) << unit << " (" << source << ") | ";
+  if (!std::isfinite(value))
+    os << "not measured |\n";
+  else
+    os << ((at_most ? value <= target : value >= target) ? "met" : "**missed**") << " |\n";
 }
 
 void targetsTable(std::ostream& os, const Results& r) {
   os << "## Against the targets of earlier issues\n\n"
-        "The worst seed counts. The park's height targets were set for the whole 3.1 km loop: a shorter route "
-        "(--quick) meets them more easily. Targets these tables do not measure (the park's loop-closure recall, "
-        "43-71 % against 80 %; loop verification time, VLP-16 53-69 ms against 50 ms) are in docs/FIGURES.md.\n\n"
+        "The worst seed counts. The park's targets (height, memory, real-time factor) were set for the whole "
+        "3.1 km loop, and KITTI's for the whole drive: a shorter route (--quick) meets the first two more "
+        "easily. Targets these tables do not measure (the park's loop-closure recall, 43-71 % against 80 %; loop "
+        "verification time, VLP-16 53-69 ms against 50 ms) are in docs/FIGURES.md.\n\n"
         "| target | measured | target | |\n|---|---|---|---|\n";
   if (const Scenario* s = find(r.scenarios, "park")) {
     targetLine(os, "park, odometry + gravity, no loops, no GPS: abs(start-to-end height error)",
                worstOf(s->cells.at("gravity"), absTraj(&TrajectoryFigures::start_end_height_err_m)), " m", 0.3, true,
                "issue 11");
     targetLine(os, "park, the same: worst height error on the way",
-               worstOf(s->cells.at("gravity"), traj(&TrajectoryFigures::worst_height_err_m)), " m", 0.5, true, "issue 11");
+               worstOf(s->cells.at("gravity"), traj(&TrajectoryFigures::worst_height_err_m)), " m", 0.5, true,
+               "issue 11");
   }
   if (const Scenario* s = find(r.scenarios, "farm"))
     targetLine(os, "farm, full system: ATE RMSE", worstOf(s->cells.at("full"), traj(&TrajectoryFigures::ate_rmse_m)),
                " m", 0.08, true, "issue 11");
   for (const auto& k : r.kitti)
     if (k.id == "corrected")
-      targetLine(os, "KITTI 0013, odometry alone: ATE RMSE", worstOf(k.cells.at("odometry"), traj(&TrajectoryFigures::ate_rmse_m)),
-                 " m", 0.25, true, "issue 5");
+      targetLine(os, "KITTI 0013, odometry alone: ATE RMSE",
+                 worstOf(k.cells.at("odometry"), traj(&TrajectoryFigures::ate_rmse_m)), " m", 0.25, true, "issue 5");
   const auto rtf = [&](const char* id) {
     return r.cost.count(id) && r.cost.at(id).cost ? r.cost.at(id).cost->realTimeFactor() : std::nan("");
   };
@@ -416,10 +426,14 @@ nlohmann::ordered_json trajJson(const TrajectoryFigures& f) {
 nlohmann::ordered_json costJson(const RunCost& c) {
   nlohmann::ordered_json per_scan;
   for (const auto& [module, ms] : c.per_scan_ms) per_scan[module] = {{"median_ms", ms.first}, {"p99_ms", ms.second}};
-  return {{"wall_s", c.wall_s},       {"cpu_s", c.cpu_s},
-          {"cpu_percent", c.cpu_percent}, {"peak_rss_mib", c.peak_rss_mib},
-          {"data_s", c.data_s},       {"scans", c.scans},
-          {"real_time_factor", c.realTimeFactor()}, {"backend_share", c.backend_share},
+  return {{"wall_s", c.wall_s},
+          {"cpu_s", c.cpu_s},
+          {"cpu_percent", c.cpu_percent},
+          {"peak_rss_mib", c.peak_rss_mib},
+          {"data_s", c.data_s},
+          {"scans", c.scans},
+          {"real_time_factor", c.realTimeFactor()},
+          {"backend_share", c.backend_share},
           {"per_scan", per_scan}};
 }
 

@@ -22,8 +22,7 @@ namespace {
 void writeDrive(const fs::path& path, double dz_end, double dy = 0) {
   fs::create_directories(path.parent_path());
   std::ofstream f(path);
-  for (int k = 0; k <= 100; ++k)
-    f << 1000.0 + k << " " << k << " " << dy << " " << dz_end * k / 100.0 << " 0 0 0 1\n";
+  for (int k = 0; k <= 100; ++k) f << 1000.0 + k << " " << k << " " << dy << " " << dz_end * k / 100.0 << " 0 0 0 1\n";
 }
 
 double at(const nlohmann::json& j, const std::string& pointer) {
@@ -68,7 +67,7 @@ TEST(BenchResults, TablesOfKnownTrajectoriesWithTheTestsAndTheMissingRunsNamed) 
       found = true;
       EXPECT_EQ(s.at("result").at("pairs"), 2);
       EXPECT_NEAR(s.at("result").at("mean_difference").get<double>(), (2.9 + 2.3) / 2, 1e-6);
-      EXPECT_NEAR(s.at("result").at("rank_biserial").get<double>(), 1.0, 1e-9);  // worse on both seeds
+      EXPECT_NEAR(s.at("result").at("rank_biserial").get<double>(), 1.0, 1e-9);     // worse on both seeds
       EXPECT_NEAR(s.at("result").at("wilcoxon").at("p").get<double>(), 0.5, 1e-9);  // 2 / 2^2
     }
   EXPECT_TRUE(found);
@@ -80,7 +79,8 @@ TEST(BenchResults, TablesOfKnownTrajectoriesWithTheTestsAndTheMissingRunsNamed) 
 
 TEST(Bench, WithoutTheDataFolderTheKittiRowsSayWhereItLooked) {
   const fs::path root = gcslam::testdata::freshDir("bench_no_data");
-  const auto res = runCmd("GCSLAM_DATA_DIR='" + (root / "absent").string() + "' " + benchCmd(root, "--only kitti,graph"));
+  const auto res =
+      runCmd("GCSLAM_DATA_DIR='" + (root / "absent").string() + "' " + benchCmd(root, "--only kitti,graph"));
   ASSERT_EQ(res.code, 0) << res.output;
   EXPECT_NE(res.output.find("data absent (looked in " + (root / "absent").string()), std::string::npos) << res.output;
   const std::string md = gcslam::readFile(root / "out" / "RESULTS.md");
