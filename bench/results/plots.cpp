@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <functional>
 #include <sstream>
 
 #include "gcslam/common/fs.hpp"
@@ -78,7 +79,8 @@ std::optional<std::string> heightPlot(const std::vector<Series>& series, const f
   const fs::path script = dir / "park_height.gp";
   writeFileAtomic(script, eval::gnuplotHeader(png,
                                               "Park, seed " + std::to_string(seed) +
-                                                  ": height error along the route (first position and yaw aligned)",
+                                                  " (the worst odometry): height error along the route, first "
+                                                  "position and yaw aligned",
                                               "distance travelled [m]", "height error [m]") +
                               "set key outside bottom center horizontal maxcols 2\n"
                               "set yrange [*<-2.5:2.5<*]\n"
@@ -147,6 +149,19 @@ std::optional<std::string> graphPlot(const Results& r, const fs::path& dir, cons
   return png.filename().string();
 }
 
+/// The seed whose odometry alone ends farthest from its start height: the warping made visible.
+int mostWarpedSeed(const Scenario& s) {
+  int seed = s.seeds.front();
+  double worst = -1;
+  const auto& cells = s.cells.at("odometry");
+  for (size_t i = 0; i < cells.size() && i < s.seeds.size(); ++i)
+    if (cells[i].traj && std::fabs(cells[i].traj->start_end_height_err_m) > worst) {
+      worst = std::fabs(cells[i].traj->start_end_height_err_m);
+      seed = s.seeds[i];
+    }
+  return seed;
+}
+
 }  // namespace
 
 std::vector<std::string> writePlots(const Results& r, const fs::path& out) {
@@ -154,25 +169,32 @@ std::vector<std::string> writePlots(const Results& r, const fs::path& out) {
   const fs::path dir = r.work / "plots";
   fs::create_directories(dir);
   fs::create_directories(out);
-  auto keep = [&](const std::optional<std::string>& png) {
-    if (png) made.push_back(*png);
+  // A plot that cannot be made is warned about; the tables do not depend on it.
+  auto attempt = [&](const char* what, const std::function<std::optional<std::string>()>& plot) {
+    try {
+      if (const auto png = plot()) made.push_back(*png);
+    } catch (const std::exception& e) {
+      GCSLAM_WARN("bench", what << " not plotted: " << e.what());
+    }
   };
   for (const auto& s : r.scenarios)
     if (s.id == "park" && !s.seeds.empty()) {
-      const auto series = writeParkSeries(r, dir, s.seeds.front());
-      keep(heightPlot(series, dir, out, s.seeds.front()));
-      keep(atePlot(series, dir, out, s.seeds.front()));
+      const int seed = mostWarpedSeed(s);
+      const auto series = writeParkSeries(r, dir, seed);
+      attempt("the park's heights", [&] { return heightPlot(series, dir, out, seed); });
+      attempt("the park's ATE", [&] { return atePlot(series, dir, out, seed); });
     }
-  keep(graphPlot(r, dir, out));
-  for (const char* id : {"gravity", "no_gravity"}) {
-    const fs::path side = r.work / "maps" / id / "plots" / "map_side.png";
-    if (!fs::exists(side)) continue;
-    const std::string name = std::string("park_map_side_") + id + ".png";
-    const fs::path temp = out / (name + ".tmp.copy");
-    fs::copy_file(side, temp, fs::copy_options::overwrite_existing);
-    renameDurably(temp, out / name);
-    made.push_back(name);
-  }
+  attempt("the graph's update times", [&] { return graphPlot(r, dir, out); });
+  for (const char* id : {"gravity", "no_gravity"})
+    attempt("the park's side view", [&]() -> std::optional<std::string> {
+      const fs::path side = r.work / "maps" / id / "plots" / "map_side.png";
+      if (!fs::exists(side)) return std::nullopt;
+      const std::string name = std::string("park_map_side_") + id + ".png";
+      const fs::path temp = out / (name + ".tmp.copy");
+      fs::copy_file(side, temp, fs::copy_options::overwrite_existing);
+      renameDurably(temp, out / name);
+      return name;
+    });
   return made;
 }
 
