@@ -48,11 +48,11 @@ std::pair<double, double> meanAndSpread(const std::vector<double>& v) {
 
 namespace {
 
-/// The truth at each estimate's time (linear in position, slerp in rotation), for the
-/// estimates within its span or one sample interval beyond (KITTI's first scan starts before the
-/// first OXTS record; interpolatePose extrapolates that far at constant velocity): KITTI's OXTS reference runs on its
-/// own clock, 10 Hz like the scans but offset from them (and KISS-ICP stamps sweep middles), so nearest-time pairing
-/// would pair poses up to 50 ms apart.
+/// The truth at each estimate's time (linear in position, slerp in rotation), for the estimates
+/// within its span or one sample interval beyond (KITTI's first scan starts before the first OXTS
+/// record; interpolatePose extrapolates that far at constant velocity). KITTI's OXTS reference
+/// runs on its own clock, 10 Hz like the scans but offset from them, and KISS-ICP stamps sweep
+/// middles: nearest-time pairing would pair poses up to 50 ms apart.
 std::vector<StampedPose> truthAt(const std::vector<StampedPose>& gt, const std::vector<StampedPose>& est) {
   std::vector<StampedPose> out;
   if (gt.size() < 2) return gt;

@@ -88,6 +88,31 @@ TEST(Bench, WithoutTheDataFolderTheKittiRowsSayWhereItLooked) {
   EXPECT_TRUE(fs::exists(root / "out" / "graph_update_time.png"));
 }
 
+TEST(Bench, AFailedExperimentIsNamedWithItsLogTheOthersStillRunAndTheExitCodeSaysSo) {
+  const fs::path root = gcslam::testdata::freshDir("bench_failure");
+  // A build folder whose bench_graph fails; the real gcslam and bench_results beside it.
+  const fs::path bin = root / "build" / "bin";
+  fs::create_directories(bin);
+  fs::create_symlink(gcslam::testdata::bin("gcslam"), bin / "gcslam");
+  fs::create_symlink(gcslam::testdata::bin("bench_results"), bin / "bench_results");
+  gcslam::writeFileAtomic(bin / "bench_graph", "#!/bin/sh\necho 'bench_graph: out of luck' >&2\nexit 1\n");
+  fs::permissions(bin / "bench_graph", fs::perms::owner_all);
+  const std::string cmd = "GCSLAM_DATA_DIR='" + (root / "absent").string() + "' GCSLAM_BUILD_DIR='" +
+                          (root / "build").string() + "' '" + GCSLAM_SOURCE_DIR + "/scripts/bench' --no-build --smoke " +
+                          "--only graph,kitti --work '" + (root / "work").string() + "' --out '" +
+                          (root / "out").string() + "'";
+  const auto res = runCmd(cmd);
+  EXPECT_EQ(res.code, 1) << res.output;
+  const std::string log = (root / "work" / "logs" / "graph.log").string();
+  EXPECT_NE(res.output.find("graph                        FAILED after"), std::string::npos) << res.output;
+  EXPECT_NE(res.output.find("(log: " + log + ")"), std::string::npos) << res.output;
+  EXPECT_NE(gcslam::readFile(log).find("out of luck"), std::string::npos);
+  // The others still ran: the results were written, naming the failure and the absent data.
+  const std::string md = gcslam::readFile(root / "out" / "RESULTS.md");
+  EXPECT_NE(md.find("| graph | failed |"), std::string::npos) << md;
+  EXPECT_NE(md.find("KITTI rows: data absent"), std::string::npos) << md;
+}
+
 TEST(Bench, TheSmokeSuiteWritesEveryTableAndPlotWithSaneFigures) {
   const fs::path root = gcslam::testdata::freshDir("bench_smoke");
   const bool kitti = fs::exists(gcslam::testdata::kittiDrive0013());
