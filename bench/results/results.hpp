@@ -8,6 +8,8 @@
 //   WORK/cost/<scenario>/                 the whole stack at once (timing.csv, resources.json)
 //   WORK/graph/{incremental,batch}.csv    bench_graph --times-csv: keyframes, update ms
 //   WORK/maps/{gravity,no_gravity}/plots/map_side.png   the park's side view
+//   WORK/{commit,machine,mode}.txt, WORK/park/full_route.txt (yes: the park's peer applies),
+//   WORK/kitti/absent.txt (where the KITTI drive was looked for, when it was not found)
 #include <filesystem>
 #include <functional>
 #include <map>
