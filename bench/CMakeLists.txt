@@ -72,5 +72,5 @@ target_link_libraries(bench_results PRIVATE gcslam_bench_results CLI11::CLI11)
 if(GCSLAM_BUILD_TESTS)
   gcslam_add_test(gcslam_bench_tests SOURCES tests/test_bench.cpp LIBS gcslam_bench_results TIMEOUT 900 PROCESSORS 2
     LABELS bench)
-  add_dependencies(gcslam_bench_tests gcslam bench_graph bench_results gcslam-player)
+  add_dependencies(gcslam_bench_tests gcslam bench_graph bench_scancontext bench_results gcslam-player)
 endif()

@@ -159,6 +159,30 @@ RunCost runCost(const fs::path& run) {
   return c;
 }
 
+LoopFigures loopFigures(const fs::path& json) {
+  LoopFigures f;
+  try {
+    const auto j = nlohmann::json::parse(readFile(json));
+    // NaN is written as null (no loops, no revisits, no verification).
+    const auto real = [&](const char* key) {
+      return j.at(key).is_null() ? std::numeric_limits<double>::quiet_NaN() : j.at(key).get<double>();
+    };
+    f.keyframes = j.at("keyframes").get<int64_t>();
+    f.revisits = j.at("revisits").get<int64_t>();
+    f.attempts = j.at("attempts").get<int64_t>();
+    f.accepted = j.at("accepted").get<int64_t>();
+    f.wrong = j.at("wrong").get<int64_t>();
+    f.precision_pct = real("precision_pct");
+    f.recall_pct = real("recall_pct");
+    f.worst_error_m = real("worst_error_m");
+    f.worst_error_deg = real("worst_error_deg");
+    f.verify_median_ms = real("verify_median_ms");
+  } catch (const std::exception& e) {
+    throw std::runtime_error(json.string() + ": " + e.what());
+  }
+  return f;
+}
+
 namespace {
 
 Cell cellOf(const fs::path& gt, const fs::path& run, bool with_cost, bool interpolate_truth = false,
@@ -177,6 +201,12 @@ Cell cellOf(const fs::path& gt, const fs::path& run, bool with_cost, bool interp
   if (!with_cost || !fs::is_directory(run)) return c;
   try {
     c.cost = runCost(run);
+  } catch (const std::exception& e) {
+    c.missing += (c.missing.empty() ? "" : "; ") + std::string(e.what());
+  }
+  if (!fs::exists(run / "loops.json")) return c;
+  try {
+    c.loops = loopFigures(run / "loops.json");
   } catch (const std::exception& e) {
     c.missing += (c.missing.empty() ? "" : "; ") + std::string(e.what());
   }

@@ -5,6 +5,7 @@
 //   WORK/<scenario>/seed<N>/gt.tum        the scenario's truth for that seed
 //   WORK/<scenario>/seed<N>/<variant>/    a run folder (trajectory.tum, resources.json, ...)
 //   WORK/kitti/<import>/gt.tum, WORK/kitti/<import>/<variant>/   (import: corrected, uncorrected)
+//   WORK/<scenario>/seed<N>/{loops,full}/loops.json   bench_scancontext --eval: the loops against the truth
 //   WORK/cost/<scenario>/                 the whole stack at once (timing.csv, resources.json)
 //   WORK/graph/{incremental,batch}.csv    bench_graph --times-csv: keyframes, update ms
 //   WORK/maps/{gravity,no_gravity}/plots/map_side.png   the park's side view
@@ -47,10 +48,21 @@ struct RunCost {
   double realTimeFactor() const { return wall_s > 0 ? data_s / wall_s : 0; }
 };
 
+/// The loop closures of a run against the truth (bench_scancontext --eval's loops.json): a revisit
+/// is a keyframe with an older one outside the detector's exclusion window within 5 m in truth; a
+/// loop is wrong when its T_from_to is more than 1 m or 2 deg from the truth.
+struct LoopFigures {
+  int64_t keyframes = 0, revisits = 0, attempts = 0, accepted = 0, wrong = 0;
+  double precision_pct = 0, recall_pct = 0;  ///< NaN without loops / without revisits
+  double worst_error_m = 0, worst_error_deg = 0;
+  double verify_median_ms = 0;  ///< NaN without a verification
+};
+
 /// One run folder's figures, or why there are none.
 struct Cell {
   std::optional<TrajectoryFigures> traj;
   std::optional<RunCost> cost;
+  std::optional<LoopFigures> loops;  ///< the configurations with loop closure, when evaluated
   std::string missing;  ///< empty when the figures are there
 };
 
@@ -91,6 +103,8 @@ TrajectoryFigures trajectoryFigures(const std::filesystem::path& gt, const std::
                                     bool interpolate_truth = false, eval::Align height_align = eval::Align::OriginYaw);
 /// Cost figures of a finished run folder. Throws std::runtime_error naming the file.
 RunCost runCost(const std::filesystem::path& run);
+/// bench_scancontext --eval's JSON. Throws std::runtime_error naming the file.
+LoopFigures loopFigures(const std::filesystem::path& json);
 
 /// Reads everything scripts/bench left in `work`.
 Results collect(const std::filesystem::path& work, const std::filesystem::path& data_dir);

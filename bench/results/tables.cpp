@@ -1,4 +1,5 @@
 // RESULTS.md and results.json from the collected figures.
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <functional>
@@ -321,6 +322,74 @@ void costTable(std::ostream& os, const Results& r) {
   notes(os, {"Command: `" + commandOf(r, "cost") + "`"});
 }
 
+/// "lo-hi UNIT" over the finite values (one value when they agree), or "-".
+std::string rangeCell(const std::vector<double>& v, int decimals, const std::string& unit) {
+  double lo = std::nan(""), hi = std::nan("");
+  for (double x : v) {
+    if (!std::isfinite(x)) continue;
+    lo = std::isfinite(lo) ? std::min(lo, x) : x;
+    hi = std::isfinite(hi) ? std::max(hi, x) : x;
+  }
+  if (!std::isfinite(lo)) return "-";
+  const std::string a = num(lo, decimals), b = num(hi, decimals);
+  return a == b ? a + unit : a + "-" + b + unit;
+}
+
+/// The sensor a scenario's loop verification works on (the verification-time targets are per sensor).
+std::string sensorOf(const std::string& scenario) {
+  if (scenario == "park") return "VLP-16";
+  if (scenario == "farm") return "RS-16";
+  if (scenario == "urban") return "HDL-64E";
+  return "";
+}
+
+void loopsTable(std::ostream& os, const Results& r) {
+  os << "## 7. Loop closure against the truth\n\n"
+        "`bench_scancontext --eval RUN` on the run folders of the two configurations with loop closure: a revisit "
+        "is a keyframe with an older one, outside the detector's exclusion window, within 5 m in truth; recall is "
+        "the share of revisits that got a right loop; a loop is wrong when its T_from_to is more than 1 m or 2 deg "
+        "from the truth. Verification time: the median per run of the wall time the node spent verifying a "
+        "candidate (each run alone on the machine: scripts/bench runs one experiment at a time).\n\n";
+  bool any = false;
+  for (const auto& s : r.scenarios)
+    for (const char* id : {"loops", "full"})
+      for (const auto& c : s.cells.at(id)) any = any || c.loops.has_value();
+  if (!any) return void(os << "Not run.\n\n");
+  os << "| scenario | configuration | keyframes | revisits | verifications | loops (wrong) | precision | recall, per "
+        "seed | recall, all seeds | worst loop error | verification median, per seed |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|\n";
+  for (const auto& s : r.scenarios)
+    for (const std::string id : {"loops", "full"}) {
+      int64_t keyframes = 0, revisits = 0, attempts = 0, accepted = 0, wrong = 0, recalled = 0, runs = 0;
+      double worst_m = 0, worst_deg = 0;
+      std::vector<double> recall, verify;
+      for (const auto& c : s.cells.at(id)) {
+        if (!c.loops) continue;
+        const LoopFigures& l = *c.loops;
+        ++runs;
+        keyframes += l.keyframes, revisits += l.revisits, attempts += l.attempts;
+        accepted += l.accepted, wrong += l.wrong;
+        if (std::isfinite(l.recall_pct)) recalled += std::llround(l.recall_pct * l.revisits / 100);
+        if (std::isfinite(l.worst_error_m)) worst_m = std::max(worst_m, l.worst_error_m);
+        if (std::isfinite(l.worst_error_deg)) worst_deg = std::max(worst_deg, l.worst_error_deg);
+        recall.push_back(l.recall_pct);
+        verify.push_back(l.verify_median_ms);
+      }
+      if (runs == 0) continue;
+      os << "| " << s.id << " (" << sensorOf(s.id) << ", " << runs << (runs == 1 ? " seed) | " : " seeds) | ")
+         << (id == "loops" ? "odometry + loops (GPS off)" : "full system") << " | " << keyframes << " | " << revisits
+         << " | " << attempts << " | " << accepted << " (" << wrong << ") | "
+         << (accepted ? num(100.0 * (accepted - wrong) / accepted, 0) + " %" : "-") << " | "
+         << rangeCell(recall, 0, " %") << " | "
+         << (revisits ? num(100.0 * recalled / revisits, 0) + " % (" + std::to_string(recalled) + " of " +
+                            std::to_string(revisits) + ")"
+                      : "no revisits")
+         << " | " << (accepted ? num(worst_m, 3) + " m, " + num(worst_deg, 2) + " deg" : "-") << " | "
+         << rangeCell(verify, 1, " ms") << " |\n";
+    }
+  os << "\n";
+}
+
 /// The worst (largest) value of a figure over the seeds, NaN when none has it.
 double worstOf(const std::vector<Cell>& cells, const Getter& get) {
   double worst = std::nan("");
@@ -331,9 +400,9 @@ double worstOf(const std::vector<Cell>& cells, const Getter& get) {
 
 void targetLine(std::ostream& os, const std::string& what, double value, const std::string& unit, double target,
                 bool at_most, const std::string& source) {
-  const int decimals = unit == " MiB" ? 0 : unit == "x" ? 2 : 3;
-  os << "| " << what << " | " << num(value, decimals) << unit << " | " << (at_most ? "<= " : ">= ")
-     << num(target, decimals) << unit << " (" << source << ") | ";
+  const int decimals = unit == " MiB" || unit == " %" ? 0 : unit == " ms" ? 1 : unit == "x" ? 2 : 3;
+  os << "| " << what << " | " << (std::isfinite(value) ? num(value, decimals) + unit : "-") << " | "
+     << (at_most ? "<= " : ">= ") << num(target, decimals) << unit << " (" << source << ") | ";
   if (!std::isfinite(value))
     os << "not measured |\n";
   else
@@ -344,8 +413,8 @@ void targetsTable(std::ostream& os, const Results& r) {
   os << "## Against the targets of earlier issues\n\n"
         "The worst seed counts. The park's targets (height, memory, real-time factor) were set for the whole "
         "3.1 km loop, and KITTI's for the whole drive: a shorter route (--quick) meets the first two more "
-        "easily. Targets these tables do not measure (the park's loop-closure recall, 43-71 % against 80 %; loop "
-        "verification time, VLP-16 53-69 ms against 50 ms) are in docs/FIGURES.md.\n\n"
+        "easily. The loop targets are read on the odometry + loops configuration (GPS off), as issue 12 "
+        "measured them; the park's only revisits are its closing metres.\n\n"
         "| target | measured | target | |\n|---|---|---|---|\n";
   if (const Scenario* s = find(r.scenarios, "park")) {
     targetLine(os, "park, odometry + gravity, no loops, no GPS: abs(start-to-end height error)",
@@ -355,6 +424,27 @@ void targetsTable(std::ostream& os, const Results& r) {
                worstOf(s->cells.at("gravity"), traj(&TrajectoryFigures::worst_height_err_m)), " m", 0.5, true,
                "issue 11");
   }
+  // Loop closure (issues 12 and 28) on the loop detector without GPS, the worst seed.
+  const auto worstLoops = [](const Scenario& s, double LoopFigures::*field, bool lowest) {
+    double worst = std::nan("");
+    for (const auto& c : s.cells.at("loops")) {
+      const double x = c.loops ? c.loops.value().*field : std::nan("");
+      if (std::isfinite(x) && !(lowest ? x >= worst : x <= worst)) worst = x;
+    }
+    return worst;
+  };
+  for (const std::string id : {"park", "urban"})
+    if (const Scenario* s = find(r.scenarios, id)) {
+      const std::string what = id + ", odometry + loops (GPS off): ";
+      const bool vlp = id == "park";
+      targetLine(os, what + "loop-closure recall, lowest seed", worstLoops(*s, &LoopFigures::recall_pct, true), " %",
+                 80, false, "issue 12");
+      targetLine(os, what + "loop precision, lowest seed", worstLoops(*s, &LoopFigures::precision_pct, true), " %", 100,
+                 false, "issue 12");
+      targetLine(os, what + sensorOf(id) + " verification median, slowest seed",
+                 worstLoops(*s, &LoopFigures::verify_median_ms, false), " ms", vlp ? 50 : 70, true,
+                 vlp ? "issue 12" : "issue 28");
+    }
   if (const Scenario* s = find(r.scenarios, "farm"))
     targetLine(os, "farm, full system: ATE RMSE", worstOf(s->cells.at("full"), traj(&TrajectoryFigures::ate_rmse_m)),
                " m", 0.08, true, "issue 11");
@@ -397,6 +487,7 @@ std::string resultsMarkdown(const Results& r, const std::vector<std::string>& pl
   significanceTable(os, r);
   zTable(os, r);
   costTable(os, r);
+  loopsTable(os, r);
   targetsTable(os, r);
   os << "## Plots\n\n";
   for (const auto& p : plots) os << "![" << p << "](" << p << ")\n\n";
@@ -449,6 +540,17 @@ nlohmann::ordered_json cellJson(const Cell& c) {
   if (!c.missing.empty()) j["missing"] = c.missing;
   if (c.traj) j["trajectory"] = trajJson(*c.traj);
   if (c.cost) j["cost"] = costJson(*c.cost);
+  if (c.loops)
+    j["loops"] = {{"keyframes", c.loops->keyframes},
+                  {"revisits", c.loops->revisits},
+                  {"attempts", c.loops->attempts},
+                  {"accepted", c.loops->accepted},
+                  {"wrong", c.loops->wrong},
+                  {"precision_pct", c.loops->precision_pct},
+                  {"recall_pct", c.loops->recall_pct},
+                  {"worst_error_m", c.loops->worst_error_m},
+                  {"worst_error_deg", c.loops->worst_error_deg},
+                  {"verify_median_ms", c.loops->verify_median_ms}};
   return j;
 }
 

@@ -48,6 +48,19 @@ TEST(BenchResults, TablesOfKnownTrajectoriesWithTheTestsAndTheMissingRunsNamed) 
     writeDrive(base / "odometry" / "trajectory.tum", seed == 1 ? 3.0 : 2.5);
     writeDrive(base / "full" / "trajectory.tum", seed == 1 ? 0.1 : 0.2);
     if (seed == 1) writeDrive(base / "loops" / "trajectory.tum", 1.0);
+    // bench_scancontext --eval's figures: seed 1 closed 4 of 6 revisits, seed 2 2 of 7.
+    const nlohmann::json loops = {{"keyframes", 100},
+                                  {"revisits", seed == 1 ? 6 : 7},
+                                  {"attempts", 5},
+                                  {"accepted", seed == 1 ? 4 : 2},
+                                  {"wrong", 0},
+                                  {"precision_pct", 100.0},
+                                  {"recall_pct", seed == 1 ? 100.0 * 4 / 6 : 100.0 * 2 / 7},
+                                  {"worst_error_m", 0.05},
+                                  {"worst_error_deg", 0.2},
+                                  {"verify_median_ms", seed == 1 ? 41.7 : 56.4}};
+    gcslam::writeFileAtomic(base / "full" / "loops.json", loops.dump());
+    if (seed == 1) gcslam::writeFileAtomic(base / "loops" / "loops.json", loops.dump());
   }
   const auto r = gcslam::bench::collect(work, work / "no_data");
   ASSERT_EQ(r.scenarios.size(), 1u);
@@ -59,6 +72,9 @@ TEST(BenchResults, TablesOfKnownTrajectoriesWithTheTestsAndTheMissingRunsNamed) 
   EXPECT_NEAR(park.cells.at("full")[1].traj->start_end_height_err_m, 0.2, 1e-6);
   EXPECT_FALSE(park.cells.at("loops")[1].traj);
   EXPECT_NE(park.cells.at("loops")[1].missing.find("seed2/loops"), std::string::npos);
+  ASSERT_TRUE(park.cells.at("full")[1].loops);
+  EXPECT_EQ(park.cells.at("full")[1].loops->revisits, 7);
+  EXPECT_NEAR(park.cells.at("full")[1].loops->verify_median_ms, 56.4, 1e-9);
 
   const auto j = gcslam::bench::toJson(r);
   bool found = false;
@@ -75,6 +91,16 @@ TEST(BenchResults, TablesOfKnownTrajectoriesWithTheTestsAndTheMissingRunsNamed) 
   EXPECT_NE(md.find("| odometry alone | 2.750 ± 0.354 |"), std::string::npos) << md;
   EXPECT_NE(md.find("| 2 of 2 |"), std::string::npos) << md;  // both odometry runs beyond the 2 m line
   EXPECT_NE(md.find("seed2/loops was not made"), std::string::npos) << md;
+  // The loops over both seeds, and the targets on the worst seed of the loops configuration.
+  EXPECT_NE(md.find("| park (VLP-16, 2 seeds) | full system | 200 | 13 | 10 | 6 (0) | 100 % | 29-67 % | 46 % (6 of 13) "
+                    "| 0.050 m, 0.20 deg | 41.7-56.4 ms |"),
+            std::string::npos)
+      << md;
+  EXPECT_NE(md.find("loop-closure recall, lowest seed | 67 % | >= 80 % (issue 12) | **missed** |"), std::string::npos)
+      << md;
+  EXPECT_NE(md.find("VLP-16 verification median, slowest seed | 41.7 ms | <= 50.0 ms (issue 12) | met |"),
+            std::string::npos)
+      << md;
 }
 
 TEST(Bench, WithoutTheDataFolderTheKittiRowsSayWhereItLooked) {
@@ -95,6 +121,7 @@ TEST(Bench, AFailedExperimentIsNamedWithItsLogTheOthersStillRunAndTheExitCodeSay
   fs::create_directories(bin);
   fs::create_symlink(gcslam::testdata::bin("gcslam"), bin / "gcslam");
   fs::create_symlink(gcslam::testdata::bin("bench_results"), bin / "bench_results");
+  fs::create_symlink(gcslam::testdata::bin("bench_scancontext"), bin / "bench_scancontext");
   gcslam::writeFileAtomic(bin / "bench_graph", "#!/bin/sh\necho 'bench_graph: out of luck' >&2\nexit 1\n");
   fs::permissions(bin / "bench_graph", fs::perms::owner_all);
   const std::string cmd = "GCSLAM_DATA_DIR='" + (root / "absent").string() + "' GCSLAM_BUILD_DIR='" +
@@ -123,7 +150,7 @@ TEST(Bench, TheSmokeSuiteWritesEveryTableAndPlotWithSaneFigures) {
     EXPECT_GT(fs::file_size(root / "out" / png), 10000u) << png;
   const std::string md = gcslam::readFile(root / "out" / "RESULTS.md");
   for (const char* table : {"## 1. Park", "## 2. Farm", "## 3. Urban and KITTI", "## 4. Significance", "## 5. Height",
-                            "## 6. Cost", "## How this was made"})
+                            "## 6. Cost", "## 7. Loop closure", "## How this was made"})
     EXPECT_NE(md.find(table), std::string::npos) << table;
   const auto j = nlohmann::json::parse(gcslam::readFile(root / "out" / "results.json"));
   EXPECT_FALSE(j.at("commit").get<std::string>().empty());
@@ -137,6 +164,12 @@ TEST(Bench, TheSmokeSuiteWritesEveryTableAndPlotWithSaneFigures) {
         EXPECT_LT(at(j, run + "/ate_rmse_m"), 5.0) << run;  // NaN fails too
         EXPECT_LT(std::fabs(at(j, run + "/start_end_height_err_m")), 5.0) << run;
         EXPECT_GT(at(j, run + "/poses"), 5) << run;
+        if (v.id != "loops" && v.id != "full") continue;
+        const std::string loops = base + "/" + std::to_string(k) + "/loops";
+        ASSERT_TRUE(j.contains(nlohmann::json::json_pointer(loops))) << loops;
+        EXPECT_GT(at(j, loops + "/keyframes"), 5) << loops;
+        EXPECT_GE(at(j, loops + "/attempts"), at(j, loops + "/accepted")) << loops;
+        EXPECT_GE(at(j, loops + "/accepted"), at(j, loops + "/wrong")) << loops;
       }
     }
   for (const char* scenario : {"park", "farm", "urban"}) {
