@@ -47,6 +47,26 @@ int PointTree::nearest(const Eigen::Vector3f& q, int k, float max_dist, std::vec
   return static_cast<int>(out->size());
 }
 
+int PointTree::nearestIndex(const Eigen::Vector3f& q, float max_dist) const {
+  if (pts_.empty()) return -1;
+  size_t idx = 0;
+  float d2 = 0;
+  if (impl_->tree.knnSearch(q.data(), 1, &idx, &d2) < 1 || d2 > max_dist * max_dist) return -1;
+  return static_cast<int>(idx);
+}
+
+int PointTree::nearestIndices(const Eigen::Vector3f& q, int k, float max_dist, std::vector<int>* out) const {
+  out->clear();
+  if (pts_.empty()) return 0;
+  size_t idx[kMaxNeighbours];
+  float d2[kMaxNeighbours];
+  k = std::min(k, kMaxNeighbours);
+  const size_t found = impl_->tree.knnSearch(q.data(), static_cast<size_t>(k), idx, d2);
+  for (size_t i = 0; i < found; ++i)
+    if (d2[i] <= max_dist * max_dist) out->push_back(static_cast<int>(idx[i]));
+  return static_cast<int>(out->size());
+}
+
 LocalMap::LocalMap(int max_keyframes, double edge_voxel, double plane_voxel, int threads)
     : max_keyframes_(max_keyframes), threads_(threads), edge_voxel_(edge_voxel), plane_voxel_(plane_voxel) {}
 
@@ -70,6 +90,15 @@ void LocalMap::restore(std::vector<LocalMapFrame> frames) {
     edges_.reset();
     planes_.reset();
     return;
+  }
+  rebuild();
+}
+
+void LocalMap::correct(const std::function<void(int64_t id, std::vector<Eigen::Vector3f>& points)>& fn) {
+  if (frames_.empty()) return;
+  for (auto& f : frames_) {
+    fn(f.id, f.edges);
+    fn(f.id, f.planes);
   }
   rebuild();
 }

@@ -1,6 +1,9 @@
 #include "gcslam/odometry/node.hpp"
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
+#include <limits>
 #include <map>
 
 #include "gcslam/common/state_io.hpp"
@@ -88,6 +91,13 @@ void OdometryNode::publishAll(const std::vector<Result>& results) {
                                              << r.edges << " edges, " << r.planes << " planes; health "
                                              << static_cast<int>(r.health) << ")");
     }
+    if (r.elevation_applied)
+      GCSLAM_INFO("odometry", "elevation offset " << core_.elevation().estimate().delta_rad * 180 / M_PI << " +- "
+                                                  << core_.elevation().estimate().sigma_rad * 180 / M_PI << " deg from "
+                                                  << core_.elevation().estimate().pairs
+                                                  << " keyframe pairs: applied from the scan at " << r.utime
+                                                  << " us on (the local map corrected by "
+                                                  << r.elevation_change_rad * 180 / M_PI << " deg)");
     publish(ch_.odometry, lcm::toLcm(r));
     if (r.keyframe) {
       gcslam::keyframe_t msg = lcm::toLcm(*r.keyframe);
@@ -102,15 +112,11 @@ void OdometryNode::publishAll(const std::vector<Result>& results) {
                                     checkpoint::Writer::Kind::Keep);
         }
         hold(std::move(msg));
-        // The keyframe's features, which the local map keeps, go to their own file at once.
-        const LocalMapFrame& f = core_.localMap().frames().front();
-        ByteWriter w;
-        w.put(f.id);
-        state::put(w, f.edges);
-        state::put(w, f.planes);
-        checkpointWriter()->write(featureFile(options().checkpoint.dir, f.id),
-                                  checkpoint::encodeSnapshot(checkpointIdentity(), kFeatureFileVersion, w.bytes()),
-                                  checkpoint::Writer::Kind::Keep);
+        // The keyframe's features, which the local map keeps, go to their own file at once;
+        // after an elevation correction every frame of the map has moved, so all of them again.
+        const auto& frames = core_.localMap().frames();
+        for (size_t k = 0; k < (r.elevation_applied ? frames.size() : std::min<size_t>(1, frames.size())); ++k)
+          writeFrame(frames[k]);
         state_due_ = true;
       }
     }
@@ -125,6 +131,16 @@ void OdometryNode::hold(gcslam::keyframe_t msg) {
     if (liveCheckpoint()) checkpointWriter()->remove(keyframeFile(options().checkpoint.dir, recent_.front().id));
     recent_.pop_front();
   }
+}
+
+void OdometryNode::writeFrame(const LocalMapFrame& f) {
+  ByteWriter w;
+  w.put(f.id);
+  state::put(w, f.edges);
+  state::put(w, f.planes);
+  checkpointWriter()->write(featureFile(options().checkpoint.dir, f.id),
+                            checkpoint::encodeSnapshot(checkpointIdentity(), kFeatureFileVersion, w.bytes()),
+                            checkpoint::Writer::Kind::Keep);
 }
 
 fs::path OdometryNode::keyframeFile(const fs::path& dir, int64_t id) {
@@ -247,6 +263,21 @@ std::vector<std::pair<std::string, double>> OdometryNode::statusValues() const {
   if (!caught_up_.empty()) {
     v.emplace_back("keyframes_republished", static_cast<double>(republished_));
     v.emplace_back("catch_up_incomplete", static_cast<double>(catch_up_short_));
+  }
+  // The elevation self-calibration: the estimate (null before a pair), its sigma, the pairs it
+  // rests on, the correction applied to the scans and from when (0: not applied yet).
+  const ElevationEstimate& e = core_.elevation().estimate();
+  if (core_.elevation().params().enabled) {
+    constexpr double kDeg = 180 / M_PI;
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    v.emplace_back("elevation_offset_deg", e.pairs > 0 ? e.delta_rad * kDeg : nan);
+    v.emplace_back("elevation_offset_sigma_deg", e.pairs > 0 && std::isfinite(e.sigma_rad) ? e.sigma_rad * kDeg : nan);
+    v.emplace_back("elevation_pairs", static_cast<double>(e.pairs));
+    v.emplace_back("elevation_range_bias_m", e.pairs > 0 ? e.range_bias_m : nan);
+    v.emplace_back("elevation_applied_deg", e.applied_rad * kDeg);
+    v.emplace_back("elevation_applied_utime", static_cast<double>(e.applied_utime));
+  } else if (e.applied_rad != 0) {
+    v.emplace_back("elevation_applied_deg", e.applied_rad * 180 / M_PI);  // odometry.elevation.initial_deg
   }
   return v;
 }

@@ -80,6 +80,11 @@ Params Params::fromYaml(const config::Section& s) {
       .get("bootstrap_max_speed_mps", p.bootstrap_max_speed_mps, Range::positive(100))
       .get("bootstrap_max_rate_radps", p.bootstrap_max_rate_radps, Range::positive(50))
       .get("max_gap_s", p.max_gap_s, Range::positive(3600));
+  p.elevation = ElevationParams::fromYaml(s.sub("elevation"));
+  if (p.elevation.enabled && p.elevation.keep_keyframes < p.map_keyframes)
+    throw config::ConfigError(s.path() + ".elevation.keep_keyframes (" + std::to_string(p.elevation.keep_keyframes) +
+                              ") must be at least map_keyframes (" + std::to_string(p.map_keyframes) +
+                              "): the local map's frames are corrected with the poses it keeps");
   const auto f = s.sub("features");
   f.get("sectors", p.features.sectors, {1, 360})
       .get("edges_per_sector", p.features.edges_per_sector, {0, 10000})
@@ -145,7 +150,7 @@ void deskew(std::vector<LidarPoint>& pts, const Eigen::Isometry3d& T_body_lidar,
 }
 
 Odometry::Odometry(const Params& p)
-    : p_(p), map_(p.map_keyframes, p.map_edge_voxel_m, p.map_plane_voxel_m, p.threads) {}
+    : p_(p), map_(p.map_keyframes, p.map_edge_voxel_m, p.map_plane_voxel_m, p.threads), elevation_(p.elevation) {}
 
 bool Odometry::imuFast() const {
   if (imu_.size() < kMinImuSamplesForRate) return false;
@@ -366,6 +371,9 @@ void Odometry::processStages(LidarScan& scan, Result& res) {
   res.utime = scan.utime;
   const bool fast = imuFast();
   const Prediction pred = predict(scan, fast, res, after_restart);
+  // The elevation correction (a previous run's, or this one's once confident) goes first: it is a
+  // property of the beams, about the LiDAR's origin at each point's own time.
+  rotateElevation(scan.points, elevation_.applied());
   {
     // De-skew every point to the sweep start, in the LiDAR frame at that time (in place: the
     // pending scan is dropped after this).
@@ -521,6 +529,27 @@ void Odometry::addKeyframe(const LidarScan& scan, const Features& f, Result& res
   const Eigen::Vector3f t_body_lidar = scan.T_body_lidar.translation().cast<float>();
   for (const auto& q : scan.points) cloud.push_back(R_body_lidar * Eigen::Vector3f(q.x, q.y, q.z) + t_body_lidar);
   kf.cloud = voxelDownsample(cloud, p_.keyframe_cloud_voxel_m);
+  if (p_.elevation.enabled) {
+    ScopedTimer te(&res.elevation_ms);
+    res.elevation_pair = elevation_.addKeyframe(kf.id, scan.utime, T * scan.T_body_lidar, scan.points, scan.num_rings);
+    double change = 0;
+    if (elevation_.shouldApply(scan.utime, &change)) {
+      // The local map's frames were made with the old correction: each is raised by the change
+      // about the LiDAR of its own keyframe, so that old and new points agree. (The kept poses
+      // cover the map: keep_keyframes >= map_keyframes; a frame restored from a checkpoint before
+      // this process's keyframes has none and stays, for the few keyframes it is still in the map.)
+      map_.correct([&](int64_t id, std::vector<Eigen::Vector3f>& pts) {
+        const auto T_odom_lidar = elevation_.poseOf(id);
+        if (!T_odom_lidar) return;
+        const Eigen::Isometry3f T = T_odom_lidar->cast<float>(), Ti = T.inverse();
+        for (auto& q : pts) q = Ti * q;
+        rotateElevation(pts, change);
+        for (auto& q : pts) q = T * q;
+      });
+      res.elevation_applied = true;
+      res.elevation_change_rad = change;
+    }
+  }
   res.keyframe = std::move(kf);
   T_odom_last_keyframe_ = T;
   utime_last_keyframe_ = scan.utime;
@@ -549,6 +578,8 @@ void Odometry::save(ByteWriter& w) const {
   state::putAll(w, wheel_, [](ByteWriter& o, const WheelOdom& x) { state::put(o, x); });
   state::putAll(w, pending_, [](ByteWriter& o, const LidarScan& x) { state::put(o, x); });
   state::putAll(w, map_.frames(), [](ByteWriter& o, const LocalMapFrame& f) { o.put(f.id); });
+  // Only when estimating: a checkpoint is tied to its configuration (the odometry section).
+  if (p_.elevation.enabled) elevation_.save(w);
 }
 
 void Odometry::restore(ByteReader& r, const std::function<LocalMapFrame(int64_t)>& frame) {
@@ -573,6 +604,7 @@ void Odometry::restore(ByteReader& r, const std::function<LocalMapFrame(int64_t)
   state::getAll(r, kMinScanBytes, "the pending scans", pending_, [](ByteReader& i) { return state::getScan(i); });
   std::vector<int64_t> ids;
   state::getAll(r, sizeof(int64_t), "the local map", ids, [](ByteReader& i) { return i.get<int64_t>("a keyframe id"); });
+  if (p_.elevation.enabled) elevation_.restore(r);
   if (r.remaining() != 0) r.fail(std::to_string(r.remaining()) + " bytes after the odometry state");
   std::vector<LocalMapFrame> frames;
   for (const int64_t id : ids) frames.push_back(frame(id));

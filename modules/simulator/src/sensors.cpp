@@ -58,7 +58,7 @@ LidarSim::LidarSim(const LidarParams& p, uint32_t seed)
   std::normal_distribution<double> n(0, 1);
   for (double e : layout_.elevation_deg) {
     elev_nominal_.push_back(e * kDeg);
-    elev_true_.push_back((e + p.elevation_error_deg * n(rng_)) * kDeg);
+    elev_true_.push_back((e + p.elevation_offset_deg + p.elevation_error_deg * n(rng_)) * kDeg);
   }
   if (p.T_body_lidar.size() != 6) throw std::invalid_argument("T_body_lidar needs 6 numbers: x y z roll pitch yaw");
   T_nominal_ = fromXyzRpyDeg(p.T_body_lidar);
@@ -66,6 +66,12 @@ LidarSim::LidarSim(const LidarParams& p, uint32_t seed)
   T_true_.linear() = T_nominal_.linear() * smallRotation(rng_, p.extrinsic_rot_error_deg * kDeg);
   Eigen::Vector3d dt(n(rng_), n(rng_), n(rng_));
   T_true_.translation() += p.extrinsic_trans_error_m * dt.normalized();
+}
+
+std::vector<double> LidarSim::elevationErrorsDeg() const {
+  std::vector<double> d;
+  for (size_t r = 0; r < elev_true_.size(); ++r) d.push_back((elev_true_[r] - elev_nominal_[r]) / kDeg);
+  return d;
 }
 
 LidarScan LidarSim::scan(const World& world, const SplineTrajectory& traj, double t0, int64_t utime0) {

@@ -156,6 +156,7 @@ ScenarioParams ScenarioParams::fromYaml(const config::Section& s, const std::str
   l.get("model", p.lidar.model).get("rate_hz", p.lidar.rate_hz).get("range_sigma_m", p.lidar.range_sigma_m)
       .get("min_range_m", p.lidar.min_range_m).get("max_range_m", p.lidar.max_range_m)
       .get("dropout_prob", p.lidar.dropout_prob).get("elevation_error_deg", p.lidar.elevation_error_deg)
+      .get("elevation_offset_deg", p.lidar.elevation_offset_deg)
       .get("extrinsic_rot_error_deg", p.lidar.extrinsic_rot_error_deg)
       .get("extrinsic_trans_error_m", p.lidar.extrinsic_trans_error_m)
       .get("T_body_lidar", p.lidar.T_body_lidar);
@@ -347,7 +348,15 @@ std::map<std::string, double> Simulator::truth() const {
   const Eigen::Matrix3d dR = lidar_.trueExtrinsic().linear() * lidar_.nominalExtrinsic().linear().transpose();
   const Eigen::Vector3d theta = logSO3(dR);
   const double g = p_.imu.gravity;
-  return {{"accel_bias_x_mps2", b.x()},
+  // The elevation errors: their mean over the rings (what a common offset estimate sees) and
+  // their scatter about it.
+  const std::vector<double> de = lidar_.elevationErrorsDeg();
+  double mean = 0, ss = 0;
+  for (double x : de) mean += x / de.size();
+  for (double x : de) ss += (x - mean) * (x - mean) / de.size();
+  return {{"elevation_offset_deg", mean},
+          {"elevation_ring_rms_deg", std::sqrt(ss)},
+          {"accel_bias_x_mps2", b.x()},
           {"accel_bias_y_mps2", b.y()},
           {"accel_bias_z_mps2", b.z()},
           {"gyro_bias_x_radps", bg.x()},

@@ -178,6 +178,42 @@ TEST(Simulator, ElevationAndExtrinsicErrorsAreApplied) {
   EXPECT_GT(worst_ring, 0.012);
 }
 
+// A common elevation offset: every ring's true elevation is the nominal one plus the offset (and
+// its own error); a floor ring at horizontal range h lies h tan(offset) too low, and the truth
+// reports the rings' mean error and their scatter.
+TEST(Simulator, ACommonElevationOffsetLowersEveryRingAndIsReportedAsTruth) {
+  LidarParams p = LidarParams::noiseFree();
+  p.elevation_offset_deg = 0.2;
+  LidarSim lidar(p, 7);
+  for (double e : lidar.elevationErrorsDeg()) EXPECT_NEAR(e, 0.2, 1e-9);
+  auto world = makeBoxWorld({}, 0.0);
+  const LidarScan s = lidar.scan(*world, straightLine(0.0), 1.0, 0);
+  int floor = 0;
+  for (const auto& q : s.points) {
+    if (q.z > -0.5) continue;  // the floor 1 m below
+    // The true beam (0.2 deg higher) meets the floor at the measured range; the point is put on
+    // the nominal beam: z = -r sin(e_true - 0.2 deg) with r sin(e_true) = -1.
+    const double r = std::sqrt(double(q.x) * q.x + double(q.y) * q.y + double(q.z) * q.z);
+    const double e_true = std::asin(-1.0 / r);
+    EXPECT_NEAR(q.z, r * std::sin(e_true - 0.2 * M_PI / 180), 1e-4);
+    ++floor;
+  }
+  EXPECT_GT(floor, 1000);
+  auto sp = ScenarioParams::preset("demo");
+  sp.duration_s = 1.0;
+  sp.lidar.elevation_offset_deg = 0.2;
+  sp.lidar.elevation_error_deg = 0.1;
+  Simulator sim(sp);
+  const auto truth = sim.truth();
+  const auto errs = sim.lidar().elevationErrorsDeg();
+  double mean = 0;
+  for (double e : errs) mean += e / errs.size();
+  EXPECT_NEAR(truth.at("elevation_offset_deg"), mean, 1e-12);
+  EXPECT_NEAR(truth.at("elevation_offset_deg"), 0.2, 0.1);  // 16 rings of 0.1 deg: sd 0.025
+  EXPECT_GT(truth.at("elevation_ring_rms_deg"), 0.03);
+  EXPECT_LT(truth.at("elevation_ring_rms_deg"), 0.2);
+}
+
 TEST(Simulator, SameSeedSameOutputOtherSeedDifferent) {
   auto p = ScenarioParams::preset("demo");
   p.duration_s = 2.0;

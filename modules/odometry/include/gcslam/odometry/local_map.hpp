@@ -3,6 +3,7 @@
 // voxel-downsampled, each with a k-d tree (nanoflann) for nearest-neighbour search.
 #include <Eigen/Geometry>
 #include <deque>
+#include <functional>
 #include <memory>
 #include <vector>
 
@@ -19,6 +20,10 @@ class PointTree {
   /// Up to k (at most kMaxNeighbours) nearest points within max_dist [m]; returns how many
   /// were found.
   int nearest(const Eigen::Vector3f& q, int k, float max_dist, std::vector<Eigen::Vector3f>* out) const;
+  /// Index (into the points given) of the nearest point within max_dist [m], or -1.
+  int nearestIndex(const Eigen::Vector3f& q, float max_dist) const;
+  /// Indices of up to k (at most kMaxNeighbours) nearest points within max_dist [m]; returns how many.
+  int nearestIndices(const Eigen::Vector3f& q, int k, float max_dist, std::vector<int>* out) const;
 
  private:
   struct Impl;
@@ -41,6 +46,9 @@ class LocalMap {
            const std::vector<Eigen::Vector3f>& planes);
   /// The map made of these frames (newest first, as frames() gives them), as it was saved.
   void restore(std::vector<LocalMapFrame> frames);
+  /// Moves the points of every frame by `fn(id, points)` (the elevation correction), then
+  /// rebuilds the trees.
+  void correct(const std::function<void(int64_t id, std::vector<Eigen::Vector3f>& points)>& fn);
   bool empty() const { return frames_.empty(); }
   const PointTree* edges() const { return edges_.get(); }
   const PointTree* planes() const { return planes_.get(); }

@@ -46,6 +46,8 @@ class OdometryNode : public lcm::Node {
   /// Removes feature files of keyframes older than `oldest` (the oldest a saved state needs).
   void removeFeaturesBefore(int64_t oldest, checkpoint::Writer& writer);
   LocalMapFrame readFrame(int64_t id) const;
+  /// A local map frame's features to their checkpoint file.
+  void writeFrame(const LocalMapFrame& f);
   /// Keeps a published keyframe among the recent ones (the oldest beyond the bound let go).
   void hold(gcslam::keyframe_t msg);
   /// The recent keyframes from their files, those before the restored state.

@@ -12,6 +12,7 @@
 #include "gcslam/common/config.hpp"
 #include "gcslam/common/messages.hpp"
 #include "gcslam/common/types.hpp"
+#include "gcslam/odometry/elevation.hpp"
 #include "gcslam/odometry/features.hpp"
 #include "gcslam/odometry/local_map.hpp"
 #include "gcslam/odometry/prediction.hpp"
@@ -49,6 +50,8 @@ struct Params {
   /// [s] the longest gap after a restart (restore) the first scan may bridge: predicted by the
   /// motion model, then matched against the restored local map. Longer: GapTooLong (docs/BENCHMARKS.md "Resume").
   double max_gap_s = 5.0;
+  /// Self-calibration of the LiDAR's common elevation offset (off by default; elevation.hpp).
+  ElevationParams elevation;
 
   static Params fromYaml(const config::Section& s);
 };
@@ -68,6 +71,12 @@ struct Result : OdometryEstimate {
   /// [s] the time since the previous scan this one bridged without the IMU (after a restart), 0 if none
   double bridged_gap_s = 0;
   std::optional<Keyframe> keyframe;
+  /// The elevation self-calibration: the pair this keyframe made, and whether the estimate was
+  /// applied from this scan on (the local map corrected by elevation_change_rad).
+  std::optional<ElevationPair> elevation_pair;
+  bool elevation_applied = false;
+  double elevation_change_rad = 0;
+  double elevation_ms = 0;  ///< [ms] in keyframe_ms
 };
 
 /// The first scan after a restore came longer than Params::max_gap_s after the state was saved:
@@ -103,6 +112,7 @@ class Odometry {
   /// Throws std::runtime_error naming the field.
   void restore(ByteReader& r, const std::function<LocalMapFrame(int64_t)>& frame);
   const LocalMap& localMap() const { return map_; }
+  const ElevationCalibrator& elevation() const { return elevation_; }
   /// [us] the time of the newest scan processed (0 before the first)
   int64_t lastScanUtime() const { return utime_prev_; }
   int64_t nextKeyframeId() const { return next_keyframe_id_; }
@@ -175,6 +185,7 @@ class Odometry {
   bool restored_ = false;  ///< restored and no scan processed since (the gap check)
   int64_t utime_prev_ = 0;  ///< [us] the last scan's sweep start
   LocalMap map_;
+  ElevationCalibrator elevation_;
   Eigen::Isometry3d T_odom_last_keyframe_ = Eigen::Isometry3d::Identity();
   int64_t utime_last_keyframe_ = 0, next_keyframe_id_ = 0;
 };

@@ -20,6 +20,9 @@ struct LidarParams {
   double max_range_m = 100;     ///< VLP-16: 100 m
   double dropout_prob = 0.02;   ///< random no-returns besides weak returns
   double elevation_error_deg = 0.05;  ///< per-ring elevation calibration error, 1-sigma
+  /// [deg] elevation error common to every ring (true minus nominal; the points the sensor reports
+  /// sit this much too low), on top of the per-ring one: KITTI's HDL-64E needs 0.205 deg.
+  double elevation_offset_deg = 0;
   double extrinsic_rot_error_deg = 0.1;   ///< true vs nominal LiDAR-IMU rotation
   double extrinsic_trans_error_m = 0.01;  ///< true vs nominal LiDAR-IMU translation
   std::vector<double> T_body_lidar = {0, 0, 0.3, 0, 0, 0};  ///< nominal: x y z [m], roll pitch yaw [deg]
@@ -83,6 +86,8 @@ class LidarSim {
   LidarScan scan(const World& world, const SplineTrajectory& traj, double t0, int64_t utime0);
   const Eigen::Isometry3d& nominalExtrinsic() const { return T_nominal_; }
   const Eigen::Isometry3d& trueExtrinsic() const { return T_true_; }
+  /// [deg] per ring (0 = lowest): true minus nominal elevation.
+  std::vector<double> elevationErrorsDeg() const;
   int64_t raysCast() const { return rays_; }
 
  private:

@@ -1,0 +1,411 @@
+#include "gcslam/odometry/elevation.hpp"
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <unordered_set>
+
+#include "gcslam/odometry/local_map.hpp"
+
+namespace gcslam::odometry {
+
+namespace {
+
+constexpr double kDeg = M_PI / 180.0;
+constexpr double kMinRangeM = 2.0;  ///< [m] nearer points are the vehicle or too coarse in angle
+
+/// Rotates p by `angle` in elevation about the origin: the range and the azimuth kept.
+template <class V>
+V raised(const V& p, double angle) {
+  const double h = std::hypot(double(p.x()), double(p.y()));
+  if (h < 1e-9) return p;
+  const double r = std::hypot(h, double(p.z()));
+  const double e = std::atan2(double(p.z()), h) + angle;
+  const double s = r * std::cos(e) / h;
+  V out = p;
+  out.x() = static_cast<typename V::Scalar>(p.x() * s);
+  out.y() = static_cast<typename V::Scalar>(p.y() * s);
+  out.z() = static_cast<typename V::Scalar>(r * std::sin(e));
+  return out;
+}
+
+}  // namespace
+
+ElevationParams ElevationParams::fromYaml(const config::Section& s) {
+  using config::Range;
+  ElevationParams p;
+  s.get("enabled", p.enabled)
+      .get("initial_deg", p.initial_deg, {-5, 5})
+      .get("pair_min_m", p.pair_min_m, Range::positive(1000))
+      .get("pair_target_m", p.pair_target_m, Range::positive(1000))
+      .get("pair_max_m", p.pair_max_m, Range::positive(1000))
+      .get("pair_every_m", p.pair_every_m, Range::positive(1000))
+      .get("keep_keyframes", p.keep_keyframes, {2, 10000})
+      .get("max_range_m", p.max_range_m, {kMinRangeM + 1, 1000})
+      .get("ground_bin_deg", p.ground_bin_deg, {0.05, 10})
+      .get("ground_max_slope_deg", p.ground_max_slope_deg, {0.1, 45})
+      .get("ground_voxel_m", p.ground_voxel_m, {0.01, 10})
+      .get("roughness_radius_m", p.roughness_radius_m, Range::positive(10))
+      .get("max_roughness_m", p.max_roughness_m, {0, 1})
+      .get("max_points", p.max_points, {100, 1000000})
+      .get("match_radius_m", p.match_radius_m, Range::positive(10))
+      .get("max_height_diff_m", p.max_height_diff_m, Range::positive(10))
+      .get("huber_m", p.huber_m, Range::positive(10))
+      .get("estimate_range_bias", p.estimate_range_bias)
+      .get("range_bias_sigma_m", p.range_bias_sigma_m, Range::positive(10))
+      .get("height_noise_m", p.height_noise_m, Range::positive(10))
+      .get("iterations", p.iterations, {1, 100})
+      .get("min_correspondences", p.min_correspondences, {10, 1000000})
+      .get("max_pair_sigma_deg", p.max_pair_sigma_deg, Range::positive(10))
+      .get("apply_sigma_deg", p.apply_sigma_deg, Range::positive(10))
+      .get("min_pairs", p.min_pairs, {1, 100000})
+      .get("reapply_deg", p.reapply_deg, Range::positive(10));
+  s.checkNoUnknownKeys();
+  if (!(p.pair_min_m <= p.pair_target_m && p.pair_target_m <= p.pair_max_m))
+    throw config::ConfigError(s.path() + ": pair_min_m <= pair_target_m <= pair_max_m does not hold (" +
+                              std::to_string(p.pair_min_m) + ", " + std::to_string(p.pair_target_m) + ", " +
+                              std::to_string(p.pair_max_m) + ")");
+  return p;
+}
+
+Eigen::Vector3d elevationDerivative(const Eigen::Vector3d& p) {
+  const double h = std::hypot(p.x(), p.y());
+  if (h < 1e-9) return Eigen::Vector3d::Zero();
+  return {-p.z() * p.x() / h, -p.z() * p.y() / h, h};
+}
+
+void rotateElevation(std::vector<LidarPoint>& points, double angle_rad) {
+  if (angle_rad == 0) return;
+  for (auto& q : points) {
+    const Eigen::Vector3f p = raised(Eigen::Vector3f(q.x, q.y, q.z), angle_rad);
+    q.x = p.x(), q.y = p.y(), q.z = p.z();
+  }
+}
+
+void rotateElevation(std::vector<Eigen::Vector3f>& points, double angle_rad) {
+  if (angle_rad == 0) return;
+  for (auto& p : points) p = raised(p, angle_rad);
+}
+
+ElevationCalibrator::ElevationCalibrator(const ElevationParams& p) : p_(p) {
+  est_.sigma_rad = std::numeric_limits<double>::infinity();
+  est_.applied_rad = p.initial_deg * kDeg;
+}
+
+std::vector<Eigen::Vector3f> groundPoints(const std::vector<LidarPoint>& points, int num_rings,
+                                          const ElevationParams& p) {
+  std::vector<Eigen::Vector3f> out;
+  if (num_rings < 2) return out;
+  // The point of each (ring, azimuth bin), the first one met.
+  const int bins = std::max(1, static_cast<int>(std::lround(360.0 / p.ground_bin_deg)));
+  std::vector<int> cell(static_cast<size_t>(num_rings) * bins, -1);
+  for (size_t i = 0; i < points.size(); ++i) {
+    const auto& q = points[i];
+    if (q.ring < 0 || q.ring >= num_rings) continue;
+    const double r = std::sqrt(double(q.x) * q.x + double(q.y) * q.y + double(q.z) * q.z);
+    if (!(r >= kMinRangeM && r <= p.max_range_m)) continue;
+    const double az = std::atan2(double(q.y), double(q.x)) + M_PI;  // [0, 2 pi]
+    const int bin = std::min(bins - 1, static_cast<int>(az / (2 * M_PI) * bins));
+    int& c = cell[static_cast<size_t>(q.ring) * bins + bin];
+    if (c < 0) c = static_cast<int>(i);
+  }
+  // Up each bin from the lowest ring: two consecutive returns whose rise over their horizontal
+  // step is below the slope are both ground (level: the road, a car's roof; what matters is that
+  // both keyframes see the same level surface, and the height gate of the matching drops the rest).
+  const double max_slope = std::tan(p.ground_max_slope_deg * kDeg);
+  std::vector<uint8_t> ground(points.size(), 0);
+  for (int bin = 0; bin < bins; ++bin) {
+    int below = -1;
+    for (int ring = 0; ring < num_rings; ++ring) {
+      const int i = cell[static_cast<size_t>(ring) * bins + bin];
+      if (i < 0) continue;
+      if (below >= 0) {
+        const auto& a = points[below];
+        const auto& b = points[i];
+        const double dh = std::hypot(double(b.x), double(b.y)) - std::hypot(double(a.x), double(a.y));
+        const double dz = double(b.z) - double(a.z);
+        // Below a level-mounted sensor only: a ceiling or a canopy is not what the offset lowers.
+        if (dh > 0.02 && std::fabs(dz) <= max_slope * dh && a.z < 0 && b.z < 0) ground[below] = ground[i] = 1;
+      }
+      below = i;
+    }
+  }
+  std::unordered_set<uint64_t> seen;
+  const double inv = 1.0 / p.ground_voxel_m;
+  const auto key = [&](float c) {
+    return static_cast<uint64_t>(static_cast<int64_t>(std::floor(c * inv)) + (1 << 20)) & 0x1fffffu;
+  };
+  for (size_t i = 0; i < points.size(); ++i) {
+    if (!ground[i]) continue;
+    const Eigen::Vector3f v(points[i].x, points[i].y, points[i].z);
+    if (seen.insert(key(v.x()) | key(v.y()) << 21 | key(v.z()) << 42).second) out.push_back(v);
+  }
+  if (p.max_roughness_m > 0 && !out.empty()) {
+    // Rough ground (grass, gravel, low plants) is not seen at the same height from near and far:
+    // a grazing beam stops on its top, a steep one goes deeper, which looks like an elevation
+    // offset. Kept: spots whose neighbours (within roughness_radius_m) fit a plane within
+    // max_roughness_m, and spots too sparse to tell (far ones: the nearer view of the pair judges).
+    std::vector<Eigen::Vector3f> flat;
+    flat.reserve(out.size());
+    for (const auto& v : out) flat.emplace_back(v.x(), v.y(), 0.f);
+    const PointTree tree(std::move(flat));
+    std::vector<int> nb;
+    std::vector<Eigen::Vector3f> smooth;
+    smooth.reserve(out.size());
+    for (const auto& v : out) {
+      if (tree.nearestIndices(Eigen::Vector3f(v.x(), v.y(), 0.f), kMaxNeighbours,
+                              static_cast<float>(p.roughness_radius_m), &nb) >= 6) {
+        // z = c0 + c1 (x - x0) + c2 (y - y0) by least squares; the rms of what is left.
+        Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
+        Eigen::Vector3d bz = Eigen::Vector3d::Zero();
+        for (const int j : nb) {
+          const Eigen::Vector3d row(1, out[j].x() - v.x(), out[j].y() - v.y());
+          A += row * row.transpose();
+          bz += row * out[j].z();
+        }
+        const Eigen::Vector3d c = A.ldlt().solve(bz);
+        double ss = 0;
+        for (const int j : nb) {
+          const double e = out[j].z() - (c(0) + c(1) * (out[j].x() - v.x()) + c(2) * (out[j].y() - v.y()));
+          ss += e * e;
+        }
+        if (std::sqrt(ss / (nb.size() - 3)) > p.max_roughness_m) continue;
+      }
+      smooth.push_back(v);
+    }
+    out.swap(smooth);
+  }
+  if (out.size() > static_cast<size_t>(p.max_points)) {
+    std::vector<Eigen::Vector3f> even;
+    even.reserve(p.max_points);
+    const double step = double(out.size()) / p.max_points;
+    for (int k = 0; k < p.max_points; ++k) even.push_back(out[static_cast<size_t>(k * step)]);
+    out.swap(even);
+  }
+  return out;
+}
+
+ElevationPair ElevationCalibrator::solvePair(const std::vector<Eigen::Vector3f>& a,
+                                             const std::vector<Eigen::Vector3f>& b, const Eigen::Isometry3d& T_a_b,
+                                             double applied_rad) const {
+  ElevationPair out;
+  out.baseline_m = T_a_b.translation().norm();
+  out.delta_rad = applied_rad;
+  out.sigma_rad = std::numeric_limits<double>::infinity();
+  if (a.size() < 10 || b.size() < 10) return out;
+  // a's ground points by their horizontal position (z = 0 in the tree).
+  std::vector<Eigen::Vector3f> flat;
+  flat.reserve(a.size());
+  for (const auto& q : a) flat.emplace_back(q.x(), q.y(), 0.f);
+  const PointTree tree(std::move(flat));
+  // The unknowns: [rx, ry, tz] of a left perturbation of T_a_b, and delta (beyond applied_rad).
+  Eigen::Matrix3d R = T_a_b.linear();
+  Eigen::Vector3d t = T_a_b.translation();
+  double delta = 0, range_bias = 0;
+  using Mat5 = Eigen::Matrix<double, 5, 5>;
+  using Vec5 = Eigen::Matrix<double, 5, 1>;
+  Mat5 H = Mat5::Zero();
+  int used = 0;
+  double sum_w_r2 = 0, sum_w = 0;
+  const bool with_range = p_.estimate_range_bias;
+  const Eigen::Vector3d up = Eigen::Vector3d::UnitZ();  // a's; level ground is level in it within its tilt
+  for (int it = 0; it < p_.iterations; ++it) {
+    H.setZero();
+    Vec5 g = Vec5::Zero();
+    used = 0, sum_w_r2 = 0, sum_w = 0;
+    for (const auto& q32 : b) {
+      const Eigen::Vector3d q = q32.cast<double>();
+      const Eigen::Vector3d gq = R * elevationDerivative(q);
+      const Eigen::Vector3d uq = R * q.normalized();
+      const Eigen::Vector3d x = R * q + t + delta * gq + range_bias * uq;  // where the point truly is, in a's frame
+      const int j =
+          tree.nearestIndex(Eigen::Vector3f(float(x.x()), float(x.y()), 0.f), static_cast<float>(p_.match_radius_m));
+      if (j < 0) continue;
+      const Eigen::Vector3d c = a[j].cast<double>();
+      const Eigen::Vector3d gc = elevationDerivative(c);
+      const Eigen::Vector3d uc = c.normalized();
+      const double r = up.dot(x - c - delta * gc - range_bias * uc);
+      if (std::fabs(r) > p_.max_height_diff_m) continue;
+      const double w = std::fabs(r) <= p_.huber_m ? 1.0 : p_.huber_m / std::fabs(r);
+      const Eigen::Vector3d dr_dw = (R * q + t).cross(up);
+      Vec5 J;
+      J << dr_dw.x(), dr_dw.y(), 1.0, up.dot(gq - gc), with_range ? up.dot(uq - uc) : 0.0;
+      H += w * J * J.transpose();
+      g += w * J * r;
+      sum_w_r2 += w * r * r;
+      sum_w += w;
+      ++used;
+    }
+    if (used < p_.min_correspondences) break;
+    // In units of the height noise: the range offset's prior (a calibrated sensor's range is
+    // within a few centimetres: with sparse ground, a VLP-16's, it would trade freely against delta).
+    const double s2z = p_.height_noise_m * p_.height_noise_m;
+    H(4, 4) += with_range ? s2z / (p_.range_bias_sigma_m * p_.range_bias_sigma_m) : 1.0;
+    g(4) += with_range ? s2z / (p_.range_bias_sigma_m * p_.range_bias_sigma_m) * range_bias : 0.0;
+    const Vec5 dx = -H.ldlt().solve(g);
+    if (!dx.allFinite()) break;
+    const Eigen::Vector3d w(dx(0), dx(1), 0);
+    const Eigen::Matrix3d dR =
+        w.norm() > 0 ? Eigen::AngleAxisd(w.norm(), w.normalized()).toRotationMatrix() : Eigen::Matrix3d::Identity();
+    R = dR * R;
+    t = dR * t + Eigen::Vector3d(0, 0, dx(2));
+    delta += dx(3);
+    range_bias += dx(4);
+    if (w.norm() < 1e-7 && std::fabs(dx(2)) < 1e-5 && std::fabs(dx(3)) < 1e-7) break;
+  }
+  out.correspondences = used;
+  if (used < p_.min_correspondences) return out;
+  const double s2 = sum_w_r2 / std::max(1.0, sum_w - 5) * (sum_w / used);
+  const Mat5 cov = H.inverse() * s2;
+  out.rms_m = std::sqrt(sum_w_r2 / sum_w);
+  out.delta_rad = applied_rad + delta;
+  out.sigma_rad = cov(3, 3) > 0 ? std::sqrt(cov(3, 3)) : std::numeric_limits<double>::infinity();
+  out.range_bias_m = range_bias;
+  return out;
+}
+
+std::optional<ElevationPair> ElevationCalibrator::addKeyframe(int64_t id, int64_t utime,
+                                                              const Eigen::Isometry3d& T_odom_lidar,
+                                                              const std::vector<LidarPoint>& points, int num_rings) {
+  Stored s{id, utime, T_odom_lidar, groundPoints(points, num_rings, p_)};
+  // The partner: the kept keyframe whose distance is nearest pair_target_m, within the bounds,
+  // once per pair_min_m of travel (a pair per keyframe would count the same ground many times).
+  std::optional<ElevationPair> made;
+  const Stored* partner = nullptr;
+  double best = std::numeric_limits<double>::infinity();
+  for (const auto& k : kept_) {
+    const double d = (k.T_odom_lidar.translation() - T_odom_lidar.translation()).norm();
+    if (d < p_.pair_min_m || d > p_.pair_max_m) continue;
+    if (std::fabs(d - p_.pair_target_m) < best) best = std::fabs(d - p_.pair_target_m), partner = &k;
+  }
+  const bool due = pairs_.empty() || (T_odom_lidar.translation() - last_pair_at_).norm() >= p_.pair_every_m;
+  if (partner && due) {
+    ElevationPair pr =
+        solvePair(partner->ground, s.ground, partner->T_odom_lidar.inverse() * T_odom_lidar, est_.applied_rad);
+    pr.from_id = partner->id;
+    pr.to_id = id;
+    pr.used = std::isfinite(pr.sigma_rad) && pr.sigma_rad <= p_.max_pair_sigma_deg * kDeg;
+    pairs_.push_back(pr);
+    last_pair_at_ = T_odom_lidar.translation();
+    update();
+    made = pr;
+  }
+  kept_.push_back(std::move(s));
+  while (kept_.size() > static_cast<size_t>(p_.keep_keyframes)) kept_.pop_front();
+  return made;
+}
+
+void ElevationCalibrator::update() {
+  // Weighted mean of the counted pairs, then again without those beyond 4 scatter-sigmas of it
+  // (a pair on moving objects or a failed registration).
+  std::vector<const ElevationPair*> in;
+  for (const auto& pr : pairs_)
+    if (pr.used) in.push_back(&pr);
+  const auto fit = [](const std::vector<const ElevationPair*>& v, double* mean, double* sigma) {
+    double sw = 0, swx = 0;
+    for (const auto* pr : v) {
+      const double w = 1 / (pr->sigma_rad * pr->sigma_rad);
+      sw += w, swx += w * pr->delta_rad;
+    }
+    *mean = swx / sw;
+    double swd = 0;
+    for (const auto* pr : v) swd += (pr->delta_rad - *mean) * (pr->delta_rad - *mean) / (pr->sigma_rad * pr->sigma_rad);
+    const double formal = std::sqrt(1 / sw);
+    // The scatter's sigma of the mean (pairs share ground, so the formal one is optimistic).
+    const double scatter =
+        v.size() > 1 ? std::sqrt(swd / sw / (v.size() - 1)) : std::numeric_limits<double>::infinity();
+    *sigma = std::max(formal, scatter);
+  };
+  if (in.empty()) return;
+  double mean = 0, sigma = 0;
+  fit(in, &mean, &sigma);
+  if (in.size() >= 4) {
+    const double spread = sigma * std::sqrt(double(in.size()));
+    std::vector<const ElevationPair*> kept;
+    for (const auto* pr : in)
+      if (std::fabs(pr->delta_rad - mean) <= 4 * spread) kept.push_back(pr);
+    if (kept.size() >= 2 && kept.size() < in.size()) fit(kept, &mean, &sigma), in.swap(kept);
+  }
+  est_.delta_rad = mean;
+  est_.sigma_rad = sigma;
+  est_.pairs = static_cast<int>(in.size());
+  double sw = 0, swb = 0;
+  for (const auto* pr : in) {
+    const double w = 1 / (pr->sigma_rad * pr->sigma_rad);
+    sw += w, swb += w * pr->range_bias_m;
+  }
+  est_.range_bias_m = swb / sw;
+}
+
+bool ElevationCalibrator::shouldApply(int64_t utime, double* change_rad) {
+  if (!p_.enabled || est_.pairs < p_.min_pairs || !(est_.sigma_rad <= p_.apply_sigma_deg * kDeg)) return false;
+  const double change = est_.delta_rad - est_.applied_rad;
+  if (est_.applications > 0 && std::fabs(change) < p_.reapply_deg * kDeg) return false;
+  if (est_.applications == 0 && std::fabs(change) < 1e-9) return false;
+  for (auto& k : kept_) rotateElevation(k.ground, change);
+  est_.applied_rad = est_.delta_rad;
+  est_.applied_utime = utime;
+  ++est_.applications;
+  *change_rad = change;
+  return true;
+}
+
+std::optional<Eigen::Isometry3d> ElevationCalibrator::poseOf(int64_t id) const {
+  for (const auto& k : kept_)
+    if (k.id == id) return k.T_odom_lidar;
+  return std::nullopt;
+}
+
+void ElevationCalibrator::save(ByteWriter& w) const {
+  w.put<double>(est_.delta_rad);
+  w.put<double>(est_.sigma_rad);
+  w.put<double>(est_.range_bias_m);
+  w.put<int32_t>(est_.pairs);
+  w.put<double>(est_.applied_rad);
+  w.put<int64_t>(est_.applied_utime);
+  w.put<int32_t>(est_.applications);
+  w.put<uint64_t>(pairs_.size());
+  for (const auto& pr : pairs_) {
+    w.put<int64_t>(pr.from_id);
+    w.put<int64_t>(pr.to_id);
+    w.put<double>(pr.baseline_m);
+    w.put<double>(pr.delta_rad);
+    w.put<double>(pr.sigma_rad);
+    w.put<int32_t>(pr.correspondences);
+    w.put<double>(pr.rms_m);
+    w.put<double>(pr.range_bias_m);
+    w.put<uint8_t>(pr.used ? 1 : 0);
+  }
+  for (int k = 0; k < 3; ++k) w.put<double>(last_pair_at_(k));
+}
+
+void ElevationCalibrator::restore(ByteReader& r) {
+  est_.delta_rad = r.get<double>("elevation.delta");
+  est_.sigma_rad = r.get<double>("elevation.sigma");
+  est_.range_bias_m = r.get<double>("elevation.range_bias");
+  est_.pairs = r.get<int32_t>("elevation.pairs");
+  est_.applied_rad = r.get<double>("elevation.applied");
+  est_.applied_utime = r.get<int64_t>("elevation.applied_utime");
+  est_.applications = r.get<int32_t>("elevation.applications");
+  const uint64_t n = r.get<uint64_t>("elevation.pair count");
+  if (n > r.remaining() / 57) r.fail("elevation.pair count " + std::to_string(n) + " is more than the bytes left hold");
+  pairs_.clear();
+  for (uint64_t i = 0; i < n; ++i) {
+    ElevationPair pr;
+    pr.from_id = r.get<int64_t>("elevation.pair.from");
+    pr.to_id = r.get<int64_t>("elevation.pair.to");
+    pr.baseline_m = r.get<double>("elevation.pair.baseline");
+    pr.delta_rad = r.get<double>("elevation.pair.delta");
+    pr.sigma_rad = r.get<double>("elevation.pair.sigma");
+    pr.correspondences = r.get<int32_t>("elevation.pair.correspondences");
+    pr.rms_m = r.get<double>("elevation.pair.rms");
+    pr.range_bias_m = r.get<double>("elevation.pair.range_bias");
+    pr.used = r.get<uint8_t>("elevation.pair.used") != 0;
+    pairs_.push_back(pr);
+  }
+  for (int k = 0; k < 3; ++k) last_pair_at_(k) = r.get<double>("elevation.last_pair_at");
+  kept_.clear();  // the kept keyframes are not checkpointed: pairing starts again after a restart
+}
+
+}  // namespace gcslam::odometry

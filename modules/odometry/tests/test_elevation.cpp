@@ -1,0 +1,186 @@
+// The elevation-offset self-calibration: the geometry, one pair of simulated scans, and the
+// estimator over a route.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "gcslam/odometry/elevation.hpp"
+#include "gcslam/odometry/odometry.hpp"
+#include "gcslam/simulator/simulator.hpp"
+
+using namespace gcslam;
+using namespace gcslam::odometry;
+
+namespace {
+
+constexpr double kDeg = M_PI / 180;
+
+/// A sweep of `lidar` starting at t [s], de-skewed with the true motion to the LiDAR at t: the
+/// points as a perfect odometry would hold them.
+std::vector<LidarPoint> deskewedScan(sim::LidarSim& lidar, const sim::Simulator& s, double t) {
+  LidarScan scan = lidar.scan(s.world(), s.trajectory(), t, 0);
+  const Eigen::Isometry3d T0 = s.trajectory().pose(t) * lidar.trueExtrinsic();
+  for (auto& q : scan.points) {
+    const Eigen::Isometry3d Tt = s.trajectory().pose(t + q.t) * lidar.trueExtrinsic();
+    const Eigen::Vector3f p = ((T0.inverse() * Tt) * Eigen::Vector3d(q.x, q.y, q.z)).cast<float>();
+    q.x = p.x(), q.y = p.y(), q.z = p.z();
+  }
+  return scan.points;
+}
+
+/// The time after `t` [s] at which the body is `d` metres (straight line) from where it was at t.
+double timeAtDistance(const sim::Simulator& s, double t, double d) {
+  const Eigen::Vector3d p0 = s.trajectory().pose(t).translation();
+  double u = t;
+  while ((s.trajectory().pose(u).translation() - p0).norm() < d) u += 0.01;
+  return u;
+}
+
+}  // namespace
+
+TEST(Elevation, TheDerivativeIsTheRaisedPointsMotionAndRaisingKeepsRangeAndAzimuth) {
+  for (const Eigen::Vector3f& p :
+       {Eigen::Vector3f(20, 5, -1.8), Eigen::Vector3f(-3, 7, 2), Eigen::Vector3f(0.5, -40, -4)}) {
+    std::vector<Eigen::Vector3f> v{p};
+    const double a = 0.3 * kDeg;
+    rotateElevation(v, a);
+    EXPECT_NEAR(v[0].norm(), p.norm(), 1e-4);
+    EXPECT_NEAR(std::atan2(v[0].y(), v[0].x()), std::atan2(p.y(), p.x()), 1e-6);
+    const double e0 = std::atan2(p.z(), std::hypot(p.x(), p.y())),
+                 e1 = std::atan2(v[0].z(), std::hypot(v[0].x(), v[0].y()));
+    EXPECT_NEAR(e1 - e0, a, 1e-6);
+    const Eigen::Vector3d first_order = p.cast<double>() + a * elevationDerivative(p.cast<double>());
+    EXPECT_LT((first_order - v[0].cast<double>()).norm(), 0.5 * p.norm() * a * a + 1e-4);
+  }
+}
+
+// Pairs of HDL-64E sweeps of the simulated urban 12 m apart, every ring `offset` too low: each
+// pair measures the offset, from a relative pose that is itself off by centimetres and a tenth of
+// a degree, as the odometry's would be. One pair scatters by about 0.03 deg (the range offset
+// fitted with it costs that precision); six agree within 0.015 deg.
+TEST(Elevation, PairsOfUrbanSweepsTwelveMetresApartMeasureTheCommonOffset) {
+  auto sp = sim::ScenarioParams::preset("urban");
+  sim::Simulator s(sp);
+  for (const double offset_deg : {0.2, 0.0, -0.15}) {
+    sim::LidarParams lp = sim::LidarParams::noiseFree();
+    lp.model = "hdl64";
+    lp.max_range_m = 120;
+    lp.range_sigma_m = 0.02;
+    lp.elevation_offset_deg = offset_deg;
+    sim::LidarSim lidar(lp, 7);
+    double sum = 0;
+    const int n = 6;
+    for (int k = 0; k < n; ++k) {
+      const double ta = s.trajectory().startTime() + 15 + 9 * k, tb = timeAtDistance(s, ta, 12);
+      const ElevationParams p;
+      const auto a = groundPoints(deskewedScan(lidar, s, ta), 64, p),
+                 b = groundPoints(deskewedScan(lidar, s, tb), 64, p);
+      const Eigen::Isometry3d T_a_b = (s.trajectory().pose(ta) * lidar.trueExtrinsic()).inverse() *
+                                      (s.trajectory().pose(tb) * lidar.trueExtrinsic());
+      Eigen::Isometry3d guess = T_a_b;
+      guess.translation() += Eigen::Vector3d(0.05, -0.03, 0.04);
+      guess.linear() = guess.linear() * Eigen::AngleAxisd(0.1 * kDeg, Eigen::Vector3d::UnitY()).toRotationMatrix();
+      const ElevationCalibrator cal{p};
+      const ElevationPair pr = cal.solvePair(a, b, guess, 0);
+      std::printf("offset %.3f deg, pair at %.0f s: %.4f deg, sigma %.4f deg, %d correspondences, rms %.3f m\n",
+                  offset_deg, ta - s.trajectory().startTime(), pr.delta_rad / kDeg, pr.sigma_rad / kDeg,
+                  pr.correspondences, pr.rms_m);
+      EXPECT_GT(pr.correspondences, 1000) << offset_deg;
+      EXPECT_NEAR(pr.delta_rad / kDeg, offset_deg, 0.08) << offset_deg;
+      EXPECT_NEAR(pr.range_bias_m, 0, 0.03) << offset_deg;  // the simulated ranges have none
+      sum += pr.delta_rad / kDeg;
+      if (k == 0) {
+        // With the offset applied to both clouds already, the pair measures the same total.
+        auto ca = a, cb = b;
+        rotateElevation(ca, offset_deg * kDeg);
+        rotateElevation(cb, offset_deg * kDeg);
+        const ElevationPair corrected = cal.solvePair(ca, cb, guess, offset_deg * kDeg);
+        EXPECT_NEAR(corrected.delta_rad, pr.delta_rad, 0.002 * kDeg) << offset_deg;
+      }
+    }
+    EXPECT_NEAR(sum / n, offset_deg, 0.015);
+  }
+}
+
+namespace {
+
+struct RouteRun {
+  std::vector<Result> results;
+  ElevationEstimate estimate;
+  double truth_deg = 0;  ///< the simulator's mean elevation error over the rings
+};
+
+/// The core over the first `seconds` of a scenario's route (0: all of it), every ring
+/// `offset_deg` (plus a per-ring error of `ring_rms_deg`) too low.
+RouteRun runRoute(const std::string& scenario, double offset_deg, double ring_rms_deg, double seconds) {
+  auto sp = sim::ScenarioParams::preset(scenario);
+  sp.duration_s = seconds;
+  sp.lidar.elevation_offset_deg = offset_deg;
+  sp.lidar.elevation_error_deg = ring_rms_deg;
+  sim::Simulator s(sp);
+  Params p;
+  p.elevation.enabled = true;
+  Odometry odo(p);
+  RouteRun run;
+  auto take = [&](std::vector<Result> rs) { run.results.insert(run.results.end(), rs.begin(), rs.end()); };
+  while (auto e = s.next()) {
+    if (auto* scan = std::get_if<LidarScan>(&*e))
+      take(odo.addScan(*scan));
+    else if (auto* i = std::get_if<ImuSample>(&*e))
+      take(odo.addImu(*i));
+    else if (auto* w = std::get_if<WheelOdom>(&*e))
+      take(odo.addWheel(*w));
+  }
+  take(odo.flush());
+  run.estimate = odo.elevation().estimate();
+  run.truth_deg = s.truth().at("elevation_offset_deg");
+  std::printf(
+      "%s, %.2f deg: estimate %.4f +- %.4f deg from %d of %zu pairs (truth %.4f), applied %.4f at %lld, "
+      "range bias %.3f m\n",
+      scenario.c_str(), offset_deg, run.estimate.delta_rad / kDeg, run.estimate.sigma_rad / kDeg, run.estimate.pairs,
+      odo.elevation().pairs().size(), run.truth_deg, run.estimate.applied_rad / kDeg,
+      static_cast<long long>(run.estimate.applied_utime), run.estimate.range_bias_m);
+  return run;
+}
+
+}  // namespace
+
+// The simulated urban (HDL-64E, 5-12 m/s), 40 s, every ring 0.2 deg too low: the estimate converges
+// on the simulator's truth, is applied once confident and never before; without an offset it
+// stays near zero.
+TEST(Elevation, OverAnUrbanRouteTheEstimateFindsTheOffsetAndIsAppliedOnceConfident) {
+  const RouteRun off = runRoute("urban", 0.2, 0.0, 40);
+  EXPECT_NEAR(off.truth_deg, 0.2, 1e-9);
+  EXPECT_NEAR(off.estimate.delta_rad / kDeg, 0.2, 0.02);
+  EXPECT_NEAR(off.estimate.applied_rad / kDeg, 0.2, 0.03);
+  EXPECT_GE(off.estimate.pairs, ElevationParams{}.min_pairs);
+  EXPECT_LE(off.estimate.sigma_rad / kDeg, ElevationParams{}.apply_sigma_deg);
+  int applied = 0, pairs_before = 0;
+  bool seen = false;
+  for (const auto& r : off.results) {
+    if (r.elevation_pair && r.elevation_pair->used && !seen) ++pairs_before;
+    if (r.elevation_applied) {
+      ++applied;
+      if (!seen) {
+        EXPECT_GE(pairs_before, ElevationParams{}.min_pairs);
+      }
+      seen = true;
+    }
+  }
+  EXPECT_GE(applied, 1);
+  EXPECT_GT(off.estimate.applied_utime, off.results.front().utime);
+
+  const RouteRun none = runRoute("urban", 0.0, 0.0, 40);
+  EXPECT_NEAR(none.estimate.delta_rad / kDeg, 0.0, 0.02);
+  EXPECT_NEAR(none.estimate.applied_rad / kDeg, 0.0, 0.03);
+}
+
+// A VLP-16 on the demo route's rolling ground sees too little ground at too few ranges for one
+// pair to tell the offset (their scatter is tenths of a degree): the estimate never becomes
+// confident, so nothing is applied and the odometry runs as without it.
+TEST(Elevation, WhereThePairsDisagreeNothingIsApplied) {
+  const RouteRun off = runRoute("demo", 0.2, 0.0, 0);
+  EXPECT_EQ(off.estimate.applied_rad, 0.0);
+  EXPECT_EQ(off.estimate.applied_utime, 0);
+  for (const auto& r : off.results) EXPECT_FALSE(r.elevation_applied);
+}
