@@ -36,14 +36,10 @@ PointTree::PointTree(std::vector<Eigen::Vector3f> pts) : pts_(std::move(pts)) {
 PointTree::~PointTree() = default;
 
 int PointTree::nearest(const Eigen::Vector3f& q, int k, float max_dist, std::vector<Eigen::Vector3f>* out) const {
+  thread_local std::vector<int> idx;
+  nearestIndices(q, k, max_dist, &idx);
   out->clear();
-  if (pts_.empty()) return 0;
-  size_t idx[kMaxNeighbours];
-  float d2[kMaxNeighbours];
-  k = std::min(k, kMaxNeighbours);
-  const size_t found = impl_->tree.knnSearch(q.data(), static_cast<size_t>(k), idx, d2);
-  for (size_t i = 0; i < found; ++i)
-    if (d2[i] <= max_dist * max_dist) out->push_back(pts_[idx[i]]);
+  for (const int i : idx) out->push_back(pts_[i]);
   return static_cast<int>(out->size());
 }
 
