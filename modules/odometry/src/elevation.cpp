@@ -93,6 +93,47 @@ ElevationCalibrator::ElevationCalibrator(const ElevationParams& p) : p_(p) {
   est_.applied_rad = p.initial_deg * kDeg;
 }
 
+namespace {
+
+/// Rough ground (grass, gravel, low plants) is not seen at the same height from near and far:
+/// a grazing beam stops on its top, a steep one goes deeper, which looks like an elevation
+/// offset. Kept: spots whose neighbours (within roughness_radius_m) fit a plane within
+/// max_roughness_m, and spots too sparse to tell (far ones: the nearer view of the pair judges).
+void dropRoughGround(std::vector<Eigen::Vector3f>& out, const ElevationParams& p) {
+  if (out.empty()) return;
+  std::vector<Eigen::Vector3f> flat;
+  flat.reserve(out.size());
+  for (const auto& v : out) flat.emplace_back(v.x(), v.y(), 0.f);
+  const PointTree tree(std::move(flat));
+  std::vector<int> nb;
+  std::vector<Eigen::Vector3f> smooth;
+  smooth.reserve(out.size());
+  for (const auto& v : out) {
+    if (tree.nearestIndices(Eigen::Vector3f(v.x(), v.y(), 0.f), kMaxNeighbours,
+                            static_cast<float>(p.roughness_radius_m), &nb) >= 6) {
+      // z = c0 + c1 (x - x0) + c2 (y - y0) by least squares; the rms of what is left.
+      Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
+      Eigen::Vector3d bz = Eigen::Vector3d::Zero();
+      for (const int j : nb) {
+        const Eigen::Vector3d row(1, out[j].x() - v.x(), out[j].y() - v.y());
+        A += row * row.transpose();
+        bz += row * out[j].z();
+      }
+      const Eigen::Vector3d c = A.ldlt().solve(bz);
+      double ss = 0;
+      for (const int j : nb) {
+        const double e = out[j].z() - (c(0) + c(1) * (out[j].x() - v.x()) + c(2) * (out[j].y() - v.y()));
+        ss += e * e;
+      }
+      if (std::sqrt(ss / (nb.size() - 3)) > p.max_roughness_m) continue;
+    }
+    smooth.push_back(v);
+  }
+  out.swap(smooth);
+}
+
+}  // namespace
+
 std::vector<Eigen::Vector3f> groundPoints(const std::vector<LidarPoint>& points, int num_rings,
                                           const ElevationParams& p) {
   std::vector<Eigen::Vector3f> out;
@@ -141,41 +182,7 @@ std::vector<Eigen::Vector3f> groundPoints(const std::vector<LidarPoint>& points,
     const Eigen::Vector3f v(points[i].x, points[i].y, points[i].z);
     if (seen.insert(key(v.x()) | key(v.y()) << 21 | key(v.z()) << 42).second) out.push_back(v);
   }
-  if (p.max_roughness_m > 0 && !out.empty()) {
-    // Rough ground (grass, gravel, low plants) is not seen at the same height from near and far:
-    // a grazing beam stops on its top, a steep one goes deeper, which looks like an elevation
-    // offset. Kept: spots whose neighbours (within roughness_radius_m) fit a plane within
-    // max_roughness_m, and spots too sparse to tell (far ones: the nearer view of the pair judges).
-    std::vector<Eigen::Vector3f> flat;
-    flat.reserve(out.size());
-    for (const auto& v : out) flat.emplace_back(v.x(), v.y(), 0.f);
-    const PointTree tree(std::move(flat));
-    std::vector<int> nb;
-    std::vector<Eigen::Vector3f> smooth;
-    smooth.reserve(out.size());
-    for (const auto& v : out) {
-      if (tree.nearestIndices(Eigen::Vector3f(v.x(), v.y(), 0.f), kMaxNeighbours,
-                              static_cast<float>(p.roughness_radius_m), &nb) >= 6) {
-        // z = c0 + c1 (x - x0) + c2 (y - y0) by least squares; the rms of what is left.
-        Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
-        Eigen::Vector3d bz = Eigen::Vector3d::Zero();
-        for (const int j : nb) {
-          const Eigen::Vector3d row(1, out[j].x() - v.x(), out[j].y() - v.y());
-          A += row * row.transpose();
-          bz += row * out[j].z();
-        }
-        const Eigen::Vector3d c = A.ldlt().solve(bz);
-        double ss = 0;
-        for (const int j : nb) {
-          const double e = out[j].z() - (c(0) + c(1) * (out[j].x() - v.x()) + c(2) * (out[j].y() - v.y()));
-          ss += e * e;
-        }
-        if (std::sqrt(ss / (nb.size() - 3)) > p.max_roughness_m) continue;
-      }
-      smooth.push_back(v);
-    }
-    out.swap(smooth);
-  }
+  if (p.max_roughness_m > 0) dropRoughGround(out, p);
   if (out.size() > static_cast<size_t>(p.max_points)) {
     std::vector<Eigen::Vector3f> even;
     even.reserve(p.max_points);
