@@ -1,6 +1,5 @@
 #include "gcslam/odometry/elevation.hpp"
 
-#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -272,10 +271,9 @@ ElevationPair ElevationCalibrator::solvePair(const std::vector<Eigen::Vector3f>&
   return out;
 }
 
-std::optional<ElevationPair> ElevationCalibrator::addKeyframe(int64_t id, int64_t utime,
-                                                              const Eigen::Isometry3d& T_odom_lidar,
+std::optional<ElevationPair> ElevationCalibrator::addKeyframe(int64_t id, const Eigen::Isometry3d& T_odom_lidar,
                                                               const std::vector<LidarPoint>& points, int num_rings) {
-  Stored s{id, utime, T_odom_lidar, groundPoints(points, num_rings, p_)};
+  Stored s{id, T_odom_lidar, groundPoints(points, num_rings, p_)};
   // The partner: the kept keyframe whose distance is nearest pair_target_m, within the bounds,
   // once per pair_min_m of travel (a pair per keyframe would count the same ground many times).
   std::optional<ElevationPair> made;

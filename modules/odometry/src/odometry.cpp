@@ -531,7 +531,7 @@ void Odometry::addKeyframe(const LidarScan& scan, const Features& f, Result& res
   kf.cloud = voxelDownsample(cloud, p_.keyframe_cloud_voxel_m);
   if (p_.elevation.enabled) {
     ScopedTimer te(&res.elevation_ms);
-    res.elevation_pair = elevation_.addKeyframe(kf.id, scan.utime, T * scan.T_body_lidar, scan.points, scan.num_rings);
+    res.elevation_pair = elevation_.addKeyframe(kf.id, T * scan.T_body_lidar, scan.points, scan.num_rings);
     double change = 0;
     if (elevation_.shouldApply(scan.utime, &change)) {
       // The local map's frames were made with the old correction: each is raised by the change

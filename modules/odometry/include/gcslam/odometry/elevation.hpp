@@ -114,7 +114,7 @@ class ElevationCalibrator {
   const ElevationParams& params() const { return p_; }
   /// A keyframe's de-skewed scan (LiDAR frame at its sweep start, with the correction applied()
   /// already in it) at T_odom_lidar. Returns the pair it made, if any.
-  std::optional<ElevationPair> addKeyframe(int64_t id, int64_t utime, const Eigen::Isometry3d& T_odom_lidar,
+  std::optional<ElevationPair> addKeyframe(int64_t id, const Eigen::Isometry3d& T_odom_lidar,
                                            const std::vector<LidarPoint>& points, int num_rings);
   /// True when the estimate is confident and differs from the applied correction by more than
   /// reapply_deg (or was never applied): the caller corrects its map by `change` and from then on
@@ -136,7 +136,7 @@ class ElevationCalibrator {
 
  private:
   struct Stored {
-    int64_t id = 0, utime = 0;
+    int64_t id = 0;
     Eigen::Isometry3d T_odom_lidar = Eigen::Isometry3d::Identity();
     std::vector<Eigen::Vector3f> ground;  ///< LiDAR frame, with applied() in them
   };
