@@ -3,6 +3,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "gcslam/common/elevation.hpp"
 #include "gcslam/io/kitti.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
@@ -14,7 +15,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       case 0: {
         auto pts = gcslam::io::parseKittiScan(data + 1, size - 1, "scan.bin");
         gcslam::io::kittiPointTimesAndRings(pts, 0.1f);
-        gcslam::io::correctVerticalAngle(pts, 0.0036);
+        gcslam::raiseElevation(pts, 0.0036);
         break;
       }
       case 1: (void)gcslam::io::checkOxts(gcslam::io::parseOxtsRecord(in, 1, "oxts.txt")); break;

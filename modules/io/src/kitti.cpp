@@ -11,6 +11,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "gcslam/common/elevation.hpp"
 #include "gcslam/common/fs.hpp"
 #include "gcslam/common/se3.hpp"
 #include "gcslam/common/time.hpp"
@@ -284,21 +285,6 @@ void kittiPointTimesAndRings(std::vector<LidarPoint>& points, float sweep_durati
   for (auto& p : points) p.ring = static_cast<int16_t>(kHdl64Rings - 1 - missing_top - p.ring);
 }
 
-void correctVerticalAngle(std::vector<LidarPoint>& points, double angle_rad) {
-  if (angle_rad == 0) return;
-  const float c = static_cast<float>(std::cos(angle_rad)), s = static_cast<float>(std::sin(angle_rad));
-  for (auto& p : points) {
-    const float rho = std::hypot(p.x, p.y);
-    if (rho < 1e-6f) continue;
-    // Rodrigues about the unit axis (y, -x, 0) / rho, perpendicular to p: p' = p c + (k x p) s,
-    // k x p = (-x z, -y z, rho^2) / rho.
-    const float x = p.x, y = p.y, z = p.z;
-    p.x = x * c - x * z / rho * s;
-    p.y = y * c - y * z / rho * s;
-    p.z = z * c + rho * s;
-  }
-}
-
 KittiDrive::KittiDrive(const fs::path& drive_dir, double vertical_correction_deg)
     : dir_(drive_dir), vertical_correction_rad_(vertical_correction_deg * M_PI / 180.0) {
   if (!fs::is_directory(dir_))
@@ -437,7 +423,7 @@ LidarScan KittiDrive::readScan(size_t i) const {
   std::vector<LidarPoint> set_aside(bad, s.points.end());
   s.points.erase(bad, s.points.end());
   kittiPointTimesAndRings(s.points, s.sweep_duration);
-  correctVerticalAngle(s.points, vertical_correction_rad_);
+  raiseElevation(s.points, vertical_correction_rad_);
   s.points.insert(s.points.end(), set_aside.begin(), set_aside.end());
   return s;
 }

@@ -4,6 +4,7 @@
 #include <filesystem>
 
 #include "data_dir.hpp"
+#include "gcslam/common/elevation.hpp"
 #include "gcslam/common/trajectory.hpp"
 #include "gcslam/io/import.hpp"
 #include "gcslam/io/kitti.hpp"
@@ -192,7 +193,7 @@ TEST(Kitti, VelocityTrackFollowsThePositions) {
 TEST(Kitti, VerticalAngleCorrectionRaisesEveryPoint) {
   std::vector<LidarPoint> pts = {{10, 0, 0, 0, 0, 0}, {0, -5, -1, 0, 0, 0}, {3, 4, 2, 0, 0, 0}};
   auto before = pts;
-  io::correctVerticalAngle(pts, 0.205 * M_PI / 180);
+  raiseElevation(pts, 0.205 * M_PI / 180);
   for (size_t i = 0; i < pts.size(); ++i) {
     const auto& a = before[i];
     const auto& b = pts[i];

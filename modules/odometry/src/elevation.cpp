@@ -5,6 +5,7 @@
 #include <limits>
 #include <unordered_set>
 
+#include "gcslam/common/elevation.hpp"
 #include "gcslam/odometry/local_map.hpp"
 
 namespace gcslam::odometry {
@@ -13,21 +14,6 @@ namespace {
 
 constexpr double kDeg = M_PI / 180.0;
 constexpr double kMinRangeM = 2.0;  ///< [m] nearer points are the vehicle or too coarse in angle
-
-/// Rotates p by `angle` in elevation about the origin: the range and the azimuth kept.
-template <class V>
-V raised(const V& p, double angle) {
-  const double h = std::hypot(double(p.x()), double(p.y()));
-  if (h < 1e-9) return p;
-  const double r = std::hypot(h, double(p.z()));
-  const double e = std::atan2(double(p.z()), h) + angle;
-  const double s = r * std::cos(e) / h;
-  V out = p;
-  out.x() = static_cast<typename V::Scalar>(p.x() * s);
-  out.y() = static_cast<typename V::Scalar>(p.y() * s);
-  out.z() = static_cast<typename V::Scalar>(r * std::sin(e));
-  return out;
-}
 
 }  // namespace
 
@@ -72,19 +58,6 @@ Eigen::Vector3d elevationDerivative(const Eigen::Vector3d& p) {
   const double h = std::hypot(p.x(), p.y());
   if (h < 1e-9) return Eigen::Vector3d::Zero();
   return {-p.z() * p.x() / h, -p.z() * p.y() / h, h};
-}
-
-void rotateElevation(std::vector<LidarPoint>& points, double angle_rad) {
-  if (angle_rad == 0) return;
-  for (auto& q : points) {
-    const Eigen::Vector3f p = raised(Eigen::Vector3f(q.x, q.y, q.z), angle_rad);
-    q.x = p.x(), q.y = p.y(), q.z = p.z();
-  }
-}
-
-void rotateElevation(std::vector<Eigen::Vector3f>& points, double angle_rad) {
-  if (angle_rad == 0) return;
-  for (auto& p : points) p = raised(p, angle_rad);
 }
 
 ElevationCalibrator::ElevationCalibrator(const ElevationParams& p) : p_(p) {
@@ -348,7 +321,7 @@ bool ElevationCalibrator::shouldApply(int64_t utime, double* change_rad) {
   const double change = est_.delta_rad - est_.applied_rad;
   if (est_.applications > 0 && std::fabs(change) < p_.reapply_deg * kDeg) return false;
   if (est_.applications == 0 && std::fabs(change) < 1e-9) return false;
-  for (auto& k : kept_) rotateElevation(k.ground, change);
+  for (auto& k : kept_) raiseElevation(k.ground, change);
   est_.applied_rad = est_.delta_rad;
   est_.applied_utime = utime;
   ++est_.applications;

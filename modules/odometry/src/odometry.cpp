@@ -5,6 +5,7 @@
 #include <optional>
 #include <utility>
 
+#include "gcslam/common/elevation.hpp"
 #include "gcslam/common/se3.hpp"
 #include "gcslam/common/state_io.hpp"
 #include "gcslam/common/time.hpp"
@@ -373,7 +374,7 @@ void Odometry::processStages(LidarScan& scan, Result& res) {
   const Prediction pred = predict(scan, fast, res, after_restart);
   // The elevation correction (a previous run's, or this one's once confident) goes first: it is a
   // property of the beams, about the LiDAR's origin at each point's own time.
-  rotateElevation(scan.points, elevation_.applied());
+  raiseElevation(scan.points, elevation_.applied());
   {
     // De-skew every point to the sweep start, in the LiDAR frame at that time (in place: the
     // pending scan is dropped after this).
@@ -543,7 +544,7 @@ void Odometry::addKeyframe(const LidarScan& scan, const Features& f, Result& res
         if (!T_odom_lidar) return;
         const Eigen::Isometry3f T = T_odom_lidar->cast<float>(), Ti = T.inverse();
         for (auto& q : pts) q = Ti * q;
-        rotateElevation(pts, change);
+        raiseElevation(pts, change);
         for (auto& q : pts) q = T * q;
       });
       res.elevation_applied = true;

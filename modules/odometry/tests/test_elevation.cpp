@@ -4,6 +4,7 @@
 
 #include <cmath>
 
+#include "gcslam/common/elevation.hpp"
 #include "gcslam/odometry/elevation.hpp"
 #include "gcslam/odometry/odometry.hpp"
 #include "gcslam/simulator/simulator.hpp"
@@ -43,7 +44,7 @@ TEST(Elevation, TheDerivativeIsTheRaisedPointsMotionAndRaisingKeepsRangeAndAzimu
        {Eigen::Vector3f(20, 5, -1.8), Eigen::Vector3f(-3, 7, 2), Eigen::Vector3f(0.5, -40, -4)}) {
     std::vector<Eigen::Vector3f> v{p};
     const double a = 0.3 * kDeg;
-    rotateElevation(v, a);
+    raiseElevation(v, a);
     EXPECT_NEAR(v[0].norm(), p.norm(), 1e-4);
     EXPECT_NEAR(std::atan2(v[0].y(), v[0].x()), std::atan2(p.y(), p.x()), 1e-6);
     const double e0 = std::atan2(p.z(), std::hypot(p.x(), p.y())),
@@ -92,8 +93,8 @@ TEST(Elevation, PairsOfUrbanSweepsTwelveMetresApartMeasureTheCommonOffset) {
       if (k == 0) {
         // With the offset applied to both clouds already, the pair measures the same total.
         auto ca = a, cb = b;
-        rotateElevation(ca, offset_deg * kDeg);
-        rotateElevation(cb, offset_deg * kDeg);
+        raiseElevation(ca, offset_deg * kDeg);
+        raiseElevation(cb, offset_deg * kDeg);
         const ElevationPair corrected = cal.solvePair(ca, cb, guess, offset_deg * kDeg);
         EXPECT_NEAR(corrected.delta_rad, pr.delta_rad, 0.002 * kDeg) << offset_deg;
       }

@@ -116,9 +116,6 @@ class KittiDrive {
   double vertical_correction_rad_ = 0;
 };
 
-/// Raises every point by `angle_rad` in elevation (rotation about p x up).
-void correctVerticalAngle(std::vector<LidarPoint>& points, double angle_rad);
-
 /// Pose at `utime` between the samples of `traj` (sorted by time): linear in position, slerp in
 /// rotation. Outside the samples it extrapolates the first or last interval at constant velocity
 /// for at most one interval (KITTI's first scan starts ~70 ms before the first OXTS record), and

@@ -82,9 +82,6 @@ std::vector<Eigen::Vector3f> groundPoints(const std::vector<LidarPoint>& points,
                                           const ElevationParams& p);
 /// Displacement of `p` (LiDAR frame) per radian of elevation: d p / d e.
 Eigen::Vector3d elevationDerivative(const Eigen::Vector3d& p);
-/// Raises every point by `angle_rad` in elevation about the LiDAR's origin (the range kept).
-void rotateElevation(std::vector<LidarPoint>& points, double angle_rad);
-void rotateElevation(std::vector<Eigen::Vector3f>& points, double angle_rad);
 
 /// One pair's measurement.
 struct ElevationPair {
