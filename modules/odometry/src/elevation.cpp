@@ -1,6 +1,7 @@
 #include "gcslam/odometry/elevation.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <unordered_set>
@@ -40,6 +41,8 @@ ElevationParams ElevationParams::fromYaml(const config::Section& s) {
       .get("estimate_range_bias", p.estimate_range_bias)
       .get("range_bias_sigma_m", p.range_bias_sigma_m, Range::positive(10))
       .get("height_noise_m", p.height_noise_m, Range::positive(10))
+      .get("per_ring", p.per_ring)
+      .get("ring_sigma_deg", p.ring_sigma_deg, Range::positive(10))
       .get("iterations", p.iterations, {1, 100})
       .get("min_correspondences", p.min_correspondences, {10, 1000000})
       .get("max_pair_sigma_deg", p.max_pair_sigma_deg, Range::positive(10))
@@ -71,7 +74,7 @@ namespace {
 /// a grazing beam stops on its top, a steep one goes deeper, which looks like an elevation
 /// offset. Kept: spots whose neighbours (within roughness_radius_m) fit a plane within
 /// max_roughness_m, and spots too sparse to tell (far ones: the nearer view of the pair judges).
-void dropRoughGround(std::vector<Eigen::Vector3f>& out, const ElevationParams& p) {
+void dropRoughGround(std::vector<Eigen::Vector3f>& out, std::vector<int16_t>& rings, const ElevationParams& p) {
   if (out.empty()) return;
   std::vector<Eigen::Vector3f> flat;
   flat.reserve(out.size());
@@ -79,8 +82,10 @@ void dropRoughGround(std::vector<Eigen::Vector3f>& out, const ElevationParams& p
   const PointTree tree(std::move(flat));
   std::vector<int> nb;
   std::vector<Eigen::Vector3f> smooth;
+  std::vector<int16_t> smooth_rings;
   smooth.reserve(out.size());
-  for (const auto& v : out) {
+  for (size_t i = 0; i < out.size(); ++i) {
+    const Eigen::Vector3f& v = out[i];
     if (tree.nearestIndices(Eigen::Vector3f(v.x(), v.y(), 0.f), kMaxNeighbours,
                             static_cast<float>(p.roughness_radius_m), &nb) >= 6) {
       // z = c0 + c1 (x - x0) + c2 (y - y0) by least squares; the rms of what is left.
@@ -100,15 +105,19 @@ void dropRoughGround(std::vector<Eigen::Vector3f>& out, const ElevationParams& p
       if (std::sqrt(ss / (nb.size() - 3)) > p.max_roughness_m) continue;
     }
     smooth.push_back(v);
+    smooth_rings.push_back(rings[i]);
   }
   out.swap(smooth);
+  rings.swap(smooth_rings);
 }
 
 }  // namespace
 
 std::vector<Eigen::Vector3f> groundPoints(const std::vector<LidarPoint>& points, int num_rings,
-                                          const ElevationParams& p) {
+                                          const ElevationParams& p, std::vector<int16_t>* rings) {
   std::vector<Eigen::Vector3f> out;
+  std::vector<int16_t> ring_of;
+  if (rings) rings->clear();
   if (num_rings < 2) return out;
   // The point of each (ring, azimuth bin), the first one met.
   const int bins = std::max(1, static_cast<int>(std::lround(360.0 / p.ground_bin_deg)));
@@ -152,22 +161,31 @@ std::vector<Eigen::Vector3f> groundPoints(const std::vector<LidarPoint>& points,
   for (size_t i = 0; i < points.size(); ++i) {
     if (!ground[i]) continue;
     const Eigen::Vector3f v(points[i].x, points[i].y, points[i].z);
-    if (seen.insert(key(v.x()) | key(v.y()) << 21 | key(v.z()) << 42).second) out.push_back(v);
+    if (seen.insert(key(v.x()) | key(v.y()) << 21 | key(v.z()) << 42).second) {
+      out.push_back(v);
+      ring_of.push_back(points[i].ring);
+    }
   }
-  if (p.max_roughness_m > 0) dropRoughGround(out, p);
+  if (p.max_roughness_m > 0) dropRoughGround(out, ring_of, p);
   if (out.size() > static_cast<size_t>(p.max_points)) {
     std::vector<Eigen::Vector3f> even;
+    std::vector<int16_t> even_rings;
     even.reserve(p.max_points);
     const double step = double(out.size()) / p.max_points;
-    for (int k = 0; k < p.max_points; ++k) even.push_back(out[static_cast<size_t>(k * step)]);
+    for (int k = 0; k < p.max_points; ++k) {
+      even.push_back(out[static_cast<size_t>(k * step)]);
+      even_rings.push_back(ring_of[static_cast<size_t>(k * step)]);
+    }
     out.swap(even);
+    ring_of.swap(even_rings);
   }
+  if (rings) *rings = std::move(ring_of);
   return out;
 }
 
 ElevationPair ElevationCalibrator::solvePair(const std::vector<Eigen::Vector3f>& a,
                                              const std::vector<Eigen::Vector3f>& b, const Eigen::Isometry3d& T_a_b,
-                                             double applied_rad) const {
+                                             double applied_rad, Eigen::Isometry3d* fitted) const {
   ElevationPair out;
   out.baseline_m = T_a_b.translation().norm();
   out.delta_rad = applied_rad;
@@ -241,12 +259,130 @@ ElevationPair ElevationCalibrator::solvePair(const std::vector<Eigen::Vector3f>&
   out.delta_rad = applied_rad + delta;
   out.sigma_rad = cov(3, 3) > 0 ? std::sqrt(cov(3, 3)) : std::numeric_limits<double>::infinity();
   out.range_bias_m = range_bias;
+  if (fitted) {
+    fitted->setIdentity();
+    fitted->linear() = R;
+    fitted->translation() = t;
+  }
   return out;
+}
+
+RingSystem::RingSystem(int rings)
+    : H(Eigen::MatrixXd::Zero(rings, rings)),
+      rhs(Eigen::VectorXd::Zero(rings)),
+      weight(Eigen::VectorXd::Zero(rings)),
+      weight_range(Eigen::VectorXd::Zero(rings)) {}
+
+RingSystem& RingSystem::operator+=(const RingSystem& o) {
+  H += o.H, rhs += o.rhs, weight += o.weight, weight_range += o.weight_range, pairs += o.pairs;
+  return *this;
+}
+
+RingSystem& RingSystem::operator-=(const RingSystem& o) {
+  H -= o.H, rhs -= o.rhs, weight -= o.weight, weight_range -= o.weight_range, pairs -= o.pairs;
+  return *this;
+}
+
+namespace {
+/// A ring counts as seen (reported, and in the rms) with this much matched ground (weights).
+constexpr double kMinRingWeight = 200;
+}  // namespace
+
+RingSolution solveRings(const RingSystem& s, const ElevationParams& p) {
+  RingSolution out;
+  const int nr = s.rings();
+  if (nr < 1 || s.pairs <= 0) return out;
+  // The mode pairs cannot see: ring k raised by c / h_k, h_k the mean horizontal range of its
+  // ground, lifts all of every keyframe's ground by c alike (a sensor mounted c higher). It is
+  // taken out of the data (the data's cost minimised along it, a Schur complement) and left to
+  // the prior, which puts it where the rings scatter least about their mean.
+  Eigen::VectorXd v = Eigen::VectorXd::Zero(nr);
+  out.seen.assign(nr, false);
+  for (int k = 0; k < nr; ++k) {
+    if (s.weight(k) > 0 && s.weight_range(k) > 0) v(k) = s.weight(k) / s.weight_range(k);
+    out.seen[k] = s.weight(k) >= kMinRingWeight;
+  }
+  Eigen::MatrixXd A = s.H;
+  Eigen::VectorXd b = s.rhs;
+  const Eigen::VectorXd Hv = A * v;
+  const double vHv = v.dot(Hv);
+  if (vHv > 0) {
+    A -= Hv * Hv.transpose() / vHv;
+    b -= Hv * (v.dot(b) / vHv);
+  }
+  // The prior in the data's units (its height noise): the rings about their mean.
+  const double s2z = p.height_noise_m * p.height_noise_m, ring_sigma = p.ring_sigma_deg * kDeg;
+  A += s2z / (ring_sigma * ring_sigma) *
+       (Eigen::MatrixXd::Identity(nr, nr) - Eigen::MatrixXd::Constant(nr, nr, 1.0 / nr));
+  const Eigen::VectorXd x = A.ldlt().solve(b);
+  if (!x.allFinite()) return out;
+  out.ring_rad.assign(x.data(), x.data() + nr);
+  out.mean_rad = x.mean();
+  out.ok = true;
+  return out;
+}
+
+void ElevationCalibrator::addRingEquations(const std::vector<Eigen::Vector3f>& a, const std::vector<int16_t>& a_rings,
+                                           const std::vector<Eigen::Vector3f>& b, const std::vector<int16_t>& b_rings,
+                                           const Eigen::Isometry3d& fitted, const ElevationPair& pr,
+                                           double applied_rad, RingSystem* out) const {
+  const int nr = out->rings();
+  if (nr < 1 || a.size() < 10 || a.size() != a_rings.size() || b.size() != b_rings.size()) return;
+  std::vector<Eigen::Vector3f> flat;
+  flat.reserve(a.size());
+  for (const auto& q : a) flat.emplace_back(q.x(), q.y(), 0.f);
+  const PointTree tree(std::move(flat));
+  // The residual of solvePair with one offset per ring, linear about the points as stored
+  // (applied_rad in them) at the pose the common fit ended at; matched as it ended. Unknowns:
+  // [rx, ry, tz] of the pose, then the rings'. No range offset: per ring it is a height shift of
+  // that ring's ground, which the ring's own offset takes (fitted together, the two trade along
+  // a smooth pattern of the rings that the priors cannot tell apart: 0.09 deg on the urban).
+  const Eigen::Matrix3d R = fitted.linear();
+  const Eigen::Vector3d t = fitted.translation(), up = Eigen::Vector3d::UnitZ();
+  const double delta = pr.delta_rad - applied_rad, rb = pr.range_bias_m;
+  Eigen::MatrixXd Hp = Eigen::MatrixXd::Zero(3 + nr, 3 + nr);
+  Eigen::VectorXd gp = Eigen::VectorXd::Zero(3 + nr);
+  RingSystem one(nr);
+  for (size_t i = 0; i < b.size(); ++i) {
+    const Eigen::Vector3d q = b[i].cast<double>();
+    const Eigen::Vector3d gq = R * elevationDerivative(q), uq = R * q.normalized(), x0 = R * q + t;
+    const Eigen::Vector3d x = x0 + delta * gq + rb * uq;
+    const int j =
+        tree.nearestIndex(Eigen::Vector3f(float(x.x()), float(x.y()), 0.f), static_cast<float>(p_.match_radius_m));
+    if (j < 0) continue;
+    const int kq = b_rings[i], kc = a_rings[j];
+    if (kq < 0 || kq >= nr || kc < 0 || kc >= nr) continue;
+    const Eigen::Vector3d c = a[j].cast<double>();
+    const Eigen::Vector3d gc = elevationDerivative(c), uc = c.normalized();
+    const double r = up.dot(x - c - delta * gc - rb * uc);
+    if (std::fabs(r) > p_.max_height_diff_m) continue;
+    const double w = std::fabs(r) <= p_.huber_m ? 1.0 : p_.huber_m / std::fabs(r);
+    const Eigen::Vector3d dr_dw = x0.cross(up);
+    const std::array<std::pair<int, double>, 5> J = {
+        {{0, dr_dw.x()}, {1, dr_dw.y()}, {2, 1.0}, {3 + kq, up.dot(gq)}, {3 + kc, -up.dot(gc)}}};
+    const double r0 = up.dot(x0 - c);
+    for (const auto& [ia, va] : J) {
+      gp(ia) += w * va * r0;
+      for (const auto& [ib, vb] : J) Hp(ia, ib) += w * va * vb;
+    }
+    one.weight(kq) += w, one.weight_range(kq) += w * up.dot(gq);
+    one.weight(kc) += w, one.weight_range(kc) += w * up.dot(gc);
+  }
+  // The pose marginalised (Schur); H x = H a - g in absolute offsets, a the correction the points hold.
+  const Eigen::Matrix3d Hll_inv = Hp.topLeftCorner<3, 3>().inverse();
+  if (!Hll_inv.allFinite()) return;
+  const Eigen::MatrixXd Hgl = Hp.bottomLeftCorner(nr, 3);
+  one.H = Hp.bottomRightCorner(nr, nr) - Hgl * Hll_inv * Hgl.transpose();
+  one.rhs = one.H * Eigen::VectorXd::Constant(nr, applied_rad) - (gp.tail(nr) - Hgl * Hll_inv * gp.head<3>());
+  one.pairs = 1;
+  *out += one;
 }
 
 std::optional<ElevationPair> ElevationCalibrator::addKeyframe(int64_t id, const Eigen::Isometry3d& T_odom_lidar,
                                                               const std::vector<LidarPoint>& points, int num_rings) {
-  Stored s{id, T_odom_lidar, groundPoints(points, num_rings, p_)};
+  Stored s{id, T_odom_lidar, {}, {}};
+  s.ground = groundPoints(points, num_rings, p_, &s.rings);
+  if (p_.per_ring && groups_.empty() && num_rings > 1) groups_.assign(kJackknifeGroups, RingSystem(num_rings));
   // The partner: the kept keyframe whose distance is nearest pair_target_m, within the bounds,
   // once per pair_min_m of travel (a pair per keyframe would count the same ground many times).
   std::optional<ElevationPair> made;
@@ -259,14 +395,27 @@ std::optional<ElevationPair> ElevationCalibrator::addKeyframe(int64_t id, const 
   }
   const bool due = pairs_.empty() || (T_odom_lidar.translation() - last_pair_at_).norm() >= p_.pair_every_m;
   if (partner && due) {
-    ElevationPair pr =
-        solvePair(partner->ground, s.ground, partner->T_odom_lidar.inverse() * T_odom_lidar, est_.applied_rad);
+    Eigen::Isometry3d fitted;
+    ElevationPair pr = solvePair(partner->ground, s.ground, partner->T_odom_lidar.inverse() * T_odom_lidar,
+                                 est_.applied_rad, &fitted);
     pr.from_id = partner->id;
     pr.to_id = id;
     pr.used = std::isfinite(pr.sigma_rad) && pr.sigma_rad <= p_.max_pair_sigma_deg * kDeg;
     pairs_.push_back(pr);
     last_pair_at_ = T_odom_lidar.translation();
-    update();
+    updatePairs();
+    if (!groups_.empty() && groups_.front().rings() == num_rings) {
+      // The pairs' own estimates still screen out a pair on moving objects or a failed
+      // registration (beyond 4 of their standard deviations); the rings' system cannot.
+      const bool inlier =
+          pair_inliers_ < 4 || std::fabs(pr.delta_rad - est_.pair_mean_rad) <= 4 * est_.pair_scatter_rad;
+      if (pr.used && inlier) {
+        addRingEquations(partner->ground, partner->rings, s.ground, s.rings, fitted, pr, est_.applied_rad,
+                         &groups_[(ring_pairs_ / kJackknifeRun) % kJackknifeGroups]);
+        ++ring_pairs_;
+      }
+      updateRings();
+    }
     made = pr;
   }
   kept_.push_back(std::move(s));
@@ -274,7 +423,7 @@ std::optional<ElevationPair> ElevationCalibrator::addKeyframe(int64_t id, const 
   return made;
 }
 
-void ElevationCalibrator::update() {
+void ElevationCalibrator::updatePairs() {
   // Weighted mean of the counted pairs, then again without those beyond 4 scatter-sigmas of it
   // (a pair on moving objects or a failed registration).
   std::vector<const ElevationPair*> in;
@@ -305,15 +454,53 @@ void ElevationCalibrator::update() {
       if (std::fabs(pr->delta_rad - mean) <= 4 * spread) kept.push_back(pr);
     if (kept.size() >= 2 && kept.size() < in.size()) fit(kept, &mean, &sigma), in.swap(kept);
   }
-  est_.delta_rad = mean;
-  est_.sigma_rad = sigma;
-  est_.pairs = static_cast<int>(in.size());
+  est_.pair_mean_rad = mean;
+  est_.pair_scatter_rad = sigma * std::sqrt(double(in.size()));
+  pair_inliers_ = static_cast<int>(in.size());
   double sw = 0, swb = 0;
   for (const auto* pr : in) {
     const double w = 1 / (pr->sigma_rad * pr->sigma_rad);
     sw += w, swb += w * pr->range_bias_m;
   }
   est_.range_bias_m = swb / sw;
+  if (p_.per_ring) return;  // the estimate is updateRings'
+  est_.delta_rad = mean;
+  est_.sigma_rad = sigma;
+  est_.pairs = static_cast<int>(in.size());
+}
+
+void ElevationCalibrator::updateRings() {
+  RingSystem total(groups_.front().rings());
+  for (const auto& g : groups_) total += g;
+  const RingSolution all = solveRings(total, p_);
+  if (!all.ok) return;
+  // The delete-a-group jackknife: the mean again without each group of pairs in turn.
+  std::vector<double> means;
+  for (const auto& g : groups_) {
+    if (g.pairs == 0) continue;
+    RingSystem without = total;
+    without -= g;
+    const RingSolution s = solveRings(without, p_);
+    if (s.ok) means.push_back(s.mean_rad);
+  }
+  double sigma = std::numeric_limits<double>::infinity();
+  if (means.size() >= 5) {
+    const double m = static_cast<double>(means.size());
+    double mean = 0, ss = 0;
+    for (double v : means) mean += v / m;
+    for (double v : means) ss += (v - mean) * (v - mean);
+    sigma = std::sqrt((m - 1) / m * ss);
+  }
+  est_.delta_rad = all.mean_rad;
+  est_.sigma_rad = sigma;
+  est_.pairs = total.pairs;
+  est_.ring_rad.assign(all.ring_rad.size(), std::numeric_limits<double>::quiet_NaN());
+  double seen = 0, sum = 0, ss = 0;
+  for (size_t k = 0; k < all.ring_rad.size(); ++k)
+    if (all.seen[k]) est_.ring_rad[k] = all.ring_rad[k], sum += all.ring_rad[k], ++seen;
+  for (size_t k = 0; k < all.ring_rad.size(); ++k)
+    if (all.seen[k]) ss += (all.ring_rad[k] - sum / seen) * (all.ring_rad[k] - sum / seen);
+  est_.ring_rms_rad = seen > 0 ? std::sqrt(ss / seen) : 0;
 }
 
 bool ElevationCalibrator::shouldApply(int64_t utime, double* change_rad) {
@@ -356,6 +543,18 @@ void ElevationCalibrator::save(ByteWriter& w) const {
     w.put<uint8_t>(pr.used ? 1 : 0);
   }
   for (int k = 0; k < 3; ++k) w.put<double>(last_pair_at_(k));
+  // The rings' groups (per_ring): their count, the rings, the pairs in them; each group's pairs,
+  // H (row-major), rhs, weights and weighted ranges.
+  w.put<int32_t>(static_cast<int32_t>(groups_.size()));
+  w.put<int32_t>(groups_.empty() ? 0 : groups_.front().rings());
+  w.put<int32_t>(ring_pairs_);
+  for (const auto& g : groups_) {
+    w.put<int32_t>(g.pairs);
+    for (int i = 0; i < g.H.rows(); ++i)
+      for (int j = 0; j < g.H.cols(); ++j) w.put<double>(g.H(i, j));
+    for (int i = 0; i < g.rhs.size(); ++i) w.put<double>(g.rhs(i));
+    for (int i = 0; i < g.rings(); ++i) w.put<double>(g.weight(i)), w.put<double>(g.weight_range(i));
+  }
 }
 
 void ElevationCalibrator::restore(ByteReader& r) {
@@ -383,6 +582,25 @@ void ElevationCalibrator::restore(ByteReader& r) {
     pairs_.push_back(pr);
   }
   for (int k = 0; k < 3; ++k) last_pair_at_(k) = r.get<double>("elevation.last_pair_at");
+  const int32_t groups = r.get<int32_t>("elevation.ring groups"), rings = r.get<int32_t>("elevation.rings");
+  ring_pairs_ = r.get<int32_t>("elevation.ring pairs");
+  if (groups < 0 || groups > kJackknifeGroups || rings < 0 || rings > 1024 || ring_pairs_ < 0)
+    r.fail("elevation: " + std::to_string(groups) + " ring groups of " + std::to_string(rings) + " rings, " +
+           std::to_string(ring_pairs_) + " pairs is not a calibrator's");
+  const uint64_t group_bytes = 4 + 8 * (uint64_t(rings) * rings + 3 * uint64_t(rings));
+  if (uint64_t(groups) * group_bytes > r.remaining())
+    r.fail("elevation: " + std::to_string(groups) + " ring groups are more than the bytes left hold");
+  groups_.assign(groups, RingSystem(rings));
+  for (auto& g : groups_) {
+    g.pairs = r.get<int32_t>("elevation.group pairs");
+    for (int i = 0; i < g.H.rows(); ++i)
+      for (int j = 0; j < g.H.cols(); ++j) g.H(i, j) = r.get<double>("elevation.group H");
+    for (int i = 0; i < g.rhs.size(); ++i) g.rhs(i) = r.get<double>("elevation.group rhs");
+    for (int i = 0; i < rings; ++i)
+      g.weight(i) = r.get<double>("elevation.group weight"), g.weight_range(i) = r.get<double>("elevation.group range");
+  }
+  if (!pairs_.empty()) updatePairs();
+  if (!groups_.empty() && ring_pairs_ > 0) updateRings();
   kept_.clear();  // the kept keyframes are not checkpointed: pairing starts again after a restart
 }
 

@@ -276,6 +276,14 @@ std::vector<std::pair<std::string, double>> OdometryNode::statusValues() const {
     v.emplace_back("elevation_range_bias_m", e.pairs > 0 ? e.range_bias_m : nan);
     v.emplace_back("elevation_applied_deg", e.applied_rad * kDeg);
     v.emplace_back("elevation_applied_utime", static_cast<double>(e.applied_utime));
+    // per_ring: the pairs' own mean beside it, the rings' scatter about it, every ring's offset
+    // (null for rings that have seen no matched ground, or before a pair).
+    if (core_.elevation().params().per_ring) {
+      v.emplace_back("elevation_pair_mean_deg", e.pairs > 0 ? e.pair_mean_rad * kDeg : nan);
+      v.emplace_back("elevation_ring_rms_deg", e.pairs > 0 ? e.ring_rms_rad * kDeg : nan);
+      for (size_t k = 0; k < e.ring_rad.size(); ++k)
+        v.emplace_back("elevation_ring_" + std::to_string(k) + "_deg", e.pairs > 0 ? e.ring_rad[k] * kDeg : nan);
+    }
   } else if (e.applied_rad != 0) {
     v.emplace_back("elevation_applied_deg", e.applied_rad * 180 / M_PI);  // odometry.elevation.initial_deg
   }

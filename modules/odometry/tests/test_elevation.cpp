@@ -109,6 +109,7 @@ struct RouteRun {
   std::vector<Result> results;
   ElevationEstimate estimate;
   double truth_deg = 0;  ///< the simulator's mean elevation error over the rings
+  std::vector<double> ring_truth_deg;
 };
 
 /// The core over the first `seconds` of a scenario's route (0: all of it), every ring
@@ -141,6 +142,13 @@ RouteRun runRoute(const std::string& scenario, double offset_deg, double ring_rm
       scenario.c_str(), offset_deg, run.estimate.delta_rad / kDeg, run.estimate.sigma_rad / kDeg, run.estimate.pairs,
       odo.elevation().pairs().size(), run.truth_deg, run.estimate.applied_rad / kDeg,
       static_cast<long long>(run.estimate.applied_utime), run.estimate.range_bias_m);
+  const auto truth = s.lidar().elevationErrorsDeg();
+  run.ring_truth_deg = truth;
+  std::printf("pairs' own mean %.4f deg; rings: rms %.4f deg; ring truth / estimate [deg]:",
+              run.estimate.pair_mean_rad / kDeg, run.estimate.ring_rms_rad / kDeg);
+  for (size_t k = 0; k < run.estimate.ring_rad.size() && k < truth.size(); ++k)
+    std::printf(" %zu:%.3f/%.3f", k, truth[k], run.estimate.ring_rad[k] / kDeg);
+  std::printf("\n");
   return run;
 }
 
@@ -184,4 +192,58 @@ TEST(Elevation, WhereThePairsDisagreeNothingIsApplied) {
   EXPECT_EQ(off.estimate.applied_rad, 0.0);
   EXPECT_EQ(off.estimate.applied_utime, 0);
   for (const auto& r : off.results) EXPECT_FALSE(r.elevation_applied);
+}
+
+// Twenty pairs of HDL-64E sweeps of the simulated urban 12 m apart, each ring off by its own
+// error (0.1 deg rms about 0.2 deg) or all by 0.2: the rings' offsets, solved from the pairs'
+// summed equations, come out ring by ring, and their mean is the rings' mean, where the pairs'
+// own fits (each a common offset) see the far rings most.
+TEST(Elevation, PerRingOffsetsFromPairsOfUrbanSweepsGiveEveryRingAndTheirMean) {
+  auto sp = sim::ScenarioParams::preset("urban");
+  sim::Simulator s(sp);
+  for (const double ring_rms : {0.1, 0.0}) {
+    sim::LidarParams lp = sim::LidarParams::noiseFree();
+    lp.model = "hdl64";
+    lp.max_range_m = 120;
+    lp.range_sigma_m = 0.02;
+    lp.elevation_offset_deg = 0.2;
+    lp.elevation_error_deg = ring_rms;
+    sim::LidarSim lidar(lp, 7);
+    const ElevationParams p;
+    const ElevationCalibrator cal{p};
+    RingSystem sys(64);
+    double pair_sum = 0;
+    const int n = 20;
+    for (int k = 0; k < n; ++k) {
+      const double ta = s.trajectory().startTime() + 15 + 3 * k, tb = timeAtDistance(s, ta, 12);
+      std::vector<int16_t> ra, rb;
+      const auto a = groundPoints(deskewedScan(lidar, s, ta), 64, p, &ra),
+                 b = groundPoints(deskewedScan(lidar, s, tb), 64, p, &rb);
+      ASSERT_EQ(a.size(), ra.size());
+      const Eigen::Isometry3d T_a_b = (s.trajectory().pose(ta) * lidar.trueExtrinsic()).inverse() *
+                                      (s.trajectory().pose(tb) * lidar.trueExtrinsic());
+      Eigen::Isometry3d fitted;
+      const ElevationPair pr = cal.solvePair(a, b, T_a_b, 0, &fitted);
+      cal.addRingEquations(a, ra, b, rb, fitted, pr, 0, &sys);
+      pair_sum += pr.delta_rad / kDeg;
+    }
+    EXPECT_EQ(sys.pairs, n);
+    const RingSolution sol = solveRings(sys, p);
+    ASSERT_TRUE(sol.ok);
+    const auto truth = lidar.elevationErrorsDeg();
+    double seen = 0, truth_mean = 0, est_mean = 0, ss = 0;
+    for (int k = 0; k < 64; ++k) {
+      if (!sol.seen[k]) continue;
+      ++seen, truth_mean += truth[k], est_mean += sol.ring_rad[k] / kDeg;
+      ss += std::pow(sol.ring_rad[k] / kDeg - truth[k], 2);
+    }
+    truth_mean /= seen, est_mean /= seen;
+    std::printf("rings %.2f deg rms: %.0f rings seen; their mean %.4f deg, estimated %.4f (all rings %.4f), "
+                "per ring rms error %.4f deg; the pairs' own mean %.4f\n",
+                ring_rms, seen, truth_mean, est_mean, sol.mean_rad / kDeg, std::sqrt(ss / seen), pair_sum / n);
+    EXPECT_GE(seen, 45);
+    EXPECT_NEAR(est_mean, truth_mean, 0.01) << ring_rms;
+    EXPECT_NEAR(sol.mean_rad / kDeg, est_mean, 0.01) << ring_rms;  // the unseen rings sit at the mean
+    EXPECT_LT(std::sqrt(ss / seen), 0.03) << ring_rms;
+  }
 }

@@ -455,6 +455,18 @@
       : 'not placed in the map yet: in its own frame';
     return (map ? map + '<br>' : '') + where;
   }
+  /// The odometry's LiDAR elevation self-calibration: the estimate, and the correction the scans get.
+  function elevationLine(v) {
+    if (v.elevation_applied_deg === undefined) return '';
+    if (v.elevation_offset_deg === undefined) return `LiDAR elevation correction ${num(v.elevation_applied_deg, 3)} deg (configured)`;
+    const t0 = info.first_utime || 0;
+    const when = v.elevation_applied_utime
+      ? `${num(v.elevation_applied_deg, 3)} deg applied from t = ${num((v.elevation_applied_utime - t0) / 1e6, 1)} s`
+      : 'not applied yet (not confident)';
+    const rings = v.elevation_ring_rms_deg !== undefined ? `, rings ${num(v.elevation_ring_rms_deg, 3)} deg rms about it` : '';
+    return `LiDAR elevation offset ${num(v.elevation_offset_deg, 3)} &plusmn; ${num(v.elevation_offset_sigma_deg, 3)} deg ` +
+           `(${num(v.elevation_pairs, 0)} pairs${rings}); ${when}`;
+  }
   function updatePanel() {
     if (!panelDirty) return;
     panelDirty = false;
@@ -462,13 +474,14 @@
       (info.complete ? '' : info.mode === 'live' ? '' : ' (loading)');
     if (!status) return;
     const rows = [], msgs = [];
-    let tilt = '';
+    let tilt = '', elevation = '';
     for (const m of status.modules) {
       const p = m.latency_p50_ms || m.latency_p99_ms ? num(m.latency_p50_ms, 1) + ' / ' + num(m.latency_p99_ms, 1) : '–';
       rows.push(`<tr><td><span class="dot h${m.health}"></span></td><td>${esc(m.module)}</td><td>${m.messages_in}</td>` +
                 `<td>${num(m.rate_in_hz, 1)}</td><td>${m.drops}</td><td>${m.errors}</td><td>${p}</td></tr>`);
       if (m.message) msgs.push(`<div>${esc(m.module)}: ${esc(m.message)}</div>`);
       const v = m.values || {};
+      if (m.module === 'odometry') elevation = elevationLine(v);
       if (v.tilt_offset_x_rad !== undefined)
         tilt = `graph tilt offset: x ${num(1e3 * v.tilt_offset_x_rad, 2)} &plusmn; ${num(1e3 * v.tilt_offset_sigma_x_rad, 2)} mrad, ` +
                `y ${num(1e3 * v.tilt_offset_y_rad, 2)} &plusmn; ${num(1e3 * v.tilt_offset_sigma_y_rad, 2)} mrad` +
@@ -477,6 +490,7 @@
     }
     document.querySelector('#modules tbody').innerHTML = rows.join('');
     document.getElementById('tilt').innerHTML = tilt;
+    document.getElementById('elevation').innerHTML = elevation;
     document.getElementById('session').innerHTML = sessionLine();
     document.getElementById('messages').innerHTML = msgs.join('');
     const v = status.view || {};

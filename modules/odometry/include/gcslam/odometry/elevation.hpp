@@ -60,6 +60,15 @@ struct ElevationParams {
   /// [m] prior sigma of that range offset (datasheets: 2-3 cm accuracy), against a height noise of
   /// height_noise_m per matched pair of ground points.
   double range_bias_sigma_m = 0.05, height_noise_m = 0.03;
+  /// Estimate one offset per ring (and report the common one as their mean): a multi-laser head's
+  /// lasers are calibrated one by one, and a per-laser error is not a common offset (the pairs
+  /// see it through the few rings whose ground they match, each differently). The derivation,
+  /// and why a common height shift of the ground is fixed by the prior: "Per-ring offsets" in
+  /// modules/odometry/README.md.
+  bool per_ring = true;
+  /// [deg] prior scatter of the rings' offsets about their mean (what a factory calibration
+  /// leaves: KITTI's per-laser table is given to 0.01 deg, our simulator draws 0.05 by default).
+  double ring_sigma_deg = 0.1;
   int iterations = 10;
   int min_correspondences = 200;
   double max_pair_sigma_deg = 0.05;  ///< [deg] a pair that says less is not counted
@@ -79,7 +88,33 @@ struct ElevationParams {
 /// The ground points of a de-skewed scan (LiDAR frame; rings needed: none without them), one per
 /// ground_voxel_m voxel, at most max_points.
 std::vector<Eigen::Vector3f> groundPoints(const std::vector<LidarPoint>& points, int num_rings,
-                                          const ElevationParams& p);
+                                          const ElevationParams& p, std::vector<int16_t>* rings = nullptr);
+
+/// The normal equations of every ring's offset, summed over pairs, each pair's roll, pitch and
+/// height marginalised: H x = rhs in absolute offsets [rad], in units of the height noise
+/// (Huber-weighted correspondences of weight 1).
+struct RingSystem {
+  Eigen::MatrixXd H;
+  Eigen::VectorXd rhs;
+  /// Per ring: the sum of the weights and of weight x horizontal range of its matched ground
+  /// points (the mean range fixes the unobservable height-shift mode, 1 / range).
+  Eigen::VectorXd weight, weight_range;
+  int pairs = 0;
+  explicit RingSystem(int rings = 0);
+  int rings() const { return static_cast<int>(weight.size()); }
+  RingSystem& operator+=(const RingSystem& o);
+  RingSystem& operator-=(const RingSystem& o);
+};
+
+/// The rings' offsets from a RingSystem: the height-shift mode removed from the data, the rings
+/// tied to their (free) mean by ring_sigma_deg.
+struct RingSolution {
+  std::vector<double> ring_rad;  ///< every ring's (those without data at the mean)
+  std::vector<bool> seen;        ///< rings with matched ground
+  double mean_rad = 0;           ///< over every ring (= over the seen ones)
+  bool ok = false;
+};
+RingSolution solveRings(const RingSystem& s, const ElevationParams& p);
 /// Displacement of `p` (LiDAR frame) per radian of elevation: d p / d e.
 Eigen::Vector3d elevationDerivative(const Eigen::Vector3d& p);
 
@@ -99,6 +134,11 @@ struct ElevationEstimate {
   double delta_rad = 0, sigma_rad = 0;  ///< 0, infinity before any pair
   int pairs = 0;                        ///< counted
   double range_bias_m = 0;              ///< [m] weighted mean of the counted pairs' (a diagnostic)
+  /// per_ring: every ring's offset [rad] (NaN for rings that saw no matched ground), their rms
+  /// about the mean; the pairs' own weighted mean (what a common fit per pair gives) beside it.
+  std::vector<double> ring_rad;
+  double ring_rms_rad = 0;
+  double pair_mean_rad = 0, pair_scatter_rad = 0;
   double applied_rad = 0;               ///< the correction incoming scans get now
   int64_t applied_utime = 0;            ///< [us] the scan it was (last) applied from; 0 never
   int applications = 0;
@@ -125,8 +165,16 @@ class ElevationCalibrator {
 
   /// One pair (exposed for the tests): `a` the older keyframe's ground points, `b` the newer's,
   /// both LiDAR frame with the correction `applied_rad` in them; T_a_b the odometry's relative pose.
+  /// `fitted`, if given, gets the relative pose the fit ended at.
   ElevationPair solvePair(const std::vector<Eigen::Vector3f>& a, const std::vector<Eigen::Vector3f>& b,
-                          const Eigen::Isometry3d& T_a_b, double applied_rad) const;
+                          const Eigen::Isometry3d& T_a_b, double applied_rad,
+                          Eigen::Isometry3d* fitted = nullptr) const;
+  /// The same pair's ring equations at the pose and offsets its common fit ended at (`pr`,
+  /// `fitted`), added to `out`: `a_rings`, `b_rings` the rings of the points.
+  void addRingEquations(const std::vector<Eigen::Vector3f>& a, const std::vector<int16_t>& a_rings,
+                        const std::vector<Eigen::Vector3f>& b, const std::vector<int16_t>& b_rings,
+                        const Eigen::Isometry3d& fitted, const ElevationPair& pr, double applied_rad,
+                        RingSystem* out) const;
 
   void save(ByteWriter& w) const;
   void restore(ByteReader& r);
@@ -136,14 +184,22 @@ class ElevationCalibrator {
     int64_t id = 0;
     Eigen::Isometry3d T_odom_lidar = Eigen::Isometry3d::Identity();
     std::vector<Eigen::Vector3f> ground;  ///< LiDAR frame, with applied() in them
+    std::vector<int16_t> rings;           ///< of `ground`
   };
-  void update();
+  void updatePairs();  ///< the pairs' own weighted mean (the estimate without per_ring)
+  void updateRings();  ///< the rings' solution and its jackknife sigma (per_ring)
+  /// Pairs go to kJackknifeGroups groups, kJackknifeRun consecutive ones to a group (neighbouring
+  /// pairs share ground); the sigma of the mean is the delete-a-group jackknife's.
+  static constexpr int kJackknifeGroups = 8, kJackknifeRun = 2;
 
   ElevationParams p_;
   std::deque<Stored> kept_;
   std::vector<ElevationPair> pairs_;
   Eigen::Vector3d last_pair_at_ = Eigen::Vector3d::Zero();  ///< [m] odom frame
   ElevationEstimate est_;
+  std::vector<RingSystem> groups_;  ///< per_ring, once the ring count is known
+  int ring_pairs_ = 0;    ///< pairs in groups_
+  int pair_inliers_ = 0;  ///< pairs in the pairs' own mean
 };
 
 }  // namespace gcslam::odometry
