@@ -324,8 +324,8 @@ RingSolution solveRings(const RingSystem& s, const ElevationParams& p) {
 
 void ElevationCalibrator::addRingEquations(const std::vector<Eigen::Vector3f>& a, const std::vector<int16_t>& a_rings,
                                            const std::vector<Eigen::Vector3f>& b, const std::vector<int16_t>& b_rings,
-                                           const Eigen::Isometry3d& fitted, const ElevationPair& pr,
-                                           double applied_rad, RingSystem* out) const {
+                                           const Eigen::Isometry3d& fitted, const ElevationPair& pr, double applied_rad,
+                                           RingSystem* out) const {
   const int nr = out->rings();
   if (nr < 1 || a.size() < 10 || a.size() != a_rings.size() || b.size() != b_rings.size()) return;
   std::vector<Eigen::Vector3f> flat;
@@ -396,8 +396,8 @@ std::optional<ElevationPair> ElevationCalibrator::addKeyframe(int64_t id, const 
   const bool due = pairs_.empty() || (T_odom_lidar.translation() - last_pair_at_).norm() >= p_.pair_every_m;
   if (partner && due) {
     Eigen::Isometry3d fitted;
-    ElevationPair pr = solvePair(partner->ground, s.ground, partner->T_odom_lidar.inverse() * T_odom_lidar,
-                                 est_.applied_rad, &fitted);
+    ElevationPair pr =
+        solvePair(partner->ground, s.ground, partner->T_odom_lidar.inverse() * T_odom_lidar, est_.applied_rad, &fitted);
     pr.from_id = partner->id;
     pr.to_id = id;
     pr.used = std::isfinite(pr.sigma_rad) && pr.sigma_rad <= p_.max_pair_sigma_deg * kDeg;

@@ -238,9 +238,10 @@ TEST(Elevation, PerRingOffsetsFromPairsOfUrbanSweepsGiveEveryRingAndTheirMean) {
       ss += std::pow(sol.ring_rad[k] / kDeg - truth[k], 2);
     }
     truth_mean /= seen, est_mean /= seen;
-    std::printf("rings %.2f deg rms: %.0f rings seen; their mean %.4f deg, estimated %.4f (all rings %.4f), "
-                "per ring rms error %.4f deg; the pairs' own mean %.4f\n",
-                ring_rms, seen, truth_mean, est_mean, sol.mean_rad / kDeg, std::sqrt(ss / seen), pair_sum / n);
+    std::printf(
+        "rings %.2f deg rms: %.0f rings seen; their mean %.4f deg, estimated %.4f (all rings %.4f), "
+        "per ring rms error %.4f deg; the pairs' own mean %.4f\n",
+        ring_rms, seen, truth_mean, est_mean, sol.mean_rad / kDeg, std::sqrt(ss / seen), pair_sum / n);
     EXPECT_GE(seen, 45);
     EXPECT_NEAR(est_mean, truth_mean, 0.01) << ring_rms;
     EXPECT_NEAR(sol.mean_rad / kDeg, est_mean, 0.01) << ring_rms;  // the unseen rings sit at the mean

@@ -198,8 +198,8 @@ class ElevationCalibrator {
   Eigen::Vector3d last_pair_at_ = Eigen::Vector3d::Zero();  ///< [m] odom frame
   ElevationEstimate est_;
   std::vector<RingSystem> groups_;  ///< per_ring, once the ring count is known
-  int ring_pairs_ = 0;    ///< pairs in groups_
-  int pair_inliers_ = 0;  ///< pairs in the pairs' own mean
+  int ring_pairs_ = 0;              ///< pairs in groups_
+  int pair_inliers_ = 0;            ///< pairs in the pairs' own mean
 };
 
 }  // namespace gcslam::odometry
