@@ -248,3 +248,50 @@ TEST(Elevation, PerRingOffsetsFromPairsOfUrbanSweepsGiveEveryRingAndTheirMean) {
     EXPECT_LT(std::sqrt(ss / seen), 0.03) << ring_rms;
   }
 }
+
+// The per-ring state survives a checkpoint: restored, the estimate, its sigma and every ring's
+// offset are the saved ones; a checkpoint cut short is an error naming what was cut.
+TEST(Elevation, PerRingStateIsRestoredFromItsCheckpoint) {
+  auto sp = sim::ScenarioParams::preset("urban");
+  sim::Simulator s(sp);
+  sim::LidarParams lp = sim::LidarParams::noiseFree();
+  lp.model = "hdl64";
+  lp.range_sigma_m = 0.02;
+  lp.elevation_offset_deg = 0.2;
+  lp.elevation_error_deg = 0.1;
+  sim::LidarSim lidar(lp, 7);
+  ElevationParams p;
+  p.enabled = p.per_ring = true;
+  ElevationCalibrator cal(p);
+  double t = s.trajectory().startTime() + 15;
+  for (int k = 0; k < 16; ++k, t = timeAtDistance(s, t, 3))
+    cal.addKeyframe(k, s.trajectory().pose(t) * lidar.trueExtrinsic(), deskewedScan(lidar, s, t), 64);
+  ASSERT_GE(cal.estimate().pairs, 8);
+  ByteWriter w;
+  cal.save(w);
+  ElevationCalibrator back(p);
+  ByteReader r(w.bytes(), "odometry.ckpt");
+  back.restore(r);
+  EXPECT_EQ(r.remaining(), 0u);
+  EXPECT_EQ(back.estimate().pairs, cal.estimate().pairs);
+  EXPECT_DOUBLE_EQ(back.estimate().delta_rad, cal.estimate().delta_rad);
+  EXPECT_DOUBLE_EQ(back.estimate().sigma_rad, cal.estimate().sigma_rad);
+  ASSERT_EQ(back.estimate().ring_rad.size(), 64u);
+  for (int k = 0; k < 64; ++k)
+    if (std::isfinite(cal.estimate().ring_rad[k])) {
+      EXPECT_DOUBLE_EQ(back.estimate().ring_rad[k], cal.estimate().ring_rad[k]);
+    }
+  std::printf("16 keyframes: %d pairs, %.4f +- %.4f deg\n", cal.estimate().pairs, cal.estimate().delta_rad / kDeg,
+              cal.estimate().sigma_rad / kDeg);
+
+  const std::string cut = w.bytes().substr(0, w.bytes().size() - 100);
+  ByteReader rc(cut, "odometry.ckpt");
+  ElevationCalibrator none(p);
+  try {
+    none.restore(rc);
+    ADD_FAILURE() << "a cut checkpoint was restored";
+  } catch (const std::exception& e) {
+    EXPECT_NE(std::string(e.what()).find("odometry.ckpt"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("elevation"), std::string::npos) << e.what();
+  }
+}

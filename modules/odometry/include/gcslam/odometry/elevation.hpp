@@ -64,8 +64,9 @@ struct ElevationParams {
   /// lasers are calibrated one by one, and a per-laser error is not a common offset (the pairs
   /// see it through the few rings whose ground they match, each differently). The derivation,
   /// and why a common height shift of the ground is fixed by the prior: "Per-ring offsets" in
-  /// modules/odometry/README.md.
-  bool per_ring = true;
+  /// modules/odometry/README.md. Off by default: per ring, a range offset is the same height
+  /// shift, and KITTI's (about -4 cm) takes the rings' mean to -0.09 deg for 0.205.
+  bool per_ring = false;
   /// [deg] prior scatter of the rings' offsets about their mean (what a factory calibration
   /// leaves: KITTI's per-laser table is given to 0.01 deg, our simulator draws 0.05 by default).
   double ring_sigma_deg = 0.1;
