@@ -60,8 +60,10 @@ Args parseArgs(int argc, char** argv) {
 
 /// The per-scan figures of a run, stage by stage.
 struct Timings {
-  std::vector<double> total, deskew, features, reg, search, solve, map, kf, rest;
+  std::vector<double> total, deskew, features, reg, search, solve, map, kf, rest, elevation;
+  double elevation_sum_ms = 0;  ///< the elevation self-calibration (odometry.elevation), all scans
   void add(const odometry::Result& r) {
+    if (r.elevation_ms > 0) elevation.push_back(r.elevation_ms), elevation_sum_ms += r.elevation_ms;
     total.push_back(r.total_ms);
     deskew.push_back(r.deskew_ms);
     features.push_back(r.features_ms);
@@ -77,6 +79,11 @@ struct Timings {
                 "matching %.1f = search %.1f + Ceres %.1f, map %.1f, keyframe cloud %.1f on keyframes, rest %.1f)\n",
                 pct(total, 50), pct(total, 99), pct(total, 100), pct(deskew, 50), pct(features, 50),
                 pct(reg, 50), pct(search, 50), pct(solve, 50), pct(map, 50), pct(kf, 50), pct(rest, 50));
+    if (!elevation.empty())
+      std::printf("  elevation self-calibration: median %.2f ms, max %.1f ms on %zu keyframes; %.2f ms per scan "
+                  "on average = %.1f %% of the per-scan median\n",
+                  pct(elevation, 50), pct(elevation, 100), elevation.size(), elevation_sum_ms / total.size(),
+                  100 * elevation_sum_ms / total.size() / pct(total, 50));
   }
 };
 

@@ -16,6 +16,20 @@ namespace {
 constexpr double kDeg = M_PI / 180.0;
 constexpr double kMinRangeM = 2.0;  ///< [m] nearer points are the vehicle or too coarse in angle
 
+/// atan2(y, x) within 2e-5 rad (a minimax polynomial of atan on [0, 1] and the octant's
+/// symmetries): the azimuth bins of every scan point, where std::atan2 cost a third of the ground
+/// extraction.
+double azimuth(double x, double y) {
+  const double ax = std::fabs(x), ay = std::fabs(y);
+  const double hi = std::max(ax, ay), lo = std::min(ax, ay);
+  if (hi == 0) return 0;
+  const double z = lo / hi, z2 = z * z;
+  double a = z * (0.99997726 + z2 * (-0.33262347 + z2 * (0.19354346 + z2 * (-0.11643287 + z2 * (0.05265332 + z2 * -0.01172120)))));
+  if (ay > ax) a = M_PI_2 - a;
+  if (x < 0) a = M_PI - a;
+  return y < 0 ? -a : a;
+}
+
 }  // namespace
 
 ElevationParams ElevationParams::fromYaml(const config::Section& s) {
@@ -72,43 +86,42 @@ namespace {
 
 /// Rough ground (grass, gravel, low plants) is not seen at the same height from near and far:
 /// a grazing beam stops on its top, a steep one goes deeper, which looks like an elevation
-/// offset. Kept: spots whose neighbours (within roughness_radius_m) fit a plane within
-/// max_roughness_m, and spots too sparse to tell (far ones: the nearer view of the pair judges).
-void dropRoughGround(std::vector<Eigen::Vector3f>& out, std::vector<int16_t>& rings, const ElevationParams& p) {
-  if (out.empty()) return;
+/// offset. Kept of `picked` (indices into `all`): spots whose neighbours in `all` (within
+/// roughness_radius_m) fit a plane within max_roughness_m, and spots too sparse to tell (far
+/// ones: the nearer view of the pair judges).
+std::vector<size_t> smoothOnes(const std::vector<Eigen::Vector3f>& all, const std::vector<size_t>& picked,
+                               const ElevationParams& p) {
+  if (picked.empty()) return {};
   std::vector<Eigen::Vector3f> flat;
-  flat.reserve(out.size());
-  for (const auto& v : out) flat.emplace_back(v.x(), v.y(), 0.f);
+  flat.reserve(all.size());
+  for (const auto& v : all) flat.emplace_back(v.x(), v.y(), 0.f);
   const PointTree tree(std::move(flat));
   std::vector<int> nb;
-  std::vector<Eigen::Vector3f> smooth;
-  std::vector<int16_t> smooth_rings;
-  smooth.reserve(out.size());
-  for (size_t i = 0; i < out.size(); ++i) {
-    const Eigen::Vector3f& v = out[i];
+  std::vector<size_t> smooth;
+  smooth.reserve(picked.size());
+  for (const size_t i : picked) {
+    const Eigen::Vector3f& v = all[i];
     if (tree.nearestIndices(Eigen::Vector3f(v.x(), v.y(), 0.f), kMaxNeighbours,
                             static_cast<float>(p.roughness_radius_m), &nb) >= 6) {
       // z = c0 + c1 (x - x0) + c2 (y - y0) by least squares; the rms of what is left.
       Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
       Eigen::Vector3d bz = Eigen::Vector3d::Zero();
       for (const int j : nb) {
-        const Eigen::Vector3d row(1, out[j].x() - v.x(), out[j].y() - v.y());
+        const Eigen::Vector3d row(1, all[j].x() - v.x(), all[j].y() - v.y());
         A += row * row.transpose();
-        bz += row * out[j].z();
+        bz += row * all[j].z();
       }
       const Eigen::Vector3d c = A.ldlt().solve(bz);
       double ss = 0;
       for (const int j : nb) {
-        const double e = out[j].z() - (c(0) + c(1) * (out[j].x() - v.x()) + c(2) * (out[j].y() - v.y()));
+        const double e = all[j].z() - (c(0) + c(1) * (all[j].x() - v.x()) + c(2) * (all[j].y() - v.y()));
         ss += e * e;
       }
       if (std::sqrt(ss / (nb.size() - 3)) > p.max_roughness_m) continue;
     }
-    smooth.push_back(v);
-    smooth_rings.push_back(rings[i]);
+    smooth.push_back(i);
   }
-  out.swap(smooth);
-  rings.swap(smooth_rings);
+  return smooth;
 }
 
 }  // namespace
@@ -124,11 +137,12 @@ std::vector<Eigen::Vector3f> groundPoints(const std::vector<LidarPoint>& points,
   std::vector<int> cell(static_cast<size_t>(num_rings) * bins, -1);
   for (size_t i = 0; i < points.size(); ++i) {
     const auto& q = points[i];
-    if (q.ring < 0 || q.ring >= num_rings) continue;
-    const double r = std::sqrt(double(q.x) * q.x + double(q.y) * q.y + double(q.z) * q.z);
-    if (!(r >= kMinRangeM && r <= p.max_range_m)) continue;
-    const double az = std::atan2(double(q.y), double(q.x)) + M_PI;  // [0, 2 pi]
-    const int bin = std::min(bins - 1, static_cast<int>(az / (2 * M_PI) * bins));
+    // Below the sensor only (the test below takes no other), within range.
+    if (q.ring < 0 || q.ring >= num_rings || !(q.z < 0)) continue;
+    const float r2 = q.x * q.x + q.y * q.y + q.z * q.z;
+    if (!(r2 >= float(kMinRangeM * kMinRangeM) && r2 <= float(p.max_range_m * p.max_range_m))) continue;
+    const double az = azimuth(q.x, q.y) + M_PI;  // [0, 2 pi]
+    const int bin = std::clamp(static_cast<int>(az / (2 * M_PI) * bins), 0, bins - 1);
     int& c = cell[static_cast<size_t>(q.ring) * bins + bin];
     if (c < 0) c = static_cast<int>(i);
   }
@@ -166,19 +180,18 @@ std::vector<Eigen::Vector3f> groundPoints(const std::vector<LidarPoint>& points,
       ring_of.push_back(points[i].ring);
     }
   }
-  if (p.max_roughness_m > 0) dropRoughGround(out, ring_of, p);
-  if (out.size() > static_cast<size_t>(p.max_points)) {
-    std::vector<Eigen::Vector3f> even;
-    std::vector<int16_t> even_rings;
-    even.reserve(p.max_points);
-    const double step = double(out.size()) / p.max_points;
-    for (int k = 0; k < p.max_points; ++k) {
-      even.push_back(out[static_cast<size_t>(k * step)]);
-      even_rings.push_back(ring_of[static_cast<size_t>(k * step)]);
-    }
-    out.swap(even);
-    ring_of.swap(even_rings);
-  }
+  // At most max_points, evenly thinned, then the rough ones dropped (judged among all of them).
+  std::vector<size_t> picked;
+  const size_t keep = std::min(out.size(), static_cast<size_t>(p.max_points));
+  const double step = keep > 0 ? double(out.size()) / keep : 1.0;
+  for (size_t k = 0; k < keep; ++k) picked.push_back(static_cast<size_t>(k * step));
+  if (p.max_roughness_m > 0) picked = smoothOnes(out, picked, p);
+  std::vector<Eigen::Vector3f> chosen;
+  std::vector<int16_t> chosen_rings;
+  chosen.reserve(picked.size());
+  for (const size_t i : picked) chosen.push_back(out[i]), chosen_rings.push_back(ring_of[i]);
+  out.swap(chosen);
+  ring_of.swap(chosen_rings);
   if (rings) *rings = std::move(ring_of);
   return out;
 }
@@ -381,46 +394,51 @@ void ElevationCalibrator::addRingEquations(const std::vector<Eigen::Vector3f>& a
 std::optional<ElevationPair> ElevationCalibrator::addKeyframe(int64_t id, const Eigen::Isometry3d& T_odom_lidar,
                                                               const std::vector<LidarPoint>& points, int num_rings) {
   Stored s{id, T_odom_lidar, {}, {}};
-  s.ground = groundPoints(points, num_rings, p_, &s.rings);
-  if (p_.per_ring && groups_.empty() && num_rings > 1) groups_.assign(kJackknifeGroups, RingSystem(num_rings));
-  // The partner: the kept keyframe whose distance is nearest pair_target_m, within the bounds,
-  // once per pair_min_m of travel (a pair per keyframe would count the same ground many times).
   std::optional<ElevationPair> made;
-  const Stored* partner = nullptr;
-  double best = std::numeric_limits<double>::infinity();
-  for (const auto& k : kept_) {
-    const double d = (k.T_odom_lidar.translation() - T_odom_lidar.translation()).norm();
-    if (d < p_.pair_min_m || d > p_.pair_max_m) continue;
-    if (std::fabs(d - p_.pair_target_m) < best) best = std::fabs(d - p_.pair_target_m), partner = &k;
-  }
-  const bool due = pairs_.empty() || (T_odom_lidar.translation() - last_pair_at_).norm() >= p_.pair_every_m;
-  if (partner && due) {
-    Eigen::Isometry3d fitted;
-    ElevationPair pr =
-        solvePair(partner->ground, s.ground, partner->T_odom_lidar.inverse() * T_odom_lidar, est_.applied_rad, &fitted);
-    pr.from_id = partner->id;
-    pr.to_id = id;
-    pr.used = std::isfinite(pr.sigma_rad) && pr.sigma_rad <= p_.max_pair_sigma_deg * kDeg;
-    pairs_.push_back(pr);
-    last_pair_at_ = T_odom_lidar.translation();
-    updatePairs();
-    if (!groups_.empty() && groups_.front().rings() == num_rings) {
-      // The pairs' own estimates still screen out a pair on moving objects or a failed
-      // registration (beyond 4 of their standard deviations); the rings' system cannot.
-      const bool inlier =
-          pair_inliers_ < 4 || std::fabs(pr.delta_rad - est_.pair_mean_rad) <= 4 * est_.pair_scatter_rad;
-      if (pr.used && inlier) {
-        addRingEquations(partner->ground, partner->rings, s.ground, s.rings, fitted, pr, est_.applied_rad,
-                         &groups_[(ring_pairs_ / kJackknifeRun) % kJackknifeGroups]);
-        ++ring_pairs_;
-      }
-      updateRings();
+  // Ground is taken once per pair_every_m of travel, and that keyframe paired with the one of
+  // them whose distance is nearest pair_target_m, within the bounds (a pair per keyframe would
+  // count the same ground many times over, and the ground of every keyframe cost as much as
+  // the pairs). Every keyframe's pose is kept: the local map's frames are corrected about them.
+  if (!sampled_ || (T_odom_lidar.translation() - last_pair_at_).norm() >= p_.pair_every_m) {
+    s.ground = groundPoints(points, num_rings, p_, &s.rings);
+    if (p_.per_ring && groups_.empty() && num_rings > 1) groups_.assign(kJackknifeGroups, RingSystem(num_rings));
+    const Stored* partner = nullptr;
+    double best = std::numeric_limits<double>::infinity();
+    for (const auto& k : kept_) {
+      const double d = (k.T_odom_lidar.translation() - T_odom_lidar.translation()).norm();
+      if (k.ground.empty() || d < p_.pair_min_m || d > p_.pair_max_m) continue;
+      if (std::fabs(d - p_.pair_target_m) < best) best = std::fabs(d - p_.pair_target_m), partner = &k;
     }
-    made = pr;
+    if (partner) made = makePair(*partner, s, num_rings);
+    last_pair_at_ = T_odom_lidar.translation();
+    sampled_ = true;
   }
   kept_.push_back(std::move(s));
   while (kept_.size() > static_cast<size_t>(p_.keep_keyframes)) kept_.pop_front();
   return made;
+}
+
+ElevationPair ElevationCalibrator::makePair(const Stored& partner, const Stored& s, int num_rings) {
+  Eigen::Isometry3d fitted;
+  ElevationPair pr = solvePair(partner.ground, s.ground, partner.T_odom_lidar.inverse() * s.T_odom_lidar,
+                               est_.applied_rad, &fitted);
+  pr.from_id = partner.id;
+  pr.to_id = s.id;
+  pr.used = std::isfinite(pr.sigma_rad) && pr.sigma_rad <= p_.max_pair_sigma_deg * kDeg;
+  pairs_.push_back(pr);
+  updatePairs();
+  if (!groups_.empty() && groups_.front().rings() == num_rings) {
+    // The pairs' own estimates still screen out a pair on moving objects or a failed
+    // registration (beyond 4 of their standard deviations); the rings' system cannot.
+    const bool inlier = pair_inliers_ < 4 || std::fabs(pr.delta_rad - est_.pair_mean_rad) <= 4 * est_.pair_scatter_rad;
+    if (pr.used && inlier) {
+      addRingEquations(partner.ground, partner.rings, s.ground, s.rings, fitted, pr, est_.applied_rad,
+                       &groups_[(ring_pairs_ / kJackknifeRun) % kJackknifeGroups]);
+      ++ring_pairs_;
+    }
+    updateRings();
+  }
+  return pr;
 }
 
 void ElevationCalibrator::updatePairs() {
@@ -601,6 +619,7 @@ void ElevationCalibrator::restore(ByteReader& r) {
   }
   if (!pairs_.empty()) updatePairs();
   if (!groups_.empty() && ring_pairs_ > 0) updateRings();
+  sampled_ = false;
   kept_.clear();  // the kept keyframes are not checkpointed: pairing starts again after a restart
 }
 

@@ -91,12 +91,14 @@ TEST(Elevation, PairsOfUrbanSweepsTwelveMetresApartMeasureTheCommonOffset) {
       EXPECT_NEAR(pr.range_bias_m, 0, 0.03) << offset_deg;  // the simulated ranges have none
       sum += pr.delta_rad / kDeg;
       if (k == 0) {
-        // With the offset applied to both clouds already, the pair measures the same total.
+        // With the offset applied to both clouds already, the pair measures the same total (to
+        // within what the raised points' other matches change: a bookkeeping error would be the
+        // offset itself, or twice it).
         auto ca = a, cb = b;
         raiseElevation(ca, offset_deg * kDeg);
         raiseElevation(cb, offset_deg * kDeg);
         const ElevationPair corrected = cal.solvePair(ca, cb, guess, offset_deg * kDeg);
-        EXPECT_NEAR(corrected.delta_rad, pr.delta_rad, 0.002 * kDeg) << offset_deg;
+        EXPECT_NEAR(corrected.delta_rad, pr.delta_rad, 0.005 * kDeg) << offset_deg;
       }
     }
     EXPECT_NEAR(sum / n, offset_deg, 0.015);

@@ -36,8 +36,8 @@ struct ElevationParams {
   /// [pair_min_m, pair_max_m]: the signal is delta times the range difference, so a longer
   /// baseline gives more of it, and less overlap.
   double pair_min_m = 6, pair_target_m = 12, pair_max_m = 25;
-  /// [m] of travel between two pairs: a pair per keyframe would count the same ground many times
-  /// over (and cost a registration per keyframe).
+  /// [m] of travel between two keyframes whose ground is taken and paired: a pair per keyframe
+  /// would count the same ground many times over (and cost a ground extraction and a fit each).
   double pair_every_m = 3;
   int keep_keyframes = 60;  ///< keyframes kept for pairing (the newest)
   double max_range_m = 60;  ///< [m] points beyond are not used
@@ -187,6 +187,7 @@ class ElevationCalibrator {
     std::vector<Eigen::Vector3f> ground;  ///< LiDAR frame, with applied() in them
     std::vector<int16_t> rings;           ///< of `ground`
   };
+  ElevationPair makePair(const Stored& partner, const Stored& s, int num_rings);
   void updatePairs();  ///< the pairs' own weighted mean (the estimate without per_ring)
   void updateRings();  ///< the rings' solution and its jackknife sigma (per_ring)
   /// Pairs go to kJackknifeGroups groups, kJackknifeRun consecutive ones to a group (neighbouring
@@ -196,7 +197,8 @@ class ElevationCalibrator {
   ElevationParams p_;
   std::deque<Stored> kept_;
   std::vector<ElevationPair> pairs_;
-  Eigen::Vector3d last_pair_at_ = Eigen::Vector3d::Zero();  ///< [m] odom frame
+  Eigen::Vector3d last_pair_at_ = Eigen::Vector3d::Zero();  ///< [m] odom frame: the last keyframe with ground
+  bool sampled_ = false;                                    ///< a keyframe with ground is kept
   ElevationEstimate est_;
   std::vector<RingSystem> groups_;  ///< per_ring, once the ring count is known
   int ring_pairs_ = 0;              ///< pairs in groups_
