@@ -80,10 +80,11 @@ struct Timings {
                 pct(total, 50), pct(total, 99), pct(total, 100), pct(deskew, 50), pct(features, 50),
                 pct(reg, 50), pct(search, 50), pct(solve, 50), pct(map, 50), pct(kf, 50), pct(rest, 50));
     if (!elevation.empty())
-      std::printf("  elevation self-calibration: median %.2f ms, max %.1f ms on %zu keyframes; %.2f ms per scan "
-                  "on average = %.1f %% of the per-scan median\n",
-                  pct(elevation, 50), pct(elevation, 100), elevation.size(), elevation_sum_ms / total.size(),
-                  100 * elevation_sum_ms / total.size() / pct(total, 50));
+      std::printf(
+          "  elevation self-calibration: median %.2f ms, max %.1f ms on %zu keyframes; %.2f ms per scan "
+          "on average = %.1f %% of the per-scan median\n",
+          pct(elevation, 50), pct(elevation, 100), elevation.size(), elevation_sum_ms / total.size(),
+          100 * elevation_sum_ms / total.size() / pct(total, 50));
   }
 };
 

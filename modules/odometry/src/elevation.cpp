@@ -24,7 +24,8 @@ double azimuth(double x, double y) {
   const double hi = std::max(ax, ay), lo = std::min(ax, ay);
   if (hi == 0) return 0;
   const double z = lo / hi, z2 = z * z;
-  double a = z * (0.99997726 + z2 * (-0.33262347 + z2 * (0.19354346 + z2 * (-0.11643287 + z2 * (0.05265332 + z2 * -0.01172120)))));
+  double a = z * (0.99997726 +
+                  z2 * (-0.33262347 + z2 * (0.19354346 + z2 * (-0.11643287 + z2 * (0.05265332 + z2 * -0.01172120)))));
   if (ay > ax) a = M_PI_2 - a;
   if (x < 0) a = M_PI - a;
   return y < 0 ? -a : a;
@@ -420,8 +421,8 @@ std::optional<ElevationPair> ElevationCalibrator::addKeyframe(int64_t id, const 
 
 ElevationPair ElevationCalibrator::makePair(const Stored& partner, const Stored& s, int num_rings) {
   Eigen::Isometry3d fitted;
-  ElevationPair pr = solvePair(partner.ground, s.ground, partner.T_odom_lidar.inverse() * s.T_odom_lidar,
-                               est_.applied_rad, &fitted);
+  ElevationPair pr =
+      solvePair(partner.ground, s.ground, partner.T_odom_lidar.inverse() * s.T_odom_lidar, est_.applied_rad, &fitted);
   pr.from_id = partner.id;
   pr.to_id = s.id;
   pr.used = std::isfinite(pr.sigma_rad) && pr.sigma_rad <= p_.max_pair_sigma_deg * kDeg;
