@@ -71,7 +71,11 @@ struct ElevationParams {
   /// leaves: KITTI's per-laser table is given to 0.01 deg, our simulator draws 0.05 by default).
   double ring_sigma_deg = 0.1;
   int iterations = 10;
-  int min_correspondences = 200;
+  /// A pair with fewer matched ground points says nothing: a 16-ring head meets level ground on
+  /// about five rings within 30 m, and its pairs (200-400 matches on the simulated park, with the
+  /// true poses) scatter by ten times their formal sigma, up to 1 deg; HDL-64E pairs have
+  /// 2,000-3,000 (KITTI, the simulated urban).
+  int min_correspondences = 1000;
   double max_pair_sigma_deg = 0.05;  ///< [deg] a pair that says less is not counted
   /// [deg] the estimate is applied once its sigma is below this and `min_pairs` pairs agree.
   /// 0.02 deg is 10 mm at 30 m, under the range noise of every sensor we model (2-3 cm), and a
