@@ -263,7 +263,7 @@ ElevationPair ElevationCalibrator::solvePair(const std::vector<Eigen::Vector3f>&
     t = dR * t + Eigen::Vector3d(0, 0, dx(2));
     delta += dx(3);
     range_bias += dx(4);
-    if (w.norm() < 1e-7 && std::fabs(dx(2)) < 1e-5 && std::fabs(dx(3)) < 1e-7) break;
+    if (w.norm() < 1e-6 && std::fabs(dx(2)) < 1e-4 && std::fabs(dx(3)) < 1e-6) break;  // 0.00006 deg, 0.1 mm
   }
   out.correspondences = used;
   if (used < p_.min_correspondences) return out;
