@@ -273,11 +273,7 @@ ElevationPair ElevationCalibrator::solvePair(const std::vector<Eigen::Vector3f>&
   out.delta_rad = applied_rad + delta;
   out.sigma_rad = cov(3, 3) > 0 ? std::sqrt(cov(3, 3)) : std::numeric_limits<double>::infinity();
   out.range_bias_m = range_bias;
-  if (fitted) {
-    fitted->setIdentity();
-    fitted->linear() = R;
-    fitted->translation() = t;
-  }
+  if (fitted) fitted->matrix() << R, t, Eigen::RowVector3d::Zero(), 1;
   return out;
 }
 
