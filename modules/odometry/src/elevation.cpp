@@ -15,6 +15,7 @@ namespace {
 
 constexpr double kDeg = M_PI / 180.0;
 constexpr double kMinRangeM = 2.0;  ///< [m] nearer points are the vehicle or too coarse in angle
+constexpr int kMinRingPoints = 20;  ///< ground points a ring needs to count in min_ground_rings
 
 /// atan2(y, x) within 2e-5 rad (a minimax polynomial of atan on [0, 1] and the octant's
 /// symmetries): the azimuth bins of every scan point, where std::atan2 cost a third of the ground
@@ -60,6 +61,7 @@ ElevationParams ElevationParams::fromYaml(const config::Section& s) {
       .get("ring_sigma_deg", p.ring_sigma_deg, Range::positive(10))
       .get("iterations", p.iterations, {1, 100})
       .get("min_correspondences", p.min_correspondences, {10, 1000000})
+      .get("min_ground_rings", p.min_ground_rings, {1, 1024})
       .get("max_pair_sigma_deg", p.max_pair_sigma_deg, Range::positive(10))
       .get("apply_sigma_deg", p.apply_sigma_deg, Range::positive(10))
       .get("min_pairs", p.min_pairs, {1, 100000})
@@ -398,6 +400,8 @@ std::optional<ElevationPair> ElevationCalibrator::addKeyframe(int64_t id, const 
   // the pairs). Every keyframe's pose is kept: the local map's frames are corrected about them.
   if (!sampled_ || (T_odom_lidar.translation() - last_pair_at_).norm() >= p_.pair_every_m) {
     s.ground = groundPoints(points, num_rings, p_, &s.rings);
+    std::vector<int> per_ring(std::max(num_rings, 0), 0);
+    for (const int16_t k : s.rings) s.rings_seen += ++per_ring[k] == kMinRingPoints;
     if (p_.per_ring && groups_.empty() && num_rings > 1) groups_.assign(kJackknifeGroups, RingSystem(num_rings));
     const Stored* partner = nullptr;
     double best = std::numeric_limits<double>::infinity();
@@ -421,7 +425,8 @@ ElevationPair ElevationCalibrator::makePair(const Stored& partner, const Stored&
       solvePair(partner.ground, s.ground, partner.T_odom_lidar.inverse() * s.T_odom_lidar, est_.applied_rad, &fitted);
   pr.from_id = partner.id;
   pr.to_id = s.id;
-  pr.used = std::isfinite(pr.sigma_rad) && pr.sigma_rad <= p_.max_pair_sigma_deg * kDeg;
+  pr.used = std::isfinite(pr.sigma_rad) && pr.sigma_rad <= p_.max_pair_sigma_deg * kDeg &&
+            std::min(partner.rings_seen, s.rings_seen) >= p_.min_ground_rings;
   pairs_.push_back(pr);
   updatePairs();
   if (!groups_.empty() && groups_.front().rings() == num_rings) {

@@ -187,8 +187,8 @@ TEST(Elevation, OverAnUrbanRouteTheEstimateFindsTheOffsetAndIsAppliedOnceConfide
 }
 
 // A VLP-16 on the demo route's rolling ground sees too little ground at too few ranges for one
-// pair to tell the offset (their scatter is tenths of a degree): no pair has the matches to
-// count, so nothing is applied and the odometry runs as without it.
+// pair to tell the offset (their scatter is tenths of a degree): its ground spans too few rings
+// for a pair to count, so nothing is applied and the odometry runs as without it.
 TEST(Elevation, WhereThePairsDisagreeNothingIsApplied) {
   const RouteRun off = runRoute("demo", 0.2, 0.0, 0);
   EXPECT_EQ(off.estimate.pairs, 0);

@@ -71,11 +71,13 @@ struct ElevationParams {
   /// leaves: KITTI's per-laser table is given to 0.01 deg, our simulator draws 0.05 by default).
   double ring_sigma_deg = 0.1;
   int iterations = 10;
-  /// A pair with fewer matched ground points says nothing: a 16-ring head meets level ground on
-  /// about five rings within 30 m, and its pairs (200-400 matches on the simulated park, with the
-  /// true poses) scatter by ten times their formal sigma, up to 1 deg; HDL-64E pairs have
-  /// 2,000-3,000 (KITTI, the simulated urban).
-  int min_correspondences = 1000;
+  int min_correspondences = 200;
+  /// A keyframe whose ground spans fewer rings (with kMinRingPoints points each) makes no pair
+  /// that counts: the offset is read from the ground's spread in range, and a 16-ring head meets
+  /// level ground on at most seven rings within 60 m; on the simulated park its pairs, even from
+  /// the true poses, scatter by ten times their formal sigma (up to 1 deg). A 64-ring head's
+  /// ground spans about 50 (KITTI, the simulated urban), a 32-ring one's about 20.
+  int min_ground_rings = 12;
   double max_pair_sigma_deg = 0.05;  ///< [deg] a pair that says less is not counted
   /// [deg] the estimate is applied once its sigma is below this and `min_pairs` pairs agree.
   /// 0.02 deg is 10 mm at 30 m, under the range noise of every sensor we model (2-3 cm), and a
@@ -190,6 +192,7 @@ class ElevationCalibrator {
     Eigen::Isometry3d T_odom_lidar = Eigen::Isometry3d::Identity();
     std::vector<Eigen::Vector3f> ground;  ///< LiDAR frame, with applied() in them
     std::vector<int16_t> rings;           ///< of `ground`
+    int rings_seen = 0;                   ///< rings with kMinRingPoints ground points or more
   };
   ElevationPair makePair(const Stored& partner, const Stored& s, int num_rings);
   void updatePairs();  ///< the pairs' own weighted mean (the estimate without per_ring)
