@@ -18,8 +18,8 @@ constexpr double kMinRangeM = 2.0;  ///< [m] nearer points are the vehicle or to
 constexpr int kMinRingPoints = 20;  ///< ground points a ring needs to count in min_ground_rings
 
 /// atan2(y, x) within 2e-5 rad (a minimax polynomial of atan on [0, 1] and the octant's
-/// symmetries): the azimuth bins of every scan point, where std::atan2 cost a third of the ground
-/// extraction.
+/// symmetries), for the azimuth bin of every scan point below the sensor: bins of 0.4 deg need no
+/// more, and std::atan2 costs several times as much.
 double azimuth(double x, double y) {
   const double ax = std::fabs(x), ay = std::fabs(y);
   const double hi = std::max(ax, ay), lo = std::min(ax, ay);
