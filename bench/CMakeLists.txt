@@ -38,7 +38,7 @@ target_include_directories(bench_scancontext PRIVATE ${CMAKE_SOURCE_DIR}/tests/c
 
 add_executable(bench_mapping bench_mapping.cpp)
 gcslam_set_target_options(bench_mapping)
-target_link_libraries(bench_mapping PRIVATE gcslam::mapping CLI11::CLI11)
+target_link_libraries(bench_mapping PRIVATE gcslam::mapping gcslam::eval CLI11::CLI11)
 
 add_executable(bench_validation bench_validation.cpp)
 gcslam_set_target_options(bench_validation)

@@ -5,16 +5,22 @@
 // far behind real time a single mapping thread falls (keyframes arrive at their own times), the
 // OctoMap's size and memory, and the time of the point map at the end. Mapping parameters come
 // from DIR/config_used.yaml unless --config is given; --set overrides them.
+// --loop-deg D: a loop closure's rebuild instead. Every keyframe is cast at its final pose turned
+// about the first keyframe by a yaw growing along the route to D degrees at its end (odometry's
+// drift), then the final poses arrive at once, as after a loop, and the one rebuild they start is
+// timed, with this process's peak resident memory over the rebuild alone.
 #include <CLI/CLI.hpp>
 
 #include <algorithm>
 #include <cstdio>
 #include <fstream>
 #include <numeric>
+#include <string>
 
 #include "gcslam/common/cli.hpp"
 #include "gcslam/common/config.hpp"
 #include "gcslam/common/timer.hpp"
+#include "gcslam/eval/resources.hpp"
 #include "gcslam/mapping/map_files.hpp"
 #include "gcslam/mapping/mapper.hpp"
 
@@ -30,6 +36,42 @@ double percentile(std::vector<double> v, double q) {
   return v[std::min(v.size() - 1, static_cast<size_t>(q * (v.size() - 1) + 0.5))];
 }
 
+/// Resets this process's peak resident memory (VmHWM) to its current one (proc(5), clear_refs 5).
+bool resetPeakRss() {
+  std::ofstream f("/proc/self/clear_refs");
+  f << "5";
+  return static_cast<bool>(f.flush());
+}
+
+/// The loop-closure case (--loop-deg): cast at drifted poses, then the final ones at once.
+void loopRebuild(const Params& p, const KeyframeStore& store, const PoseMap& poses, double loop_deg) {
+  OccupancyMap map(p.occupancy, store);
+  const Eigen::Isometry3d first = poses.begin()->second;
+  const double n = static_cast<double>(poses.size());
+  size_t k = 0;
+  for (const auto& [id, T] : poses) {
+    const double yaw = loop_deg * M_PI / 180 * (k++ / n);
+    Eigen::Isometry3d drift = Eigen::Isometry3d::Identity();
+    drift.linear() = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    map.insert(id, first * drift * first.inverse() * T);
+  }
+  const auto before = eval::sampleProcess(0);
+  const bool reset = resetPeakRss();
+  const auto base = eval::sampleProcess(0);
+  map.updatePoses(poses);
+  const auto after = eval::sampleProcess(0);
+  if (map.rebuilds().empty()) throw std::runtime_error("the drifted poses started no rebuild");
+  const RebuildReport& r = map.rebuilds().back();
+  std::printf("loop of %.2f deg: rebuilt %zu blocks, %zu keyframes cast again (%zu moved) in %.2f s\n", loop_deg,
+              r.blocks, r.keyframes, r.moved, r.ms / 1000);
+  std::printf(
+      "resident memory: %.0f MiB before the rebuild (peak so far %.0f MiB), %.0f MiB after; peak during it %s\n",
+      base->rss_mib, before->peak_rss_mib, after->rss_mib,
+      reset ? (std::to_string(static_cast<int>(after->peak_rss_mib + 0.5)) + " MiB").c_str()
+            : "unknown (/proc/self/clear_refs not writable)");
+  std::printf("octomap: %zu leaves, %.1f MiB\n", map.tree().getNumLeafNodes(), map.tree().memoryUsage() / 1048576.0);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -43,6 +85,9 @@ int main(int argc, char** argv) {
   app.add_option("--set", sets, "override, e.g. mapping.octomap.max_range_m=20 (repeatable)");
   app.add_option("--keyframes", limit, "only the first N keyframes (0: all)");
   app.add_flag("!--no-point-map", point_map, "skip the point map");
+  double loop_deg = 0;
+  app.add_option("--loop-deg", loop_deg, "time one loop closure's rebuild instead: the route drifted by this yaw [deg]")
+      ->check(CLI::Range(0.01, 90.0));
   if (const auto code = gcslam::cli::parse(app, argc, argv)) return *code;
   try {
     config::Config c = config::Config::fromFile(config_path.empty() ? fs::path(run) / "config_used.yaml" : fs::path(config_path));
@@ -51,6 +96,11 @@ int main(int argc, char** argv) {
     const auto store = KeyframeStore::open(fs::path(run) / "keyframes");
     PoseMap poses = readPoses(fs::path(run) / "keyframes" / "poses.csv");
     if (limit > 0 && static_cast<size_t>(limit) < poses.size()) poses.erase(std::next(poses.begin(), limit), poses.end());
+    if (poses.empty()) throw std::runtime_error(run + "/keyframes/poses.csv: no keyframes");
+    if (loop_deg > 0) {
+      loopRebuild(p, *store, poses, loop_deg);
+      return 0;
+    }
     OccupancyMap map(p.occupancy, *store);
     std::vector<double> ms;
     std::vector<int64_t> utimes;

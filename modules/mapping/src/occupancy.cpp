@@ -68,6 +68,58 @@ void MapTree::eraseCube(const octomap::OcTreeKey& key, unsigned depth) {
   clear();  // the root lost its last child
 }
 
+void MapTree::setLeaf(const octomap::OcTreeKey& key, unsigned depth, float log_odds) {
+  // OccupancyOcTreeBase::setNodeValueRecurs stopped at `depth`: a missing child of a node that
+  // has children (or was just made) is created, a pruned leaf on the way is expanded.
+  bool created = false;
+  if (!root) {
+    root = new octomap::OcTreeNode();
+    ++tree_size;
+    created = true;
+  }
+  std::vector<octomap::OcTreeNode*> path;
+  octomap::OcTreeNode* node = root;
+  for (unsigned d = 0; d < depth; ++d) {
+    const unsigned idx = octomap::computeChildIdx(key, static_cast<int>(tree_depth - 1 - d));
+    bool made = false;
+    if (!nodeChildExists(node, idx)) {
+      if (!nodeHasChildren(node) && !created) {
+        expandNode(node);
+      } else {
+        createNodeChild(node, idx);
+        made = true;
+      }
+    }
+    path.push_back(node);
+    node = getNodeChild(node, idx);
+    created = made;
+  }
+  if (nodeHasChildren(node)) throw std::logic_error("MapTree::setLeaf: the cube already holds finer nodes");
+  node->setLogOdds(log_odds);
+  for (auto it = path.rbegin(); it != path.rend(); ++it)
+    if (!pruneNode(*it)) (*it)->updateOccupancyChildren();
+}
+
+std::vector<PackedLeaf> blockLeaves(const octomap::OcTree& tree, const octomap::OcTreeKey& lo, unsigned bits) {
+  std::vector<PackedLeaf> out;
+  const unsigned span = 1u << bits;
+  const octomap::OcTreeKey hi(lo[0] + span - 1, lo[1] + span - 1, lo[2] + span - 1);
+  const unsigned block_depth = kTreeDepth - bits;
+  for (auto it = tree.begin_leafs_bbx(lo, hi), end = tree.end_leafs_bbx(); it != end; ++it) {
+    PackedLeaf l;
+    l.log_odds = it->getLogOdds();
+    if (it.getDepth() < block_depth) {
+      l.key = lo;  // a pruned leaf containing the whole block
+      l.depth = static_cast<uint8_t>(block_depth);
+    } else {
+      l.key = it.getIndexKey();
+      l.depth = static_cast<uint8_t>(it.getDepth());
+    }
+    out.push_back(l);
+  }
+  return out;
+}
+
 OccupancyMap::OccupancyMap(const OccupancyParams& p, const KeyframeStore& store, Execution rebuilds)
     : p_(p), store_(store), worker_(rebuilds) {
   tree_ = std::make_unique<MapTree>(p.resolution_m);
@@ -223,30 +275,86 @@ void OccupancyMap::setContribution(BlockId b, int64_t id, const Eigen::Isometry3
 OccupancyMap::Job OccupancyMap::plan(std::set<BlockId> blocks, const PoseMap& poses, size_t moved) const {
   Job job;
   job.moved = moved;
+  std::unordered_map<BlockId, size_t> last;  // block -> the last keyframe (index in job.keyframes) reaching it
   for (const auto& [id, f] : footprint_) {
     const auto it = poses.find(id);
     const Eigen::Isometry3d& T = it != poses.end() ? it->second : current_.at(id);
-    const auto mine = blocksOf(id, T);
-    const bool touches = std::any_of(mine.begin(), mine.end(), [&](BlockId b) { return blocks.count(b) > 0; });
+    bool touches = false;
+    for (BlockId b : blocksOf(id, T)) {
+      if (!blocks.count(b)) continue;
+      touches = true;
+      last[b] = job.keyframes.size();
+    }
     if (touches) job.keyframes.emplace_back(id, T);
   }
+  job.done_after.resize(job.keyframes.size());
+  for (const auto& [b, i] : last) job.done_after[i].push_back(b);
   job.blocks = std::move(blocks);
   job.newest_id = footprint_.empty() ? -1 : footprint_.rbegin()->first;
   return job;
 }
 
-void OccupancyMap::runJob(Job& job, const KeyframeStore& store, const OccupancyParams& p) {
-  ScopedTimer timer(&job.worker_ms);
-  job.scratch = makeTree(p);
-  for (const auto& [id, T] : job.keyframes) cast(*job.scratch, *store.get(id), T, p, InnerNodes::Skip);
+void OccupancyMap::castPruning(MapTree& tree, size_t* prune_at, const StoredKeyframe& kf, const Eigen::Isometry3d& T,
+                               const OccupancyParams& p) {
+  cast(tree, kf, T, p, InnerNodes::Skip);
+  // Lazy casting prunes nothing: a rebuild of the whole park map grew its scratch tree to over a
+  // gigabyte of finest-level voxels, most of them free space at the clamp. Pruning merges eight
+  // equal siblings into their parent and a later cast expands them again with the same value, so
+  // the leaves' values are those of the unpruned tree. Pruning when the tree has doubled since
+  // the last time keeps its cost a constant share of the casting.
+  if (tree.size() < *prune_at) return;
+  tree.prune();
+  *prune_at = std::max(p.scratch_prune_nodes, 2 * tree.size());
 }
 
-std::vector<std::pair<int64_t, Eigen::Isometry3d>> OccupancyMap::lateReaching(const Job& job) const {
+std::unique_ptr<MapTree> OccupancyMap::makeScratch(const OccupancyParams& p) {
+  auto t = std::make_unique<MapTree>(p.resolution_m);
+  configure(*t, p);
+  return t;
+}
+
+void OccupancyMap::runJob(Job& job, const KeyframeStore& store, const OccupancyParams& p) {
+  ScopedTimer timer(&job.worker_ms);
+  // A block is complete once the last keyframe reaching it is cast: its leaves are taken out of
+  // the scratch tree then, so that the tree holds only the blocks still being cast into.
+  auto scratch = makeScratch(p);
+  size_t prune_at = p.scratch_prune_nodes;
+  const unsigned s = static_cast<unsigned>(p.block_bits);
+  for (size_t i = 0; i < job.keyframes.size(); ++i) {
+    const auto& [id, T] = job.keyframes[i];
+    castPruning(*scratch, &prune_at, *store.get(id), T, p);
+    for (BlockId b : job.done_after[i]) {
+      job.leaves[b] = blockLeaves(*scratch, blockKey(b, s), s);
+      scratch->eraseCube(blockKey(b, s), kTreeDepth - s);
+    }
+  }
+}
+
+void OccupancyMap::castLate(Job& job, const std::vector<std::pair<int64_t, Eigen::Isometry3d>>& late,
+                            const std::set<BlockId>& reached, const KeyframeStore& store, const OccupancyParams& p) {
+  // The rebuilt leaves of the blocks they reach, back into a tree, and the late keyframes cast on
+  // top in the order they came (their updates elsewhere are not copied: the map has them).
+  auto scratch = makeScratch(p);
+  for (BlockId b : reached)
+    for (const PackedLeaf& l : job.leaves[b]) scratch->setLeaf(l.key, l.depth, l.log_odds);
+  size_t prune_at = p.scratch_prune_nodes;
+  for (const auto& [id, T] : late) castPruning(*scratch, &prune_at, *store.get(id), T, p);
+  const unsigned s = static_cast<unsigned>(p.block_bits);
+  for (BlockId b : reached) job.leaves[b] = blockLeaves(*scratch, blockKey(b, s), s);
+}
+
+std::vector<std::pair<int64_t, Eigen::Isometry3d>> OccupancyMap::lateReaching(const Job& job,
+                                                                              std::set<BlockId>* reached) const {
   std::vector<std::pair<int64_t, Eigen::Isometry3d>> out;
   for (size_t i = job.late_seen; i < late_.size(); ++i) {
     const auto& [id, T] = late_[i];
-    const auto mine = blocksOf(id, T);
-    if (std::any_of(mine.begin(), mine.end(), [&](BlockId b) { return job.blocks.count(b) > 0; })) out.emplace_back(id, T);
+    bool reaches = false;
+    for (BlockId b : blocksOf(id, T)) {
+      if (!job.blocks.count(b)) continue;
+      reaches = true;
+      reached->insert(b);
+    }
+    if (reaches) out.emplace_back(id, T);
   }
   return out;
 }
@@ -258,26 +366,14 @@ RebuildReport OccupancyMap::apply(Job& job) {
     // Keyframes inserted while the worker ran reach the blocks too: cast after the others (the
     // worker cast the first of them in its late rounds), in the order they were inserted.
     std::vector<std::pair<int64_t, Eigen::Isometry3d>> late = std::move(job.late_cast);
-    for (const auto& [id, T] : lateReaching(job)) {
-      cast(*job.scratch, *store_.get(id), T, p_, InnerNodes::Skip);
-      late.emplace_back(id, T);
-    }
+    std::set<BlockId> reached;
+    const auto rest = lateReaching(job, &reached);
+    if (!rest.empty()) castLate(job, rest, reached, store_, p_);
+    late.insert(late.end(), rest.begin(), rest.end());
     const unsigned s = static_cast<unsigned>(p_.block_bits);
-    const unsigned span = 1u << s;
     for (BlockId b : job.blocks) {
-      const octomap::OcTreeKey lo = blockKey(b, s);
-      const octomap::OcTreeKey hi(lo[0] + span - 1, lo[1] + span - 1, lo[2] + span - 1);
-      tree_->eraseCube(lo, kTreeDepth - s);
-      for (auto it = job.scratch->begin_leafs_bbx(lo, hi), end = job.scratch->end_leafs_bbx(); it != end; ++it) {
-        // Lazy casting leaves every leaf at the finest level; a coarser one would be copied
-        // voxel by voxel, inside the block only.
-        const float v = it->getLogOdds();
-        forEachVoxel(it.getIndexKey(), it.getDepth(), [&](const octomap::OcTreeKey& k) {
-          bool inside = true;
-          for (int i = 0; i < 3; ++i) inside = inside && k[i] >= lo[i] && k[i] <= hi[i];
-          if (inside) tree_->setNodeValue(k, v);
-        });
-      }
+      tree_->eraseCube(blockKey(b, s), kTreeDepth - s);
+      for (const PackedLeaf& l : job.leaves[b]) tree_->setLeaf(l.key, l.depth, l.log_odds);
       if (const auto old = contributions_.find(b); old != contributions_.end()) {
         for (const auto& [id, T] : old->second) blocks_of_[id].erase(b);
         contributions_.erase(old);
@@ -337,17 +433,18 @@ std::optional<RebuildReport> OccupancyMap::poll() {
     // Many keyframes came while it ran: the worker casts those that reach its blocks, then
     // the next poll looks again.
     worker_.wait();
-    auto todo = lateReaching(*job_);
+    std::set<BlockId> reached;
+    auto todo = lateReaching(*job_, &reached);
     job_->late_seen = late_.size();
     ++job_->late_rounds;
     job_->late_cast.insert(job_->late_cast.end(), todo.begin(), todo.end());
     late_on_worker_ += todo.size();
     Job* job = job_.get();
-    worker_.start([this, job, todo = std::move(todo)] {
+    worker_.start([this, job, todo = std::move(todo), reached = std::move(reached)] {
       double ms = 0;
       {
         ScopedTimer timer(&ms);
-        for (const auto& [id, T] : todo) cast(*job->scratch, *store_.get(id), T, p_, InnerNodes::Skip);
+        if (!todo.empty()) castLate(*job, todo, reached, store_, p_);
       }
       job->worker_ms += ms;
     });

@@ -5,7 +5,9 @@
 
 #include <cmath>
 #include <fstream>
+#include <limits>
 #include <random>
+#include <sstream>
 #include <thread>
 
 #include "gcslam/common/checkpoint_writer.hpp"
@@ -65,7 +67,16 @@ OccupancyParams testOctomap() {
   OccupancyParams p;
   p.resolution_m = 0.2;
   p.max_range_m = 25;
+  p.scratch_prune_nodes = 2000;  // rebuilds prune their scratch trees in these small scenes too
   return p;
+}
+
+/// The two trees write the same bytes (OctoMap's binary format: structure and occupancy).
+bool sameBinary(const octomap::OcTree& a, const octomap::OcTree& b) {
+  std::ostringstream x(std::ios::binary), y(std::ios::binary);
+  a.writeBinaryConst(x);
+  b.writeBinaryConst(y);
+  return x.str() == y.str();
 }
 
 /// The keyframe the odometry would publish for a scan's cloud taken at `T_odom_body`.
@@ -212,6 +223,9 @@ TEST(Occupancy, AKeyframeMovedByTheGraphMovesItsPointsInBothMapsAndTheRebuildEqu
   EXPECT_EQ(d.different, 0u);
   EXPECT_EQ(d.only_in_a, 0u);
   EXPECT_EQ(d.only_in_b, 0u);
+  // Node for node, too: the rebuilt blocks went in pruned, as casting prunes them.
+  EXPECT_EQ(t.size(), scratch->size());
+  EXPECT_TRUE(sameBinary(t, *scratch));
 
   // The point map follows the poses too: keyframe 8's points move by the correction.
   PointMapParams cp;
@@ -226,6 +240,48 @@ TEST(Occupancy, AKeyframeMovedByTheGraphMovesItsPointsInBothMapsAndTheRebuildEqu
   EXPECT_LT(on.distance.p95_m, 0.05);
   EXPECT_GT(off.distance.median_m, 0.25);
   fs::remove_all(dir);
+}
+
+TEST(Occupancy, APackedBlockPutBackLeafByLeafIsTheTreeItCameFrom) {
+  // A rebuilt block travels as packed leaves and goes back with one node per leaf: the tree must
+  // be the one that setting each voxel makes, pruned alike, whatever the leaves' sizes.
+  MapTree voxels(0.2), leaves(0.2);
+  const unsigned bits = 4;
+  const octomap::key_type base = 32768;
+  const auto valueAt = [](unsigned x, unsigned y, unsigned z) -> float {
+    if (x < 8 && y < 8 && z < 8) return -0.4f;       // a free octant: one pruned leaf
+    if (x >= 8 && y < 8 && z < 4) return 2.0f;       // half an octant: pruned below it
+    if ((x + 2 * y + 3 * z) % 5 == 0) return 0.85f;  // scattered voxels
+    return std::numeric_limits<float>::quiet_NaN();  // unknown
+  };
+  for (unsigned x = 0; x < 16; ++x)
+    for (unsigned y = 0; y < 16; ++y)
+      for (unsigned z = 0; z < 16; ++z)
+        if (const float v = valueAt(x, y, z); !std::isnan(v))
+          voxels.setNodeValue(octomap::OcTreeKey(base + x, base + y, base + z), v);
+  // One occupied voxel outside the block, which must survive.
+  voxels.setNodeValue(octomap::OcTreeKey(base + 20, base, base), 1.5f);
+  leaves.setNodeValue(octomap::OcTreeKey(base + 20, base, base), 1.5f);
+  const auto packed = blockLeaves(voxels, octomap::OcTreeKey(base, base, base), bits);
+  size_t coarse = 0;
+  for (const PackedLeaf& l : packed) {
+    coarse += l.depth < 16;
+    leaves.setLeaf(l.key, l.depth, l.log_odds);
+  }
+  EXPECT_GE(coarse, 2u) << "the block had no pruned leaves to carry";
+  EXPECT_LT(packed.size(), 16u * 16 * 16 / 4);
+  EXPECT_EQ(leaves.size(), voxels.size());
+  EXPECT_TRUE(sameBinary(leaves, voxels));
+  const TreeDifference d = compareTrees(leaves, voxels);
+  EXPECT_EQ(d.different + d.only_in_a + d.only_in_b, 0u);
+  EXPECT_GT(d.compared, 1000u);
+
+  // Erased and put back, the block is as it was; a cube the tree already resolves finer is refused.
+  leaves.eraseCube(octomap::OcTreeKey(base, base, base), 16 - bits);
+  EXPECT_LT(leaves.size(), voxels.size());
+  for (const PackedLeaf& l : packed) leaves.setLeaf(l.key, l.depth, l.log_odds);
+  EXPECT_TRUE(sameBinary(leaves, voxels));
+  EXPECT_THROW(leaves.setLeaf(octomap::OcTreeKey(base, base, base), 16 - bits, 0.f), std::logic_error);
 }
 
 TEST(Occupancy, KeyframesInsertedWhileARebuildRunsAreCastIntoItOnTheWorkerAndTheMapEqualsOneFromScratch) {
@@ -266,6 +322,8 @@ TEST(Occupancy, KeyframesInsertedWhileARebuildRunsAreCastIntoItOnTheWorkerAndThe
   EXPECT_EQ(d.different, 0u);
   EXPECT_EQ(d.only_in_a, 0u);
   EXPECT_EQ(d.only_in_b, 0u);
+  EXPECT_EQ(map.tree().size(), scratch->size());
+  EXPECT_TRUE(sameBinary(map.tree(), *scratch));
   fs::remove_all(dir);
 }
 

@@ -4,6 +4,8 @@
 // which pose each keyframe's rays were cast into it. When the optimiser moves a keyframe by more
 // than a threshold, the blocks it touched (before and after) are rebuilt: every keyframe that
 // reaches them is cast again, in id order, into a scratch tree, and the blocks are copied over.
+// A block's leaves leave the scratch tree, packed, as soon as the last keyframe reaching it is
+// cast, so a rebuild of the whole map holds its blocks at 12 bytes a leaf, not as a second tree.
 // Casting in id order makes a rebuilt block equal to the same block of a map made from scratch
 // with the same poses (OctoMap's clamped log-odds depend on the order). The casting of a rebuild
 // is a job that touches only its own scratch tree; a Worker runs it (in the caller's thread, or on
@@ -43,6 +45,10 @@ struct OccupancyParams {
   double rebuild_rotation_deg = 0.5;   ///< or turned more than this
   int block_bits = 6;                  ///< rebuild unit: 2^6 = 64 voxels (12.8 m at 0.2 m)
   Eigen::Vector3d sensor_origin_body = Eigen::Vector3d::Zero();  ///< [m] ray origin in the body frame
+  /// A rebuild's scratch tree is first pruned at this many nodes (about 25 MB: 16 bytes a node,
+  /// 64 for each inner node's child array), then whenever it has doubled. Not a config key: the
+  /// maps do not depend on it (tests set it low to prune small scenes).
+  size_t scratch_prune_nodes = size_t(1) << 20;
 };
 
 
@@ -64,6 +70,14 @@ void forEachVoxel(const octomap::OcTreeKey& k0, unsigned depth, F&& f) {
       for (unsigned z = 0; z < n; ++z) f(octomap::OcTreeKey(k0[0] + x, k0[1] + y, k0[2] + z));
 }
 
+/// One leaf of a tree, packed (12 bytes): its smallest key, its depth (16: a voxel; less: a pruned
+/// cube of 8^(16 - depth) voxels) and its log-odds.
+struct PackedLeaf {
+  octomap::OcTreeKey key;
+  uint8_t depth = 16;
+  float log_odds = 0;
+};
+
 /// An OcTree that can drop a whole aligned cube of itself. (OctoMap's deleteNode() at an inner
 /// depth deletes nodes that still hold children, which its own assertions refuse; this removes
 /// the cube and any ancestor it leaves empty through the library's collapse and leaf deletion.)
@@ -72,11 +86,19 @@ class MapTree : public octomap::OcTree {
   using octomap::OcTree::OcTree;
   /// Removes the cube of `depth` (0: root) containing `key`; ancestors' occupancy recomputed.
   void eraseCube(const octomap::OcTreeKey& key, unsigned depth);
+  /// Makes the cube of `depth` containing `key` one leaf of `log_odds`, where the tree knows
+  /// nothing yet (an erased cube), and prunes and updates its ancestors as OcTree::setNodeValue
+  /// does: the tree is the one setting each of the cube's voxels would make, at a node's cost.
+  void setLeaf(const octomap::OcTreeKey& key, unsigned depth, float log_odds);
 
  private:
   /// `node` becomes a leaf (value meaningless); `emptied`: it lost all its children.
   void collapse(octomap::OcTreeNode* node, bool emptied);
 };
+
+/// The leaves of `tree` inside the aligned cube of 2^bits voxels a side whose smallest key is
+/// `lo`; a pruned leaf reaching past the cube is cut to it.
+std::vector<PackedLeaf> blockLeaves(const octomap::OcTree& tree, const octomap::OcTreeKey& lo, unsigned bits);
 
 class OccupancyMap {
  public:
@@ -147,18 +169,29 @@ class OccupancyMap {
   struct Job {
     std::set<BlockId> blocks;
     std::vector<std::pair<int64_t, Eigen::Isometry3d>> keyframes;  ///< id order
+    /// done_after[i]: the blocks that keyframes[i] is the last to reach (complete once it is cast)
+    std::vector<std::vector<BlockId>> done_after;
     size_t moved = 0;
     int64_t newest_id = -1;  ///< newest keyframe inserted when the job started
-    std::unique_ptr<octomap::OcTree> scratch;
+    /// The rebuilt blocks' leaves (a whole-map rebuild: about 12 bytes a leaf instead of a
+    /// second tree of the map's size).
+    std::unordered_map<BlockId, std::vector<PackedLeaf>> leaves;
     double worker_ms = 0;
-    /// Keyframes inserted while it ran that reach its blocks, cast into `scratch` by the worker
+    /// Keyframes inserted while it ran that reach its blocks, cast into `leaves` by the worker
     /// in further rounds (poll), in insertion order; `late_seen` of late_ have been looked at.
     std::vector<std::pair<int64_t, Eigen::Isometry3d>> late_cast;
     size_t late_seen = 0;
     int late_rounds = 0;
   };
-  /// Of late_ from job.late_seen on, those that reach the job's blocks.
-  std::vector<std::pair<int64_t, Eigen::Isometry3d>> lateReaching(const Job& job) const;
+  /// Casts into a scratch tree, pruning it once it has grown past `*prune_at` nodes.
+  static void castPruning(MapTree& tree, size_t* prune_at, const StoredKeyframe& kf, const Eigen::Isometry3d& T,
+                          const OccupancyParams& p);
+  static std::unique_ptr<MapTree> makeScratch(const OccupancyParams& p);
+  /// Casts keyframes inserted during the job on top of its leaves in the blocks they reach.
+  static void castLate(Job& job, const std::vector<std::pair<int64_t, Eigen::Isometry3d>>& late,
+                       const std::set<BlockId>& reached, const KeyframeStore& store, const OccupancyParams& p);
+  /// Of late_ from job.late_seen on, those that reach the job's blocks (added to `reached`).
+  std::vector<std::pair<int64_t, Eigen::Isometry3d>> lateReaching(const Job& job, std::set<BlockId>* reached) const;
 
   std::set<BlockId> blocksOf(int64_t id, const Eigen::Isometry3d& T_map_body) const;
   /// Blocks to rebuild for `poses` with the given thresholds; `moved` counts the cause.
