@@ -8,6 +8,8 @@
 
 #include <cerrno>
 #include <cmath>
+#include <cstring>
+#include <fstream>
 #include <map>
 #include <stdexcept>
 #include <tuple>
@@ -100,6 +102,9 @@ std::vector<Point> buildPointMap(const KeyframeStore& store, const PoseMap& pose
     for (const auto& pt : *filtered) out.push_back({pt.x, pt.y, pt.z, pt.intensity});
     ++st.tiles;
   }
+  // The vector grew by doubling (the park's 4.8 M points sat in room for 8.4 M): returned
+  // before the writers copy it.
+  out.shrink_to_fit();
   st.points = out.size();
   if (stats) *stats = st;
   if (stats) stats->ms = timer.elapsedMs();
@@ -107,24 +112,39 @@ std::vector<Point> buildPointMap(const KeyframeStore& store, const PoseMap& pose
 }
 
 void writeCloud(const std::filesystem::path& path, const std::vector<Point>& points, CloudFormat format) {
-  Cloud c;
-  c.reserve(points.size());
-  for (const Point& q : points) {
-    pcl::PointXYZI pt;
-    pt.x = q.x;
-    pt.y = q.y;
-    pt.z = q.z;
-    pt.intensity = q.intensity;
-    c.push_back(pt);
+  // The points as PCL's untyped cloud, four packed floats a point (16 bytes; a PointXYZI cloud
+  // is 32 with its padding): the park's 4.8 M points held 154 MB more at the run's peak that
+  // way. The writers take the same fields, so the files are the same bytes.
+  static_assert(sizeof(Point) == 4 * sizeof(float), "Point is four packed floats");
+  pcl::PCLPointCloud2 c;
+  for (const char* name : {"x", "y", "z", "intensity"}) {
+    pcl::PCLPointField f;
+    f.name = name;
+    f.offset = static_cast<uint32_t>(c.fields.size() * sizeof(float));
+    f.datatype = pcl::PCLPointField::FLOAT32;
+    f.count = 1;
+    c.fields.push_back(f);
   }
-  c.width = static_cast<uint32_t>(c.size());
+  c.point_step = sizeof(Point);
+  c.width = static_cast<uint32_t>(points.size());
   c.height = 1;
+  c.row_step = c.point_step * c.width;
   c.is_dense = true;
+  c.data.resize(points.size() * sizeof(Point));
+  if (!points.empty()) std::memcpy(c.data.data(), points.data(), c.data.size());
   AtomicFile f(path);
   const std::string tmp = f.tempPath().string();
   errno = 0;
-  const int rc = format == CloudFormat::Pcd ? pcl::io::savePCDFileBinaryCompressed(tmp, c)
-                                            : pcl::io::savePLYFileBinary(tmp, c);
+  int rc = 0;
+  if (format == CloudFormat::Pcd) {
+    // Through a stream: the file variant maps its file and leaves it padded to a whole page.
+    std::ofstream os(tmp, std::ios::binary | std::ios::trunc);
+    rc = os ? pcl::PCDWriter().writeBinaryCompressed(os, c) : -1;
+    os.close();
+    if (!os) rc = -1;
+  } else {
+    rc = pcl::PLYWriter().writeBinary(tmp, c);
+  }
   if (rc != 0) throw std::runtime_error(path.string() + ": PCL could not write the map: " + writeError(errno));
   f.commit();
 }

@@ -45,10 +45,11 @@ struct OccupancyParams {
   double rebuild_rotation_deg = 0.5;   ///< or turned more than this
   int block_bits = 6;                  ///< rebuild unit: 2^6 = 64 voxels (12.8 m at 0.2 m)
   Eigen::Vector3d sensor_origin_body = Eigen::Vector3d::Zero();  ///< [m] ray origin in the body frame
-  /// A rebuild's scratch tree is first pruned at this many nodes (about 25 MB: 16 bytes a node,
-  /// 64 for each inner node's child array), then whenever it has doubled. Not a config key: the
-  /// maps do not depend on it (tests set it low to prune small scenes).
-  size_t scratch_prune_nodes = size_t(1) << 20;
+  /// A rebuild's scratch tree is first pruned at this many nodes (about 100 MB: 16 bytes a node,
+  /// 64 for each inner node's child array), then whenever it has doubled. Pruning smaller trees
+  /// cost the urban's 400-block rebuild 10 % more time and saved nothing at its peak. Not a config
+  /// key: the maps do not depend on it (tests set it low to prune small scenes).
+  size_t scratch_prune_nodes = size_t(1) << 22;
 };
 
 
