@@ -1,5 +1,7 @@
 #include "gcslam/mapping/mapper.hpp"
 
+#include <malloc.h>
+
 #include <cmath>
 #include <stdexcept>
 
@@ -148,6 +150,9 @@ FinishedMap Mapper::finish() {
   for (const auto& [id, T] : odom_) out.insert_ms.emplace_back(id, i < insert_ms_.size() ? insert_ms_[i++] : 0.0);
   if (dir_.empty()) return out;
   if (occupancy_) out.final_rebuild = occupancy_->finalize(out.poses);
+  // The rebuild's scratch trees freed millions of small nodes that glibc keeps; the point map's
+  // large buffers cannot reuse them. Returned to the system first, they do not add to the peak.
+  ::malloc_trim(0);
   store_.persistAll();
   if (p_.point_map && !out.poses.empty()) out.cloud = buildPointMap(store_, out.poses, p_.cloud, &out.cloud_stats);
   return out;

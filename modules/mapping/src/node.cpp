@@ -166,6 +166,8 @@ void MappingNode::afterResume() {
 
 void MappingNode::noteRebuild(const std::optional<RebuildReport>& r) {
   if (!r) return;
+  // A rebuild freed its scratch trees (up to hundreds of MB of small nodes): back to the system.
+  ::malloc_trim(0);
   ++rebuilds_;
   last_rebuild_ms_ = r->ms;
   max_rebuild_ms_ = std::max(max_rebuild_ms_, r->ms);

@@ -279,13 +279,19 @@ OccupancyMap::Job OccupancyMap::plan(std::set<BlockId> blocks, const PoseMap& po
   for (const auto& [id, f] : footprint_) {
     const auto it = poses.find(id);
     const Eigen::Isometry3d& T = it != poses.end() ? it->second : current_.at(id);
+    std::vector<BlockId> outside;
     bool touches = false;
     for (BlockId b : blocksOf(id, T)) {
-      if (!blocks.count(b)) continue;
+      if (!blocks.count(b)) {
+        outside.push_back(b);
+        continue;
+      }
       touches = true;
       last[b] = job.keyframes.size();
     }
-    if (touches) job.keyframes.emplace_back(id, T);
+    if (!touches) continue;
+    job.keyframes.emplace_back(id, T);
+    job.outside.push_back(std::move(outside));
   }
   job.done_after.resize(job.keyframes.size());
   for (const auto& [b, i] : last) job.done_after[i].push_back(b);
@@ -327,6 +333,9 @@ void OccupancyMap::runJob(Job& job, const KeyframeStore& store, const OccupancyP
       job.leaves[b] = blockLeaves(*scratch, blockKey(b, s), s);
       scratch->eraseCube(blockKey(b, s), kTreeDepth - s);
     }
+    // Its rays reach blocks the job does not rebuild too: nothing there is copied, so it goes
+    // at once (the park's final rebuild held 230 MiB of it).
+    for (BlockId b : job.outside[i]) scratch->eraseCube(blockKey(b, s), kTreeDepth - s);
   }
 }
 

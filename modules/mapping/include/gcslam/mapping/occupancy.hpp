@@ -172,6 +172,8 @@ class OccupancyMap {
     std::vector<std::pair<int64_t, Eigen::Isometry3d>> keyframes;  ///< id order
     /// done_after[i]: the blocks that keyframes[i] is the last to reach (complete once it is cast)
     std::vector<std::vector<BlockId>> done_after;
+    /// outside[i]: the blocks keyframes[i] reaches that the job does not rebuild
+    std::vector<std::vector<BlockId>> outside;
     size_t moved = 0;
     int64_t newest_id = -1;  ///< newest keyframe inserted when the job started
     /// The rebuilt blocks' leaves (a whole-map rebuild: about 12 bytes a leaf instead of a
