@@ -113,7 +113,7 @@ std::vector<Point> buildPointMap(const KeyframeStore& store, const PoseMap& pose
 
 void writeCloud(const std::filesystem::path& path, const std::vector<Point>& points, CloudFormat format) {
   // The points as PCL's untyped cloud, four packed floats a point (16 bytes; a PointXYZI cloud
-  // is 32 with its padding): the park's 4.8 M points held 154 MB more at the run's peak that
+  // is 32 with its padding): the park's 4.8 M points held 77 MB more at the run's peak that
   // way. The writers take the same fields, so the files are the same bytes.
   static_assert(sizeof(Point) == 4 * sizeof(float), "Point is four packed floats");
   pcl::PCLPointCloud2 c;

@@ -686,10 +686,14 @@ RunSummary runOffline(const RunOptions& given) {
                                       << (cutter->failures() ? ", " + std::to_string(cutter->failures()) + " not written" : ""));
   }
   writeOutputs(o, stack, *input, recorder, timing.finish(), resources.finish(), summary, base.resumes);
+  // The modules are done, their outputs and checkpoints on disk. They go before the map's
+  // evaluation, which reads map.bt back: beside the mapping's own tree, the park's process
+  // peaked 190 MiB above the peak resources.json had just recorded.
+  for (auto& n : stack.nodes) n->drainCheckpoint();
+  stack.nodes.clear();
   writeMapAccuracy(o, stack, summary);
   // The whole input read: nothing to resume. A stopped run keeps its checkpoint for --resume.
   if (checkpointing && summary.stopped.empty()) {
-    for (auto& n : stack.nodes) n->drainCheckpoint();
     std::error_code ec;
     fs::remove_all(lcm::checkpointDir(o.out_dir), ec);
   }
