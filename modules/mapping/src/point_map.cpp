@@ -102,8 +102,7 @@ std::vector<Point> buildPointMap(const KeyframeStore& store, const PoseMap& pose
     for (const auto& pt : *filtered) out.push_back({pt.x, pt.y, pt.z, pt.intensity});
     ++st.tiles;
   }
-  // The vector grew by doubling (the park's 4.8 M points sat in room for 8.4 M): returned
-  // before the writers copy it.
+  // Room left by its doubling (the park's 4.8 M points sat in room for 8.4 M) goes before the writers copy it.
   out.shrink_to_fit();
   st.points = out.size();
   if (stats) *stats = st;
