@@ -122,16 +122,15 @@ std::vector<PackedLeaf> blockLeaves(const octomap::OcTree& tree, const octomap::
 
 OccupancyMap::OccupancyMap(const OccupancyParams& p, const KeyframeStore& store, Execution rebuilds)
     : p_(p), store_(store), worker_(rebuilds) {
-  tree_ = std::make_unique<MapTree>(p.resolution_m);
-  configure(*tree_, p);
+  tree_ = makeTree(p);
   if (!(p.resolution_m > 0)) throw std::invalid_argument("octomap resolution must be positive");
   if (p.block_bits < 1 || p.block_bits > 10) throw std::invalid_argument("octomap block_bits must be in [1, 10]");
 }
 
 OccupancyMap::~OccupancyMap() = default;
 
-std::unique_ptr<octomap::OcTree> OccupancyMap::makeTree(const OccupancyParams& p) {
-  auto t = std::make_unique<octomap::OcTree>(p.resolution_m);
+std::unique_ptr<MapTree> OccupancyMap::makeTree(const OccupancyParams& p) {
+  auto t = std::make_unique<MapTree>(p.resolution_m);
   configure(*t, p);
   return t;
 }
@@ -313,17 +312,11 @@ void OccupancyMap::castPruning(MapTree& tree, size_t* prune_at, const StoredKeyf
   *prune_at = std::max(p.scratch_prune_nodes, 2 * tree.size());
 }
 
-std::unique_ptr<MapTree> OccupancyMap::makeScratch(const OccupancyParams& p) {
-  auto t = std::make_unique<MapTree>(p.resolution_m);
-  configure(*t, p);
-  return t;
-}
-
 void OccupancyMap::runJob(Job& job, const KeyframeStore& store, const OccupancyParams& p) {
   ScopedTimer timer(&job.worker_ms);
   // A block is complete once the last keyframe reaching it is cast: its leaves are taken out of
   // the scratch tree then, so that the tree holds only the blocks still being cast into.
-  auto scratch = makeScratch(p);
+  auto scratch = makeTree(p);
   size_t prune_at = p.scratch_prune_nodes;
   const unsigned s = static_cast<unsigned>(p.block_bits);
   for (size_t i = 0; i < job.keyframes.size(); ++i) {
@@ -343,7 +336,7 @@ void OccupancyMap::castLate(Job& job, const std::vector<std::pair<int64_t, Eigen
                             const std::set<BlockId>& reached, const KeyframeStore& store, const OccupancyParams& p) {
   // The rebuilt leaves of the blocks they reach, back into a tree, and the late keyframes cast on
   // top in the order they came (their updates elsewhere are not copied: the map has them).
-  auto scratch = makeScratch(p);
+  auto scratch = makeTree(p);
   for (BlockId b : reached)
     for (const PackedLeaf& l : job.leaves[b]) scratch->setLeaf(l.key, l.depth, l.log_odds);
   size_t prune_at = p.scratch_prune_nodes;
@@ -483,8 +476,7 @@ std::optional<RebuildReport> OccupancyMap::finalize(const PoseMap& poses) {
     double ms = 0;
     {
       ScopedTimer timer(&ms);
-      tree_ = std::make_unique<MapTree>(p_.resolution_m);
-      configure(*tree_, p_);
+      tree_ = makeTree(p_);
       contributions_.clear();
       blocks_of_.clear();
       for (const auto& [id, T] : current_) {

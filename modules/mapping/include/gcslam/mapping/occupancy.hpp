@@ -152,7 +152,7 @@ class OccupancyMap {
   }
 
   /// A tree with this map's resolution and sensor model (empty).
-  static std::unique_ptr<octomap::OcTree> makeTree(const OccupancyParams& p);
+  static std::unique_ptr<MapTree> makeTree(const OccupancyParams& p);
   /// Sets the tree's sensor model and thresholds from `p`.
   static void configure(octomap::OcTree& tree, const OccupancyParams& p);
   /// How a cast updates the tree: every inner node on the way (a map others read), or only the
@@ -189,7 +189,6 @@ class OccupancyMap {
   /// Casts into a scratch tree, pruning it once it has grown past `*prune_at` nodes.
   static void castPruning(MapTree& tree, size_t* prune_at, const StoredKeyframe& kf, const Eigen::Isometry3d& T,
                           const OccupancyParams& p);
-  static std::unique_ptr<MapTree> makeScratch(const OccupancyParams& p);
   /// Casts keyframes inserted during the job on top of its leaves in the blocks they reach.
   static void castLate(Job& job, const std::vector<std::pair<int64_t, Eigen::Isometry3d>>& late,
                        const std::set<BlockId>& reached, const KeyframeStore& store, const OccupancyParams& p);
