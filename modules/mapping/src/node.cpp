@@ -132,10 +132,12 @@ std::string MappingNode::saveState() const {
     o.put(static_cast<uint64_t>(r.blocks)), o.put(static_cast<uint64_t>(r.keyframes)), o.put(static_cast<uint64_t>(r.moved));
     o.put(r.ms);
   });
+  const OccupancyMap* map = core_.occupancy();
+  w.put(map ? map->lastStartUtime() : int64_t(-1));
   return w.bytes();
 }
 
-void MappingNode::loadState(const std::string& state, uint32_t, const std::string& file) {
+void MappingNode::loadState(const std::string& state, uint32_t version, const std::string& file) {
   ByteReader r(state, file);
   published_ = r.get<int64_t>("the maps published");
   rebuilds_ = r.get<int64_t>("the rebuilds");
@@ -150,8 +152,12 @@ void MappingNode::loadState(const std::string& state, uint32_t, const std::strin
     x.ms = i.get<double>("a rebuild's time");
     return x;
   });
+  const int64_t last_start = version >= 2 ? r.get<int64_t>("the last rebuild's start [us]") : -1;
   if (r.remaining() != 0) r.fail(std::to_string(r.remaining()) + " bytes after the mapping's state");
-  if (core_.occupancy()) core_.occupancy()->restoreRebuilds(std::move(reports));
+  if (core_.occupancy()) {
+    core_.occupancy()->restoreRebuilds(std::move(reports));
+    core_.occupancy()->restoreLastStart(last_start);
+  }
 }
 
 void MappingNode::afterResume() {
@@ -230,6 +236,12 @@ std::vector<std::pair<std::string, double>> MappingNode::statusValues() const {
           {"octomap_published", static_cast<double>(published_)},
           {"rebuilds", static_cast<double>(rebuilds_)},
           {"keyframes_missed", static_cast<double>(missed_)}};
+  if (const OccupancyMap* map = core_.occupancy()) {
+    // Corrections held back by octomap.rebuild_period_s (message time: the same in every run).
+    v.emplace_back("rebuilds_held", static_cast<double>(map->rebuildsHeld()));
+    v.emplace_back("rebuild_waiting_keyframes", static_cast<double>(map->waitingKeyframes()));
+    v.emplace_back("rebuild_behind_s", map->heldSinceUtime() < 0 ? 0.0 : 1e-6 * (last_utime_ - map->heldSinceUtime()));
+  }
   if (reportsResume()) v.emplace_back("resume_lost_keyframes", static_cast<double>(lost_on_resume_));
   if (liveCheckpoint()) {
     v.emplace_back("keyframes_repeated", static_cast<double>(catch_up_.repeated()));

@@ -420,13 +420,28 @@ void OccupancyMap::updatePoses(const PoseMap& poses) {
     changed_.insert(id);
   }
   if (job_ || changed_.empty()) return;
+  const auto period = static_cast<int64_t>(p_.rebuild_period_s * 1e6);
+  if (now_ >= 0 && last_start_ >= 0 && now_ - last_start_ < period) {
+    if (held_since_ < 0) {
+      held_since_ = now_;
+      ++held_;
+    }
+    return;
+  }
+  held_since_ = -1;
   const std::vector<int64_t> candidates(changed_.begin(), changed_.end());
   changed_.clear();
   size_t moved = 0;
   auto blocks = affected(current_, candidates, p_.rebuild_translation_m, p_.rebuild_rotation_deg * M_PI / 180, &moved);
   if (blocks.empty()) return;
+  last_start_ = now_;
   start(plan(std::move(blocks), current_, moved));
   if (worker_.done()) waitAndApply();  // it ran inline (or was quicker than this line)
+}
+
+void OccupancyMap::advanceClock(int64_t utime) {
+  now_ = std::max(now_, utime);
+  if (held_since_ >= 0) updatePoses({});
 }
 
 std::optional<RebuildReport> OccupancyMap::poll() {
@@ -463,6 +478,7 @@ std::optional<RebuildReport> OccupancyMap::finalize(const PoseMap& poses) {
     late_.clear();
   }
   changed_.clear();
+  held_since_ = -1;
   for (const auto& [id, T] : poses)
     if (footprint_.count(id)) current_[id] = T;
   std::vector<int64_t> all;

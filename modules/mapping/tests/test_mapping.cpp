@@ -327,6 +327,72 @@ TEST(Occupancy, KeyframesInsertedWhileARebuildRunsAreCastIntoItOnTheWorkerAndThe
   fs::remove_all(dir);
 }
 
+TEST(Occupancy, ACorrectionWithinTheRebuildPeriodWaitsForItAndTheNextRebuildTakesEveryCorrection) {
+  // KITTI with GPS moved a few keyframes past the threshold at almost every keyframe: a rebuild
+  // each time, 18 s of 14 s of data. With octomap.rebuild_period_s a correction that comes sooner
+  // than the period after the last rebuild's start waits for it, on message time.
+  const auto w = boxScene();
+  sim::LidarSim lidar(sim::LidarParams::noiseFree(), 2);
+  KeyframeStore store(StoreParams{});
+  OccupancyParams q = testOctomap();
+  q.rebuild_period_s = 5;
+  OccupancyMap map(q, store);  // inline, as gcslam run
+  PoseMap truth, drifted;
+  for (int64_t i = 0; i < 12; ++i) {
+    truth[i] = pose(-20 + 2.0 * i, 0.5 * std::sin(i), 1.0, 0.05 * i);
+    drifted[i] = truth[i];
+    if (i >= 4) drifted[i].translation() += Eigen::Vector3d(0, 0.4 * (i >= 8 ? 2 : 1), 0.2);
+    store.add(standingScan(*w, lidar, truth[i], i));
+  }
+  const auto at = [](double s) { return static_cast<int64_t>(1e6 * (100 + s)); };  // message time [us]
+  for (int64_t i = 0; i < 12; ++i) {
+    map.advanceClock(at(0.1 * i));
+    map.insert(i, drifted[i]);
+  }
+  // The first correction (keyframes 4-7), the clock at 1.1 s, starts a rebuild at once.
+  PoseMap first = drifted;
+  for (int64_t i = 4; i < 8; ++i) first[i] = truth[i];
+  map.updatePoses(first);
+  ASSERT_EQ(map.rebuilds().size(), 1u);
+  EXPECT_EQ(map.rebuilds()[0].moved, 4u);
+  EXPECT_EQ(map.rebuildsHeld(), 0);
+  // The second (keyframes 8-11) 2 s later waits: nothing is cast, and the map says what waits.
+  map.advanceClock(at(3.1));
+  map.updatePoses(truth);
+  EXPECT_EQ(map.rebuilds().size(), 1u);
+  EXPECT_EQ(map.rebuildsHeld(), 1);
+  EXPECT_EQ(map.waitingKeyframes(), 4u);
+  EXPECT_EQ(map.heldSinceUtime(), at(3.1));
+  EXPECT_EQ(map.lastStartUtime(), at(1.1));   // the clock at the first correction
+  map.advanceClock(at(6.0));  // 4.9 s after the first start: still waiting
+  EXPECT_EQ(map.rebuilds().size(), 1u);
+  map.advanceClock(at(6.2));  // the period has passed: it starts without another correction
+  ASSERT_EQ(map.rebuilds().size(), 2u);
+  EXPECT_EQ(map.rebuilds()[1].moved, 4u);
+  EXPECT_EQ(map.waitingKeyframes(), 0u);
+  EXPECT_EQ(map.heldSinceUtime(), -1);
+  EXPECT_EQ(map.lastStartUtime(), at(6.2));
+  // The map is then the one made from scratch at the corrected poses.
+  const auto scratch = OccupancyMap::makeTree(q);
+  for (const auto& [id, T] : truth) OccupancyMap::cast(*scratch, *store.get(id), T, q, OccupancyMap::InnerNodes::Update);
+  EXPECT_TRUE(sameBinary(map.tree(), *scratch));
+
+  // A correction held back at the end of the input is in the final map all the same.
+  OccupancyMap ended(q, store);
+  for (int64_t i = 0; i < 12; ++i) {
+    ended.advanceClock(at(0.1 * i));
+    ended.insert(i, drifted[i]);
+  }
+  ended.updatePoses(first);
+  ended.advanceClock(at(1.5));
+  ended.updatePoses(truth);
+  EXPECT_EQ(ended.rebuilds().size(), 1u);
+  EXPECT_EQ(ended.waitingKeyframes(), 4u);
+  ASSERT_TRUE(ended.finalize(truth));
+  EXPECT_EQ(ended.waitingKeyframes(), 0u);
+  EXPECT_TRUE(sameBinary(ended.tree(), *scratch));
+}
+
 TEST(Mapping, MapFromTheTruePosesLiesOnTheTrueSurfacesWithinTheSensorNoise) {
   sim::ScenarioParams sp = sim::ScenarioParams::preset("demo");
   sim::Simulator simulator(sp);

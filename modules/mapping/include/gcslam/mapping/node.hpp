@@ -26,8 +26,9 @@ class MappingNode : public lcm::Node {
   void replayRecord(const checkpoint::Record& r) override;
   void afterResume() override;
   /// gcslam run's cut only (a live mapping writes no snapshot): its counters and the rebuilds so
-  /// far, so that a resumed run's status.json and octomap_rebuilds.csv count the whole run.
-  uint32_t stateVersion() const override { return 1; }
+  /// far, so that a resumed run's status.json and octomap_rebuilds.csv count the whole run, and
+  /// (version 2) the rebuilds' clock: when the last one started, and what waits since when.
+  uint32_t stateVersion() const override { return 2; }
   std::string saveState() const override;
   void loadState(const std::string& state, uint32_t version, const std::string& file) override;
   /// The newest keyframe restored: the odometry publishes again those after it.

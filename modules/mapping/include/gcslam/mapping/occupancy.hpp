@@ -43,6 +43,11 @@ struct OccupancyParams {
   double occupied_threshold = 0.5;             ///< probability above which a voxel is occupied
   double rebuild_translation_m = 0.1;  ///< a keyframe moved farther than this is cast again
   double rebuild_rotation_deg = 0.5;   ///< or turned more than this
+  /// [s] of message time (keyframe times) from the start of one rebuild to the start of the next;
+  /// corrections that come sooner wait, and the next rebuild takes them all (0: every correction
+  /// at once). A rebuild shows only in the next published map, so the default is the map's
+  /// publish period: more rebuilds than publications is work no planner sees.
+  double rebuild_period_s = 5.0;
   int block_bits = 6;                  ///< rebuild unit: 2^6 = 64 voxels (12.8 m at 0.2 m)
   Eigen::Vector3d sensor_origin_body = Eigen::Vector3d::Zero();  ///< [m] ray origin in the body frame
   /// A rebuild's scratch tree is first pruned at this many nodes (about 100 MB: 16 bytes a node,
@@ -115,7 +120,20 @@ class OccupancyMap {
   /// The optimiser's newest poses (of any subset of the inserted keyframes). Keyframes moved
   /// beyond the thresholds start a rebuild (at most one at a time: poses that change while one
   /// runs are checked again when it is applied).
+  /// With a clock (advanceClock) and `rebuild_period_s`, the start waits until that much message
+  /// time has passed since the last one began.
   void updatePoses(const PoseMap& poses);
+  /// Message time [us] now (the newest keyframe's): a rebuild held back for the period starts
+  /// once it has passed. Without a clock (never called) rebuilds are never held.
+  void advanceClock(int64_t utime);
+  /// Corrections held back by the period: how many times a rebuild waited, the keyframes whose
+  /// poses changed and wait, and since when [us] (-1: nothing waits).
+  int64_t rebuildsHeld() const { return held_; }
+  size_t waitingKeyframes() const { return changed_.size(); }
+  int64_t heldSinceUtime() const { return held_since_; }
+  /// The message time [us] the last rebuild started at (-1: none), for a checkpoint.
+  int64_t lastStartUtime() const { return last_start_; }
+  void restoreLastStart(int64_t utime) { last_start_ = utime; }
   /// Applies a finished background rebuild (the owner's thread). Returns its report, if any.
   std::optional<RebuildReport> poll();
   /// Waits for the worker, then rebuilds every block where a keyframe's rays were cast at any
@@ -215,7 +233,11 @@ class OccupancyMap {
   /// block -> keyframe -> pose its rays were cast at into this block
   std::unordered_map<BlockId, std::map<int64_t, Eigen::Isometry3d>> contributions_;
   std::unordered_map<int64_t, std::set<BlockId>> blocks_of_;  ///< the reverse: keyframe -> blocks
-  std::set<int64_t> changed_;  ///< keyframes whose pose changed while a rebuild ran
+  std::set<int64_t> changed_;  ///< keyframes whose pose changed while a rebuild ran or waited
+  int64_t now_ = -1;           ///< [us] message time (advanceClock); -1: no clock
+  int64_t last_start_ = -1;    ///< [us] when the last rebuild started
+  int64_t held_since_ = -1;    ///< [us] when the waiting corrections were first held back
+  int64_t held_ = 0;
   std::unique_ptr<Job> job_;
   Worker worker_;  ///< after job_: destroyed first, a running rebuild ends before job_ goes
   std::vector<std::pair<int64_t, Eigen::Isometry3d>> late_;  ///< inserted while job_ runs
