@@ -5,7 +5,7 @@
 // Latency: lcm-logger stamps every event with its own arrival time, so a scan's GCSLAM_LIDAR
 // and the GCSLAM_POSE with the same utime, both seen by the logger, give arrival-to-pose on
 // one clock (the logger's receive path is the same as the modules'). Lost messages: what
-// gcslam-driver-sim says it published per channel, against what the logger recorded and what
+// gcslam-driver-sim (or gcslam-player) says it published per channel, against what the logger recorded and what
 // the odometry counted in (its last GCSLAM_STATUS).
 // Usage: bench_live RUN_DIR
 #include <lcm/lcm-cpp.hpp>
@@ -93,9 +93,11 @@ void printLatency(const Recording& r) {
               percentile(r.after_sweep_ms, 50), percentile(r.after_sweep_ms, 99), percentile(r.after_sweep_ms, 100));
 }
 
-/// What the simulated sensors published per channel (gcslam-driver-sim's last line).
-std::map<std::string, int64_t> published(const fs::path& driver_log) {
+/// What the source published per channel: gcslam-driver-sim's last line, or gcslam-player's
+/// (gcslam launch --input).
+std::map<std::string, int64_t> published(const fs::path& run) {
   std::map<std::string, int64_t> sent;
+  const fs::path driver_log = fs::exists(run / "driver-sim.log") ? run / "driver-sim.log" : run / "player.log";
   const std::string text = readAll(driver_log);
   const std::regex kv("(GCSLAM_[A-Z_]+)=([0-9]+)");
   const size_t at = text.rfind("published ");
@@ -112,7 +114,7 @@ void printLost(const Recording& r, const std::map<std::string, int64_t>& sent) {
     std::printf("  %-16s %8lld %8lld %6lld\n", ch.c_str(), static_cast<long long>(n), static_cast<long long>(got),
                 static_cast<long long>(n - got));
   }
-  if (sent.empty()) std::printf("  (no driver-sim.log with per-channel counts)\n");
+  if (sent.empty()) std::printf("  (no driver-sim.log or player.log with per-channel counts)\n");
   if (const auto it = r.last_status.find("odometry"); it != r.last_status.end()) {
     const auto& o = it->second;
     int64_t expected = 0;
@@ -157,7 +159,7 @@ int main(int argc, char** argv) {
   const Recording r = readRecording(log);
   std::printf("run %s\n\n", run.c_str());
   printLatency(r);
-  printLost(r, published(run / "driver-sim.log"));
+  printLost(r, published(run));
   printModules(r);
   printResources(run / "resources.json");
   return 0;

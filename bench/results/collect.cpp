@@ -136,8 +136,10 @@ void readTiming(const fs::path& csv, RunCost& c) {
   for (size_t k = 2; k < columns.size(); ++k) {
     std::string name = columns[k].substr(0, columns[k].size() - 3);  // "_ms"
     c.per_scan_ms[name] = {percentile(values[k], 0.5), percentile(values[k], 0.99)};
-    double sum = 0;
-    for (double x : values[k]) sum += x;
+    double sum = 0, worst = 0;
+    for (double x : values[k]) sum += x, worst = std::max(worst, x);
+    c.per_scan_max_ms[name] = worst;
+    c.sum_ms[name] = sum;
     if (name == "total")
       all = sum;
     else if (name != "input" && name != "odometry")

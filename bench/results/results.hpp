@@ -44,6 +44,7 @@ struct RunCost {
   int64_t scans = 0;
   /// Per module (and "input", "total"): per-scan median and p99 [ms].
   std::map<std::string, std::pair<double, double>> per_scan_ms;
+  std::map<std::string, double> per_scan_max_ms, sum_ms;  ///< per module: the worst scan, the whole run
   double backend_share = 0;  ///< the modules other than input and odometry, of the total time
   double realTimeFactor() const { return wall_s > 0 ? data_s / wall_s : 0; }
 };

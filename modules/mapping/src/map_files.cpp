@@ -31,8 +31,9 @@ WrittenMap writeMapFiles(const fs::path& dir, const FinishedMap& map, const Mapp
     out.files.push_back(dir / "map.bt");
     out.octomap_leaves = occupancy->tree().getNumLeafNodes();
     std::ostringstream r;
-    r << "blocks,keyframes,moved,ms\n";
-    for (const auto& x : occupancy->rebuilds()) r << x.blocks << "," << x.keyframes << "," << x.moved << "," << x.ms << "\n";
+    r << "blocks,keyframes,moved,ms,at_end\n";
+    for (const auto& x : occupancy->rebuilds())
+      r << x.blocks << "," << x.keyframes << "," << x.moved << "," << x.ms << "," << int(x.at_end) << "\n";
     writeFileAtomic(dir / "octomap_rebuilds.csv", r.str());
   }
   std::ostringstream t;

@@ -76,7 +76,10 @@ void MappingNode::addKeyframe(const Keyframe& k) {
     warn("keyframes " + std::to_string(last_id_ + 1) + (k.id > last_id_ + 2 ? " to " + std::to_string(k.id - 1) : "") +
          " never reached the mapping (LCM's queue full while it was busy, or the network): the maps lack them");
   }
+  // A rebuild held back for its period may start (and, inline, be applied) with this keyframe.
+  const size_t before = core_.occupancy() ? core_.occupancy()->rebuilds().size() : 0;
   last_insert_ms_ = core_.addKeyframe(k);
+  if (core_.occupancy() && core_.occupancy()->rebuilds().size() > before) noteRebuild(core_.occupancy()->rebuilds().back());
   last_id_ = k.id;
   last_utime_ = k.utime;
   if (core_.publishDue(k.utime)) {

@@ -500,7 +500,7 @@ std::optional<RebuildReport> OccupancyMap::finalize(const PoseMap& poses) {
         for (BlockId b : blocksOf(id, T)) setContribution(b, id, T);
       }
     }
-    RebuildReport r{contributions_.size(), current_.size(), moved, ms};
+    RebuildReport r{contributions_.size(), current_.size(), moved, ms, /*at_end=*/true};
     reports_.push_back(r);
     return r;
   }
@@ -508,8 +508,9 @@ std::optional<RebuildReport> OccupancyMap::finalize(const PoseMap& poses) {
   job_ = std::make_unique<Job>(std::move(job));
   late_.clear();
   runJob(*job_, store_, p_);
-  const RebuildReport r = apply(*job_);
+  RebuildReport r = apply(*job_);
   job_.reset();
+  r.at_end = reports_.back().at_end = true;
   return r;
 }
 

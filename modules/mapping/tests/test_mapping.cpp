@@ -390,6 +390,9 @@ TEST(Occupancy, ACorrectionWithinTheRebuildPeriodWaitsForItAndTheNextRebuildTake
   EXPECT_EQ(ended.waitingKeyframes(), 4u);
   ASSERT_TRUE(ended.finalize(truth));
   EXPECT_EQ(ended.waitingKeyframes(), 0u);
+  ASSERT_EQ(ended.rebuilds().size(), 2u);  // octomap_rebuilds.csv's at_end tells them apart
+  EXPECT_FALSE(ended.rebuilds()[0].at_end);
+  EXPECT_TRUE(ended.rebuilds()[1].at_end);
   EXPECT_TRUE(sameBinary(ended.tree(), *scratch));
 }
 

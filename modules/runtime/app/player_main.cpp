@@ -33,6 +33,10 @@ int main(int argc, char** argv) {
     std::printf("published %lld messages (%lld scans), %.1f MB in %.2f s: %.1f MB/s\n",
                 static_cast<long long>(s.messages), static_cast<long long>(s.scans), s.bytes / 1e6,
                 s.wall_s, s.wall_s > 0 ? s.bytes / 1e6 / s.wall_s : 0.0);
+    // Per channel, as gcslam-driver-sim says it: bench_live counts what the stack lost against it.
+    std::string per_channel;
+    for (const auto& [channel, n] : s.by_channel) per_channel += " " + channel + "=" + std::to_string(n);
+    std::printf("published per channel:%s\n", per_channel.c_str());
     int64_t rejected = 0;
     for (const auto& [reason, n] : s.rejected) rejected += n;
     if (rejected > 0)

@@ -64,6 +64,7 @@ struct RebuildReport {
   size_t keyframes = 0;  ///< keyframes cast again
   size_t moved = 0;      ///< keyframes that moved beyond the threshold (the cause)
   double ms = 0;         ///< wall time of the rebuild (worker) plus its application
+  bool at_end = false;   ///< the one finalize() made (after the input), not one during the run
 };
 
 /// Calls f(key) for every finest-level voxel of a leaf at `depth` whose smallest key is `k0` (a
