@@ -48,6 +48,7 @@ std::string readAll(const fs::path& p) {
 struct Recording {
   std::map<std::string, int64_t> events;
   std::vector<double> latency_ms, after_sweep_ms;
+  std::vector<double> latency_at_s;  ///< [s] when each latency_ms scan arrived, from the first scan
   size_t scans = 0;
   std::map<std::string, gcslam::status2_t> last_status;
 };
@@ -70,6 +71,7 @@ Recording readRecording(::lcm::LogFile& log) {
       const auto it = scan_arrival.find(m.utime);
       if (it != scan_arrival.end()) {
         r.latency_ms.push_back((e->timestamp - it->second) * 1e-3);
+        r.latency_at_s.push_back((it->second - scan_arrival.begin()->second) * 1e-6);
         r.after_sweep_ms.push_back((e->timestamp - it->second - sweep_us[m.utime]) * 1e-3);
       }
     } else if (e->channel == "GCSLAM_STATUS") {
@@ -89,8 +91,21 @@ void printLatency(const Recording& r) {
   // The simulated sensors publish a scan at its stamp, the start of its sweep; the odometry
   // de-skews with the IMU up to the sweep's end, which arrives a sweep later. A real sensor
   // sends the scan when its sweep ends: from then on the latency is this.
-  std::printf("  of which waiting for the sweep's end; from the sweep's end: median %.1f ms, p99 %.1f ms, max %.1f ms\n\n",
+  std::printf("  of which waiting for the sweep's end; from the sweep's end: median %.1f ms, p99 %.1f ms, max %.1f ms\n",
               percentile(r.after_sweep_ms, 50), percentile(r.after_sweep_ms, 99), percentile(r.after_sweep_ms, 100));
+  // Where the tail is: the start (the first keyframes), a loop's rebuild, or spread over the run.
+  std::vector<size_t> order(r.latency_ms.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return r.latency_ms[a] > r.latency_ms[b]; });
+  std::vector<double> settled;  // a start-up transient (the first keyframes, caches) apart
+  for (size_t i = 0; i < r.latency_ms.size(); ++i)
+    if (r.latency_at_s[i] >= 1.0) settled.push_back(r.latency_ms[i]);
+  std::printf("  from 1 s after the first scan on (%zu scans): median %.1f ms, p99 %.1f ms, max %.1f ms\n", settled.size(),
+              percentile(settled, 50), percentile(settled, 99), percentile(settled, 100));
+  std::printf("  the slowest:");
+  for (size_t k = 0; k < std::min<size_t>(5, order.size()); ++k)
+    std::printf(" %.0f ms at %.1f s%s", r.latency_ms[order[k]], r.latency_at_s[order[k]], k + 1 < 5 ? "," : "");
+  std::printf("\n\n");
 }
 
 /// What the source published per channel: gcslam-driver-sim's last line, or gcslam-player's

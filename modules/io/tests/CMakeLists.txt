@@ -5,6 +5,6 @@ target_include_directories(gcslam_ros2_bag_writer PUBLIC ${CMAKE_CURRENT_SOURCE_
 target_link_libraries(gcslam_ros2_bag_writer PUBLIC gcslam::io PRIVATE SQLite::SQLite3 PkgConfig::ZSTD PkgConfig::LZ4 ZLIB::ZLIB)
 
 gcslam_add_test(gcslam_io_tests
-  SOURCES test_rawlog.cpp test_kitti.cpp test_mrpt_samples.cpp test_rosbag.cpp test_ros2bag.cpp
+  SOURCES test_rawlog.cpp test_read_ahead.cpp test_kitti.cpp test_mrpt_samples.cpp test_rosbag.cpp test_ros2bag.cpp
   LIBS gcslam::io gcslam_rosbag_deps mrpt::obs mrpt::io mrpt::serialization gcslam_ros2_bag_writer
        gcslam::simulator SQLite::SQLite3)

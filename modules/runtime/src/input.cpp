@@ -13,6 +13,7 @@
 #include "gcslam/common/time.hpp"
 #include "gcslam/io/kitti.hpp"
 #include "gcslam/io/rawlog.hpp"
+#include "gcslam/io/read_ahead.hpp"
 #include "gcslam/io/ros2bag.hpp"
 #include "gcslam/common/se3.hpp"
 #include "gcslam/simulator/simulator.hpp"
@@ -349,7 +350,7 @@ std::vector<InputDamage> ValidatingInput::damage() const {
 }
 
 EventInput::EventInput(std::unique_ptr<io::EventSource> src, lcm::Channels channels, int64_t max_gap_us)
-    : ValidatingInput(std::move(channels), max_gap_us), src_(std::move(src)) {}
+    : ValidatingInput(std::move(channels), max_gap_us), src_(std::make_unique<io::ReadAhead>(std::move(src))) {}
 
 std::optional<ValidatingInput::Pulled> EventInput::pull() {
   auto e = src_->next();

@@ -127,7 +127,8 @@ class ValidatingInput : public InputStream {
   log::Throttle throttle_{5.0};
 };
 
-/// Validates and encodes the events of any EventSource.
+/// Validates and encodes the events of any EventSource, read on a thread of its own ahead of the
+/// stack (io::ReadAhead).
 class EventInput : public ValidatingInput {
  public:
   EventInput(std::unique_ptr<io::EventSource> src, lcm::Channels channels, int64_t max_gap_us);
