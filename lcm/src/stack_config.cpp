@@ -70,6 +70,7 @@ RuntimeParams RuntimeParams::fromYaml(const config::Section& s) {
       .get("map_mode", p.map_mode)
       .get("input_start_s", p.input_start_s, {0, 1e7})
       .get("input_duration_s", p.input_duration_s, {0, 1e7})
+      .get("module_threads", p.module_threads)
       .get("bag_lidar", p.bag_lidar)
       .get("bag_imu", p.bag_imu)
       .get("bag_gps", p.bag_gps)

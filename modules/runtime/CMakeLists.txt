@@ -5,7 +5,7 @@
 gcslam_add_library(run_cut SOURCES src/run_cut.cpp PUBLIC gcslam::lcm)
 
 gcslam_add_library(runtime
-  SOURCES src/input.cpp src/launch.cpp src/map_eval.cpp src/modules.cpp src/player.cpp src/recorder.cpp src/merge.cpp src/runner.cpp src/session.cpp
+  SOURCES src/input.cpp src/launch.cpp src/map_eval.cpp src/modules.cpp src/player.cpp src/recorder.cpp src/merge.cpp src/module_thread.cpp src/runner.cpp src/session.cpp
   PUBLIC gcslam::lcm gcslam::run_cut gcslam::io gcslam::eval gcslam::simulator gcslam::odometry_node gcslam::gravity_node
                 gcslam::scancontext_node gcslam::graph_node
                 gcslam::mapping_node gcslam::drivers

@@ -41,6 +41,9 @@ TEST(Run, TwiceGivesByteIdenticalOutputs) {
             (dir / "a").string());
   runGcslam("run --no-progress --config " + kConfig + " --input " + input.string() + " --out " +
             (dir / "b").string());
+  // The mapping on the run's own thread instead of its own (decision 88): the same outputs.
+  runGcslam("run --no-progress --config " + kConfig + " --input " + input.string() + " --out " +
+            (dir / "c").string() + " --set runtime.module_threads=false");
   // Everything but the machine's measurements (timing.csv, the modules' timings, resources.json,
   // plots/), the keyframe store's files included.
   int compared = 0;
@@ -50,9 +53,11 @@ TEST(Run, TwiceGivesByteIdenticalOutputs) {
     if (name == "timing.csv" || name == "scancontext_timing.csv" || name == "mapping_timing.csv" ||
         name == "octomap_rebuilds.csv" || name == "resources.json" || name == "plots" || e.is_directory())
       continue;
-    const fs::path other = dir / "b" / rel;
-    ASSERT_TRUE(fs::exists(other)) << other;
-    EXPECT_EQ(readFile(e.path()), readFile(other)) << rel;
+    for (const char* run : {"b", "c"}) {
+      const fs::path other = dir / run / rel;
+      ASSERT_TRUE(fs::exists(other)) << other;
+      EXPECT_EQ(readFile(e.path()), readFile(other)) << run << "/" << rel;
+    }
     ++compared;
   }
   // config_used.yaml, status.json, the graph's keyframe trajectory in both formats, every

@@ -15,7 +15,7 @@ const std::vector<ModuleInfo>& availableModules() {
       {"gravity", &gravity::makeNode, [](const lcm::Channels& c) { return std::vector{c.gravity}; }},
       {"scancontext", &scancontext::makeNode, [](const lcm::Channels& c) { return std::vector{c.loop}; }},
       {"graph", &graph::makeNode, [](const lcm::Channels& c) { return std::vector{c.path, c.pose}; }},
-      {"mapping", &mapping::makeNode, [](const lcm::Channels& c) { return std::vector{c.octomap}; }},
+      {"mapping", &mapping::makeNode, [](const lcm::Channels& c) { return std::vector{c.octomap}; }, /*leaf=*/true},
   };
   return modules;
 }

@@ -27,6 +27,7 @@
 #include "gcslam/runtime/input.hpp"
 #include "gcslam/runtime/map_eval.hpp"
 #include "gcslam/runtime/modules.hpp"
+#include "module_thread.hpp"
 #include "gcslam/runtime/recorder.hpp"
 #include "gcslam/runtime/run_cut.hpp"
 #include "gcslam/simulator/simulator.hpp"
@@ -58,10 +59,11 @@ void drain(::lcm::LCM& lcm) {
 /// the IMU to cover the sweep): each row holds what the modules did from this scan to the next.
 class TimingTable {
  public:
-  /// `earlier`: the rows of the run before its cut (rowsSoFar), which a resumed run continues.
-  TimingTable(const std::vector<std::string>& modules, const std::vector<std::unique_ptr<lcm::Node>>& nodes,
+  /// `busy`: per module, its handler time so far [ms]. `earlier`: the rows of the run before its
+  /// cut (rowsSoFar), which a resumed run continues.
+  TimingTable(const std::vector<std::string>& modules, std::vector<std::function<double()>> busy,
               const std::string& earlier = {})
-      : nodes_(nodes), busy_at_scan_(nodes.size(), 0.0) {
+      : busy_(std::move(busy)), busy_at_scan_(busy_.size(), 0.0) {
     if (!earlier.empty()) {
       csv_ << earlier;
       return;
@@ -77,11 +79,14 @@ class TimingTable {
   }
   /// A new scan begins a new row (and closes the previous one).
   void beginScan(int64_t scan, int64_t utime) {
+    // A row starts where the one before ended: a module on its own thread works in between too.
     closeRow();
     row_scan_ = scan;
     row_utime_ = utime;
     row_input_ms_ = 0;
-    for (size_t i = 0; i < nodes_.size(); ++i) busy_at_scan_[i] = nodes_[i]->busyMs();
+    if (!started_)
+      for (size_t i = 0; i < busy_.size(); ++i) busy_at_scan_[i] = busy_[i]();
+    started_ = true;
   }
   void addInput(double ms) { row_input_ms_ += ms; }
   /// The finished table (the last row closed).
@@ -98,8 +103,9 @@ class TimingTable {
                   static_cast<long long>(row_utime_), row_input_ms_);
     csv_ << b;
     double total = row_input_ms_;
-    for (size_t i = 0; i < nodes_.size(); ++i) {
-      const double ms = nodes_[i]->busyMs() - busy_at_scan_[i];
+    for (size_t i = 0; i < busy_.size(); ++i) {
+      const double now = busy_[i](), ms = now - busy_at_scan_[i];
+      busy_at_scan_[i] = now;
       total += ms;
       std::snprintf(b, sizeof b, ",%.3f", ms);
       csv_ << b;
@@ -109,10 +115,11 @@ class TimingTable {
     row_scan_ = -1;
   }
 
-  const std::vector<std::unique_ptr<lcm::Node>>& nodes_;
+  std::vector<std::function<double()>> busy_;
   std::vector<double> busy_at_scan_;
   std::ostringstream csv_;
   int64_t row_scan_ = -1, row_utime_ = 0;
+  bool started_ = false;
   double row_input_ms_ = 0;
 };
 
@@ -195,12 +202,50 @@ class LogRecorder {
   int64_t events_ = 0, utime_ = 0;
 };
 
+/// Messages that may wait for a module on its own thread: at most 64 keyframes of a 64-beam
+/// LiDAR, about 25 MB; beyond them the runner waits (nothing is dropped).
+constexpr size_t kModuleQueue = 64;
+
 /// Everything a run sets up before the first input message.
 struct Stack {
   lcm::StackConfig config;
   std::vector<std::string> modules;
   ::lcm::LCM lcm{"memq://"};
   std::vector<std::unique_ptr<lcm::Node>> nodes;
+  /// Per node, its own thread (a leaf module, decision 88) or null (inline).
+  std::vector<std::unique_ptr<ModuleThread>> threads;
+
+  Stack() = default;
+  Stack(const Stack&) = delete;
+  Stack& operator=(const Stack&) = delete;
+  /// The threads end before their nodes, the nodes before the threads' LCMs.
+  ~Stack() { close(); }
+  void close() {
+    for (auto& t : threads)
+      if (t) t->stop();
+    nodes.clear();
+  }
+  /// `fn` on node i's own thread, after the messages queued for it (inline: now).
+  void onNode(size_t i, const std::function<void()>& fn) {
+    if (threads[i]) threads[i]->call(fn);
+    else fn();
+  }
+  /// What the inline nodes and the threads' nodes published so far handled on the run's LCM.
+  void settle() {
+    drain(lcm);
+    for (auto& t : threads)
+      if (t) t->deliver();
+    drain(lcm);
+  }
+  /// Per node, its handler time so far (TimingTable).
+  std::vector<std::function<double()>> busyClocks() const {
+    std::vector<std::function<double()>> out;
+    for (size_t i = 0; i < nodes.size(); ++i) {
+      if (const ModuleThread* t = threads[i].get()) out.emplace_back([t] { return t->busyMs(); });
+      else out.emplace_back([n = nodes[i].get()] { return n->busyMs(); });
+    }
+    return out;
+  }
 };
 
 /// `session`: the run's checkpoint session (empty: no checkpoint).
@@ -220,7 +265,14 @@ void setUp(const RunOptions& o, Stack& s, const std::string& session) {
     if (!session.empty())
       node_options.checkpoint =
           lcm::checkpointOptions(s.config, m, o.out_dir, session, lcm::CheckpointOptions::Trigger::Runner);
-    s.nodes.push_back(findModule(m).create(s.lcm, s.config, node_options));
+    // A module no other one hears runs beside the others (decision 88), unless the run is
+    // recorded: the log's order of its messages among the others' would depend on timing.
+    std::unique_ptr<ModuleThread> thread;
+    if (findModule(m).leaf && o.record.empty() && s.config.runtime.module_threads)
+      thread = std::make_unique<ModuleThread>(s.lcm, kModuleQueue);
+    s.nodes.push_back(findModule(m).create(thread ? thread->lcm() : s.lcm, s.config, node_options));
+    if (thread) thread->attach(*s.nodes.back());
+    s.threads.push_back(std::move(thread));
   }
 }
 
@@ -270,9 +322,11 @@ class Cutter {
     try {
       if (log) std::tie(c.record_events, c.record_bytes) = log->sync();
       c.recorder = recorder_.save();
-      for (auto& n : stack_.nodes) c.parts.push_back(n->cut());
+      // Every message before the cut handled, everywhere: the nodes' states are of one position.
+      c.parts.resize(stack_.nodes.size());
+      for (size_t i = 0; i < stack_.nodes.size(); ++i) stack_.onNode(i, [&] { c.parts[i] = stack_.nodes[i]->cut(); });
       checkpoint::writeSnapshot(runCutFile(o_.out_dir), identity_, kRunCutVersion, encodeRunCut(c));
-      for (auto& n : stack_.nodes) n->cutCommitted();
+      for (size_t i = 0; i < stack_.nodes.size(); ++i) stack_.onNode(i, [&] { stack_.nodes[i]->cutCommitted(); });
       ++cuts_;
     } catch (const std::runtime_error& e) {
       if (failures_++ == 0) GCSLAM_WARN("run", "a cut of the run's state was not written (the previous one stays): " << e.what());
@@ -378,16 +432,16 @@ void feedInput(InputStream& input, Stack& s, const RunOptions& o, TimingTable& t
     timing.addInput(input_ms);
     if (log) log->setTime(msg->utime);
     s.lcm.publish(msg->channel, msg->bytes.data(), static_cast<unsigned>(msg->bytes.size()));
-    drain(s.lcm);
+    s.settle();
     ++summary.messages_in;
     if (o.progress) progress.update(summary.scans, input.progress());
   }
-  for (auto& n : s.nodes) {
-    n->finish();
-    drain(s.lcm);
+  for (size_t i = 0; i < s.nodes.size(); ++i) {
+    s.onNode(i, [&] { s.nodes[i]->finish(); });
+    s.settle();
   }
-  for (auto& n : s.nodes) n->publishStatus();
-  drain(s.lcm);
+  for (size_t i = 0; i < s.nodes.size(); ++i) s.onNode(i, [&] { s.nodes[i]->publishStatus(); });
+  s.settle();
   if (o.progress) progress.finish(summary.scans);
 }
 
@@ -625,7 +679,8 @@ void resumeNodes(Stack& s, const RunCut* cut) {
   if (cut && cut->modules != s.modules)
     throw checkpoint::Refused("the run's cut holds the modules of another run");
   for (size_t i = 0; i < s.nodes.size(); ++i) {
-    const lcm::ResumeReport r = s.nodes[i]->resume(cut ? &cut->parts[i] : nullptr);
+    lcm::ResumeReport r;
+    s.onNode(i, [&] { r = s.nodes[i]->resume(cut ? &cut->parts[i] : nullptr); });
     if (cut) GCSLAM_INFO(s.modules[i], r.summary << " in " << r.ms << " ms");
   }
 }
@@ -671,7 +726,7 @@ RunSummary runOffline(const RunOptions& given) {
     summary.resumed_at_scans = resumed->scans;
   }
   eval::ResourceMonitor resources;
-  TimingTable timing(stack.modules, stack.nodes, resumed ? resumed->timing_csv : std::string());
+  TimingTable timing(stack.modules, stack.busyClocks(), resumed ? resumed->timing_csv : std::string());
   const RunCut base = cutBase(o, stack, resumed ? &*resumed : nullptr);
   std::unique_ptr<Cutter> cutter;
   if (checkpointing) cutter = std::make_unique<Cutter>(o, stack, recorder, session, base);
@@ -689,8 +744,8 @@ RunSummary runOffline(const RunOptions& given) {
   // The modules are done, their outputs and checkpoints on disk. They go before the map's
   // evaluation, which reads map.bt back: beside the mapping's own tree, the park's process
   // peaked 190 MiB above the peak resources.json had just recorded.
-  for (auto& n : stack.nodes) n->drainCheckpoint();
-  stack.nodes.clear();
+  for (size_t i = 0; i < stack.nodes.size(); ++i) stack.onNode(i, [&] { stack.nodes[i]->drainCheckpoint(); });
+  stack.close();
   writeMapAccuracy(o, stack, summary);
   // The whole input read: nothing to resume. A stopped run keeps its checkpoint for --resume.
   if (checkpointing && summary.stopped.empty()) {

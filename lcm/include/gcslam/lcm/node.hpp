@@ -177,6 +177,12 @@ class Node {
   const LatencyStats& latency() const { return latency_; }
   /// [ms] total time spent in this node's handlers (per-scan cost = difference of two reads).
   double busyMs() const { return busy_ms_; }
+  /// The channels it subscribes to, in the order it subscribed.
+  std::vector<std::string> channels() const {
+    std::vector<std::string> out;
+    for (const auto& h : handlers_) out.push_back(h->channel);
+    return out;
+  }
 
  protected:
   ::lcm::LCM& lcm() { return lcm_; }

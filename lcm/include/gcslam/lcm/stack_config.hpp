@@ -54,6 +54,9 @@ struct RuntimeParams {
   /// [s] gcslam run reads its input from this long after the input's first message, for
   /// input_duration_s (0: to the end): one recording split into sessions.
   double input_start_s = 0, input_duration_s = 0;
+  /// gcslam run: a module no other one hears (the mapping) on a thread of its own, beside the
+  /// others; the outputs are the same either way (not with --record, whose log order would not be).
+  bool module_threads = true;
   /// A ROS 1 or ROS 2 bag as gcslam run's input: its topics (chosen as `gcslam import rosbag`
   /// chooses them: with the LiDAR or the IMU empty, each empty one is the bag's only one of its
   /// type) and the LiDAR's extrinsic "x y z qw qx qy qz" (empty: identity).

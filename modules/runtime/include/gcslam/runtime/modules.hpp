@@ -16,6 +16,9 @@ struct ModuleInfo {
   /// The channels it publishes (besides its status): an LCM log replays these when the module
   /// does not run, so that a recorded front-end feeds a back-end run.
   std::function<std::vector<std::string>(const lcm::Channels&)> publishes;
+  /// No other module hears what it publishes: gcslam run may run it on a thread of its own
+  /// (module_thread.hpp), and its outputs are the same.
+  bool leaf = false;
 };
 
 /// Every module built into this version, in pipeline order (the same names as lcm::stackModules()).
