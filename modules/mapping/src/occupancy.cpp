@@ -100,12 +100,50 @@ void MapTree::setLeaf(const octomap::OcTreeKey& key, unsigned depth, float log_o
     if (!pruneNode(*it)) (*it)->updateOccupancyChildren();
 }
 
+BlockMask::BlockMask(const std::set<uint64_t>& blocks, unsigned bits) : bits_(bits) {
+  if (blocks.empty()) return;
+  const auto coord = [](uint64_t b, int i) { return static_cast<unsigned>((b >> (32 - 16 * i)) & 0xFFFF); };
+  unsigned hi[3] = {0, 0, 0};
+  for (int i = 0; i < 3; ++i) lo_[i] = 0xFFFF;
+  for (uint64_t b : blocks)
+    for (int i = 0; i < 3; ++i) lo_[i] = std::min(lo_[i], coord(b, i)), hi[i] = std::max(hi[i], coord(b, i));
+  for (int i = 0; i < 3; ++i) n_[i] = hi[i] - lo_[i] + 1;
+  cells_.assign(static_cast<size_t>(n_[0]) * n_[1] * n_[2], 0);
+  for (uint64_t b : blocks)
+    cells_[(static_cast<size_t>(coord(b, 0) - lo_[0]) * n_[1] + (coord(b, 1) - lo_[1])) * n_[2] + (coord(b, 2) - lo_[2])] = 1;
+}
+
+bool BlockMask::meets(const octomap::OcTreeKey& lo, const octomap::OcTreeKey& hi) const {
+  if (cells_.empty()) return false;
+  unsigned a[3], b[3];
+  for (int i = 0; i < 3; ++i) {
+    // The box's block range, cut to the mask's.
+    const unsigned from = static_cast<unsigned>(lo[i]) >> bits_, to = static_cast<unsigned>(hi[i]) >> bits_;
+    if (to < lo_[i] || from >= lo_[i] + n_[i]) return false;
+    a[i] = std::max(from, lo_[i]) - lo_[i];
+    b[i] = std::min(to, lo_[i] + n_[i] - 1) - lo_[i];
+  }
+  for (unsigned x = a[0]; x <= b[0]; ++x)
+    for (unsigned y = a[1]; y <= b[1]; ++y)
+      for (unsigned z = a[2]; z <= b[2]; ++z)
+        if (cells_[(static_cast<size_t>(x) * n_[1] + y) * n_[2] + z]) return true;
+  return false;
+}
+
 std::vector<PackedLeaf> blockLeaves(const octomap::OcTree& tree, const octomap::OcTreeKey& lo, unsigned bits) {
   std::vector<PackedLeaf> out;
   const unsigned span = 1u << bits;
   const octomap::OcTreeKey hi(lo[0] + span - 1, lo[1] + span - 1, lo[2] + span - 1);
   const unsigned block_depth = kTreeDepth - bits;
   for (auto it = tree.begin_leafs_bbx(lo, hi), end = tree.end_leafs_bbx(); it != end; ++it) {
+    // OctoMap's box iterator also gives a pruned leaf that only touches the box from below (its
+    // test is one key wide on that side): only leaves inside the block, or holding all of it.
+    const octomap::OcTreeKey k = it.getIndexKey();
+    const unsigned size = 1u << (kTreeDepth - it.getDepth());
+    bool overlaps = true;
+    for (int i = 0; i < 3; ++i)
+      overlaps = overlaps && static_cast<unsigned>(k[i]) + size > lo[i] && static_cast<unsigned>(k[i]) <= hi[i];
+    if (!overlaps) continue;
     PackedLeaf l;
     l.log_odds = it->getLogOdds();
     if (it.getDepth() < block_depth) {
@@ -145,7 +183,7 @@ void OccupancyMap::configure(octomap::OcTree& tree, const OccupancyParams& p) {
 }
 
 void OccupancyMap::cast(octomap::OcTree& tree, const StoredKeyframe& kf, const Eigen::Isometry3d& T_map_body,
-                        const OccupancyParams& p, InnerNodes inner) {
+                        const OccupancyParams& p, InnerNodes inner, const BlockMask* only) {
   // OctoMap's insertPointCloud(discretize = true), with two ranges: returns up to max_range_m
   // mark their voxel occupied; the ray to each is carved free only up to free_range_m (the
   // cost grows with the square of the carved range). Occupied wins over free within a scan.
@@ -160,11 +198,23 @@ void OccupancyMap::cast(octomap::OcTree& tree, const StoredKeyframe& kf, const E
   const auto carve = [&](const octomap::point3d& end) {
     if (tree.computeRayKeys(origin, end, ray)) free.insert(ray.begin(), ray.end());
   };
+  // A ray's voxels lie in the box of its two ends (the carve's end is on the segment to the
+  // return, or the centre of the return's voxel): padded by a voxel, the box holds all of them.
+  const float pad = static_cast<float>(tree.getResolution());
+  const auto outside = [&](const Eigen::Vector3f& end) {
+    const Eigen::Vector3f lo = o.cwiseMin(end).array() - pad, hi = o.cwiseMax(end).array() + pad;
+    octomap::OcTreeKey klo, khi;
+    if (!tree.coordToKeyChecked(octomap::point3d(lo.x(), lo.y(), lo.z()), klo) ||
+        !tree.coordToKeyChecked(octomap::point3d(hi.x(), hi.y(), hi.z()), khi))
+      return false;  // at the tree's edge: cast as usual
+    return !only->meets(klo, khi);
+  };
   for (const Point& q : kf.points) {
     const Eigen::Vector3f d = Eigen::Vector3f(q.x, q.y, q.z) - o_body;
     const float r = d.norm();
     if (r < min_r) continue;
     const Eigen::Vector3f m = T * Eigen::Vector3f(q.x, q.y, q.z);
+    if (only && outside(r <= max_r ? m : Eigen::Vector3f(o + (m - o) * (free_r / r)))) continue;
     octomap::OcTreeKey key;
     if (r <= max_r) {
       if (!tree.coordToKeyChecked(octomap::point3d(m.x(), m.y(), m.z()), key)) continue;
@@ -300,8 +350,8 @@ OccupancyMap::Job OccupancyMap::plan(std::set<BlockId> blocks, const PoseMap& po
 }
 
 void OccupancyMap::castPruning(MapTree& tree, size_t* prune_at, const StoredKeyframe& kf, const Eigen::Isometry3d& T,
-                               const OccupancyParams& p) {
-  cast(tree, kf, T, p, InnerNodes::Skip);
+                               const OccupancyParams& p, const BlockMask& only) {
+  cast(tree, kf, T, p, InnerNodes::Skip, &only);
   // Lazy casting prunes nothing: a rebuild of the whole park map grew its scratch tree to over a
   // gigabyte of finest-level voxels, most of them free space at the clamp. Pruning merges eight
   // equal siblings into their parent and a later cast expands them again with the same value, so
@@ -319,9 +369,10 @@ void OccupancyMap::runJob(Job& job, const KeyframeStore& store, const OccupancyP
   auto scratch = makeTree(p);
   size_t prune_at = p.scratch_prune_nodes;
   const unsigned s = static_cast<unsigned>(p.block_bits);
+  const BlockMask only(job.blocks, s);  // rays that reach no block of the job are not cast
   for (size_t i = 0; i < job.keyframes.size(); ++i) {
     const auto& [id, T] = job.keyframes[i];
-    castPruning(*scratch, &prune_at, *store.get(id), T, p);
+    castPruning(*scratch, &prune_at, *store.get(id), T, p, only);
     for (BlockId b : job.done_after[i]) {
       job.leaves[b] = blockLeaves(*scratch, blockKey(b, s), s);
       scratch->eraseCube(blockKey(b, s), kTreeDepth - s);
@@ -340,8 +391,9 @@ void OccupancyMap::castLate(Job& job, const std::vector<std::pair<int64_t, Eigen
   for (BlockId b : reached)
     for (const PackedLeaf& l : job.leaves[b]) scratch->setLeaf(l.key, l.depth, l.log_odds);
   size_t prune_at = p.scratch_prune_nodes;
-  for (const auto& [id, T] : late) castPruning(*scratch, &prune_at, *store.get(id), T, p);
   const unsigned s = static_cast<unsigned>(p.block_bits);
+  const BlockMask only(reached, s);
+  for (const auto& [id, T] : late) castPruning(*scratch, &prune_at, *store.get(id), T, p, only);
   for (BlockId b : reached) job.leaves[b] = blockLeaves(*scratch, blockKey(b, s), s);
 }
 

@@ -3,6 +3,8 @@
 // true poses against the true world, gcslam map's re-export and the parameter checks.
 #include <gtest/gtest.h>
 
+#include <tuple>
+
 #include <cmath>
 #include <fstream>
 #include <limits>
@@ -240,6 +242,48 @@ TEST(Occupancy, AKeyframeMovedByTheGraphMovesItsPointsInBothMapsAndTheRebuildEqu
   EXPECT_LT(on.distance.p95_m, 0.05);
   EXPECT_GT(off.distance.median_m, 0.25);
   fs::remove_all(dir);
+}
+
+TEST(Occupancy, ACastLimitedToSomeBlocksLeavesOutRaysAndIsTheWholeCastInsideThem) {
+  // A rebuild casts only the rays that reach its blocks: inside them the tree must be the one the
+  // whole keyframe makes, and the rays elsewhere must really be left out.
+  const auto w = boxScene();
+  sim::LidarSim lidar(sim::LidarParams::noiseFree(), 4);
+  const Eigen::Isometry3d T = pose(0, -1.0, 1.0, 0.3);
+  const StoredKeyframe kf = standingScan(*w, lidar, T, 0);
+  const OccupancyParams q = testOctomap();
+  const unsigned bits = static_cast<unsigned>(q.block_bits);
+  const auto whole = OccupancyMap::makeTree(q), limited = OccupancyMap::makeTree(q);
+  OccupancyMap::cast(*whole, kf, T, q, OccupancyMap::InnerNodes::Update);
+  // Two blocks: the one holding the box's front face (x 10 m) and one on the ground behind the
+  // sensor, 12.8 m blocks.
+  std::set<uint64_t> blocks;
+  for (const auto& [x, y, z] : {std::tuple{10.05, 0.0, 1.0}, std::tuple{-6.0, 2.0, 0.1}}) {
+    const octomap::OcTreeKey k = whole->coordToKey(x, y, z);
+    blocks.insert((uint64_t(k[0] >> bits) << 32) | (uint64_t(k[1] >> bits) << 16) | uint64_t(k[2] >> bits));
+  }
+  ASSERT_EQ(blocks.size(), 2u);
+  const BlockMask mask(blocks, bits);
+  OccupancyMap::cast(*limited, kf, T, q, OccupancyMap::InnerNodes::Update, &mask);
+  for (uint64_t b : blocks) {
+    const octomap::OcTreeKey lo(static_cast<octomap::key_type>((b >> 32) << bits),
+                                static_cast<octomap::key_type>(((b >> 16) & 0xFFFF) << bits),
+                                static_cast<octomap::key_type>((b & 0xFFFF) << bits));
+    const auto a = blockLeaves(*whole, lo, bits), l = blockLeaves(*limited, lo, bits);
+    ASSERT_GT(a.size(), 100u);
+    ASSERT_EQ(a.size(), l.size());
+    for (size_t i = 0; i < a.size(); ++i) {
+      EXPECT_EQ(a[i].key, l[i].key);
+      EXPECT_EQ(a[i].depth, l[i].depth);
+      EXPECT_EQ(a[i].log_odds, l[i].log_odds);
+    }
+  }
+  EXPECT_LT(limited->getNumLeafNodes(), whole->getNumLeafNodes() / 2) << "the rays elsewhere were cast too";
+  // The mask's own answers: a box inside a block, one between them, one spanning both.
+  const auto key = [&](double x, double y, double z) { return whole->coordToKey(x, y, z); };
+  EXPECT_TRUE(mask.meets(key(10.0, 0.0, 1.0), key(10.1, 0.1, 1.1)));
+  EXPECT_FALSE(mask.meets(key(40.0, 40.0, 1.0), key(41.0, 41.0, 2.0)));
+  EXPECT_TRUE(mask.meets(key(-7.0, -1.0, 0.0), key(11.0, 1.0, 1.0)));
 }
 
 TEST(Occupancy, APackedBlockPutBackLeafByLeafIsTheTreeItCameFrom) {

@@ -103,6 +103,20 @@ class MapTree : public octomap::OcTree {
   void collapse(octomap::OcTreeNode* node, bool emptied);
 };
 
+/// A set of aligned blocks (2^bits voxels a side, ids as OccupancyMap packs them: x, y, z block
+/// coordinates 16 bits apart) as a dense grid over their bounding box, for one question asked
+/// per ray: does the box of keys [lo, hi] meet any of them?
+class BlockMask {
+ public:
+  BlockMask(const std::set<uint64_t>& blocks, unsigned bits);
+  bool meets(const octomap::OcTreeKey& lo, const octomap::OcTreeKey& hi) const;
+
+ private:
+  unsigned bits_;
+  unsigned lo_[3] = {0, 0, 0}, n_[3] = {0, 0, 0};
+  std::vector<uint8_t> cells_;
+};
+
 /// The leaves of `tree` inside the aligned cube of 2^bits voxels a side whose smallest key is
 /// `lo`; a pruned leaf reaching past the cube is cut to it.
 std::vector<PackedLeaf> blockLeaves(const octomap::OcTree& tree, const octomap::OcTreeKey& lo, unsigned bits);
@@ -177,9 +191,11 @@ class OccupancyMap {
   /// How a cast updates the tree: every inner node on the way (a map others read), or only the
   /// leaves, OctoMap's lazy evaluation (a scratch tree whose leaves are copied out).
   enum class InnerNodes { Update, Skip };
-  /// Casts one keyframe into `tree` (shared by insert, rebuilds and from-scratch maps).
+  /// Casts one keyframe into `tree` (shared by insert, rebuilds and from-scratch maps). With
+  /// `only`, the rays whose voxels all lie outside its blocks are left out: inside them the tree
+  /// is the one the whole keyframe makes (a rebuild keeps nothing else).
   static void cast(octomap::OcTree& tree, const StoredKeyframe& kf, const Eigen::Isometry3d& T_map_body,
-                   const OccupancyParams& p, InnerNodes inner);
+                   const OccupancyParams& p, InnerNodes inner, const BlockMask* only = nullptr);
 
  private:
   using BlockId = uint64_t;
@@ -207,7 +223,7 @@ class OccupancyMap {
   };
   /// Casts into a scratch tree, pruning it once it has grown past `*prune_at` nodes.
   static void castPruning(MapTree& tree, size_t* prune_at, const StoredKeyframe& kf, const Eigen::Isometry3d& T,
-                          const OccupancyParams& p);
+                          const OccupancyParams& p, const BlockMask& only);
   /// Casts keyframes inserted during the job on top of its leaves in the blocks they reach.
   static void castLate(Job& job, const std::vector<std::pair<int64_t, Eigen::Isometry3d>>& late,
                        const std::set<BlockId>& reached, const KeyframeStore& store, const OccupancyParams& p);
