@@ -13,6 +13,7 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <cstdint>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -49,6 +50,9 @@ struct Recording {
   std::map<std::string, int64_t> events;
   std::vector<double> latency_ms, after_sweep_ms;
   std::vector<double> latency_at_s;  ///< [s] when each latency_ms scan arrived, from the first scan
+  /// From the scan's stamp on the source's clock (the stamps offset by the smallest arrival minus
+  /// stamp: the scan that came most on time), to its pose; and how late each scan arrived.
+  std::vector<double> from_stamp_ms, arrived_late_ms;
   size_t scans = 0;
   std::map<std::string, gcslam::status2_t> last_status;
 };
@@ -57,6 +61,7 @@ Recording readRecording(::lcm::LogFile& log) {
   Recording r;
   std::map<int64_t, int64_t> scan_arrival;  // scan utime -> logger time
   std::map<int64_t, double> sweep_us;       // scan utime -> its sweep duration
+  std::vector<std::pair<int64_t, int64_t>> poses;  // (scan utime, logger time of its pose)
   while (const ::lcm::LogEvent* e = log.readNextEvent()) {
     ++r.events[e->channel];
     if (e->channel == "GCSLAM_LIDAR") {
@@ -70,6 +75,7 @@ Recording readRecording(::lcm::LogFile& log) {
       if (m.decode(e->data, 0, e->datalen) < 0) continue;
       const auto it = scan_arrival.find(m.utime);
       if (it != scan_arrival.end()) {
+        poses.emplace_back(m.utime, e->timestamp);
         r.latency_ms.push_back((e->timestamp - it->second) * 1e-3);
         r.latency_at_s.push_back((it->second - scan_arrival.begin()->second) * 1e-6);
         r.after_sweep_ms.push_back((e->timestamp - it->second - sweep_us[m.utime]) * 1e-3);
@@ -80,6 +86,11 @@ Recording readRecording(::lcm::LogFile& log) {
     }
   }
   r.scans = scan_arrival.size();
+  if (scan_arrival.empty()) return r;
+  int64_t offset = INT64_MAX;
+  for (const auto& [utime, at] : scan_arrival) offset = std::min(offset, at - utime);
+  for (const auto& [utime, at] : scan_arrival) r.arrived_late_ms.push_back((at - utime - offset) * 1e-3);
+  for (const auto& [utime, at] : poses) r.from_stamp_ms.push_back((at - utime - offset) * 1e-3);
   return r;
 }
 
@@ -97,6 +108,11 @@ void printLatency(const Recording& r) {
   std::vector<size_t> order(r.latency_ms.size());
   for (size_t i = 0; i < order.size(); ++i) order[i] = i;
   std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return r.latency_ms[a] > r.latency_ms[b]; });
+  // A source that publishes a scan late (decoding it) makes arrival-to-pose look shorter.
+  std::printf("  from the scan's stamp (on the source's clock, set by the scan that came most on time): median %.1f ms, "
+              "p99 %.1f ms, max %.1f ms; the scans came late by median %.1f ms, p99 %.1f ms\n",
+              percentile(r.from_stamp_ms, 50), percentile(r.from_stamp_ms, 99), percentile(r.from_stamp_ms, 100),
+              percentile(r.arrived_late_ms, 50), percentile(r.arrived_late_ms, 99));
   std::vector<double> settled;  // a start-up transient (the first keyframes, caches) apart
   for (size_t i = 0; i < r.latency_ms.size(); ++i)
     if (r.latency_at_s[i] >= 1.0) settled.push_back(r.latency_ms[i]);

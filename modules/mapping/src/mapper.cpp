@@ -26,7 +26,7 @@ Params Params::fromYaml(const config::Section& s) {
       .get("free_range_m", q.free_range_m).get("min_range_m", q.min_range_m).get("prob_hit", q.prob_hit).get("prob_miss", q.prob_miss)
       .get("clamp_min", q.clamp_min).get("clamp_max", q.clamp_max).get("occupied_threshold", q.occupied_threshold)
       .get("rebuild_translation_m", q.rebuild_translation_m).get("rebuild_rotation_deg", q.rebuild_rotation_deg)
-      .get("rebuild_period_s", q.rebuild_period_s)
+      .get("rebuild_period_s", q.rebuild_period_s).get("rebuild_threads", q.rebuild_threads)
       .get("block_bits", q.block_bits).get("background", p.octomap_background);
   s.checkNoUnknownKeys();
   c.checkNoUnknownKeys();
@@ -59,6 +59,7 @@ Params Params::fromYaml(const config::Section& s) {
           oat + "clamp_min, occupied_threshold and clamp_max", "ordered inside (0, 1)");
   require(q.rebuild_translation_m >= 0 && std::isfinite(q.rebuild_translation_m), oat + "rebuild_translation_m", ">= 0");
   require(q.rebuild_rotation_deg >= 0 && q.rebuild_rotation_deg <= 180, oat + "rebuild_rotation_deg", "in [0, 180]");
+  require(q.rebuild_threads == 1 || q.rebuild_threads == 2, oat + "rebuild_threads", "1 or 2");
   require(q.rebuild_period_s >= 0 && q.rebuild_period_s <= 3600, oat + "rebuild_period_s", "in [0, 3600] s");
   require(q.block_bits >= 3 && q.block_bits <= 10, oat + "block_bits", "in [3, 10]");
   return p;

@@ -1,6 +1,7 @@
 #include "gcslam/mapping/occupancy.hpp"
 
 #include <cerrno>
+#include <exception>
 #include <algorithm>
 #include <limits>
 #include <cmath>
@@ -362,8 +363,35 @@ void OccupancyMap::castPruning(MapTree& tree, size_t* prune_at, const StoredKeyf
   *prune_at = std::max(p.scratch_prune_nodes, 2 * tree.size());
 }
 
+void OccupancyMap::split(Job& job) const {
+  if (p_.rebuild_threads < 2 || job.blocks.size() < kSplitBlocks) return;
+  // Block ids order by x first: the first half of them is a slab of lower x. A keyframe whose
+  // rays reach both halves is cast in each, every ray into the half it reaches (BlockMask).
+  std::set<BlockId> low, high;
+  for (BlockId b : job.blocks) (low.size() < job.blocks.size() / 2 ? low : high).insert(b);
+  job.halves.push_back(plan(std::move(low), current_, job.moved));
+  job.halves.push_back(plan(std::move(high), current_, job.moved));
+}
+
 void OccupancyMap::runJob(Job& job, const KeyframeStore& store, const OccupancyParams& p) {
   ScopedTimer timer(&job.worker_ms);
+  if (!job.halves.empty()) {
+    std::exception_ptr error;
+    runSideBySide(
+        2, [&] { runJob(job.halves[0], store, p); },
+        [&] {
+          try {
+            runJob(job.halves[1], store, p);
+          } catch (...) {
+            error = std::current_exception();
+          }
+        });
+    if (error) std::rethrow_exception(error);
+    for (Job& half : job.halves)
+      for (auto& [b, leaves] : half.leaves) job.leaves[b] = std::move(leaves);
+    job.halves.clear();
+    return;
+  }
   // A block is complete once the last keyframe reaching it is cast: its leaves are taken out of
   // the scratch tree then, so that the tree holds only the blocks still being cast into.
   auto scratch = makeTree(p);
@@ -448,6 +476,7 @@ RebuildReport OccupancyMap::apply(Job& job) {
 }
 
 void OccupancyMap::start(Job job) {
+  split(job);
   job_ = std::make_unique<Job>(std::move(job));
   late_.clear();
   worker_.start([this] { runJob(*job_, store_, p_); });
@@ -557,6 +586,7 @@ std::optional<RebuildReport> OccupancyMap::finalize(const PoseMap& poses) {
     return r;
   }
   Job job = plan(std::move(blocks), current_, moved);
+  split(job);
   job_ = std::make_unique<Job>(std::move(job));
   late_.clear();
   runJob(*job_, store_, p_);

@@ -214,6 +214,9 @@ TEST(Occupancy, AKeyframeMovedByTheGraphMovesItsPointsInBothMapsAndTheRebuildEqu
   for (int i = 0; i < 600 && !map.poll(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
   ASSERT_EQ(map.rebuilds().size(), 1u);
   EXPECT_EQ(map.rebuilds()[0].moved, 6u);
+  // Enough blocks to be cast as two halves side by side (rebuild_threads 2, the default).
+  ASSERT_EQ(q.rebuild_threads, 2);
+  EXPECT_GE(map.rebuilds()[0].blocks, OccupancyMap::kSplitBlocks);
   const octomap::OcTreeNode* gone = t.search(10.05, 2.5, 1.5);
   EXPECT_TRUE(!gone || !t.isNodeOccupied(gone)) << "the old wall is still in the map";
 

@@ -49,6 +49,9 @@ struct OccupancyParams {
   /// publish period: more rebuilds than publications is work no planner sees.
   double rebuild_period_s = 5.0;
   int block_bits = 6;                  ///< rebuild unit: 2^6 = 64 voxels (12.8 m at 0.2 m)
+  /// A rebuild of at least kSplitBlocks blocks is cast as two halves side by side on this many
+  /// threads (1 or 2); the blocks are the same either way.
+  int rebuild_threads = 2;
   Eigen::Vector3d sensor_origin_body = Eigen::Vector3d::Zero();  ///< [m] ray origin in the body frame
   /// A rebuild's scratch tree is first pruned at this many nodes (about 100 MB: 16 bytes a node,
   /// 64 for each inner node's child array), then whenever it has doubled. Pruning smaller trees
@@ -162,6 +165,8 @@ class OccupancyMap {
   /// kMaxLateRounds rounds (a long rebuild on a busy map would otherwise cast tens of keyframes
   /// on the owner's thread in one go: seconds the owner's messages wait).
   static constexpr size_t kLateOnApply = 4;
+  /// The smallest rebuild split into two halves (rebuild_threads 2).
+  static constexpr size_t kSplitBlocks = 16;
   static constexpr int kMaxLateRounds = 8;
   /// Keyframes inserted during rebuilds that the worker cast into them (the rest: on apply).
   size_t lateCastOnWorker() const { return late_on_worker_; }
@@ -220,7 +225,12 @@ class OccupancyMap {
     std::vector<std::pair<int64_t, Eigen::Isometry3d>> late_cast;
     size_t late_seen = 0;
     int late_rounds = 0;
+    /// Two halves of the blocks (lower and upper x), each planned as a job of its own and cast
+    /// side by side; their leaves are this job's. Empty: cast as one.
+    std::vector<Job> halves;
   };
+  /// With rebuild_threads 2 and enough blocks, `job` gets its two halves.
+  void split(Job& job) const;
   /// Casts into a scratch tree, pruning it once it has grown past `*prune_at` nodes.
   static void castPruning(MapTree& tree, size_t* prune_at, const StoredKeyframe& kf, const Eigen::Isometry3d& T,
                           const OccupancyParams& p, const BlockMask& only);
