@@ -53,7 +53,8 @@ TEST(Run, TwiceGivesByteIdenticalOutputs) {
     if (name == "timing.csv" || name == "scancontext_timing.csv" || name == "mapping_timing.csv" ||
         name == "octomap_rebuilds.csv" || name == "resources.json" || name == "plots" || e.is_directory())
       continue;
-    for (const char* run : {"b", "c"}) {
+    for (const std::string run : {"b", "c"}) {
+      if (run == "c" && name == "config_used.yaml") continue;  // it says module_threads: false
       const fs::path other = dir / run / rel;
       ASSERT_TRUE(fs::exists(other)) << other;
       EXPECT_EQ(readFile(e.path()), readFile(other)) << run << "/" << rel;

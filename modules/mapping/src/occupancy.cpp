@@ -569,17 +569,33 @@ std::optional<RebuildReport> OccupancyMap::finalize(const PoseMap& poses) {
   if (blocks.empty()) return std::nullopt;
   if (2 * blocks.size() >= contributions_.size()) {
     // Most of the map moved (the last global solve moves every keyframe a little): cast it all
-    // again into a fresh tree, which needs no second tree in memory.
+    // again into a fresh tree, the old one gone first, so no second tree is in memory.
     double ms = 0;
     {
       ScopedTimer timer(&ms);
       tree_ = makeTree(p_);
       contributions_.clear();
       blocks_of_.clear();
-      for (const auto& [id, T] : current_) {
-        cast(*tree_, *store_.get(id), T, p_, InnerNodes::Update);
-        for (BlockId b : blocksOf(id, T)) setContribution(b, id, T);
+      if (p_.rebuild_threads >= 2) {
+        // Every block at the final poses as one job, in two halves side by side (nothing else
+        // runs now); its packed leaves make the fresh tree.
+        std::set<BlockId> every;
+        for (const auto& [id, T] : current_) {
+          const auto b = blocksOf(id, T);
+          every.insert(b.begin(), b.end());
+        }
+        Job job = plan(std::move(every), current_, moved);
+        split(job);
+        runJob(job, store_, p_);
+        for (auto& [b, leaves] : job.leaves) {
+          for (const PackedLeaf& l : leaves) tree_->setLeaf(l.key, l.depth, l.log_odds);
+          std::vector<PackedLeaf>().swap(leaves);
+        }
+      } else {
+        for (const auto& [id, T] : current_) cast(*tree_, *store_.get(id), T, p_, InnerNodes::Update);
       }
+      for (const auto& [id, T] : current_)
+        for (BlockId b : blocksOf(id, T)) setContribution(b, id, T);
     }
     RebuildReport r{contributions_.size(), current_.size(), moved, ms, /*at_end=*/true};
     reports_.push_back(r);
