@@ -84,15 +84,18 @@ TEST(RunResume, ARunKilledTwiceAndResumedEndsWithTheOutputsOfAnUninterruptedRun)
   }
   EXPECT_GT(keyframe_files, 100u);
 
-  // status.json: the same but for where it resumed and the OctoMap's rebuild count (a resumed
-  // mapping knows each keyframe's cast pose as it was inserted, not as a rebuild re-cast it).
+  // status.json: the same but for where it resumed and the OctoMap's rebuild figures (a resumed
+  // mapping knows each keyframe's cast pose as it was inserted, not as a rebuild re-cast it, so
+  // it rebuilds, and holds rebuilds back for their period, at other moments).
   auto a = nlohmann::json::parse(readFile(whole / "status.json"));
   auto b = nlohmann::json::parse(readFile(killed / "status.json"));
   ASSERT_TRUE(b.contains("resumes")) << b.dump(2);
   EXPECT_GE(b["resumes"].size(), 1u);
   EXPECT_GT(b["resumes"][0]["at_scan"].get<int>(), 0);
   b.erase("resumes");
-  for (auto* s : {&a, &b}) (*s)["modules"]["mapping"]["values"].erase("rebuilds");
+  for (auto* s : {&a, &b})
+    for (const char* k : {"rebuilds", "rebuilds_held", "rebuild_waiting_keyframes", "rebuild_behind_s"})
+      (*s)["modules"]["mapping"]["values"].erase(k);
   EXPECT_TRUE(a == b) << "status.json differs beyond resumes and rebuilds:\n" << a.dump(2) << "\n" << b.dump(2);
 
   // timing.csv: one row per scan of the whole input, each once (the killed processes' rows kept).
@@ -118,10 +121,12 @@ TEST(RunResume, ARunKilledTwiceAndResumedEndsWithTheOutputsOfAnUninterruptedRun)
 }
 
 TEST(RunResume, AStoppedRunResumesAndACheckpointInTheWayOrDamagedIsRefused) {
+  // 50 s of the demo: long enough to be stopped 1 s after its first cut (with the simulator read
+  // ahead on its own thread, 25 s of it were done before that).
   const fs::path dir = freshDir("run_resume_refused");
   const fs::path out = dir / "run";
   const std::string shorter = bin("gcslam") + " run --no-progress --config " + kConfig +
-                              " --input \"sim:demo?duration=25\" --modules odometry,gravity,graph --out " + out.string();
+                              " --input \"sim:demo?duration=50\" --modules odometry,gravity,graph --out " + out.string();
   {
     const auto r = signalAfter(shorter, out / "checkpoint" / "run.cut", 1.0, "INT");
     ASSERT_EQ(r.code, 3) << r.output;
