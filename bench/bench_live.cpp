@@ -13,6 +13,7 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <filesystem>
@@ -57,7 +58,7 @@ struct Recording {
   std::map<std::string, gcslam::status2_t> last_status;
 };
 
-Recording readRecording(::lcm::LogFile& log) {
+Recording readRecording(::lcm::LogFile& log, double speed) {
   Recording r;
   std::map<int64_t, int64_t> scan_arrival;  // scan utime -> logger time
   std::map<int64_t, double> sweep_us;       // scan utime -> its sweep duration
@@ -87,10 +88,14 @@ Recording readRecording(::lcm::LogFile& log) {
   }
   r.scans = scan_arrival.size();
   if (scan_arrival.empty()) return r;
-  int64_t offset = INT64_MAX;
-  for (const auto& [utime, at] : scan_arrival) offset = std::min(offset, at - utime);
-  for (const auto& [utime, at] : scan_arrival) r.arrived_late_ms.push_back((at - utime - offset) * 1e-3);
-  for (const auto& [utime, at] : poses) r.from_stamp_ms.push_back((at - utime - offset) * 1e-3);
+  // At --speed s the source's clock runs s times the stamps' (0: as fast as it can, no clock).
+  if (speed <= 0) return r;
+  const int64_t u0 = scan_arrival.begin()->first;
+  auto due = [&](int64_t utime) { return static_cast<double>(utime - u0) / speed; };
+  double offset = INFINITY;
+  for (const auto& [utime, at] : scan_arrival) offset = std::min(offset, static_cast<double>(at) - due(utime));
+  for (const auto& [utime, at] : scan_arrival) r.arrived_late_ms.push_back((static_cast<double>(at) - due(utime) - offset) * 1e-3);
+  for (const auto& [utime, at] : poses) r.from_stamp_ms.push_back((static_cast<double>(at) - due(utime) - offset) * 1e-3);
   return r;
 }
 
@@ -109,7 +114,8 @@ void printLatency(const Recording& r) {
   for (size_t i = 0; i < order.size(); ++i) order[i] = i;
   std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return r.latency_ms[a] > r.latency_ms[b]; });
   // A source that publishes a scan late (decoding it) makes arrival-to-pose look shorter.
-  std::printf("  from the scan's stamp (on the source's clock, set by the scan that came most on time): median %.1f ms, "
+  if (r.from_stamp_ms.empty()) std::printf("  (the source played as fast as it could: no clock to measure from the stamps)\n");
+  else std::printf("  from the scan's stamp (on the source's clock, set by the scan that came most on time): median %.1f ms, "
               "p99 %.1f ms, max %.1f ms; the scans came late by median %.1f ms, p99 %.1f ms\n",
               percentile(r.from_stamp_ms, 50), percentile(r.from_stamp_ms, 99), percentile(r.from_stamp_ms, 100),
               percentile(r.arrived_late_ms, 50), percentile(r.arrived_late_ms, 99));
@@ -122,6 +128,19 @@ void printLatency(const Recording& r) {
   for (size_t k = 0; k < std::min<size_t>(5, order.size()); ++k)
     std::printf(" %.0f ms at %.1f s%s", r.latency_ms[order[k]], r.latency_at_s[order[k]], k + 1 < 5 ? "," : "");
   std::printf("\n\n");
+}
+
+/// The player's --speed from launch.json (1 without a player: the sensors' own clock).
+double playerSpeed(const fs::path& launch_json) {
+  if (!fs::exists(launch_json)) return 1;
+  const auto j = nlohmann::json::parse(readAll(launch_json));
+  for (const auto& p : j.value("processes", nlohmann::json::array())) {
+    if (p.value("name", "") != "player") continue;
+    const auto argv = p.value("argv", std::vector<std::string>{});
+    for (size_t i = 0; i + 1 < argv.size(); ++i)
+      if (argv[i] == "--speed") return std::stod(argv[i + 1]);
+  }
+  return 1;
 }
 
 /// What the source published per channel: gcslam-driver-sim's last line, or gcslam-player's
@@ -165,6 +184,26 @@ void printModules(const Recording& r) {
                 static_cast<long long>(m.errors), m.latency_p50_ms, m.latency_p99_ms);
 }
 
+double value(const gcslam::status2_t& m, const std::string& name) {
+  for (int i = 0; i < m.num_values; ++i)
+    if (m.names[i] == name) return m.values[i];
+  return NAN;
+}
+
+/// Overload: how far behind its input each module fell (the wait in LCM's queue of what it
+/// handled: the longest, and at its last status, which says whether it caught up), what it
+/// skipped as late or missed, and the rebuilds the mapping held back.
+void printBehind(const Recording& r) {
+  std::printf("\nbehind the input (last GCSLAM_STATUS): longest wait s, last wait s, late scans skipped, keyframes "
+              "missed, mapping rebuild behind s\n");
+  for (const auto& [name, m] : r.last_status) {
+    const double longest = value(m, "behind_max_s");
+    if (std::isnan(longest)) continue;
+    std::printf("  %-16s %8.2f %8.2f %8.0f %8.0f %8.2f\n", name.c_str(), longest, value(m, "behind_s"),
+                value(m, "late_skipped"), value(m, "keyframes_missed"), value(m, "rebuild_behind_s"));
+  }
+}
+
 void printResources(const fs::path& resources_json) {
   if (!fs::exists(resources_json)) return;
   const auto res = nlohmann::json::parse(readAll(resources_json));
@@ -187,11 +226,13 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "bench_live: cannot read %s\n", (run / "run.lcmlog").c_str());
     return 1;
   }
-  const Recording r = readRecording(log);
+  const double speed = playerSpeed(run / "launch.json");
+  const Recording r = readRecording(log, speed);
   std::printf("run %s\n\n", run.c_str());
   printLatency(r);
   printLost(r, published(run));
   printModules(r);
+  printBehind(r);
   printResources(run / "resources.json");
   return 0;
 }

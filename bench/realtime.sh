@@ -7,12 +7,16 @@
 #   gcslam launch --input at 1x (every module its own process, on udpm:// inside a private
 #   network namespace) on KITTI 0013 and on the simulated urban (its rawlog made first by gcslam
 #   sim), recorded; bench_live reads the recording: latency from a scan's arrival to its pose on
-#   GCSLAM_POSE, messages published against those recorded and counted in, CPU and RSS per process.
+#   GCSLAM_POSE, messages published against those recorded and counted in, CPU and RSS per process;
+#   overload: the same launch fed faster than the stack can go, at 2x and 4x, on KITTI's imported
+#   rawlog and on the simulated urban: what each module skipped, missed and how far behind it
+#   fell (bench_live's "behind the input" table), the process's peak memory.
 #
 #   bench/realtime.sh [--only LIST] [--work DIR] [--build DIR]
 #
 #   --only LIST  comma-separated: kitti-drive, kitti-rawlog, urban, park, launch-kitti,
-#                launch-urban (default: all; the park alone takes about 8 minutes, all about 20)
+#                launch-urban, overload-kitti, overload-urban (default: all; the park alone takes
+#                about 8 minutes, all about 25)
 #   --work DIR   where the run folders go (default logs/realtime/<date-time>; kept for inspection)
 #   --build DIR  the build folder whose binaries run (default build/)
 #
@@ -34,7 +38,7 @@ while [ $# -gt 0 ]; do
   esac
   shift
 done
-all="kitti-drive,kitti-rawlog,urban,park,launch-kitti,launch-urban"
+all="kitti-drive,kitti-rawlog,urban,park,launch-kitti,launch-urban,overload-kitti,overload-urban"
 for item in ${only//,/ }; do
   case ",$all," in
     *",$item,"*) ;;
@@ -74,16 +78,17 @@ offline() {
   echo | tee -a "$summary"
 }
 
-# live NAME CONFIG INPUT: gcslam launch --input at 1x, recorded, in a private network namespace.
+# live NAME CONFIG INPUT [SPEED]: gcslam launch --input at SPEED (default 1x), recorded, in a
+# private network namespace.
 live() {
-  local name=$1 config=$2 input=$3 logs="$work/launch"
+  local name=$1 config=$2 input=$3 speed=${4:-1} logs="$work/launch"
   rm -rf "${logs:?}/$name"
   mkdir -p "$logs"
-  echo "-- gcslam launch --config $config --input $input --speed 1 --record (own network namespace)" | tee -a "$summary"
+  echo "-- gcslam launch --config $config --input $input --speed $speed --record (own network namespace)" | tee -a "$summary"
   local ns=(unshare --net)
   [ "$(id -u)" -eq 0 ] || ns=(unshare --user --map-root-user --net)
   if ! "${ns[@]}" bash -c "ip link set lo up && ip route add 224.0.0.0/4 dev lo && \
-      '$gcslam' launch --config '$here/$config' --input '$input' --speed 1 --record --run-name '$name' \
+      '$gcslam' launch --config '$here/$config' --input '$input' --speed $speed --record --run-name '$name' \
         --logs-dir '$logs' --linger 3" >"$work/$name.log" 2>&1; then
     echo "gcslam launch failed for $name: see $work/$name.log and $logs/$name/*.log" | tee -a "$summary"
     failed=1
@@ -99,17 +104,24 @@ if [ ! -d "$drive" ]; then
   echo "KITTI 0013 not found at $drive (GCSLAM_DATA_DIR): its runs are skipped" | tee -a "$summary"
 fi
 if [ "$kitti_ok" = 1 ] && wanted kitti-drive; then offline kitti-drive 1.5 configs/kitti.yaml "$drive"; fi
-if [ "$kitti_ok" = 1 ] && wanted kitti-rawlog; then
+if [ "$kitti_ok" = 1 ] && { wanted kitti-rawlog || wanted overload-kitti; }; then
   "$gcslam" import kitti "$drive" -o "$work/kitti.rawlog" --no-progress >"$work/import.log" 2>&1 ||
     { echo "gcslam import kitti failed: see $work/import.log" | tee -a "$summary"; failed=1; }
-  [ -f "$work/kitti.rawlog" ] && offline kitti-rawlog 2 configs/kitti.yaml "$work/kitti.rawlog"
+  [ -f "$work/kitti.rawlog" ] && wanted kitti-rawlog && offline kitti-rawlog 2 configs/kitti.yaml "$work/kitti.rawlog"
 fi
 if wanted urban; then offline urban 0 configs/sim_urban.yaml sim:urban; fi
 if wanted park; then offline park 8 configs/sim_park.yaml sim:park; fi
 if [ "$kitti_ok" = 1 ] && wanted launch-kitti; then live launch-kitti configs/kitti.yaml "$drive"; fi
-if wanted launch-urban; then
+if [ "$kitti_ok" = 1 ] && wanted overload-kitti && [ -f "$work/kitti.rawlog" ]; then
+  # From the rawlog: the drive folder's xz scans take the player a core at 2x already.
+  for speed in 2 4; do live "overload-kitti-${speed}x" configs/kitti.yaml "$work/kitti.rawlog" "$speed"; done
+fi
+if wanted launch-urban || wanted overload-urban; then
   if "$gcslam" sim urban -o "$work/urban.rawlog" >"$work/sim.log" 2>&1; then
-    live launch-urban configs/sim_urban.yaml "$work/urban.rawlog"
+    wanted launch-urban && live launch-urban configs/sim_urban.yaml "$work/urban.rawlog"
+    if wanted overload-urban; then
+      for speed in 2 4; do live "overload-urban-${speed}x" configs/sim_urban.yaml "$work/urban.rawlog" "$speed"; done
+    fi
   else
     echo "gcslam sim urban failed: see $work/sim.log" | tee -a "$summary"
     failed=1

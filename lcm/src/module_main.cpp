@@ -7,6 +7,7 @@
 
 #include "gcslam/common/cli.hpp"
 #include "gcslam/common/stop.hpp"
+#include "gcslam/common/time.hpp"
 
 namespace gcslam::lcm {
 namespace {
@@ -73,11 +74,30 @@ int runModuleMain(int argc, char** argv, const std::string& module, const std::s
     }
     stop::onSignals();  // the first SIGINT or SIGTERM: finish and save; a second: the end at once
     GCSLAM_INFO(module, "running on " << url);
-    while (!stop::requested() && node->fatal().empty()) lcm.handleTimeout(kHandleTimeoutMs);
+    while (!stop::requested() && node->fatal().empty()) {
+      // Messages held by a late limit (the odometry's scans, Node::setLateLimit) go once LCM
+      // has nothing else ready: everything queued is read first, so the node knows the newest.
+      if (!node->holding()) {
+        lcm.handleTimeout(kHandleTimeoutMs);
+      } else if (lcm.handleTimeout(0) == 0) {
+        node->idle();
+      }
+    }
     if (!node->fatal().empty()) {
       node->publishStatus();
       std::fprintf(stderr, "%s: cannot go on: %s\n", name.c_str(), node->fatal().c_str());
       return cli::kExitRefused;
+    }
+    if (node->fatal().empty()) {
+      // What waited when the stop came (a back-end behind its input: the mapping's queued
+      // keyframes) is handled before the outputs are saved; a message received after the stop
+      // ends it, and a second signal ends the process at once.
+      const int64_t stop_utime = wallUtimeNow();
+      int64_t drained = 0;
+      while (node->fatal().empty() && node->lastReceivedUtime() < stop_utime &&
+             (lcm.handleTimeout(0) > 0 || node->idle()))
+        ++drained;
+      if (drained > 0) GCSLAM_INFO(module, "stop: handled the " << drained << " messages that were waiting");
     }
     node->finish();
     node->publishStatus();

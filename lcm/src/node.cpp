@@ -50,8 +50,69 @@ void Node::setQueueCapacity(const std::string& channel, int messages) {
   if (!found) throw std::logic_error(module_ + ": setQueueCapacity on " + channel + ", which it does not subscribe to");
 }
 
+void Node::setLateLimit(const std::string& channel, double seconds) {
+  if (!(seconds >= 0)) throw std::invalid_argument(module_ + ": setLateLimit on " + channel + ": seconds must be >= 0");
+  bool found = false;
+  for (auto& h : handlers_) {
+    if (h->channel != channel) continue;
+    h->late_limit_us = static_cast<int64_t>(std::llround(seconds * 1e6));
+    found = true;
+  }
+  if (!found) throw std::logic_error(module_ + ": setLateLimit on " + channel + ", which it does not subscribe to");
+  late_limits_ = late_limits_ || seconds > 0;
+}
+
+void Node::noteWait(const ::lcm::ReceiveBuffer* rbuf) {
+  // gcslam run hands every message over at once and must not depend on timing; a replayed
+  // journal's messages are old by design.
+  if (options_.execution != Execution::Background || replaying_ || rbuf->recv_utime <= 0) return;
+  behind_s_ = 1e-6 * static_cast<double>(std::max<int64_t>(0, wallUtimeNow() - rbuf->recv_utime));
+  behind_max_s_ = std::max(behind_max_s_, behind_s_);
+}
+
 void Node::dispatch(const ::lcm::ReceiveBuffer* rbuf, const std::string&, RawHandler* h) {
   Node& n = *h->node;
+  if (h->late_limit_us > 0 && n.options_.execution == Execution::Background && !n.replaying_) {
+    // Held for idle(): what else LCM has queued (the IMU's samples) goes first.
+    if (h->held.size() >= kHeldMessages) n.skipHeld(*h, 1);
+    h->held.push_back({std::string(static_cast<const char*>(rbuf->data), rbuf->data_size), rbuf->recv_utime});
+    ++n.held_;
+    return;
+  }
+  run(rbuf, h);
+}
+
+void Node::skipHeld(RawHandler& h, size_t count) {
+  for (size_t k = 0; k < count && !h.held.empty(); ++k) {
+    h.held.pop_front();
+    --held_;
+    ++in_;  // received, and said as skipped: not lost
+    ++late_skipped_;
+  }
+}
+
+bool Node::idle() {
+  for (auto& hp : handlers_) {
+    RawHandler& h = *hp;
+    if (h.held.empty()) continue;
+    // Behind by more than the limit: on to the newest, the ones before it skipped (how far
+    // behind it was is the oldest's wait).
+    const int64_t oldest_waited_us = wallUtimeNow() - h.held.front().recv_utime;
+    behind_max_s_ = std::max(behind_max_s_, 1e-6 * static_cast<double>(oldest_waited_us));
+    if (h.held.size() > 1 && oldest_waited_us > h.late_limit_us) skipHeld(h, h.held.size() - 1);
+    RawHandler::Held m = std::move(h.held.front());
+    h.held.pop_front();
+    --held_;
+    ::lcm::ReceiveBuffer rbuf{m.bytes.data(), static_cast<uint32_t>(m.bytes.size()), m.recv_utime};
+    run(&rbuf, &h);
+    return true;
+  }
+  return false;
+}
+
+void Node::run(const ::lcm::ReceiveBuffer* rbuf, RawHandler* h) {
+  Node& n = *h->node;
+  n.last_received_utime_ = std::max(n.last_received_utime_, rbuf->recv_utime);
   try {
     h->fn(rbuf);
   } catch (const InvalidMessage& e) {
@@ -124,6 +185,13 @@ ModuleStatus Node::status() const {
   s.message = last_message_;
   s.values = statusValues();
   if (seen_dropped_ > 0) s.values.emplace_back("seen_dropped", static_cast<double>(seen_dropped_));
+  if (options_.execution == Execution::Background) {
+    // How far behind its input the module is: the wait in LCM's queue of the last message it
+    // handled, the longest so far, and what it skipped as too late (setLateLimit).
+    s.values.emplace_back("behind_s", behind_s_);
+    s.values.emplace_back("behind_max_s", behind_max_s_);
+    if (late_limits_) s.values.emplace_back("late_skipped", static_cast<double>(late_skipped_));
+  }
   if (reportsResume()) {
     s.values.emplace_back("resumed", 1.0);
     s.values.emplace_back("resume_ms", resume_.ms);

@@ -71,6 +71,7 @@ RuntimeParams RuntimeParams::fromYaml(const config::Section& s) {
       .get("input_start_s", p.input_start_s, {0, 1e7})
       .get("input_duration_s", p.input_duration_s, {0, 1e7})
       .get("module_threads", p.module_threads)
+      .get("backend_nice", p.backend_nice, {0, 19})
       .get("bag_lidar", p.bag_lidar)
       .get("bag_imu", p.bag_imu)
       .get("bag_gps", p.bag_gps)

@@ -1,6 +1,8 @@
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cmath>
+#include <thread>
 
 #include "gcslam/lcm/catch_up.hpp"
 #include "gcslam/lcm/convert.hpp"
@@ -65,6 +67,70 @@ TEST(Node, DispatchesDropsAndSurvivesHandlerErrors) {
   EXPECT_EQ(statuses[0].errors, 1);
   EXPECT_EQ(statuses[0].health, ModuleHealth::Warn);
   EXPECT_FALSE(statuses[0].message.empty());
+}
+
+namespace {
+double statusValue(const ModuleStatus& s, const std::string& name) {
+  for (const auto& [n, v] : s.values)
+    if (n == name) return v;
+  return std::nan("");
+}
+}  // namespace
+
+TEST(Node, ALiveNodeSaysHowLongItsInputWaitedAndCatchesUpToTheNewestWhenFarBehind) {
+  for (const auto execution : {Execution::Background, Execution::Inline}) {
+    SCOPED_TRACE(execution == Execution::Background ? "live" : "gcslam run");
+    ::lcm::LCM lcm("memq://");
+    gcslam::lcm::Node node(lcm, "test", gcslam::lcm::NodeOptions{"GCSLAM_STATUS", 0, execution});
+    std::vector<int64_t> handled;
+    node.subscribe<gcslam::imu_t>("GCSLAM_IMU", [&](const ImuSample& m) { handled.push_back(m.utime); });
+    EXPECT_THROW(node.setLateLimit("GCSLAM_LIDAR", 0.3), std::logic_error) << "not subscribed";
+    node.setLateLimit("GCSLAM_IMU", 0.3);
+    const bool live = execution == Execution::Background;
+    auto send = [&](int64_t utime) {
+      ImuSample s;
+      s.utime = utime;
+      node.publish("GCSLAM_IMU", gcslam::lcm::toLcm(s));
+    };
+    auto idle = [&] {
+      while (node.idle()) {
+      }
+    };
+    send(1);
+    send(2);
+    drain(lcm);
+    EXPECT_EQ(node.holding(), live) << "a live node holds them until LCM has nothing else";
+    idle();  // on time: both, in order
+    EXPECT_EQ(handled, (std::vector<int64_t>{1, 2}));
+    for (int64_t t = 3; t <= 5; ++t) send(t);
+    std::this_thread::sleep_for(std::chrono::milliseconds(700));  // these three wait 0.7 s
+    send(6);
+    drain(lcm);
+    idle();
+    const ModuleStatus st = node.status();
+    EXPECT_EQ(node.messagesIn(), 6) << "a skipped message was received: not lost";
+    if (live) {
+      EXPECT_EQ(handled, (std::vector<int64_t>{1, 2, 6})) << "on to the newest, the late ones skipped";
+      EXPECT_EQ(node.lateSkipped(), 3);
+      EXPECT_EQ(statusValue(st, "late_skipped"), 3);
+      EXPECT_GE(statusValue(st, "behind_max_s"), 0.6) << "the longest wait is said";
+      EXPECT_LT(statusValue(st, "behind_s"), 0.3) << "the last message handled came on time";
+      // However late, the newest alone is handled.
+      send(7);
+      drain(lcm);
+      std::this_thread::sleep_for(std::chrono::milliseconds(400));
+      idle();
+      EXPECT_EQ(handled.back(), 7);
+      EXPECT_EQ(node.lateSkipped(), 3);
+    } else {
+      // gcslam run hands every message over and says nothing that depends on timing.
+      EXPECT_FALSE(node.idle());
+      EXPECT_EQ(handled, (std::vector<int64_t>{1, 2, 3, 4, 5, 6}));
+      EXPECT_EQ(node.lateSkipped(), 0);
+      EXPECT_TRUE(std::isnan(statusValue(st, "behind_max_s")));
+      EXPECT_TRUE(std::isnan(statusValue(st, "late_skipped")));
+    }
+  }
 }
 
 TEST(LatencyStats, Percentiles) {

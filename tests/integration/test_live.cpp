@@ -8,8 +8,11 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <map>
+#include <sstream>
 #include <thread>
 
 #include "gcslam/common/fs.hpp"
@@ -144,6 +147,50 @@ TEST(Live, InterruptMidRunLeavesCompleteReadableOutputs) {
     EXPECT_FALSE(statuses(run / "run.lcmlog", module).empty()) << module;
   const auto counts = channelCounts(run / "run.lcmlog");
   EXPECT_LT(counts.at("GCSLAM_LIDAR"), 400) << "stopped well before the end of the 50 s input";
+}
+
+TEST(Live, FedFasterThanItCanGoTheOdometryCatchesUpAndTheMappingStillMapsEveryKeyframe) {
+  if (!haveNetns()) GTEST_SKIP() << "cannot create a private network namespace";
+  const fs::path dir = freshDir("live_overload");
+  const fs::path run = dir / "o";
+  // --speed 0: the player publishes as fast as the simulator makes the scans, far faster than
+  // the odometry matches them on any machine.
+  const auto r = runCmd(inNetns(gcslamExe() + " launch --config " + kConfig + " --input \"sim:demo?duration=20\"" +
+                                " --speed 0 --record --run-name o --logs-dir " + dir.string() + " --linger 1"));
+  ASSERT_EQ(r.code, 0) << r.output;
+  const auto counts = channelCounts(run / "run.lcmlog");
+  const auto odometry = statuses(run / "run.lcmlog", "odometry");
+  ASSERT_FALSE(odometry.empty());
+  // It went on with the newest scans, skipping late ones, said so, and no scan it handled
+  // waited much beyond the limit (0.3 s) plus a scan's work.
+  const double skipped = value(odometry.back(), "late_skipped");
+  EXPECT_GT(skipped, 0) << "fed at full speed, the odometry skipped nothing";
+  EXPECT_LT(skipped, counts.at("GCSLAM_LIDAR")) << "it handled some scans";
+  EXPECT_GT(value(odometry.back(), "behind_max_s"), 0.3);
+  EXPECT_GT(counts.at("GCSLAM_ODOMETRY"), 0);
+  EXPECT_LE(counts.at("GCSLAM_ODOMETRY") + static_cast<int64_t>(skipped), counts.at("GCSLAM_LIDAR") + 2)
+      << "a skipped scan has no pose";
+  // The back-end ran at the lower priority and, however far behind, put every keyframe the
+  // odometry published into its map before it stopped.
+  const auto manifest = nlohmann::json::parse(readFile(run / "launch.json"));
+  for (const auto& p : manifest["processes"])
+    EXPECT_EQ(p["nice"].get<int>(), p["name"] == "mapping" || p["name"] == "scancontext" ? 5 : 0) << p.dump();
+  const auto mapping = statuses(run / "run.lcmlog", "mapping");
+  ASSERT_FALSE(mapping.empty());
+  EXPECT_EQ(value(mapping.back(), "keyframes_missed"), 0);
+  EXPECT_FALSE(std::isnan(value(mapping.back(), "behind_max_s")));
+  // Its keyframes are 0, 1, ... with none missing, at least as many as the logger recorded
+  // (which, at full speed, may itself lose one).
+  std::istringstream poses(readFile(run / "keyframes/poses.csv"));
+  std::string line;
+  int64_t n = 0;
+  while (std::getline(poses, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    EXPECT_EQ(std::stoll(line.substr(0, line.find(','))), n) << line;
+    ++n;
+  }
+  EXPECT_GE(n, counts.at("GCSLAM_KEYFRAME"));
+  EXPECT_GT(n, 5);
 }
 
 TEST(Live, LoggedSessionReplayedAtRealTimeMatchesGcslamRun) {

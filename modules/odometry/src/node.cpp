@@ -18,6 +18,7 @@ constexpr lcm::Checkpointed kSeen{lcm::Checkpointed::Journal::No, /*drop_seen=*/
 /// Keyframes held for modules that resume: about half a minute of driving, at most 48 MB.
 constexpr size_t kRecentKeyframes = 32;
 constexpr size_t kRecentBytes = size_t(48) << 20;
+constexpr int kImuQueue = 1000;     ///< IMU and wheel messages LCM holds while a scan is handled
 constexpr double kResumeMarginS = 2.0;  ///< [s] a resume this much before the odometry started is still served
 }  // namespace
 
@@ -30,6 +31,12 @@ OdometryNode::OdometryNode(::lcm::LCM& lcm, const Params& p, const lcm::Channels
   subscribe<gcslam::imu_t>(ch.imu, [this](const ImuSample& s) { process([&] { return core_.addImu(s); }); }, kSeen);
   subscribe<gcslam::wheel_odom_t>(ch.wheel, [this](const WheelOdom& w) { process([&] { return core_.addWheel(w); }); },
                                   kSeen);
+  // Overload (a live process): late scans are skipped, never the IMU or wheel samples, which
+  // cost microseconds and carry the motion across the skipped scans; their queue holds 10 s of
+  // a 100 Hz IMU, so that a queue of late scans never loses one.
+  setLateLimit(ch.lidar, p.skip_late_scans_s);
+  setQueueCapacity(ch.imu, kImuQueue);
+  setQueueCapacity(ch.wheel, kImuQueue);
   if (checkpointing())
     subscribe<gcslam::status2_t>(ch.status, [this](const ModuleStatus& s) { catchUp(s); },
                                  lcm::Checkpointed{lcm::Checkpointed::Journal::No, false, /*side_channel=*/true});

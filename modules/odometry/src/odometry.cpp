@@ -80,7 +80,8 @@ Params Params::fromYaml(const config::Section& s) {
       .get("lost_below_correspondences", p.lost_below_correspondences, {0, 1000000})
       .get("bootstrap_max_speed_mps", p.bootstrap_max_speed_mps, Range::positive(100))
       .get("bootstrap_max_rate_radps", p.bootstrap_max_rate_radps, Range::positive(50))
-      .get("max_gap_s", p.max_gap_s, Range::positive(3600));
+      .get("max_gap_s", p.max_gap_s, Range::positive(3600))
+      .get("skip_late_scans_s", p.skip_late_scans_s, {0, 60});
   p.elevation = ElevationParams::fromYaml(s.sub("elevation"));
   if (p.elevation.enabled && p.elevation.keep_keyframes < p.map_keyframes)
     throw config::ConfigError(s.path() + ".elevation.keep_keyframes (" + std::to_string(p.elevation.keep_keyframes) +

@@ -16,8 +16,10 @@ namespace fs = std::filesystem;
 
 namespace {
 
-void drain(::lcm::LCM& lcm) {
-  while (lcm.handleTimeout(0) > 0) {
+/// As a live process's loop does: every message LCM holds, then the scans the node holds for
+/// its late limit (lcm::Node::setLateLimit).
+void drain(::lcm::LCM& lcm, gcslam::lcm::Node* node = nullptr) {
+  while (lcm.handleTimeout(0) > 0 || (node && node->idle())) {
   }
 }
 
@@ -54,7 +56,7 @@ TEST(OdometryNode, AfterAPowerCutTheRestartedOdometryPublishesAgainTheKeyframesA
     while (auto e = s.next()) {
       if (const auto* scan = std::get_if<LidarScan>(&*e)) listener.publish(ch.lidar, gcslam::lcm::toLcm(*scan));
       if (const auto* imu = std::get_if<ImuSample>(&*e)) listener.publish(ch.imu, gcslam::lcm::toLcm(*imu));
-      drain(bus);
+      drain(bus, &node);
     }
   }  // the process ends here: what its writer had queued is on disk, as after a SIGKILL that came later
   const std::vector<Keyframe> published = std::move(heard);

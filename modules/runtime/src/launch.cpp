@@ -60,6 +60,7 @@ struct Child {
   /// Restarted when it crashes: modules, drivers and the logger. A replay source is not (it
   /// would replay from the start).
   bool restartable = true;
+  int nice = 0;  ///< niceness it runs at (runtime.backend_nice for deferrable modules)
   pid_t pid = -1;
   bool running = false;
   bool finished = false;  ///< a source that ended cleanly
@@ -127,6 +128,12 @@ pid_t spawn(Child& c) {
       ::dup2(fd, STDOUT_FILENO);
       ::dup2(fd, STDERR_FILENO);
       ::close(fd);
+    }
+    if (c.nice > 0) {
+      errno = 0;
+      if (::nice(c.nice) == -1 && errno != 0)
+        std::fprintf(stderr, "gcslam launch: cannot lower %s's priority (nice %d): %s\n", c.name.c_str(), c.nice,
+                     std::strerror(errno));
     }
     std::vector<char*> args;
     for (auto& a : c.argv) args.push_back(a.data());
@@ -229,7 +236,8 @@ Child makeChild(std::string name, std::vector<std::string> argv, fs::path log, R
 /// The processes of a launch, receivers first: lcm-logger, one per module, then the sources.
 std::vector<Child> planChildren(const LaunchOptions& o, const std::vector<std::string>& modules,
                                 const std::vector<std::string>& drivers, const std::string& url,
-                                const fs::path& dir, const fs::path& cfg_used, const std::string& session) {
+                                const fs::path& dir, const fs::path& cfg_used, const std::string& session,
+                                int backend_nice) {
   std::vector<Child> children;
   if (o.record) {
     const fs::path log = dir / "run.lcmlog";
@@ -245,6 +253,7 @@ std::vector<Child> planChildren(const LaunchOptions& o, const std::vector<std::s
                         {exe.string(), "--config", cfg_used.string(), "--lcm-url", url, "--out", dir.string(),
                          "--session", session},
                         dir / (m + ".log"), Role::Module));
+    if (findModule(m).deferrable) children.back().nice = backend_nice;
   }
   for (const auto& d : drivers) {
     const fs::path exe = o.bin_dir / ("gcslam-driver-" + d);
@@ -286,7 +295,7 @@ void writeManifest(const std::vector<Child>& children, const Run& run) {
   manifest["replay"] = run.replay;
   for (const auto& c : children)
     manifest["processes"].push_back({{"name", c.name}, {"pid", c.pid}, {"argv", c.argv},
-                                     {"log", c.log.string()}, {"restarts", c.restarts}});
+                                     {"log", c.log.string()}, {"restarts", c.restarts}, {"nice", c.nice}});
   writeFileAtomic(run.dir / "launch.json", manifest.dump(2) + "\n");
 }
 
@@ -632,7 +641,8 @@ int launch(const LaunchOptions& given) {
   const std::string session = prepareSession(o, dir);
   const fs::path cfg_used = dir / "config_used.yaml";
   writeFileAtomic(cfg_used, sc.config.toYaml());
-  std::vector<Child> children = planChildren(o, modules, drivers, url, dir, cfg_used, session);
+  std::vector<Child> children = planChildren(o, modules, drivers, url, dir, cfg_used, session,
+                                               sc.runtime.backend_nice);
   const Run r{run, url, session, o.input, o.replay, dir, sc.runtime};
 
   Bus bus = openBus(url, sc, children, o.resume, dir);

@@ -13,9 +13,11 @@ const std::vector<ModuleInfo>& availableModules() {
   static const std::vector<ModuleInfo> modules = {
       {"odometry", &odometry::makeNode, [](const lcm::Channels& c) { return std::vector{c.odometry, c.keyframe}; }},
       {"gravity", &gravity::makeNode, [](const lcm::Channels& c) { return std::vector{c.gravity}; }},
-      {"scancontext", &scancontext::makeNode, [](const lcm::Channels& c) { return std::vector{c.loop}; }},
+      {"scancontext", &scancontext::makeNode, [](const lcm::Channels& c) { return std::vector{c.loop}; },
+       /*leaf=*/false, /*deferrable=*/true},
       {"graph", &graph::makeNode, [](const lcm::Channels& c) { return std::vector{c.path, c.pose}; }},
-      {"mapping", &mapping::makeNode, [](const lcm::Channels& c) { return std::vector{c.octomap}; }, /*leaf=*/true},
+      {"mapping", &mapping::makeNode, [](const lcm::Channels& c) { return std::vector{c.octomap}; }, /*leaf=*/true,
+       /*deferrable=*/true},
   };
   return modules;
 }

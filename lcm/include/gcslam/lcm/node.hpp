@@ -6,6 +6,7 @@
 #include <lcm/lcm-cpp.hpp>
 
 #include <chrono>
+#include <deque>
 #include <optional>
 #include <filesystem>
 #include <functional>
@@ -128,6 +129,22 @@ class Node {
   /// a module whose handler can be busy for seconds (the mapping during a rebuild or a publish)
   /// sets a larger one. The memory is at most this many messages.
   void setQueueCapacity(const std::string& channel, int messages);
+  /// Overload (a live process only; gcslam run hands every message over): the messages of
+  /// `channel` (subscribed before) wait in a queue of the node's own, handled by idle() once
+  /// LCM holds nothing else, oldest first. When the oldest has waited longer than `seconds` and
+  /// newer ones wait behind it, all but the newest are skipped undecoded and counted
+  /// (late_skipped on the status): a module fed faster than it can go catches up to what is
+  /// recent instead of falling further behind. The newest is never skipped; the queue holds at
+  /// most kHeldMessages (the oldest skipped beyond). 0: every message handled, as it comes.
+  void setLateLimit(const std::string& channel, double seconds);
+  /// A live process's loop, once LCM has no message ready: handles one held message
+  /// (setLateLimit). False if none was held.
+  bool idle();
+  /// Messages held by setLateLimit, waiting for idle().
+  bool holding() const { return held_ > 0; }
+  /// [us] wall-clock time LCM received the last message handed to a handler (0: none yet).
+  int64_t lastReceivedUtime() const { return last_received_utime_; }
+  static constexpr size_t kHeldMessages = 30;  ///< as many as LCM's default queue
 
   /// Encodes and publishes; counts it.
   template <class Msg>
@@ -174,6 +191,8 @@ class Node {
   int64_t messagesOut() const { return out_; }
   int64_t drops() const { return drops_; }
   int64_t errors() const { return errors_; }
+  /// Messages skipped as late (setLateLimit).
+  int64_t lateSkipped() const { return late_skipped_; }
   const LatencyStats& latency() const { return latency_; }
   /// [ms] total time spent in this node's handlers (per-scan cost = difference of two reads).
   double busyMs() const { return busy_ms_; }
@@ -231,7 +250,18 @@ class Node {
     Node* node;
     std::string channel;
     std::function<void(const ::lcm::ReceiveBuffer*)> fn;
+    int64_t late_limit_us = 0;  ///< setLateLimit (0: none)
+    struct Held {
+      std::string bytes;
+      int64_t recv_utime;
+    };
+    std::deque<Held> held;  ///< setLateLimit's queue, oldest first
   };
+  /// A live process: how long the message waited (its receive time to now), for behind_s.
+  void noteWait(const ::lcm::ReceiveBuffer* rbuf);
+  /// The handler and what follows it (the journal to disk, the status), every error caught.
+  static void run(const ::lcm::ReceiveBuffer* rbuf, RawHandler* h);
+  void skipHeld(RawHandler& h, size_t n);
   static void dispatch(const ::lcm::ReceiveBuffer* rbuf, const std::string& channel, RawHandler* h);
   void publishRaw(const std::string& channel, const void* data, int size);
   void timed(const std::function<void()>& work);
@@ -251,7 +281,13 @@ class Node {
   NodeOptions options_;
   std::vector<std::unique_ptr<RawHandler>> handlers_;
   std::vector<::lcm::Subscription*> subscriptions_;
-  int64_t in_ = 0, out_ = 0, drops_ = 0, errors_ = 0;
+  int64_t in_ = 0, out_ = 0, drops_ = 0, errors_ = 0, late_skipped_ = 0;
+  /// [s] a live process: how long the last message handled had waited in LCM's queue, and the
+  /// longest such wait (how far behind its input the module is)
+  double behind_s_ = 0, behind_max_s_ = 0;
+  bool late_limits_ = false;
+  size_t held_ = 0;  ///< messages in the handlers' held queues
+  int64_t last_received_utime_ = 0;
   LatencyStats latency_;
   double busy_ms_ = 0;
   std::string last_message_;
@@ -286,6 +322,7 @@ void Node::subscribe(const std::string& channel, Handler handler, Convert conver
   if (cp.journal != Checkpointed::Journal::No) ++journaled_subscriptions_;
   h->fn = [this, index, cp, channel, handler = std::move(handler), convert = std::move(convert)](
               const ::lcm::ReceiveBuffer* rbuf) {
+    if (!cp.side_channel) noteWait(rbuf);
     const auto check = wire::check<Msg>(rbuf->data, rbuf->data_size);
     if (!check.ok) {
       drop("message on " + channel + " rejected: " + check.error);

@@ -57,6 +57,10 @@ struct RuntimeParams {
   /// gcslam run: a module no other one hears (the mapping) on a thread of its own, beside the
   /// others; the outputs are the same either way (not with --record, whose log order would not be).
   bool module_threads = true;
+  /// gcslam launch: the niceness of the modules whose work may fall behind (the mapping, loop
+  /// verification), so that an overloaded machine gives its cores to the odometry and the graph
+  /// first (0: the same as the others).
+  int backend_nice = 5;
   /// A ROS 1 or ROS 2 bag as gcslam run's input: its topics (chosen as `gcslam import rosbag`
   /// chooses them: with the LiDAR or the IMU empty, each empty one is the bag's only one of its
   /// type) and the LiDAR's extrinsic "x y z qw qx qy qz" (empty: identity).

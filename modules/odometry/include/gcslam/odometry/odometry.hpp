@@ -50,6 +50,12 @@ struct Params {
   /// [s] the longest gap after a restart (restore) the first scan may bridge: predicted by the
   /// motion model, then matched against the restored local map. Longer: GapTooLong (docs/BENCHMARKS.md "Resume").
   double max_gap_s = 5.0;
+  /// [s] overload in a live process (the node's, not the core's): when the oldest waiting scan
+  /// has waited longer than this, the odometry goes on with the newest and the ones before it
+  /// are skipped and counted (late_skipped), so that fed faster than it can go it keeps to the
+  /// input's rate on recent scans (lcm::Node::setLateLimit). 0: every scan, however late. Not
+  /// used by gcslam run, which handles every scan.
+  double skip_late_scans_s = 0.3;
   /// Self-calibration of the LiDAR's common elevation offset (off by default; elevation.hpp).
   ElevationParams elevation;
 

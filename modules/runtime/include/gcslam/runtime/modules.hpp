@@ -19,6 +19,10 @@ struct ModuleInfo {
   /// No other module hears what it publishes: gcslam run may run it on a thread of its own
   /// (module_thread.hpp), and its outputs are the same.
   bool leaf = false;
+  /// Its work may fall behind the input for a while without holding up the pose (the mapping, loop
+  /// verification): under gcslam launch it runs at runtime.backend_nice, so that when the two
+  /// cores do not suffice the kernel gives them to the odometry and the graph first.
+  bool deferrable = false;
 };
 
 /// Every module built into this version, in pipeline order (the same names as lcm::stackModules()).
