@@ -88,17 +88,15 @@ int runModuleMain(int argc, char** argv, const std::string& module, const std::s
       std::fprintf(stderr, "%s: cannot go on: %s\n", name.c_str(), node->fatal().c_str());
       return cli::kExitRefused;
     }
-    if (node->fatal().empty()) {
-      // What waited when the stop came (a back-end behind its input: the mapping's queued
-      // keyframes) is handled before the outputs are saved; a message received after the stop
-      // ends it, and a second signal ends the process at once.
-      const int64_t stop_utime = wallUtimeNow();
-      int64_t drained = 0;
-      while (node->fatal().empty() && node->lastReceivedUtime() < stop_utime &&
-             (lcm.handleTimeout(0) > 0 || node->idle()))
-        ++drained;
-      if (drained > 0) GCSLAM_INFO(module, "stop: handled the " << drained << " messages that were waiting");
-    }
+    // What waited when the stop came (a back-end behind its input: the mapping's queued
+    // keyframes) is handled before the outputs are saved; a message received after the stop ends
+    // it, and a second signal ends the process at once.
+    const int64_t stop_utime = wallUtimeNow();
+    int64_t drained = 0;
+    while (node->fatal().empty() && node->lastReceivedUtime() < stop_utime &&
+           (lcm.handleTimeout(0) > 0 || node->idle()))
+      ++drained;
+    if (drained > 0) GCSLAM_INFO(module, "stop: handled the " << drained << " messages that were waiting");
     node->finish();
     node->publishStatus();
     GCSLAM_INFO(module, "stopped: " << node->messagesIn() << " messages in, " << node->messagesOut() << " out, "

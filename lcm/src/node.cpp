@@ -185,9 +185,10 @@ ModuleStatus Node::status() const {
   s.message = last_message_;
   s.values = statusValues();
   if (seen_dropped_ > 0) s.values.emplace_back("seen_dropped", static_cast<double>(seen_dropped_));
-  if (options_.execution == Execution::Background) {
+  if (options_.execution == Execution::Background && !handlers_.empty()) {
     // How far behind its input the module is: the wait in LCM's queue of the last message it
-    // handled, the longest so far, and what it skipped as too late (setLateLimit).
+    // handled, the longest so far, and what it skipped as too late (setLateLimit). A node that
+    // hears nothing (the player's, the launcher's) has no input to be behind.
     s.values.emplace_back("behind_s", behind_s_);
     s.values.emplace_back("behind_max_s", behind_max_s_);
     if (late_limits_) s.values.emplace_back("late_skipped", static_cast<double>(late_skipped_));

@@ -18,7 +18,7 @@ constexpr lcm::Checkpointed kSeen{lcm::Checkpointed::Journal::No, /*drop_seen=*/
 /// Keyframes held for modules that resume: about half a minute of driving, at most 48 MB.
 constexpr size_t kRecentKeyframes = 32;
 constexpr size_t kRecentBytes = size_t(48) << 20;
-constexpr int kImuQueue = 1000;     ///< IMU and wheel messages LCM holds while a scan is handled
+constexpr int kImuQueue = 1000;  ///< IMU and wheel messages LCM holds while a scan is handled
 constexpr double kResumeMarginS = 2.0;  ///< [s] a resume this much before the odometry started is still served
 }  // namespace
 
