@@ -161,8 +161,8 @@ TEST(Live, FedFasterThanItCanGoTheOdometryCatchesUpAndTheMappingStillMapsEveryKe
   const auto counts = channelCounts(run / "run.lcmlog");
   const auto odometry = statuses(run / "run.lcmlog", "odometry");
   ASSERT_FALSE(odometry.empty());
-  // It went on with the newest scans, skipping late ones, said so, and no scan it handled
-  // waited much beyond the limit (0.3 s) plus a scan's work.
+  // It went on with the newest scans, skipping late ones, and said so: how many, and that it
+  // fell beyond the limit (0.3 s) before it skipped.
   const double skipped = value(odometry.back(), "late_skipped");
   EXPECT_GT(skipped, 0) << "fed at full speed, the odometry skipped nothing";
   EXPECT_LT(skipped, counts.at("GCSLAM_LIDAR")) << "it handled some scans";
