@@ -25,6 +25,12 @@ target_link_libraries(bench_odometry PRIVATE gcslam::odometry gcslam::simulator 
 target_compile_definitions(bench_odometry PRIVATE GCSLAM_DATA_DIR_DEFAULT="${GCSLAM_DATA_DIR_DEFAULT}")
 target_include_directories(bench_odometry PRIVATE ${CMAKE_SOURCE_DIR}/tests/common)
 
+add_executable(bench_elevation bench_elevation.cpp)
+gcslam_set_target_options(bench_elevation)
+target_link_libraries(bench_elevation PRIVATE gcslam::odometry gcslam::io)
+target_compile_definitions(bench_elevation PRIVATE GCSLAM_DATA_DIR_DEFAULT="${GCSLAM_DATA_DIR_DEFAULT}")
+target_include_directories(bench_elevation PRIVATE ${CMAKE_SOURCE_DIR}/tests/common)
+
 add_executable(bench_graph bench_graph.cpp)
 gcslam_set_target_options(bench_graph)
 target_link_libraries(bench_graph PRIVATE gcslam::graph nlohmann_json::nlohmann_json)

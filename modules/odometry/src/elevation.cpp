@@ -4,9 +4,9 @@
 #include <array>
 #include <cmath>
 #include <limits>
-#include <unordered_set>
 
 #include "gcslam/common/elevation.hpp"
+#include "gcslam/odometry/flat_grid.hpp"
 #include "gcslam/odometry/local_map.hpp"
 
 namespace gcslam::odometry {
@@ -87,6 +87,31 @@ ElevationCalibrator::ElevationCalibrator(const ElevationParams& p) : p_(p) {
 
 namespace {
 
+/// A set of voxel keys (below 2^63), open addressing with linear probing, sized for `n` keys at
+/// most: a scan's ground is tens of thousands of keys, which std::unordered_set allocates one
+/// node each for.
+class VoxelKeys {
+ public:
+  explicit VoxelKeys(size_t n) {
+    size_t size = 16;
+    while (size < 2 * n) size *= 2;
+    slots_.assign(size, kEmpty);
+    mask_ = size - 1;
+  }
+  /// True if `key` was not in the set (it is now).
+  bool insert(uint64_t key) {
+    for (size_t at = (key * 0x9E3779B97F4A7C15ull) >> 20 & mask_;; at = (at + 1) & mask_) {
+      if (slots_[at] == key) return false;
+      if (slots_[at] == kEmpty) return slots_[at] = key, true;
+    }
+  }
+
+ private:
+  static constexpr uint64_t kEmpty = ~uint64_t(0);
+  std::vector<uint64_t> slots_;
+  size_t mask_ = 0;
+};
+
 /// Rough ground (grass, gravel, low plants) is not seen at the same height from near and far:
 /// a grazing beam stops on its top, a steep one goes deeper, which looks like an elevation
 /// offset. Kept of `picked` (indices into `all`): spots whose neighbours in `all` (within
@@ -95,31 +120,38 @@ namespace {
 std::vector<size_t> smoothOnes(const std::vector<Eigen::Vector3f>& all, const std::vector<size_t>& picked,
                                const ElevationParams& p) {
   if (picked.empty()) return {};
-  std::vector<Eigen::Vector3f> flat;
-  flat.reserve(all.size());
-  for (const auto& v : all) flat.emplace_back(v.x(), v.y(), 0.f);
-  const PointTree tree(std::move(flat));
-  std::vector<int> nb;
+  const float radius = static_cast<float>(p.roughness_radius_m);
+  const FlatGrid grid(all, radius / 2);  // a query reads five runs of five cells: fewer points than three of three
+  std::vector<Eigen::Vector3f> nb;
   std::vector<size_t> smooth;
   smooth.reserve(picked.size());
   for (const size_t i : picked) {
     const Eigen::Vector3f& v = all[i];
-    if (tree.nearestIndices(Eigen::Vector3f(v.x(), v.y(), 0.f), kMaxNeighbours,
-                            static_cast<float>(p.roughness_radius_m), &nb) >= 6) {
-      // z = c0 + c1 (x - x0) + c2 (y - y0) by least squares; the rms of what is left.
-      Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
-      Eigen::Vector3d bz = Eigen::Vector3d::Zero();
-      for (const int j : nb) {
-        const Eigen::Vector3d row(1, all[j].x() - v.x(), all[j].y() - v.y());
-        A += row * row.transpose();
-        bz += row * all[j].z();
+    if (grid.nearest(v.x(), v.y(), kMaxNeighbours, radius, &nb) >= 6) {
+      // z - z0 = c0 + c1 (x - x0) + c2 (y - y0) by least squares; the rms of what is left, from
+      // the sums in one pass (what is left is sum dz^2 - c . b at the solution; about the spot, in
+      // metres, the sums lose nothing that matters at a centimetre).
+      double sx = 0, sy = 0, sxx = 0, sxy = 0, syy = 0, sz = 0, sxz = 0, syz = 0, szz = 0;
+      for (const auto& n : nb) {
+        const double dx = double(n.x()) - v.x(), dy = double(n.y()) - v.y(), dz = double(n.z()) - v.z();
+        sx += dx, sy += dy, sxx += dx * dx, sxy += dx * dy, syy += dy * dy;
+        sz += dz, sxz += dx * dz, syz += dy * dz, szz += dz * dz;
       }
-      const Eigen::Vector3d c = A.ldlt().solve(bz);
-      double ss = 0;
-      for (const int j : nb) {
-        const double e = all[j].z() - (c(0) + c(1) * (all[j].x() - v.x()) + c(2) * (all[j].y() - v.y()));
-        ss += e * e;
+      // About the neighbours' mean the constant drops out: a 2 x 2 system in the slopes.
+      const double n = static_cast<double>(nb.size());
+      const double cxx = sxx - sx * sx / n, cxy = sxy - sx * sy / n, cyy = syy - sy * sy / n;
+      const double cxz = sxz - sx * sz / n, cyz = syz - sy * sz / n, czz = szz - sz * sz / n;
+      const double det = cxx * cyy - cxy * cxy;
+      double ss = czz;
+      if (det > 1e-9 * cxx * cyy) {
+        ss -= ((cyy * cxz - cxy * cyz) * cxz + (cxx * cyz - cxy * cxz) * cyz) / det;
+      } else if (cxx + cyy > 0) {
+        // On a line (one ring's points): the slope along it only.
+        const double l = cxx + cyy, ux = cxx >= cyy ? cxx : cxy, uy = cxx >= cyy ? cxy : cyy;
+        const double un = std::hypot(ux, uy), pz = (ux * cxz + uy * cyz) / un;
+        ss -= pz * pz / l;
       }
+      ss = std::max(ss, 0.0);
       if (std::sqrt(ss / (nb.size() - 3)) > p.max_roughness_m) continue;
     }
     smooth.push_back(i);
@@ -135,9 +167,15 @@ std::vector<Eigen::Vector3f> groundPoints(const std::vector<LidarPoint>& points,
   std::vector<int16_t> ring_of;
   if (rings) rings->clear();
   if (num_rings < 2) return out;
-  // The point of each (ring, azimuth bin), the first one met.
+  // The point of each (ring, azimuth bin), the first one met, with its horizontal range and
+  // height (so that the walk up each bin below reads nothing else).
   const int bins = std::max(1, static_cast<int>(std::lround(360.0 / p.ground_bin_deg)));
-  std::vector<int> cell(static_cast<size_t>(num_rings) * bins, -1);
+  struct Cell {
+    float h = 0, z = 0;  ///< [m] horizontal range, height
+    int i = -1;          ///< the point's index, -1 none
+  };
+  std::vector<Cell> cell(static_cast<size_t>(num_rings) * bins);
+  const double bins_per_rad = bins / (2 * M_PI);
   for (size_t i = 0; i < points.size(); ++i) {
     const auto& q = points[i];
     // Below the sensor only (the test below takes no other), within range.
@@ -145,32 +183,35 @@ std::vector<Eigen::Vector3f> groundPoints(const std::vector<LidarPoint>& points,
     const float r2 = q.x * q.x + q.y * q.y + q.z * q.z;
     if (!(r2 >= float(kMinRangeM * kMinRangeM) && r2 <= float(p.max_range_m * p.max_range_m))) continue;
     const double az = azimuth(q.x, q.y) + M_PI;  // [0, 2 pi]
-    const int bin = std::clamp(static_cast<int>(az / (2 * M_PI) * bins), 0, bins - 1);
-    int& c = cell[static_cast<size_t>(q.ring) * bins + bin];
-    if (c < 0) c = static_cast<int>(i);
+    const int bin = std::clamp(static_cast<int>(az * bins_per_rad), 0, bins - 1);
+    Cell& c = cell[static_cast<size_t>(q.ring) * bins + bin];
+    if (c.i < 0) c = {std::sqrt(q.x * q.x + q.y * q.y), q.z, static_cast<int>(i)};
   }
   // Up each bin from the lowest ring: two consecutive returns whose rise over their horizontal
   // step is below the slope are both ground (level: the road, a car's roof; what matters is that
   // both keyframes see the same level surface, and the height gate of the matching drops the rest).
   const double max_slope = std::tan(p.ground_max_slope_deg * kDeg);
   std::vector<uint8_t> ground(points.size(), 0);
+  size_t flagged = 0;
   for (int bin = 0; bin < bins; ++bin) {
-    int below = -1;
+    const Cell* below = nullptr;
     for (int ring = 0; ring < num_rings; ++ring) {
-      const int i = cell[static_cast<size_t>(ring) * bins + bin];
-      if (i < 0) continue;
-      if (below >= 0) {
-        const auto& a = points[below];
-        const auto& b = points[i];
-        const double dh = std::hypot(double(b.x), double(b.y)) - std::hypot(double(a.x), double(a.y));
-        const double dz = double(b.z) - double(a.z);
-        // Below a level-mounted sensor only: a ceiling or a canopy is not what the offset lowers.
-        if (dh > 0.02 && std::fabs(dz) <= max_slope * dh && a.z < 0 && b.z < 0) ground[below] = ground[i] = 1;
+      const Cell& c = cell[static_cast<size_t>(ring) * bins + bin];
+      if (c.i < 0) continue;
+      // Both below the sensor (a ceiling or a canopy is not what the offset lowers): every cell's is.
+      if (below) {
+        const double dh = double(c.h) - double(below->h);
+        const double dz = double(c.z) - double(below->z);
+        if (dh > 0.02 && std::fabs(dz) <= max_slope * dh) {
+          flagged += !ground[below->i] + !ground[c.i];
+          ground[below->i] = ground[c.i] = 1;
+        }
       }
-      below = i;
+      below = &c;
     }
   }
-  std::unordered_set<uint64_t> seen;
+  // One point per voxel, the first one met.
+  VoxelKeys seen(flagged);
   const double inv = 1.0 / p.ground_voxel_m;
   const auto key = [&](float c) {
     return static_cast<uint64_t>(static_cast<int64_t>(std::floor(c * inv)) + (1 << 20)) & 0x1fffffu;
@@ -178,7 +219,7 @@ std::vector<Eigen::Vector3f> groundPoints(const std::vector<LidarPoint>& points,
   for (size_t i = 0; i < points.size(); ++i) {
     if (!ground[i]) continue;
     const Eigen::Vector3f v(points[i].x, points[i].y, points[i].z);
-    if (seen.insert(key(v.x()) | key(v.y()) << 21 | key(v.z()) << 42).second) {
+    if (seen.insert(key(v.x()) | key(v.y()) << 21 | key(v.z()) << 42)) {
       out.push_back(v);
       ring_of.push_back(points[i].ring);
     }
@@ -207,11 +248,28 @@ ElevationPair ElevationCalibrator::solvePair(const std::vector<Eigen::Vector3f>&
   out.delta_rad = applied_rad;
   out.sigma_rad = std::numeric_limits<double>::infinity();
   if (a.size() < 10 || b.size() < 10) return out;
-  // a's ground points by their horizontal position (z = 0 in the tree).
-  std::vector<Eigen::Vector3f> flat;
-  flat.reserve(a.size());
-  for (const auto& q : a) flat.emplace_back(q.x(), q.y(), 0.f);
-  const PointTree tree(std::move(flat));
+  // a's ground points by their horizontal position; what the residual needs of them and of b's
+  // points does not change over the iterations: a point's height, the height of its elevation
+  // derivative and of its beam's direction (a's, in a's frame); the derivative and the direction
+  // of b's (in b's frame, turned by the pose each iteration).
+  const float radius = static_cast<float>(p_.match_radius_m);
+  const FlatGrid grid(a, radius);
+  struct Ground {
+    double z, gz, uz;
+  };
+  std::vector<Ground> ca(a.size());
+  for (size_t j = 0; j < a.size(); ++j) {
+    const Eigen::Vector3d c = a[j].cast<double>();
+    ca[j] = {c.z(), elevationDerivative(c).z(), c.normalized().z()};
+  }
+  struct Point {
+    Eigen::Vector3d q, g, u;
+  };
+  std::vector<Point> pb(b.size());
+  for (size_t i = 0; i < b.size(); ++i) {
+    const Eigen::Vector3d q = b[i].cast<double>();
+    pb[i] = {q, elevationDerivative(q), q.normalized()};
+  }
   // The unknowns: [rx, ry, tz] of a left perturbation of T_a_b, and delta (beyond applied_rad).
   Eigen::Matrix3d R = T_a_b.linear();
   Eigen::Vector3d t = T_a_b.translation();
@@ -222,34 +280,34 @@ ElevationPair ElevationCalibrator::solvePair(const std::vector<Eigen::Vector3f>&
   int used = 0;
   double sum_w_r2 = 0, sum_w = 0;
   const bool with_range = p_.estimate_range_bias;
-  const Eigen::Vector3d up = Eigen::Vector3d::UnitZ();  // a's; level ground is level in it within its tilt
+  // Heights are along a's up: level ground is level in it within its tilt.
   for (int it = 0; it < p_.iterations; ++it) {
     H.setZero();
     Vec5 g = Vec5::Zero();
     used = 0, sum_w_r2 = 0, sum_w = 0;
-    for (const auto& q32 : b) {
-      const Eigen::Vector3d q = q32.cast<double>();
-      const Eigen::Vector3d gq = R * elevationDerivative(q);
-      const Eigen::Vector3d uq = R * q.normalized();
-      const Eigen::Vector3d x = R * q + t + delta * gq + range_bias * uq;  // where the point truly is, in a's frame
-      const int j =
-          tree.nearestIndex(Eigen::Vector3f(float(x.x()), float(x.y()), 0.f), static_cast<float>(p_.match_radius_m));
+    for (const auto& [q, g0, u0] : pb) {
+      const Eigen::Vector3d gq = R * g0;
+      const Eigen::Vector3d uq = R * u0;
+      const Eigen::Vector3d x0 = R * q + t;
+      const Eigen::Vector3d x = x0 + delta * gq + range_bias * uq;  // where the point truly is, in a's frame
+      const int j = grid.nearest(float(x.x()), float(x.y()), radius);
       if (j < 0) continue;
-      const Eigen::Vector3d c = a[j].cast<double>();
-      const Eigen::Vector3d gc = elevationDerivative(c);
-      const Eigen::Vector3d uc = c.normalized();
-      const double r = up.dot(x - c - delta * gc - range_bias * uc);
+      const Ground& c = ca[j];
+      const double r = x.z() - c.z - delta * c.gz - range_bias * c.uz;
       if (std::fabs(r) > p_.max_height_diff_m) continue;
       const double w = std::fabs(r) <= p_.huber_m ? 1.0 : p_.huber_m / std::fabs(r);
-      const Eigen::Vector3d dr_dw = (R * q + t).cross(up);
-      Vec5 J;
-      J << dr_dw.x(), dr_dw.y(), 1.0, up.dot(gq - gc), with_range ? up.dot(uq - uc) : 0.0;
-      H += w * J * J.transpose();
-      g += w * J * r;
+      // d r / d [rx, ry] is x0 x up; H's upper triangle only (mirrored below).
+      const double J[5] = {x0.y(), -x0.x(), 1.0, gq.z() - c.gz, with_range ? uq.z() - c.uz : 0.0};
+      for (int ia = 0; ia < 5; ++ia) {
+        const double wa = w * J[ia];
+        g(ia) += wa * r;
+        for (int ib = ia; ib < 5; ++ib) H(ia, ib) += wa * J[ib];
+      }
       sum_w_r2 += w * r * r;
       sum_w += w;
       ++used;
     }
+    H.triangularView<Eigen::StrictlyLower>() = H.transpose();
     if (used < p_.min_correspondences) break;
     // In units of the height noise: the range offset's prior (a calibrated sensor's range is
     // within a few centimetres: with sparse ground, a VLP-16's, it would trade freely against delta).
@@ -340,10 +398,8 @@ void ElevationCalibrator::addRingEquations(const std::vector<Eigen::Vector3f>& a
                                            RingSystem* out) const {
   const int nr = out->rings();
   if (nr < 1 || a.size() < 10 || a.size() != a_rings.size() || b.size() != b_rings.size()) return;
-  std::vector<Eigen::Vector3f> flat;
-  flat.reserve(a.size());
-  for (const auto& q : a) flat.emplace_back(q.x(), q.y(), 0.f);
-  const PointTree tree(std::move(flat));
+  const float radius = static_cast<float>(p_.match_radius_m);
+  const FlatGrid grid(a, radius);
   // The residual of solvePair with one offset per ring, linear about the points as stored
   // (applied_rad in them) at the pose the common fit ended at; matched as it ended. Unknowns:
   // [rx, ry, tz] of the pose, then the rings'. No range offset: per ring it is a height shift of
@@ -359,8 +415,7 @@ void ElevationCalibrator::addRingEquations(const std::vector<Eigen::Vector3f>& a
     const Eigen::Vector3d q = b[i].cast<double>();
     const Eigen::Vector3d gq = R * elevationDerivative(q), uq = R * q.normalized(), x0 = R * q + t;
     const Eigen::Vector3d x = x0 + delta * gq + rb * uq;
-    const int j =
-        tree.nearestIndex(Eigen::Vector3f(float(x.x()), float(x.y()), 0.f), static_cast<float>(p_.match_radius_m));
+    const int j = grid.nearest(float(x.x()), float(x.y()), radius);
     if (j < 0) continue;
     const int kq = b_rings[i], kc = a_rings[j];
     if (kq < 0 || kq >= nr || kc < 0 || kc >= nr) continue;

@@ -2,10 +2,14 @@
 // estimator over a route.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <random>
 
 #include "gcslam/common/elevation.hpp"
 #include "gcslam/odometry/elevation.hpp"
+#include "gcslam/odometry/flat_grid.hpp"
+#include "gcslam/odometry/local_map.hpp"
 #include "gcslam/odometry/odometry.hpp"
 #include "gcslam/simulator/simulator.hpp"
 
@@ -59,6 +63,64 @@ TEST(Elevation, TheDerivativeIsTheRaisedPointsMotionAndRaisingKeepsRangeAndAzimu
 // pair measures the offset, from a relative pose that is itself off by centimetres and a tenth of
 // a degree, as the odometry's would be. One pair scatters by about 0.03 deg (the range offset
 // fitted with it costs that precision); six agree within 0.015 deg.
+TEST(Elevation, TheFlatGridFindsTheNeighboursTheTreeFinds) {
+  // Ground-like clouds (dense near the origin, sparse far out, a tight cluster, points on the
+  // bounding box's edges) and a wide one whose cells the grid has to enlarge; queries inside,
+  // outside and on the edges. The grid's neighbours are the k-d tree's over (x, y, 0).
+  std::mt19937 rng(7);
+  std::normal_distribution<float> near(0.f, 3.f), far(0.f, 30.f), tight(0.f, 0.02f);
+  std::uniform_real_distribution<float> height(-2.f, -1.5f), wide(-3000.f, 3000.f);
+  for (int variant = 0; variant < 2; ++variant) {
+    std::vector<Eigen::Vector3f> pts;
+    for (int i = 0; i < 3000; ++i) pts.emplace_back(near(rng), near(rng), height(rng));
+    for (int i = 0; i < 1500; ++i) pts.emplace_back(far(rng), far(rng), height(rng));
+    for (int i = 0; i < 200; ++i) pts.emplace_back(5 + tight(rng), -4 + tight(rng), height(rng));
+    if (variant == 1)
+      for (int i = 0; i < 2000; ++i) pts.emplace_back(wide(rng), wide(rng), height(rng));
+    std::vector<Eigen::Vector3f> flat;
+    for (const auto& q : pts) flat.emplace_back(q.x(), q.y(), 0.f);
+    const PointTree tree(flat);
+    for (const float radius : {0.05f, 0.3f, 0.6f, 2.5f}) {
+      const FlatGrid grid(pts, radius / (variant + 1));
+      std::vector<Eigen::Vector2f> queries;
+      for (int i = 0; i < 400; ++i) queries.emplace_back(near(rng), near(rng));
+      for (int i = 0; i < 200; ++i) queries.emplace_back(far(rng) * 3, far(rng) * 3);
+      for (int i = 0; i < 50; ++i) queries.emplace_back(5 + tight(rng), -4 + tight(rng));
+      for (int i = 0; i < 50; ++i) queries.emplace_back(pts[i].x() + radius, pts[i].y());  // at the bound
+      int found_one = 0, found_many = 0;
+      for (const auto& qq : queries) {
+        const Eigen::Vector3f q(qq.x(), qq.y(), 0.f);
+        const int t1 = tree.nearestIndex(q, radius), g1 = grid.nearest(q.x(), q.y(), radius);
+        ASSERT_EQ(t1 < 0, g1 < 0) << "at (" << q.x() << ", " << q.y() << "), radius " << radius;
+        if (t1 >= 0) {
+          // The same point, or one as near (a tie).
+          EXPECT_EQ((flat[t1] - q).squaredNorm(), (flat[g1] - q).squaredNorm());
+          ++found_one;
+        }
+        std::vector<int> ti;
+        std::vector<Eigen::Vector3f> gp;
+        const int tn = tree.nearestIndices(q, kMaxNeighbours, radius, &ti);
+        ASSERT_EQ(tn, grid.nearest(q.x(), q.y(), kMaxNeighbours, radius, &gp));
+        std::vector<Eigen::Vector3f> tp;
+        for (const int i : ti) tp.push_back(pts[i]);
+        const auto less = [](const Eigen::Vector3f& a, const Eigen::Vector3f& b) {
+          return std::lexicographical_compare(a.data(), a.data() + 3, b.data(), b.data() + 3);
+        };
+        std::sort(tp.begin(), tp.end(), less);
+        std::sort(gp.begin(), gp.end(), less);
+        EXPECT_EQ(tp, gp);
+        found_many += tn > 1;
+      }
+      EXPECT_GT(found_one, 100) << "radius " << radius;  // the test tests something
+      if (radius >= 0.3f) {
+        EXPECT_GT(found_many, 100) << "radius " << radius;
+      }
+    }
+  }
+  const FlatGrid none({}, 0.3f);
+  EXPECT_EQ(none.nearest(0.f, 0.f, 0.3f), -1);
+}
+
 TEST(Elevation, PairsOfUrbanSweepsTwelveMetresApartMeasureTheCommonOffset) {
   auto sp = sim::ScenarioParams::preset("urban");
   sim::Simulator s(sp);

@@ -1,0 +1,77 @@
+#pragma once
+// Nearest neighbours in the horizontal plane, for the elevation self-calibration's ground.
+#include <Eigen/Core>
+#include <algorithm>
+#include <cmath>
+#include <utility>
+#include <vector>
+
+namespace gcslam::odometry {
+
+/// The points' horizontal positions (x, y) in square cells of side `cell`: a dense grid over
+/// their bounding box, row by row, each cell a run of one array of the points (copied in cell
+/// order). Every point within max_dist of a query lies in the rows and columns of cells within
+/// max_dist, so a query reads a contiguous run per row. A keyframe's ground is near flat and
+/// dense (a point per ground_voxel_m), which a k-d tree over three coordinates serves several
+/// times slower. Distances are those of PointTree (float, squared, the bound inclusive), so the
+/// same neighbours are found. The points must be finite.
+class FlatGrid {
+ public:
+  FlatGrid(const std::vector<Eigen::Vector3f>& pts, float cell);
+
+  /// Index of the nearest point within max_dist of (x, y), or -1.
+  int nearest(float x, float y, float max_dist) const {
+    int best = -1;
+    float best_d2 = max_dist * max_dist;
+    visit(x, y, max_dist, [&](int at, float d2) {
+      if (d2 < best_d2 || (d2 == best_d2 && best < 0)) best_d2 = d2, best = index_[at];
+    });
+    return best;
+  }
+
+  /// The k nearest points within max_dist of (x, y), in no order; returns how many.
+  int nearest(float x, float y, int k, float max_dist, std::vector<Eigen::Vector3f>* out) const {
+    auto& found = found_;
+    found.clear();
+    const float r2 = max_dist * max_dist;
+    visit(x, y, max_dist, [&](int at, float d2) {
+      if (d2 <= r2) found.emplace_back(d2, at);
+    });
+    const size_t n = std::min(found.size(), static_cast<size_t>(std::max(k, 0)));
+    if (n < found.size()) std::nth_element(found.begin(), found.begin() + static_cast<std::ptrdiff_t>(n), found.end());
+    out->clear();
+    for (size_t j = 0; j < n; ++j) out->push_back(pts_[found[j].second]);
+    return static_cast<int>(n);
+  }
+
+ private:
+  /// fn(position in cell order, squared distance) for every point in the cells within max_dist
+  /// of (x, y) along x and along y.
+  template <class Fn>
+  inline __attribute__((always_inline)) void visit(float x, float y, float max_dist, Fn&& fn) const {
+    if (pts_.empty()) return;
+    const float reach = max_dist + 1e-3f * cell_;  // a point at max_dist is not lost to rounding
+    const float fx0 = (x - reach - x0_) * inv_, fx1 = (x + reach - x0_) * inv_;
+    const float fy0 = (y - reach - y0_) * inv_, fy1 = (y + reach - y0_) * inv_;
+    if (!(fx1 >= 0.f && fx0 < float(nx_) && fy1 >= 0.f && fy0 < float(ny_))) return;  // none near (or NaN)
+    // Truncation is the floor from 0 on; the bounds are inside the grid from here.
+    const int gx0 = fx0 > 0.f ? static_cast<int>(fx0) : 0, gx1 = std::min(static_cast<int>(fx1), nx_ - 1);
+    const int gy0 = fy0 > 0.f ? static_cast<int>(fy0) : 0, gy1 = std::min(static_cast<int>(fy1), ny_ - 1);
+    for (int gy = gy0; gy <= gy1; ++gy) {
+      const int end = start_[gy * nx_ + gx1 + 1];
+      for (int at = start_[gy * nx_ + gx0]; at < end; ++at) {
+        const float dx = x - pts_[at].x(), dy = y - pts_[at].y();
+        float d2 = dx * dx;
+        d2 += dy * dy;
+        fn(at, d2);
+      }
+    }
+  }
+  float cell_ = 1, inv_ = 1, x0_ = 0, y0_ = 0;
+  int nx_ = 0, ny_ = 0;
+  std::vector<int> start_, index_;     ///< a cell's run in index_ and pts_; the points' indices
+  std::vector<Eigen::Vector3f> pts_;  ///< the points in cell order
+  mutable std::vector<std::pair<float, int>> found_;  ///< a query's scratch (one query at a time)
+};
+
+}  // namespace gcslam::odometry
