@@ -92,7 +92,8 @@ namespace {
 /// node each for.
 class VoxelKeys {
  public:
-  explicit VoxelKeys(size_t n) {
+  /// Empties the set, for `n` keys at most.
+  void reset(size_t n) {
     size_t size = 16;
     while (size < 2 * n) size *= 2;
     slots_.assign(size, kEmpty);
@@ -121,7 +122,10 @@ std::vector<size_t> smoothOnes(const std::vector<Eigen::Vector3f>& all, const st
                                const ElevationParams& p) {
   if (picked.empty()) return {};
   const float radius = static_cast<float>(p.roughness_radius_m);
-  const FlatGrid grid(all, radius / 2);  // a query reads five runs of five cells: fewer points than three of three
+  // A query reads five runs of five cells: fewer points than three of three. Kept on the thread
+  // (FlatGrid::build).
+  thread_local FlatGrid grid;
+  grid.build(all, radius / 2);
   std::vector<Eigen::Vector3f> nb;
   std::vector<size_t> smooth;
   smooth.reserve(picked.size());
@@ -163,10 +167,10 @@ std::vector<size_t> smoothOnes(const std::vector<Eigen::Vector3f>& all, const st
 
 std::vector<Eigen::Vector3f> groundPoints(const std::vector<LidarPoint>& points, int num_rings,
                                           const ElevationParams& p, std::vector<int16_t>* rings) {
-  std::vector<Eigen::Vector3f> out;
-  std::vector<int16_t> ring_of;
+  std::vector<Eigen::Vector3f> chosen;
+  std::vector<int16_t> chosen_rings;
   if (rings) rings->clear();
-  if (num_rings < 2) return out;
+  if (num_rings < 2) return chosen;
   // The point of each (ring, azimuth bin), the first one met, with its horizontal range and
   // height (so that the walk up each bin below reads nothing else).
   const int bins = std::max(1, static_cast<int>(std::lround(360.0 / p.ground_bin_deg)));
@@ -174,7 +178,15 @@ std::vector<Eigen::Vector3f> groundPoints(const std::vector<LidarPoint>& points,
     float h = 0, z = 0;  ///< [m] horizontal range, height
     int i = -1;          ///< the point's index, -1 none
   };
-  std::vector<Cell> cell(static_cast<size_t>(num_rings) * bins);
+  // The cells, the ground flags and the voxel set are kept on the thread between scans: together
+  // about 1.5 MB on a 64-ring head, which a fresh allocation pays for in page faults each time.
+  thread_local std::vector<Cell> cell;
+  thread_local std::vector<uint8_t> ground;
+  thread_local VoxelKeys seen;
+  thread_local std::vector<Eigen::Vector3f> out;  // one per voxel, before the thinning
+  thread_local std::vector<int16_t> ring_of;
+  out.clear(), ring_of.clear();
+  cell.assign(static_cast<size_t>(num_rings) * bins, Cell{});
   const double bins_per_rad = bins / (2 * M_PI);
   for (size_t i = 0; i < points.size(); ++i) {
     const auto& q = points[i];
@@ -191,7 +203,7 @@ std::vector<Eigen::Vector3f> groundPoints(const std::vector<LidarPoint>& points,
   // step is below the slope are both ground (level: the road, a car's roof; what matters is that
   // both keyframes see the same level surface, and the height gate of the matching drops the rest).
   const double max_slope = std::tan(p.ground_max_slope_deg * kDeg);
-  std::vector<uint8_t> ground(points.size(), 0);
+  ground.assign(points.size(), 0);
   size_t flagged = 0;
   for (int bin = 0; bin < bins; ++bin) {
     const Cell* below = nullptr;
@@ -211,7 +223,7 @@ std::vector<Eigen::Vector3f> groundPoints(const std::vector<LidarPoint>& points,
     }
   }
   // One point per voxel, the first one met.
-  VoxelKeys seen(flagged);
+  seen.reset(flagged);
   const double inv = 1.0 / p.ground_voxel_m;
   const auto key = [&](float c) {
     return static_cast<uint64_t>(static_cast<int64_t>(std::floor(c * inv)) + (1 << 20)) & 0x1fffffu;
@@ -230,14 +242,11 @@ std::vector<Eigen::Vector3f> groundPoints(const std::vector<LidarPoint>& points,
   const double step = keep > 0 ? double(out.size()) / keep : 1.0;
   for (size_t k = 0; k < keep; ++k) picked.push_back(static_cast<size_t>(k * step));
   if (p.max_roughness_m > 0) picked = smoothOnes(out, picked, p);
-  std::vector<Eigen::Vector3f> chosen;
-  std::vector<int16_t> chosen_rings;
   chosen.reserve(picked.size());
+  chosen_rings.reserve(picked.size());
   for (const size_t i : picked) chosen.push_back(out[i]), chosen_rings.push_back(ring_of[i]);
-  out.swap(chosen);
-  ring_of.swap(chosen_rings);
-  if (rings) *rings = std::move(ring_of);
-  return out;
+  if (rings) *rings = std::move(chosen_rings);
+  return chosen;
 }
 
 ElevationPair ElevationCalibrator::solvePair(const std::vector<Eigen::Vector3f>& a,
@@ -253,11 +262,13 @@ ElevationPair ElevationCalibrator::solvePair(const std::vector<Eigen::Vector3f>&
   // derivative and of its beam's direction (a's, in a's frame); the derivative and the direction
   // of b's (in b's frame, turned by the pose each iteration).
   const float radius = static_cast<float>(p_.match_radius_m);
-  const FlatGrid grid(a, radius);
+  thread_local FlatGrid grid;  // kept on the thread (FlatGrid::build)
+  grid.build(a, radius);
   struct Ground {
     double z, gz, uz;
   };
-  std::vector<Ground> ca(a.size());
+  thread_local std::vector<Ground> ca;  // kept on the thread, as the grid
+  ca.resize(a.size());
   for (size_t j = 0; j < a.size(); ++j) {
     const Eigen::Vector3d c = a[j].cast<double>();
     ca[j] = {c.z(), elevationDerivative(c).z(), c.normalized().z()};
@@ -265,7 +276,8 @@ ElevationPair ElevationCalibrator::solvePair(const std::vector<Eigen::Vector3f>&
   struct Point {
     Eigen::Vector3d q, g, u;
   };
-  std::vector<Point> pb(b.size());
+  thread_local std::vector<Point> pb;
+  pb.resize(b.size());
   for (size_t i = 0; i < b.size(); ++i) {
     const Eigen::Vector3d q = b[i].cast<double>();
     pb[i] = {q, elevationDerivative(q), q.normalized()};
@@ -399,7 +411,8 @@ void ElevationCalibrator::addRingEquations(const std::vector<Eigen::Vector3f>& a
   const int nr = out->rings();
   if (nr < 1 || a.size() < 10 || a.size() != a_rings.size() || b.size() != b_rings.size()) return;
   const float radius = static_cast<float>(p_.match_radius_m);
-  const FlatGrid grid(a, radius);
+  thread_local FlatGrid grid;  // kept on the thread (FlatGrid::build)
+  grid.build(a, radius);
   // The residual of solvePair with one offset per ring, linear about the points as stored
   // (applied_rad in them) at the pose the common fit ended at; matched as it ended. Unknowns:
   // [rx, ry, tz] of the pose, then the rings'. No range offset: per ring it is a height shift of

@@ -17,7 +17,12 @@ namespace gcslam::odometry {
 /// same neighbours are found. The points must be finite.
 class FlatGrid {
  public:
-  FlatGrid(const std::vector<Eigen::Vector3f>& pts, float cell);
+  FlatGrid() = default;
+  FlatGrid(const std::vector<Eigen::Vector3f>& pts, float cell) { build(pts, cell); }
+  /// Puts `pts` in cells of side `cell` (at least), in place of what the grid held. A grid kept
+  /// and built again reuses its arrays: they are up to a megabyte each, and glibc maps and unmaps
+  /// blocks that large, so a fresh grid pays for every page again (a fault each).
+  void build(const std::vector<Eigen::Vector3f>& pts, float cell);
 
   /// Index of the nearest point within max_dist of (x, y), or -1.
   int nearest(float x, float y, float max_dist) const {
@@ -70,6 +75,7 @@ class FlatGrid {
   float cell_ = 1, inv_ = 1, x0_ = 0, y0_ = 0;
   int nx_ = 0, ny_ = 0;
   std::vector<int> start_, index_;     ///< a cell's run in index_ and pts_; the points' indices
+  std::vector<int> cell_of_, next_;    ///< build's: each point's cell, each cell's next free place
   std::vector<Eigen::Vector3f> pts_;  ///< the points in cell order
   mutable std::vector<std::pair<float, int>> found_;  ///< a query's scratch (one query at a time)
 };
