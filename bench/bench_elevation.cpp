@@ -10,8 +10,10 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -66,7 +68,12 @@ int run(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--set") && i + 1 < argc) overrides.push_back(argv[++i]);
     else if (!std::strcmp(argv[i], "--config") && i + 1 < argc) cfg = config::Config::fromFile(argv[++i]);
-    else if (!std::strcmp(argv[i], "--repeat") && i + 1 < argc) repeat = std::max(1, std::atoi(argv[++i]));
+    else if (!std::strcmp(argv[i], "--repeat") && i + 1 < argc) {
+      const double r = config::parseDouble(argv[++i], "--repeat");
+      if (!(r >= 1 && r <= 1000 && r == std::floor(r)))
+        throw std::invalid_argument(std::string("--repeat ") + argv[i] + ": a whole number from 1 to 1000");
+      repeat = static_cast<int>(r);
+    }
     else input = argv[i];
   }
   for (const auto& o : overrides) cfg.applyOverride(o);
