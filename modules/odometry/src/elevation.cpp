@@ -163,14 +163,9 @@ std::vector<size_t> smoothOnes(const std::vector<Eigen::Vector3f>& all, const st
   return smooth;
 }
 
-}  // namespace
-
-std::vector<Eigen::Vector3f> groundPoints(const std::vector<LidarPoint>& points, int num_rings,
-                                          const ElevationParams& p, std::vector<int16_t>* rings) {
-  std::vector<Eigen::Vector3f> chosen;
-  std::vector<int16_t> chosen_rings;
-  if (rings) rings->clear();
-  if (num_rings < 2) return chosen;
+/// Flags (1) the returns that are ground in `flags` (one per point); returns how many.
+size_t groundFlags(const std::vector<LidarPoint>& points, int num_rings, const ElevationParams& p,
+                   std::vector<uint8_t>* flags) {
   // The point of each (ring, azimuth bin), the first one met, with its horizontal range and
   // height (so that the walk up each bin below reads nothing else).
   const int bins = std::max(1, static_cast<int>(std::lround(360.0 / p.ground_bin_deg)));
@@ -178,14 +173,7 @@ std::vector<Eigen::Vector3f> groundPoints(const std::vector<LidarPoint>& points,
     float h = 0, z = 0;  ///< [m] horizontal range, height
     int i = -1;          ///< the point's index, -1 none
   };
-  // The cells, the ground flags and the voxel set are kept on the thread between scans: together
-  // about 1.5 MB on a 64-ring head, which a fresh allocation pays for in page faults each time.
-  thread_local std::vector<Cell> cell;
-  thread_local std::vector<uint8_t> ground;
-  thread_local VoxelKeys seen;
-  thread_local std::vector<Eigen::Vector3f> out;  // one per voxel, before the thinning
-  thread_local std::vector<int16_t> ring_of;
-  out.clear(), ring_of.clear();
+  thread_local std::vector<Cell> cell;  // kept on the thread, as groundPoints' buffers
   cell.assign(static_cast<size_t>(num_rings) * bins, Cell{});
   const double bins_per_rad = bins / (2 * M_PI);
   for (size_t i = 0; i < points.size(); ++i) {
@@ -203,6 +191,7 @@ std::vector<Eigen::Vector3f> groundPoints(const std::vector<LidarPoint>& points,
   // step is below the slope are both ground (level: the road, a car's roof; what matters is that
   // both keyframes see the same level surface, and the height gate of the matching drops the rest).
   const double max_slope = std::tan(p.ground_max_slope_deg * kDeg);
+  std::vector<uint8_t>& ground = *flags;
   ground.assign(points.size(), 0);
   size_t flagged = 0;
   for (int bin = 0; bin < bins; ++bin) {
@@ -222,6 +211,52 @@ std::vector<Eigen::Vector3f> groundPoints(const std::vector<LidarPoint>& points,
       below = &c;
     }
   }
+  return flagged;
+}
+
+/// What a pair's residual needs of each point and does not change over the iterations: of the
+/// older keyframe's, its height and the heights of its elevation derivative and of its beam's
+/// direction (in its own frame); of the newer one's, the point, the derivative and the direction
+/// (in its frame, turned by the pose each iteration). Kept on the thread between pairs, as the grid.
+struct PairTerms {
+  struct Older {
+    double z, gz, uz;
+  };
+  struct Newer {
+    Eigen::Vector3d q, g, u;
+  };
+  std::vector<Older> a;
+  std::vector<Newer> b;
+  void set(const std::vector<Eigen::Vector3f>& older, const std::vector<Eigen::Vector3f>& newer) {
+    a.resize(older.size());
+    for (size_t j = 0; j < older.size(); ++j) {
+      const Eigen::Vector3d c = older[j].cast<double>();
+      a[j] = {c.z(), elevationDerivative(c).z(), c.normalized().z()};
+    }
+    b.resize(newer.size());
+    for (size_t i = 0; i < newer.size(); ++i) {
+      const Eigen::Vector3d q = newer[i].cast<double>();
+      b[i] = {q, elevationDerivative(q), q.normalized()};
+    }
+  }
+};
+
+}  // namespace
+
+std::vector<Eigen::Vector3f> groundPoints(const std::vector<LidarPoint>& points, int num_rings,
+                                          const ElevationParams& p, std::vector<int16_t>* rings) {
+  std::vector<Eigen::Vector3f> chosen;
+  std::vector<int16_t> chosen_rings;
+  if (rings) rings->clear();
+  if (num_rings < 2) return chosen;
+  // Kept on the thread between scans (with the cells in groundFlags: about 1.5 MB on a 64-ring
+  // head, which a fresh allocation pays for in page faults each time).
+  thread_local std::vector<uint8_t> ground;
+  thread_local VoxelKeys seen;
+  thread_local std::vector<Eigen::Vector3f> out;  // one per voxel, before the thinning
+  thread_local std::vector<int16_t> ring_of;
+  out.clear(), ring_of.clear();
+  const size_t flagged = groundFlags(points, num_rings, p, &ground);
   // One point per voxel, the first one met.
   seen.reset(flagged);
   const double inv = 1.0 / p.ground_voxel_m;
@@ -257,31 +292,13 @@ ElevationPair ElevationCalibrator::solvePair(const std::vector<Eigen::Vector3f>&
   out.delta_rad = applied_rad;
   out.sigma_rad = std::numeric_limits<double>::infinity();
   if (a.size() < 10 || b.size() < 10) return out;
-  // a's ground points by their horizontal position; what the residual needs of them and of b's
-  // points does not change over the iterations: a point's height, the height of its elevation
-  // derivative and of its beam's direction (a's, in a's frame); the derivative and the direction
-  // of b's (in b's frame, turned by the pose each iteration).
+  // a's ground points by their horizontal position; what the residual needs of both sides'
+  // points, once (PairTerms).
   const float radius = static_cast<float>(p_.match_radius_m);
   thread_local FlatGrid grid;  // kept on the thread (FlatGrid::build)
   grid.build(a, radius);
-  struct Ground {
-    double z, gz, uz;
-  };
-  thread_local std::vector<Ground> ca;  // kept on the thread, as the grid
-  ca.resize(a.size());
-  for (size_t j = 0; j < a.size(); ++j) {
-    const Eigen::Vector3d c = a[j].cast<double>();
-    ca[j] = {c.z(), elevationDerivative(c).z(), c.normalized().z()};
-  }
-  struct Point {
-    Eigen::Vector3d q, g, u;
-  };
-  thread_local std::vector<Point> pb;
-  pb.resize(b.size());
-  for (size_t i = 0; i < b.size(); ++i) {
-    const Eigen::Vector3d q = b[i].cast<double>();
-    pb[i] = {q, elevationDerivative(q), q.normalized()};
-  }
+  thread_local PairTerms terms;
+  terms.set(a, b);
   // The unknowns: [rx, ry, tz] of a left perturbation of T_a_b, and delta (beyond applied_rad).
   Eigen::Matrix3d R = T_a_b.linear();
   Eigen::Vector3d t = T_a_b.translation();
@@ -297,14 +314,14 @@ ElevationPair ElevationCalibrator::solvePair(const std::vector<Eigen::Vector3f>&
     H.setZero();
     Vec5 g = Vec5::Zero();
     used = 0, sum_w_r2 = 0, sum_w = 0;
-    for (const auto& [q, g0, u0] : pb) {
+    for (const auto& [q, g0, u0] : terms.b) {
       const Eigen::Vector3d gq = R * g0;
       const Eigen::Vector3d uq = R * u0;
       const Eigen::Vector3d x0 = R * q + t;
       const Eigen::Vector3d x = x0 + delta * gq + range_bias * uq;  // where the point truly is, in a's frame
       const int j = grid.nearest(float(x.x()), float(x.y()), radius);
       if (j < 0) continue;
-      const Ground& c = ca[j];
+      const auto& c = terms.a[j];
       const double r = x.z() - c.z - delta * c.gz - range_bias * c.uz;
       if (std::fabs(r) > p_.max_height_diff_m) continue;
       const double w = std::fabs(r) <= p_.huber_m ? 1.0 : p_.huber_m / std::fabs(r);
