@@ -325,11 +325,14 @@ ElevationPair ElevationCalibrator::solvePair(const std::vector<Eigen::Vector3f>&
       const double r = x.z() - c.z - delta * c.gz - range_bias * c.uz;
       if (std::fabs(r) > p_.max_height_diff_m) continue;
       const double w = std::fabs(r) <= p_.huber_m ? 1.0 : p_.huber_m / std::fabs(r);
-      // d r / d [rx, ry] is x0 x up; H's upper triangle only (mirrored below).
+      // d r / d [rx, ry] is x0 x up; H's upper triangle only (mirrored below), unrolled (as loops
+      // they cost a tenth of a pair's time).
       const double J[5] = {x0.y(), -x0.x(), 1.0, gq.z() - c.gz, with_range ? uq.z() - c.uz : 0.0};
+#pragma GCC unroll 5
       for (int ia = 0; ia < 5; ++ia) {
         const double wa = w * J[ia];
         g(ia) += wa * r;
+#pragma GCC unroll 5
         for (int ib = ia; ib < 5; ++ib) H(ia, ib) += wa * J[ib];
       }
       sum_w_r2 += w * r * r;

@@ -87,7 +87,7 @@ TEST(Elevation, TheFlatGridFindsTheNeighboursTheTreeFinds) {
       for (int i = 0; i < 200; ++i) queries.emplace_back(far(rng) * 3, far(rng) * 3);
       for (int i = 0; i < 50; ++i) queries.emplace_back(5 + tight(rng), -4 + tight(rng));
       for (int i = 0; i < 50; ++i) queries.emplace_back(pts[i].x() + radius, pts[i].y());  // at the bound
-      int found_one = 0, found_many = 0;
+      int found_one = 0, found_many = 0, found_more = 0;
       for (const auto& qq : queries) {
         const Eigen::Vector3f q(qq.x(), qq.y(), 0.f);
         const int t1 = tree.nearestIndex(q, radius), g1 = grid.nearest(q.x(), q.y(), radius);
@@ -110,15 +110,61 @@ TEST(Elevation, TheFlatGridFindsTheNeighboursTheTreeFinds) {
         std::sort(gp.begin(), gp.end(), less);
         EXPECT_EQ(tp, gp);
         found_many += tn > 1;
+        found_more += tn == kMaxNeighbours;  // more were within the radius: some were left out
       }
       EXPECT_GT(found_one, 100) << "radius " << radius;  // the test tests something
       if (radius >= 0.3f) {
         EXPECT_GT(found_many, 100) << "radius " << radius;
       }
+      if (radius >= 0.6f) {
+        EXPECT_GT(found_more, 100) << "radius " << radius;  // the selection among more than k
+      }
     }
   }
   const FlatGrid none({}, 0.3f);
   EXPECT_EQ(none.nearest(0.f, 0.f, 0.3f), -1);
+}
+
+// A lattice, so that many neighbours are at exactly the same distance, and as many or more of
+// them than asked for: the k returned are at the k smallest distances (which of the tied ones is
+// taken does not matter), also where every candidate is at distance 0.
+TEST(Elevation, TheFlatGridsNearestAreTheNearestAmongTies) {
+  std::vector<Eigen::Vector3f> pts;
+  for (int i = -20; i <= 20; ++i)
+    for (int j = -20; j <= 20; ++j) pts.emplace_back(0.1f * i, 0.1f * j, -1.7f);
+  for (int i = 0; i < 40; ++i) pts.emplace_back(0.5f, 0.5f, -1.7f + 0.01f * i);  // 41 at one spot
+  const FlatGrid grid(pts, 0.3f);
+  int checked = 0;
+  for (const Eigen::Vector2f& q : {Eigen::Vector2f(0, 0), Eigen::Vector2f(0.05f, 0), Eigen::Vector2f(0.5f, 0.5f),
+                                  Eigen::Vector2f(-1.95f, 1.95f), Eigen::Vector2f(0.53f, -0.21f)}) {
+    for (const float radius : {0.f, 0.15f, 0.35f, 0.6f}) {
+      for (const int k : {1, 4, 5, 9, 16}) {
+        std::vector<float> all;
+        for (const auto& p : pts) {
+          const float dx = q.x() - p.x(), dy = q.y() - p.y();
+          float d2 = dx * dx;
+          d2 += dy * dy;
+          if (d2 <= radius * radius) all.push_back(d2);
+        }
+        std::sort(all.begin(), all.end());
+        all.resize(std::min(all.size(), static_cast<size_t>(k)));
+        std::vector<Eigen::Vector3f> got;
+        ASSERT_EQ(grid.nearest(q.x(), q.y(), k, radius, &got), static_cast<int>(all.size()))
+            << "at (" << q.x() << ", " << q.y() << "), radius " << radius << ", k " << k;
+        std::vector<float> d;
+        for (const auto& p : got) {
+          const float dx = q.x() - p.x(), dy = q.y() - p.y();
+          float d2 = dx * dx;
+          d2 += dy * dy;
+          d.push_back(d2);
+        }
+        std::sort(d.begin(), d.end());
+        EXPECT_EQ(d, all) << "at (" << q.x() << ", " << q.y() << "), radius " << radius << ", k " << k;
+        checked += all.size() == static_cast<size_t>(k);
+      }
+    }
+  }
+  EXPECT_GT(checked, 40);
 }
 
 TEST(Elevation, PairsOfUrbanSweepsTwelveMetresApartMeasureTheCommonOffset) {
