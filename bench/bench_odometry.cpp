@@ -14,6 +14,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <memory>
+#include <numeric>
 #include <string>
 #include <vector>
 
@@ -35,6 +36,8 @@ double pct(std::vector<double> v, double p) {
   std::sort(v.begin(), v.end());
   return v[std::min(v.size() - 1, static_cast<size_t>(p / 100 * v.size()))];
 }
+
+double sum(const std::vector<double>& v) { return std::accumulate(v.begin(), v.end(), 0.0); }
 
 struct Args {
   std::string input = testdata::kittiDrive0013().string();
@@ -82,9 +85,11 @@ struct Timings {
     if (!elevation.empty())
       std::printf(
           "  elevation self-calibration: median %.2f ms, max %.1f ms on %zu keyframes; %.2f ms per scan "
-          "on average = %.1f %% of the per-scan median\n",
+          "on average = %.1f %% of the per-scan median; %.1f %% of the odometry's per-scan mean without it "
+          "(%.1f ms)\n",
           pct(elevation, 50), pct(elevation, 100), elevation.size(), elevation_sum_ms / total.size(),
-          100 * elevation_sum_ms / total.size() / pct(total, 50));
+          100 * elevation_sum_ms / total.size() / pct(total, 50),
+          100 * elevation_sum_ms / (sum(total) - elevation_sum_ms), (sum(total) - elevation_sum_ms) / total.size());
   }
 };
 

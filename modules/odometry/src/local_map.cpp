@@ -67,7 +67,7 @@ LocalMap::LocalMap(int max_keyframes, double edge_voxel, double plane_voxel, int
     : max_keyframes_(max_keyframes), threads_(threads), edge_voxel_(edge_voxel), plane_voxel_(plane_voxel) {}
 
 void LocalMap::add(int64_t id, const Eigen::Isometry3d& T_odom_body, const std::vector<Eigen::Vector3f>& edges,
-                   const std::vector<Eigen::Vector3f>& planes) {
+                   const std::vector<Eigen::Vector3f>& planes, bool build_trees) {
   Frame f;
   f.id = id;
   const Eigen::Matrix3f R = T_odom_body.linear().cast<float>();
@@ -76,7 +76,7 @@ void LocalMap::add(int64_t id, const Eigen::Isometry3d& T_odom_body, const std::
   for (const auto& p : planes) f.planes.push_back(R * p + t);
   frames_.push_front(std::move(f));
   while (static_cast<int>(frames_.size()) > max_keyframes_) frames_.pop_back();
-  rebuild();
+  if (build_trees) rebuild();
 }
 
 void LocalMap::restore(std::vector<LocalMapFrame> frames) {
@@ -96,7 +96,6 @@ void LocalMap::correct(const std::function<void(int64_t id, std::vector<Eigen::V
     fn(f.id, f.edges);
     fn(f.id, f.planes);
   }
-  rebuild();
 }
 
 void LocalMap::rebuild() {

@@ -515,9 +515,41 @@ bool Odometry::isKeyframe(const Eigen::Isometry3d& T_odom_body, int64_t utime) c
 
 void Odometry::addKeyframe(const LidarScan& scan, const Features& f, Result& res) {
   const Eigen::Isometry3d& T = res.T_odom_body;
+  // The elevation self-calibration before the local map takes the keyframe: when it applies a
+  // new correction, the map's trees are built once, after the correction, not also before it.
+  double change = 0;
+  bool apply = false;
+  if (p_.elevation.enabled) {
+    ScopedTimer tk(&res.keyframe_ms), te(&res.elevation_ms);
+    res.elevation_pair =
+        elevation_.addKeyframe(next_keyframe_id_, T * scan.T_body_lidar, scan.points, scan.num_rings);
+    apply = elevation_.shouldApply(scan.utime, &change);
+  }
   {
     ScopedTimer t(&res.map_ms);
-    map_.add(next_keyframe_id_, T, f.edges, f.planes);
+    map_.add(next_keyframe_id_, T, f.edges, f.planes, !apply);
+  }
+  if (apply) {
+    {
+      // The local map's frames (this keyframe's too) were made with the old correction: each is
+      // raised by the change about the LiDAR of its own keyframe, so that old and new points
+      // agree. (The kept poses cover the map: keep_keyframes >= map_keyframes; a frame restored
+      // from a checkpoint before this process's keyframes has none and stays, for the few
+      // keyframes it is still in the map.)
+      ScopedTimer tk(&res.keyframe_ms), te(&res.elevation_ms);
+      map_.correct([&](int64_t id, std::vector<Eigen::Vector3f>& pts) {
+        const auto T_odom_lidar = elevation_.poseOf(id);
+        if (!T_odom_lidar) return;
+        const Eigen::Isometry3f T = T_odom_lidar->cast<float>(), Ti = T.inverse();
+        for (auto& q : pts) q = Ti * q;
+        raiseElevation(pts, change);
+        for (auto& q : pts) q = T * q;
+      });
+    }
+    ScopedTimer t(&res.map_ms);
+    map_.rebuild();
+    res.elevation_applied = true;
+    res.elevation_change_rad = change;
   }
   ScopedTimer t(&res.keyframe_ms);
   Keyframe kf;
@@ -531,27 +563,6 @@ void Odometry::addKeyframe(const LidarScan& scan, const Features& f, Result& res
   const Eigen::Vector3f t_body_lidar = scan.T_body_lidar.translation().cast<float>();
   for (const auto& q : scan.points) cloud.push_back(R_body_lidar * Eigen::Vector3f(q.x, q.y, q.z) + t_body_lidar);
   kf.cloud = voxelDownsample(cloud, p_.keyframe_cloud_voxel_m);
-  if (p_.elevation.enabled) {
-    ScopedTimer te(&res.elevation_ms);
-    res.elevation_pair = elevation_.addKeyframe(kf.id, T * scan.T_body_lidar, scan.points, scan.num_rings);
-    double change = 0;
-    if (elevation_.shouldApply(scan.utime, &change)) {
-      // The local map's frames were made with the old correction: each is raised by the change
-      // about the LiDAR of its own keyframe, so that old and new points agree. (The kept poses
-      // cover the map: keep_keyframes >= map_keyframes; a frame restored from a checkpoint before
-      // this process's keyframes has none and stays, for the few keyframes it is still in the map.)
-      map_.correct([&](int64_t id, std::vector<Eigen::Vector3f>& pts) {
-        const auto T_odom_lidar = elevation_.poseOf(id);
-        if (!T_odom_lidar) return;
-        const Eigen::Isometry3f T = T_odom_lidar->cast<float>(), Ti = T.inverse();
-        for (auto& q : pts) q = Ti * q;
-        raiseElevation(pts, change);
-        for (auto& q : pts) q = T * q;
-      });
-      res.elevation_applied = true;
-      res.elevation_change_rad = change;
-    }
-  }
   res.keyframe = std::move(kf);
   T_odom_last_keyframe_ = T;
   utime_last_keyframe_ = scan.utime;

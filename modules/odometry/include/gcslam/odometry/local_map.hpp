@@ -41,14 +41,17 @@ class LocalMap {
  public:
   /// `threads` >= 2 builds the edge and plane trees side by side.
   LocalMap(int max_keyframes, double edge_voxel, double plane_voxel, int threads = 1);
-  /// Adds keyframe `id`'s features (body frame) at T_odom_body and rebuilds the trees.
+  /// Adds keyframe `id`'s features (body frame) at T_odom_body and rebuilds the trees (unless
+  /// `build_trees` is false: the caller moves the points first, then calls rebuild()).
   void add(int64_t id, const Eigen::Isometry3d& T_odom_body, const std::vector<Eigen::Vector3f>& edges,
-           const std::vector<Eigen::Vector3f>& planes);
+           const std::vector<Eigen::Vector3f>& planes, bool build_trees = true);
   /// The map made of these frames (newest first, as frames() gives them), as it was saved.
   void restore(std::vector<LocalMapFrame> frames);
-  /// Moves the points of every frame by `fn(id, points)` (the elevation correction), then
-  /// rebuilds the trees.
+  /// Moves the points of every frame by `fn(id, points)` (the elevation correction). The trees
+  /// still hold the old points until rebuild().
   void correct(const std::function<void(int64_t id, std::vector<Eigen::Vector3f>& points)>& fn);
+  /// The trees from the frames' points.
+  void rebuild();
   bool empty() const { return frames_.empty(); }
   const PointTree* edges() const { return edges_.get(); }
   const PointTree* planes() const { return planes_.get(); }
@@ -57,7 +60,6 @@ class LocalMap {
 
  private:
   using Frame = LocalMapFrame;
-  void rebuild();
   int max_keyframes_, threads_;
   double edge_voxel_, plane_voxel_;
   std::deque<Frame> frames_;
