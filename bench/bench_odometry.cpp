@@ -65,8 +65,11 @@ Args parseArgs(int argc, char** argv) {
 struct Timings {
   std::vector<double> total, deskew, features, reg, search, solve, map, kf, rest, elevation;
   double elevation_sum_ms = 0;  ///< the elevation self-calibration (odometry.elevation), all scans
+  double raise_sum_ms = 0;      ///< the scans raised by its correction, once applied
+  size_t raised = 0;
   void add(const odometry::Result& r) {
     if (r.elevation_ms > 0) elevation.push_back(r.elevation_ms), elevation_sum_ms += r.elevation_ms;
+    if (r.elevation_raise_ms > 0) raise_sum_ms += r.elevation_raise_ms, ++raised;
     total.push_back(r.total_ms);
     deskew.push_back(r.deskew_ms);
     features.push_back(r.features_ms);
@@ -90,6 +93,14 @@ struct Timings {
           pct(elevation, 50), pct(elevation, 100), elevation.size(), elevation_sum_ms / total.size(),
           100 * elevation_sum_ms / total.size() / pct(total, 50),
           100 * elevation_sum_ms / (sum(total) - elevation_sum_ms), (sum(total) - elevation_sum_ms) / total.size());
+    if (raised > 0) {
+      const double both = elevation_sum_ms + raise_sum_ms;
+      std::printf(
+          "  its correction applied to %zu scans: %.2f ms each on average; the estimator and the correction "
+          "%.2f ms per scan = %.1f %% of the per-scan median, %.1f %% of the mean without them\n",
+          raised, raise_sum_ms / raised, both / total.size(), 100 * both / total.size() / pct(total, 50),
+          100 * both / (sum(total) - both));
+    }
   }
 };
 

@@ -375,7 +375,10 @@ void Odometry::processStages(LidarScan& scan, Result& res) {
   const Prediction pred = predict(scan, fast, res, after_restart);
   // The elevation correction (a previous run's, or this one's once confident) goes first: it is a
   // property of the beams, about the LiDAR's origin at each point's own time.
-  raiseElevation(scan.points, elevation_.applied());
+  if (elevation_.applied() != 0) {
+    ScopedTimer t(&res.elevation_raise_ms);
+    raiseElevation(scan.points, elevation_.applied());
+  }
   {
     // De-skew every point to the sweep start, in the LiDAR frame at that time (in place: the
     // pending scan is dropped after this).

@@ -82,7 +82,8 @@ struct Result : OdometryEstimate {
   std::optional<ElevationPair> elevation_pair;
   bool elevation_applied = false;
   double elevation_change_rad = 0;
-  double elevation_ms = 0;  ///< [ms] in keyframe_ms
+  double elevation_ms = 0;        ///< [ms] in keyframe_ms
+  double elevation_raise_ms = 0;  ///< [ms] raising the scan by the applied correction (in total_ms)
 };
 
 /// The first scan after a restore came longer than Params::max_gap_s after the state was saved:
