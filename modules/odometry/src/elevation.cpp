@@ -214,6 +214,19 @@ size_t groundFlags(const std::vector<LidarPoint>& points, int num_rings, const E
   return flagged;
 }
 
+/// H += w J J^T (the upper triangle only: mirrored once the points are summed) and g += w J r,
+/// for a pair's normal equations. Unrolled: as loops they cost a tenth of a pair's time.
+inline void accumulateUpper(const double (&J)[5], double w, double r, Eigen::Matrix<double, 5, 5>* H,
+                            Eigen::Matrix<double, 5, 1>* g) {
+#pragma GCC unroll 5
+  for (int ia = 0; ia < 5; ++ia) {
+    const double wa = w * J[ia];
+    (*g)(ia) += wa * r;
+#pragma GCC unroll 5
+    for (int ib = ia; ib < 5; ++ib) (*H)(ia, ib) += wa * J[ib];
+  }
+}
+
 /// What a pair's residual needs of each point and does not change over the iterations: of the
 /// older keyframe's, its height and the heights of its elevation derivative and of its beam's
 /// direction (in its own frame); of the newer one's, the point, the derivative and the direction
@@ -325,16 +338,9 @@ ElevationPair ElevationCalibrator::solvePair(const std::vector<Eigen::Vector3f>&
       const double r = x.z() - c.z - delta * c.gz - range_bias * c.uz;
       if (std::fabs(r) > p_.max_height_diff_m) continue;
       const double w = std::fabs(r) <= p_.huber_m ? 1.0 : p_.huber_m / std::fabs(r);
-      // d r / d [rx, ry] is x0 x up; H's upper triangle only (mirrored below), unrolled (as loops
-      // they cost a tenth of a pair's time).
+      // d r / d [rx, ry] is x0 x up.
       const double J[5] = {x0.y(), -x0.x(), 1.0, gq.z() - c.gz, with_range ? uq.z() - c.uz : 0.0};
-#pragma GCC unroll 5
-      for (int ia = 0; ia < 5; ++ia) {
-        const double wa = w * J[ia];
-        g(ia) += wa * r;
-#pragma GCC unroll 5
-        for (int ib = ia; ib < 5; ++ib) H(ia, ib) += wa * J[ib];
-      }
+      accumulateUpper(J, w, r, &H, &g);
       sum_w_r2 += w * r * r;
       sum_w += w;
       ++used;

@@ -127,7 +127,8 @@ TEST(Elevation, TheFlatGridFindsTheNeighboursTheTreeFinds) {
 
 // A lattice, so that many neighbours are at exactly the same distance, and as many or more of
 // them than asked for: the k returned are at the k smallest distances (which of the tied ones is
-// taken does not matter), also where every candidate is at distance 0.
+// taken does not matter), also where every candidate is at distance 0, and with a radius whose
+// square is denormal (the buckets' scale overflows).
 TEST(Elevation, TheFlatGridsNearestAreTheNearestAmongTies) {
   std::vector<Eigen::Vector3f> pts;
   for (int i = -20; i <= 20; ++i)
@@ -137,7 +138,7 @@ TEST(Elevation, TheFlatGridsNearestAreTheNearestAmongTies) {
   int checked = 0;
   for (const Eigen::Vector2f& q : {Eigen::Vector2f(0, 0), Eigen::Vector2f(0.05f, 0), Eigen::Vector2f(0.5f, 0.5f),
                                   Eigen::Vector2f(-1.95f, 1.95f), Eigen::Vector2f(0.53f, -0.21f)}) {
-    for (const float radius : {0.f, 0.15f, 0.35f, 0.6f}) {
+    for (const float radius : {0.f, 1e-20f, 0.15f, 0.35f, 0.6f}) {
       for (const int k : {1, 4, 5, 9, 16}) {
         std::vector<float> all;
         for (const auto& p : pts) {

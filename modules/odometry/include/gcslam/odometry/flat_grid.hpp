@@ -63,7 +63,10 @@ class FlatGrid {
       int count[kBuckets] = {};
       const float scale = r2 > 0 ? kBuckets / r2 : 0.f;  // r2 = 0: every candidate at 0
       for (std::ptrdiff_t j = 0; j < m; ++j) {
-        const int b = std::min(static_cast<int>(first[j].first * scale), kBuckets - 1);
+        // In [0, kBuckets]; a radius so small that the scale overflows gives inf or NaN (0 x inf),
+        // which go to the last bucket (all of them then: the selection is nth_element's alone).
+        const float v = first[j].first * scale;
+        const int b = v < kBuckets ? static_cast<int>(v) : kBuckets - 1;
         bucket_[j] = static_cast<uint8_t>(b);
         ++count[b];
       }
