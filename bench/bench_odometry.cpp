@@ -85,6 +85,7 @@ struct Timings {
                 "matching %.1f = search %.1f + Ceres %.1f, map %.1f, keyframe cloud %.1f on keyframes, rest %.1f)\n",
                 pct(total, 50), pct(total, 99), pct(total, 100), pct(deskew, 50), pct(features, 50),
                 pct(reg, 50), pct(search, 50), pct(solve, 50), pct(map, 50), pct(kf, 50), pct(rest, 50));
+    const double all_ms = sum(total);
     if (!elevation.empty())
       std::printf(
           "  elevation self-calibration: median %.2f ms, max %.1f ms on %zu keyframes; %.2f ms per scan "
@@ -92,14 +93,14 @@ struct Timings {
           "(%.1f ms)\n",
           pct(elevation, 50), pct(elevation, 100), elevation.size(), elevation_sum_ms / total.size(),
           100 * elevation_sum_ms / total.size() / pct(total, 50),
-          100 * elevation_sum_ms / (sum(total) - elevation_sum_ms), (sum(total) - elevation_sum_ms) / total.size());
+          100 * elevation_sum_ms / (all_ms - elevation_sum_ms), (all_ms - elevation_sum_ms) / total.size());
     if (raised > 0) {
       const double both = elevation_sum_ms + raise_sum_ms;
       std::printf(
           "  its correction applied to %zu scans: %.2f ms each on average; the estimator and the correction "
           "%.2f ms per scan = %.1f %% of the per-scan median, %.1f %% of the mean without them\n",
           raised, raise_sum_ms / raised, both / total.size(), 100 * both / total.size() / pct(total, 50),
-          100 * both / (sum(total) - both));
+          100 * both / (all_ms - both));
     }
   }
 };

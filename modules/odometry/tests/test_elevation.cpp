@@ -135,30 +135,28 @@ TEST(Elevation, TheFlatGridsNearestAreTheNearestAmongTies) {
     for (int j = -20; j <= 20; ++j) pts.emplace_back(0.1f * i, 0.1f * j, -1.7f);
   for (int i = 0; i < 40; ++i) pts.emplace_back(0.5f, 0.5f, -1.7f + 0.01f * i);  // 41 at one spot
   const FlatGrid grid(pts, 0.3f);
+  // The squared distance as the grid computes it (the same float operations).
+  const auto d2 = [](const Eigen::Vector2f& q, const Eigen::Vector3f& p) {
+    const float dx = q.x() - p.x(), dy = q.y() - p.y();
+    float s = dx * dx;
+    s += dy * dy;
+    return s;
+  };
   int checked = 0;
   for (const Eigen::Vector2f& q : {Eigen::Vector2f(0, 0), Eigen::Vector2f(0.05f, 0), Eigen::Vector2f(0.5f, 0.5f),
                                   Eigen::Vector2f(-1.95f, 1.95f), Eigen::Vector2f(0.53f, -0.21f)}) {
     for (const float radius : {0.f, 1e-20f, 0.15f, 0.35f, 0.6f}) {
       for (const int k : {1, 4, 5, 9, 16}) {
         std::vector<float> all;
-        for (const auto& p : pts) {
-          const float dx = q.x() - p.x(), dy = q.y() - p.y();
-          float d2 = dx * dx;
-          d2 += dy * dy;
-          if (d2 <= radius * radius) all.push_back(d2);
-        }
+        for (const auto& p : pts)
+          if (d2(q, p) <= radius * radius) all.push_back(d2(q, p));
         std::sort(all.begin(), all.end());
         all.resize(std::min(all.size(), static_cast<size_t>(k)));
         std::vector<Eigen::Vector3f> got;
         ASSERT_EQ(grid.nearest(q.x(), q.y(), k, radius, &got), static_cast<int>(all.size()))
             << "at (" << q.x() << ", " << q.y() << "), radius " << radius << ", k " << k;
         std::vector<float> d;
-        for (const auto& p : got) {
-          const float dx = q.x() - p.x(), dy = q.y() - p.y();
-          float d2 = dx * dx;
-          d2 += dy * dy;
-          d.push_back(d2);
-        }
+        for (const auto& p : got) d.push_back(d2(q, p));
         std::sort(d.begin(), d.end());
         EXPECT_EQ(d, all) << "at (" << q.x() << ", " << q.y() << "), radius " << radius << ", k " << k;
         checked += all.size() == static_cast<size_t>(k);

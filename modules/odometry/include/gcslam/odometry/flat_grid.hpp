@@ -37,8 +37,8 @@ class FlatGrid {
 
   /// The k nearest points within max_dist of (x, y), in no order; returns how many.
   int nearest(float x, float y, int k, float max_dist, std::vector<Eigen::Vector3f>* out) const {
-    // The candidates go to a buffer sized for all the cells' points first (a push each, with its
-    // capacity test, cost as much as the distances).
+    // The candidates go to a buffer sized for all the cells' points first, the write pointer
+    // advanced by the comparison (a push behind a branch each was a quarter of the query's time).
     size_t candidates = 0;
     visitRuns(x, y, max_dist, [&](int begin, int end) { candidates += static_cast<size_t>(end - begin); });
     if (found_.size() < 2 * candidates) found_.resize(2 * candidates);
@@ -58,8 +58,8 @@ class FlatGrid {
     } else if (n > 0) {
       // The n nearest without sorting all of them: the squared distances in kBuckets even
       // buckets over [0, r2]; those in the buckets below the one that holds the n-th are in, and
-      // only that bucket's are selected among (std::nth_element over all of them cost twice the
-      // rest of the query: its branches are taken at random).
+      // only that bucket's are selected among (std::nth_element over all of them was more than
+      // the rest of the query together).
       int count[kBuckets] = {};
       const float scale = r2 > 0 ? kBuckets / r2 : 0.f;  // r2 = 0: every candidate at 0
       for (std::ptrdiff_t j = 0; j < m; ++j) {
