@@ -5,10 +5,12 @@
 #include <algorithm>
 #include <limits>
 #include <cmath>
+#include <cstring>
 #include <sstream>
 #include <stdexcept>
 
 #include "gcslam/common/fs.hpp"
+#include "gcslam/common/key_flags.hpp"
 #include "gcslam/common/timer.hpp"
 
 namespace gcslam::mapping {
@@ -23,6 +25,106 @@ octomap::OcTreeKey blockKey(uint64_t b, unsigned bits) {
                             static_cast<octomap::key_type>(((b >> 16) & 0xFFFF) << bits),
                             static_cast<octomap::key_type>((b & 0xFFFF) << bits));
 }
+
+/// Bits 0..15 of v spread to every third bit (bit i to bit 3i).
+uint64_t spread3(uint64_t v) {
+  v &= 0xFFFF;
+  v = (v | v << 16) & 0x0000FF0000FFull;
+  v = (v | v << 8) & 0x00F00F00F00Full;
+  v = (v | v << 4) & 0x0C30C30C30C3ull;
+  v = (v | v << 2) & 0x249249249249ull;
+  return v;
+}
+
+/// spread3's inverse: every third bit (from bit 0) gathered into bits 0..15.
+uint64_t gather3(uint64_t v) {
+  v &= 0x249249249249ull;
+  v = (v | v >> 2) & 0x0C30C30C30C3ull;
+  v = (v | v >> 4) & 0x00F00F00F00Full;
+  v = (v | v >> 8) & 0x0000FF0000FFull;
+  v = (v | v >> 16) & 0xFFFF;
+  return v;
+}
+
+/// The Morton code of a key packed as x | y << 16 | z << 32: at every bit, x then y then z, as
+/// OctoMap numbers a node's children (computeChildIdx), so that ordered codes walk the tree depth first.
+uint64_t mortonOf(uint64_t packed) {
+  return spread3(packed) | spread3(packed >> 16) << 1 | spread3(packed >> 32) << 2;
+}
+
+octomap::OcTreeKey keyOfMorton(uint64_t m) {
+  return octomap::OcTreeKey(static_cast<octomap::key_type>(gather3(m)), static_cast<octomap::key_type>(gather3(m >> 1)),
+                            static_cast<octomap::key_type>(gather3(m >> 2)));
+}
+
+/// Sorts `v` (least significant digit first, 11 bits a pass, only over the bits where the values
+/// differ: a scan's voxel codes share their upper bits). `scratch` is the pass's other buffer.
+void radixSort(std::vector<uint64_t>& v, std::vector<uint64_t>& scratch) {
+  if (v.size() < 2) return;
+  uint64_t differ = 0;
+  for (const uint64_t c : v) differ |= c ^ v[0];
+  const int bits = differ == 0 ? 0 : 64 - __builtin_clzll(differ);
+  scratch.resize(v.size());
+  constexpr int kDigit = 11;
+  for (int shift = 0; shift < bits; shift += kDigit) {
+    size_t count[(1 << kDigit) + 1] = {};
+    for (const uint64_t c : v) ++count[((c >> shift) & ((1 << kDigit) - 1)) + 1];
+    for (int d = 1; d <= (1 << kDigit); ++d) count[d] += count[d - 1];
+    for (const uint64_t c : v) scratch[count[(c >> shift) & ((1 << kDigit) - 1)]++] = c;
+    v.swap(scratch);
+  }
+}
+
+/// Flags of the voxels within a cube of keys about a centre, dense (x, then y, then z fastest).
+/// A cube wider than kMaxSide holds nothing (every set() says no: the caller keeps the key).
+class CrossedGrid {
+ public:
+  static constexpr unsigned kMaxSide = 160;  ///< 4 MB of flags; the defaults need 82 (8 m at 0.2 m)
+
+  /// Empties the grid and centres it at `c`, `half` keys on each side.
+  void reset(const octomap::OcTreeKey& c, unsigned half) {
+    const unsigned side = 2 * half + 1;
+    side_ = side <= kMaxSide ? side : 0;
+    for (int i = 0; i < 3; ++i) lo_[i] = int(c[i]) - int(half);
+    const size_t cells = size_t(side_) * side_ * side_;
+    if (cells_.size() != cells) cells_.assign(cells, 0);
+  }
+  /// Sets `packed`'s flag; false if it lies outside the cube.
+  bool set(uint64_t packed) {
+    const unsigned x = unsigned(int(packed & 0xFFFF) - lo_[0]), y = unsigned(int(packed >> 16 & 0xFFFF) - lo_[1]),
+                   z = unsigned(int(packed >> 32 & 0xFFFF) - lo_[2]);
+    if (x >= side_ || y >= side_ || z >= side_) return false;
+    cells_[(size_t(x) * side_ + y) * side_ + z] = 1;
+    return true;
+  }
+  /// f(packed key) for every flag set, which is cleared.
+  template <class F>
+  void takeEach(F&& f) {
+    const size_t n = cells_.size();
+    size_t i = 0;
+    for (; i + 8 <= n; i += 8) {
+      uint64_t word;
+      std::memcpy(&word, &cells_[i], 8);
+      if (word == 0) continue;
+      for (size_t j = i; j < i + 8; ++j) take(j, f);
+    }
+    for (; i < n; ++i) take(i, f);
+  }
+
+ private:
+  template <class F>
+  void take(size_t i, F& f) {
+    if (!cells_[i]) return;
+    cells_[i] = 0;
+    const size_t z = i % side_, y = i / side_ % side_, x = i / side_ / side_;
+    f(uint64_t(unsigned(lo_[0] + int(x))) | uint64_t(unsigned(lo_[1] + int(y))) << 16 |
+      uint64_t(unsigned(lo_[2] + int(z))) << 32);
+  }
+
+  std::vector<uint8_t> cells_;
+  int lo_[3] = {0, 0, 0};
+  unsigned side_ = 0;
+};
 
 }  // namespace
 
@@ -194,10 +296,21 @@ void OccupancyMap::cast(octomap::OcTree& tree, const StoredKeyframe& kf, const E
   const octomap::point3d origin(o.x(), o.y(), o.z());
   const float min_r = static_cast<float>(p.min_range_m), max_r = static_cast<float>(p.max_range_m);
   const float free_r = static_cast<float>(std::min(p.free_range_m, p.max_range_m));
-  octomap::KeySet occupied, ends, free;
-  octomap::KeyRay ray;
+  // The voxels this scan hits, with what it saw in each, in a table; those its rays cross, in a
+  // grid of flags around the origin (they lie within free_range_m of it), where the rays' voxels
+  // are neighbours in memory and the ones near the origin, which every ray crosses, stay in the
+  // cache. Both kept on the thread.
+  enum : uint8_t { kHit = 1, kRayEnd = 2, kCrossed = 4 };
+  thread_local KeyFlags seen;
+  thread_local CrossedGrid crossed;
+  seen.clear();
+  octomap::OcTreeKey origin_key;
+  if (!tree.coordToKeyChecked(origin, origin_key)) return;  // outside the tree: no ray can be cast
+  crossed.reset(origin_key, static_cast<unsigned>(std::ceil(free_r / tree.getResolution())) + 2);
   const auto carve = [&](const octomap::point3d& end) {
-    if (tree.computeRayKeys(origin, end, ray)) free.insert(ray.begin(), ray.end());
+    forEachRayKey(tree, origin, end, [&](uint64_t k) {
+      if (!crossed.set(k)) seen.set(k, kCrossed);
+    });
   };
   // A ray's voxels lie in the box of its two ends (the carve's end is on the segment to the
   // return, or the centre of the return's voxel): padded by a voxel, the box holds all of them.
@@ -219,19 +332,31 @@ void OccupancyMap::cast(octomap::OcTree& tree, const StoredKeyframe& kf, const E
     octomap::OcTreeKey key;
     if (r <= max_r) {
       if (!tree.coordToKeyChecked(octomap::point3d(m.x(), m.y(), m.z()), key)) continue;
-      occupied.insert(key);
       if (r <= free_r) {
-        if (ends.insert(key).second) carve(tree.keyToCoord(key));  // one ray per voxel hit
+        // One ray per voxel hit.
+        if (!(seen.set(packKey(key), kHit | kRayEnd) & kRayEnd)) carve(tree.keyToCoord(key));
         continue;
       }
+      seen.set(packKey(key), kHit);
     }
     const Eigen::Vector3f e = o + (m - o) * (free_r / r);
     carve(octomap::point3d(e.x(), e.y(), e.z()));
   }
+  // Each voxel is updated once, so the order of the updates does not change the tree; in the
+  // tree's own order (depth first: Morton order of the keys) each update walks from the root
+  // down the nodes the one before it just walked.
   const bool lazy = inner == InnerNodes::Skip;
-  for (const auto& k : free)
-    if (!occupied.count(k)) tree.updateNode(k, /*occupied=*/false, lazy);
-  for (const auto& k : occupied) tree.updateNode(k, /*occupied=*/true, lazy);
+  thread_local std::vector<uint64_t> order, scratch;
+  order.clear();
+  order.reserve(seen.size());
+  seen.forEach([&](uint64_t k, uint8_t f) {
+    order.push_back(mortonOf(k) << 1 | static_cast<uint64_t>(f & kHit));
+  });
+  crossed.takeEach([&](uint64_t k) {
+    if (!(seen.get(k) & kHit)) order.push_back(mortonOf(k) << 1);
+  });
+  radixSort(order, scratch);
+  for (const uint64_t c : order) tree.updateNode(keyOfMorton(c >> 1), /*occupied=*/(c & 1) != 0, lazy);
 }
 
 std::set<OccupancyMap::BlockId> OccupancyMap::blocksOf(int64_t id, const Eigen::Isometry3d& T_map_body) const {

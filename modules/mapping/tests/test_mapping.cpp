@@ -187,6 +187,118 @@ TEST(Occupancy, BoxSceneIsFreeInFrontOccupiedOnItsFaceAndUnknownBehind) {
   EXPECT_GT(hi.x(), 10.0);
 }
 
+TEST(Occupancy, RayKeysAreOctoMapsOwnInTheirOrder) {
+  // forEachRayKey replaces OcTree::computeRayKeys in every cast: the same keys in the same order,
+  // on rays of every kind: random, along an axis, ending on a voxel border, inside one voxel,
+  // along diagonals (ties), near the tree's lower and upper edges, with an end outside the tree.
+  octomap::OcTree tree(0.2);
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> u(-1, 1);
+  std::vector<std::pair<octomap::point3d, octomap::point3d>> rays;
+  for (int i = 0; i < 3000; ++i) {
+    const octomap::point3d o(40 * u(rng), 40 * u(rng), 5 * u(rng));
+    const float len = 12 * std::fabs(u(rng));
+    rays.emplace_back(o, o + octomap::point3d(u(rng), u(rng), 0.3f * u(rng)).normalized() * len);
+  }
+  for (int axis = 0; axis < 3; ++axis)
+    for (const float sign : {-1.0f, 1.0f}) {
+      octomap::point3d d(0, 0, 0);
+      d(axis) = sign * 7.3f;
+      rays.emplace_back(octomap::point3d(0.05f, -0.13f, 0.31f), octomap::point3d(0.05f, -0.13f, 0.31f) + d);
+    }
+  // From a voxel's centre along its diagonals: the distances to the next borders tie at every step.
+  for (const auto& d : {octomap::point3d(1, 1, 0), octomap::point3d(1, 1, 1), octomap::point3d(-1, 1, 0),
+                        octomap::point3d(0, -1, -1), octomap::point3d(-1, -1, 1)})
+    rays.emplace_back(octomap::point3d(0.1f, 0.1f, 0.1f), octomap::point3d(0.1f, 0.1f, 0.1f) + d * 4.0f);
+  rays.emplace_back(octomap::point3d(0, 0, 0), octomap::point3d(1.0f, 0.4f, 0.2f));  // ends on borders
+  rays.emplace_back(octomap::point3d(0.01f, 0.01f, 0.01f), octomap::point3d(0.02f, 0.03f, 0.01f));
+  const float edge = 0.2f * 32768;
+  rays.emplace_back(octomap::point3d(-edge + 0.5f, 3, 1), octomap::point3d(-edge + 0.01f, 1, 0));
+  rays.emplace_back(octomap::point3d(edge - 0.5f, 3, 1), octomap::point3d(edge - 0.01f, -1, 2));
+  rays.emplace_back(octomap::point3d(0, 0, 0), octomap::point3d(edge + 5, 0, 0));  // outside
+  size_t keys = 0;
+  octomap::KeyRay ray;
+  for (const auto& [o, e] : rays) {
+    std::vector<uint64_t> ours;
+    const bool ok = forEachRayKey(tree, o, e, [&](uint64_t k) { ours.push_back(k); });
+    ASSERT_EQ(ok, tree.computeRayKeys(o, e, ray)) << o << " -> " << e;
+    std::vector<uint64_t> theirs;
+    for (const auto& k : ray) theirs.push_back(packKey(k));
+    ASSERT_EQ(ours, theirs) << o << " -> " << e;
+    keys += ours.size();
+    for (uint64_t k : ours) ASSERT_EQ(packKey(unpackKey(k)), k);
+  }
+  EXPECT_GT(keys, 100000u);
+}
+
+/// A keyframe cast as OctoMap's own sets and rays would: the occupied, ray-end and free keys in
+/// octomap::KeySet, every ray by computeRayKeys, the free ones updated before the occupied ones.
+void castWithOctoMapsSets(octomap::OcTree& tree, const StoredKeyframe& kf, const Eigen::Isometry3d& T_map_body,
+                          const OccupancyParams& p, bool lazy) {
+  const Eigen::Isometry3f T = T_map_body.cast<float>();
+  const Eigen::Vector3f o_body = p.sensor_origin_body.cast<float>(), o = T * o_body;
+  const octomap::point3d origin(o.x(), o.y(), o.z());
+  const float min_r = float(p.min_range_m), max_r = float(p.max_range_m);
+  const float free_r = float(std::min(p.free_range_m, p.max_range_m));
+  octomap::KeySet occupied, ends, free;
+  octomap::KeyRay ray;
+  const auto carve = [&](const octomap::point3d& end) {
+    if (tree.computeRayKeys(origin, end, ray)) free.insert(ray.begin(), ray.end());
+  };
+  for (const Point& q : kf.points) {
+    const float r = (Eigen::Vector3f(q.x, q.y, q.z) - o_body).norm();
+    if (r < min_r) continue;
+    const Eigen::Vector3f m = T * Eigen::Vector3f(q.x, q.y, q.z);
+    octomap::OcTreeKey key;
+    if (r <= max_r) {
+      if (!tree.coordToKeyChecked(octomap::point3d(m.x(), m.y(), m.z()), key)) continue;
+      occupied.insert(key);
+      if (r <= free_r) {
+        if (ends.insert(key).second) carve(tree.keyToCoord(key));
+        continue;
+      }
+    }
+    const Eigen::Vector3f e = o + (m - o) * (free_r / r);
+    carve(octomap::point3d(e.x(), e.y(), e.z()));
+  }
+  for (const auto& k : free)
+    if (!occupied.count(k)) tree.updateNode(k, false, lazy);
+  for (const auto& k : occupied) tree.updateNode(k, true, lazy);
+}
+
+TEST(Occupancy, ACastIsTheCastOfOctoMapsOwnSetsAndRaysByteForByte) {
+  // The cast keeps its voxels in a table and a grid about the origin and updates them in the
+  // tree's order; none of that may change the tree. Four keyframes into one tree (clamping and
+  // pruning meet earlier casts), with the inner nodes updated and lazily, at the defaults, with
+  // a free range too wide for the grid (every voxel in the table), and at a fine resolution.
+  const auto w = boxScene();
+  sim::LidarSim lidar(sim::LidarParams::noiseFree(), 2);
+  std::vector<StoredKeyframe> kfs;
+  std::vector<Eigen::Isometry3d> poses;
+  for (int64_t i = 0; i < 4; ++i) {
+    poses.push_back(pose(0.7 * i, -1.0 + 0.4 * i, 1.0, 0.2 * i));
+    kfs.push_back(standingScan(*w, lidar, poses.back(), i));
+  }
+  OccupancyParams defaults = testOctomap();
+  OccupancyParams wide = defaults;
+  wide.free_range_m = wide.max_range_m = 40;  // 2 * 202 + 1 keys a side: beyond the grid
+  OccupancyParams fine = defaults;
+  fine.resolution_m = 0.05;
+  fine.free_range_m = 3;
+  for (const OccupancyParams& q : {defaults, wide, fine})
+    for (const auto inner : {OccupancyMap::InnerNodes::Update, OccupancyMap::InnerNodes::Skip}) {
+      const auto ours = OccupancyMap::makeTree(q), reference = OccupancyMap::makeTree(q);
+      for (size_t i = 0; i < kfs.size(); ++i) {
+        OccupancyMap::cast(*ours, kfs[i], poses[i], q, inner);
+        castWithOctoMapsSets(*reference, kfs[i], poses[i], q, inner == OccupancyMap::InnerNodes::Skip);
+      }
+      EXPECT_GT(reference->getNumLeafNodes(), 1000u);
+      EXPECT_TRUE(sameBinary(*ours, *reference))
+          << "resolution " << q.resolution_m << ", free range " << q.free_range_m << ", lazy "
+          << (inner == OccupancyMap::InnerNodes::Skip);
+    }
+}
+
 TEST(Occupancy, AKeyframeMovedByTheGraphMovesItsPointsInBothMapsAndTheRebuildEqualsAMapFromScratch) {
   const auto w = boxScene();
   sim::LidarSim lidar(sim::LidarParams::noiseFree(), 2);

@@ -6,6 +6,7 @@
 #include <limits>
 
 #include "gcslam/common/elevation.hpp"
+#include "gcslam/common/key_flags.hpp"
 #include "gcslam/odometry/flat_grid.hpp"
 #include "gcslam/odometry/local_map.hpp"
 
@@ -86,32 +87,6 @@ ElevationCalibrator::ElevationCalibrator(const ElevationParams& p) : p_(p) {
 }
 
 namespace {
-
-/// A set of voxel keys (below 2^63), open addressing with linear probing, sized for `n` keys at
-/// most: a scan's ground is tens of thousands of keys, which std::unordered_set allocates one
-/// node each for.
-class VoxelKeys {
- public:
-  /// Empties the set, for `n` keys at most.
-  void reset(size_t n) {
-    size_t size = 16;
-    while (size < 2 * n) size *= 2;
-    slots_.assign(size, kEmpty);
-    mask_ = size - 1;
-  }
-  /// True if `key` was not in the set (it is now).
-  bool insert(uint64_t key) {
-    for (size_t at = (key * 0x9E3779B97F4A7C15ull) >> 20 & mask_;; at = (at + 1) & mask_) {
-      if (slots_[at] == key) return false;
-      if (slots_[at] == kEmpty) return slots_[at] = key, true;
-    }
-  }
-
- private:
-  static constexpr uint64_t kEmpty = ~uint64_t(0);
-  std::vector<uint64_t> slots_;
-  size_t mask_ = 0;
-};
 
 /// Rough ground (grass, gravel, low plants) is not seen at the same height from near and far:
 /// a grazing beam stops on its top, a steep one goes deeper, which looks like an elevation
@@ -265,13 +240,13 @@ std::vector<Eigen::Vector3f> groundPoints(const std::vector<LidarPoint>& points,
   // Kept on the thread between scans (with the cells in groundFlags: about 1.5 MB on a 64-ring
   // head, which a fresh allocation pays for in page faults each time).
   thread_local std::vector<uint8_t> ground;
-  thread_local VoxelKeys seen;
+  thread_local KeyFlags seen;  // voxel keys (std::unordered_set allocates a node for each)
   thread_local std::vector<Eigen::Vector3f> out;  // one per voxel, before the thinning
   thread_local std::vector<int16_t> ring_of;
   out.clear(), ring_of.clear();
   const size_t flagged = groundFlags(points, num_rings, p, &ground);
   // One point per voxel, the first one met.
-  seen.reset(flagged);
+  seen.clear(flagged);
   const double inv = 1.0 / p.ground_voxel_m;
   const auto key = [&](float c) {
     return static_cast<uint64_t>(static_cast<int64_t>(std::floor(c * inv)) + (1 << 20)) & 0x1fffffu;
@@ -279,7 +254,7 @@ std::vector<Eigen::Vector3f> groundPoints(const std::vector<LidarPoint>& points,
   for (size_t i = 0; i < points.size(); ++i) {
     if (!ground[i]) continue;
     const Eigen::Vector3f v(points[i].x, points[i].y, points[i].z);
-    if (seen.insert(key(v.x()) | key(v.y()) << 21 | key(v.z()) << 42)) {
+    if (seen.set(key(v.x()) | key(v.y()) << 21 | key(v.z()) << 42, 1) == 0) {
       out.push_back(v);
       ring_of.push_back(points[i].ring);
     }

@@ -14,8 +14,10 @@
 #include <octomap/OcTree.h>
 
 #include <Eigen/Geometry>
+#include <cmath>
 #include <cstdint>
 #include <filesystem>
+#include <limits>
 #include <map>
 #include <memory>
 #include <optional>
@@ -30,6 +32,66 @@
 namespace gcslam::mapping {
 
 using PoseMap = std::map<int64_t, Eigen::Isometry3d>;  ///< keyframe id -> T_map_body
+
+/// An OcTreeKey as one integer, x | y << 16 | z << 32.
+inline uint64_t packKey(const octomap::OcTreeKey& k) { return uint64_t(k[0]) | uint64_t(k[1]) << 16 | uint64_t(k[2]) << 32; }
+inline octomap::OcTreeKey unpackKey(uint64_t k) {
+  return octomap::OcTreeKey(static_cast<octomap::key_type>(k & 0xFFFF), static_cast<octomap::key_type>(k >> 16 & 0xFFFF),
+                            static_cast<octomap::key_type>(k >> 32 & 0xFFFF));
+}
+
+/// f(packKey(key)) for every voxel the segment origin -> end crosses, the voxel of `origin`
+/// first, the one of `end` left out: the keys octomap::OcTree::computeRayKeys puts in its
+/// KeyRay, in the same order, from the same arithmetic (Amanatides and Woo's traversal, in
+/// double from the float ends). Without the ray's array, with the three distances and the key in
+/// registers and the axis of each step chosen without a branch: a scan's casting crosses about
+/// 1.2 M voxels on KITTI, each an unpredictable choice of axis. False (and no key) when an end
+/// is outside the tree, as computeRayKeys.
+template <class F>
+bool forEachRayKey(const octomap::OcTree& tree, const octomap::point3d& origin, const octomap::point3d& end, F&& f) {
+  octomap::OcTreeKey k0, k1;
+  if (!tree.coordToKeyChecked(origin, k0) || !tree.coordToKeyChecked(end, k1)) return false;
+  if (k0 == k1) return true;
+  uint64_t key = packKey(k0);
+  const uint64_t key_end = packKey(k1);
+  f(key);
+  octomap::point3d direction = end - origin;
+  const float length = static_cast<float>(direction.norm());
+  direction /= length;
+  const double resolution = tree.getResolution();
+  double t_max[3], t_delta[3];
+  uint64_t up[3], down[3];  // what a step adds to the packed key along each axis: one of the two
+  for (unsigned i = 0; i < 3; ++i) {
+    const int step = direction(i) > 0.0f ? 1 : direction(i) < 0.0f ? -1 : 0;
+    // A step down adds 2^64 - 2^(16 i): the packed fields stay apart as long as no key leaves
+    // [0, 2^16), and a traversal ends before it steps out of the ends' box.
+    up[i] = step > 0 ? uint64_t(1) << (16 * i) : 0;
+    down[i] = step < 0 ? ~(uint64_t(1) << (16 * i)) + 1 : 0;
+    if (step != 0) {
+      double border = tree.keyToCoord(k0[i]);
+      border += static_cast<float>(step * resolution * 0.5);
+      t_max[i] = (border - origin(i)) / direction(i);
+      t_delta[i] = resolution / std::fabs(direction(i));
+    } else {
+      t_max[i] = t_delta[i] = std::numeric_limits<double>::max();
+    }
+  }
+  const uint64_t step_x = up[0] | down[0], step_y = up[1] | down[1], step_z = up[2] | down[2];
+  double tx = t_max[0], ty = t_max[1], tz = t_max[2];
+  const double dx = t_delta[0], dy = t_delta[1], dz = t_delta[2];
+  for (;;) {
+    // The axis of the smallest distance, ties to the later axis (computeRayKeys's comparisons).
+    const bool xy = tx < ty, xz = tx < tz, yz = ty < tz;
+    const bool on_x = xy && xz, on_y = !xy && yz, on_z = !on_x && !on_y;
+    key += (on_x ? step_x : 0) + (on_y ? step_y : 0) + (on_z ? step_z : 0);
+    tx += on_x ? dx : 0.0;
+    ty += on_y ? dy : 0.0;
+    tz += on_z ? dz : 0.0;
+    if (key == key_end) return true;
+    if (std::min(std::min(tx, ty), tz) > length) return true;
+    f(key);
+  }
+}
 
 struct OccupancyParams {
   double resolution_m = 0.2;     ///< leaf size
