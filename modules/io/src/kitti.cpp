@@ -146,9 +146,20 @@ FixType fixFromOxtsPosMode(int mode) {
 
 }  // namespace
 
-std::vector<uint8_t> readXzFile(const fs::path& path) {
-  const std::string in = readFile(path);
+struct XzDecoder::Impl {
+  std::mutex mutex;
   lzma_stream strm = LZMA_STREAM_INIT;
+  ~Impl() { lzma_end(&strm); }
+};
+
+XzDecoder::XzDecoder() : impl_(std::make_unique<Impl>()) {}
+XzDecoder::~XzDecoder() = default;
+
+std::vector<uint8_t> XzDecoder::decode(const fs::path& path) {
+  const std::string in = readFile(path);
+  std::lock_guard<std::mutex> lock(impl_->mutex);
+  lzma_stream& strm = impl_->strm;
+  // Initialised again on the same stream: liblzma reuses the decoder and its dictionary.
   if (lzma_stream_decoder(&strm, UINT64_MAX, 0) != LZMA_OK)
     throw std::runtime_error("cannot initialise the xz decoder for " + path.string());
   std::vector<uint8_t> out(in.size() * 3 + 4096);
@@ -156,29 +167,26 @@ std::vector<uint8_t> readXzFile(const fs::path& path) {
   strm.avail_in = in.size();
   strm.next_out = out.data();
   strm.avail_out = out.size();
-  lzma_ret ret;
   while (true) {
-    ret = lzma_code(&strm, LZMA_FINISH);
+    const lzma_ret ret = lzma_code(&strm, LZMA_FINISH);
     if (ret == LZMA_STREAM_END) break;
-    if (ret != LZMA_OK && ret != LZMA_BUF_ERROR) {
-      lzma_end(&strm);
-      throw std::runtime_error(path.string() + ": corrupt xz data (lzma error " +
-                               std::to_string(static_cast<int>(ret)) + ")");
-    }
+    if (ret != LZMA_OK && ret != LZMA_BUF_ERROR)
+      throw std::runtime_error(path.string() + ": corrupt xz data (lzma error " + std::to_string(static_cast<int>(ret)) +
+                               ")");
     if (strm.avail_out == 0) {
       const size_t done = out.size();
       out.resize(done * 2);
       strm.next_out = out.data() + done;
       strm.avail_out = out.size() - done;
     } else if (ret == LZMA_BUF_ERROR) {
-      lzma_end(&strm);
       throw std::runtime_error(path.string() + ": truncated xz file");
     }
   }
-  out.resize(strm.total_out);
-  lzma_end(&strm);
+  out.resize(static_cast<size_t>(strm.total_out));
   return out;
 }
+
+std::vector<uint8_t> readXzFile(const fs::path& path) { return XzDecoder().decode(path); }
 
 namespace {
 
@@ -403,7 +411,7 @@ LidarScan KittiDrive::readScan(size_t i) const {
   const fs::path& p = scan_files_.at(i);
   std::vector<uint8_t> bytes;
   if (p.extension() == ".xz") {
-    bytes = readXzFile(p);
+    bytes = xz_->decode(p);
   } else {
     const std::string s = readFile(p);
     bytes.assign(s.begin(), s.end());

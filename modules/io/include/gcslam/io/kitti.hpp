@@ -24,6 +24,8 @@
 #include <filesystem>
 #include <future>
 #include <istream>
+#include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -76,6 +78,23 @@ std::vector<LidarPoint> parseKittiScan(const uint8_t* bytes, size_t size, const 
 /// angle about the horizontal axis perpendicular to it.
 constexpr double kKittiVerticalCorrectionDeg = 0.205;
 
+/// An xz decoder kept from one file to the next. liblzma keeps a stream decoder's dictionary
+/// (8 MiB at xz's default preset) when the decoder is initialised again on the same stream, so a
+/// drive's scans do not each allocate that memory and fault it in afresh (KITTI 0013: 144 scans
+/// of 1.8 MB). One file at a time (a mutex); throws naming the file, as readXzFile.
+class XzDecoder {
+ public:
+  XzDecoder();
+  ~XzDecoder();
+  XzDecoder(const XzDecoder&) = delete;
+  XzDecoder& operator=(const XzDecoder&) = delete;
+  std::vector<uint8_t> decode(const std::filesystem::path& path);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
 class KittiDrive {
  public:
   /// Opens a drive folder; throws std::runtime_error naming what is missing or malformed.
@@ -114,6 +133,7 @@ class KittiDrive {
   std::vector<InputDamage> oxts_damage_, scan_damage_;
   Eigen::Isometry3d T_body_lidar_ = Eigen::Isometry3d::Identity();
   double vertical_correction_rad_ = 0;
+  std::shared_ptr<XzDecoder> xz_ = std::make_shared<XzDecoder>();  ///< shared by copies
 };
 
 /// Pose at `utime` between the samples of `traj` (sorted by time): linear in position, slerp in
