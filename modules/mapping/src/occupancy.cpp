@@ -203,6 +203,65 @@ void MapTree::setLeaf(const octomap::OcTreeKey& key, unsigned depth, float log_o
     if (!pruneNode(*it)) (*it)->updateOccupancyChildren();
 }
 
+void MapTree::updateSorted(uint64_t* begin, uint64_t* end, bool lazy) {
+  if (begin == end) return;
+  if (use_change_detection) {  // OcTree's own path keeps the changed keys
+    for (const uint64_t* c = begin; c != end; ++c) updateNode(keyOfMorton(*c >> 1), (*c & 1) != 0, lazy);
+    return;
+  }
+  bool created = false;
+  if (!root) {
+    root = new octomap::OcTreeNode();
+    ++tree_size;
+    created = true;
+  }
+  updateSortedRecurs(root, created, 0, begin, end, lazy);
+}
+
+bool MapTree::updateSortedRecurs(octomap::OcTreeNode* node, bool just_created, unsigned depth, uint64_t* begin,
+                                 uint64_t* end, bool lazy) {
+  if (!nodeHasChildren(node) && !just_created) {
+    // A leaf of the tree as it was: updateNode's early abort leaves alone every key whose update
+    // this leaf's value is already clamped against (nothing is expanded for it, no ancestor
+    // pruned or updated); those kept stay sorted at the front of the run.
+    const float v = node->getLogOdds();
+    const auto left_alone = [&](uint64_t c) {
+      const float u = (c & 1) ? prob_hit_log : prob_miss_log;
+      return (u >= 0 && v >= clamping_thres_max) || (u <= 0 && v <= clamping_thres_min);
+    };
+    uint64_t* kept = begin;
+    for (uint64_t* c = begin; c != end; ++c)
+      if (!left_alone(*c)) *kept++ = *c;
+    end = kept;
+    if (begin == end) return false;
+    if (depth == tree_depth) {
+      updateNodeLogOdds(node, (*begin & 1) ? prob_hit_log : prob_miss_log);
+      return true;
+    }
+    expandNode(node);  // a pruned leaf: what updateNodeRecurs does on the way down
+  } else if (depth == tree_depth) {  // a leaf just made for its key
+    updateNodeLogOdds(node, (*begin & 1) ? prob_hit_log : prob_miss_log);
+    return true;
+  }
+  // The keys below each child are one run of the sorted codes.
+  const unsigned shift = 3 * (tree_depth - 1 - depth) + 1;
+  bool changed = false;
+  for (uint64_t* c = begin; c != end;) {
+    const unsigned pos = static_cast<unsigned>(*c >> shift) & 7;
+    uint64_t* run = c + 1;
+    while (run != end && (static_cast<unsigned>(*run >> shift) & 7) == pos) ++run;
+    bool created = false;
+    if (!nodeChildExists(node, pos)) {
+      createNodeChild(node, pos);
+      created = true;
+    }
+    changed |= updateSortedRecurs(getNodeChild(node, pos), created, depth + 1, c, run, lazy);
+    c = run;
+  }
+  if (changed && !lazy && !pruneNode(node)) node->updateOccupancyChildren();
+  return changed;
+}
+
 BlockMask::BlockMask(const std::set<uint64_t>& blocks, unsigned bits) : bits_(bits) {
   if (blocks.empty()) return;
   const auto coord = [](uint64_t b, int i) { return static_cast<unsigned>((b >> (32 - 16 * i)) & 0xFFFF); };
@@ -285,7 +344,7 @@ void OccupancyMap::configure(octomap::OcTree& tree, const OccupancyParams& p) {
   t->setOccupancyThres(p.occupied_threshold);
 }
 
-void OccupancyMap::cast(octomap::OcTree& tree, const StoredKeyframe& kf, const Eigen::Isometry3d& T_map_body,
+void OccupancyMap::cast(MapTree& tree, const StoredKeyframe& kf, const Eigen::Isometry3d& T_map_body,
                         const OccupancyParams& p, InnerNodes inner, const BlockMask* only) {
   // OctoMap's insertPointCloud(discretize = true), with two ranges: returns up to max_range_m
   // mark their voxel occupied; the ray to each is carved free only up to free_range_m (the
@@ -356,7 +415,7 @@ void OccupancyMap::cast(octomap::OcTree& tree, const StoredKeyframe& kf, const E
     if (!(seen.get(k) & kHit)) order.push_back(mortonOf(k) << 1);
   });
   radixSort(order, scratch);
-  for (const uint64_t c : order) tree.updateNode(keyOfMorton(c >> 1), /*occupied=*/(c & 1) != 0, lazy);
+  tree.updateSorted(order.data(), order.data() + order.size(), lazy);
 }
 
 std::set<OccupancyMap::BlockId> OccupancyMap::blocksOf(int64_t id, const Eigen::Isometry3d& T_map_body) const {

@@ -268,15 +268,15 @@ void castWithOctoMapsSets(octomap::OcTree& tree, const StoredKeyframe& kf, const
 
 TEST(Occupancy, ACastIsTheCastOfOctoMapsOwnSetsAndRaysByteForByte) {
   // The cast keeps its voxels in a table and a grid about the origin and updates them in the
-  // tree's order; none of that may change the tree. Four keyframes into one tree (clamping and
-  // pruning meet earlier casts), with the inner nodes updated and lazily, at the defaults, with
+  // tree's order; none of that may change the tree. Six keyframes into one tree (voxels reach
+  // both clamps, pruned leaves meet later casts), with the inner nodes updated and lazily, at the defaults, with
   // a free range too wide for the grid (every voxel in the table), and at a fine resolution.
   const auto w = boxScene();
   sim::LidarSim lidar(sim::LidarParams::noiseFree(), 2);
   std::vector<StoredKeyframe> kfs;
   std::vector<Eigen::Isometry3d> poses;
-  for (int64_t i = 0; i < 4; ++i) {
-    poses.push_back(pose(0.7 * i, -1.0 + 0.4 * i, 1.0, 0.2 * i));
+  for (int64_t i = 0; i < 6; ++i) {
+    poses.push_back(pose(0.5 * i, -1.0 + 0.3 * i, 1.0, 0.1 * i));
     kfs.push_back(standingScan(*w, lidar, poses.back(), i));
   }
   OccupancyParams defaults = testOctomap();
@@ -291,11 +291,16 @@ TEST(Occupancy, ACastIsTheCastOfOctoMapsOwnSetsAndRaysByteForByte) {
       for (size_t i = 0; i < kfs.size(); ++i) {
         OccupancyMap::cast(*ours, kfs[i], poses[i], q, inner);
         castWithOctoMapsSets(*reference, kfs[i], poses[i], q, inner == OccupancyMap::InnerNodes::Skip);
+        ASSERT_TRUE(sameBinary(*ours, *reference))
+            << "keyframe " << i << ", resolution " << q.resolution_m << ", free range " << q.free_range_m
+            << ", lazy " << (inner == OccupancyMap::InnerNodes::Skip);
+        if (inner == OccupancyMap::InnerNodes::Skip) {
+          // As a rebuild's scratch tree is: lazy casts meet the leaves an earlier prune made.
+          ours->prune();
+          reference->prune();
+        }
       }
       EXPECT_GT(reference->getNumLeafNodes(), 1000u);
-      EXPECT_TRUE(sameBinary(*ours, *reference))
-          << "resolution " << q.resolution_m << ", free range " << q.free_range_m << ", lazy "
-          << (inner == OccupancyMap::InnerNodes::Skip);
     }
 }
 

@@ -162,10 +162,20 @@ class MapTree : public octomap::OcTree {
   /// nothing yet (an erased cube), and prunes and updates its ancestors as OcTree::setNodeValue
   /// does: the tree is the one setting each of the cube's voxels would make, at a node's cost.
   void setLeaf(const octomap::OcTreeKey& key, unsigned depth, float log_odds);
+  /// OcTree::updateNode(key, hit, lazy) for every code of [begin, end), distinct keys sorted by
+  /// their Morton codes (code = morton << 1 | hit), in one walk of the tree: each node on the way
+  /// is visited once, and pruned or updated once after its last child, not after every key
+  /// below it. The tree is the one the updates one by one make (in any order, as each key is
+  /// updated once; a test compares them byte for byte). The codes' order within [begin, end) is
+  /// used as scratch.
+  void updateSorted(uint64_t* begin, uint64_t* end, bool lazy);
 
  private:
   /// `node` becomes a leaf (value meaningless); `emptied`: it lost all its children.
   void collapse(octomap::OcTreeNode* node, bool emptied);
+  /// True if a key below `node` was updated (not left alone by the early abort).
+  bool updateSortedRecurs(octomap::OcTreeNode* node, bool just_created, unsigned depth, uint64_t* begin, uint64_t* end,
+                          bool lazy);
 };
 
 /// A set of aligned blocks (2^bits voxels a side, ids as OccupancyMap packs them: x, y, z block
@@ -261,7 +271,7 @@ class OccupancyMap {
   /// Casts one keyframe into `tree` (shared by insert, rebuilds and from-scratch maps). With
   /// `only`, the rays whose voxels all lie outside its blocks are left out: inside them the tree
   /// is the one the whole keyframe makes (a rebuild keeps nothing else).
-  static void cast(octomap::OcTree& tree, const StoredKeyframe& kf, const Eigen::Isometry3d& T_map_body,
+  static void cast(MapTree& tree, const StoredKeyframe& kf, const Eigen::Isometry3d& T_map_body,
                    const OccupancyParams& p, InnerNodes inner, const BlockMask* only = nullptr);
 
  private:
