@@ -87,19 +87,25 @@ class CrossedGrid {
     side_ = side <= kMaxSide ? side : 0;
     for (int i = 0; i < 3; ++i) lo_[i] = int(c[i]) - int(half);
     const size_t cells = size_t(side_) * side_ * side_;
-    if (cells_.size() != cells) cells_.assign(cells, 0);
+    if (cells_.size() != cells || dirty_) cells_.assign(cells, 0);  // dirty: a cast that threw
+    dirty_ = false;
   }
+  /// Holds nothing until the next reset.
+  void disable() { side_ = 0; }
   /// Sets `packed`'s flag; false if it lies outside the cube.
   bool set(uint64_t packed) {
     const unsigned x = unsigned(int(packed & 0xFFFF) - lo_[0]), y = unsigned(int(packed >> 16 & 0xFFFF) - lo_[1]),
                    z = unsigned(int(packed >> 32 & 0xFFFF) - lo_[2]);
     if (x >= side_ || y >= side_ || z >= side_) return false;
     cells_[(size_t(x) * side_ + y) * side_ + z] = 1;
+    dirty_ = true;
     return true;
   }
-  /// f(packed key) for every flag set, which is cleared.
+  /// f(packed key) for every flag set; all are cleared.
   template <class F>
   void takeEach(F&& f) {
+    if (!dirty_) return;
+    dirty_ = false;
     const size_t n = cells_.size();
     size_t i = 0;
     for (; i + 8 <= n; i += 8) {
@@ -124,6 +130,7 @@ class CrossedGrid {
   std::vector<uint8_t> cells_;
   int lo_[3] = {0, 0, 0};
   unsigned side_ = 0;
+  bool dirty_ = false;  ///< a flag is set (takeEach clears them all)
 };
 
 }  // namespace
@@ -364,8 +371,10 @@ void OccupancyMap::cast(MapTree& tree, const StoredKeyframe& kf, const Eigen::Is
   thread_local CrossedGrid crossed;
   seen.clear();
   octomap::OcTreeKey origin_key;
-  if (!tree.coordToKeyChecked(origin, origin_key)) return;  // outside the tree: no ray can be cast
-  crossed.reset(origin_key, static_cast<unsigned>(std::ceil(free_r / tree.getResolution())) + 2);
+  if (tree.coordToKeyChecked(origin, origin_key))
+    crossed.reset(origin_key, static_cast<unsigned>(std::ceil(free_r / tree.getResolution())) + 2);
+  else
+    crossed.disable();  // no ray can be cast (forEachRayKey refuses it); the hits inside still count
   const auto carve = [&](const octomap::point3d& end) {
     forEachRayKey(tree, origin, end, [&](uint64_t k) {
       if (!crossed.set(k)) seen.set(k, kCrossed);
